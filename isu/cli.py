@@ -1,0 +1,40 @@
+"""``isu``: the bench twin, the identification and the report from one entry point.
+
+Errors a user can cause (:class:`rig.errors.IsuError`) print one line on stderr and exit
+with code 2, as argparse does for a bad flag; anything else is a bug and keeps its
+traceback.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+from rig.errors import IsuError
+from isu.commands import rig
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="isu",
+        description="Digital twin of an ISU suspension test bench, and identification of its vane damper.",
+    )
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
+    for module in (rig,):
+        module.register(sub)
+    return parser
+
+
+def main(argv=None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return int(args.func(args) or 0)
+    except IsuError as exc:
+        print(f"isu: error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("isu: interrupted; complete runs are kept, the current one is marked incomplete", file=sys.stderr)
+        return 130
+    except BrokenPipeError:
+        return 0

@@ -1,0 +1,203 @@
+"""``isu rig ...``: the bench twin (offline test programs, calibration, card read-off)."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+from tqdm import tqdm
+
+from isu.commands.common import (
+    command_line,
+    float_list,
+    nonnegative_float,
+    nonnegative_int,
+    positive_float,
+    positive_int,
+)
+from rig import paper
+from rig.campaign import run_campaign
+from rig.errors import DataError, IsuError, RunFileError
+from rig.model import Isu
+from rig.programs import PROGRAMS, damping_plan, stiffness_plan, valve_plan
+from rig.readoff import mid_stroke_force
+from rig.runfiles import read_run, run_paths, write_text
+from rig.unit import BASE_UNIT, DEFAULT_UNIT, load_unit
+
+
+def register(sub) -> None:
+    p = sub.add_parser("rig", help="the bench's digital twin", description="The bench's digital twin.")
+    rig_sub = p.add_subparsers(dest="rig_command", metavar="RIG_COMMAND", required=True)
+    _register_simulate(rig_sub)
+    _register_readoff(rig_sub)
+    _register_calibrate(rig_sub)
+
+
+def add_unit_argument(parser) -> None:
+    parser.add_argument("--unit", type=Path, default=None, metavar="FILE",
+                        help=f"unit description (TOML); default {DEFAULT_UNIT.relative_to(DEFAULT_UNIT.parents[2])}")
+
+
+def _register_simulate(sub) -> None:
+    p = sub.add_parser(
+        "simulate",
+        help="run a test program offline and write the run files",
+        description=(
+            "Run one of the bench's test programs on the twin and write the run files (CSV + JSON sidecar per run, "
+            "campaign.json). Defaults are the paper's test conditions (Section 4.1). Complete runs already in --out "
+            "are kept, so an interrupted campaign resumes."
+        ),
+    )
+    p.add_argument("--program", choices=PROGRAMS, required=True)
+    p.add_argument("--out", type=Path, required=True, metavar="DIR", help="campaign folder")
+    p.add_argument("--temperatures", type=float_list, metavar="LIST", help="oil temperatures [C], e.g. 30,50,80,140")
+    p.add_argument("--currents", type=float_list, metavar="LIST", help="control currents [A] (damping)")
+    p.add_argument("--precharges", type=float_list, metavar="LIST", help="main chamber pre-charges [MPa] (stiffness)")
+    p.add_argument("--frequencies", type=float_list, metavar="LIST", help="excitation frequencies [Hz]")
+    p.add_argument("--amplitude-mm", type=positive_float, metavar="MM", help="wheel travel amplitude [mm]")
+    p.add_argument("--cycles", type=positive_int, metavar="N", help="cycles per run, the fade-in included (default: damping 10, stiffness 3)")
+    p.add_argument("--rate-hz", type=positive_float, default=1000.0, metavar="HZ", help="sample rate (default 1000)")
+    p.add_argument("--seed", type=nonnegative_int, default=0, help="noise seed (default 0)")
+    p.add_argument("--noise", type=nonnegative_float, default=1.0, help="sensor noise scale; 0 = ideal sensors (default 1)")
+    p.add_argument("--thermal", choices=("controlled", "ideal"), default="controlled",
+                   help="oil heating held by the bench's control (default), or held exactly at the set point")
+    p.add_argument("--overwrite", action="store_true", help="simulate runs again even when complete files exist")
+    add_unit_argument(p)
+    p.set_defaults(func=cmd_simulate)
+
+
+def build_plan(args, program: str):
+    """The plan a program's flags ask for (shared with ``isu rig session``)."""
+    if program == "damping":
+        return damping_plan(
+            temperatures=args.temperatures, currents=args.currents, frequencies=args.frequencies,
+            amplitude_mm=args.amplitude_mm, cycles=args.cycles or 10,
+        )
+    if program == "stiffness":
+        extra = {} if args.amplitude_mm is None else {"amplitude_mm": args.amplitude_mm}
+        if args.temperatures:
+            if len(args.temperatures) != 1:
+                raise IsuError("--temperatures: a stiffness campaign takes one temperature")
+            extra["temperature_C"] = args.temperatures[0]
+        return stiffness_plan(precharges=args.precharges, frequencies=args.frequencies, cycles=args.cycles or 3, **extra)
+    return valve_plan(temperatures=args.temperatures)
+
+
+def cmd_simulate(args) -> int:
+    unit = load_unit(args.unit)
+    isu = Isu(unit)
+    plan = build_plan(args, args.program)
+    started = time.perf_counter()
+    with tqdm(total=len(plan), desc=f"{args.program} runs", unit="run", disable=None, file=sys.stderr) as bar:
+        result = run_campaign(
+            isu, plan, args.out, rate_hz=args.rate_hz, noise=args.noise, seed=args.seed, thermal_model=args.thermal,
+            overwrite=args.overwrite, command=command_line(), progress=lambda stem: bar.update(1),
+        )
+    wall = time.perf_counter() - started
+    print(f"{len(result.written)} run(s) written, {len(result.kept)} complete run(s) kept, in {args.out}/")
+    if result.written:
+        print(f"simulated {result.simulated_seconds:.1f} s of bench time in {wall:.2f} s of wall time "
+              f"({result.simulated_seconds / wall:.0f}x real time)")
+    return 0
+
+
+def _register_readoff(sub) -> None:
+    p = sub.add_parser(
+        "readoff",
+        help="read Table 9's damping force off damping runs' CSV files",
+        description=(
+            "Read each damping run's dynamometer card at mid-stroke (half the compression-rebound difference, averaged "
+            "over the cycles after the first) from its CSV alone, and compare with the paper's Table 9."
+        ),
+    )
+    p.add_argument("paths", nargs="+", type=Path, metavar="PATH", help="run CSVs, folders or campaign.json")
+    p.add_argument("--out", type=Path, metavar="FILE", help="also write the table as CSV")
+    p.set_defaults(func=cmd_readoff)
+
+
+def readoff_table(paths):
+    """Mid-stroke damping force of every damping run in ``paths``, with Table 9 beside it."""
+    import pandas as pd
+
+    t9 = paper.table9()
+    rows = []
+    for path in run_paths(paths):
+        run = read_run(path)
+        if run.program != "damping":
+            continue
+        freq = run.meta.get("frequency_Hz")
+        if not freq:
+            raise RunFileError(f"{path}: the sidecar gives no frequency_Hz; the read-off needs the excitation frequency")
+        d = run.data
+        try:
+            reading = mid_stroke_force(d["time_s"], d["stroke_mm"], d["force_kN"], frequency=float(freq))
+        except DataError as exc:
+            raise DataError(f"{path}: {exc}") from None
+        T, i = float(run.meta["temperature_C"]), float(run.meta["current_A"])
+        match = t9[np.isclose(t9.temperature_C, T) & np.isclose(t9.current_A, i)]
+        printed = float(match.force_kN.iloc[0]) if len(match) else float("nan")
+        rows.append({
+            "temperature_C": T, "current_A": i, "force_kN": round(reading.damping_force, 4),
+            "cycle_sd_kN": round(reading.spread, 4), "cycles": reading.cycles_used, "paper_force_kN": printed,
+            "deviation_pct": round((reading.damping_force / printed - 1) * 100, 3) if np.isfinite(printed) else float("nan"),
+            "complete": run.complete, "run": path.name,
+        })
+    if not rows:
+        raise DataError("no damping runs among the files given")
+    return pd.DataFrame(rows).sort_values(["temperature_C", "current_A"]).reset_index(drop=True)
+
+
+def cmd_readoff(args) -> int:
+    table = readoff_table(args.paths)
+    print(table.drop(columns=["run"]).to_string(index=False))
+    compared = table.dropna(subset=["deviation_pct"])
+    if len(compared):
+        worst = compared.loc[compared.deviation_pct.abs().idxmax()]
+        print(f"\nlargest deviation from Table 9: {worst.deviation_pct:+.2f} % "
+              f"({worst.temperature_C:g} C, {worst.current_A:g} A) over {len(compared)} cell(s)")
+    if args.out:
+        write_text(args.out, table.to_csv(index=False))
+        print(f"written {args.out}")
+    return 0
+
+
+def _register_calibrate(sub) -> None:
+    p = sub.add_parser(
+        "calibrate",
+        help="calibrate the default unit to the paper's Tables 3 and 9",
+        description=(
+            "Fit the damper coefficients' temperature law and the current-to-opening map to Table 9 (read off simulated "
+            "cards) with the valve table from Table 3, and write the complete unit file."
+        ),
+    )
+    p.add_argument("--base", type=Path, default=BASE_UNIT, metavar="FILE", help="base unit (everything but the fitted tables)")
+    p.add_argument("--out", type=Path, default=DEFAULT_UNIT, metavar="FILE", help="unit file to write")
+    p.add_argument("--starts", type=positive_int, default=12, metavar="N", help="random starts of the minimax search")
+    p.add_argument("--check", action="store_true", help="do not write: exit 1 if --out differs from the calibration's output")
+    p.set_defaults(func=cmd_calibrate)
+
+
+def cmd_calibrate(args) -> int:
+    from rig.calibrate import calibrate
+
+    result, text = calibrate(args.base, starts=args.starts, progress=lambda m: print(m, file=sys.stderr))
+    temps, currents, _ = paper.table9_grid()
+    dev = result.deviation * 100
+    print("deviation from Table 9 [%] (rows: temperature C, columns: current A)")
+    print("        " + "".join(f"{i:>8.1f}" for i in currents))
+    for T, row in zip(temps, dev):
+        print(f"{T:>6.0f}  " + "".join(f"{d:>+8.2f}" for d in row))
+    print(f"largest |deviation|: {np.max(np.abs(dev)):.3f} %")
+    if args.check:
+        current = args.out.read_text(encoding="utf-8") if args.out.exists() else ""
+        if current != text:
+            print(f"{args.out} differs from the calibration's output; run `isu rig calibrate` to rewrite it")
+            return 1
+        print(f"{args.out} is the calibration's output")
+        return 0
+    write_text(args.out, text)
+    print(f"written {args.out}")
+    return 0

@@ -1,0 +1,27 @@
+"""The project's exception tree.
+
+Every error a user can cause (a bad file, a bad flag, a bad frame, a refused command) is an
+:class:`IsuError`. Its message names the place (file, line, column, key or signal) and says
+what would be valid. The command line turns an :class:`IsuError` into one line on stderr
+and exit code 2; anything else is a bug and keeps its traceback.
+"""
+
+
+class IsuError(Exception):
+    """Base class of every error a user can cause."""
+
+
+class UnitFileError(IsuError):
+    """A unit description (TOML) is missing, malformed or out of range."""
+
+
+class RunFileError(IsuError):
+    """A run file (CSV, JSON sidecar or campaign.json) is missing or malformed."""
+
+
+class ProgramError(IsuError):
+    """A test program was asked for conditions it cannot run."""
+
+
+class DataError(IsuError):
+    """Measured data that cannot be used as asked (no motion, too few currents, ...)."""

@@ -1,0 +1,191 @@
+"""The ISU on the bench: the physics of :mod:`rig.physics` composed for one unit.
+
+The bench drives the wheel through its travel ``f`` (from the static position, compression
+positive) and measures the force at the wheel::
+
+    F = F_spring(f) + F_damper(f, df/dt, T, i) + F_friction(df/dt) + F_stops(f, df/dt)
+
+- the spring: gas pressure (Eq. (12)/(17)) on the main piston, through the linkage to the
+  wheel (Eq. (22)-(27));
+- the damper: the vane damper is coaxial with the balance elbow, so its arm end moves at
+  ``ds/dt = r_b d(alpha)/dt`` and its torque ``F_D r_b`` acts on the wheel through the
+  elbow, ``F = F_D r_b / (r1 cos(alpha))`` (Eq. (1), (42));
+- seal friction and the stops (:mod:`rig.physics.friction`).
+
+Each method is vectorised; nothing here is written twice.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from rig.physics import friction, gas_spring, kinematics, vane_damper
+from rig.unit import Unit, damper_coefficients, valve_coefficient, valve_opening
+
+
+@dataclass(frozen=True)
+class SpringState:
+    """Gas spring state along a wheel-travel history (arrays in SI)."""
+
+    p_main: np.ndarray  # [Pa]
+    p_sub: np.ndarray  # [Pa]
+    cylinder_force: np.ndarray  # gas force on the main piston [N]
+    wheel_force: np.ndarray  # at the wheel [N]
+    s: np.ndarray  # gas-column displacement from the transition, Eq. (10) [m]
+    m: float  # polytropic index
+    reference: gas_spring.ReferenceState
+
+
+class Isu:
+    """One unit's physics at the wheel.
+
+    Parameters
+    ----------
+    unit : Unit
+        A validated unit description (:func:`rig.unit.load_unit`).
+    """
+
+    def __init__(self, unit: Unit):
+        self.unit = unit
+        k = unit.kinematics
+        self._geometry = dict(l_E=k.l_E, theta_EO=k.theta_EO, l_OA=k.l_OA, theta_A=k.theta_A, l_AD=k.l_AD)
+        self._rebound_end = -k.static_stroke
+        self._L0 = float(kinematics.piston_position(self.elbow_angle(self._rebound_end), **self._geometry))
+        self.damper_area = unit.damper_area
+        self.piston_area = unit.piston_area
+
+    # --- kinematics -----------------------------------------------------------------
+    def elbow_angle(self, f):
+        """Elbow angle at wheel travel f, Eq. (1) [rad]."""
+        k = self.unit.kinematics
+        return kinematics.elbow_angle(f, r1=k.r1, alpha_i=k.alpha_i)
+
+    def piston_travel(self, f):
+        """Piston travel into the cylinder from full rebound [m]."""
+        return kinematics.piston_position(self.elbow_angle(f), **self._geometry) - self._L0
+
+    def motion_ratio(self, f):
+        """Piston travel per wheel travel, d(L_ED)/df [-]."""
+        return kinematics.piston_position_derivative(self.elbow_angle(f), r1=self.unit.kinematics.r1, **self._geometry)
+
+    def damper_lever(self, f):
+        """Damper arm-end speed per wheel speed, r_b d(alpha)/df; also wheel force per arm-end force [-]."""
+        k = self.unit.kinematics
+        return self.unit.damper.arm_radius * kinematics.elbow_angle_rate(self.elbow_angle(f), r1=k.r1)
+
+    # --- gas spring -----------------------------------------------------------------
+    def polytropic_index(self, frequency):
+        """m at an excitation frequency (0 for quasi-static) [-]."""
+        g = self.unit.gas_spring
+        return float(gas_spring.polytropic_index(frequency, gamma=g.gamma, thermal_time_constant=g.thermal_time_constant))
+
+    def gas_volumes(self):
+        """Gas volumes at pre-charge, main and sub chamber [m^3]."""
+        g = self.unit.gas_spring
+        return np.pi * g.d_qz**2 / 4 * g.h_main, np.pi * g.d_qf**2 / 4 * g.h_f0
+
+    def reference_state(self, *, precharge_main, precharge_sub, m, centre=0.0):
+        """Eq. (11)'s reference state for an excitation centred on wheel travel ``centre``."""
+        v_main, v_sub = self.gas_volumes()
+        return gas_spring.reference_state(
+            precharge_main,
+            precharge_sub,
+            m,
+            gas_volume_main=v_main,
+            gas_volume_sub=v_sub,
+            piston_area=self.piston_area,
+            centre_travel=float(self.piston_travel(centre)),
+        )
+
+    def spring(self, f, *, precharge_main, precharge_sub, m, centre=0.0) -> SpringState:
+        """Gas pressures and spring force along a wheel-travel history.
+
+        Parameters
+        ----------
+        f : array_like
+            Wheel travel [m].
+        precharge_main, precharge_sub : float
+            Pre-charge pressures [Pa].
+        m : float
+            Polytropic index (see :meth:`polytropic_index`) [-].
+        centre : float, keyword-only
+            Wheel travel at the centre of the excitation [m].
+        """
+        g = self.unit.gas_spring
+        ref = self.reference_state(precharge_main=precharge_main, precharge_sub=precharge_sub, m=m, centre=centre)
+        area_qz = np.pi * g.d_qz**2 / 4
+        h_zf0 = ref.v_zf0 / area_qz
+        h_zf = gas_spring.combined_height(h_zf0, h_f0=ref.v_f0 / (np.pi * g.d_qf**2 / 4), d_qf=g.d_qf, d_qz=g.d_qz)
+        s = (self.piston_travel(f) - ref.transition_travel) * self.piston_area / area_qz
+        p = gas_spring.gas_pressure(s, p_f0=ref.p_f0, h_zf0=h_zf0, h_zf=h_zf, m=m)
+        cylinder_force = p * self.piston_area  # Eq. (14)/(18)
+        wheel = kinematics.wheel_force(
+            cylinder_force, self.elbow_angle(f), r1=self.unit.kinematics.r1, **self._geometry
+        )
+        return SpringState(
+            p_main=p,
+            p_sub=gas_spring.sub_chamber_pressure(s, p, p_f0=ref.p_f0),
+            cylinder_force=cylinder_force,
+            wheel_force=wheel,
+            s=s,
+            m=m,
+            reference=ref,
+        )
+
+    def spring_stiffness(self, f, *, precharge_main, precharge_sub, m, centre=0.0):
+        """Wheel stiffness of the gas spring, Eq. (30) [N/m]."""
+        g = self.unit.gas_spring
+        state = self.spring(f, precharge_main=precharge_main, precharge_sub=precharge_sub, m=m, centre=centre)
+        area_qz = np.pi * g.d_qz**2 / 4
+        ref = state.reference
+        h_zf0 = ref.v_zf0 / area_qz
+        h_zf = h_zf0 + ref.v_f0 / area_qz
+        dp_ds = gas_spring.gas_stiffness(state.s, p_f0=ref.p_f0, h_zf0=h_zf0, h_zf=h_zf, m=m)
+        # dP_s/d(piston travel) = A_m * dp/ds * ds/dl, with ds/dl = A_m / A_qz
+        k_s = self.piston_area * dp_ds * self.piston_area / area_qz
+        return kinematics.wheel_stiffness(
+            state.cylinder_force, k_s, self.elbow_angle(f), r1=self.unit.kinematics.r1, **self._geometry
+        )
+
+    # --- damper ---------------------------------------------------------------------
+    def valve_coefficient(self, current):
+        """c_v at a control current, through the opening map and the valve table [m^3/(s Pa^0.5)]."""
+        return valve_coefficient(self.unit, valve_opening(self.unit, current))
+
+    def damper_pressure(self, f, wheel_speed, temperature, current):
+        """Pressure difference across the vanes, Eq. (43) [Pa]."""
+        c_w, K_w, c_h = damper_coefficients(self.unit, temperature)
+        return vane_damper.pressure_drop(
+            self.damper_lever(f) * np.asarray(wheel_speed, dtype=float),
+            area=self.damper_area,
+            c_w=c_w,
+            K_w=K_w,
+            c_h=c_h,
+            c_v=self.valve_coefficient(current),
+        )
+
+    def damper_wheel_force(self, f, dp):
+        """Damper force at the wheel from its pressure difference: A_e dp r_b / (r1 cos(alpha)) [N]."""
+        return vane_damper.damper_force(dp, area=self.damper_area) * self.damper_lever(f)
+
+    # --- friction and stops -----------------------------------------------------------
+    def friction(self, wheel_speed):
+        """Seal friction at the wheel [N]."""
+        fr = self.unit.friction
+        return friction.seal_friction(wheel_speed, coulomb_force=fr.coulomb_force, smoothing_speed=fr.smoothing_speed)
+
+    def stops(self, f, wheel_speed):
+        """Bump and rebound stop force at the wheel [N]."""
+        lo, hi = self.unit.travel_range
+        st = self.unit.stops
+        return friction.stop_force(
+            f,
+            wheel_speed,
+            bump_travel=hi,
+            rebound_travel=lo,
+            stiffness=st.stiffness,
+            reference_penetration=st.reference_penetration,
+            damping=st.damping,
+        )

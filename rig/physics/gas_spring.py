@@ -1,0 +1,182 @@
+"""Two-chamber hydropneumatic spring, Eq. (10)-(19) of [1].
+
+The main piston pushes oil against the gas of the main plenum chamber. The sub plenum
+chamber is charged to a higher pressure behind a floating piston that rests on its stop
+until the main pressure reaches the sub pressure; from then on (s > 0 in Eq. (10)) both
+gas volumes are compressed together.
+
+Coordinates
+-----------
+The paper's ``s`` (Eq. (10)) is the gas-column displacement in the main plenum chamber
+measured from the transition point, where the main pressure has just reached the sub
+chamber's. Gas heights ``h`` are volumes divided by the main plenum chamber's area
+(Eq. (16) converts the sub chamber's height with (d_qf/d_qz)^2). Pressures in Pa.
+
+Departures from the paper
+-------------------------
+- Eq. (11) sets the polytropic index m = 1 for s < 0. We use one index m in both regimes:
+  with m = 1 (quasi-static) the model is the paper's, and an index rising toward adiabatic
+  with excitation frequency (:func:`polytropic_index`) is what stiffens the spring at higher
+  frequency, as Fig. 22 shows.
+- Eq. (11) takes the state at s = 0 as the reference (p_f0, v_zf0) without saying how it
+  follows from the pre-charges. :func:`reference_state` derives it: the gas is isothermal
+  (at the wall temperature) at the centre of the excitation and polytropic about it, so the
+  loops of different frequencies turn about the static point. With m = 1 this gives the
+  isothermal spring of the pre-charges exactly, whatever the centre.
+
+Reference: see :mod:`rig.physics`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+
+def polytropic_index(frequency, *, gamma, thermal_time_constant):
+    """Effective polytropic index of the gas against excitation frequency.
+
+    A gas that exchanges heat with its wall with a time constant tau, compressed
+    sinusoidally at frequency f, behaves with the magnitude of the complex index
+    ``(1 + i w tau gamma) / (1 + i w tau)``, w = 2 pi f: 1 (isothermal) when slow,
+    gamma (adiabatic) when fast. The paper states only the two limits (Section 2.1 and
+    Fig. 22); this law is ours.
+
+    Parameters
+    ----------
+    frequency : array_like
+        Excitation frequency [Hz].
+    gamma : float
+        Ratio of specific heats of the gas (1.4 for nitrogen) [-].
+    thermal_time_constant : float
+        Gas-to-wall heat-transfer time constant tau [s].
+
+    Returns
+    -------
+    numpy.ndarray
+        Polytropic index m [-], from 1 to gamma.
+    """
+    x = 2.0 * np.pi * np.asarray(frequency, dtype=float) * thermal_time_constant
+    return np.sqrt((1.0 + (gamma * x) ** 2) / (1.0 + x**2))
+
+
+def gas_pressure(s, *, p_f0, h_zf0, h_zf, m):
+    """Gas pressure of the two-chamber spring, Eq. (12) for s < 0 and Eq. (17) for s >= 0.
+
+    Parameters
+    ----------
+    s : array_like
+        Gas-column displacement from the transition point, compression positive [m].
+    p_f0 : float
+        Pressure at the transition point s = 0 [Pa].
+    h_zf0 : float
+        Main chamber gas height at s = 0, Eq. (12) [m].
+    h_zf : float
+        Combined gas height of both chambers at s = 0, Eq. (16) [m].
+    m : float
+        Polytropic index [-].
+
+    Returns
+    -------
+    numpy.ndarray
+        Pressure p [Pa]; continuous at s = 0, where it is p_f0.
+    """
+    s = np.asarray(s, dtype=float)
+    h = np.where(s < 0.0, h_zf0, h_zf)
+    return p_f0 * (1.0 - s / h) ** (-m)
+
+
+def gas_stiffness(s, *, p_f0, h_zf0, h_zf, m):
+    """dp/ds of the two-chamber spring, Eq. (15) and (19) divided by the piston area [Pa/m].
+
+    ``m p / h (1 - s/h)^-1`` with h = h_zf0 for s < 0 and h_zf for s >= 0; it drops where
+    the sub chamber takes part.
+    """
+    s = np.asarray(s, dtype=float)
+    h = np.where(s < 0.0, h_zf0, h_zf)
+    p = p_f0 * (1.0 - s / h) ** (-m)
+    return m * p / h / (1.0 - s / h)
+
+
+def combined_height(h_zf0, *, h_f0, d_qf, d_qz):
+    """Combined gas height of both chambers converted to the main chamber, Eq. (16) [m]."""
+    return h_zf0 + (d_qf / d_qz) ** 2 * h_f0
+
+
+def sub_chamber_pressure(s, p, *, p_f0):
+    """Pressure in the sub chamber: at rest on its stop (p_f0) for s < 0, equal to p for s >= 0 [Pa]."""
+    return np.where(np.asarray(s) < 0.0, p_f0, p)
+
+
+@dataclass(frozen=True)
+class ReferenceState:
+    """The s = 0 state of Eq. (11) and where it lies along the piston's travel.
+
+    Attributes
+    ----------
+    p_f0 : float
+        Pressure at the transition point [Pa].
+    v_zf0 : float
+        Main chamber gas volume at the transition point [m^3].
+    v_f0 : float
+        Sub chamber gas volume at the transition point (on its stop) [m^3].
+    transition_travel : float
+        Piston travel from full rebound at which s = 0, l_f of Eq. (10) [m].
+    """
+
+    p_f0: float
+    v_zf0: float
+    v_f0: float
+    transition_travel: float
+
+
+def reference_state(
+    precharge_main, precharge_sub, m, *, gas_volume_main, gas_volume_sub, piston_area, centre_travel
+):
+    """Reference state (p_f0, v_zf0) of Eq. (11) from the pre-charges, for index m.
+
+    The chambers are charged at full rebound (piston travel 0): main gas ``gas_volume_main``
+    at ``precharge_main``, sub gas ``gas_volume_sub`` at ``precharge_sub`` (higher). The gas
+    is isothermal at the centre of the excitation ``centre_travel`` and polytropic with
+    index m about it (see the module notes).
+
+    Parameters
+    ----------
+    precharge_main, precharge_sub : float
+        Pre-charge pressures, main below sub [Pa].
+    m : float
+        Polytropic index [-].
+    gas_volume_main, gas_volume_sub : float
+        Gas volumes at pre-charge [m^3].
+    piston_area : float
+        Area of the main piston, pi d_m^2 / 4 [m^2].
+    centre_travel : float
+        Piston travel from full rebound at the centre of the excitation [m].
+
+    Returns
+    -------
+    ReferenceState
+    """
+    p_m0, p_s0 = float(precharge_main), float(precharge_sub)
+    V_m0, V_s0, A = float(gas_volume_main), float(gas_volume_sub), float(piston_area)
+    # isothermal transition (main pressure reaches the sub pre-charge)
+    v_t_iso = V_m0 * p_m0 / p_s0
+    l_t_iso = (V_m0 - v_t_iso) / A
+    if centre_travel <= l_t_iso:
+        v_mc = V_m0 - A * centre_travel
+        p_c = p_m0 * V_m0 / v_mc
+        v_sc = V_s0
+    else:
+        p_c = p_s0 * (v_t_iso + V_s0) / (v_t_iso + V_s0 - A * (centre_travel - l_t_iso))
+        v_mc = V_m0 * p_m0 / p_c
+        v_sc = V_s0 * p_s0 / p_c
+    if p_c <= p_s0:
+        # main gas alone at the centre; the sub gas is still at its pre-charge
+        p_f0 = p_s0
+    else:
+        # both chambers at the centre; the floating piston lands when the sub gas is back at V_s0
+        p_f0 = p_c * (p_s0 / p_c) ** m
+    v_zf0 = v_mc * (p_c / p_f0) ** (1.0 / m)
+    transition = centre_travel + (v_mc + v_sc - v_zf0 - V_s0) / A
+    return ReferenceState(p_f0=p_f0, v_zf0=v_zf0, v_f0=V_s0, transition_travel=transition)
