@@ -16,11 +16,13 @@ reader never sees half a file. :class:`RunWriter` streams a run's CSV as samples
 
 from __future__ import annotations
 
+import csv
 import datetime as _dt
 import hashlib
 import json
 import os
 import tempfile
+import warnings
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -220,7 +222,7 @@ class Run:
 
     @property
     def program(self) -> str:
-        return self.meta.get("program") or infer_program(self.data.columns, self.path)
+        return self.meta.get("program") or infer_program(self.data.columns)
 
     @property
     def complete(self) -> bool:
@@ -231,16 +233,12 @@ class Run:
         return self.data[column].to_numpy(float) / CHANNELS[column].si_factor
 
 
-def infer_program(columns, path) -> str:
+def infer_program(columns) -> str:
+    """The program a run's columns belong to: valve columns make a valve run, anything else a motion run."""
     cols = set(columns)
-    if set(VALVE_COLUMNS) <= cols:
+    if cols & {"opening_mm", "dp_MPa", "flow_l_min"}:
         return "valve"
-    if set(MOTION_COLUMNS) <= cols:
-        return "damping"
-    raise RunFileError(
-        f"{path}: cannot tell the program from the columns; a damping or stiffness run needs "
-        f"{', '.join(MOTION_COLUMNS)}, a valve run {', '.join(VALVE_COLUMNS)}"
-    )
+    return "damping"
 
 
 def read_sidecar(csv_path: Path) -> dict:
@@ -265,16 +263,30 @@ def read_csv_table(path: Path) -> pd.DataFrame:
     if path.stat().st_size == 0:
         raise RunFileError(f"{path}: the file is empty (expected a header line and data rows)")
     try:
-        df = pd.read_csv(path, skipinitialspace=True)
+        with warnings.catch_warnings():
+            # a row longer than the header would silently become an index column: make it an error
+            warnings.simplefilter("error", pd.errors.ParserWarning)
+            df = pd.read_csv(path, skipinitialspace=True, index_col=False)
     except pd.errors.EmptyDataError:
         raise RunFileError(f"{path}: the file is empty (expected a header line and data rows)") from None
-    except pd.errors.ParserError as exc:
-        raise RunFileError(f"{path}: malformed CSV ({str(exc).strip()})") from None
+    except (pd.errors.ParserError, pd.errors.ParserWarning) as exc:
+        raise RunFileError(f"{path}: malformed CSV ({_first_ragged_line(path) or str(exc).strip()})") from None
     except UnicodeDecodeError as exc:
         raise RunFileError(f"{path}: not a text CSV file ({exc.reason} at byte {exc.start})") from None
     if df.empty:
         raise RunFileError(f"{path}: no data rows after the header line")
     return df
+
+
+def _first_ragged_line(path: Path) -> str | None:
+    """'line N has K fields, the header M' for the first row whose length differs from the header's."""
+    with open(path, newline="", encoding="utf-8", errors="replace") as fh:
+        rows = csv.reader(fh)
+        header = next(rows, [])
+        for number, row in enumerate(rows, start=2):
+            if row and len(row) != len(header):
+                return f"line {number} has {len(row)} fields, the header {len(header)}"
+    return None
 
 
 def check_numeric(df: pd.DataFrame, columns, path: Path) -> pd.DataFrame:
@@ -328,7 +340,7 @@ def read_run(csv_path: str | Path) -> Run:
     path = Path(csv_path)
     meta = read_sidecar(path)
     df = read_csv_table(path)
-    program = meta.get("program") or infer_program(df.columns, path)
+    program = meta.get("program") or infer_program(df.columns)
     if program not in REQUIRED_COLUMNS:
         raise RunFileError(f"{path}: program {program!r} is not one of {', '.join(REQUIRED_COLUMNS)}")
     known = [c for c in df.columns if c in CHANNELS]
