@@ -341,6 +341,30 @@ def calibrate(base: Path = BASE_UNIT, *, starts=12, seed=1, min_shares=None, max
     return result, text
 
 
+def differences(expected_text: str, actual_text: str, *, rtol=1e-6) -> list[str]:
+    """Where two unit files differ: every value compared with a relative tolerance (optimiser round-off)."""
+    out = []
+
+    def walk(a, b, key):
+        if isinstance(a, dict) and isinstance(b, dict):
+            for k in sorted(set(a) | set(b)):
+                if k not in a or k not in b:
+                    out.append(f"{key}{k}: present in one file only")
+                else:
+                    walk(a[k], b[k], f"{key}{k}.")
+        elif isinstance(a, list) and isinstance(b, list) and len(a) == len(b):
+            for i, (x, y) in enumerate(zip(a, b)):
+                walk(x, y, f"{key}[{i}].")
+        elif isinstance(a, (int, float)) and isinstance(b, (int, float)) and not isinstance(a, bool):
+            if not np.isclose(a, b, rtol=rtol, atol=0.0):
+                out.append(f"{key.rstrip('.')}: {a!r} != {b!r}")
+        elif a != b:
+            out.append(f"{key.rstrip('.')}: {a!r} != {b!r}")
+
+    walk(tomllib.loads(expected_text), tomllib.loads(actual_text), "")
+    return out
+
+
 def _provisional_unit(base_text, temperatures, currents, max_current):
     openings_table, c_v_table = valve_table()
     map_currents, map_openings = extend_map(currents, np.linspace(3e-3, 1e-3, len(currents)), max_current)

@@ -181,7 +181,7 @@ def _register_calibrate(sub) -> None:
 
 
 def cmd_calibrate(args) -> int:
-    from rig.calibrate import calibrate
+    from rig.calibrate import calibrate, differences
 
     result, text = calibrate(args.base, starts=args.starts, progress=lambda m: print(m, file=sys.stderr))
     temps, currents, _ = paper.table9_grid()
@@ -192,11 +192,14 @@ def cmd_calibrate(args) -> int:
         print(f"{T:>6.0f}  " + "".join(f"{d:>+8.2f}" for d in row))
     print(f"largest |deviation|: {np.max(np.abs(dev)):.3f} %")
     if args.check:
-        current = args.out.read_text(encoding="utf-8") if args.out.exists() else ""
-        if current != text:
-            print(f"{args.out} differs from the calibration's output; run `isu rig calibrate` to rewrite it")
+        if not args.out.exists():
+            raise IsuError(f"{args.out}: no such unit file to check")
+        diff = differences(args.out.read_text(encoding="utf-8"), text)
+        if diff:
+            print(f"{args.out} differs from the calibration's output (run `isu rig calibrate` to rewrite it):")
+            print("\n".join(f"  {d}" for d in diff[:20]))
             return 1
-        print(f"{args.out} is the calibration's output")
+        print(f"{args.out} is the calibration's output (every value within 1e-6 relative)")
         return 0
     write_text(args.out, text)
     print(f"written {args.out}")
