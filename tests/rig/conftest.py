@@ -1,0 +1,30 @@
+import pytest
+
+from isu.cli import main
+
+
+@pytest.fixture(scope="session")
+def cli():
+    """Run ``isu`` in-process; returns its exit code."""
+    return lambda *argv: main([str(a) for a in argv])
+
+
+@pytest.fixture(scope="session")
+def damping_dir(tmp_path_factory, cli):
+    out = tmp_path_factory.mktemp("damping")
+    assert cli("rig", "simulate", "--program", "damping", "--out", out) == 0
+    return out
+
+
+@pytest.fixture(scope="session")
+def stiffness_dir(tmp_path_factory, cli):
+    out = tmp_path_factory.mktemp("stiffness")
+    assert cli("rig", "simulate", "--program", "stiffness", "--out", out) == 0
+    return out
+
+
+@pytest.fixture(scope="session")
+def valve_dir(tmp_path_factory, cli):
+    out = tmp_path_factory.mktemp("valve")
+    assert cli("rig", "simulate", "--program", "valve", "--out", out) == 0
+    return out

@@ -1,0 +1,59 @@
+"""``isu rig``: bad flags exit 2 with one line, campaigns resume without losing runs."""
+
+import json
+import subprocess
+import sys
+
+import pytest
+
+
+def run_isu(*args):
+    return subprocess.run([sys.executable, "-m", "isu", *map(str, args)], capture_output=True, text=True, timeout=120)
+
+
+@pytest.mark.parametrize(
+    "args, message",
+    [
+        (["rig", "simulate", "--program", "shock", "--out", "x"], "invalid choice: 'shock'"),
+        (["rig", "simulate", "--program", "damping"], "the following arguments are required: --out"),
+        (["rig", "simulate", "--program", "damping", "--out", "x", "--currents", "1,abc"], "'abc' is not a number"),
+        (["rig", "simulate", "--program", "damping", "--out", "x", "--rate-hz", "-5"], "must be a positive number"),
+        (["rig", "simulate", "--program", "damping", "--out", "x", "--currents", "2.0"], "current 2 A is outside 0 to 1.5 A"),
+        (["rig", "simulate", "--program", "damping", "--out", "x", "--temperatures", "300"],
+         "temperature 300 C is outside the unit's range 20 to 150 C"),
+        (["rig", "simulate", "--program", "damping", "--out", "x", "--amplitude-mm", "150"], "amplitude 150 mm is outside 0 to 100 mm"),
+        (["rig", "simulate", "--program", "stiffness", "--out", "x", "--precharges", "12"], "precharge_main 12 MPa is outside"),
+        (["rig", "simulate", "--program", "damping", "--out", "x", "--unit", "nope.toml"], "cannot read the unit file"),
+        (["rig", "readoff", "nowhere"], "nowhere: no such file or folder"),
+    ],
+)
+def test_bad_input_is_one_line_and_exit_2(tmp_path, args, message):
+    result = subprocess.run([sys.executable, "-m", "isu", *args], capture_output=True, text=True, cwd=tmp_path, timeout=60)
+    assert result.returncode == 2
+    assert message in result.stderr
+    assert "Traceback" not in result.stderr
+    assert not (tmp_path / "x").exists()  # refused before anything was written
+
+
+def test_simulate_resumes_and_keeps_complete_runs(tmp_path, cli):
+    out = tmp_path / "camp"
+    args = ["rig", "simulate", "--program", "damping", "--out", out, "--temperatures", "80", "--currents", "0,1.2", "--cycles", "3"]
+    assert cli(*args) == 0
+    first = (out / "damping_T080C_I0.00A_F0.955Hz.csv").stat().st_mtime_ns
+    # a run cut short earlier is redone; the complete one is kept untouched
+    meta_path = out / "damping_T080C_I1.20A_F0.955Hz.json"
+    meta = json.loads(meta_path.read_text())
+    meta["complete"] = False
+    meta_path.write_text(json.dumps(meta))
+    assert cli(*args) == 0
+    assert (out / "damping_T080C_I0.00A_F0.955Hz.csv").stat().st_mtime_ns == first
+    assert json.loads(meta_path.read_text())["complete"] is True
+    camp = json.loads((out / "campaign.json").read_text())
+    assert sorted(r["stem"] for r in camp["runs"]) == ["damping_T080C_I0.00A_F0.955Hz", "damping_T080C_I1.20A_F0.955Hz"]
+
+
+def test_readoff_prints_table9_comparison(damping_dir):
+    result = run_isu("rig", "readoff", damping_dir)
+    assert result.returncode == 0, result.stderr
+    assert "largest deviation from Table 9" in result.stdout
+    assert result.stdout.count("True") == 24
