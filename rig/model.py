@@ -155,20 +155,23 @@ class Isu:
         return valve_coefficient(self.unit, valve_opening(self.unit, current))
 
     def damper_pressure(self, f, wheel_speed, temperature, current):
-        """Pressure difference across the vanes, Eq. (43) [Pa]."""
+        """Pressure difference across the vanes at wheel travel f and speed, Eq. (43) [Pa]."""
+        return self.vane_pressure(self.damper_lever(f) * np.asarray(wheel_speed, dtype=float), temperature, current)
+
+    def vane_pressure(self, arm_speed, temperature, current):
+        """Pressure difference across the vanes at an arm-end speed ds/dt, Eq. (43) [Pa]."""
         c_w, K_w, c_h = damper_coefficients(self.unit, temperature)
         return vane_damper.pressure_drop(
-            self.damper_lever(f) * np.asarray(wheel_speed, dtype=float),
-            area=self.damper_area,
-            c_w=c_w,
-            K_w=K_w,
-            c_h=c_h,
-            c_v=self.valve_coefficient(current),
+            arm_speed, area=self.damper_area, c_w=c_w, K_w=K_w, c_h=c_h, c_v=self.valve_coefficient(current)
         )
 
-    def damper_wheel_force(self, f, dp):
-        """Damper force at the wheel from its pressure difference: A_e dp r_b / (r1 cos(alpha)) [N]."""
-        return vane_damper.damper_force(dp, area=self.damper_area) * self.damper_lever(f)
+    def damper_wheel_force(self, f, dp, *, lever=None):
+        """Damper force at the wheel from its pressure difference: A_e dp r_b / (r1 cos(alpha)) [N].
+
+        ``lever`` is :meth:`damper_lever` at f, when already known.
+        """
+        lever = self.damper_lever(f) if lever is None else lever
+        return vane_damper.damper_force(dp, area=self.damper_area) * lever
 
     # --- friction and stops -----------------------------------------------------------
     def friction(self, wheel_speed):

@@ -29,6 +29,7 @@ from __future__ import annotations
 
 import zlib
 from dataclasses import asdict, dataclass, field
+from functools import lru_cache
 
 import numpy as np
 
@@ -289,43 +290,57 @@ def simulate(isu: Isu, spec: RunSpec, *, rate_hz=1000.0, noise=1.0, seed=0, ther
                    seed=int(seed), thermal=thermal_model)
 
 
-def damping_signals(isu: Isu, f, v, temperature, current, dt, *, thermal_model="controlled", set_point=None):
+def damping_signals(isu: Isu, f, v, temperature, current, dt, *, thermal_model="controlled", lever=None):
     """Damper pressure, damper wheel force and oil temperature along a motion history.
 
     With ``thermal_model="controlled"`` the oil temperature follows the dissipated power
     (:func:`rig.physics.thermal.oil_temperature`); the coupling (the coefficients depend on
-    the temperature the power sets) is solved by two fixed-point passes, enough for the
-    fraction of a kelvin the bench's control lets the oil drift.
+    the temperature the power sets) is solved by fixed-point passes, the first at the set
+    point; two more are enough for the fraction of a kelvin the bench's control lets the
+    oil drift. ``lever`` is :meth:`Isu.damper_lever` at f, when already known.
     """
     th = isu.unit.thermal
-    set_point = temperature if set_point is None else set_point
-    T = np.full_like(f, float(set_point))
+    lever = isu.damper_lever(f) if lever is None else lever
+    arm_speed = lever * v
+    T = float(temperature)
     passes = 3 if thermal_model == "controlled" else 1
     for k in range(passes):
-        dp = isu.damper_pressure(f, v, T, current)
-        force = isu.damper_wheel_force(f, dp)
+        dp = isu.vane_pressure(arm_speed, T, current)
+        force = isu.damper_wheel_force(f, dp, lever=lever)
         if k < passes - 1:
             power = (force + isu.friction(v)) * v
             T = thermal.oil_temperature(
-                power, dt=dt, set_point=set_point, heat_capacity=th.heat_capacity, conductance=th.conductance
+                power, dt=dt, set_point=temperature, heat_capacity=th.heat_capacity, conductance=th.conductance
             )
-    return dp, force, T
+    return dp, force, np.broadcast_to(T, np.shape(f)).astype(float)
+
+
+@lru_cache(maxsize=16)
+def _motion(isu: Isu, amplitude_mm, frequency_Hz, cycles, rate_hz, precharge_main_MPa, precharge_sub_MPa):
+    """Everything of a sinusoidal run that does not depend on temperature or current (shared by a campaign's runs)."""
+    spec = RunSpec("damping", 0.0, amplitude_mm=amplitude_mm, frequency_Hz=frequency_Hz, cycles=cycles)
+    t = sample_times(spec, rate_hz)
+    f, v = wheel_motion(spec, t)
+    spring = isu.spring(f, precharge_main=precharge_main_MPa * 1e6, precharge_sub=precharge_sub_MPa * 1e6,
+                        m=isu.polytropic_index(frequency_Hz), centre=0.0)
+    passive = spring.wheel_force + isu.friction(v) + isu.stops(f, v)
+    out = (t, f, v, passive, spring.p_main, spring.p_sub, isu.damper_lever(f))
+    for a in out:
+        a.setflags(write=False)
+    return out
 
 
 def _motion_signals(isu: Isu, spec: RunSpec, t, rate_hz, thermal_model):
-    f, v = wheel_motion(spec, t)
-    centre = 0.0
-    m = isu.polytropic_index(spec.frequency_Hz)
-    spring = isu.spring(
-        f, precharge_main=spec.precharge_main_MPa * 1e6, precharge_sub=spec.precharge_sub_MPa * 1e6, m=m, centre=centre
+    t, f, v, passive, p_main, p_sub, lever = _motion(
+        isu, spec.amplitude_mm, spec.frequency_Hz, spec.cycles, rate_hz, spec.precharge_main_MPa, spec.precharge_sub_MPa
     )
-    force = spring.wheel_force + isu.friction(v) + isu.stops(f, v)
     if spec.program == "damping":
         _, damper, T = damping_signals(
-            isu, f, v, spec.temperature_C, spec.current_A, 1.0 / rate_hz, thermal_model=thermal_model
+            isu, f, v, spec.temperature_C, spec.current_A, 1.0 / rate_hz, thermal_model=thermal_model, lever=lever
         )
-        force = force + damper
+        force = passive + damper
     else:
+        force = passive
         T = np.full_like(t, spec.temperature_C)
     return {
         "time_s": t,
@@ -334,8 +349,8 @@ def _motion_signals(isu: Isu, spec: RunSpec, t, rate_hz, thermal_model):
         "temperature_C": T,
         "current_A": np.full_like(t, spec.current_A),
         "velocity_mm_s": v,
-        "p_main_MPa": spring.p_main,
-        "p_sub_MPa": spring.p_sub,
+        "p_main_MPa": p_main,
+        "p_sub_MPa": p_sub,
     }
 
 

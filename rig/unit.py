@@ -477,4 +477,4 @@ def damper_coefficients(unit: Unit, temperature):
     """c_w [m^3/(s Pa)], K_w [m^2] and c_h [m^3/(s Pa^0.5)] at any oil temperature [C], from the law."""
     m = unit.model
     kw = dict(nu40=m.oil.nu40, nu100=m.oil.nu100, reference_temperature=m.damper.law_reference_temperature)
-    return tuple(oil.coefficient_at(temperature, unit.laws[name], **kw) for name in ("c_w", "K_w", "c_h"))
+    return oil.coefficients_at(temperature, [unit.laws[name] for name in ("c_w", "K_w", "c_h")], **kw)

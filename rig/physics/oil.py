@@ -76,8 +76,13 @@ def coefficient_at(temperature, law, *, nu40, nu100, reference_temperature):
     numpy.ndarray
         The coefficient, in the unit of the table the law was fitted to.
     """
+    return coefficients_at(temperature, [law], nu40=nu40, nu100=nu100, reference_temperature=reference_temperature)[0]
+
+
+def coefficients_at(temperature, laws, *, nu40, nu100, reference_temperature):
+    """Several coefficients' laws at once (the viscosity is evaluated once); returns a tuple."""
     L = log_fluidity(temperature, nu40=nu40, nu100=nu100, reference_temperature=reference_temperature)
-    return np.exp(np.polynomial.polynomial.polyval(L, np.asarray(law, dtype=float)))
+    return tuple(np.exp(np.polynomial.polynomial.polyval(L, np.asarray(law, dtype=float))) for law in laws)
 
 
 def fit_coefficient_law(temperatures, values, *, nu40, nu100, reference_temperature, degree=2):

@@ -1,0 +1,127 @@
+"""Offline damping campaign: real-time factor of the twin, with peers run in the same process.
+
+The paper's damping test (4 temperatures x 6 currents = 24 runs, 10 cycles at 0.955 Hz,
+sampled at 1 kHz: 251 s of bench time):
+
+- twin only: the 24 runs simulated (vectorised), nothing written;
+- campaign: what ``isu rig simulate --program damping`` does (simulate, write CSV + sidecar
+  per run with pyarrow in writer threads, campaign.json);
+- peer, pandas writer: the same campaign with the CSVs written by ``DataFrame.to_csv``;
+- peer, per-sample loop: the same physics stepped one sample at a time in Python (one run,
+  extrapolated), the way a naive time-stepping twin would run.
+
+Goal (issue 2): at least 1000x real time. Run: ``python benchmarks/bench_offline.py``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import tempfile
+import time
+import tracemalloc
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from rig.campaign import run_campaign
+from rig.model import Isu
+from rig.programs import _motion, damping_plan, sample_times, simulate, wheel_motion
+from rig.physics import thermal
+from rig.unit import load_unit
+
+
+def best_of(fn, repeat):
+    times = []
+    for _ in range(repeat):
+        start = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - start)
+    return min(times)
+
+
+def per_sample_loop(isu, spec, rate_hz, n):
+    """The damping run's first n samples stepped one at a time (the same model calls, scalar)."""
+    t = sample_times(spec, rate_hz)[:n]
+    f_all, v_all = wheel_motion(spec, t)
+    th = isu.unit.thermal
+    T = spec.temperature_C
+    decay = np.exp(-th.conductance / rate_hz / th.heat_capacity)
+    out = np.empty(n)
+    m = isu.polytropic_index(spec.frequency_Hz)
+    for k in range(n):
+        f, v = float(f_all[k]), float(v_all[k])
+        spring = isu.spring(f, precharge_main=spec.precharge_main_MPa * 1e6, precharge_sub=spec.precharge_sub_MPa * 1e6, m=m)
+        dp = isu.damper_pressure(f, v, T, spec.current_A)
+        damper = isu.damper_wheel_force(f, dp)
+        out[k] = spring.wheel_force + damper + isu.friction(v) + isu.stops(f, v)
+        power = (damper + isu.friction(v)) * v
+        T = spec.temperature_C + decay * (T - spec.temperature_C) + (1 - decay) / th.conductance * power
+    return out
+
+
+def pandas_campaign(isu, plan, directory):
+    for spec in plan:
+        run = simulate(isu, spec)
+        pd.DataFrame(run.columns).to_csv(Path(directory) / f"{spec.stem}.csv", index=False)
+
+
+def main(argv=None):
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--repeat", type=int, default=3)
+    parser.add_argument("--loop-samples", type=int, default=2000, help="samples of the per-sample peer")
+    args = parser.parse_args(argv)
+
+    isu = Isu(load_unit())
+    plan = damping_plan()
+    bench_seconds = sum(len(sample_times(s, 1000.0)) for s in plan) / 1000.0
+    samples = bench_seconds * 1000
+
+    def twin_only():
+        _motion.cache_clear()
+        for spec in plan:
+            simulate(isu, spec)
+
+    with tempfile.TemporaryDirectory() as tmp:
+        counter = iter(range(10**6))
+
+        def campaign():
+            run_campaign(isu, plan, Path(tmp) / f"c{next(counter)}")
+
+        def pandas_peer():
+            d = Path(tmp) / f"p{next(counter)}"
+            d.mkdir()
+            pandas_campaign(isu, plan, d)
+
+        t_twin = best_of(twin_only, args.repeat)
+        t_camp = best_of(campaign, args.repeat)
+        t_pandas = best_of(pandas_peer, 1)
+        tracemalloc.start()
+        campaign()
+        _, peak = tracemalloc.get_traced_memory()
+        tracemalloc.stop()
+        csv_bytes = sum(p.stat().st_size for p in (Path(tmp) / "c0").glob("*.csv"))
+
+    n = args.loop_samples
+    start = time.perf_counter()
+    per_sample_loop(isu, plan[-1], 1000.0, n)
+    t_loop_per_sample = (time.perf_counter() - start) / n
+    t_loop = t_loop_per_sample * samples
+
+    print(f"damping campaign: {len(plan)} runs, {bench_seconds:.1f} s of bench time, {samples:,.0f} samples, "
+          f"{csv_bytes / 1e6:.1f} MB of CSV")
+    print(f"{'path':<42}{'wall s':>10}{'x real time':>14}{'time/campaign':>15}")
+    rows = [
+        ("twin only (vectorised, nothing written)", t_twin),
+        ("campaign: isu rig simulate (pyarrow)", t_camp),
+        ("peer: campaign with pandas to_csv", t_pandas),
+        (f"peer: per-sample Python loop (from {n})", t_loop),
+    ]
+    for name, t in rows:
+        print(f"{name:<42}{t:>10.3f}{bench_seconds / t:>14.0f}{t / t_camp:>14.2f}x")
+    print(f"peak traced memory of the campaign: {peak / 1e6:.1f} MB")
+    print(f"goal >= 1000x real time for the campaign: {'met' if bench_seconds / t_camp >= 1000 else 'NOT met'}")
+
+
+if __name__ == "__main__":
+    main()
