@@ -24,7 +24,7 @@ import numpy as np
 from pydantic import BaseModel, BeforeValidator, ConfigDict, ValidationError, model_validator
 
 from rig.errors import UnitFileError
-from rig.physics import oil, valve, vane_damper
+from rig.physics import kinematics, oil, valve, vane_damper
 from rig.quantities import UNITS, from_si, to_si
 
 SCHEMA_VERSION = 1
@@ -294,7 +294,9 @@ class Unit:
     laws: dict = field(repr=False)
 
     def __getattr__(self, name):
-        # sections read as attributes: unit.kinematics.r1
+        # sections read as attributes: unit.kinematics.r1 (never for dunders, so copy and pickle work)
+        if name.startswith("__") or name == "model":
+            raise AttributeError(name)
         return getattr(self.model, name)
 
     @property
@@ -386,8 +388,6 @@ def _cross_checks(path: Path, m: UnitModel) -> None:
     if min(v.current_map.opening) < lo or max(v.current_map.opening) > hi:
         fail("valve.current_map.opening", f"must lie inside the valve table's openings {lo * 1e3:g} to {hi * 1e3:g} mm")
     k = m.kinematics
-    from rig.physics import kinematics  # local: only needed for this check
-
     f = np.linspace(-k.static_stroke, k.dynamic_stroke, 201)
     geometry = dict(l_E=k.l_E, theta_EO=k.theta_EO, l_OA=k.l_OA, theta_A=k.theta_A, l_AD=k.l_AD)
     with np.errstate(all="ignore"):
