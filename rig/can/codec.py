@@ -1,0 +1,261 @@
+"""The protocol: isu_bench.dbc, and every encoding and decoding of its frames (through cantools).
+
+The DBC is the single description of the bench's CAN traffic. This module reads from it
+the message IDs, the state, action and fault names (its value tables), the sample frames'
+layout per program and their E2E data IDs, and does all encoding and decoding with
+cantools. Other modules of :mod:`rig.can` never pack a bit themselves.
+
+Sample signals are named after the run files' columns (``force_kN``) and scaled to the
+resolution of :data:`rig.sensors.CHANNELS` (factor ``10**-decimals``), so a decoded value
+rounded to ``decimals`` places is the number the offline twin writes. Command signals are
+named after :class:`rig.programs.RunSpec`'s fields.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from functools import lru_cache
+from pathlib import Path
+
+import cantools
+import numpy as np
+from cantools.database.errors import DecodeError, EncodeError
+
+from rig.can import e2e
+from rig.can.errors import ProtocolError
+from rig.programs import RunSpec
+from rig.sensors import CHANNELS, MOTION_COLUMNS, MOTION_OPTIONAL, VALVE_COLUMNS, VALVE_OPTIONAL
+
+DBC_PATH = Path(__file__).with_name("isu_bench.dbc")
+PROTOCOL_VERSION = 1
+SAMPLE_FRAMES = {"damping": ("MotionA", "MotionB"), "stiffness": ("MotionA", "MotionB"), "valve": ("ValveA", "ValveB")}
+CSV_COLUMNS = {  # the offline twin's column order, so the two CSVs line up column for column
+    "damping": MOTION_COLUMNS + MOTION_OPTIONAL,
+    "stiffness": MOTION_COLUMNS + MOTION_OPTIONAL,
+    "valve": VALVE_OPTIONAL + VALVE_COLUMNS,
+}
+E2E_SIGNALS = ("E2E_Crc", "E2E_Counter")
+SETUP_A = ("program", "cycles", "temperature_C", "current_A", "amplitude_mm", "frequency_Hz")
+SETUP_B = ("precharge_main_MPa", "precharge_sub_MPa", "hold_s")
+MAX_VALVE_LEVELS = 15
+
+
+@lru_cache(maxsize=None)
+def load_database(path: str = str(DBC_PATH)) -> cantools.database.can.Database:
+    """The bench's DBC, loaded in strict mode (overlapping signals are an error)."""
+    return cantools.database.load_file(path, strict=True)
+
+
+def decimals_of(signal) -> int:
+    """Decimal places of a signal's resolution (its factor is a power of ten)."""
+    return max(0, round(-math.log10(signal.scale)))
+
+
+@dataclass(frozen=True)
+class SampleFrame:
+    """One E2E-protected sample message: its cantools message, data ID and sensor signals."""
+
+    message: object
+    data_id: int
+    signals: tuple  # sensor signals (column names), DBC order
+
+    @property
+    def frame_id(self) -> int:
+        return self.message.frame_id
+
+    @property
+    def length(self) -> int:
+        return self.message.length
+
+
+class Codec:
+    """Encode and decode the bench's frames (see the module notes)."""
+
+    def __init__(self, path: Path | str = DBC_PATH):
+        self.db = load_database(str(path))
+        m = self.db.get_message_by_name
+        self.fault, self.command, self.heartbeat = m("RigFault"), m("HostCommand"), m("HostHeartbeat")
+        self.setup_a, self.setup_b = m("HostSetupA"), m("HostSetupB")
+        self.valve_opening, self.valve_dp = m("HostValveOpening"), m("HostValveDp")
+        self.status, self.info, self.unit_info = m("RigStatus"), m("RigInfo"), m("RigUnit")
+        self.states = _choices(self.status, "RigState")
+        self.programs = _choices(self.setup_a, "program")
+        self.actions = _choices(self.command, "Action")
+        self.pacings = _choices(self.command, "Pacing")
+        self.faults = _choices(self.fault, "FaultCode")
+        self.thermal_models = {k.lower(): v for k, v in _choices(self.info, "ThermalModel").items()}
+        self.sample_frames = {}
+        for program, names in SAMPLE_FRAMES.items():
+            frames = tuple(self._sample_frame(m(name)) for name in names)
+            columns = {s for f in frames for s in f.signals}
+            if columns != set(CSV_COLUMNS[program]) - {"time_s"}:
+                raise ProtocolError(f"{DBC_PATH.name}: the {program} sample frames carry {sorted(columns)}, "
+                                    f"the run files need {sorted(set(CSV_COLUMNS[program]) - {'time_s'})}")
+            self.sample_frames[program] = frames
+        self.by_id = {f.frame_id: f for frames in self.sample_frames.values() for f in frames}
+        self.host_ids = {x.frame_id for x in (self.command, self.heartbeat, self.setup_a, self.setup_b,
+                                               self.valve_opening, self.valve_dp)}
+
+    def _sample_frame(self, message) -> SampleFrame:
+        attribute = message.dbc.attributes.get("E2EDataId") if message.dbc else None
+        if attribute is None:
+            raise ProtocolError(f"{DBC_PATH.name}: sample message {message.name} has no E2EDataId attribute")
+        signals = tuple(s.name for s in message.signals if s.name not in E2E_SIGNALS)
+        for name in signals:
+            if name not in CHANNELS:
+                raise ProtocolError(f"{DBC_PATH.name}: {message.name}.{name} is not a run-file column")
+        return SampleFrame(message=message, data_id=int(attribute.value), signals=signals)
+
+    # --- sample frames --------------------------------------------------------------------
+    def signal_ranges(self, program: str) -> dict[str, tuple[float, float]]:
+        """Physical [min, max] each sample signal of a program can carry."""
+        out = {}
+        for frame in self.sample_frames[program]:
+            for name in frame.signals:
+                s = frame.message.get_signal_by_name(name)
+                out[name] = (float(s.minimum), float(s.maximum))
+        return out
+
+    def encode_samples(self, program: str, columns: dict, start: int) -> list[np.ndarray]:
+        """Encode a block of samples into their frames, E2E-protected.
+
+        Parameters
+        ----------
+        program : str
+            The run's program (picks the sample messages).
+        columns : dict
+            Column name -> values in the column's unit; values must lie inside the
+            signals' DBC ranges (checked once by the caller, so cantools runs non-strict here).
+        start : int
+            Sample index of the block's first sample (sets the E2E counters).
+
+        Returns
+        -------
+        list of numpy.ndarray
+            One uint8 array of shape (n, dlc) per sample message, in DBC order.
+        """
+        n = len(columns[self.sample_frames[program][0].signals[0]])
+        counters = [(start + k) % e2e.COUNTER_MODULUS for k in range(n)]
+        out = []
+        for frame in self.sample_frames[program]:
+            encode = frame.message.encode
+            values = {"E2E_Crc": 0}
+            names = frame.signals
+            buf = bytearray()
+            for counter, *row in zip(counters, *(columns[c].tolist() for c in names)):
+                values["E2E_Counter"] = counter
+                values.update(zip(names, row))
+                buf += encode(values, scaling=True, padding=False, strict=False)
+            block = np.frombuffer(bytes(buf), dtype=np.uint8).reshape(n, frame.length).copy()
+            e2e.protect(block, frame.data_id)
+            out.append(block)
+        return out
+
+    def decode_samples(self, frame: SampleFrame, block: np.ndarray) -> tuple[list, dict]:
+        """Decode a block of one sample message's frames (already CRC-checked).
+
+        Returns the E2E counters and, per signal, the physical values rounded to the
+        channel's resolution (raw * factor in floating point is not exactly the decimal).
+        """
+        decode = frame.message.decode
+        raw = block.tobytes()
+        size = frame.length
+        rows = [decode(raw[k:k + size], decode_choices=False) for k in range(0, len(raw), size)]
+        counters = [int(r["E2E_Counter"]) for r in rows]
+        values = {name: np.round(np.array([r[name] for r in rows], dtype=float), CHANNELS[name].decimals)
+                  for name in frame.signals}
+        return counters, values
+
+    # --- commands -------------------------------------------------------------------------
+    def encode_setup(self, spec: RunSpec) -> list[tuple[int, bytes]]:
+        """The setup frames that command a run, in the order they are sent.
+
+        Raises :class:`ProtocolError` naming the condition when it is outside what the DBC
+        can carry or not a multiple of the signal's resolution.
+        """
+        if spec.program.upper() not in self.programs or spec.program.upper() == "NONE":
+            valid = ", ".join(p.lower() for p in self.programs if p != "NONE")
+            raise ProtocolError(f"program {spec.program!r} cannot be commanded over CAN; valid: {valid}")
+        if len(spec.openings_mm) > MAX_VALVE_LEVELS or len(spec.dp_MPa) > MAX_VALVE_LEVELS:
+            raise ProtocolError(f"a valve run can command at most {MAX_VALVE_LEVELS} openings and {MAX_VALVE_LEVELS} "
+                                f"pressure differences over CAN; got {len(spec.openings_mm)} and {len(spec.dp_MPa)}")
+        a = {name: getattr(spec, name) for name in SETUP_A}
+        a["program"] = self.programs[spec.program.upper()]
+        b = {name: getattr(spec, name) for name in SETUP_B}
+        b.update(OpeningCount=len(spec.openings_mm), DpCount=len(spec.dp_MPa))
+        frames = [(self.setup_a.frame_id, _encode_exact(self.setup_a, a)),
+                  (self.setup_b.frame_id, _encode_exact(self.setup_b, b))]
+        frames += [(self.valve_opening.frame_id, _encode_exact(self.valve_opening, {"Index": i, "opening_mm": o}))
+                   for i, o in enumerate(spec.openings_mm)]
+        frames += [(self.valve_dp.frame_id, _encode_exact(self.valve_dp, {"Index": i, "dp_MPa": p}))
+                   for i, p in enumerate(spec.dp_MPa)]
+        return frames
+
+    def decode_setup(self, a: bytes, b: bytes, openings: list, dps: list) -> RunSpec:
+        """The run a complete set of setup frames commands (the rig's side of :meth:`encode_setup`)."""
+        da, db_ = _decode_exact(self.setup_a, a), _decode_exact(self.setup_b, b)
+        names = {v: k for k, v in self.programs.items()}
+        program = names.get(int(da.pop("program")), "NONE").lower()
+        opening = [_decode_exact(self.valve_opening, f)["opening_mm"] for f in openings]
+        dp = [_decode_exact(self.valve_dp, f)["dp_MPa"] for f in dps]
+        return RunSpec(program=program, cycles=int(da.pop("cycles")), **da,
+                       **{k: db_[k] for k in SETUP_B}, openings_mm=tuple(opening), dp_MPa=tuple(dp))
+
+    def setup_counts(self, b: bytes) -> tuple[int, int]:
+        d = _decode_exact(self.setup_b, b)
+        return int(d["OpeningCount"]), int(d["DpCount"])
+
+    def frame_index(self, message, data: bytes) -> int:
+        """The Index signal of a valve level frame."""
+        return int(_decode_exact(message, data)["Index"])
+
+    def encode(self, message, **values) -> bytes:
+        """Encode a control frame (status, fault, info, command, heartbeat); names may be value-table names."""
+        try:
+            return message.encode(values, strict=message is not self.fault)
+        except (EncodeError, KeyError, ValueError) as exc:
+            raise ProtocolError(f"{message.name}: {exc}") from None
+
+    def decode(self, message, data: bytes) -> dict:
+        """Decode a control frame to numbers (value-table codes, not names)."""
+        return _decode_exact(message, data)
+
+
+def setup_crc(frames) -> int:
+    """The SetupCrc of a sequence of setup frames' data bytes, in the order they were sent."""
+    return e2e.crc8(b"".join(bytes(f) for f in frames))
+
+
+def _choices(message, signal: str) -> dict[str, int]:
+    return {str(name): int(value) for value, name in message.get_signal_by_name(signal).choices.items()}
+
+
+def _encode_exact(message, values: dict) -> bytes:
+    try:
+        data = message.encode(values, strict=True)
+    except EncodeError as exc:
+        raise ProtocolError(f"{message.name}: {exc}") from None
+    back = message.decode(data, decode_choices=False)
+    for name, value in values.items():
+        signal = message.get_signal_by_name(name)
+        if round(back[name], decimals_of(signal)) != value:
+            unit = f" {signal.unit}" if signal.unit else ""
+            raise ProtocolError(f"{name} = {value:g}{unit} cannot be commanded over CAN: {message.name}.{name} "
+                                f"has a resolution of {signal.scale:g}{unit}")
+    return data
+
+
+def _decode_exact(message, data: bytes) -> dict:
+    """Decode with every value rounded to its signal's resolution; a wrong length is a ProtocolError."""
+    if len(data) != message.length:
+        raise ProtocolError(f"{message.name} (0x{message.frame_id:03X}) has {len(data)} data bytes; the DBC says {message.length}")
+    try:
+        raw = message.decode(bytes(data), decode_choices=False)
+    except DecodeError as exc:
+        raise ProtocolError(f"{message.name} (0x{message.frame_id:03X}): {exc}") from None
+    out = {}
+    for name, value in raw.items():
+        signal = message.get_signal_by_name(name)
+        out[name] = value if signal.is_float else round(value, decimals_of(signal)) if signal.scale != 1 else int(value)
+    return out
