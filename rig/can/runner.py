@@ -1,0 +1,81 @@
+"""Run a rig node on a python-can bus: virtual (in-process), socketcand, socketcan or any other.
+
+The driver owns the I/O and the clock; the node (:class:`rig.can.node.RigNode`) only says
+what to send when. One loop reads every pending frame, then sends what the node has due
+and sleeps in ``bus.recv`` until the node's next deadline, so a command wakes it at once.
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+
+import can
+
+from rig.can.errors import TransportError
+from rig.can.node import RigNode
+
+MAX_SLEEP_S = 0.05
+
+
+class NodeRunner:
+    """Drive ``node`` on ``bus`` until :meth:`stop` (in a thread with :meth:`start`, or :meth:`run`).
+
+    Parameters
+    ----------
+    node : RigNode
+    bus : can.BusABC
+        Any python-can bus; the runner does not shut it down.
+    clock : callable
+        Monotonic time [s].
+    """
+
+    def __init__(self, node: RigNode, bus: can.BusABC, *, clock=time.monotonic):
+        self.node, self.bus, self.clock = node, bus, clock
+        self._stop = threading.Event()
+        self._thread: threading.Thread | None = None
+        self.error: BaseException | None = None
+
+    def run(self) -> None:
+        """Run in the calling thread until :meth:`stop`; a bus that fails raises TransportError."""
+        node, bus, clock = self.node, self.bus, self.clock
+        try:
+            while not self._stop.is_set():
+                msg = bus.recv(timeout=0)
+                while msg is not None:
+                    node.handle(msg, clock())
+                    msg = bus.recv(timeout=0)
+                for out in node.poll(clock()):
+                    bus.send(out)
+                wait = node.next_deadline(clock())
+                if wait > 0:
+                    msg = bus.recv(timeout=min(wait, MAX_SLEEP_S))
+                    if msg is not None:
+                        node.handle(msg, clock())
+        except (can.CanError, OSError) as exc:
+            raise TransportError(f"the rig node lost its bus ({bus.channel_info}): {exc}") from None
+
+    def _run_captured(self) -> None:
+        try:
+            self.run()
+        except BaseException as exc:  # kept for the owner: a thread has nobody else to tell
+            self.error = exc
+
+    def start(self) -> "NodeRunner":
+        self._thread = threading.Thread(target=self._run_captured, name="isu-rig-node", daemon=True)
+        self._thread.start()
+        return self
+
+    def stop(self) -> None:
+        """Stop the loop and wait for the thread (idempotent)."""
+        self._stop.set()
+        if self._thread is not None:
+            self._thread.join()
+            self._thread = None
+
+    def __enter__(self):
+        return self.start()
+
+    def __exit__(self, *exc):
+        self.stop()
+        return False
