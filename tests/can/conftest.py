@@ -123,6 +123,12 @@ def wait_for(predicate, timeout: float, what: str, interval: float = 0.02):
     raise AssertionError(f"timed out after {timeout} s waiting for {what}")
 
 
+@pytest.fixture
+def wait():
+    """``wait(predicate, timeout, what)``: poll until true, or fail naming what was awaited."""
+    return wait_for
+
+
 class FaultyBus(can.BusABC):
     """Wrap a host's bus and damage the rig's sample frames on their way in.
 

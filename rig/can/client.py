@@ -1,0 +1,244 @@
+"""The acquisition host on a python-can bus: asks the rig who it is, commands runs, records them.
+
+:class:`RigClient` keeps the host's side of the protocol: a heartbeat every 100 ms from the
+receive loop (so a host that stops reading also stops beating), a watch on the rig (no frame
+from it for ``rig_timeout_s`` means it is gone: python-can's socketcand interface does not
+report a closed connection, it just returns nothing), and the START handshake: setup
+frames, START with their CRC, then a RigStatus with the next run counter, or a RigFault.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass
+
+import can
+
+from rig.can.codec import Codec, setup_crc
+from rig.can.errors import ProtocolError, RigFault, RigLost
+from rig.can.recorder import RunRecorder
+from rig.programs import RunSpec
+
+FAULT_UNITS = {
+    "TEMPERATURE_OUT_OF_RANGE": "C", "CURRENT_OUT_OF_RANGE": "A", "AMPLITUDE_OUT_OF_RANGE": "mm",
+    "FREQUENCY_OUT_OF_RANGE": "Hz", "PRECHARGE_MAIN_OUT_OF_RANGE": "MPa", "PRECHARGE_SUB_OUT_OF_RANGE": "MPa",
+    "HOLD_TIME_OUT_OF_RANGE": "s", "HOST_HEARTBEAT_LOST": "ms silence", "OVER_TRAVEL": "mm", "OVER_PRESSURE": "MPa",
+}
+
+
+@dataclass(frozen=True)
+class RigInfo:
+    """What the rig says about itself (RigInfo and RigUnit frames)."""
+
+    protocol_version: int
+    rate_hz: int
+    seed: int
+    noise: float
+    thermal_model: str
+    unit_sha_prefix: str  # first 12 hex digits of the unit file's SHA-256
+
+
+@dataclass
+class RunOutcome:
+    """How a run ended: ``done`` (the rig finished it) or why not."""
+
+    done: bool
+    run_counter: int
+    reason: str | None = None
+    fault: dict | None = None  # the RigFault frame, decoded, with its "name"
+
+
+class RigClient:
+    """The host's end of the protocol on ``bus`` (see the module notes).
+
+    Parameters
+    ----------
+    bus : can.BusABC
+    rig_timeout_s : float
+        No frame from the rig for this long: :class:`RigLost` [s].
+    answer_timeout_s : float
+        Longest wait for an answer to INFO, RESET or START [s].
+    heartbeat_period_s : float
+        Host heartbeat period [s] (the rig's watchdog trips after 0.5 s).
+    """
+
+    def __init__(self, bus: can.BusABC, *, codec: Codec | None = None, rig_timeout_s: float = 1.0,
+                 answer_timeout_s: float = 2.0, heartbeat_period_s: float = 0.1, clock=time.monotonic):
+        self.bus, self.codec, self.clock = bus, codec or Codec(), clock
+        self.rig_timeout_s, self.answer_timeout_s, self.heartbeat_period_s = rig_timeout_s, answer_timeout_s, heartbeat_period_s
+        c = self.codec
+        self._rig_ids = {c.fault.frame_id, c.status.frame_id, c.info.frame_id, c.unit_info.frame_id, *c.by_id}
+        self.listener = None  # a can.Listener (the run's raw log) that sees every frame sent and received
+        self.status: dict | None = None
+        self._alive = 0
+        self._next_heartbeat = -math.inf
+        self._last_rig_frame = clock()
+
+    # --- frames -------------------------------------------------------------------------------
+    def send(self, frame_id: int, data: bytes) -> None:
+        msg = can.Message(arbitration_id=frame_id, data=data, is_extended_id=False, is_rx=False)
+        try:
+            self.bus.send(msg)
+        except (can.CanError, OSError) as exc:
+            raise RigLost(f"cannot send on {self.bus.channel_info}: {exc}") from None
+        if self.listener is not None:
+            msg.timestamp = time.time()
+            self.listener(msg)
+
+    def recv(self, timeout: float) -> can.Message | None:
+        """Next frame (None on timeout); beats the heartbeat; RigLost when the rig has gone quiet."""
+        now = self.clock()
+        if now >= self._next_heartbeat:
+            self._next_heartbeat = now + self.heartbeat_period_s
+            self._alive = (self._alive + 1) % 256
+            self.send(self.codec.heartbeat.frame_id, bytes((self._alive,)))
+        try:
+            msg = self.bus.recv(timeout)
+        except (can.CanError, OSError) as exc:
+            raise RigLost(f"lost the bus {self.bus.channel_info}: {exc}") from None
+        now = self.clock()
+        if msg is None:
+            if now - self._last_rig_frame > self.rig_timeout_s:
+                raise RigLost(f"no frame from the rig for {now - self._last_rig_frame:.1f} s on {self.bus.channel_info}")
+            return None
+        if msg.arbitration_id in self._rig_ids and not msg.is_extended_id:
+            self._last_rig_frame = now
+        if self.listener is not None:
+            self.listener(msg)
+        return msg
+
+    def _wait_for(self, what: str, accept) -> dict:
+        """Receive until ``accept(msg)`` returns a value; RigLost after answer_timeout_s."""
+        deadline = self.clock() + self.answer_timeout_s
+        while self.clock() < deadline:
+            msg = self.recv(0.05)
+            if msg is None:
+                continue
+            self._track_status(msg)
+            value = accept(msg)
+            if value is not None:
+                return value
+        raise RigLost(f"the rig did not answer {what} within {self.answer_timeout_s:g} s on {self.bus.channel_info}")
+
+    def _track_status(self, msg: can.Message) -> dict | None:
+        c = self.codec
+        if msg.arbitration_id == c.status.frame_id and not msg.is_extended_id:
+            try:
+                self.status = c.decode(c.status, msg.data)
+            except ProtocolError:
+                return None
+            return self.status
+        return None
+
+    def _fault(self, msg: can.Message) -> dict | None:
+        c = self.codec
+        if msg.arbitration_id != c.fault.frame_id or msg.is_extended_id:
+            return None
+        fault = c.decode(c.fault, msg.data)
+        names = {v: k for k, v in c.faults.items()}
+        fault["name"] = names.get(fault["FaultCode"], f"FAULT_{fault['FaultCode']}")
+        return fault
+
+    def fault_error(self, fault: dict, what: str) -> RigFault:
+        value = fault["FaultValue"]
+        unit = FAULT_UNITS.get(fault["name"], "")
+        shown = "" if math.isnan(value) else f" ({value:.6g} {unit})".replace(" )", ")")
+        tail = "; the rig stopped excitation and stays in FAULT until reset" if fault["FaultLatched"] else ""
+        return RigFault(f"{what}: rig fault {fault['name']}{shown}{tail}", code=fault["name"], value=value,
+                        latched=bool(fault["FaultLatched"]))
+
+    # --- commands -------------------------------------------------------------------------------
+    def command(self, action: str, *, fast: bool = False, crc: int = 0) -> None:
+        c = self.codec
+        self.send(c.command.frame_id, c.encode(c.command, Action=action, Pacing="FAST" if fast else "REALTIME", SetupCrc=crc))
+
+    def connect(self) -> RigInfo:
+        """Ask the rig who it is; reset it to IDLE if a latched fault or a run is left over."""
+        c = self.codec
+        self.command("INFO")
+        found: dict = {}
+
+        def info(msg):
+            if msg.arbitration_id == c.info.frame_id:
+                found["info"] = c.decode(c.info, msg.data)
+            elif msg.arbitration_id == c.unit_info.frame_id:
+                found["unit"] = c.decode(c.unit_info, msg.data)
+            return found if len(found) == 2 and self.status is not None else None
+
+        self._wait_for("INFO", info)
+        if self.status["RigState"] not in (c.states["IDLE"], c.states["DONE"]):
+            self.reset()
+        models = {v: k for k, v in c.thermal_models.items()}
+        return RigInfo(protocol_version=int(found["info"]["ProtocolVersion"]), rate_hz=int(found["info"]["SampleRate"]),
+                       seed=int(found["info"]["Seed"]), noise=float(found["unit"]["Noise"]),
+                       thermal_model=models.get(found["info"]["ThermalModel"], "unknown"),
+                       unit_sha_prefix=f"{int(found['unit']['UnitSha']):012x}")
+
+    def reset(self) -> None:
+        """RESET, and wait until the rig reports IDLE."""
+        c = self.codec
+        self.command("RESET")
+        self._wait_for("RESET", lambda m: self.status if m.arbitration_id == c.status.frame_id
+                       and self.status["RigState"] == c.states["IDLE"] else None)
+
+    def start(self, spec: RunSpec, *, fast: bool) -> int:
+        """Send the setup and START; the rig's run counter once it accepts, RigFault if it refuses."""
+        c = self.codec
+        frames = c.encode_setup(spec)
+        if self.status is None:
+            self._wait_for("a status request", lambda m: self.status if m.arbitration_id == c.status.frame_id else None)
+        expected = (self.status["RunCounter"] + 1) % 65536
+        for frame_id, data in frames:
+            self.send(frame_id, data)
+        self.command("START", fast=fast, crc=setup_crc(d for _, d in frames))
+
+        def answer(msg):
+            fault = self._fault(msg)
+            if fault is not None and not fault["FaultLatched"]:
+                raise self.fault_error(fault, f"{spec.stem}: START refused")
+            s = self.status
+            if msg.arbitration_id == c.status.frame_id and s["RunCounter"] == expected \
+                    and s["RigState"] != c.states["IDLE"]:
+                return s
+            return None
+
+        return self._wait_for(f"START of {spec.stem}", answer)["RunCounter"]
+
+    def acquire(self, spec: RunSpec, run_counter: int, recorder: RunRecorder, progress=None) -> RunOutcome:
+        """Receive the run's frames into ``recorder`` until the rig reports DONE, a fault or a stop."""
+        c = self.codec
+        sample_ids = recorder.frames
+        status_id, fault_id = c.status.frame_id, c.fault.frame_id
+        states = c.states
+        while True:
+            msg = self.recv(0.05)
+            if msg is None:
+                recorder.process()
+                recorder.flush()
+                continue
+            fid = msg.arbitration_id
+            if fid in sample_ids and not msg.is_extended_id:
+                recorder.add(fid, msg.data)
+            elif fid == status_id:
+                s = self._track_status(msg)
+                if s is None or s["RunCounter"] != run_counter:
+                    continue
+                if s["RigState"] == states["RUNNING"]:
+                    recorder.resync(s["SampleIndex"])
+                    if progress:
+                        progress(s["SampleIndex"])
+                elif s["RigState"] == states["DONE"]:
+                    recorder.finish(s["SampleIndex"])
+                    if progress:
+                        progress(s["SampleIndex"])
+                    return RunOutcome(done=True, run_counter=run_counter)
+                elif s["RigState"] == states["IDLE"]:
+                    recorder.finish(s["SampleIndex"])
+                    return RunOutcome(done=False, run_counter=run_counter,
+                                      reason="the rig returned to IDLE before the end (stopped by another host?)")
+            elif fid == fault_id:
+                fault = self._fault(msg)
+                if fault is not None and fault["FaultLatched"] and fault["RunCounter"] == run_counter:
+                    recorder.finish(self.status["SampleIndex"] if self.status else None)
+                    return RunOutcome(done=False, run_counter=run_counter, reason=fault["name"], fault=fault)

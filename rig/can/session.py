@@ -1,0 +1,249 @@
+"""A campaign over CAN: command each run of a plan, record it in the run file format, resume.
+
+Each run gets the twin's files (``STEM.csv``, ``STEM.json``, campaign.json) written by
+:class:`rig.runfiles.RunWriter`, plus the raw frames in a python-can log (``STEM.blf`` or
+``STEM.asc``). The sidecar's ``can`` section holds the frame counts of
+:mod:`rig.can.recorder`; ``complete`` is true only when the rig finished the run and every
+sample arrived.
+
+Resuming follows :mod:`rig.campaign`: a complete run is kept (unless ``overwrite``); a run
+that is not gets done again, and whatever an earlier attempt left (an incomplete run, or
+the ``.csv.part`` of a session that was killed) is first set aside under
+``STEM.incomplete-N.*`` (``STEM.replaced-N.*`` for a complete run redone with
+``overwrite``), listed in campaign.json's ``set_aside``. Nothing recorded is overwritten.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import sys
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import can
+from tqdm import tqdm
+
+from rig.campaign import is_complete
+from rig.can.client import RigClient, RigInfo
+from rig.can.codec import CSV_COLUMNS, PROTOCOL_VERSION
+from rig.can.errors import ProtocolError, RigLost
+from rig.can.recorder import RunRecorder
+from rig.errors import IsuError
+from rig.model import Isu
+from rig.programs import RunSpec, check_spec, sample_times
+from rig.runfiles import (RunWriter, campaign_path, new_campaign, now_iso, read_campaign, record_run, sha256_of,
+                          sidecar_for, write_json)
+
+SOURCE = "can-session"
+LOG_FORMATS = ("blf", "asc")
+RUN_SUFFIXES = (".csv", ".json", ".csv.part", ".blf", ".asc")
+RIG_FLAGS = {"seed": "--seed", "noise": "--noise", "rate_hz": "--rate-hz", "thermal_model": "--thermal"}
+
+
+@dataclass
+class SessionResult:
+    """What a session did: runs recorded (with their ``can`` counts), runs kept, runs set aside."""
+
+    directory: Path
+    runs: list = field(default_factory=list)
+    kept: list = field(default_factory=list)
+    set_aside: list = field(default_factory=list)
+
+    def totals(self) -> dict:
+        keys = ("samples_written", "frames_received", "frames_lost", "frames_duplicated", "frames_crc_failed")
+        out = {k: sum(r[k] or 0 for r in self.runs) for k in keys}
+        out["wall_s"] = round(sum(r["wall_s"] for r in self.runs), 3)
+        out["frames_per_s"] = round(out["frames_received"] / out["wall_s"]) if out["wall_s"] > 0 else None
+        return out
+
+
+def check_plan(isu: Isu, client: RigClient, plan: list[RunSpec]) -> None:
+    """Refuse a plan the unit cannot run or the protocol cannot command, before anything is written."""
+    for spec in plan:
+        check_spec(isu, spec)
+        client.codec.encode_setup(spec)
+
+
+def check_rig(info: RigInfo, unit, expect: dict | None = None) -> None:
+    """The rig must speak our protocol, run our unit and, where asked, our seed, noise, rate and thermal model."""
+    if info.protocol_version != PROTOCOL_VERSION:
+        raise ProtocolError(f"the rig speaks protocol version {info.protocol_version}; this client speaks {PROTOCOL_VERSION}")
+    if info.unit_sha_prefix != unit.sha256[:12]:
+        raise ProtocolError(f"the rig runs a unit whose SHA-256 starts {info.unit_sha_prefix}; this session's unit "
+                            f"{unit.path} has {unit.sha256[:12]}: give `isu rig serve` and `isu rig session` the same --unit")
+    for key, wanted in (expect or {}).items():
+        have = getattr(info, key)
+        if wanted is not None and have != wanted:
+            flag = RIG_FLAGS[key]
+            raise ProtocolError(f"the rig runs {key} = {have}, this session asked for {wanted}: start the rig with "
+                                f"`isu rig serve {flag} {wanted}` or drop {flag}")
+
+
+def run_session(client: RigClient, isu: Isu, plan: list[RunSpec], directory: Path, *, fast: bool = False,
+                log_format: str = "blf", overwrite: bool = False, command: str | None = None,
+                transport: str = "virtual", expect: dict | None = None, progress: bool = True) -> SessionResult:
+    """Record every run of ``plan`` into ``directory`` over ``client``'s bus (see the module notes).
+
+    Raises
+    ------
+    RigLost, RigFault
+        After closing the run in progress as incomplete (every sample received kept) and
+        updating campaign.json; the next session with the same folder resumes.
+    """
+    if log_format not in LOG_FORMATS:
+        raise IsuError(f"log format {log_format!r} is not one of {', '.join(LOG_FORMATS)}")
+    directory = Path(directory)
+    check_plan(isu, client, plan)
+    info = client.connect()
+    check_rig(info, isu.unit, expect)
+    campaign = read_campaign(directory) or new_campaign(unit=isu.unit, seed=info.seed, source=SOURCE, command=command)
+    result = SessionResult(directory=directory)
+    started = now_iso()
+    todo = [s for s in plan if overwrite or not is_complete(directory, s.stem)]
+    result.kept = [s.stem for s in plan if s not in todo]
+    try:
+        with tqdm(total=len(plan), initial=len(result.kept), desc="campaign", unit="run", disable=None if progress else True,
+                  file=sys.stderr, position=0) as bar:
+            for spec in todo:
+                sidecar = sidecar_for(spec.conditions(), unit=isu.unit, seed=info.seed, rate_hz=info.rate_hz,
+                                      noise=info.noise, source=SOURCE,
+                                      extra={"thermal_model": info.thermal_model, "command": command})
+                aside = set_aside(directory, spec.stem, campaign, sidecar=sidecar)
+                if aside:
+                    result.set_aside.append(aside)
+                result.runs.append(_record_run(client, spec, directory, campaign, sidecar, info=info, fast=fast,
+                                               log_format=log_format, transport=transport, progress=progress))
+                bar.update(1)
+    finally:
+        for stem in result.kept:  # a folder written before campaign.json existed still gets listed
+            if not any(r.get("stem") == stem for r in campaign["runs"]):
+                record_run(directory, campaign, directory / f"{stem}.json")
+        if result.runs:
+            campaign.setdefault("can_sessions", []).append(
+                {"started": started, "finished": now_iso(), "transport": transport, "pacing": _pacing(fast),
+                 "command": command, "runs": len(result.runs), "kept": len(result.kept), **result.totals()})
+            write_json(campaign_path(directory), campaign)
+    return result
+
+
+def _pacing(fast: bool) -> str:
+    return "fast" if fast else "realtime"
+
+
+def _record_run(client: RigClient, spec: RunSpec, directory: Path, campaign: dict, sidecar: dict, *, info: RigInfo,
+                fast: bool, log_format: str, transport: str, progress: bool) -> dict:
+    """Command one run and record it; the run's summary (its sidecar's ``can`` section plus stem and complete)."""
+    log_path = directory / f"{spec.stem}.{log_format}"
+    directory.mkdir(parents=True, exist_ok=True)
+    raw_log = can.Logger(str(log_path))
+    client.listener = raw_log
+    try:
+        run_counter = client.start(spec, fast=fast)
+    except BaseException:
+        client.listener = None
+        raw_log.stop()
+        log_path.unlink(missing_ok=True)  # nothing was recorded: a refused START leaves no run behind
+        raise
+    n_expected = len(sample_times(spec, info.rate_hz))
+    writer = RunWriter(directory, spec.stem, CSV_COLUMNS[spec.program], sidecar)
+    recorder = RunRecorder(client.codec, spec.program, n_expected, info.rate_hz, writer)
+    bar = tqdm(total=n_expected, desc=spec.stem, unit="sample", leave=False, disable=None if progress else True,
+               file=sys.stderr, position=1)
+    started = time.perf_counter()
+    outcome, error = None, None
+    try:
+        outcome = client.acquire(spec, run_counter, recorder, progress=lambda n: bar.update(n - bar.n))
+    except BaseException as exc:  # KeyboardInterrupt included: the run is closed as incomplete below
+        error = exc
+        recorder.finish()
+        if not isinstance(exc, RigLost):
+            try:
+                client.command("STOP")
+            except IsuError:
+                pass
+    finally:
+        client.listener = None
+        raw_log.stop()
+        bar.close()
+    wall = time.perf_counter() - started
+    summary = recorder.summary()
+    complete = outcome is not None and outcome.done and summary["samples_written"] == n_expected
+    meta = {"transport": transport, "pacing": _pacing(fast), "raw_log": log_path.name, "rig_run_counter": run_counter,
+            **summary, "wall_s": round(wall, 3),
+            "frames_per_s": round(summary["frames_received"] / wall) if wall > 0 else None}
+    if not complete:
+        meta["interrupted"] = (_describe(error) if error is not None else outcome.reason if not outcome.done
+                               else f"{n_expected - summary['samples_written']} sample(s) missing (frames lost or corrupted)")
+    if outcome is not None and outcome.fault:
+        value = outcome.fault["FaultValue"]
+        meta["fault"] = {"code": outcome.fault["name"], "value": None if value != value else float(value)}
+    record_run(directory, campaign, writer.close(complete=complete, extra={"can": meta}))
+    if isinstance(error, RigLost):
+        raise RigLost(f"{spec.stem}: {error}; the run is kept as incomplete with {summary['samples_written']} "
+                      f"sample(s); run the same command again to resume") from None
+    if error is not None:
+        raise error
+    if outcome.fault:
+        raise client.fault_error(outcome.fault, f"{spec.stem} stopped after {summary['samples_written']} sample(s), "
+                                                f"kept as incomplete")
+    if not outcome.done:
+        raise RigLost(f"{spec.stem}: {outcome.reason}; the run is kept as incomplete")
+    return {"stem": spec.stem, "complete": complete, **meta}
+
+
+def _describe(error: BaseException) -> str:
+    return "interrupted by the user" if isinstance(error, KeyboardInterrupt) else str(error) or type(error).__name__
+
+
+def set_aside(directory: Path, stem: str, campaign: dict, *, sidecar: dict) -> str | None:
+    """Move what an earlier attempt at ``stem`` left to ``STEM.incomplete-N.*`` (or ``.replaced-N``); the new stem.
+
+    A ``.csv.part`` without its ``.csv`` is a session killed mid-run: it becomes the kept
+    attempt's CSV (cut at its last whole line) with a sidecar marked incomplete.
+    """
+    directory = Path(directory)
+    present = {s: directory / f"{stem}{s}" for s in RUN_SUFFIXES if (directory / f"{stem}{s}").exists()}
+    if not present:
+        return None
+    complete = is_complete(directory, stem)
+    tag = "replaced" if complete else "incomplete"
+    n = 1
+    while any((directory / f"{stem}.{tag}-{n}{s}").exists() for s in RUN_SUFFIXES):
+        n += 1
+    new = f"{stem}.{tag}-{n}"
+    recovered = ".csv.part" in present and ".csv" not in present
+    for suffix, path in present.items():
+        target = ".csv" if recovered and suffix == ".csv.part" else suffix
+        os.replace(path, directory / f"{new}{target}")
+    csv_path, json_path = directory / f"{new}.csv", directory / f"{new}.json"
+    if recovered:
+        rows = _cut_to_last_line(csv_path)
+        meta = {**sidecar, "complete": False, "samples": rows, "csv": csv_path.name, "csv_sha256": sha256_of(csv_path),
+                "finished": None, "can": {"interrupted": "the session recording this run was killed; recovered from "
+                                                         f"{stem}.csv.part by the next session"}}
+    elif json_path.exists():
+        meta = json.loads(json_path.read_text(encoding="utf-8"))
+        meta["csv"] = csv_path.name
+    else:
+        meta = None
+    if meta is not None:
+        meta["set_aside"] = {"of": stem, "when": now_iso()}
+        write_json(json_path, meta)
+    campaign["runs"] = [r for r in campaign["runs"] if r.get("stem") != stem]
+    campaign.setdefault("set_aside", []).append(
+        {"stem": new, "of": stem, "complete": complete, "samples": None if meta is None else meta.get("samples"),
+         "when": now_iso()})
+    write_json(campaign_path(directory), campaign)
+    return new
+
+
+def _cut_to_last_line(path: Path) -> int:
+    """Cut a CSV killed mid-write after its last whole line; the number of data rows left."""
+    data = path.read_bytes()
+    end = data.rfind(b"\n") + 1
+    if end < len(data):
+        with open(path, "r+b") as fh:
+            fh.truncate(end)
+    return max(0, data[:end].count(b"\n") - 1)

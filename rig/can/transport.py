@@ -1,0 +1,78 @@
+"""Open the host's bus: an in-process rig on python-can's virtual bus, or an external rig's bus.
+
+``virtual``: the rig node runs in a thread of this process on a private virtual channel
+(python-can's virtual channels live inside one process). ``socketcand``: a TCP connection
+to ``isu rig serve`` (probed first, so that a missing server is one clear error instead of
+python-can's ten seconds of retries). Any other name is passed to ``can.Bus`` as the
+interface (``socketcan`` with ``vcan0`` on a Linux host, vendor interfaces, ...).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import logging
+import socket
+import uuid
+
+import can
+
+from rig.can import socketcand as wire
+from rig.can.errors import TransportError
+from rig.can.node import RigNode
+from rig.can.runner import NodeRunner
+
+
+def quiet_python_can() -> None:
+    """python-can's socketcand client logs a warning on every partial read; keep errors only."""
+    logging.getLogger("can.interfaces.socketcand").setLevel(logging.ERROR)
+    logging.getLogger("can.interfaces.socketcand.socketcand").setLevel(logging.ERROR)
+
+
+def probe_socketcand(host: str, port: int, *, timeout_s: float = 2.0) -> None:
+    """Check that a socketcand server answers ``< hi >`` at host:port; TransportError if not."""
+    hint = f"start one with `isu rig serve --port {port}`"
+    try:
+        with socket.create_connection((host, port), timeout=timeout_s) as sock:
+            greeting = sock.recv(64)
+    except socket.timeout:
+        raise TransportError(f"{host}:{port} accepted a connection but said nothing in {timeout_s:g} s; "
+                             f"is it a socketcand server? ({hint})") from None
+    except OSError as exc:
+        raise TransportError(f"cannot connect to a socketcand server at {host}:{port} "
+                             f"({exc.strerror or exc}); {hint}") from None
+    if not greeting.startswith(wire.HI):
+        raise TransportError(f"{host}:{port} answered {greeting[:40]!r}, not a socketcand '< hi >'")
+
+
+def open_bus(interface: str, *, channel: str, host: str = wire.DEFAULT_HOST, port: int = wire.DEFAULT_PORT,
+             bus_kwargs: dict | None = None) -> can.BusABC:
+    """A python-can bus to an external rig (see the module notes)."""
+    kwargs = dict(bus_kwargs or {})
+    if interface == "socketcand":
+        quiet_python_can()
+        probe_socketcand(host, port)
+        kwargs.update(host=host, port=port)
+    try:
+        return can.Bus(interface=interface, channel=channel, **kwargs)
+    except (can.CanError, OSError, ValueError, ImportError, TypeError, NotImplementedError) as exc:
+        where = f"{host}:{port} channel {channel}" if interface == "socketcand" else f"channel {channel}"
+        raise TransportError(f"cannot open the {interface} bus ({where}): {exc}") from None
+
+
+@contextlib.contextmanager
+def in_process_rig(node: RigNode):
+    """Run ``node`` in a thread on a private virtual channel; yield the host's bus on that channel."""
+    # no trailing digits: python-can's BLF writer reads a channel number from them (and a long one overflows)
+    channel = f"isu-rig-{uuid.uuid4().hex[:12]}-virtual"
+    rig_bus = can.Bus(interface="virtual", channel=channel)
+    host_bus = can.Bus(interface="virtual", channel=channel)
+    runner = NodeRunner(node, rig_bus)
+    try:
+        runner.start()
+        yield host_bus
+    finally:
+        runner.stop()
+        host_bus.shutdown()
+        rig_bus.shutdown()
+        if runner.error is not None:  # the rig thread failed: that, not the host's "rig lost", is the news
+            raise runner.error

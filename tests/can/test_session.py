@@ -1,0 +1,233 @@
+"""Sessions on the in-process virtual bus: files equal to the offline twin's, faults, resume."""
+
+import json
+from pathlib import Path
+
+import can
+import cantools
+import numpy as np
+import pytest
+
+from rig.campaign import run_campaign
+from rig.can.client import RigClient
+from rig.can.codec import CSV_COLUMNS, DBC_PATH
+from rig.can.errors import ProtocolError, RigFault, RigLost
+from rig.can.node import Interlocks, RigNode
+from rig.can.session import run_session, set_aside
+from rig.can.transport import in_process_rig
+from rig.programs import damping_plan, simulate, stiffness_plan, valve_plan
+from rig.runfiles import RunWriter, read_campaign, read_run, sidecar_for
+
+
+def session(isu, plan, out, *, node_kwargs=None, wrap=None, client_kwargs=None, **kwargs):
+    fast = kwargs.pop("fast", True)
+    with in_process_rig(RigNode(isu, **(node_kwargs or {}))) as bus:
+        host_bus = wrap(bus) if wrap else bus
+        try:
+            client = RigClient(host_bus, **({"rig_timeout_s": 0.5} | (client_kwargs or {})))
+            return run_session(client, isu, plan, out, fast=fast, progress=False, **kwargs)
+        finally:
+            host_bus.shutdown()
+
+
+def small_damping():
+    return damping_plan(temperatures=[50], currents=[0.0, 1.0], cycles=3, frequencies=[2.0])
+
+
+def assert_same_run(csv_a: Path, csv_b: Path):
+    """Same header line (columns in the same order) and the same numbers, sample for sample."""
+    header = [p.read_text().splitlines()[0] for p in (csv_a, csv_b)]
+    assert header[0] == header[1]
+    a, b = read_run(csv_a).data, read_run(csv_b).data
+    assert list(a.columns) == list(b.columns)
+    for c in a.columns:
+        assert np.array_equal(a[c].to_numpy(), b[c].to_numpy()), c
+
+
+def test_session_csv_equals_the_offline_simulate_csv(isu, tmp_path):
+    plan = small_damping()
+    result = session(isu, plan, tmp_path / "can", node_kwargs={"seed": 3})
+    offline = run_campaign(isu, plan, tmp_path / "offline", seed=3)
+    assert len(offline.written) == len(result.runs) == 2
+    for spec in plan:
+        assert_same_run(tmp_path / "can" / f"{spec.stem}.csv", tmp_path / "offline" / f"{spec.stem}.csv")
+        meta = json.loads((tmp_path / "can" / f"{spec.stem}.json").read_text())
+        n = len(simulate(isu, spec, seed=3).columns["time_s"])
+        assert meta["complete"] and meta["seed"] == 3 and meta["source"] == "can-session" and meta["samples"] == n
+        assert meta["can"]["frames_received"] == meta["can"]["frames_expected"] == 2 * n
+        assert meta["can"]["frames_lost"] == meta["can"]["frames_duplicated"] == meta["can"]["frames_crc_failed"] == 0
+    camp = read_campaign(tmp_path / "can")
+    assert [r["stem"] for r in camp["runs"]] == [s.stem for s in plan] and all(r["complete"] for r in camp["runs"])
+    assert camp["can_sessions"][0]["frames_lost"] == 0
+
+
+def test_raw_log_decodes_strictly_to_the_csv(isu, tmp_path):
+    spec = small_damping()[1]
+    session(isu, [spec], tmp_path)
+    db = cantools.database.load_file(DBC_PATH, strict=True)
+    rows = {}
+    for msg in can.LogReader(str(tmp_path / f"{spec.stem}.blf")):
+        if msg.arbitration_id in (0x200, 0x201):
+            d = db.decode_message(msg.arbitration_id, msg.data)
+            rows.setdefault(msg.arbitration_id, []).append(d)
+    data = read_run(tmp_path / f"{spec.stem}.csv").data
+    assert len(rows[0x200]) == len(rows[0x201]) == len(data)
+    for mid, names in ((0x200, ("stroke_mm", "force_kN", "velocity_mm_s")),
+                       (0x201, ("temperature_C", "current_A", "p_main_MPa", "p_sub_MPa"))):
+        for name in names:
+            decoded = np.round([r[name] for r in rows[mid]], 3)
+            assert np.allclose(decoded, data[name], atol=1e-9), name
+        assert [r["E2E_Counter"] for r in rows[mid]] == [k % 256 for k in range(len(data))]
+
+
+@pytest.mark.parametrize("plan", [
+    stiffness_plan(precharges=[5.5], frequencies=[1.952], cycles=2),
+    valve_plan(temperatures=[80], openings=[0.5, 4.0], dp_MPa=(3.0, 7.0), hold_s=0.05),
+], ids=["stiffness", "valve"])
+def test_stiffness_and_valve_sessions(isu, tmp_path, plan):
+    session(isu, plan, tmp_path / "can", log_format="asc")
+    run_campaign(isu, plan, tmp_path / "offline")
+    spec = plan[0]
+    assert_same_run(tmp_path / "can" / f"{spec.stem}.csv", tmp_path / "offline" / f"{spec.stem}.csv")
+    header = (tmp_path / "can" / f"{spec.stem}.csv").read_text().splitlines()[0]
+    assert header.split(",") == list(CSV_COLUMNS[spec.program])
+    assert (tmp_path / "can" / f"{spec.stem}.asc").stat().st_size > 0
+
+
+def test_dropped_corrupted_and_duplicated_frames_are_counted_exactly(isu, tmp_path, faulty_bus, codec):
+    spec = small_damping()[0]
+    n = len(simulate(isu, spec).columns["time_s"])
+    drop, corrupt, duplicate = {5, 6, 101, 700, 701, 702}, {40, 333, 1000}, {0, 77, 1200, 2 * n - 1}
+    result = session(isu, [spec], tmp_path,
+                     wrap=lambda bus: faulty_bus(bus, codec.by_id, drop=drop, corrupt=corrupt, duplicate=duplicate))
+    assert not result.runs[0]["complete"]  # a run with gaps is not complete: the next session redoes it
+    meta = json.loads((tmp_path / f"{spec.stem}.json").read_text())
+    missing = drop | corrupt  # frame j is part (j % 2) of sample j // 2
+    kept = [k for k in range(n) if 2 * k not in missing and 2 * k + 1 not in missing]
+    c = meta["can"]
+    assert not meta["complete"] and "sample(s) missing" in c["interrupted"]
+    assert c["frames_lost"] == len(missing) and c["frames_crc_failed"] == len(corrupt)
+    assert c["frames_duplicated"] == len(duplicate) and c["frames_received"] == 2 * n - len(drop) + len(duplicate)
+    assert c["samples_written"] == meta["samples"] == len(kept)
+    half = [k for k in range(n) if (2 * k in missing) != (2 * k + 1 in missing)]  # one of its two frames lost
+    assert c["samples_incomplete"] == len(half)
+    data = read_run(tmp_path / f"{spec.stem}.csv").data
+    expected = simulate(isu, spec).columns
+    for name, values in expected.items():
+        assert np.array_equal(data[name].to_numpy(), values[kept]), name
+
+
+def test_a_cut_connection_keeps_every_sample_and_the_next_session_resumes(isu, tmp_path, faulty_bus, codec):
+    plan = small_damping()
+    n = len(simulate(isu, plan[0]).columns["time_s"])
+    cut = 2 * n + 1001  # run 2's frame 1001 (sample 500, part B) never arrives
+    with pytest.raises(RigLost, match="kept as incomplete with 500 sample"):
+        session(isu, plan, tmp_path, wrap=lambda bus: faulty_bus(bus, codec.by_id, cut_after=cut))
+    first, second = (s.stem for s in plan)
+
+    def path(stem, suffix):
+        return tmp_path / f"{stem}{suffix}"
+
+    assert json.loads(path(first, ".json").read_text())["complete"]
+    meta = json.loads(path(second, ".json").read_text())
+    assert not meta["complete"] and meta["samples"] == 500 and "injected" in meta["can"]["interrupted"]
+    expected = simulate(isu, plan[1]).columns
+    cut_data = read_run(path(second, ".csv")).data
+    for name, values in expected.items():
+        assert np.array_equal(cut_data[name].to_numpy(), values[:500]), name
+    first_sha = json.loads(path(first, ".json").read_text())["csv_sha256"]
+    assert read_campaign(tmp_path)["runs"][1]["complete"] is False
+
+    result = session(isu, plan, tmp_path)  # same folder, a healthy bus
+    assert result.kept == [plan[0].stem] and [r["stem"] for r in result.runs] == [plan[1].stem]
+    assert result.set_aside == [f"{plan[1].stem}.incomplete-1"]
+    assert json.loads(path(first, ".json").read_text())["csv_sha256"] == first_sha
+    aside = read_run(tmp_path / f"{plan[1].stem}.incomplete-1.csv")  # still a valid run file, with its 500 samples
+    assert aside.meta["csv"] == aside.path.name and not aside.complete and len(aside.data) == 500
+    assert (tmp_path / f"{plan[1].stem}.incomplete-1.blf").exists()
+    camp = read_campaign(tmp_path)
+    assert [r["stem"] for r in camp["runs"]] == [s.stem for s in plan] and all(r["complete"] for r in camp["runs"])
+    assert camp["set_aside"][0]["of"] == plan[1].stem and camp["set_aside"][0]["samples"] == 500
+    run_campaign(isu, plan, tmp_path / "offline")
+    assert_same_run(path(second, ".csv"), tmp_path / "offline" / f"{second}.csv")
+
+
+def test_an_interlock_stops_the_session_and_the_next_one_resets_the_rig(isu, tmp_path):
+    plan = small_damping()
+    with pytest.raises(RigFault, match="OVER_TRAVEL") as err:
+        session(isu, plan, tmp_path, node_kwargs={"interlocks": Interlocks(-40.0, 40.0, 30.0)})
+    assert err.value.latched
+    meta = json.loads((tmp_path / f"{plan[0].stem}.json").read_text())
+    stroke = simulate(isu, plan[0]).columns["stroke_mm"]
+    first = int(np.flatnonzero(np.abs(stroke) > 40.0)[0])
+    assert not meta["complete"] and meta["samples"] == first + 1
+    assert meta["can"]["fault"]["code"] == "OVER_TRAVEL" and meta["can"]["fault"]["value"] == pytest.approx(stroke[first])
+    assert not (tmp_path / f"{plan[1].stem}.csv").exists()
+    result = session(isu, plan, tmp_path)
+    assert len(result.runs) == 2 and all(r["complete"] for r in result.runs)
+
+
+def test_overwrite_keeps_the_replaced_run(isu, tmp_path):
+    plan = small_damping()[:1]
+    session(isu, plan, tmp_path)
+    again = session(isu, plan, tmp_path)
+    assert again.kept == [plan[0].stem] and again.runs == []
+    redone = session(isu, plan, tmp_path, overwrite=True)
+    assert redone.set_aside == [f"{plan[0].stem}.replaced-1"]
+    assert_same_run(tmp_path / f"{plan[0].stem}.csv", tmp_path / f"{plan[0].stem}.replaced-1.csv")
+
+
+def test_a_killed_sessions_part_file_is_recovered_as_an_incomplete_run(isu, tmp_path):
+    spec = small_damping()[0]
+    cols = simulate(isu, spec).columns
+    sidecar = sidecar_for(spec.conditions(), unit=isu.unit, seed=0, rate_hz=1000, noise=1, source="can-session")
+    writer = RunWriter(tmp_path, spec.stem, list(cols), sidecar)
+    writer.append({k: v[:300] for k, v in cols.items()})
+    writer.flush()
+    writer._fh.write(b"0.3,12.")  # killed in the middle of a line; the writer is never closed
+    writer._fh.flush()
+    campaign = {"runs": []}
+    assert set_aside(tmp_path, spec.stem, campaign, sidecar=sidecar) == f"{spec.stem}.incomplete-1"
+    run = read_run(tmp_path / f"{spec.stem}.incomplete-1.csv")
+    assert not run.complete and run.meta["samples"] == 300 == len(run.data)
+    assert np.array_equal(run.data["force_kN"].to_numpy(), cols["force_kN"][:300])
+    assert not (tmp_path / f"{spec.stem}.csv.part").exists()
+
+
+def test_the_rig_must_run_the_sessions_unit_and_settings(isu, tmp_path):
+    import dataclasses
+
+    other = dataclasses.replace(isu.unit, sha256="0" * 64)
+    with in_process_rig(RigNode(isu, seed=5)) as bus:
+        client = RigClient(bus)
+        with pytest.raises(ProtocolError, match="same --unit"):
+            run_session(client, type(isu)(other), small_damping(), tmp_path, progress=False)
+        with pytest.raises(ProtocolError, match="seed = 5, this session asked for 0"):
+            run_session(client, isu, small_damping(), tmp_path, expect={"seed": 0}, progress=False)
+    assert not any(tmp_path.iterdir())
+
+
+def test_a_plan_the_protocol_cannot_command_is_refused_before_anything_is_written(isu, tmp_path):
+    plan = damping_plan(temperatures=[50], currents=[0.0], frequencies=[0.9555], cycles=3)
+    with pytest.raises(ProtocolError, match="frequency_Hz = 0.9555 Hz cannot be commanded over CAN"):
+        session(isu, plan, tmp_path)
+    assert not tmp_path.exists() or not any(tmp_path.iterdir())
+
+
+def test_keyboard_interrupt_closes_the_run_incomplete_and_stops_the_rig(isu, tmp_path, faulty_bus, codec, wait):
+    class Interrupting(faulty_bus):
+        def _recv_internal(self, timeout):
+            if self.samples_seen == 300:
+                self.samples_seen += 1
+                raise KeyboardInterrupt
+            return super()._recv_internal(timeout)
+
+    spec = small_damping()[0]
+    node = RigNode(isu, conditioning_s=0.0)
+    with in_process_rig(node) as bus, Interrupting(bus, codec.by_id) as host_bus:
+        with pytest.raises(KeyboardInterrupt):
+            run_session(RigClient(host_bus), isu, [spec], tmp_path, fast=False, progress=False)
+        meta = json.loads((tmp_path / f"{spec.stem}.json").read_text())
+        assert not meta["complete"] and meta["can"]["interrupted"] == "interrupted by the user"
+        assert meta["samples"] == 150
+        wait(lambda: node.state == node.codec.states["IDLE"], 2.0, "the rig to stop on STOP")
