@@ -10,6 +10,7 @@ from pathlib import Path
 import numpy as np
 from tqdm import tqdm
 
+from isu.commands import rig_can
 from isu.commands.common import (
     command_line,
     float_list,
@@ -34,6 +35,7 @@ def register(sub) -> None:
     _register_simulate(rig_sub)
     _register_readoff(rig_sub)
     _register_calibrate(rig_sub)
+    rig_can.register(rig_sub)
 
 
 def add_unit_argument(parser) -> None:

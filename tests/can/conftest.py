@@ -6,7 +6,6 @@ port it bound) and is always stopped, killed if it must be, when the test ends.
 
 from __future__ import annotations
 
-import os
 import selectors
 import signal
 import subprocess
@@ -108,9 +107,10 @@ def processes():
         p.communicate()
 
 
-def run_isu(*args: str, timeout: float = 60) -> subprocess.CompletedProcess:
-    return subprocess.run([*ISU, *args], capture_output=True, text=True, timeout=timeout,
-                          env={**os.environ, "COLUMNS": "200"})
+@pytest.fixture
+def isu_cmd():
+    """The command line that runs ``isu`` in a subprocess."""
+    return list(ISU)
 
 
 def wait_for(predicate, timeout: float, what: str, interval: float = 0.02):

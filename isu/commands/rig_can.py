@@ -1,0 +1,304 @@
+"""``isu rig serve``, ``isu rig node`` and ``isu rig session``: the bench over CAN.
+
+python-can and cantools are imported inside the commands, so ``isu --help`` stays quick.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from isu.commands import rig as rig_commands
+from isu.commands.common import command_line, float_list, nonnegative_float, nonnegative_int, positive_float, positive_int
+from rig.errors import IsuError
+
+PLANS = ("damping", "stiffness", "valve", "paper")
+CONDITION_FLAGS = ("temperatures", "currents", "precharges", "frequencies", "amplitude_mm", "cycles")
+DEFAULT_HOST, DEFAULT_PORT, DEFAULT_CHANNEL = "127.0.0.1", 29536, "isu0"  # as rig.can.socketcand
+
+
+def register(sub) -> None:
+    _register_serve(sub)
+    _register_node(sub)
+    _register_session(sub)
+
+
+# --- argument types -----------------------------------------------------------------------------
+def port_number(text: str) -> int:
+    value = nonnegative_int(text)
+    if value > 65535:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a TCP port (0 to 65535)")
+    return value
+
+
+def seed_number(text: str) -> int:
+    value = nonnegative_int(text)
+    if value >= 2**32:
+        raise argparse.ArgumentTypeError(f"{text!r}: the rig's seed is a 32-bit number (0 to 4294967295)")
+    return value
+
+
+def bus_kwarg(text: str) -> tuple[str, object]:
+    """``KEY=VALUE`` for the python-can bus; VALUE becomes an int, float or bool when it reads as one."""
+    key, sep, value = text.partition("=")
+    if not sep or not key.isidentifier():
+        raise argparse.ArgumentTypeError(f"{text!r} is not KEY=VALUE (e.g. bitrate=500000)")
+    for cast in (int, float):
+        try:
+            return key, cast(value)
+        except ValueError:
+            pass
+    return key, {"true": True, "false": False}.get(value.lower(), value)
+
+
+def _add_rig_arguments(p, *, defaults: bool = True) -> None:
+    """The twin's settings on the rig (``defaults=False``: None unless given, to check an external rig)."""
+    g = p.add_argument_group("rig settings")
+    g.add_argument("--seed", type=seed_number, default=0 if defaults else None, help="noise seed (default 0)")
+    g.add_argument("--noise", type=nonnegative_float, default=1.0 if defaults else None,
+                   help="sensor noise scale, to 0.001; 0 = ideal sensors (default 1)")
+    g.add_argument("--rate-hz", type=positive_float, default=1000.0 if defaults else None, metavar="HZ",
+                   help="sample rate, whole Hz (default 1000)")
+    g.add_argument("--thermal", choices=("controlled", "ideal"), default="controlled" if defaults else None,
+                   help="oil heating held by the bench's control (default), or held exactly at the set point")
+    rig_commands.add_unit_argument(g)
+
+
+def _add_interlock_arguments(p) -> None:
+    g = p.add_argument_group("interlocks")
+    g.add_argument("--over-travel-mm", type=positive_float, metavar="MM",
+                   help="over-travel trip, |wheel travel| beyond it (default: the unit's travel + 1 mm)")
+    g.add_argument("--over-pressure-MPa", type=positive_float, metavar="MPA",
+                   help="over-pressure trip (default: the unit's maximum pressure)")
+
+
+def _add_bus_arguments(p) -> None:
+    g = p.add_argument_group("bus")
+    g.add_argument("--host", default=None, help=f"socketcand server (default {DEFAULT_HOST})")
+    g.add_argument("--port", type=port_number, default=None, help=f"socketcand port (default {DEFAULT_PORT})")
+    g.add_argument("--channel", default=None, help=f"CAN channel (default {DEFAULT_CHANNEL} for socketcand)")
+    g.add_argument("--bus-kwargs", type=bus_kwarg, nargs="+", default=[], metavar="KEY=VALUE",
+                   help="extra python-can bus arguments, e.g. bitrate=500000")
+
+
+def _make_node(args):
+    from rig.can.node import Interlocks, RigNode
+    from rig.model import Isu
+    from rig.unit import load_unit
+
+    unit = load_unit(args.unit)
+    isu = Isu(unit)
+    interlocks = Interlocks.from_unit(unit)
+    if getattr(args, "over_travel_mm", None):
+        interlocks = Interlocks(-args.over_travel_mm, args.over_travel_mm, interlocks.pressure_max_MPa)
+    if getattr(args, "over_pressure_MPa", None):
+        interlocks = Interlocks(interlocks.travel_min_mm, interlocks.travel_max_mm, args.over_pressure_MPa)
+    return RigNode(isu, rate_hz=args.rate_hz, noise=args.noise, seed=args.seed, thermal_model=args.thermal,
+                   interlocks=interlocks), isu
+
+
+# --- serve ----------------------------------------------------------------------------------------
+def _register_serve(sub) -> None:
+    p = sub.add_parser(
+        "serve", help="serve the bench's CAN bus over socketcand (TCP), with the rig node on it",
+        description=(
+            "An asyncio socketcand server (raw mode) on 127.0.0.1: python-can's socketcand interface, can_logger, "
+            "can_viewer and cantools monitor connect as clients and share one bus with the rig node. No UDP beacon."
+        ))
+    p.add_argument("--host", default=DEFAULT_HOST, help=f"address to listen on (default {DEFAULT_HOST}, loopback only)")
+    p.add_argument("--port", type=port_number, default=DEFAULT_PORT, help=f"TCP port (default {DEFAULT_PORT}; 0 picks a free one)")
+    p.add_argument("--channel", default=DEFAULT_CHANNEL, help=f"CAN channel name clients open (default {DEFAULT_CHANNEL})")
+    p.add_argument("--no-rig", action="store_true", help="serve the bus only; a rig joins with `isu rig node`")
+    p.add_argument("--max-line-bytes", type=int, default=256, metavar="N", help="longest input element accepted (default 256)")
+    _add_rig_arguments(p)
+    _add_interlock_arguments(p)
+    p.set_defaults(func=cmd_serve)
+
+
+def cmd_serve(args) -> int:
+    import asyncio
+    import signal
+
+    from rig.can.server import SocketcandServer, is_loopback
+
+    if args.max_line_bytes < 64:
+        raise IsuError(f"--max-line-bytes {args.max_line_bytes}: at least 64 (a valid send line has up to 43 bytes)")
+    node, isu = (None, None) if args.no_rig else _make_node(args)
+    if not is_loopback(args.host):
+        print(f"isu rig serve: warning: --host {args.host} is not a loopback address: the bench's bus is reachable "
+              f"from other machines", file=sys.stderr, flush=True)
+
+    async def main() -> None:
+        server = SocketcandServer(channel=args.channel, node=node, max_line_bytes=args.max_line_bytes)
+        try:
+            host, port = await server.start(args.host, args.port)
+        except OSError as exc:
+            raise IsuError(f"cannot listen on {args.host}:{args.port}: {exc.strerror or exc}; "
+                           f"pick another --port (0 picks a free one)") from None
+        rig = "none (join one with `isu rig node`)" if node is None else (
+            f"{node.rate_hz} Hz, seed {node.seed}, noise {node.noise:g}, unit {isu.unit.path.name}")
+        print(f"isu rig serve: socketcand on {host}:{port}, channel {args.channel}; rig: {rig}", flush=True)
+        stop = asyncio.Event()
+        loop = asyncio.get_running_loop()
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            loop.add_signal_handler(sig, stop.set)
+        await stop.wait()
+        await server.close()
+        s = server.stats
+        extra = "" if node is None else f", {node.stats['runs']} run(s), {node.stats['refused']} command(s) refused"
+        print(f"isu rig serve: stopped; {s['clients']} client(s), {s['frames_from_clients']} frame(s) from clients, "
+              f"{s['frames_from_rig']} from the rig, {s['malformed_dropped']} malformed input(s) dropped, "
+              f"{s['slow_clients_dropped']} slow client(s) dropped{extra}", flush=True)
+
+    asyncio.run(main())
+    return 0
+
+
+# --- node -----------------------------------------------------------------------------------------
+def _register_node(sub) -> None:
+    p = sub.add_parser(
+        "node", help="run the rig node on a python-can bus (e.g. joining `isu rig serve --no-rig`)",
+        description="Run the rig node in the foreground on any python-can bus: socketcand, socketcan (vcan0), ...")
+    p.add_argument("--interface", required=True, help="python-can interface: socketcand, socketcan, ...")
+    _add_bus_arguments(p)
+    _add_rig_arguments(p)
+    _add_interlock_arguments(p)
+    p.set_defaults(func=cmd_node)
+
+
+def cmd_node(args) -> int:
+    from rig.can.runner import NodeRunner
+    from rig.can.transport import open_bus
+
+    if args.interface == "virtual":
+        raise IsuError("--interface virtual: a virtual bus lives inside one process; use `isu rig session` "
+                       "(its default transport runs the rig in-process) or socketcand")
+    node, _ = _make_node(args)
+    channel = args.channel or DEFAULT_CHANNEL
+    bus = open_bus(args.interface, channel=channel, host=args.host or DEFAULT_HOST, port=args.port or DEFAULT_PORT,
+                   bus_kwargs=dict(args.bus_kwargs))
+    print(f"isu rig node: on {bus.channel_info}; Ctrl-C to stop", flush=True)
+    try:
+        NodeRunner(node, bus).run()
+    except KeyboardInterrupt:
+        pass
+    finally:
+        bus.shutdown()
+    print(f"isu rig node: stopped; {node.stats['runs']} run(s), {node.stats['refused']} command(s) refused", flush=True)
+    return 0
+
+
+# --- session --------------------------------------------------------------------------------------
+def _register_session(sub) -> None:
+    p = sub.add_parser(
+        "session", help="record a campaign over CAN (the acquisition client)",
+        description=(
+            "Command each run of a plan over CAN and record the decoded samples in the run file format (CSV + JSON "
+            "sidecar, campaign.json) and the raw frames in a python-can log per run. Complete runs already in --out are "
+            "kept, so an interrupted session resumes. --transport virtual runs the rig in this process."
+        ))
+    p.add_argument("--plan", choices=PLANS, required=True, help="a test program, or paper: every condition of Section 4.1")
+    p.add_argument("--out", type=Path, required=True, metavar="DIR", help="campaign folder")
+    g = p.add_argument_group("conditions (as `isu rig simulate`)")
+    g.add_argument("--temperatures", type=float_list, metavar="LIST", help="oil temperatures [C]")
+    g.add_argument("--currents", type=float_list, metavar="LIST", help="control currents [A] (damping)")
+    g.add_argument("--precharges", type=float_list, metavar="LIST", help="main pre-charges [MPa] (stiffness)")
+    g.add_argument("--frequencies", type=float_list, metavar="LIST", help="excitation frequencies [Hz]")
+    g.add_argument("--amplitude-mm", type=positive_float, metavar="MM", help="wheel travel amplitude [mm]")
+    g.add_argument("--cycles", type=positive_int, metavar="N", help="cycles per run, the fade-in included")
+    p.add_argument("--transport", default="virtual",
+                   help="virtual (default: rig in this process), socketcand (`isu rig serve`), or a python-can interface")
+    _add_bus_arguments(p)
+    p.add_argument("--fast", action="store_true", help="simulated time: the rig streams as fast as the bus takes it")
+    p.add_argument("--log-format", choices=("blf", "asc"), default="blf", help="raw frame log per run (default blf)")
+    p.add_argument("--overwrite", action="store_true", help="record complete runs again (the old files are kept aside)")
+    p.add_argument("--rig-timeout-s", type=positive_float, default=1.0, metavar="S",
+                   help="no frame from the rig for this long = rig lost (default 1)")
+    _add_rig_arguments(p, defaults=False)
+    p.set_defaults(func=cmd_session)
+
+
+def session_plan(args):
+    """The plan of ``--plan`` and the condition flags (paper: every program at the paper's conditions)."""
+    if args.plan != "paper":
+        return rig_commands.build_plan(args, args.plan)
+    given = [f"--{f.replace('_', '-')}" for f in CONDITION_FLAGS if getattr(args, f) is not None]
+    if given:
+        raise IsuError(f"--plan paper is every condition of Section 4.1; it takes no {', '.join(given)}")
+    return [spec for program in ("damping", "stiffness", "valve") for spec in rig_commands.build_plan(args, program)]
+
+
+def cmd_session(args) -> int:
+    from rig.can.client import RigClient
+    from rig.can.session import run_session
+    from rig.can.transport import in_process_rig, open_bus
+    from rig.model import Isu
+    from rig.unit import load_unit
+
+    if args.out.exists() and not args.out.is_dir():
+        raise IsuError(f"--out {args.out}: exists and is not a folder")
+    plan = session_plan(args)
+    virtual = args.transport == "virtual"
+    if virtual:
+        given = [flag for flag, v in (("--host", args.host), ("--port", args.port), ("--channel", args.channel),
+                                      ("--bus-kwargs", args.bus_kwargs)) if v]
+        if given:
+            raise IsuError(f"{', '.join(given)}: with --transport virtual the rig runs in this process; "
+                           f"these are for --transport socketcand (or another python-can interface)")
+        for name, default in (("seed", 0), ("noise", 1.0), ("rate_hz", 1000.0), ("thermal", "controlled")):
+            if getattr(args, name) is None:
+                setattr(args, name, default)
+        node, isu = _make_node(args)
+        bus_context, expect = in_process_rig(node), None
+    else:
+        isu = Isu(load_unit(args.unit))
+        host, port = args.host or DEFAULT_HOST, args.port or DEFAULT_PORT
+        bus = open_bus(args.transport, channel=args.channel or DEFAULT_CHANNEL, host=host, port=port,
+                       bus_kwargs=dict(args.bus_kwargs))
+        bus_context = _shutting_down(bus)
+        expect = {"seed": args.seed, "noise": args.noise, "thermal_model": args.thermal,
+                  "rate_hz": None if args.rate_hz is None else int(args.rate_hz)}
+    transport = args.transport if virtual or args.transport != "socketcand" else f"socketcand {host}:{port}"
+    try:
+        with bus_context as bus:
+            client = RigClient(bus, rig_timeout_s=args.rig_timeout_s)
+            result = run_session(client, isu, plan, args.out, fast=args.fast, log_format=args.log_format,
+                                 overwrite=args.overwrite, command=command_line(), transport=transport, expect=expect)
+    except OSError as exc:
+        raise IsuError(f"{args.out}: cannot write the run files ({exc.strerror or exc})") from None
+    _print_summary(result)
+    incomplete = [r["stem"] for r in result.runs if not r["complete"]]
+    if incomplete:
+        shown = ", ".join(incomplete[:3]) + (", ..." if len(incomplete) > 3 else "")
+        print(f"isu rig session: {len(incomplete)} run(s) incomplete ({shown}): frames lost or corrupted; "
+              f"run the same command again to redo them", file=sys.stderr)
+        return 1
+    return 0
+
+
+class _shutting_down:
+    def __init__(self, bus):
+        self.bus = bus
+
+    def __enter__(self):
+        return self.bus
+
+    def __exit__(self, *exc):
+        self.bus.shutdown()
+        return False
+
+
+def _print_summary(result) -> None:
+    if result.runs:
+        width = max(len(r["stem"]) for r in result.runs)
+        print(f"{'run':<{width}}  {'samples':>8} {'frames':>8} {'lost':>5} {'dup':>5} {'crc':>5} {'wall_s':>7} {'frames/s':>9}")
+        for r in result.runs:
+            print(f"{r['stem']:<{width}}  {r['samples_written']:>8} {r['frames_received']:>8} {r['frames_lost']:>5} "
+                  f"{r['frames_duplicated']:>5} {r['frames_crc_failed']:>5} {r['wall_s']:>7.2f} {r['frames_per_s'] or 0:>9}")
+    t = result.totals()
+    print(f"{len(result.runs)} run(s) recorded, {len(result.kept)} complete run(s) kept, "
+          f"{len(result.set_aside)} earlier attempt(s) set aside, in {result.directory}/")
+    print(f"{t['frames_received']} frame(s) received, {t['frames_lost']} lost, {t['frames_duplicated']} duplicated, "
+          f"{t['frames_crc_failed']} failing their CRC; {t['samples_written']} sample(s) written "
+          f"in {t['wall_s']:.2f} s ({t['frames_per_s'] or 0} frames/s)")

@@ -1,0 +1,110 @@
+"""``isu rig session|serve|node``: bad input of every kind is exit 2 with one line naming it."""
+
+import json
+import socket
+
+import pytest
+
+from isu.cli import main
+
+
+def run(capsys, *args):
+    code = main(list(args))
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+def one_line_error(capsys, *args) -> str:
+    code, _, err = run(capsys, *args)
+    assert code == 2, err
+    assert err.startswith("isu: error: ") and err.count("\n") == 1, err
+    return err
+
+
+def argparse_error(capsys, *args) -> str:
+    with pytest.raises(SystemExit) as exc:
+        main(list(args))
+    assert exc.value.code == 2
+    return capsys.readouterr().err.strip().splitlines()[-1]
+
+
+def closed_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]  # nobody listens once it is closed
+
+
+SESSION = ("rig", "session", "--plan", "damping", "--temperatures", "50", "--currents", "1", "--frequencies", "2",
+           "--cycles", "2", "--fast")
+
+
+def test_session_writes_a_campaign_and_prints_its_summary(capsys, tmp_path):
+    code, out, err = run(capsys, *SESSION, "--out", str(tmp_path), "--seed", "4")
+    assert code == 0, err
+    assert "1 run(s) recorded" in out and "0 lost, 0 duplicated, 0 failing their CRC" in out
+    meta = json.loads((tmp_path / "damping_T050C_I1.00A_F2.000Hz.json").read_text())
+    assert meta["complete"] and meta["seed"] == 4 and meta["command"].startswith("isu ")
+    code, out, _ = run(capsys, *SESSION, "--out", str(tmp_path), "--seed", "4")
+    assert code == 0 and "0 run(s) recorded, 1 complete run(s) kept" in out
+
+
+@pytest.mark.parametrize("args, words", [
+    (("--plan", "paper", "--temperatures", "30"), "--plan paper is every condition of Section 4.1; it takes no --temperatures"),
+    (("--plan", "damping", "--host", "127.0.0.1"), "--host: with --transport virtual the rig runs in this process"),
+    (("--plan", "damping", "--amplitude-mm", "150"), "amplitude 150 mm is outside 0 to 100 mm"),
+    (("--plan", "damping", "--currents", "2"), "current 2 A is outside 0 to 1.5 A"),
+    (("--plan", "damping", "--frequencies", "0.9555"), "frequency_Hz = 0.9555 Hz cannot be commanded over CAN"),
+    (("--plan", "damping", "--cycles", "300"), 'Expected signal "cycles" value smaller than or equal to 255'),
+    (("--plan", "damping", "--noise", "0.0005"), "noise 0.0005: the rig node takes 0 to 65.535 in steps of 0.001"),
+    (("--plan", "damping", "--rate-hz", "999.5"), "rate 999.5 Hz: the rig node samples at a whole number of Hz"),
+    (("--plan", "stiffness", "--temperatures", "20,30"), "a stiffness campaign takes one temperature"),
+])
+def test_bad_session_input_is_one_line(capsys, tmp_path, args, words):
+    err = one_line_error(capsys, "rig", "session", "--out", str(tmp_path / "out"), *args)
+    assert words in err
+    assert not (tmp_path / "out").exists()  # refused before anything was written
+
+
+def test_no_server_is_one_line_and_quick(capsys, tmp_path):
+    port = closed_port()
+    err = one_line_error(capsys, "rig", "session", "--plan", "damping", "--out", str(tmp_path),
+                         "--transport", "socketcand", "--port", str(port))
+    assert f"cannot connect to a socketcand server at 127.0.0.1:{port}" in err and "isu rig serve" in err
+
+
+def test_out_must_be_a_folder(capsys, tmp_path):
+    (tmp_path / "f").write_text("x")
+    assert "exists and is not a folder" in one_line_error(capsys, *SESSION, "--out", str(tmp_path / "f"))
+
+
+@pytest.mark.parametrize("args, words", [
+    (("rig", "session", "--plan", "damping", "--out", "x", "--port", "70000"), "'70000' is not a TCP port"),
+    (("rig", "session", "--plan", "damping", "--out", "x", "--bus-kwargs", "nonsense"), "is not KEY=VALUE"),
+    (("rig", "session", "--plan", "nope", "--out", "x"), "invalid choice: 'nope'"),
+    (("rig", "session", "--plan", "damping", "--out", "x", "--log-format", "mf4"), "invalid choice: 'mf4'"),
+    (("rig", "session", "--plan", "damping", "--out", "x", "--seed", "-1"), "'-1' must be 0 or a positive whole number"),
+    (("rig", "serve", "--port", "x"), "'x' is not a whole number"),
+    (("rig", "node",), "the following arguments are required: --interface"),
+])
+def test_bad_flags_exit_2_naming_the_flag(capsys, args, words):
+    assert words in argparse_error(capsys, *args)
+
+
+def test_serve_and_node_refuse_bad_settings(capsys):
+    assert "--max-line-bytes 10: at least 64" in one_line_error(capsys, "rig", "serve", "--max-line-bytes", "10")
+    assert "a virtual bus lives inside one process" in one_line_error(capsys, "rig", "node", "--interface", "virtual")
+    with socket.socket() as busy:
+        busy.bind(("127.0.0.1", 0))
+        busy.listen()
+        port = busy.getsockname()[1]
+        err = one_line_error(capsys, "rig", "serve", "--port", str(port))
+    assert f"cannot listen on 127.0.0.1:{port}" in err and "--port" in err
+
+
+def test_serve_warns_when_not_on_loopback(capsys):
+    # 192.0.2.1 (TEST-NET-1) is on no interface here: the bind fails locally, no packet is sent
+    code, _, err = run(capsys, "rig", "serve", "--host", "192.0.2.1", "--port", "0")
+    assert code == 2
+    lines = err.strip().splitlines()
+    assert "warning: --host 192.0.2.1 is not a loopback address" in lines[0]
+    assert lines[1].startswith("isu: error: cannot listen on 192.0.2.1:0")

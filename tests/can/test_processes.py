@@ -1,0 +1,154 @@
+"""Sessions across processes: a python-can logger on the bus, a killed server, a killed client, a rig node process."""
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import can
+import cantools
+import numpy as np
+
+from rig.can.codec import DBC_PATH
+from rig.can.transport import quiet_python_can
+from rig.programs import damping_plan, simulate
+from rig.runfiles import read_campaign, read_run
+
+PLAN = ("--plan", "damping", "--temperatures", "50", "--currents", "0,1", "--frequencies", "2", "--cycles", "3")
+STEMS = ("damping_T050C_I0.00A_F2.000Hz", "damping_T050C_I1.00A_F2.000Hz")
+ENV = {**os.environ, "PYTHONUNBUFFERED": "1"}
+
+
+def session_args(isu_cmd, port, out, *extra):
+    return [*isu_cmd, "rig", "session", *PLAN, "--transport", "socketcand", "--port", str(port), "--out", str(out), *extra]
+
+
+def run_session(isu_cmd, port, out, *extra, timeout=60):
+    return subprocess.run(session_args(isu_cmd, port, out, *extra), capture_output=True, text=True, timeout=timeout)
+
+
+def plan():
+    return damping_plan(temperatures=[50], currents=[0.0, 1.0], frequencies=[2.0], cycles=3)
+
+
+def csv_rows(path) -> int:
+    try:
+        return max(0, path.read_bytes().count(b"\n") - 1)
+    except FileNotFoundError:
+        return 0
+
+
+def assert_equals_simulate(isu, csv, spec, n=None):
+    data = read_run(csv).data
+    expected = simulate(isu, spec).columns
+    n = len(expected["time_s"]) if n is None else n
+    assert len(data) == n
+    for name, values in expected.items():
+        assert np.array_equal(data[name].to_numpy(), values[:n]), name
+
+
+def test_a_python_can_logger_records_the_session_frame_for_frame(serve, processes, isu_cmd, isu, tmp_path, wait):
+    server = serve()
+    log = tmp_path / "bus.asc"
+    logger = processes([sys.executable, "-m", "can.logger", "-i", "socketcand", "-c", "isu0", "--bus-kwargs",
+                        "host=127.0.0.1", f"port={server.port}", "-f", str(log)], env=ENV)
+    wait(lambda: "Connected to" in logger.stdout.readline(), 20, "can.logger to connect")
+    time.sleep(0.3)  # the server holds a new raw-mode client's frames for 0.1 s
+    done = run_session(isu_cmd, server.port, tmp_path / "runs", "--fast")
+    assert done.returncode == 0, done.stderr
+    time.sleep(0.3)
+    logger.send_signal(signal.SIGINT)
+    logger.communicate(timeout=10)
+
+    db = cantools.database.load_file(DBC_PATH, strict=True)
+    motion = [db.get_message_by_name(n) for n in ("MotionA", "MotionB")]
+    recorded = [m for m in can.LogReader(str(log)) if m.arbitration_id in (0x200, 0x201)]
+    start = 0
+    for stem, spec in zip(STEMS, plan()):
+        data = read_run(tmp_path / "runs" / f"{stem}.csv").data
+        n = len(data)
+        frames = recorded[start:start + 2 * n]
+        start += 2 * n
+        assert [f.arbitration_id for f in frames] == [0x200, 0x201] * n
+        for part, message in enumerate(motion):
+            decoded = [message.decode(bytes(f.data), allow_truncated=False, allow_excess=False)
+                       for f in frames[part::2]]
+            for signal_ in message.signals:
+                if signal_.name.startswith("E2E"):
+                    continue
+                values = np.round([d[signal_.name] for d in decoded], 3)
+                assert np.allclose(values, data[signal_.name].to_numpy(), rtol=0, atol=1e-9), signal_.name
+        own = [m for m in can.LogReader(str(tmp_path / "runs" / f"{stem}.blf")) if m.arbitration_id in (0x200, 0x201)]
+        assert [bytes(m.data) for m in own] == [bytes(f.data) for f in frames]  # the session's log: the same frames
+        assert_equals_simulate(isu, tmp_path / "runs" / f"{stem}.csv", spec)
+    assert start == len(recorded)
+
+
+def test_a_killed_server_leaves_an_incomplete_run_and_the_next_session_resumes(serve, processes, isu_cmd, isu, tmp_path, wait):
+    server = serve("--rate-hz", "1000")
+    out = tmp_path / "runs"
+    session = processes(session_args(isu_cmd, server.port, out))  # real time: 1.5 s per run
+    wait(lambda: (out / f"{STEMS[0]}.json").exists() and csv_rows(out / f"{STEMS[1]}.csv.part") > 200, 30,
+         "run 1 to finish and run 2 to be under way")
+    server.proc.kill()
+    _, err = session.communicate(timeout=15)
+    assert session.returncode == 2
+    assert err.count("\n") == 1 and err.startswith("isu: error: ") and "run the same command again to resume" in err
+    cut = read_run(out / f"{STEMS[1]}.csv")
+    assert not cut.complete and cut.meta["samples"] == len(cut.data) > 200
+    assert_equals_simulate(isu, out / f"{STEMS[1]}.csv", plan()[1], n=len(cut.data))
+    first_sha = json.loads((out / f"{STEMS[0]}.json").read_text())["csv_sha256"]
+
+    again = serve()
+    done = run_session(isu_cmd, again.port, out, "--fast")
+    assert done.returncode == 0, done.stderr
+    assert "1 run(s) recorded, 1 complete run(s) kept, 1 earlier attempt(s) set aside" in done.stdout
+    assert json.loads((out / f"{STEMS[0]}.json").read_text())["csv_sha256"] == first_sha
+    assert_equals_simulate(isu, out / f"{STEMS[1]}.csv", plan()[1])
+    kept = read_run(out / f"{STEMS[1]}.incomplete-1.csv")
+    assert len(kept.data) == cut.meta["samples"] and kept.meta["csv_sha256"] == cut.meta["csv_sha256"]
+    assert all(r["complete"] for r in read_campaign(out)["runs"])
+
+
+def test_a_killed_client_trips_the_rigs_watchdog_and_is_recovered(serve, processes, isu_cmd, isu, codec, tmp_path, wait):
+    server = serve()
+    out = tmp_path / "runs"
+    quiet_python_can()
+    with can.Bus(interface="socketcand", channel="isu0", host="127.0.0.1", port=server.port) as watcher:
+        session = processes(session_args(isu_cmd, server.port, out))
+        wait(lambda: csv_rows(out / f"{STEMS[0]}.csv.part") > 100, 30, "run 1 to be under way")
+        session.kill()
+        session.communicate()
+        deadline, fault = time.monotonic() + 5, None
+        while fault is None and time.monotonic() < deadline:
+            msg = watcher.recv(0.1)
+            if msg is not None and msg.arbitration_id == codec.fault.frame_id:
+                fault = codec.decode(codec.fault, msg.data)
+    assert fault is not None and fault["FaultCode"] == codec.faults["HOST_HEARTBEAT_LOST"] and fault["FaultLatched"] == 1
+    assert 500 <= fault["FaultValue"] < 1000  # tripped within half a second of the host's last beat
+
+    done = run_session(isu_cmd, server.port, out, "--fast")  # resets the rig, recovers the .part, records both
+    assert done.returncode == 0, done.stderr
+    recovered = read_run(out / f"{STEMS[0]}.incomplete-1.csv")
+    assert not recovered.complete and len(recovered.data) > 100
+    assert_equals_simulate(isu, out / f"{STEMS[0]}.incomplete-1.csv", plan()[0], n=len(recovered.data))
+    for stem, spec in zip(STEMS, plan()):
+        assert_equals_simulate(isu, out / f"{stem}.csv", spec)
+
+
+def test_a_rig_node_process_joins_a_bus_only_server(serve, processes, isu_cmd, isu, tmp_path):
+    server = serve("--no-rig")
+    node = processes([*isu_cmd, "rig", "node", "--interface", "socketcand", "--port", str(server.port), "--seed", "9"],
+                     env=ENV)
+    assert "isu rig node: on socketcand" in node.stdout.readline()
+    done = run_session(isu_cmd, server.port, tmp_path, "--fast", "--seed", "9")
+    assert done.returncode == 0, done.stderr
+    offline = simulate(isu, plan()[0], seed=9).columns
+    data = read_run(tmp_path / f"{STEMS[0]}.csv").data
+    assert all(np.array_equal(data[k].to_numpy(), v) for k, v in offline.items())
+    wrong = run_session(isu_cmd, server.port, tmp_path / "other", "--fast", "--seed", "8")
+    assert wrong.returncode == 2 and "the rig runs seed = 9, this session asked for 8" in wrong.stderr
+    node.send_signal(signal.SIGINT)
+    assert node.wait(timeout=10) == 0
