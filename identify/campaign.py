@@ -1,0 +1,232 @@
+"""``isu identify fit``: runs in, fit.json out.
+
+:func:`fit_runs` reads the runs, fits the valve (c_v per opening, and per temperature when
+the runs cover several) and the damper (c_w, K_w, c_h per temperature, the seal friction)
+with c_v per current from the valve characteristic, and assembles fit.json
+(:mod:`identify.fitfile`). Which data pinned the damper's scale is stated, and the fit is
+refused when nothing does (``--cv-source none``, or ``valve-runs`` without valve runs).
+"""
+
+from __future__ import annotations
+
+import platform
+import sys
+from dataclasses import dataclass
+from importlib import metadata
+
+from identify.columns import ColumnMapping
+from identify.damper import DamperEstimator
+from identify.data import ConditionFlags, check_unit_match, load_records
+from identify.errors import IdentifiabilityError
+from identify.fitfile import SCHEMA, SCHEMA_VERSION
+from identify.separation import UnitSpring
+from identify.summaries import DamperSummary, table4_temperatures
+from identify.valve import ValveCharacteristic, ValveEstimator
+from rig.model import Isu
+from rig.runfiles import now_iso
+from rig.unit import Unit
+
+CV_SOURCES = ("auto", "valve-runs", "unit", "none")
+PACKAGES = ("isu-bench", "numpy", "scipy", "casadi", "pandas", "pyarrow", "pydantic")
+
+
+@dataclass(frozen=True)
+class FitSettings:
+    """Settings of ``isu identify fit`` (see its --help)."""
+
+    cv_source: str = "auto"
+    friction: str = "fit"
+    temperature_bin: float = 5.0
+    residual_points: int = 400
+
+
+def resolve_scale(source: str, valve_fit, unit: Unit) -> tuple[ValveCharacteristic, str]:
+    """The valve characteristic that pins the damper's scale, and a sentence saying which."""
+    why = ("from damping runs alone (A_e - K_w), c_w and c_h + c_v are known only up to one common factor "
+           "(IDENT-NOTES); an absolute c_v pins it")
+    if source == "none":
+        raise IdentifiabilityError(
+            f"nothing pins the damper's scale (--cv-source none): {why}. Give valve runs (c_v against opening, "
+            f"Table 3) or use the unit's valve table (--cv-source unit)"
+        )
+    if source == "valve-runs" and valve_fit is None:
+        raise IdentifiabilityError(
+            f"nothing pins the damper's scale: --cv-source valve-runs but there are no valve runs among the inputs; {why}"
+        )
+    if source in ("valve-runs", "auto") and valve_fit is not None:
+        ch = valve_fit.characteristic()
+    else:
+        ch = ValveCharacteristic.from_unit(unit)
+    text = (f"c_v per control current from {ch.detail}, through the unit's current-to-opening map "
+            f"(valve.current_map of {unit.path.name}: {unit.valve.current_map.source})")
+    return ch, text
+
+
+def fit_runs(paths, *, unit: Unit, mapping: ColumnMapping | None = None, flags: ConditionFlags | None = None,
+             settings: FitSettings | None = None, command: str | None = None) -> dict:
+    """Fit the runs in ``paths`` and return fit.json's content (see :mod:`identify.fitfile`)."""
+    settings = settings or FitSettings()
+    records, skipped = load_records(paths, unit=unit, mapping=mapping, flags=flags)
+    valve_records = [r for r in records if r.program == "valve"]
+    damping_records = [r for r in records if r.program == "damping"]
+    if not valve_records and not damping_records:
+        raise IdentifiabilityError(
+            "nothing to fit: no damping or valve runs among the inputs"
+            + (f" ({len(skipped)} stiffness run(s): the spring's identification is not part of this fit)" if skipped else "")
+        )
+    warnings = check_unit_match(records, unit)
+    notes = [f"{s.path.name}: not fitted ({s.reason})" for s in skipped]
+    notes += [f"{r.path.name}: {n}" for r in records for n in r.notes]
+    valve_fit = ValveEstimator(temperature_bin=settings.temperature_bin).fit(valve_records) if valve_records else None
+    parameters = {}
+    if valve_fit is not None:
+        for sol in (valve_fit.pooled, valve_fit.per_temperature):
+            for e in (sol.estimates if sol is not None else ()):
+                parameters[e.name] = e.to_dict()
+        notes += valve_fit.notes
+        warnings += _solver_warnings("valve", valve_fit.pooled)
+    damper_section, method_damper = None, None
+    scale_text = None
+    if damping_records:
+        characteristic, scale_text = resolve_scale(settings.cv_source, valve_fit, unit)
+        spring = UnitSpring(Isu(unit))
+        estimator = DamperEstimator(unit, spring=spring, friction=settings.friction,
+                                    temperature_bin=settings.temperature_bin)
+        fit = estimator.fit(damping_records, characteristic)
+        for e in fit.solution.estimates:
+            parameters[e.name] = e.to_dict()
+        summary = DamperSummary(fit, temperature_bin=settings.temperature_bin, residual_points=settings.residual_points)
+        damper_section = _damper_section(fit, summary)
+        notes += list(fit.notes)
+        warnings += _solver_warnings("damper", fit.solution) + _identifiability_warnings(fit.solution)
+        warnings += [f"{r.path.name}: the sidecar marks the run as incomplete" for r in damping_records if not r.complete]
+        method_damper = {"separation": _separation_text(spring, settings.friction, unit),
+                         "solver": fit.solution.report.to_dict()}
+    return {
+        "schema": SCHEMA,
+        "schema_version": SCHEMA_VERSION,
+        "created": now_iso(),
+        "unit": _unit_section(unit),
+        "method": {
+            "model": "Eq. (43) in its total-flow form, rig/physics/vane_damper.py (Q = A_e ds/dt = c_w dp + K_w ds/dt + "
+                     "(c_h + c_v) sgn(dp) sqrt|dp|); valve Eq. (38), rig/physics/valve.py",
+            "casadi": "residual built once per model structure as an MX graph over 2048-sample chunks, mapped over "
+                      "blocks of chunks on two threads; data passed in through casadi's buffer interface; J'J and J'r "
+                      "from casadi's AD; bounded Levenberg-Marquardt on them (identify/problem.py, identify/solver.py)",
+            "scale": scale_text,
+            "cv_source": settings.cv_source,
+            "friction": settings.friction,
+            "temperature_bin_K": settings.temperature_bin,
+            "damper": method_damper,
+        },
+        "parameters": parameters,
+        "valve": _valve_section(valve_fit, unit),
+        "damper": damper_section,
+        "warnings": warnings,
+        "notes": notes,
+        "provenance": _provenance(records, skipped, unit, command),
+    }
+
+
+def _damper_section(fit, summary: DamperSummary) -> dict:
+    runs = summary.runs()
+    cells = summary.cells(runs)
+    return {
+        "temperatures": summary.temperatures(),
+        "currents": summary.currents(),
+        "friction": {"parameter": "F_c", "smoothing_speed_m_s": fit.setup.unit.friction.smoothing_speed,
+                     "mode": fit.setup.friction},
+        "statistics": summary.statistics(),
+        "correlation": fit.solution.correlation_dict(),
+        "identifiability": fit.solution.identifiability_dict(),
+        "runs": runs,
+        "cells": cells,
+        "laws": summary.laws(),
+        "table4": summary.at_temperatures(table4_temperatures()),
+        "symmetry": summary.symmetry(),
+        "curves": summary.curves(cells),
+        "cards": summary.cards(),
+        "residuals": summary.residual_samples(),
+        "autocorrelation": summary.autocorrelation(),
+    }
+
+
+def _valve_section(valve_fit, unit: Unit) -> dict:
+    if valve_fit is not None:
+        return {"source": "valve runs", **valve_fit.to_dict()}
+    ch = ValveCharacteristic.from_unit(unit)
+    return {"source": "unit valve table", "detail": ch.detail, "openings_mm": [float(o * 1e3) for o in ch.openings],
+            "c_v": [float(c) for c in ch.c_v], "c_v_unit": "m^3/(s Pa^0.5)"}
+
+
+def _separation_text(spring, friction: str, unit: Unit) -> dict:
+    from identify import separation
+
+    return {
+        "spring": spring.describe(),
+        "stops": "the unit's bump and rebound stop model (rig.model.Isu.stops) subtracted; zero inside the travel",
+        "friction": {
+            "fit": f"fitted with the damper: F_c tanh(v/v_s) at the wheel, one F_c for all runs, v_s = "
+                   f"{unit.friction.smoothing_speed * 1e3:g} mm/s from the unit",
+            "unit": f"the unit's F_c = {unit.friction.coulomb_force:g} N, v_s = {unit.friction.smoothing_speed * 1e3:g} mm/s",
+            "none": "not modelled: the seal friction is counted into the damper's force",
+        }[friction],
+        "velocity": "the velocity column, smoothed (Savitzky-Golay, cubic, 5 % of the period) when noisy; else the "
+                    "stroke differentiated by the same filter; the friction's tanh averaged over the remaining noise",
+        "text": " ".join((separation.__doc__ or "").split()),
+    }
+
+
+def _solver_warnings(what: str, solution) -> list[str]:
+    out = []
+    if not solution.report.converged:
+        out.append(f"{what} fit: the solver did not converge ({solution.report.message})")
+    for e in solution.estimates:
+        if e.at_bound:
+            out.append(f"{what} fit: {e.name} = {e.value:.6g} {e.unit} sits at its bound; it has no standard error")
+    return out
+
+
+def _identifiability_warnings(solution) -> list[str]:
+    out = []
+    ident = solution.identifiability_dict()
+    if ident["rank_deficient"]:
+        out.append(
+            f"damper fit: the Jacobian is rank deficient (singular-value ratio {ident['singular_value_ratio']:.2e}); "
+            f"not identifiable from these data: {', '.join(ident['unidentifiable'])}"
+        )
+    for pair in solution.correlation_dict()["flagged"]:
+        out.append(f"damper fit: {pair['a']} and {pair['b']} are correlated (rho = {pair['rho']:+.3f}, |rho| > 0.9)")
+    return out
+
+
+def _unit_section(unit: Unit) -> dict:
+    isu = Isu(unit)
+    return {
+        "file": str(unit.path), "sha256": unit.sha256, "name": unit.name,
+        "damper_area_m2": unit.damper_area, "lever_mid_stroke": float(isu.damper_lever(0.0)),
+        "max_current_A": unit.valve.max_current,
+    }
+
+
+def _provenance(records, skipped, unit: Unit, command) -> dict:
+    versions = {}
+    for name in PACKAGES:
+        try:
+            versions[name] = metadata.version(name)
+        except metadata.PackageNotFoundError:
+            versions[name] = None
+    inputs = [
+        {"path": str(r.path), "sha256": r.sha256, "program": r.program, "samples": r.samples, "fitted": True,
+         "columns": {k: s.described for k, s in r.columns.items()}}
+        for r in records
+    ] + [{"path": str(s.path), "sha256": s.sha256, "program": s.program, "fitted": False, "reason": s.reason}
+         for s in skipped]
+    return {
+        "command": command,
+        "inputs": inputs,
+        "unit_file": {"path": str(unit.path), "sha256": unit.sha256},
+        "packages": versions,
+        "python": sys.version.split()[0],
+        "platform": platform.platform(),
+    }

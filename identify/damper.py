@@ -1,0 +1,268 @@
+"""The vane damper's coefficients per oil temperature from damping runs, Eq. (43).
+
+Model of one sample (wheel travel f, wheel speed v, arm-end speed ds/dt = lever(f) v)::
+
+    F_target = lever(f) A_e dp(ds/dt; c_w[T], K_w[T], c_h[T], c_v[i]) + F_c tanh(v / v_s)
+
+with ``dp`` from :func:`rig.physics.vane_damper.pressure_drop` (the twin's own closed form
+of Eq. (43), called here with casadi symbols) and ``F_target`` the measured force minus the
+spring and the stops (:mod:`identify.separation`). Per temperature bin T: c_w, K_w, c_h;
+shared: the seal friction's F_c; fixed: c_v per control current i, from the valve
+characteristic (valve runs, or the unit's valve table) through the unit's current-to-
+opening map, its uncertainty passed on to the estimates.
+
+Identifiability (IDENT-NOTES): ``(A_e - K_w)``, c_w and ``c_h + c_v`` share one scale the
+damping force cannot see; the absolute c_v pins it, and at least two currents per
+temperature are needed so that c_h and the scale do not trade off. The estimator refuses
+otherwise. K_w is seen only through ``A_e - K_w``, so its relative error is that of
+``A_e - K_w`` times ``(A_e - K_w) / K_w``.
+
+Start values: the seal friction from a linear fit at low wheel speed (``F = F_c tanh(v/v_s)
++ a v + b v|v|``), then, per temperature, the flow balance of Eq. (43), which is linear in
+(c_w, K_w, c_h) once dp = F / (lever A_e), ds/dt and c_v are known (samples above a fifth
+of the peak speed, where dp is well above the noise).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from identify.binning import Piece, group, measured_temperature, temperature_pieces
+from identify.errors import IdentifiabilityError
+from identify.estimate import ParameterSpec, Segment, Solution, least_squares
+from identify.problem import CHUNK, Structure
+from identify.separation import Separated, UnitSpring, separate
+from identify.valve import C_V_UNIT, ValveCharacteristic
+from rig.model import Isu
+from rig.physics import vane_damper
+from rig.unit import Unit
+
+FRICTION_MODES = ("fit", "unit", "none")
+HAC_MIN_LAGS = 20  # Newey-West lags at the least; twice the speed filter's window when longer
+LOCAL = ("c_w", "K_w", "c_h", "F_c", "c_v")
+UNITS = {"c_w": "m^3/(s Pa)", "K_w": "m^2", "c_h": C_V_UNIT, "F_c": "N", "c_v": C_V_UNIT}
+
+
+def damper_residual(p, d, c):
+    """Measured damping-plus-friction force minus the model's [N] (numpy or casadi)."""
+    dp = vane_damper.pressure_drop(d["arm_speed"], area=c["area"], c_w=p["c_w"], K_w=p["K_w"], c_h=p["c_h"], c_v=p["c_v"])
+    return d["target"] - (vane_damper.damper_force(dp, area=c["area"]) * d["lever"] + p["F_c"] * d["friction"])
+
+
+def damper_structure(area: float) -> Structure:
+    return Structure("damper", LOCAL, ("arm_speed", "lever", "target", "friction"), (("area", float(area)),), damper_residual)
+
+
+@dataclass(frozen=True, eq=False)
+class DamperProblemData:
+    """Everything the damper fit set up, for the fit's summaries (and the benchmark)."""
+
+    unit: Unit
+    structure: Structure
+    specs: tuple
+    segments: tuple
+    pieces: tuple  # Piece per segment
+    separated: dict  # record path -> Separated
+    bins: tuple  # (nominal, [Piece]) per temperature bin
+    currents: tuple  # control currents [A]
+    openings: np.ndarray
+    c_v: np.ndarray
+    c_v_covariance: np.ndarray
+    characteristic: ValveCharacteristic
+    fixed_covariance: np.ndarray
+    friction: str
+    notes: tuple
+
+
+@dataclass(frozen=True, eq=False)
+class DamperFit:
+    """Result of :meth:`DamperEstimator.fit`: the solution and the set-up it came from."""
+
+    solution: Solution
+    setup: DamperProblemData
+    notes: tuple = field(default=())
+
+    def value(self, symbol: str, temperature: float) -> float:
+        return self.solution.estimate(f"{symbol}[{temperature:g}C]").value
+
+
+class DamperEstimator:
+    """Fit c_w, K_w, c_h per temperature (and the seal friction) to damping runs.
+
+    Parameters
+    ----------
+    unit : Unit
+        Geometry (A_e, the lever), current-to-opening map, spring, stops, friction's v_s.
+    spring : object, optional
+        Spring force source (``wheel_force(record)``, ``describe()``); the unit's gas spring
+        when omitted (:class:`identify.separation.UnitSpring`).
+    friction : {"fit", "unit", "none"}
+        Fit the seal friction's Coulomb force, take the unit's, or leave friction out.
+    temperature_bin : float
+        Width of a temperature bin [K].
+    min_samples : int
+        Smallest piece of a run that forms a bin.
+    max_iterations : int
+    chunk : int
+        Samples per casadi chunk.
+    """
+
+    def __init__(self, unit: Unit, *, spring=None, friction: str = "fit", temperature_bin: float = 5.0,
+                 min_samples: int = 200, max_iterations: int = 200, chunk: int = CHUNK):
+        if friction not in FRICTION_MODES:
+            raise ValueError(f"friction must be one of {', '.join(FRICTION_MODES)}")
+        self.unit = unit
+        self.spring = spring
+        self.friction = friction
+        self.temperature_bin = float(temperature_bin)
+        self.min_samples = int(min_samples)
+        self.max_iterations = int(max_iterations)
+        self.chunk = int(chunk)
+
+    # --- set-up -----------------------------------------------------------------------------
+    def setup(self, records, characteristic: ValveCharacteristic) -> DamperProblemData:
+        """Separate, bin, check identifiability and build the parameters and segments."""
+        records = [r for r in records if r.program == "damping"]
+        if not records:
+            raise IdentifiabilityError("no damping runs to fit")
+        isu = Isu(self.unit)
+        spring = self.spring or UnitSpring(isu)
+        separated = {r.path: separate(r, isu, spring) for r in records}
+        pieces, notes = [], []
+        for r in records:
+            p, n = temperature_pieces(r, width=self.temperature_bin, min_samples=self.min_samples)
+            pieces += p
+            notes += n
+        bins = group(pieces)
+        currents = tuple(sorted({round(float(r.conditions["current_A"]), 3) for r in records}))
+        openings, c_v, c_v_cov = characteristic.at_currents(self.unit, currents)
+        _check_currents(bins, currents, c_v)
+        stops = sum(s.stop_samples for s in separated.values())
+        if stops:
+            notes.append(f"{stops} sample(s) touch a stop; the unit's stop model was subtracted there")
+        specs, segments, seg_pieces = self._parameters(bins, separated, currents, c_v, openings, characteristic)
+        n = len(specs)
+        fixed = np.full((n, n), np.nan)
+        if np.any(c_v_cov):  # the unit's table carries no uncertainty: the c_v are then exact
+            first_cv = n - len(currents)
+            fixed[first_cv:, first_cv:] = c_v_cov
+        return DamperProblemData(
+            unit=self.unit, structure=damper_structure(self.unit.damper_area), specs=tuple(specs),
+            segments=tuple(segments), pieces=tuple(seg_pieces), separated=separated, bins=tuple(bins.items()),
+            currents=currents, openings=openings, c_v=c_v, c_v_covariance=c_v_cov, characteristic=characteristic,
+            fixed_covariance=fixed, friction=self.friction, notes=tuple(notes),
+        )
+
+    def structure(self) -> Structure:
+        return damper_structure(self.unit.damper_area)
+
+    def fit(self, records, characteristic: ValveCharacteristic) -> DamperFit:
+        """Fit the damping runs among ``records`` with c_v per current from ``characteristic``."""
+        setup = self.setup(records, characteristic)
+        window = max((s.filter_window for s in setup.separated.values()), default=0)
+        solution = least_squares(setup.structure, setup.segments, setup.specs, fixed_covariance=setup.fixed_covariance,
+                                 chunk=self.chunk, max_iterations=self.max_iterations,
+                                 hac_lags=max(HAC_MIN_LAGS, 2 * window))
+        return DamperFit(solution=solution, setup=setup, notes=setup.notes)
+
+    def _parameters(self, bins, separated, currents, c_v, openings, characteristic):
+        area = self.unit.damper_area
+        n_bins = len(bins)
+        i_friction = 3 * n_bins
+        i_cv = {i: i_friction + 1 + k for k, i in enumerate(currents)}
+        cv_of = dict(zip(currents, c_v))
+        F_c0 = self._friction_start(separated)
+        specs: list[ParameterSpec] = []
+        segments, seg_pieces = [], []
+        for b, (nominal, members) in enumerate(bins.items()):
+            start, typical = _flow_balance_start(members, separated, cv_of, area, F_c0)
+            labels = (("temperature_C", float(nominal)), ("temperature_measured_C", measured_temperature(members)))
+            for k, symbol in enumerate(("c_w", "K_w", "c_h")):
+                upper = area * (1 - 1e-9) if symbol == "K_w" else np.inf
+                specs.append(ParameterSpec(f"{symbol}[{nominal:g}C]", symbol, UNITS[symbol], start[k], 0.0, upper, True,
+                                           typical[k], labels))
+            for p in members:
+                s = separated[p.record.path]
+                current = round(float(p.record.conditions["current_A"]), 3)
+                m = p.mask
+                segments.append(Segment(
+                    index=(3 * b, 3 * b + 1, 3 * b + 2, i_friction, i_cv[current]),
+                    data={"arm_speed": s.arm_speed[m], "lever": s.lever[m], "target": s.target[m],
+                          "friction": s.friction_basis[m]},
+                ))
+                seg_pieces.append(p)
+        fr = self.unit.friction
+        specs.append(ParameterSpec(
+            "F_c", "F_c", "N", F_c0, 0.0, np.inf, self.friction == "fit", max(F_c0, fr.coulomb_force, 100.0),
+            (("smoothing_speed_m_s", fr.smoothing_speed),),
+            {"fit": "fit", "unit": f"the unit's friction.coulomb_force ({self.unit.path.name})",
+             "none": "friction left out (counted into the damper)"}[self.friction],
+        ))
+        for i, o in zip(currents, openings):
+            specs.append(ParameterSpec(f"c_v[{i:.2f}A]", "c_v", C_V_UNIT, float(cv_of[i]), 0.0, np.inf, False,
+                                       max(float(cv_of[i]), 1e-12), (("current_A", i), ("opening_mm", float(o * 1e3))),
+                                       f"{characteristic.source} through the unit's current-to-opening map"))
+        return specs, segments, seg_pieces
+
+    def _friction_start(self, separated) -> float:
+        if self.friction == "unit":
+            return float(self.unit.friction.coulomb_force)
+        if self.friction == "none":
+            return 0.0
+        rows, ys = [], []
+        for s in separated.values():
+            v = s.wheel_speed
+            slow = np.abs(v) < 0.05 * np.max(np.abs(v))
+            rows.append(np.column_stack([s.friction_basis[slow], v[slow], v[slow] * np.abs(v[slow])]))
+            ys.append(s.target[slow])
+        X, y = np.vstack(rows), np.concatenate(ys)
+        if len(y) < 3:
+            return 0.0
+        norm = np.maximum(np.max(np.abs(X), axis=0), 1e-300)
+        coef = np.linalg.lstsq(X / norm, y, rcond=None)[0] / norm
+        return max(float(coef[0]), 0.0)
+
+
+def _check_currents(bins, currents, c_v) -> None:
+    cv_of = dict(zip(currents, c_v))
+    for nominal, members in bins.items():
+        mine = sorted({round(float(p.record.conditions["current_A"]), 3) for p in members})
+        values = np.array([cv_of[i] for i in mine])
+        distinct = np.unique(np.round(values / max(float(np.max(np.abs(values))), 1e-300), 9))
+        if len(mine) < 2 or len(distinct) < 2:
+            files = ", ".join(sorted({p.record.path.name for p in members})[:3])
+            raise IdentifiabilityError(
+                f"temperature {nominal:g} C: runs at {len(mine)} control current(s) only ({', '.join(f'{i:g} A' for i in mine)}: "
+                f"{files}); with one valve setting c_h and the common scale of (A_e - K_w), c_w and c_h + c_v trade off "
+                f"(IDENT-NOTES), so at least two currents per temperature are needed"
+            )
+
+
+def _flow_balance_start(members: list[Piece], separated: dict, cv_of: dict, area: float, F_c0: float):
+    """Linear least squares on Eq. (43) for (c_w, K_w, c_h) of one temperature bin."""
+    rows, rhs = [], []
+    q_max, dp_max = 0.0, 0.0
+    for p in members:
+        s: Separated = separated[p.record.path]
+        m = p.mask & (np.abs(s.wheel_speed) > 0.2 * np.max(np.abs(s.wheel_speed)))
+        dp = (s.target[m] - F_c0 * s.friction_basis[m]) / (s.lever[m] * area)
+        ds = s.arm_speed[m]
+        u = np.sign(dp) * np.sqrt(np.abs(dp))
+        c_v = cv_of[round(float(p.record.conditions["current_A"]), 3)]
+        rows.append(np.column_stack([dp, ds, u]))
+        rhs.append(area * ds - c_v * u)
+        q_max = max(q_max, float(np.max(np.abs(area * ds), initial=0.0)))
+        dp_max = max(dp_max, float(np.max(np.abs(dp), initial=0.0)))
+    X, y = np.vstack(rows), np.concatenate(rhs)
+    dp_max = max(dp_max, 1.0)
+    typical = np.array([q_max / dp_max, 0.1 * area, q_max / np.sqrt(dp_max)])
+    coef = np.linalg.lstsq(X * typical, y, rcond=None)[0] * typical if len(y) >= 3 else typical.copy()
+    floor = 1e-3 * typical
+    start = np.array([
+        max(coef[0], floor[0]),
+        min(max(coef[1], floor[1]), 0.999 * area),
+        max(coef[2], floor[2]),
+    ])
+    return start, np.maximum(np.abs(start), typical * 1e-2)

@@ -1,0 +1,453 @@
+"""Loading and checking the runs a fit reads: run files of the project or a bench's own CSV.
+
+:func:`load_records` turns files, folders or ``campaign.json`` into :class:`Record` s: the
+columns in SI (temperatures in C), the run's conditions with where each came from, and the
+file's SHA-256. Everything a user can get wrong is refused with a :class:`InputError` or
+:class:`ConditionError` that names the file, the line or column, and what would be valid:
+
+- an empty file, a missing column, a value that is not a finite number;
+- time that runs backwards or repeats;
+- values outside the unit's physical range (stroke beyond the travel, a force of megatons,
+  a current the valve cannot take), with a hint when the column is in another unit
+  (a stroke in metres in a millimetre column is caught by its size against the run's motion);
+- a run with no motion;
+- conditions that contradict each other: a flag against the sidecar, either against the
+  measured column (a steady current column that reads another current, a temperature
+  column that never comes near the stated temperature).
+
+Conditions come, in that order of authority, from the flags (``--current``, ...), the
+sidecar, the columns (a steady current column, a temperature column), or are estimated
+(the excitation frequency from the stroke's zero crossings, the amplitude from its range);
+the unit supplies the pre-charges when nothing else does. Each record says which.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from identify.columns import ColumnMapping, Source, quantity
+from identify.errors import ConditionError, InputError
+from rig.runfiles import check_numeric, check_time, read_csv_table, read_sidecar, run_paths, sha256_of
+from rig.unit import Unit
+
+PROGRAMS_FITTED = ("damping", "valve")
+REQUIRED = {
+    "damping": ("time_s", "stroke_mm", "force_kN"),
+    "valve": ("opening_mm", "dp_MPa", "flow_l_min"),
+}
+FORCE_LIMIT = 1e6  # N: far above any ISU's force, far below a force written in newtons in a kN column
+TRAVEL_MARGIN = 0.02  # m beyond the unit's travel before a stroke is refused
+MIN_AMPLITUDE = 0.002  # m: a damping run must sweep more than this each way
+CURRENT_TOLERANCE = 0.02  # A between a stated current and the column's mean
+STEADY_CURRENT = 0.05  # A: largest 5-95 % spread of a steady current column
+FREQUENCY_TOLERANCE = 0.02  # relative, stated against estimated frequency
+
+
+@dataclass(frozen=True)
+class ConditionFlags:
+    """Conditions given on the command line; None where not given."""
+
+    program: str | None = None
+    current_A: float | None = None
+    temperature_C: float | None = None
+    frequency_Hz: float | None = None
+    amplitude_mm: float | None = None
+    precharge_main_MPa: float | None = None
+    precharge_sub_MPa: float | None = None
+
+
+@dataclass(frozen=True, eq=False)
+class Record:
+    """One run, checked, in SI.
+
+    Attributes
+    ----------
+    path : Path
+    sha256 : str
+        SHA-256 of the CSV file.
+    program : str
+        ``"damping"`` or ``"valve"``.
+    data : dict
+        Quantity (``time``, ``stroke``, ``force``, ``velocity``, ``temperature``, ``current``,
+        ``opening``, ``dp``, ``flow``) -> values in SI (temperature in C).
+    conditions : dict
+        ``temperature_C`` (stated set point or None), ``current_A``, ``frequency_Hz``,
+        ``amplitude_mm``, ``precharge_main_MPa``, ``precharge_sub_MPa``.
+    sources : dict
+        Condition -> where it came from (``flag``, ``sidecar``, ``column``, ``estimated``, ``unit``).
+    columns : dict
+        Canonical column -> how it was read (header and unit).
+    complete : bool
+        False when the sidecar marks the run as cut short.
+    notes : tuple of str
+    """
+
+    path: Path
+    sha256: str
+    program: str
+    data: dict
+    conditions: dict
+    sources: dict
+    columns: dict
+    complete: bool = True
+    notes: tuple = field(default=())
+    unit_sha256: str | None = None
+
+    @property
+    def samples(self) -> int:
+        return len(next(iter(self.data.values())))
+
+    def has(self, name: str) -> bool:
+        return name in self.data
+
+
+@dataclass(frozen=True)
+class Skipped:
+    """A file among the inputs that the fit does not use, and why."""
+
+    path: Path
+    sha256: str
+    program: str
+    reason: str
+
+
+def load_records(paths, *, unit: Unit, mapping: ColumnMapping | None = None, flags=None):
+    """Read and check every run in ``paths`` (files, folders, campaign.json).
+
+    Parameters
+    ----------
+    flags : ConditionFlags or list of ConditionFlags, optional
+        Conditions for every file, or one per file in the order :func:`rig.runfiles.run_paths`
+        lists them.
+
+    Returns
+    -------
+    (list of Record, list of Skipped)
+        The damping and valve runs, and the files that are not fitted (stiffness runs).
+    """
+    mapping = mapping or ColumnMapping()
+    files = run_paths(paths)
+    if flags is None or isinstance(flags, ConditionFlags):
+        per_file = [flags or ConditionFlags()] * len(files)
+    else:
+        per_file = list(flags)
+        if len(per_file) != len(files):
+            raise ConditionError(f"conditions for {len(per_file)} file(s) given, but the inputs hold {len(files)} run file(s)")
+    records, skipped = [], []
+    for path, flags in zip(files, per_file):
+        meta = read_sidecar(path)
+        program = _program(path, meta, flags)
+        if program == "stiffness":
+            skipped.append(Skipped(path, sha256_of(path), program, "stiffness runs identify the gas spring, not the damper"))
+            continue
+        records.append(read_record(path, meta=meta, program=program, unit=unit, mapping=mapping, flags=flags))
+    return records, skipped
+
+
+def _program(path: Path, meta: dict, flags: ConditionFlags) -> str | None:
+    stated = meta.get("program")
+    if stated is not None and flags.program is not None and stated != flags.program:
+        raise ConditionError(f"{path}: conflicting conditions: --program {flags.program} but the sidecar says program = {stated}")
+    program = flags.program or stated
+    if program is not None and program not in (*PROGRAMS_FITTED, "stiffness"):
+        raise ConditionError(f"{path}: program {program!r} is not one of damping, valve, stiffness")
+    return program
+
+
+def read_record(path: Path, *, meta: dict, program: str | None, unit: Unit, mapping: ColumnMapping,
+                flags: ConditionFlags) -> Record:
+    """Read one CSV with its sidecar into a checked :class:`Record` (see the module notes)."""
+    path = Path(path)
+    return record_from_frame(read_csv_table(path), path=path, sha256=sha256_of(path), meta=meta, program=program,
+                             unit=unit, mapping=mapping, flags=flags)
+
+
+def record_from_frame(df: pd.DataFrame, *, path: Path, sha256: str, meta: dict, program: str | None, unit: Unit,
+                      mapping: ColumnMapping | None = None, flags: ConditionFlags | None = None) -> Record:
+    """A checked :class:`Record` from a table already read (``path`` names it in messages)."""
+    mapping = mapping or ColumnMapping()
+    flags = flags or ConditionFlags()
+    path = Path(path)
+    sources = mapping.sources(list(df.columns), path)
+    if program is None:
+        program = "valve" if all(c in sources for c in REQUIRED["valve"]) else "damping"
+    missing = [c for c in REQUIRED[program] if c not in sources]
+    if missing:
+        raise InputError(
+            f"{path}: missing column(s) {', '.join(missing)} for a {program} run; found {', '.join(map(str, df.columns))} "
+            f"(map a column of another name with --columns {missing[0]}=NAME)"
+        )
+    used = [s for s in sources.values() if s.target in _USED[program]]
+    data = _columns_si(df, used, path)
+    columns = {s.target: s for s in used}
+    if "time" in data:
+        check_time(data["time"], path, column=columns["time_s"].header)
+    _check_ranges(path, data, columns, unit, program)
+    if program == "damping":
+        conditions, how, notes = _damping_conditions(path, data, columns, meta, flags, unit)
+    else:
+        conditions, how, notes = _valve_conditions(path, data, columns, meta, flags)
+    if meta and not meta.get("complete", True):
+        notes = (*notes, "the sidecar marks the run as incomplete (cut short); its samples are used")
+    return Record(
+        path=path, sha256=sha256, program=program, data=data, conditions=conditions, sources=how,
+        columns=columns, complete=bool(meta.get("complete", True)), notes=tuple(notes), unit_sha256=meta.get("unit_sha256"),
+    )
+
+
+_USED = {
+    "damping": ("time_s", "stroke_mm", "force_kN", "velocity_mm_s", "temperature_C", "current_A"),
+    "valve": ("time_s", "opening_mm", "dp_MPa", "flow_l_min", "temperature_C"),
+}
+
+
+def _columns_si(df: pd.DataFrame, used: list[Source], path: Path) -> dict:
+    out = {}
+    numeric = [s for s in used if not (s.target == "time_s" and _is_datetime(df[s.header]))]
+    checked = check_numeric(df, [s.header for s in numeric], path)
+    for s in numeric:
+        out[quantity(s.target)] = s.to_si(checked[s.header].to_numpy(float))
+    for s in used:
+        if s not in numeric:
+            out["time"] = _datetime_seconds(df[s.header], s.header, path)
+    return out
+
+
+def _is_datetime(raw: pd.Series) -> bool:
+    if pd.api.types.is_numeric_dtype(raw):
+        return False
+    first = raw.dropna().astype(str).head(5)
+    if first.empty:
+        return False
+    numbers = pd.to_numeric(first, errors="coerce")
+    return bool(numbers.isna().all())
+
+
+def _datetime_seconds(raw: pd.Series, header: str, path: Path) -> np.ndarray:
+    stamps = pd.to_datetime(raw, errors="coerce", format="mixed")
+    bad = stamps.isna()
+    if bad.any():
+        i = int(np.flatnonzero(bad.to_numpy())[0])
+        raise InputError(
+            f"{path}: line {i + 2}, column {header}: {raw.iloc[i]!r} is neither a number of seconds nor a date and time "
+            f"(e.g. 2024-05-01 10:00:00.001)"
+        )
+    if getattr(stamps.dt, "tz", None) is not None:
+        stamps = stamps.dt.tz_convert("UTC")
+    ns = stamps.to_numpy(dtype="datetime64[ns]").astype(np.int64)
+    return (ns - ns[0]) * 1e-9
+
+
+def _first_outside(values, lo, hi):
+    bad = (values < lo) | (values > hi)
+    return int(np.flatnonzero(bad)[0]) if bad.any() else None
+
+
+def _range_error(path, i, source: Source, value_si, text):
+    return InputError(f"{path}: line {i + 2}, column {source.header}: {source.from_si(value_si):.6g} {source.unit} {text}")
+
+
+def _check_ranges(path: Path, data: dict, columns: dict, unit: Unit, program: str) -> None:
+    lo_T, hi_T = -40.0, 250.0
+    if "temperature" in data:
+        i = _first_outside(data["temperature"], lo_T, hi_T)
+        if i is not None:
+            raise _range_error(path, i, columns["temperature_C"], data["temperature"][i],
+                               f"is outside {lo_T:g} to {hi_T:g} C (an oil temperature; in kelvin? declare it: temperature_C=NAME@K)")
+    if program == "valve":
+        _check_valve_ranges(path, data, columns, unit)
+        return
+    lo, hi = unit.travel_range
+    stroke, s_src = data["stroke"], columns["stroke_mm"]
+    i = _first_outside(stroke, lo - TRAVEL_MARGIN, hi + TRAVEL_MARGIN)
+    if i is not None:
+        raise _range_error(path, i, s_src, stroke[i],
+                           f"is outside the unit's travel {lo * 1e3:g} to {hi * 1e3:g} mm (a column in another unit? "
+                           f"declare it, e.g. --columns 'stroke_mm={s_src.header}@um')")
+    _check_motion(path, data, s_src)
+    i = _first_outside(data["force"], -FORCE_LIMIT, FORCE_LIMIT)
+    if i is not None:
+        f_src = columns["force_kN"]
+        raise _range_error(path, i, f_src, data["force"][i],
+                           f"is beyond +-{FORCE_LIMIT / 1e3:g} kN, no ISU force (newtons in a kN column? declare the unit: "
+                           f"--columns 'force_kN={f_src.header}@N')")
+    if "current" in data:
+        top = unit.valve.max_current
+        i = _first_outside(data["current"], -0.05, top + 0.05)
+        if i is not None:
+            raise _range_error(path, i, columns["current_A"], data["current"][i],
+                               f"is outside the valve's 0 to {top:g} A (milliamperes? declare the unit: current_A=NAME@mA)")
+
+
+def _check_motion(path: Path, data: dict, source: Source) -> None:
+    stroke = data["stroke"]
+    x = stroke - np.mean(stroke)
+    spread = float(np.max(stroke) - np.min(stroke))
+    rms = float(np.sqrt(np.mean(x * x)))
+    # a driven sinusoid changes little from sample to sample; sensor noise changes by its whole size
+    coherent = rms > 0 and float(np.sqrt(np.mean(np.diff(x) ** 2))) < 0.3 * rms
+    if spread >= 2 * MIN_AMPLITUDE and coherent:
+        return
+    shown = f"{source.from_si(spread):.4g} {source.unit}"
+    if coherent:
+        raise InputError(
+            f"{path}: column {source.header}: the stroke sweeps only {shown} peak to peak; a damping run sweeps tens of "
+            f"millimetres (more than {2 * MIN_AMPLITUDE * 1e3:g} mm). Are the values in metres? Declare the unit: "
+            f"--columns 'stroke_mm={source.header}@m'"
+        )
+    raise InputError(
+        f"{path}: column {source.header}: the run has no motion (the stroke spans {shown}, sensor noise only); "
+        f"a damping run must move the wheel through a cycle"
+    )
+
+
+def _check_valve_ranges(path: Path, data: dict, columns: dict, unit: Unit) -> None:
+    table = unit.valve.flow_table.opening
+    src = columns["opening_mm"]
+    i = _first_outside(data["opening"], table[0] - 1e-6, table[-1] + 1e-6)
+    if i is not None:
+        raise _range_error(path, i, src, data["opening"][i],
+                           f"is outside the valve's openings {table[0] * 1e3:g} to {table[-1] * 1e3:g} mm (the unit's valve table)")
+    src = columns["dp_MPa"]
+    i = _first_outside(data["dp"], -100e6, 100e6)
+    if i is not None:
+        raise _range_error(path, i, src, data["dp"][i], "is beyond +-100 MPa (pascals in an MPa column? declare the unit: dp_MPa=NAME@Pa)")
+    src = columns["flow_l_min"]
+    i = _first_outside(data["flow"], -0.1, 0.1)
+    if i is not None:
+        raise _range_error(path, i, src, data["flow"][i], "is beyond +-6000 l/min (another unit? declare it: flow_l_min=NAME@l/s)")
+
+
+# --- conditions ---------------------------------------------------------------------------
+def _stated(path: Path, name: str, flag_value, meta: dict, unit_text: str, tolerance: float):
+    """The flag's or the sidecar's value of a condition (and which), refusing a conflict."""
+    side = meta.get(name)
+    if side is not None and not isinstance(side, (int, float)):
+        raise ConditionError(f"{path}: the sidecar's {name} = {side!r} is not a number")
+    if flag_value is not None and side is not None and abs(float(side) - flag_value) > tolerance:
+        raise ConditionError(
+            f"{path}: conflicting conditions: the flag gives {name.rsplit('_', 1)[0]} {flag_value:g} {unit_text} "
+            f"but the sidecar says {name} = {float(side):g}"
+        )
+    if flag_value is not None:
+        return float(flag_value), "flag"
+    if side is not None:
+        return float(side), "sidecar"
+    return None, None
+
+
+def _damping_conditions(path, data, columns, meta, flags: ConditionFlags, unit: Unit):
+    cond, how, notes = {}, {}, []
+    # current
+    current, src = _stated(path, "current_A", flags.current_A, meta, "A", 1e-6)
+    if "current" in data:
+        col = data["current"]
+        lo, hi = np.percentile(col, [5, 95])
+        header = columns["current_A"].header
+        if hi - lo > STEADY_CURRENT:
+            raise ConditionError(
+                f"{path}: column {header}: the current changes during the run ({lo:.3g} to {hi:.3g} A); "
+                f"a damping run is fitted at one control current"
+            )
+        mean = float(np.mean(col))
+        if current is not None and abs(mean - current) > CURRENT_TOLERANCE:
+            raise ConditionError(
+                f"{path}: conflicting conditions: the {src} gives current {current:g} A but column {header} reads {mean:.3f} A"
+            )
+        if current is None:
+            current, src = round(mean, 3), "column"
+    if current is None:
+        raise ConditionError(f"{path}: no control current: give --current A, a current_A column or a sidecar with current_A")
+    top = unit.valve.max_current
+    if not -CURRENT_TOLERANCE <= current <= top + CURRENT_TOLERANCE:
+        raise ConditionError(f"{path}: control current {current:g} A (from the {src}) is outside the valve's 0 to {top:g} A")
+    cond["current_A"], how["current_A"] = float(min(max(current, 0.0), top)), src
+    # temperature: a stated set point and/or the measured column
+    temperature, src = _stated(path, "temperature_C", flags.temperature_C, meta, "C", 1e-6)
+    if temperature is None and "temperature" not in data:
+        raise ConditionError(f"{path}: no oil temperature: give --temperature C, a temperature_C column or a sidecar")
+    cond["temperature_C"], how["temperature_C"] = temperature, src or "column"
+    # frequency and amplitude
+    estimated = estimate_frequency(data["time"], data["stroke"])
+    stated_f, src_f = _stated(path, "frequency_Hz", flags.frequency_Hz, meta, "Hz", 1e-9)
+    if stated_f is not None and stated_f <= 0:
+        raise ConditionError(f"{path}: frequency_Hz must be positive, found {stated_f:g}")
+    if stated_f is not None and estimated is not None and abs(estimated / stated_f - 1) > FREQUENCY_TOLERANCE:
+        raise ConditionError(
+            f"{path}: conflicting conditions: the {src_f} gives frequency {stated_f:g} Hz but the stroke "
+            f"(column {columns['stroke_mm'].header}) oscillates at {estimated:.4g} Hz"
+        )
+    if stated_f is None and estimated is None:
+        raise ConditionError(
+            f"{path}: cannot tell the excitation frequency (fewer than two full cycles in the stroke); give --frequency-hz"
+        )
+    cond["frequency_Hz"], how["frequency_Hz"] = (stated_f, src_f) if stated_f is not None else (estimated, "estimated")
+    amplitude, src_a = _stated(path, "amplitude_mm", flags.amplitude_mm, meta, "mm", 1e-9)
+    if amplitude is None or amplitude <= 0:
+        late = data["time"] >= data["time"][0] + 1.0 / cond["frequency_Hz"]
+        x = data["stroke"][late] if late.sum() > 10 else data["stroke"]
+        amplitude, src_a = 0.5 * float(np.max(x) - np.min(x)) * 1e3, "estimated"
+    cond["amplitude_mm"], how["amplitude_mm"] = amplitude, src_a
+    # pre-charges (the spring model needs them)
+    g = unit.gas_spring
+    for key, flag_value, default in (
+        ("precharge_main_MPa", flags.precharge_main_MPa, g.precharge_main / 1e6),
+        ("precharge_sub_MPa", flags.precharge_sub_MPa, g.precharge_sub / 1e6),
+    ):
+        value, src = _stated(path, key, flag_value, meta, "MPa", 1e-9)
+        if value is None:
+            value, src = default, "unit"
+            notes.append(f"{key} not given: the unit's {default:g} MPa")
+        cond[key], how[key] = value, src
+    return cond, how, notes
+
+
+def _valve_conditions(path, data, columns, meta, flags: ConditionFlags):
+    temperature, src = _stated(path, "temperature_C", flags.temperature_C, meta, "C", 1e-6)
+    if temperature is None and "temperature" not in data:
+        raise ConditionError(f"{path}: no oil temperature: give --temperature C, a temperature_C column or a sidecar")
+    return {"temperature_C": temperature}, {"temperature_C": src or "column"}, []
+
+
+def estimate_frequency(time, stroke, *, hysteresis=0.2):
+    """Excitation frequency from the stroke's upward zero crossings [Hz], or None (< 2 cycles).
+
+    A crossing counts when the stroke goes from below ``-h`` to above ``+h`` (h a fraction of
+    its half range), so that sensor noise near zero does not add crossings; its time is
+    interpolated linearly between the two samples around zero.
+    """
+    t = np.asarray(time, dtype=float)
+    x = np.asarray(stroke, dtype=float)
+    x = x - 0.5 * (np.max(x) + np.min(x))
+    h = hysteresis * 0.5 * (np.max(x) - np.min(x))
+    if h <= 0:
+        return None
+    state = np.where(x > h, 1, np.where(x < -h, -1, 0))
+    idx = np.flatnonzero(state)
+    if idx.size < 2:
+        return None
+    s = state[idx]
+    ups = np.flatnonzero((s[:-1] < 0) & (s[1:] > 0))
+    times = []
+    for k in ups:
+        a, b = idx[k], idx[k + 1]
+        seg = x[a : b + 1]
+        j = int(np.flatnonzero((seg[:-1] <= 0) & (seg[1:] > 0))[-1]) + a
+        times.append(t[j] - x[j] * (t[j + 1] - t[j]) / (x[j + 1] - x[j]))
+    if len(times) < 3:
+        return None
+    return float((len(times) - 1) / (times[-1] - times[0]))
+
+
+def check_unit_match(records, unit: Unit) -> list[str]:
+    """Warnings for runs recorded or simulated with another unit file than the fit's."""
+    other = sorted({r.path.name for r in records if r.unit_sha256 and r.unit_sha256 != unit.sha256})
+    if not other:
+        return []
+    return [f"{len(other)} run(s) name another unit file in their sidecar than {unit.path.name} ({', '.join(other[:3])}"
+            f"{', ...' if len(other) > 3 else ''}); the fit uses {unit.path.name}"]
+

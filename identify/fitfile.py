@@ -1,0 +1,60 @@
+"""fit.json: the identification's record, what the tables and the report read.
+
+Top-level keys (schema version :data:`SCHEMA_VERSION`):
+
+- ``schema``, ``schema_version``, ``created``;
+- ``parameters``: every parameter by id (``c_w[30C]``, ``F_c``, ``c_v[0.50A]``,
+  ``c_v[1.000mm]``, ``c_v[1.000mm,30C]``) as ``{symbol, value, stderr, ci95, unit, at_bound,
+  initial, vary, labels, source, note}``, SI units;
+- ``valve``: the valve fit (or the unit's table it fell back on), derating test, statistics;
+- ``damper``: temperature bins, currents and their c_v, statistics, correlation matrix,
+  identifiability, per-run results with the card read-off, Table 9's cells, the
+  coefficients against temperature with the viscosity law, the coefficients at Table 4's
+  temperatures, the separation's symmetry check, curves, cards, residual samples and their
+  autocorrelation;
+- ``method``: how the forces were separated, which data pinned the scale, the solver;
+- ``warnings``, ``notes``;
+- ``provenance``: input files with SHA-256, the unit file, package versions, the command.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+from identify.errors import FitFileError
+
+SCHEMA = "isu-bench-fit"
+SCHEMA_VERSION = 1
+REQUIRED = ("schema", "schema_version", "parameters", "valve", "damper", "method", "provenance", "warnings")
+
+
+def read_fit(path) -> dict:
+    """Read and check a fit.json; errors name the file and what is wrong."""
+    path = Path(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise FitFileError(f"{path}: no such file (write one with `isu identify fit RUNS --out {path.name}`)") from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise FitFileError(f"{path}: cannot read the fit file ({exc})") from None
+    try:
+        data = json.loads(text)
+    except json.JSONDecodeError as exc:
+        raise FitFileError(f"{path}: line {exc.lineno}, column {exc.colno}: not valid JSON ({exc.msg})") from None
+    if not isinstance(data, dict) or data.get("schema") != SCHEMA:
+        raise FitFileError(f"{path}: not an isu-bench fit file (expected \"schema\": \"{SCHEMA}\")")
+    if data.get("schema_version") != SCHEMA_VERSION:
+        raise FitFileError(
+            f"{path}: schema_version {data.get('schema_version')!r}; this version reads {SCHEMA_VERSION} (refit the runs)"
+        )
+    missing = [k for k in REQUIRED if k not in data]
+    if missing:
+        raise FitFileError(f"{path}: missing key(s) {', '.join(missing)}")
+    if not isinstance(data["parameters"], dict):
+        raise FitFileError(f"{path}: \"parameters\" must be an object of parameter records")
+    for name, rec in data["parameters"].items():
+        for key in ("value", "stderr", "ci95", "unit", "at_bound"):
+            if not isinstance(rec, dict) or key not in rec:
+                raise FitFileError(f"{path}: parameter {name!r} lacks {key!r} (every parameter is {{value, stderr, ci95, unit, at_bound}})")
+    return data

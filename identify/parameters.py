@@ -1,0 +1,144 @@
+"""Parameters as full records (lmfit-style): value, bounds, vary, unit, start, standard error.
+
+A :class:`ParameterSpec` is what an estimator sets up; an :class:`Estimate` is what the fit
+returns, frozen, with :meth:`Estimate.to_dict` giving fit.json's record
+``{value, stderr, ci95, unit, at_bound, ...}``. Where a standard error is missing the record
+says why (fixed, at a bound, not identifiable).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from identify.stats import Uncertainty
+
+
+@dataclass(frozen=True)
+class ParameterSpec:
+    """One parameter of an estimator, before the fit.
+
+    Attributes
+    ----------
+    name : str
+        Unique id, e.g. ``c_w[30C]``.
+    symbol : str
+        The paper's symbol, e.g. ``c_w``.
+    unit : str
+        SI unit spelled out.
+    initial : float
+        Start value (SI).
+    lower, upper : float
+        Bounds.
+    vary : bool
+        False holds it at ``initial``.
+    scale : float
+        Typical magnitude (convergence test).
+    labels : tuple of (str, value)
+        Condition the parameter belongs to, e.g. ``(("temperature_C", 30.0),)``.
+    source : str
+        Where a fixed value comes from (``"valve runs"``), or ``"fit"``.
+    """
+
+    name: str
+    symbol: str
+    unit: str
+    initial: float
+    lower: float = -math.inf
+    upper: float = math.inf
+    vary: bool = True
+    scale: float = 1.0
+    labels: tuple = field(default=())
+    source: str = "fit"
+
+
+@dataclass(frozen=True)
+class Estimate:
+    """A fitted (or fixed) parameter: fit.json's record."""
+
+    name: str
+    symbol: str
+    unit: str
+    value: float
+    stderr: float | None
+    ci95: tuple | None
+    at_bound: bool
+    initial: float
+    vary: bool
+    labels: tuple
+    source: str
+    note: str = ""
+
+    @property
+    def relative_stderr(self) -> float | None:
+        if self.stderr is None or self.value == 0:
+            return None
+        return abs(self.stderr / self.value)
+
+    def to_dict(self) -> dict:
+        return {
+            "symbol": self.symbol,
+            "value": _num(self.value),
+            "stderr": _num(self.stderr),
+            "ci95": None if self.ci95 is None else [_num(self.ci95[0]), _num(self.ci95[1])],
+            "unit": self.unit,
+            "at_bound": bool(self.at_bound),
+            "initial": _num(self.initial),
+            "vary": bool(self.vary),
+            "labels": dict(self.labels),
+            "source": self.source,
+            "note": self.note,
+        }
+
+    @classmethod
+    def from_dict(cls, name: str, d: dict) -> "Estimate":
+        ci = d.get("ci95")
+        return cls(
+            name=name, symbol=d["symbol"], unit=d["unit"], value=float(d["value"]),
+            stderr=None if d.get("stderr") is None else float(d["stderr"]),
+            ci95=None if ci is None else (float(ci[0]), float(ci[1])), at_bound=bool(d["at_bound"]),
+            initial=float(d["initial"]) if d.get("initial") is not None else float("nan"), vary=bool(d["vary"]),
+            labels=tuple(d.get("labels", {}).items()), source=d.get("source", "fit"), note=d.get("note", ""),
+        )
+
+
+def _num(x):
+    if x is None:
+        return None
+    x = float(x)
+    return x if math.isfinite(x) else None
+
+
+def at_bounds(specs, x) -> np.ndarray:
+    """Which parameters sit on a bound (within a millionth of their scale)."""
+    out = np.zeros(len(specs), dtype=bool)
+    for i, s in enumerate(specs):
+        tol = 1e-9 * s.scale
+        out[i] = s.vary and (x[i] <= s.lower + tol or x[i] >= s.upper - tol)
+    return out
+
+
+def estimates(specs, x, unc: Uncertainty, bound_mask) -> list[Estimate]:
+    """Estimate records from the solution and its uncertainty."""
+    out = []
+    stderr = unc.stderr
+    weak = set(unc.unidentifiable)
+    for i, s in enumerate(specs):
+        se = float(stderr[i]) if np.isfinite(stderr[i]) else None
+        note = ""
+        if i in weak:
+            se, note = None, "not identifiable from these data (rank-deficient Jacobian): no standard error"
+        elif bound_mask[i]:
+            bound = s.lower if x[i] <= s.lower + 1e-9 * s.scale else s.upper
+            se, note = None, f"at its bound ({bound:.6g} {s.unit}): no standard error"
+        elif not s.vary:
+            note = f"fixed: {s.source}" + ("" if se is not None else " (taken as exact: no uncertainty given)")
+        ci = None if se is None else (float(x[i] - unc.t95 * se), float(x[i] + unc.t95 * se))
+        out.append(Estimate(
+            name=s.name, symbol=s.symbol, unit=s.unit, value=float(x[i]), stderr=se, ci95=ci,
+            at_bound=bool(bound_mask[i]), initial=float(s.initial), vary=s.vary, labels=s.labels, source=s.source,
+            note=note,
+        ))
+    return out

@@ -1,0 +1,254 @@
+"""The casadi least-squares core: a residual written once per sample, evaluated in chunks.
+
+IDENT-NOTES measured a casadi graph that embeds the data as constants at 12 s to build and
+0.3 s to solve. Here the graph never sees the data:
+
+- A model states its residual as a function of named parameters, named data columns and
+  constants, in arithmetic and numpy ufuncs only, so the same code runs on numpy arrays and
+  on casadi symbols (the damper's is :func:`rig.physics.vane_damper.pressure_drop` itself).
+- :func:`chunk_functions` builds, once per model *structure* (names, constants, chunk
+  length; cached for the process), an MX graph over a chunk of ``C`` samples. Each node is
+  a vector operation over the chunk, so the graph is as small as the per-sample formula
+  whatever the data's size. It returns the chunk's ``1/2 sum r^2``, ``J^T r`` and ``J^T J``
+  with ``J = dr/dp`` from casadi's algorithmic differentiation: the Gauss-Newton normal
+  equations, so nothing of the data's length crosses back into Python.
+- :class:`Problem` binds a structure to data: the samples are cut into chunks (a chunk
+  never straddles two segments, so its samples share one local parameter vector), padded
+  with weight-0 copies of a real sample, laid out once in the column-major memory casadi
+  reads. The chunk function, mapped over a block of chunks on two threads (built once per
+  structure too), is called block by block through casadi's copy-free buffer interface.
+- A segment maps its local parameters onto the global vector (per-temperature damper
+  coefficients, a friction force shared by all, a fixed c_v per current); the chunks'
+  contributions are scatter-added into the global normal equations.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from functools import lru_cache
+from typing import Callable
+
+import casadi as ca
+import numpy as np
+
+try:  # numpy ufuncs on casadi symbols without casadi's FutureWarning
+    ca.GlobalOptions.setNumpyMode(1)
+except AttributeError:  # pragma: no cover - older casadi
+    pass
+
+CHUNK = 2048
+BLOCK = 8
+THREADS = 2
+
+
+@dataclass(frozen=True)
+class Structure:
+    """What a model's symbolic functions depend on: the cache key of :func:`chunk_functions`.
+
+    Attributes
+    ----------
+    name : str
+    parameters : tuple of str
+        Local parameter names, in the order of a segment's ``index``.
+    data : tuple of str
+        Per-sample data columns.
+    constants : tuple of (str, float)
+        Scalars fixed for the model (e.g. the effective area).
+    residual : callable
+        ``residual(params, data, constants) -> vector``, numpy- and casadi-compatible.
+    """
+
+    name: str
+    parameters: tuple
+    data: tuple
+    constants: tuple
+    residual: Callable = field(compare=True)
+
+    def evaluate(self, params: dict, data: dict):
+        """The residual on numpy arrays (the same formula the casadi graph holds)."""
+        return self.residual(params, data, dict(self.constants))
+
+
+@lru_cache(maxsize=32)
+def chunk_functions(structure: Structure, chunk: int = CHUNK) -> tuple[ca.Function, ca.Function]:
+    """The chunk's normal equations ``(p, D) -> (1/2 r'r, J'r, J'J)`` and residuals ``(p, D) -> (r, J)``.
+
+    ``D`` is ``chunk x (len(data) + 1)``: the data columns, then the sample weights.
+    """
+    ps = [ca.MX.sym(name) for name in structure.parameters]
+    D = ca.MX.sym("data", chunk, len(structure.data) + 1)
+    cols = {name: D[:, j] for j, name in enumerate(structure.data)}
+    r = D[:, -1] * structure.residual(dict(zip(structure.parameters, ps)), cols, dict(structure.constants))
+    p = ca.vertcat(*ps)
+    J = ca.jacobian(r, p)
+    normal = ca.Function(f"{structure.name}_normal", [p, D], [0.5 * ca.dot(r, r), ca.mtimes(J.T, r), ca.mtimes(J.T, J)])
+    residual = ca.Function(f"{structure.name}_residual", [p, D], [r, J])
+    return normal, residual
+
+
+@lru_cache(maxsize=32)
+def block_functions(structure: Structure, chunk: int = CHUNK, block: int = BLOCK, threads: int = THREADS):
+    """The chunk functions mapped over ``block`` chunks on ``threads`` threads (built once per structure).
+
+    A data set is evaluated a block at a time, so the mapped function's size does not depend
+    on the data (casadi's map takes about a millisecond per copy to build).
+    """
+    return tuple(f.map(block, "thread", threads) for f in chunk_functions(structure, chunk))
+
+
+@dataclass(frozen=True, eq=False)
+class Segment:
+    """Samples that share one local parameter vector.
+
+    Attributes
+    ----------
+    index : tuple of int
+        Global index of each of the structure's local parameters.
+    data : dict
+        Column name -> values (all one length).
+    weight : numpy.ndarray, optional
+        Weight of each sample's residual (1 when omitted; 0 excludes a sample).
+    """
+
+    index: tuple
+    data: dict
+    weight: np.ndarray | None = None
+
+    @property
+    def samples(self) -> int:
+        return len(next(iter(self.data.values())))
+
+
+class _Blocks:
+    """A mapped function called block by block on slices of numpy buffers, without copies."""
+
+    def __init__(self, function: ca.Function, n_blocks: int, inputs, outputs):
+        self.function = function
+        self._calls = []
+        for b in range(n_blocks):
+            views = [memoryview(a[b]) for a in (*inputs, *outputs)]  # a[b]: block b, contiguous
+            buffer, evaluate = function.buffer()
+            for i, view in enumerate(views[: len(inputs)]):
+                buffer.set_arg(i, view)
+            for i, view in enumerate(views[len(inputs):]):
+                buffer.set_res(i, view)
+            self._calls.append((buffer, evaluate, views))  # the views keep the memory alive
+
+    def __call__(self) -> None:
+        for _, evaluate, _ in self._calls:
+            evaluate()
+
+
+class Problem:
+    """A structure bound to data: the normal equations and residuals at a global parameter vector.
+
+    Parameters
+    ----------
+    structure : Structure
+    segments : list of Segment
+    n_parameters : int
+        Length of the global parameter vector.
+    chunk : int
+        Samples per chunk.
+    """
+
+    def __init__(self, structure: Structure, segments, n_parameters: int, *, chunk: int = CHUNK):
+        self.structure = structure
+        self.segments = list(segments)
+        self.n_parameters = int(n_parameters)
+        self.chunk = chunk
+        if not self.segments:
+            raise ValueError(f"{structure.name}: no data")
+        n_local = len(structure.parameters)
+        n_cols = len(structure.data) + 1
+        counts = [-(-s.samples // chunk) for s in self.segments]
+        n_blocks = -(-int(sum(counts)) // BLOCK)
+        n_chunks = n_blocks * BLOCK
+        self.n_observations = int(sum(s.samples for s in self.segments))
+        # per chunk: column-major chunk x n_cols, i.e. row-major n_cols x chunk
+        data = np.empty((n_chunks, n_cols, chunk))
+        index = np.zeros((n_chunks, n_local), dtype=np.int64)
+        self._slices = []  # (first chunk, samples) per segment
+        k = 0
+        for seg, count in zip(self.segments, counts):
+            if len(seg.index) != n_local:
+                raise ValueError(f"a segment of {structure.name} needs {n_local} parameter indices")
+            n = seg.samples
+            block = np.empty((n_cols, count * chunk))
+            for j, name in enumerate(structure.data):
+                col = np.asarray(seg.data[name], dtype=float)
+                block[j, :n] = col
+                block[j, n:] = col[-1]  # padding: a real sample with weight 0, so no 0/0 anywhere
+            block[-1, :n] = 1.0 if seg.weight is None else np.asarray(seg.weight, dtype=float)
+            block[-1, n:] = 0.0
+            data[k:k + count] = block.reshape(n_cols, count, chunk).transpose(1, 0, 2)
+            index[k:k + count] = np.asarray(seg.index, dtype=np.int64)
+            self._slices.append((k, n))
+            k += count
+        data[k:] = data[k - 1]  # chunks that fill the last block
+        data[k:, -1, :] = 0.0
+        index[k:] = index[k - 1]
+        shape = (n_blocks, BLOCK)
+        self._data = data.reshape(*shape, n_cols * chunk)
+        self._index = index
+        self._theta = np.zeros((*shape, n_local))
+        self._cost = np.zeros(shape)
+        self._grad = np.zeros((*shape, n_local))
+        self._hess = np.zeros((*shape, n_local * n_local))
+        self._resid = np.zeros((*shape, chunk))
+        self._jac = np.zeros((*shape, n_local, chunk))  # a chunk's J, column-major chunk x n_local
+        # position a + b * n_local of a chunk's J'J is element (a, b)
+        n = self.n_parameters
+        self._g_at = index.ravel()
+        self._h_at = (index[:, None, :] * n + index[:, :, None]).reshape(n_chunks, -1).ravel()
+        normal, residual = block_functions(structure, chunk)
+        self._normal = _Blocks(normal, n_blocks, [self._theta, self._data], [self._cost, self._grad, self._hess])
+        self._residual = _Blocks(residual, n_blocks, [self._theta, self._data], [self._resid, self._jac])
+        self.evaluations = 0
+
+    def _set(self, theta) -> None:
+        theta = np.asarray(theta, dtype=float)
+        if theta.shape != (self.n_parameters,):
+            raise ValueError(f"expected {self.n_parameters} parameters")
+        self._theta.reshape(self._index.shape)[...] = theta[self._index]
+
+    def normal_equations(self, theta) -> tuple[float, np.ndarray, np.ndarray]:
+        """``1/2 |r|^2``, ``J^T r`` and ``J^T J`` over all samples at the global vector ``theta``."""
+        self._set(theta)
+        self._normal()
+        self.evaluations += 1
+        n = self.n_parameters
+        g = np.bincount(self._g_at, weights=self._grad.ravel(), minlength=n)
+        H = np.bincount(self._h_at, weights=self._hess.ravel(), minlength=n * n).reshape(n, n)
+        return float(self._cost.sum()), g, H
+
+    def residuals(self, theta) -> list[np.ndarray]:
+        """Weighted residuals per segment at ``theta``."""
+        return [r for r, _ in self.residuals_and_jacobians(theta)]
+
+    def residuals_and_jacobians(self, theta) -> list[tuple[np.ndarray, np.ndarray]]:
+        """Per segment: weighted residuals (n,) and their Jacobian in local parameters (n, n_local)."""
+        self._set(theta)
+        self._residual()
+        flat = self._resid.reshape(-1, self.chunk)
+        jac = self._jac.reshape(-1, self._jac.shape[-2], self.chunk)
+        out = []
+        for first, n in self._slices:
+            count = -(-n // self.chunk)
+            J = jac[first:first + count].transpose(1, 0, 2).reshape(jac.shape[1], -1)[:, :n].T.copy()
+            out.append((flat[first:first + count].ravel()[:n].copy(), J))
+        return out
+
+    def local_index(self) -> list[tuple]:
+        """Each segment's local-to-global parameter index."""
+        return [tuple(seg.index) for seg in self.segments]
+
+
+@lru_cache(maxsize=32)
+def point_function(structure: Structure) -> ca.Function:
+    """``(p, d) -> (r, dr/dp)`` for one sample (SX), for predictions and their standard errors."""
+    ps = [ca.SX.sym(name) for name in structure.parameters]
+    ds = [ca.SX.sym(name) for name in structure.data]
+    r = structure.residual(dict(zip(structure.parameters, ps)), dict(zip(structure.data, ds)), dict(structure.constants))
+    p, d = ca.vertcat(*ps), ca.vertcat(*ds)
+    return ca.Function(f"{structure.name}_point", [p, d], [r, ca.jacobian(r, p)])

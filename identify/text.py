@@ -1,0 +1,67 @@
+"""A fit report for the terminal (lmfit's ``fit_report`` style), rendered from fit.json's content."""
+
+from __future__ import annotations
+
+
+def _fmt(x, digits=5):
+    return "n/a" if x is None else f"{x:.{digits}g}"
+
+
+def parameter_line(name: str, p: dict) -> str:
+    value, se = p["value"], p["stderr"]
+    if se is not None and value:
+        spread = f"+/- {se:.2g} ({100 * abs(se / value):.2g} %)"
+    elif se is not None:
+        spread = f"+/- {se:.2g}"
+    else:
+        spread = f"({p['note']})" if p.get("note") else "(no standard error)"
+    labels = p.get("labels", {})
+    where = f"  at {labels['temperature_measured_C']:.4g} C" if "temperature_measured_C" in labels else ""
+    return f"    {name:<18s} = {_fmt(value, 6):>12s} {spread} {p['unit']}{where}"
+
+
+def fit_report(fit: dict, *, out=None) -> str:
+    lines = []
+    prov = fit["provenance"]
+    programs = {}
+    for item in prov["inputs"]:
+        programs[item["program"]] = programs.get(item["program"], 0) + 1
+    lines.append("[[Fit]] " + ", ".join(f"{n} {p} run(s)" for p, n in sorted(programs.items()))
+                 + (f" -> {out}" if out else ""))
+    params = fit["parameters"]
+    valve = fit["valve"]
+    if valve.get("source") == "valve runs":
+        st = valve["statistics"]
+        lines.append(f"[[Valve]] c_v against opening, {st['observations']} samples, fit {st['fit_pct']:.4g} %, "
+                     f"R^2 {st['r2']:.6f}")
+        for name in valve["parameters"]:
+            lines.append(parameter_line(name, params[name]))
+        if valve.get("derating"):
+            lines.append(f"    temperature derating: {valve['derating']['verdict']}")
+    damper = fit.get("damper")
+    if damper:
+        st = damper["statistics"]
+        solver = fit["method"]["damper"]["solver"]
+        lines.append(
+            f"[[Damper]] {st['observations']} samples, {st['parameters']} estimated, RMSE {st['rmse']:.4g} kN, "
+            f"NRMSE {st['nrmse_pct']:.3g} %, R^2 {st['r2']:.6f}, {solver['iterations']} iterations ({solver['message']})"
+        )
+        lines.append(f"    scale: {fit['method']['scale']}")
+        lines.append(f"    standard errors: {st['covariance']}")
+        for b in damper["temperatures"]:
+            for name in b["parameters"]:
+                lines.append(parameter_line(name, params[name]))
+        lines.append(parameter_line("F_c", params["F_c"]))
+        for c in damper["currents"]:
+            lines.append(parameter_line(c["parameter"], params[c["parameter"]]) + f"  (opening {c['opening_mm']:.4g} mm)")
+        flagged = damper["correlation"]["flagged"]
+        lines.append("[[Correlations]] " + ("none with |rho| > 0.9" if not flagged else ""))
+        for pair in flagged:
+            lines.append(f"    C({pair['a']}, {pair['b']}) = {pair['rho']:+.3f}")
+        ident = damper["identifiability"]
+        lines.append(f"    singular-value ratio of the scaled Jacobian: {ident['singular_value_ratio']:.3g}"
+                     + (" (rank deficient)" if ident["rank_deficient"] else ""))
+    if fit["warnings"]:
+        lines.append("[[Warnings]]")
+        lines += [f"    {w}" for w in fit["warnings"]]
+    return "\n".join(lines)

@@ -1,0 +1,141 @@
+"""``isu identify ...``: fit the vane damper and the valve to run files; the paper's tables."""
+
+from __future__ import annotations
+
+import argparse
+import time
+from pathlib import Path
+
+from isu.commands.common import command_line, nonnegative_float, positive_float, positive_int
+from isu.commands.rig import add_unit_argument
+
+CV_SOURCES = ("auto", "valve-runs", "unit", "none")
+FRICTION = ("fit", "unit", "none")
+
+
+def register(sub) -> None:
+    p = sub.add_parser("identify", help="identify the damper and the valve from run files",
+                       description="Identify the vane damper and the valve from run files (casadi least squares).")
+    isub = p.add_subparsers(dest="identify_command", metavar="IDENTIFY_COMMAND", required=True)
+    _register_fit(isub)
+    _register_tables(isub)
+
+
+def _register_fit(sub) -> None:
+    p = sub.add_parser(
+        "fit",
+        help="fit c_w, K_w, c_h per temperature and c_v per opening; write fit.json",
+        description=(
+            "Read damping and valve runs (CSV files, folders or campaign.json) and fit, with casadi, the valve's c_v per "
+            "opening (and per temperature), and the damper's c_w, K_w, c_h per oil temperature with the seal friction; "
+            "c_v per control current comes from the valve characteristic through the unit's current-to-opening map "
+            "(that is what pins the damper's scale). The spring and stop forces are taken out with the unit's models. "
+            "Writes fit.json (atomically) and prints a fit report."
+        ),
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+        epilog=(
+            "third-party CSV files:\n"
+            "  --columns TARGET=SOURCE maps a file's column onto the run format's; the unit is read from the header\n"
+            "  ('Force (N)', 'Stroke [m]') or given after @ ('Weg@m'); time may be date-time stamps. Conditions a file\n"
+            "  lacks come from --current, --temperature (or a temperature column), --frequency-hz, ...\n"
+            "example:\n"
+            "  isu identify fit bench.csv --out fit.json --columns time_s=Timestamp --columns 'force_kN=Force (N)' \\\n"
+            "      --columns 'stroke_mm=Travel (m)' --current 0.8 --temperature 50"
+        ),
+    )
+    p.add_argument("paths", nargs="+", type=Path, metavar="PATH", help="run CSVs, folders or campaign.json")
+    p.add_argument("--out", type=Path, required=True, metavar="FILE", help="fit.json to write")
+    add_unit_argument(p)
+    p.add_argument("--columns", action="append", default=[], metavar="TARGET=SOURCE",
+                   help="map a CSV column onto a run-format column (repeat), e.g. 'force_kN=Force (N)'")
+    p.add_argument("--program", choices=("damping", "valve"), help="the files' program when no sidecar says it")
+    p.add_argument("--current", type=nonnegative_float, action="append", metavar="A",
+                   help="control current [A]: once for every file, or repeated, one per file in order")
+    p.add_argument("--temperature", type=float, action="append", metavar="C",
+                   help="oil temperature set point [C]: once for every file, or repeated, one per file in order")
+    p.add_argument("--frequency-hz", type=positive_float, metavar="HZ", help="excitation frequency (else from the stroke)")
+    p.add_argument("--amplitude-mm", type=positive_float, metavar="MM", help="excitation amplitude (else from the stroke)")
+    p.add_argument("--precharge-main-mpa", type=positive_float, metavar="MPA", help="main chamber pre-charge (else the unit's)")
+    p.add_argument("--precharge-sub-mpa", type=positive_float, metavar="MPA", help="sub chamber pre-charge (else the unit's)")
+    p.add_argument("--temperature-bin", type=positive_float, default=5.0, metavar="K",
+                   help="width of the temperature bins a drifting run is cut into (default 5 K)")
+    p.add_argument("--cv-source", choices=CV_SOURCES, default="auto",
+                   help="what pins the damper's scale: valve runs, the unit's valve table, or none (refuses); "
+                        "auto = valve runs when given, else the unit's table")
+    p.add_argument("--friction", choices=FRICTION, default="fit",
+                   help="seal friction: fit its Coulomb force (default), take the unit's, or leave it out")
+    p.add_argument("--residual-points", type=positive_int, default=400, metavar="N",
+                   help="residual samples kept per run in fit.json for the report (default 400)")
+    p.add_argument("--quiet", action="store_true", help="print only where fit.json went")
+    p.set_defaults(func=cmd_fit)
+
+
+def cmd_fit(args) -> int:
+    from identify.campaign import FitSettings, fit_runs
+    from identify.columns import ColumnMapping
+    from identify.text import fit_report
+    from rig.runfiles import write_json
+    from rig.unit import load_unit
+
+    started = time.perf_counter()
+    unit = load_unit(args.unit)
+    mapping = ColumnMapping.parse(args.columns)
+    flags = condition_flags(args)
+    settings = FitSettings(cv_source=args.cv_source, friction=args.friction, temperature_bin=args.temperature_bin,
+                           residual_points=args.residual_points)
+    fit = fit_runs(args.paths, unit=unit, mapping=mapping, flags=flags, settings=settings, command=command_line())
+    write_json(args.out, fit)
+    if not args.quiet:
+        print(fit_report(fit, out=args.out))
+    print(f"written {args.out} in {time.perf_counter() - started:.2f} s")
+    return 0
+
+
+def condition_flags(args):
+    """ConditionFlags for the files: one set, or one per file when --current/--temperature repeat."""
+    from identify.data import ConditionFlags
+    from identify.errors import ConditionError
+    from rig.runfiles import run_paths
+
+    common = dict(program=args.program, frequency_Hz=args.frequency_hz, amplitude_mm=args.amplitude_mm,
+                  precharge_main_MPa=args.precharge_main_mpa, precharge_sub_MPa=args.precharge_sub_mpa)
+    lists = {"current_A": args.current or [], "temperature_C": args.temperature or []}
+    if all(len(v) <= 1 for v in lists.values()):
+        return ConditionFlags(**common, **{k: (v[0] if v else None) for k, v in lists.items()})
+    n = len(run_paths(args.paths))
+    for key, values in lists.items():
+        if len(values) not in (0, 1, n):
+            flag = "--current" if key == "current_A" else "--temperature"
+            raise ConditionError(f"{flag} given {len(values)} times for {n} run file(s): give it once for all, or once per file")
+    return [
+        ConditionFlags(**common, **{k: (v[i] if len(v) == n else (v[0] if v else None)) for k, v in lists.items()})
+        for i in range(n)
+    ]
+
+
+def _register_tables(sub) -> None:
+    p = sub.add_parser(
+        "tables",
+        help="Tables 3, 4 and 9 from fit.json beside the paper's",
+        description=(
+            "Write table3, table4 and table9 (CSV and Markdown) in the paper's layout from a fit.json, with the paper's "
+            "printed values beside ours and the deviation; Table 9 with the re-derived adjustment range and the 50 to 80 C "
+            "attenuation ratios; Table 4 with its column mapping stated."
+        ),
+    )
+    p.add_argument("fit", type=Path, metavar="FIT", help="fit.json from `isu identify fit`")
+    p.add_argument("--out", type=Path, required=True, metavar="DIR", help="folder for the tables")
+    p.set_defaults(func=cmd_tables)
+
+
+def cmd_tables(args) -> int:
+    from identify.fitfile import read_fit
+    from identify.tables import build_tables, write_tables
+
+    tables = build_tables(read_fit(args.fit))
+    for path in write_tables(tables, args.out):
+        print(f"written {path}")
+    for name, reason in tables.skipped.items():
+        print(f"{name}: not written ({reason})")
+    return 0
+
