@@ -47,11 +47,17 @@ REQUIRED_SIDECAR_KEYS = (
 
 
 # --- atomic writes ----------------------------------------------------------------------
+_UMASK = os.umask(0)
+os.umask(_UMASK)
+_FILE_MODE = 0o666 & ~_UMASK
+
+
 def _atomic_write(path: Path, data: bytes) -> None:
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
     try:
+        os.fchmod(fd, _FILE_MODE)  # mkstemp makes 0600; a user's files follow their umask
         with os.fdopen(fd, "wb") as fh:
             fh.write(data)
             fh.flush()
