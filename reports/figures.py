@@ -111,3 +111,152 @@ def stiffness_loops(runs, *, models=None, title="Stiffness loops (cf. Fig. 22 of
     fig.suptitle(title)
     fig.tight_layout()
     return fig
+
+
+# --- figures from fit.json ------------------------------------------------------------------------
+def _by_temperature(items):
+    out: dict[float, list] = {}
+    for item in items:
+        out.setdefault(float(item["temperature_C"]), []).append(item)
+    return dict(sorted(out.items()))
+
+
+def card_overlays(fit: dict, *, title="Dynamometer cards: measured and identified model (cf. Fig. 21)"):
+    """Force against stroke from fit.json's decimated cards: measured (solid) and model (dashed)."""
+    groups = _by_temperature(fit["damper"]["cards"])
+    fig, axes = _panels(len(groups))
+    for ax, (T, cards) in zip(axes, groups.items()):
+        cards = sorted(cards, key=lambda c: c["current_A"])
+        for colour, c in zip(_colours(len(cards)), cards):
+            ax.plot(c["stroke_mm"], c["force_kN"], lw=0.9, color=colour, label=f"{c['current_A']:g} A")
+            ax.plot(c["stroke_mm"], c["model_kN"], lw=0.9, ls="--", color="black", alpha=0.6)
+        _loop_axes(ax, f"{T:g} C", "current (-- model)")
+    fig.suptitle(title)
+    fig.tight_layout()
+    return fig
+
+
+def force_velocity(fit: dict, *, title="Damping force against stroke velocity: measured (dots) and model (lines)"):
+    """The card's half difference against stroke velocity, per temperature, one colour per current."""
+    groups = _by_temperature(fit["damper"]["curves"])
+    fig, axes = _panels(len(groups))
+    for ax, (T, curves) in zip(axes, groups.items()):
+        curves = sorted(curves, key=lambda c: c["current_A"])
+        for colour, c in zip(_colours(len(curves)), curves):
+            b = c["binned"]
+            ax.plot(b["speed_m_s"], b["force_kN_measured"], "o", ms=2.5, color=colour, label=f"{c['current_A']:g} A")
+            ax.plot(b["speed_m_s"], b["force_kN_model"], "-", lw=1.0, color=colour)
+        ax.set_title(f"{T:g} C")
+        ax.grid(alpha=0.3)
+        ax.set_xlabel("stroke velocity [m/s] (compression +)")
+        ax.set_ylabel("damping + friction force at the wheel [kN]")
+        ax.legend(fontsize=8, title="current", title_fontsize=8, loc="upper left")
+    fig.suptitle(title)
+    fig.tight_layout()
+    return fig
+
+
+def valve_characteristic(fit: dict, table3, *, title="Valve coefficient c_v of Eq. (38) against opening"):
+    """Fitted c_v per opening (with 95 % intervals, per temperature when fitted so) and Table 3's flows under Eq. (38)."""
+    params = fit["parameters"]
+    valve = fit["valve"]
+    fig, ax = plt.subplots(figsize=(7.5, 4.5))
+    if valve.get("source") == "valve runs":
+        per_t = [params[n] for n in valve.get("parameters_per_temperature", [])]
+        temps = sorted({p["labels"]["temperature_C"] for p in per_t})
+        for colour, T in zip(_colours(len(temps)), temps):
+            pts = sorted((p for p in per_t if p["labels"]["temperature_C"] == T), key=lambda p: p["labels"]["opening_mm"])
+            ax.plot([p["labels"]["opening_mm"] for p in pts], [p["value"] * 1e7 for p in pts], "s", ms=4, color=colour,
+                    alpha=0.7, label=f"fit at {T:g} C")
+        pooled = sorted((params[n] for n in valve["parameters"]), key=lambda p: p["labels"]["opening_mm"])
+        x = [p["labels"]["opening_mm"] for p in pooled]
+        y = np.array([p["value"] for p in pooled]) * 1e7
+        lo = np.array([p["ci95"][0] if p["ci95"] else p["value"] for p in pooled]) * 1e7
+        hi = np.array([p["ci95"][1] if p["ci95"] else p["value"] for p in pooled]) * 1e7
+        ax.errorbar(x, y, yerr=[y - lo, hi - y], fmt="-", color="black", lw=1.0, capsize=3, label="fit, all temperatures (95 % CI)")
+    else:
+        ax.plot(valve["openings_mm"], np.array(valve["c_v"]) * 1e7, "-", color="black", label="unit's valve table")
+    q = table3.flow_l_min.to_numpy(float) / 60e3
+    ax.plot(table3.opening_mm, q / np.sqrt(7e6) * 1e7, "x", ms=8, color="tab:red", label="Table 3 flows under Eq. (38)")
+    ax.set_xlabel("valve opening [mm]")
+    ax.set_ylabel("c_v [1e-7 m^3/(s Pa^0.5)]")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+    ax.set_title(title)
+    fig.tight_layout()
+    return fig
+
+
+def parameter_trends(fit: dict, *, title="Damper coefficients against oil temperature (95 % CI) and the viscosity law"):
+    """c_w, K_w and c_h against measured oil temperature, with 1.96 stderr bars and the fitted law."""
+    laws = fit["damper"]["laws"]
+    names = [n for n in ("c_w", "K_w", "c_h") if n in laws]
+    fig, axes = plt.subplots(1, len(names), figsize=(4.4 * len(names), 3.8), squeeze=False)
+    for ax, name in zip(axes.ravel(), names):
+        law = laws[name]
+        T = np.asarray(law["temperature_measured_C"], float)
+        v = np.asarray(law["value"], float)
+        se = np.asarray([s if s is not None else np.nan for s in law["stderr"]], float)
+        scale = 10.0 ** np.floor(np.log10(np.nanmax(np.abs(v))))
+        ax.errorbar(T, v / scale, yerr=1.96 * se / scale, fmt="o", color="tab:blue", capsize=3, label="fit per temperature")
+        curve = law.get("law", {}).get("curve")
+        if curve:
+            ax.plot(curve["temperature_C"], np.asarray(curve["value"]) / scale, "-", color="tab:orange", lw=1.2,
+                    label="viscosity law")
+        ax.set_xlabel("oil temperature [C]")
+        ax.set_ylabel(f"{name} [{scale:.0e} {law['unit']}]")
+        ax.set_title(name)
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=8)
+    fig.suptitle(title)
+    fig.tight_layout()
+    return fig
+
+
+def residual_plots(fit: dict, *, title="Residuals of the damper fit"):
+    """Residual against stroke velocity, oil temperature and time, and its autocorrelation."""
+    runs = fit["damper"]["residuals"]["runs"]
+    r = np.concatenate([np.asarray(x["residual_kN"], float) for x in runs])
+    v = np.concatenate([np.asarray(x["velocity_mm_s"], float) for x in runs]) / 1e3
+    T = np.concatenate([np.asarray(x["temperature_C"], float) for x in runs])
+    t = np.concatenate([np.asarray(x["time_s"], float) for x in runs])
+    fig, axes = plt.subplots(2, 2, figsize=(11, 7))
+    for ax, x, label in ((axes[0, 0], v, "stroke velocity [m/s]"), (axes[0, 1], T, "oil temperature [C]"),
+                         (axes[1, 0], t, "time in run [s]")):
+        ax.plot(x, r * 1e3, ".", ms=1.5, alpha=0.4, color="tab:blue")
+        ax.axhline(0, color="black", lw=0.8)
+        ax.set_xlabel(label)
+        ax.set_ylabel("residual [N]")
+        ax.grid(alpha=0.3)
+    ac = fit["damper"].get("autocorrelation")
+    ax = axes[1, 1]
+    if ac:
+        ax.bar(ac["lags"], ac["acf"], width=0.8, color="tab:blue")
+        ax.axhspan(-ac["band95"], ac["band95"], color="tab:orange", alpha=0.3, label="95 % band of white noise")
+        ax.set_xlabel("lag [samples]")
+        ax.set_ylabel("autocorrelation")
+        ax.legend(fontsize=8)
+        ax.grid(alpha=0.3)
+    else:
+        ax.set_visible(False)
+    fig.suptitle(title)
+    fig.tight_layout()
+    return fig
+
+
+def correlation_matrix(fit: dict, *, title="Correlation of the estimated parameters"):
+    """The damper fit's correlation matrix as a heat map, |rho| > 0.9 outlined."""
+    corr = fit["damper"]["correlation"]
+    names, m = corr["parameters"], np.asarray(corr["matrix"], float)
+    fig, ax = plt.subplots(figsize=(0.45 * len(names) + 3, 0.45 * len(names) + 2))
+    im = ax.imshow(m, cmap="RdBu_r", vmin=-1, vmax=1)
+    ax.set_xticks(range(len(names)), names, rotation=90, fontsize=8)
+    ax.set_yticks(range(len(names)), names, fontsize=8)
+    for i in range(len(names)):
+        for j in range(len(names)):
+            if i != j and abs(m[i, j]) > 0.9:
+                ax.add_patch(plt.Rectangle((j - 0.5, i - 0.5), 1, 1, fill=False, ec="black", lw=1.5))
+    fig.colorbar(im, ax=ax, shrink=0.8, label="rho")
+    ax.set_title(title)
+    fig.tight_layout()
+    return fig

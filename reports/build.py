@@ -1,0 +1,282 @@
+"""Build the identification report: figures, context, HTML and Markdown (``isu report``).
+
+The report reads fit.json, the run files and the paper's tables; it never refits. Every
+number it shows comes from those: the tables through :func:`identify.tables.build_tables`,
+the paper's consistency through :mod:`reports.consistency`, the data quality from the runs'
+sidecars.
+"""
+
+from __future__ import annotations
+
+import base64
+import json
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from identify.tables import build_tables
+from reports import consistency, figures
+from reports.render import render_html, render_markdown
+from rig import paper
+from rig.errors import DataError, IsuError, RunFileError
+from rig.runfiles import read_run, run_paths, write_text
+
+FIT_SCHEMA = "isu-bench-fit"
+
+
+class ReportError(IsuError):
+    """The report cannot be made from what it was given."""
+
+
+@dataclass
+class Report:
+    """What :func:`build_report` wrote."""
+
+    directory: Path
+    html: Path
+    markdown: Path
+    figures: dict = field(default_factory=dict)  # name -> PNG path
+    warnings: list = field(default_factory=list)
+
+
+def load_fit(path: Path) -> dict:
+    """Read fit.json, checking its schema."""
+    path = Path(path)
+    try:
+        fit = json.loads(path.read_text(encoding="utf-8"))
+    except OSError as exc:
+        raise ReportError(f"{path}: cannot read the fit file ({exc.strerror})") from None
+    except (UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise ReportError(f"{path}: not a JSON fit file ({exc})") from None
+    if not isinstance(fit, dict) or fit.get("schema") != FIT_SCHEMA:
+        raise ReportError(f"{path}: not an isu-bench fit file (expected \"schema\": \"{FIT_SCHEMA}\"; write one with `isu identify fit`)")
+    if fit.get("schema_version") != 1:
+        raise ReportError(f"{path}: fit schema_version {fit.get('schema_version')!r} is not 1")
+    return fit
+
+
+def _runs_from(paths, fit: dict, fit_path: Path):
+    """The runs to draw: the folders given, else the fit's inputs where they still exist."""
+    if paths:
+        files = run_paths(paths)
+    else:
+        files = [Path(i["path"]) for i in fit.get("provenance", {}).get("inputs", []) if Path(i["path"]).exists()]
+    runs = []
+    for f in files:
+        try:
+            runs.append(read_run(f))
+        except RunFileError as exc:
+            raise ReportError(f"cannot draw the runs: {exc}") from None
+    return runs
+
+
+def _deviation_class(pct) -> str:
+    if pct is None or (isinstance(pct, float) and math.isnan(pct)):
+        return ""
+    a = abs(pct)
+    return "ok" if a <= 1.0 else ("warn" if a <= 2.0 else "bad")
+
+
+def _records(frame) -> list[dict]:
+    rows = frame.to_dict(orient="records")
+    for r in rows:
+        for k, v in r.items():
+            if isinstance(v, float) and math.isnan(v):
+                r[k] = None
+    return rows
+
+
+def data_quality(runs) -> dict:
+    """Completeness and CAN frame counts from the runs' sidecars."""
+    rows, totals = [], {"frames_received": 0, "frames_lost": 0, "frames_duplicated": 0, "frames_crc_failed": 0}
+    for run in runs:
+        can = run.meta.get("can") or {}
+        row = {
+            "run": run.path.name,
+            "program": run.program,
+            "source": run.meta.get("source", "unknown"),
+            "complete": run.complete,
+            "samples": len(run.data),
+            **{k: can.get(k) for k in totals},
+        }
+        for k in totals:
+            totals[k] += int(can.get(k) or 0)
+        rows.append(row)
+    return {
+        "runs": rows,
+        "incomplete": [r["run"] for r in rows if not r["complete"]],
+        "over_can": sum(1 for r in rows if r["frames_received"] is not None),
+        "totals": totals,
+    }
+
+
+def _parameters(fit: dict, symbols) -> list[dict]:
+    out = []
+    for name, p in fit["parameters"].items():
+        if p["symbol"] not in symbols:
+            continue
+        rel = abs(p["stderr"] / p["value"]) * 100 if p.get("stderr") and p["value"] else None
+        out.append({"name": name, **p, "rel_pct": rel})
+    return out
+
+
+def _summary(fit: dict, tables, runs, quality) -> dict:
+    t9 = tables.frames.get("table9")
+    t3 = tables.frames.get("table3")
+    out = {"tiles": []}
+    if t9 is not None:
+        cmp9 = t9.dropna(subset=["paper_force_kN"])
+        if len(cmp9):
+            worst = cmp9.loc[cmp9.deviation_pct.abs().idxmax()]
+            out["tiles"].append({
+                "label": "Table 9, model vs paper",
+                "value": f"{worst.deviation_pct:+.2f} %",
+                "detail": f"largest of {len(cmp9)} cells ({worst.temperature_C:g} C, {worst.current_A:g} A)",
+                "class": _deviation_class(float(worst.deviation_pct)),
+            })
+    if t3 is not None:
+        big = t3[(t3.opening_mm >= 1.0 - 1e-9) & t3.deviation_pct.notna()]
+        if len(big):
+            worst = big.loc[big.deviation_pct.abs().idxmax()]
+            out["tiles"].append({
+                "label": "Table 3 flows at 7 MPa",
+                "value": f"{worst.deviation_pct:+.3f} %",
+                "detail": f"largest for openings 1-4 mm ({worst.opening_mm:g} mm)",
+                "class": "ok" if abs(worst.deviation_pct) <= 1.0 else "bad",
+            })
+    damper = fit.get("damper")
+    if damper:
+        s = damper["statistics"]
+        out["tiles"].append({
+            "label": "Damper fit",
+            "value": f"NRMSE {s['nrmse_pct']:.2f} %",
+            "detail": f"R^2 {s['r2']:.6f}, RMSE {s['rmse'] * 1e3:.1f} N over {s['observations']:,} samples",
+            "class": "ok" if s["nrmse_pct"] < 1.0 else "warn",
+        })
+    n = len(runs)
+    out["tiles"].append({
+        "label": "Runs",
+        "value": f"{n}",
+        "detail": ", ".join(f"{sum(1 for r in runs if r.program == p)} {p}" for p in ("damping", "valve", "stiffness")
+                            if any(r.program == p for r in runs)) or "none drawn",
+        "class": "",
+    })
+    lost = quality["totals"]["frames_lost"] + quality["totals"]["frames_crc_failed"]
+    out["tiles"].append({
+        "label": "Data quality",
+        "value": f"{len(quality['incomplete'])} incomplete",
+        "detail": (f"{quality['over_can']} run(s) over CAN: {quality['totals']['frames_lost']} frames lost, "
+                   f"{quality['totals']['frames_crc_failed']} failed CRC" if quality["over_can"] else "no CAN runs"),
+        "class": "ok" if not quality["incomplete"] and lost == 0 else "bad",
+    })
+    return out
+
+
+def _warnings(fit: dict, quality: dict) -> list[str]:
+    out = list(fit.get("warnings", []))
+    for name, p in fit["parameters"].items():
+        if p.get("at_bound"):
+            out.append(f"{name} sits at a bound of its range ({p.get('note') or 'no standard error'})")
+    for section in ("damper", "valve"):
+        ident = (fit.get(section) or {}).get("identifiability") or {}
+        if ident.get("rank_deficient"):
+            out.append(f"{section} fit: the Jacobian is rank deficient; not identifiable: {', '.join(ident.get('unidentifiable', []))}")
+    corr = (fit.get("damper") or {}).get("correlation")
+    if corr:
+        m = np.asarray(corr["matrix"], float)
+        names = corr["parameters"]
+        for i in range(len(names)):
+            for j in range(i + 1, len(names)):
+                if abs(m[i, j]) > 0.9:
+                    out.append(f"strong correlation {names[i]} ~ {names[j]}: rho = {m[i, j]:+.3f}")
+    for run in quality["incomplete"]:
+        out.append(f"run {run} is incomplete (cut short); its samples were used as recorded")
+    return out
+
+
+def build_report(fit_path: Path, out_dir: Path, *, runs=None, progress=None) -> Report:
+    """Write ``index.html`` (self-contained), ``report.md`` and the figures' PNG files into ``out_dir``.
+
+    Parameters
+    ----------
+    fit_path : Path
+        fit.json from ``isu identify fit``.
+    out_dir : Path
+        Output folder (created).
+    runs : list of Path, optional
+        Run files, folders or campaign.json to draw; the fit's inputs when omitted.
+    """
+    say = progress or (lambda msg: None)
+    fit_path = Path(fit_path)
+    fit = load_fit(fit_path)
+    run_list = _runs_from(runs, fit, fit_path)
+    out_dir = Path(out_dir)
+    fig_dir = out_dir / "figures"
+    tables = build_tables(fit)
+    quality = data_quality(run_list)
+
+    figs: dict[str, tuple[str, str, bytes]] = {}  # name -> (caption, file name, png)
+
+    def add(name, caption, make):
+        try:
+            fig = make()
+        except (KeyError, ValueError, DataError) as exc:
+            say(f"figure {name} skipped: {exc}")
+            return
+        figs[name] = (caption, f"figures/{name}.png", figures.save(fig, fig_dir / f"{name}.png"))
+        say(f"figure {name}")
+
+    damping_runs = [r for r in run_list if r.program == "damping"]
+    stiffness_runs = [r for r in run_list if r.program == "stiffness"]
+    if fit.get("damper"):
+        add("cards_model", "Dynamometer cards per oil temperature, one loop per control current; dashed: the identified model.",
+            lambda: figures.card_overlays(fit))
+    if damping_runs:
+        add("cards", "Dynamometer cards from the run files (cycles after the fade-in), as in Fig. 21 of the paper.",
+            lambda: figures.dynamometer_cards(damping_runs))
+    if stiffness_runs:
+        models = (fit.get("spring") or {}).get("loops")
+        add("stiffness", "Stiffness loops per main pre-charge, one per excitation frequency, as in Fig. 22 of the paper.",
+            lambda: figures.stiffness_loops(stiffness_runs, models={m["stem"]: (m["stroke_mm"], m["force_kN"]) for m in models}
+                                            if models else None))
+    if fit.get("damper"):
+        add("force_velocity", "Half the compression-rebound difference against stroke velocity: measured and model.",
+            lambda: figures.force_velocity(fit))
+    add("valve", "c_v of Eq. (38) against valve opening, and Table 3's flows under Eq. (38).",
+        lambda: figures.valve_characteristic(fit, paper.table3()))
+    if fit.get("damper"):
+        add("parameters", "c_w, K_w and c_h against the measured oil temperature with 95 % intervals, and the viscosity law.",
+            lambda: figures.parameter_trends(fit))
+        add("residuals", "Residuals against stroke velocity, oil temperature and time, and their autocorrelation.",
+            lambda: figures.residual_plots(fit))
+        add("correlation", "Correlation matrix of the damper's parameters (|rho| > 0.9 outlined).",
+            lambda: figures.correlation_matrix(fit))
+
+    t9 = tables.frames.get("table9")
+    context = {
+        "title": f"Identification report: {fit['unit'].get('name', 'unit')}",
+        "fit": fit,
+        "fit_file": str(fit_path),
+        "summary": _summary(fit, tables, run_list, quality),
+        "warnings": _warnings(fit, quality),
+        "tables": {name: _records(frame) for name, frame in tables.frames.items()},
+        "tables_markdown": tables.markdown,
+        "tables_skipped": tables.skipped,
+        "deviation_class": _deviation_class,
+        "figures": {name: {"caption": c, "file": f, "data": base64.b64encode(png).decode("ascii")}
+                    for name, (c, f, png) in figs.items()},
+        "consistency": [f.to_dict() for f in consistency.findings()],
+        "quality": quality,
+        "damper_parameters": _parameters(fit, {"c_w", "K_w", "c_h", "F_c"}),
+        "valve_parameters": _parameters(fit, {"c_v"}),
+        "table9_has_rows": t9 is not None and len(t9) > 0,
+        "runs": run_list,
+    }
+    html_path = out_dir / "index.html"
+    md_path = out_dir / "report.md"
+    write_text(html_path, render_html(context))
+    write_text(md_path, render_markdown(context))
+    return Report(directory=out_dir, html=html_path, markdown=md_path,
+                  figures={n: out_dir / f for n, (_, f, _) in figs.items()}, warnings=context["warnings"])
