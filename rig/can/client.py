@@ -74,6 +74,7 @@ class RigClient:
         self._alive = 0
         self._next_heartbeat = -math.inf
         self._last_rig_frame = clock()
+        self._seen_rig = False
 
     # --- frames -------------------------------------------------------------------------------
     def send(self, frame_id: int, data: bytes) -> None:
@@ -100,10 +101,14 @@ class RigClient:
         now = self.clock()
         if msg is None:
             if now - self._last_rig_frame > self.rig_timeout_s:
+                if not self._seen_rig:
+                    raise RigLost(f"no rig answers on {self.bus.channel_info} (not one frame in {self.rig_timeout_s:g} s): "
+                                  f"serve one with `isu rig serve` (without --no-rig) or join one with `isu rig node`")
                 raise RigLost(f"no frame from the rig for {now - self._last_rig_frame:.1f} s on {self.bus.channel_info}")
             return None
         if msg.arbitration_id in self._rig_ids and not msg.is_extended_id:
             self._last_rig_frame = now
+            self._seen_rig = True
         if self.listener is not None:
             self.listener(msg)
         return msg
@@ -167,13 +172,26 @@ class RigClient:
             return found if len(found) == 2 and self.status is not None else None
 
         self._wait_for("INFO", info)
-        if self.status["RigState"] not in (c.states["IDLE"], c.states["DONE"]):
-            self.reset()
+        state = self.status["RigState"]
+        if state in (c.states["CONDITIONING"], c.states["RUNNING"]) and self._another_host_beats():
+            raise ProtocolError(f"the rig is running run {self.status['RunCounter']} for another host (its heartbeat "
+                                f"is on {self.bus.channel_info}); wait until it is done, or stop that session")
+        if state not in (c.states["IDLE"], c.states["DONE"]):
+            self.reset()  # a run or a latched fault left by a host that is gone
         models = {v: k for k, v in c.thermal_models.items()}
         return RigInfo(protocol_version=int(found["info"]["ProtocolVersion"]), rate_hz=int(found["info"]["SampleRate"]),
                        seed=int(found["info"]["Seed"]), noise=float(found["unit"]["Noise"]),
                        thermal_model=models.get(found["info"]["ThermalModel"], "unknown"),
                        unit_sha_prefix=f"{int(found['unit']['UnitSha']):012x}")
+
+    def _another_host_beats(self, window_s: float = 0.35) -> bool:
+        """True when another host's heartbeat is on the bus (a bus never returns our own frames)."""
+        deadline = self.clock() + window_s
+        while self.clock() < deadline:
+            msg = self.recv(0.05)
+            if msg is not None and msg.arbitration_id == self.codec.heartbeat.frame_id and not msg.is_extended_id:
+                return True
+        return False
 
     def reset(self) -> None:
         """RESET, and wait until the rig reports IDLE."""

@@ -207,6 +207,42 @@ def test_the_rig_must_run_the_sessions_unit_and_settings(isu, tmp_path):
     assert not any(tmp_path.iterdir())
 
 
+def test_a_second_host_does_not_take_over_a_run_in_progress(isu, tmp_path, wait):
+    import threading
+
+    node = RigNode(isu, conditioning_s=0.0)
+    spec = damping_plan(temperatures=[50], currents=[1.0], frequencies=[1.0], cycles=3)[0]
+    with in_process_rig(node) as bus, can.Bus(interface="virtual", channel=bus.channel_id) as other:
+        first = RigClient(bus)
+        first.connect()
+        first.start(spec, fast=False)
+        stop = threading.Event()
+
+        def beat():  # the first host is alive: its receive loop keeps beating
+            while not stop.is_set():
+                first.recv(0.05)
+
+        beating = threading.Thread(target=beat)
+        beating.start()
+        try:
+            wait(lambda: node.state == node.codec.states["RUNNING"], 2.0, "the first host's run")
+            with pytest.raises(ProtocolError, match="running run 1 for another host"):
+                run_session(RigClient(other), isu, [spec], tmp_path / "second", progress=False)
+            assert node.state == node.codec.states["RUNNING"] and node.run_counter == 1
+        finally:
+            stop.set()
+            beating.join()
+        wait(lambda: node.state == node.codec.states["FAULT"], 2.0, "the watchdog, once the first host is silent")
+        assert run_session(RigClient(other), isu, [spec], tmp_path / "third", fast=True, progress=False).runs[0]["complete"]
+
+
+def test_a_bus_without_a_rig_is_one_clear_error(isu, tmp_path):
+    with can.Bus(interface="virtual", channel="no-rig-here") as bus:
+        with pytest.raises(RigLost, match="no rig answers on .* `isu rig node`"):
+            run_session(RigClient(bus, rig_timeout_s=0.3), isu, small_damping(), tmp_path, progress=False)
+    assert not tmp_path.exists() or not any(tmp_path.iterdir())
+
+
 def test_a_plan_the_protocol_cannot_command_is_refused_before_anything_is_written(isu, tmp_path):
     plan = damping_plan(temperatures=[50], currents=[0.0], frequencies=[0.9555], cycles=3)
     with pytest.raises(ProtocolError, match="frequency_Hz = 0.9555 Hz cannot be commanded over CAN"):
