@@ -256,7 +256,7 @@ def cmd_session(args) -> int:
         host, port = args.host or DEFAULT_HOST, args.port or DEFAULT_PORT
         bus = open_bus(args.transport, channel=args.channel or DEFAULT_CHANNEL, host=host, port=port,
                        bus_kwargs=dict(args.bus_kwargs))
-        bus_context = _shutting_down(bus)
+        bus_context = bus  # a python-can bus is a context manager that shuts itself down
         expect = {"seed": args.seed, "noise": args.noise, "thermal_model": args.thermal,
                   "rate_hz": None if args.rate_hz is None else int(args.rate_hz)}
     transport = args.transport if virtual or args.transport != "socketcand" else f"socketcand {host}:{port}"
@@ -275,18 +275,6 @@ def cmd_session(args) -> int:
               f"run the same command again to redo them", file=sys.stderr)
         return 1
     return 0
-
-
-class _shutting_down:
-    def __init__(self, bus):
-        self.bus = bus
-
-    def __enter__(self):
-        return self.bus
-
-    def __exit__(self, *exc):
-        self.bus.shutdown()
-        return False
 
 
 def _print_summary(result) -> None:

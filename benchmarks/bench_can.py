@@ -1,0 +1,182 @@
+"""Throughput, losses and jitter of the CAN rig session.
+
+    .venv/bin/python benchmarks/bench_can.py           # (c) streams 60 s in real time
+    .venv/bin/python benchmarks/bench_can.py --quick   # (c) streams 5 s
+
+(a) the paper's damping campaign (24 runs, 10 cycles at 1 kHz) in FAST mode on the virtual
+bus, rig and client in this process; (b) the same over socketcand, ``isu rig serve`` in its
+own process; (c) one run streamed in real time at 1 kHz over socketcand, with each sample
+frame's arrival measured against its due time (its index over the rate).
+
+Peers measured in the same process, for the ratios: python-can's virtual bus alone (two
+threads, a sender and a receiver of 8-byte frames, no encoding), and the worst-case capacity
+of a 500 kbit/s classic CAN bus, 3,703 frames/s (135 bits per 8-byte frame with stuffing).
+Goals (issue 3): zero lost frames everywhere; (a) >= 20,000 frames/s; (b) >= 5 x 3,703
+frames/s; the whole campaign in FAST mode in under 30 s.
+"""
+
+from __future__ import annotations
+
+import argparse
+import shutil
+import subprocess
+import sys
+import tempfile
+import threading
+import time
+from pathlib import Path
+
+import can
+import numpy as np
+
+from rig.can.client import RigClient
+from rig.can.node import RigNode
+from rig.can.session import run_session
+from rig.can.transport import in_process_rig, open_bus
+from rig.model import Isu
+from rig.programs import damping_plan
+from rig.unit import load_unit
+
+BUS_CAPACITY = 3703  # frames/s, 500 kbit/s, 8 data bytes, worst-case stuffing
+ISU = [sys.executable, "-m", "isu"]
+
+
+def python_can_virtual_peer(n: int = 200_000) -> float:
+    """Frames/s through python-can's virtual bus alone (sender thread, receiver here)."""
+    a, b = can.Bus(interface="virtual", channel="peer"), can.Bus(interface="virtual", channel="peer")
+    msg = can.Message(arbitration_id=0x200, data=bytes(8), is_extended_id=False)
+
+    def send():
+        for _ in range(n):
+            a.send(msg)
+
+    started = time.perf_counter()
+    sender = threading.Thread(target=send)
+    sender.start()
+    got = 0
+    while got < n:
+        if b.recv(1.0) is not None:
+            got += 1
+    sender.join()
+    rate = n / (time.perf_counter() - started)
+    a.shutdown()
+    b.shutdown()
+    return rate
+
+
+class ArrivalClock(can.BusABC):
+    """Pass a bus through, noting when each sample frame arrives (for the jitter of (c))."""
+
+    def __init__(self, inner, sample_ids):
+        self.inner, self.sample_ids = inner, set(sample_ids)
+        self.arrivals: list[tuple[float, int]] = []
+        super().__init__(channel="clock")
+        self.channel_info = inner.channel_info
+
+    def _recv_internal(self, timeout):
+        msg = self.inner.recv(timeout)
+        if msg is not None and msg.arbitration_id == 0x200:
+            self.arrivals.append((time.monotonic(), msg.data[1]))
+        return msg, True
+
+    def send(self, msg, timeout=None):
+        self.inner.send(msg, timeout)
+
+
+def start_server() -> tuple[subprocess.Popen, int]:
+    proc = subprocess.Popen([*ISU, "rig", "serve", "--port", "0"], stdout=subprocess.PIPE, stderr=subprocess.DEVNULL,
+                            text=True)
+    line = proc.stdout.readline()
+    return proc, int(line.split("127.0.0.1:")[1].split(",")[0])
+
+
+def campaign(label, bus_context, isu, plan, out, *, fast=True, wrap=None) -> dict:
+    started = time.perf_counter()
+    with bus_context as bus:
+        host = wrap(bus) if wrap else bus
+        try:
+            result = run_session(RigClient(host), isu, plan, out, fast=fast, progress=False, transport=label)
+        finally:
+            if wrap:
+                host.shutdown()
+    wall = time.perf_counter() - started
+    t = result.totals()
+    return {"label": label, "runs": len(result.runs), "frames": t["frames_received"], "lost": t["frames_lost"],
+            "duplicated": t["frames_duplicated"], "crc": t["frames_crc_failed"], "stream_s": t["wall_s"],
+            "stream_fps": t["frames_per_s"], "wall_s": wall, "wall_fps": t["frames_received"] / wall,
+            "host": host}
+
+
+def jitter(arrivals, rate_hz: float) -> dict:
+    """Arrival of each sample frame after its due time, the earliest arrival taken as on time [ms]."""
+    t = np.array([a for a, _ in arrivals])
+    index = np.unwrap(np.array([c for _, c in arrivals], dtype=float), period=256)
+    late = t - index / rate_hz
+    late = (late - late.min()) * 1e3
+    gaps = np.diff(t) * 1e3
+    return {"p50_ms": float(np.percentile(late, 50)), "p99_ms": float(np.percentile(late, 99)),
+            "max_ms": float(late.max()), "max_gap_ms": float(gaps.max()), "samples": len(t),
+            "window_s": float(t[-1] - t[0])}
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--quick", action="store_true", help="stream (c) for 5 s instead of 60 s")
+    args = ap.parse_args()
+    isu = Isu(load_unit())
+    plan = damping_plan()  # 24 runs, 10 cycles, 1 kHz
+    tmp = Path(tempfile.mkdtemp(prefix="bench_can_"))
+    print("peers:")
+    peer = python_can_virtual_peer()
+    print(f"  python-can virtual bus alone: {peer:,.0f} frames/s; 500 kbit/s bus, worst case: {BUS_CAPACITY:,} frames/s")
+    rows = []
+    try:
+        rows.append(campaign("virtual", in_process_rig(RigNode(isu)), isu, plan, tmp / "a"))
+        proc, port = start_server()
+        try:
+            rows.append(campaign(f"socketcand 127.0.0.1:{port}", open_bus("socketcand", channel="isu0", port=port),
+                                 isu, plan, tmp / "b"))
+            cycles = 5 if args.quick else 60
+            rt_plan = damping_plan(temperatures=[50], currents=[1.0], frequencies=[1.0], cycles=cycles)
+            clock = {}
+
+            def wrap(bus):
+                clock["bus"] = ArrivalClock(bus, [0x200])
+                return clock["bus"]
+
+            rt = campaign("socketcand real time", open_bus("socketcand", channel="isu0", port=port),
+                          isu, rt_plan, tmp / "c", fast=False, wrap=wrap)
+            rt["jitter"] = jitter(clock["bus"].arrivals, 1000.0)
+        finally:
+            proc.terminate()
+            proc.wait(10)
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
+
+    print("\n(a), (b): the paper's damping campaign in FAST mode (24 runs x 10 cycles at 1 kHz, 502,656 frames)")
+    for r in rows:
+        print(f"  {r['label']:<28} {r['frames']:>8,} frames, lost {r['lost']}, duplicated {r['duplicated']}, "
+              f"CRC failures {r['crc']}")
+        print(f"  {'':<28} streaming {r['stream_fps']:>8,.0f} frames/s ({r['stream_fps'] / BUS_CAPACITY:.1f} x bus capacity, "
+              f"{r['stream_fps'] / peer:.2f} x python-can virtual alone); campaign {r['wall_s']:.1f} s end to end "
+              f"({r['wall_fps']:,.0f} frames/s)")
+    j = rt["jitter"]
+    fps = rt["frames"] / j["window_s"]  # over the streaming window, first to last sample frame
+    print(f"\n(c) real time over socketcand, 1 kHz, {j['window_s']:.1f} s: {rt['frames']:,} frames, lost {rt['lost']}, "
+          f"duplicated {rt['duplicated']}, CRC failures {rt['crc']}; {fps:,.0f} frames/s "
+          f"({fps / BUS_CAPACITY * 100:.0f} % of the bus's worst-case capacity)")
+    print(f"    arrival after due time: median {j['p50_ms']:.2f} ms, 99th percentile {j['p99_ms']:.2f} ms, "
+          f"max {j['max_ms']:.2f} ms; longest gap between frames {j['max_gap_ms']:.2f} ms")
+    a, b = rows
+    goals = [("zero lost frames", all(r["lost"] == 0 for r in (*rows, rt))),
+             ("virtual >= 20,000 frames/s", a["stream_fps"] >= 20_000),
+             ("socketcand >= 5 x 3,703 frames/s", b["stream_fps"] >= 5 * BUS_CAPACITY),
+             ("damping campaign in FAST mode < 30 s (virtual and socketcand)", a["wall_s"] < 30 and b["wall_s"] < 30)]
+    print("\ngoals:")
+    for name, ok in goals:
+        print(f"  {'met' if ok else 'MISSED':<6} {name}")
+    return 0 if all(ok for _, ok in goals) else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())
