@@ -43,7 +43,7 @@ class FitSettings:
 def resolve_scale(source: str, valve_fit, unit: Unit) -> tuple[ValveCharacteristic, str]:
     """The valve characteristic that pins the damper's scale, and a sentence saying which."""
     why = ("from damping runs alone (A_e - K_w), c_w and c_h + c_v are known only up to one common factor "
-           "(IDENT-NOTES); an absolute c_v pins it")
+           "(docs/identification.md); an absolute c_v pins it")
     if source == "none":
         raise IdentifiabilityError(
             f"nothing pins the damper's scale (--cv-source none): {why}. Give valve runs (c_v against opening, "

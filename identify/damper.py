@@ -236,7 +236,7 @@ def _check_currents(bins, currents, c_v) -> None:
             raise IdentifiabilityError(
                 f"temperature {nominal:g} C: runs at {len(mine)} control current(s) only ({', '.join(f'{i:g} A' for i in mine)}: "
                 f"{files}); with one valve setting c_h and the common scale of (A_e - K_w), c_w and c_h + c_v trade off "
-                f"(IDENT-NOTES), so at least two currents per temperature are needed"
+                f"(docs/identification.md), so at least two currents per temperature are needed"
             )
 
 

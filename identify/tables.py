@@ -297,7 +297,8 @@ def _table4_markdown(fit: dict, frame: pd.DataFrame, printed: pd.DataFrame) -> s
         "",
         _markdown(frame, fmt),
         "",
-        "Why the printed values differ from ours (computed from the printed table):",
+        "The printed values and ours cannot be compared number for number, and no deviation is given. Why, from "
+        "facts computed from the printed table:",
         "",
         *facts,
         "",

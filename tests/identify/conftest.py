@@ -1,0 +1,80 @@
+"""Twin campaigns simulated once per session, and their fits."""
+
+import pandas as pd
+import pytest
+
+from identify.data import record_from_frame
+from identify.fitfile import read_fit
+from identify.tables import build_tables
+from isu.cli import main
+from rig.model import Isu
+from rig.programs import simulate
+from rig.unit import load_unit
+
+
+@pytest.fixture(scope="session")
+def unit():
+    return load_unit()
+
+
+@pytest.fixture(scope="session")
+def cli():
+    """Run ``isu`` in-process; returns its exit code."""
+    return lambda *argv: main([str(a) for a in argv])
+
+
+def _simulate(cli, out, program, *extra):
+    assert cli("rig", "simulate", "--program", program, "--out", out, *extra) == 0
+    return out
+
+
+@pytest.fixture(scope="session")
+def ideal_runs(tmp_path_factory, cli):
+    """The paper's damping and valve programs on ideal sensors with the oil held at its set point (3 cycles a run)."""
+    root = tmp_path_factory.mktemp("ideal")
+    ideal = ("--noise", "0", "--thermal", "ideal")
+    return (_simulate(cli, root / "damping", "damping", *ideal, "--cycles", "3"),
+            _simulate(cli, root / "valve", "valve", *ideal))
+
+
+@pytest.fixture(scope="session")
+def ideal_fit(ideal_runs, tmp_path_factory, cli):
+    out = tmp_path_factory.mktemp("ideal_fit") / "fit.json"
+    assert cli("identify", "fit", *ideal_runs, "--out", out, "--quiet") == 0
+    return read_fit(out)
+
+
+@pytest.fixture(scope="session")
+def bench_runs(tmp_path_factory, cli):
+    """The paper's campaigns as the bench records them: sensor noise, oil heating under control, 10 cycles."""
+    root = tmp_path_factory.mktemp("bench")
+    return _simulate(cli, root / "damping", "damping"), _simulate(cli, root / "valve", "valve")
+
+
+@pytest.fixture(scope="session")
+def bench_fit_path(bench_runs, tmp_path_factory, cli):
+    out = tmp_path_factory.mktemp("bench_fit") / "fit.json"
+    assert cli("identify", "fit", *bench_runs, "--out", out, "--quiet") == 0
+    return out
+
+
+@pytest.fixture(scope="session")
+def bench_fit(bench_fit_path):
+    return read_fit(bench_fit_path)
+
+
+@pytest.fixture(scope="session")
+def bench_tables(bench_fit):
+    return build_tables(bench_fit)
+
+
+def simulated_records(unit, plan, *, seed, noise=1.0, thermal="ideal"):
+    """Runs simulated in memory and read through the same checks as files (no CSV round trip)."""
+    isu = Isu(unit)
+    records = []
+    for spec in plan:
+        run = simulate(isu, spec, noise=noise, seed=seed, thermal_model=thermal)
+        meta = {"program": spec.program, **spec.conditions()}
+        records.append(record_from_frame(pd.DataFrame(run.columns), path=f"{spec.stem}.csv", sha256="", meta=meta,
+                                         program=spec.program, unit=unit))
+    return records

@@ -1,0 +1,225 @@
+"""Bad input of every kind: one line on stderr naming the place and what is valid, exit 2, nothing written."""
+
+import json
+import shutil
+import subprocess
+import sys
+
+import numpy as np
+import pandas as pd
+import pytest
+
+RUN = "damping_T080C_I0.00A_F0.955Hz"
+
+
+@pytest.fixture(scope="session")
+def small_runs(tmp_path_factory, cli):
+    """Two damping runs at 80 C (0 and 1.2 A), 3 cycles each, the bench's noise."""
+    out = tmp_path_factory.mktemp("small") / "damping"
+    assert cli("rig", "simulate", "--program", "damping", "--out", out, "--temperatures", "80", "--currents", "0,1.2",
+               "--cycles", "3") == 0
+    return out
+
+
+@pytest.fixture
+def runs(small_runs, tmp_path):
+    """A fresh copy of the small campaign to spoil, and a fit.json already there that must survive."""
+    folder = tmp_path / "runs"
+    shutil.copytree(small_runs, folder)
+    out = tmp_path / "out" / "fit.json"
+    out.parent.mkdir()
+    out.write_text("previous fit\n")
+    return folder, out
+
+
+def refused(cli, capsys, out, *argv):
+    """Run ``isu`` and return its one-line error, checking exit 2 and that nothing was written."""
+    before = sorted(p.name for p in out.parent.iterdir())
+    code = cli(*argv)
+    err = capsys.readouterr().err
+    assert code == 2, err
+    assert err.startswith("isu: error: ") and err.count("\n") == 1, err
+    assert "Traceback" not in err
+    assert out.read_text() == "previous fit\n"
+    assert sorted(p.name for p in out.parent.iterdir()) == before  # no temporary file left either
+    return err
+
+
+def spoil(folder, change):
+    path = folder / f"{RUN}.csv"
+    df = pd.read_csv(path)
+    df = change(df)
+    if df is not None:
+        df.to_csv(path, index=False)
+    return path
+
+
+def test_empty_file(cli, capsys, runs):
+    folder, out = runs
+    (folder / f"{RUN}.csv").write_text("")
+    err = refused(cli, capsys, out, "identify", "fit", folder, "--out", out)
+    assert f"{RUN}.csv: the file is empty" in err
+
+
+def test_missing_column(cli, capsys, runs):
+    folder, out = runs
+    spoil(folder, lambda df: df.drop(columns=["force_kN"]))
+    err = refused(cli, capsys, out, "identify", "fit", folder, "--out", out)
+    assert "missing column(s) force_kN" in err and "--columns force_kN=NAME" in err
+
+
+@pytest.mark.parametrize("value, what", [(np.nan, "empty or NaN"), (np.inf, "infinite"), ("abc", "is not a number")])
+def test_bad_value_names_line_and_column(cli, capsys, runs, value, what):
+    folder, out = runs
+
+    def change(df):
+        df["force_kN"] = df["force_kN"].astype(object)
+        df.loc[99, "force_kN"] = value
+        return df
+
+    spoil(folder, change)
+    err = refused(cli, capsys, out, "identify", "fit", folder, "--out", out)
+    assert f"{RUN}.csv: line 101, column force_kN" in err and what in err
+
+
+@pytest.mark.parametrize("kind, what", [("backwards", "time runs backwards"), ("repeat", "time repeats")])
+def test_time_must_increase(cli, capsys, runs, kind, what):
+    folder, out = runs
+
+    def change(df):
+        df.loc[500, "time_s"] = df.loc[499, "time_s"] - (0.01 if kind == "backwards" else 0.0)
+        return df
+
+    spoil(folder, change)
+    err = refused(cli, capsys, out, "identify", "fit", folder, "--out", out)
+    assert f"line 502, column time_s: {what}" in err and "must increase strictly" in err
+
+
+def test_stroke_in_metres_where_millimetres_are_expected(cli, capsys, runs):
+    folder, out = runs
+
+    def change(df):
+        df["stroke_mm"] = df["stroke_mm"] / 1e3
+        return df
+
+    spoil(folder, change)
+    err = refused(cli, capsys, out, "identify", "fit", folder, "--out", out)
+    assert "column stroke_mm" in err and "in metres" in err and "stroke_mm=stroke_mm@m" in err
+
+
+def test_stroke_beyond_the_travel(cli, capsys, runs):
+    folder, out = runs
+
+    def change(df):
+        df.loc[300, "stroke_mm"] = 250.0
+        return df
+
+    spoil(folder, change)
+    err = refused(cli, capsys, out, "identify", "fit", folder, "--out", out)
+    assert "line 302, column stroke_mm: 250 mm is outside the unit's travel -100 to 100 mm" in err
+
+
+def test_force_in_newtons_where_kilonewtons_are_expected(cli, capsys, runs):
+    folder, out = runs
+
+    def change(df):
+        df["force_kN"] = df["force_kN"] * 1e3
+        return df
+
+    spoil(folder, change)
+    err = refused(cli, capsys, out, "identify", "fit", folder, "--out", out)
+    assert "column force_kN" in err and "newtons in a kN column" in err
+
+
+def test_a_run_with_no_motion(cli, capsys, runs):
+    folder, out = runs
+    rng = np.random.default_rng(0)
+
+    def change(df):
+        df["stroke_mm"] = np.round(rng.normal(0.0, 0.02, len(df)), 2)
+        return df
+
+    spoil(folder, change)
+    err = refused(cli, capsys, out, "identify", "fit", folder, "--out", out)
+    assert "column stroke_mm: the run has no motion" in err
+
+
+def test_conflicting_current_flag_and_sidecar(cli, capsys, runs):
+    folder, out = runs
+    err = refused(cli, capsys, out, "identify", "fit", folder, "--out", out, "--current", "0.5")
+    assert "conflicting conditions" in err and "current 0.5 A" in err and "current_A = 0" in err
+
+
+def test_conflicting_temperature_column_and_sidecar(cli, capsys, runs):
+    folder, out = runs
+
+    def change(df):
+        df["temperature_C"] = df["temperature_C"] - 50.0
+        return df
+
+    spoil(folder, change)
+    err = refused(cli, capsys, out, "identify", "fit", folder, "--out", out)
+    assert "conflicting conditions" in err and "gives 80 C but column temperature_C reads" in err
+
+
+def test_conflicting_current_column_and_sidecar(cli, capsys, runs):
+    folder, out = runs
+
+    def change(df):
+        df["current_A"] = df["current_A"] + 0.8
+        return df
+
+    spoil(folder, change)
+    err = refused(cli, capsys, out, "identify", "fit", folder, "--out", out)
+    assert "conflicting conditions: the sidecar gives current 0 A but column current_A reads 0.8" in err
+
+
+def test_a_temperature_with_one_current_is_refused(cli, capsys, runs):
+    folder, out = runs
+    err = refused(cli, capsys, out, "identify", "fit", folder / f"{RUN}.csv", "--out", out)
+    assert "temperature 80 C: runs at 1 control current(s) only" in err and "at least two currents" in err
+
+
+def test_nothing_pins_the_scale(cli, capsys, runs):
+    folder, out = runs
+    err = refused(cli, capsys, out, "identify", "fit", folder, "--out", out, "--cv-source", "none")
+    assert "nothing pins the damper's scale" in err and "--cv-source unit" in err
+    err = refused(cli, capsys, out, "identify", "fit", folder, "--out", out, "--cv-source", "valve-runs")
+    assert "no valve runs among the inputs" in err
+
+
+@pytest.mark.parametrize("mapping, what", [
+    ("force=Force (N)", "'force' is not a column of the run format; valid: time_s"),
+    ("force_kN=Kraft", "missing column 'Kraft' (mapped to force_kN by --columns)"),
+    ("force_kN", "expected TARGET=SOURCE"),
+    ("stroke_mm=stroke_mm@furlong", "'furlong' is not a length unit; valid: m, cm, mm"),
+])
+def test_bad_column_mapping(cli, capsys, runs, mapping, what):
+    folder, out = runs
+    err = refused(cli, capsys, out, "identify", "fit", folder, "--out", out, "--columns", mapping)
+    assert what in err
+
+
+def test_tables_refuse_a_bad_fit_file(cli, capsys, tmp_path):
+    out = tmp_path / "tables" / "fit.json"  # stands in for "nothing written" in the tables folder
+    out.parent.mkdir()
+    out.write_text("previous fit\n")
+    bad = tmp_path / "bad.json"
+    bad.write_text("{ not json")
+    err = refused(cli, capsys, out, "identify", "tables", bad, "--out", out.parent)
+    assert "bad.json: line 1, column 3: not valid JSON" in err
+    bad.write_text(json.dumps({"schema": "something else"}))
+    err = refused(cli, capsys, out, "identify", "tables", bad, "--out", out.parent)
+    assert "not an isu-bench fit file" in err
+    err = refused(cli, capsys, out, "identify", "tables", tmp_path / "none.json", "--out", out.parent)
+    assert "none.json: no such file" in err
+
+
+def test_the_installed_command_prints_one_line_and_exits_2(runs):
+    folder, out = runs
+    (folder / f"{RUN}.csv").write_text("")
+    result = subprocess.run([sys.executable, "-m", "isu", "identify", "fit", str(folder), "--out", str(out)],
+                            capture_output=True, text=True, timeout=120)
+    assert result.returncode == 2
+    assert result.stderr.count("\n") == 1 and "the file is empty" in result.stderr
+    assert out.read_text() == "previous fit\n"

@@ -1,0 +1,142 @@
+"""The casadi core, the solver and the statistics against independent computations."""
+
+from dataclasses import replace
+
+import numpy as np
+import pytest
+from scipy.optimize import lsq_linear
+
+from identify.baseline import NumpyDamperProblem
+from identify.damper import DamperEstimator
+from identify.data import estimate_frequency
+from identify.estimate import least_squares
+from identify.problem import Problem
+from identify.separation import friction_basis, noise_level
+from identify.solver import levenberg_marquardt
+from identify.stats import fit_statistics, long_run_scores, uncertainty
+from identify.valve import ValveCharacteristic
+from rig.programs import damping_plan
+
+from .conftest import simulated_records
+
+
+@pytest.fixture(scope="module")
+def small_setup(unit):
+    plan = damping_plan(temperatures=[80.0], currents=[0.0, 1.2], cycles=2)
+    records = simulated_records(unit, plan, seed=1)
+    return DamperEstimator(unit).setup(records, ValveCharacteristic.from_unit(unit))
+
+
+def test_chunked_casadi_normal_equations_equal_the_analytic_jacobians(small_setup):
+    """Odd chunk sizes (padding, blocks) against the hand-derived Jacobian of identify.baseline."""
+    numpy_problem = NumpyDamperProblem(small_setup)
+    x = numpy_problem.x0 * np.linspace(0.97, 1.03, len(numpy_problem.x0))
+    r, J = numpy_problem.residuals(x), numpy_problem.jacobian(x)
+    free = numpy_problem.free
+    for chunk in (37, 2048):
+        problem = Problem(small_setup.structure, small_setup.segments, len(small_setup.specs), chunk=chunk)
+        cost, g, H = problem.normal_equations(x)
+        assert cost == pytest.approx(0.5 * r @ r, rel=1e-12)
+        np.testing.assert_allclose(g[free], J.T @ r, rtol=1e-9, atol=1e-12 * np.abs(J.T @ r).max())
+        np.testing.assert_allclose(H[np.ix_(free, free)], J.T @ J, rtol=1e-9, atol=1e-12 * np.abs(J.T @ J).max())
+        got = np.concatenate([res for res, _ in problem.residuals_and_jacobians(x)])
+        np.testing.assert_allclose(got, r, rtol=1e-12, atol=1e-9)
+
+
+def test_bounded_levenberg_marquardt_matches_scipy_on_a_linear_problem():
+    rng = np.random.default_rng(3)
+    A = rng.normal(size=(400, 4)) * np.array([1.0, 1e3, 1e-3, 10.0])
+    y = A @ np.array([1.0, -2e-3, 5e2, 0.3]) + rng.normal(scale=0.1, size=400)
+    lower, upper = np.array([-np.inf, 0.0, -np.inf, -np.inf]), np.array([np.inf, np.inf, 400.0, np.inf])
+
+    def evaluate(x):
+        r = A @ x - y
+        return 0.5 * r @ r, A.T @ r, A.T @ A
+
+    x, _, report = levenberg_marquardt(evaluate, np.array([0.0, 1.0, 1.0, 0.0]), lower=lower, upper=upper,
+                                       vary=np.ones(4, bool), scale=np.array([1.0, 1e-3, 1e2, 1.0]))
+    reference = lsq_linear(A, y, bounds=(lower, upper), tol=1e-14).x
+    assert report.converged
+    np.testing.assert_allclose(x, reference, rtol=1e-8, atol=1e-12)
+    assert x[1] == 0.0 and x[2] == 400.0  # both bounds active
+
+
+def test_covariance_is_the_ols_formula_and_passes_on_a_fixed_parameters_variance():
+    rng = np.random.default_rng(5)
+    X = np.column_stack([np.ones(200), rng.normal(size=200), rng.normal(size=200)])
+    y = X @ np.array([1.0, 2.0, -1.0]) + rng.normal(scale=0.5, size=200)
+    beta = np.linalg.lstsq(X, y, rcond=None)[0]
+    r = y - X @ beta
+    H = X.T @ X
+    u = uncertainty(H, 0.5 * r @ r, 200, np.ones(3, bool))
+    s2 = r @ r / 197
+    np.testing.assert_allclose(u.covariance, s2 * np.linalg.inv(H), rtol=1e-10)
+    # fix the last coefficient with a variance V: var(b1) gains (X1'X1)^-1 X1'x2 V x2'X1 (X1'X1)^-1
+    V = 0.04
+    fixed = np.full((3, 3), np.nan)
+    fixed[2, 2] = V
+    u2 = uncertainty(H, 0.5 * r @ r, 200, np.array([True, True, False]), fixed_covariance=fixed)
+    X1, x2 = X[:, :2], X[:, 2]
+    S = np.linalg.solve(X1.T @ X1, X1.T @ x2)
+    s2_2 = r @ r / 198
+    np.testing.assert_allclose(u2.covariance[:2, :2], s2_2 * np.linalg.inv(X1.T @ X1) + V * np.outer(S, S), rtol=1e-10)
+
+
+def test_a_rank_deficient_jacobian_is_named():
+    X = np.column_stack([np.ones(50), np.arange(50.0), 2 * np.arange(50.0)])
+    u = uncertainty(X.T @ X, 1.0, 50, np.ones(3, bool))
+    assert u.singular_ratio < 1e-7 and set(u.unidentifiable) == {1, 2}
+    assert np.isnan(u.stderr[1]) and np.isfinite(u.stderr[0])
+
+
+def test_newey_west_meat_equals_the_bartlett_sum():
+    rng = np.random.default_rng(7)
+    r = np.convolve(rng.normal(size=300), np.ones(5) / 5, mode="same")
+    J = rng.normal(size=(300, 2))
+    L = 6
+    S = J * r[:, None]
+    explicit = S.T @ S
+    for lag in range(1, L + 1):
+        G = S[lag:].T @ S[:-lag]
+        explicit = explicit + (1 - lag / (L + 1)) * (G + G.T)
+    got = long_run_scores([(r, J, (0, 1))], 2, L)
+    # the block-sum form differs from the explicit sum only at the series' ends
+    np.testing.assert_allclose(got, explicit, rtol=0.05)
+
+
+def test_r2_of_a_linear_fit_is_the_squared_correlation():
+    rng = np.random.default_rng(9)
+    x = rng.normal(size=500)
+    y = 3 * x + rng.normal(size=500)
+    slope, intercept = np.polyfit(x, y, 1)
+    s = fit_statistics(y, y - (slope * x + intercept), 2)
+    assert s["r2"] == pytest.approx(np.corrcoef(y, slope * x + intercept)[0, 1] ** 2, rel=1e-10)
+    assert s["fit_pct"] == pytest.approx(100 * (1 - np.sqrt(1 - s["r2"])), rel=1e-10)
+
+
+def test_frequency_and_noise_estimates():
+    rng = np.random.default_rng(11)
+    t = np.arange(0, 8, 1e-3)
+    x = 0.08 * np.sin(2 * np.pi * 0.955 * t) + rng.normal(scale=2e-5, size=t.size)
+    assert estimate_frequency(t, x) == pytest.approx(0.955, rel=1e-4)
+    assert noise_level(x) == pytest.approx(2e-5, rel=0.05)
+
+
+def test_friction_through_a_noisy_speed_is_the_mean_of_tanh():
+    rng = np.random.default_rng(13)
+    v = np.array([-0.01, -0.003, 0.0, 0.002, 0.006, 0.02])
+    e = rng.normal(scale=0.001, size=(200_000, 1))
+    monte_carlo = np.tanh((v[None, :] - e) / 0.005).mean(axis=0)
+    np.testing.assert_allclose(friction_basis(v, smoothing_speed=0.005, velocity_noise=0.001), monte_carlo, atol=2e-3)
+    np.testing.assert_array_equal(friction_basis(v, smoothing_speed=0.005, velocity_noise=0.0), np.tanh(v / 0.005))
+
+
+def test_damping_runs_alone_cannot_pin_the_scale(small_setup):
+    """IDENT-NOTES: with c_v free as well, (A_e - K_w), c_w and c_h + c_v share one scale."""
+    specs = tuple(replace(s, vary=True) if s.symbol == "c_v" else s for s in small_setup.specs)
+    free = least_squares(small_setup.structure, small_setup.segments, specs, max_iterations=5)
+    assert free.identifiability_dict()["rank_deficient"]
+    assert {"c_w[80C]", "c_h[80C]"} <= set(free.identifiability_dict()["unidentifiable"])
+    pinned = least_squares(small_setup.structure, small_setup.segments, small_setup.specs)
+    assert not pinned.identifiability_dict()["rank_deficient"]
+    assert pinned.uncertainty.singular_ratio > 1e-4

@@ -1,0 +1,89 @@
+"""Tables 3, 4 and 9 in the paper's layout: the derived columns against the paper's facts."""
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from identify.fitfile import read_fit
+from identify.tables import MAPPING_TEXT
+from rig import paper
+from rig.physics import oil
+
+
+def test_tables_command_writes_csv_and_markdown(bench_fit_path, tmp_path, cli):
+    assert cli("identify", "tables", bench_fit_path, "--out", tmp_path) == 0
+    for name in ("table3", "table4", "table9"):
+        assert (tmp_path / f"{name}.csv").stat().st_size > 0
+        assert (tmp_path / f"{name}.md").read_text().startswith(f"# Table {name[-1]}")
+    t9 = pd.read_csv(tmp_path / "table9.csv")
+    assert list(t9.columns[:7]) == ["temperature_C", "current_A", "force_kN", "force_stderr_kN", "force_kN_measured",
+                                    "paper_force_kN", "deviation_pct"]
+    t3 = pd.read_csv(tmp_path / "table3.csv")
+    assert {"opening_mm", "c_v", "c_v_printed_equivalent", "flow_l_min_at_7MPa", "paper_c_v_e9", "paper_flow_l_min",
+            "deviation_pct"} <= set(t3.columns)
+
+
+def test_printed_adjustment_ranges_and_attenuation_ratios_are_rederived(bench_tables):
+    adj = bench_tables.frames["table9_adjustment_range"].set_index("temperature_C")
+    # NOTES.md: 38.86, 28.93, 34.15, 27.45 % from the printed forces; printed 38.9, 28.9, 34.1, 27.5 %
+    np.testing.assert_allclose(adj.paper_rederived_pct.loc[[30, 50, 80, 140]], [38.86, 28.93, 34.15, 27.45], atol=0.006)
+    np.testing.assert_allclose(adj.paper_printed_pct.loc[[30, 50, 80, 140]], [38.9, 28.9, 34.1, 27.5])
+    att = bench_tables.frames["table9_attenuation"].set_index("current_A")
+    np.testing.assert_allclose(att.paper_pct.loc[[0, 0.5, 0.8, 1.0, 1.2]], [22.6, 20.9, 23.5, 19.1, 19.5], atol=0.06)
+    # ours, by hand from the table's own forces
+    t9 = bench_tables.frames["table9"].set_index(["temperature_C", "current_A"]).force_kN
+    for T in (30, 50, 80, 140):
+        assert adj.model_pct.loc[T] == pytest.approx(100 * (t9[T, 1.2] / t9[T, 0.0] - 1), rel=1e-9)
+    for i in (0.0, 0.5, 0.8, 1.0, 1.2, 1.5):
+        assert att.model_pct.loc[i] == pytest.approx(100 * (1 - t9[80, i] / t9[50, i]), rel=1e-9)
+
+
+def test_table3_states_the_printed_columns_meaning(bench_tables):
+    t3 = bench_tables.frames["table3"].set_index("opening_mm")
+    big = t3.loc[t3.index >= 1.0]
+    # Q/dp at 7 MPa is what the printed c_v column holds (NOTES.md: 420 l/min per 1e-9 in every column from 1 mm)
+    np.testing.assert_allclose(big.c_v_printed_equivalent * 1e9, big.paper_c_v_e9, rtol=0.01)
+    np.testing.assert_allclose(big.paper_flow_l_min / big.paper_c_v_e9, 420.0, rtol=1e-9)
+    # NOTES.md: 3.2 l/min gives 0.0076 (printed 0.01), 23.7 l/min gives 0.0564 (printed 0.059)
+    assert t3.loc[0.1, "c_v_printed_equivalent"] * 1e9 == pytest.approx(0.0076, abs=5e-5)
+    assert t3.loc[0.5, "c_v_printed_equivalent"] * 1e9 == pytest.approx(0.0564, abs=5e-5)
+    assert "rounds these two columns inconsistently" in bench_tables.markdown["table3"]
+
+
+def test_table4_rows_mapping_and_the_110_C_row_from_the_viscosity_law(bench_tables, bench_fit, unit):
+    t4 = bench_tables.frames["table4"].set_index("temperature_C")
+    assert list(t4.index) == [30, 50, 80, 110, 140]
+    assert t4.loc[110, "source"].startswith("viscosity law, interpolated")
+    printed = paper.table4().set_index("temperature_C")
+    np.testing.assert_allclose(t4.paper_c_w1, printed.c_w1 * printed.scale)
+    np.testing.assert_allclose(t4.paper_K_w, printed.K_w * printed.scale)
+    params = bench_fit["parameters"]
+    bins = bench_fit["damper"]["temperatures"]
+    T = [b["temperature_measured_C"] for b in bins]
+    m = unit.model
+    for symbol in ("c_w", "K_w", "c_h"):
+        values = [params[f"{symbol}[{b['temperature_C']:g}C]"]["value"] for b in bins]
+        law = oil.fit_coefficient_law(T, values, nu40=m.oil.nu40, nu100=m.oil.nu100,
+                                      reference_temperature=m.damper.law_reference_temperature, degree=2)
+        at110 = oil.coefficient_at(110.0, law, nu40=m.oil.nu40, nu100=m.oil.nu100,
+                                   reference_temperature=m.damper.law_reference_temperature)
+        assert t4.loc[110, symbol] == pytest.approx(float(at110), rel=1e-6)
+        assert t4.loc[110, f"{symbol}_stderr"] > 0
+        for b in bins:
+            p = params[f"{symbol}[{b['temperature_C']:g}C]"]
+            assert t4.loc[b["temperature_C"], f"{symbol}_stderr"] == pytest.approx(p["stderr"], rel=1e-5)
+    md = bench_tables.markdown["table4"]
+    assert MAPPING_TEXT in md and "cannot be compared number for number" in md
+    assert "Negative printed values: c_w1 5 of 5" in md and "K_w 5 of 5" in md
+
+
+def test_a_valve_only_fit_gives_table3_and_says_why_not_the_others(ideal_runs, tmp_path, cli, capsys):
+    out = tmp_path / "fit.json"
+    assert cli("identify", "fit", ideal_runs[1], "--out", out, "--quiet") == 0
+    fit = read_fit(out)
+    assert fit["damper"] is None and fit["valve"]["derating"]["tests"] == 9  # the 0 mm opening is not tested
+    capsys.readouterr()
+    assert cli("identify", "tables", out, "--out", tmp_path / "t") == 0
+    said = capsys.readouterr().out
+    assert "table9: not written (fit.json holds no damper fit" in said
+    assert (tmp_path / "t" / "table3.csv").exists() and not (tmp_path / "t" / "table9.csv").exists()

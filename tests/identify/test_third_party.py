@@ -1,0 +1,110 @@
+"""A bench's own CSV files: other column names and units, date-time stamps, no sidecar; drifting oil."""
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from identify.columns import SPELLINGS, ColumnMapping, Source, header_unit
+from identify.errors import InputError
+from identify.fitfile import read_fit
+from rig.unit import damper_coefficients
+
+CURRENTS = ("0.00", "0.50", "0.80", "1.00", "1.20", "1.50")
+MAPPING = ["--columns", "time_s=Timestamp", "--columns", "force_kN=Force (N)", "--columns", "stroke_mm=Travel [m]",
+           "--columns", "temperature_C=Oil temp (degC)"]
+
+
+def third_party(df: pd.DataFrame) -> pd.DataFrame:
+    """A run as another bench's software writes it: its own names and units, and a channel we do not use."""
+    start = pd.Timestamp("2024-05-01 10:00:00")
+    return pd.DataFrame({
+        "Timestamp": (start + pd.to_timedelta(df.time_s, unit="s")).dt.strftime("%Y-%m-%d %H:%M:%S.%f"),
+        "Force (N)": df.force_kN * 1e3,
+        "Travel [m]": df.stroke_mm / 1e3,
+        "Oil temp (degC)": df.temperature_C,
+        "Channel 7": np.linspace(0.0, 1.0, len(df)),
+    })
+
+
+def coefficients(fit, T):
+    return {p["symbol"]: p for p in fit["parameters"].values() if p["labels"].get("temperature_C") == T}
+
+
+def test_a_third_party_csv_fits_through_columns(bench_runs, tmp_path, cli, unit):
+    damping, _ = bench_runs
+    files = []
+    for i in CURRENTS:
+        df = pd.read_csv(damping / f"damping_T050C_I{i}A_F0.955Hz.csv")
+        path = tmp_path / f"bench export {i}.csv"
+        third_party(df).to_csv(path, index=False)
+        files.append(path)
+    out = tmp_path / "fit.json"
+    currents = [a for i in CURRENTS for a in ("--current", i)]
+    assert cli("identify", "fit", *files, "--out", out, *MAPPING, *currents, "--quiet") == 0
+    fit = read_fit(out)
+    (b,) = fit["damper"]["temperatures"]
+    assert b["temperature_C"] == 50.0 and b["currents_A"] == [float(i) for i in CURRENTS]
+    truth = dict(zip(("c_w", "K_w", "c_h"), damper_coefficients(unit, b["temperature_measured_C"])))
+    for symbol, p in coefficients(fit, 50.0).items():
+        assert p["value"] == pytest.approx(float(truth[symbol]), rel=0.02), symbol
+    run = fit["damper"]["runs"][0]
+    assert run["columns"]["force_kN"] == "'Force (N)' in N"
+    assert run["columns"]["stroke_mm"] == "'Travel [m]' in m"
+    assert run["conditions_from"]["current_A"] == "flag" and run["conditions_from"]["frequency_Hz"] == "estimated"
+    assert run["frequency_Hz"] == pytest.approx(0.955, rel=1e-3)
+    assert run["velocity"].startswith("stroke differentiated")
+
+
+def test_a_run_whose_oil_drifts_is_cut_into_temperature_bins(bench_runs, tmp_path, cli, unit):
+    """Each file: a run at 50 C going on at 80 C, no sidecar; the fit bins by the temperature column.
+
+    The 80 C run joins after its fade-in cycle, where its stroke and speed continue the 50 C
+    run's end (at the static position at full speed), so the motion is one smooth sinusoid.
+    """
+    damping, _ = bench_runs
+    files = []
+    for i in CURRENTS:
+        a = pd.read_csv(damping / f"damping_T050C_I{i}A_F0.955Hz.csv")
+        b = pd.read_csv(damping / f"damping_T080C_I{i}A_F0.955Hz.csv")
+        b = b[b.time_s >= 1 / 0.955].copy()
+        b["time_s"] = b["time_s"] - b["time_s"].iloc[0] + a["time_s"].iloc[-1] + 0.001
+        path = tmp_path / f"drift_{i}.csv"
+        pd.concat([a, b]).drop(columns=["velocity_mm_s"]).to_csv(path, index=False)
+        files.append(path)
+    out = tmp_path / "fit.json"
+    assert cli("identify", "fit", *files, "--out", out, "--quiet") == 0
+    fit = read_fit(out)
+    assert [b["temperature_C"] for b in fit["damper"]["temperatures"]] == [50.0, 80.0]
+    assert any("cut into 2 temperature bins" in n for n in fit["notes"])
+    for b in fit["damper"]["temperatures"]:
+        truth = dict(zip(("c_w", "K_w", "c_h"), damper_coefficients(unit, b["temperature_measured_C"])))
+        for symbol, p in coefficients(fit, b["temperature_C"]).items():
+            assert p["value"] == pytest.approx(float(truth[symbol]), rel=0.02), (b["temperature_C"], symbol)
+    # a run cut in two has no single card to read
+    assert all(c["force_kN_measured"] is None for c in fit["damper"]["cells"])
+
+
+@pytest.mark.parametrize("header, dimension, unit", [
+    ("Force (N)", "force", "N"), ("Stroke [m]", "length", "m"), ("stroke_mm", "length", "mm"),
+    ("velocity_mm_s", "speed", "mm/s"), ("flow_l_min", "flow", "l/min"), ("Oil T (K)", "temperature", "K"),
+    ("Timestamp", "time", None), ("Force (furlong)", "force", None),
+])
+def test_units_read_from_headers(header, dimension, unit):
+    found = header_unit(header, dimension)
+    assert (found is None) == (unit is None)
+    if unit is not None:  # an alias (mm_s for mm/s) is the same unit
+        assert SPELLINGS[dimension][found] == SPELLINGS[dimension][unit]
+
+
+def test_conversions_to_si():
+    assert Source("temperature_C", "T (K)", "K", "header").to_si(np.array([373.15]))[0] == pytest.approx(100.0)
+    assert Source("time_s", "t (ms)", "ms", "header").to_si(np.array([1500.0]))[0] == pytest.approx(1.5)
+    assert Source("current_A", "I (mA)", "mA", "header").to_si(np.array([800.0]))[0] == pytest.approx(0.8)
+    assert Source("force_kN", "force_kN", "kN", "canonical").to_si(np.array([2.5]))[0] == pytest.approx(2500.0)
+
+
+def test_mapping_errors_name_the_flag():
+    with pytest.raises(InputError, match="mapped twice"):
+        ColumnMapping.parse(["force_kN=a", "force_kN=b"])
+    with pytest.raises(InputError, match="mapped to both"):
+        ColumnMapping.parse(["force_kN=a", "stroke_mm=a"]).sources(["a"], "x.csv")
