@@ -78,6 +78,16 @@ def temperature_pieces(record: Record, *, width: float, min_samples: int) -> tup
     return pieces, notes
 
 
+def pieces_of(records, *, width: float, min_samples: int) -> tuple[list[Piece], list[str]]:
+    """Every record's temperature pieces, and the notes on what was cut or dropped."""
+    pieces, notes = [], []
+    for r in records:
+        p, n = temperature_pieces(r, width=width, min_samples=min_samples)
+        pieces += p
+        notes += n
+    return pieces, notes
+
+
 def group(pieces) -> dict[float, list[Piece]]:
     """Pieces by nominal temperature, coldest first."""
     out: dict[float, list[Piece]] = {}

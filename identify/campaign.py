@@ -20,7 +20,6 @@ from identify.data import ConditionFlags, check_unit_match, load_records
 from identify.errors import IdentifiabilityError
 from identify.fitfile import SCHEMA, SCHEMA_VERSION
 from identify.separation import UnitSpring
-from identify.summaries import DamperSummary, table4_temperatures
 from identify.valve import ValveCharacteristic, ValveEstimator
 from rig.model import Isu
 from rig.runfiles import now_iso
@@ -95,8 +94,7 @@ def fit_runs(paths, *, unit: Unit, mapping: ColumnMapping | None = None, flags: 
         fit = estimator.fit(damping_records, characteristic)
         for e in fit.solution.estimates:
             parameters[e.name] = e.to_dict()
-        summary = DamperSummary(fit, temperature_bin=settings.temperature_bin, residual_points=settings.residual_points)
-        damper_section = _damper_section(fit, summary)
+        damper_section = fit.to_dict(residual_points=settings.residual_points)
         notes += list(fit.notes)
         warnings += _solver_warnings("damper", fit.solution) + _identifiability_warnings(fit.solution)
         warnings += [f"{r.path.name}: the sidecar marks the run as incomplete" for r in damping_records if not r.complete]
@@ -125,29 +123,6 @@ def fit_runs(paths, *, unit: Unit, mapping: ColumnMapping | None = None, flags: 
         "warnings": warnings,
         "notes": notes,
         "provenance": _provenance(records, skipped, unit, command),
-    }
-
-
-def _damper_section(fit, summary: DamperSummary) -> dict:
-    runs = summary.runs()
-    cells = summary.cells(runs)
-    return {
-        "temperatures": summary.temperatures(),
-        "currents": summary.currents(),
-        "friction": {"parameter": "F_c", "smoothing_speed_m_s": fit.setup.unit.friction.smoothing_speed,
-                     "mode": fit.setup.friction},
-        "statistics": summary.statistics(),
-        "correlation": fit.solution.correlation_dict(),
-        "identifiability": fit.solution.identifiability_dict(),
-        "runs": runs,
-        "cells": cells,
-        "laws": summary.laws(),
-        "table4": summary.at_temperatures(table4_temperatures()),
-        "symmetry": summary.symmetry(),
-        "curves": summary.curves(cells),
-        "cards": summary.cards(),
-        "residuals": summary.residual_samples(),
-        "autocorrelation": summary.autocorrelation(),
     }
 
 

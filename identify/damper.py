@@ -29,7 +29,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from identify.binning import Piece, group, measured_temperature, temperature_pieces
+from identify.binning import Piece, group, measured_temperature, pieces_of
 from identify.errors import IdentifiabilityError
 from identify.estimate import ParameterSpec, Segment, Solution, least_squares
 from identify.problem import CHUNK, Structure
@@ -74,6 +74,7 @@ class DamperProblemData:
     fixed_covariance: np.ndarray
     friction: str
     notes: tuple
+    temperature_bin: float
 
 
 @dataclass(frozen=True, eq=False)
@@ -86,6 +87,12 @@ class DamperFit:
 
     def value(self, symbol: str, temperature: float) -> float:
         return self.solution.estimate(f"{symbol}[{temperature:g}C]").value
+
+    def to_dict(self, *, residual_points: int = 400) -> dict:
+        """fit.json's ``damper`` section (plain types): see :mod:`identify.summaries`."""
+        from identify.summaries import damper_section  # the summaries build on this module
+
+        return damper_section(self, temperature_bin=self.setup.temperature_bin, residual_points=residual_points)
 
 
 class DamperEstimator:
@@ -130,11 +137,7 @@ class DamperEstimator:
         isu = Isu(self.unit)
         spring = self.spring or UnitSpring(isu)
         separated = {r.path: separate(r, isu, spring) for r in records}
-        pieces, notes = [], []
-        for r in records:
-            p, n = temperature_pieces(r, width=self.temperature_bin, min_samples=self.min_samples)
-            pieces += p
-            notes += n
+        pieces, notes = pieces_of(records, width=self.temperature_bin, min_samples=self.min_samples)
         bins = group(pieces)
         currents = tuple(sorted({round(float(r.conditions["current_A"]), 3) for r in records}))
         openings, c_v, c_v_cov = characteristic.at_currents(self.unit, currents)
@@ -152,7 +155,7 @@ class DamperEstimator:
             unit=self.unit, structure=damper_structure(self.unit.damper_area), specs=tuple(specs),
             segments=tuple(segments), pieces=tuple(seg_pieces), separated=separated, bins=tuple(bins.items()),
             currents=currents, openings=openings, c_v=c_v, c_v_covariance=c_v_cov, characteristic=characteristic,
-            fixed_covariance=fixed, friction=self.friction, notes=tuple(notes),
+            fixed_covariance=fixed, friction=self.friction, notes=tuple(notes), temperature_bin=self.temperature_bin,
         )
 
     def structure(self) -> Structure:

@@ -388,6 +388,31 @@ class DamperSummary:
         return autocorrelation(self.solution.residuals, 50)
 
 
+def damper_section(fit: DamperFit, *, temperature_bin: float, residual_points: int = 400) -> dict:
+    """fit.json's ``damper`` section for a fit (see :mod:`identify.fitfile`)."""
+    summary = DamperSummary(fit, temperature_bin=temperature_bin, residual_points=residual_points)
+    runs = summary.runs()
+    cells = summary.cells(runs)
+    return {
+        "temperatures": summary.temperatures(),
+        "currents": summary.currents(),
+        "friction": {"parameter": "F_c", "smoothing_speed_m_s": fit.setup.unit.friction.smoothing_speed,
+                     "mode": fit.setup.friction},
+        "statistics": summary.statistics(),
+        "correlation": fit.solution.correlation_dict(),
+        "identifiability": fit.solution.identifiability_dict(),
+        "runs": runs,
+        "cells": cells,
+        "laws": summary.laws(),
+        "table4": summary.at_temperatures(table4_temperatures()),
+        "symmetry": summary.symmetry(),
+        "curves": summary.curves(cells),
+        "cards": summary.cards(),
+        "residuals": summary.residual_samples(),
+        "autocorrelation": summary.autocorrelation(),
+    }
+
+
 def _stats_kN(y, r, k) -> dict:
     s = fit_statistics(np.asarray(y) / 1e3, np.asarray(r) / 1e3, k)
     return {key: (_r(v) if isinstance(v, float) else v) for key, v in s.items()} | {"unit": "kN"}
@@ -408,4 +433,4 @@ def table4_temperatures() -> list[float]:
     return [float(t) for t in paper.table4()["temperature_C"]]
 
 
-__all__ = ["DamperSummary", "table4_temperatures", "LOCAL"]
+__all__ = ["DamperSummary", "damper_section", "table4_temperatures"]

@@ -23,7 +23,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy import special as _special
 
-from identify.binning import group, measured_temperature, temperature_pieces
+from identify.binning import group, measured_temperature, pieces_of
 from identify.errors import IdentifiabilityError
 from identify.estimate import ParameterSpec, Segment, Solution, least_squares
 from identify.problem import Structure
@@ -181,11 +181,7 @@ class ValveEstimator:
         records = [r for r in records if r.program == "valve"]
         if not records:
             raise IdentifiabilityError("no valve runs to fit")
-        pieces, notes = [], []
-        for r in records:
-            p, n = temperature_pieces(r, width=self.temperature_bin, min_samples=self.min_samples)
-            pieces += p
-            notes += n
+        pieces, notes = pieces_of(records, width=self.temperature_bin, min_samples=self.min_samples)
         bins = group(pieces)
         all_openings = np.concatenate([_rounded(p.record.data["opening"][p.mask]) for p in pieces])
         openings = np.unique(all_openings)

@@ -95,53 +95,42 @@ def test_time_must_increase(cli, capsys, runs, kind, what):
     assert f"line 502, column time_s: {what}" in err and "must increase strictly" in err
 
 
-def test_stroke_in_metres_where_millimetres_are_expected(cli, capsys, runs):
-    folder, out = runs
-
+def _scaled(column, factor, offset=0.0):
     def change(df):
-        df["stroke_mm"] = df["stroke_mm"] / 1e3
+        df[column] = df[column] * factor + offset
         return df
+    return change
 
+
+def _set(column, row, value):
+    def change(df):
+        df.loc[row, column] = value
+        return df
+    return change
+
+
+def _no_motion(df):
+    df["stroke_mm"] = np.round(np.random.default_rng(0).normal(0.0, 0.02, len(df)), 2)
+    return df
+
+
+@pytest.mark.parametrize("change, messages", [
+    (_scaled("stroke_mm", 1e-3), ("column stroke_mm", "in metres", "stroke_mm=stroke_mm@m")),
+    (_set("stroke_mm", 300, 250.0), ("line 302, column stroke_mm: 250 mm is outside the unit's travel -100 to 100 mm",)),
+    (_scaled("force_kN", 1e3), ("column force_kN", "newtons in a kN column")),
+    (_no_motion, ("column stroke_mm: the run has no motion",)),
+    (_scaled("temperature_C", 1.0, -50.0), ("conflicting conditions", "gives 80 C but column temperature_C reads")),
+    (_scaled("current_A", 1.0, 0.8),
+     ("conflicting conditions: the sidecar gives current 0 A but column current_A reads 0.8",)),
+    (_scaled("current_A", 1e3), ("is outside the valve's 0 to 1.5 A (milliamperes?",)),
+], ids=["stroke in metres", "stroke beyond travel", "force in newtons", "no motion", "temperature conflict",
+        "current conflict", "current in mA"])
+def test_values_out_of_range_or_contradicting_the_sidecar(cli, capsys, runs, change, messages):
+    folder, out = runs
     spoil(folder, change)
     err = refused(cli, capsys, out, "identify", "fit", folder, "--out", out)
-    assert "column stroke_mm" in err and "in metres" in err and "stroke_mm=stroke_mm@m" in err
-
-
-def test_stroke_beyond_the_travel(cli, capsys, runs):
-    folder, out = runs
-
-    def change(df):
-        df.loc[300, "stroke_mm"] = 250.0
-        return df
-
-    spoil(folder, change)
-    err = refused(cli, capsys, out, "identify", "fit", folder, "--out", out)
-    assert "line 302, column stroke_mm: 250 mm is outside the unit's travel -100 to 100 mm" in err
-
-
-def test_force_in_newtons_where_kilonewtons_are_expected(cli, capsys, runs):
-    folder, out = runs
-
-    def change(df):
-        df["force_kN"] = df["force_kN"] * 1e3
-        return df
-
-    spoil(folder, change)
-    err = refused(cli, capsys, out, "identify", "fit", folder, "--out", out)
-    assert "column force_kN" in err and "newtons in a kN column" in err
-
-
-def test_a_run_with_no_motion(cli, capsys, runs):
-    folder, out = runs
-    rng = np.random.default_rng(0)
-
-    def change(df):
-        df["stroke_mm"] = np.round(rng.normal(0.0, 0.02, len(df)), 2)
-        return df
-
-    spoil(folder, change)
-    err = refused(cli, capsys, out, "identify", "fit", folder, "--out", out)
-    assert "column stroke_mm: the run has no motion" in err
+    for message in messages:
+        assert message in err
 
 
 def test_conflicting_current_flag_and_sidecar(cli, capsys, runs):
@@ -150,34 +139,20 @@ def test_conflicting_current_flag_and_sidecar(cli, capsys, runs):
     assert "conflicting conditions" in err and "current 0.5 A" in err and "current_A = 0" in err
 
 
-def test_conflicting_temperature_column_and_sidecar(cli, capsys, runs):
-    folder, out = runs
-
-    def change(df):
-        df["temperature_C"] = df["temperature_C"] - 50.0
-        return df
-
-    spoil(folder, change)
-    err = refused(cli, capsys, out, "identify", "fit", folder, "--out", out)
-    assert "conflicting conditions" in err and "gives 80 C but column temperature_C reads" in err
-
-
-def test_conflicting_current_column_and_sidecar(cli, capsys, runs):
-    folder, out = runs
-
-    def change(df):
-        df["current_A"] = df["current_A"] + 0.8
-        return df
-
-    spoil(folder, change)
-    err = refused(cli, capsys, out, "identify", "fit", folder, "--out", out)
-    assert "conflicting conditions: the sidecar gives current 0 A but column current_A reads 0.8" in err
-
-
 def test_a_temperature_with_one_current_is_refused(cli, capsys, runs):
     folder, out = runs
     err = refused(cli, capsys, out, "identify", "fit", folder / f"{RUN}.csv", "--out", out)
     assert "temperature 80 C: runs at 1 control current(s) only" in err and "at least two currents" in err
+
+
+def test_stiffness_runs_alone_are_nothing_to_fit(cli, capsys, runs, tmp_path):
+    _, out = runs
+    stiffness = tmp_path / "stiffness"
+    assert cli("rig", "simulate", "--program", "stiffness", "--out", stiffness, "--precharges", "7.1",
+               "--frequencies", "0.955", "--cycles", "2") == 0
+    capsys.readouterr()
+    err = refused(cli, capsys, out, "identify", "fit", stiffness, "--out", out)
+    assert "nothing to fit: no damping or valve runs" in err and "1 stiffness run(s)" in err
 
 
 def test_nothing_pins_the_scale(cli, capsys, runs):
