@@ -415,7 +415,8 @@ def damper_section(fit: DamperFit, *, temperature_bin: float, residual_points: i
 
 def _stats_kN(y, r, k) -> dict:
     s = fit_statistics(np.asarray(y) / 1e3, np.asarray(r) / 1e3, k)
-    return {key: (_r(v) if isinstance(v, float) else v) for key, v in s.items()} | {"unit": "kN"}
+    digits = {"aic": 12, "bic": 12}  # compared by differences of a few units
+    return {key: (_r(v, digits.get(key, 6)) if isinstance(v, float) else v) for key, v in s.items()} | {"unit": "kN"}
 
 
 def _law_value(T, T_bins, values, degree, kw):

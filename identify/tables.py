@@ -128,8 +128,36 @@ def _table3(fit: dict, tables: Tables) -> None:
             "the paper rounds these two columns inconsistently."
         )
     if fit["valve"].get("derating"):
-        text += ["", f"Temperature derating: {fit['valve']['derating']['verdict']}."]
+        per_t = _table3_per_temperature(fit)
+        tables.frames["table3_temperature"] = per_t
+        text += [
+            "",
+            "## c_v per oil temperature (the paper: \"no temperature derating\")",
+            "",
+            f"Verdict: {fit['valve']['derating']['verdict']} ({fit['valve']['derating']['text']}).",
+            "",
+            _markdown(per_t, {"c_v": "{:.6g}", "c_v_stderr": "{:.2g}", "deviation_from_pooled_pct": "{:+.4f}",
+                              "z": "{:+.2f}"}),
+        ]
     tables.markdown["table3"] = "\n".join(text) + "\n"
+
+
+def _table3_per_temperature(fit: dict) -> pd.DataFrame:
+    params = fit["parameters"]
+    rows = []
+    for name in fit["valve"]["parameters_per_temperature"]:
+        p = params[name]
+        opening = p["labels"]["opening_mm"]
+        pooled = params[f"c_v[{opening:.3f}mm]"]
+        rows.append({
+            "opening_mm": opening, "temperature_C": p["labels"]["temperature_C"], "c_v": p["value"],
+            "c_v_stderr": _nan(p["stderr"]),
+            # a closed valve's c_v is zero within its noise: no relative deviation to speak of
+            "deviation_from_pooled_pct": (_dev(p["value"], pooled["value"])
+                                          if pooled["stderr"] and pooled["value"] > 3 * pooled["stderr"] else np.nan),
+            "z": (p["value"] - pooled["value"]) / p["stderr"] if p["stderr"] else np.nan,
+        })
+    return pd.DataFrame(rows).sort_values(["opening_mm", "temperature_C"]).reset_index(drop=True)
 
 
 # --- Table 9 ---------------------------------------------------------------------------------

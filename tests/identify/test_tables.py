@@ -87,3 +87,17 @@ def test_a_valve_only_fit_gives_table3_and_says_why_not_the_others(ideal_runs, t
     said = capsys.readouterr().out
     assert "table9: not written (fit.json holds no damper fit" in said
     assert (tmp_path / "t" / "table3.csv").exists() and not (tmp_path / "t" / "table9.csv").exists()
+
+
+def test_valve_per_temperature_and_the_derating_test(bench_tables, bench_fit):
+    per_t = bench_tables.frames["table3_temperature"]
+    assert sorted(per_t.temperature_C.unique()) == [30, 50, 80, 140]
+    params = bench_fit["parameters"]
+    for opening, g in per_t.groupby("opening_mm"):
+        pooled = params[f"c_v[{opening:.3f}mm]"]["value"]
+        w = 1 / g.c_v_stderr.to_numpy() ** 2
+        # least squares over all temperatures = the inverse-variance mean of the per-temperature fits
+        assert pooled == pytest.approx(np.sum(w * g.c_v) / np.sum(w), rel=1e-9, abs=1e-18)
+    # the twin's valve has no derating: no opening flags one
+    assert bench_fit["valve"]["derating"]["significant_openings_mm"] == []
+    assert "consistent with no temperature derating" in bench_tables.markdown["table3"]
