@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import math
 import time
 from pathlib import Path
 
@@ -10,6 +11,17 @@ from isu.commands.common import command_line, nonnegative_float, positive_float,
 from isu.commands.rig import add_unit_argument
 
 CV_SOURCES = ("auto", "valve-runs", "unit", "none")
+
+
+def finite_float(text: str) -> float:
+    """A finite number (a temperature may be negative)."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
+    if not math.isfinite(value):
+        raise argparse.ArgumentTypeError(f"{text!r} must be a finite number")
+    return value
 FRICTION = ("fit", "unit", "none")
 
 
@@ -51,7 +63,7 @@ def _register_fit(sub) -> None:
     p.add_argument("--program", choices=("damping", "valve"), help="the files' program when no sidecar says it")
     p.add_argument("--current", type=nonnegative_float, action="append", metavar="A",
                    help="control current [A]: once for every file, or repeated, one per file in order")
-    p.add_argument("--temperature", type=float, action="append", metavar="C",
+    p.add_argument("--temperature", type=finite_float, action="append", metavar="C",
                    help="oil temperature set point [C]: once for every file, or repeated, one per file in order")
     p.add_argument("--frequency-hz", type=positive_float, metavar="HZ", help="excitation frequency (else from the stroke)")
     p.add_argument("--amplitude-mm", type=positive_float, metavar="MM", help="excitation amplitude (else from the stroke)")
