@@ -111,6 +111,8 @@ def _register_serve(sub) -> None:
     p.add_argument("--channel", default=DEFAULT_CHANNEL, help=f"CAN channel name clients open (default {DEFAULT_CHANNEL})")
     p.add_argument("--no-rig", action="store_true", help="serve the bus only; a rig joins with `isu rig node`")
     p.add_argument("--max-line-bytes", type=int, default=256, metavar="N", help="longest input element accepted (default 256)")
+    p.add_argument("--slow-client-timeout-s", type=positive_float, default=5.0, metavar="S",
+                   help="disconnect a client that has not read its frames for this long (default 5)")
     _add_rig_arguments(p)
     _add_interlock_arguments(p)
     p.set_defaults(func=cmd_serve)
@@ -130,7 +132,8 @@ def cmd_serve(args) -> int:
               f"from other machines", file=sys.stderr, flush=True)
 
     async def main() -> None:
-        server = SocketcandServer(channel=args.channel, node=node, max_line_bytes=args.max_line_bytes)
+        server = SocketcandServer(channel=args.channel, node=node, max_line_bytes=args.max_line_bytes,
+                                  drain_timeout_s=args.slow_client_timeout_s)
         try:
             host, port = await server.start(args.host, args.port)
         except OSError as exc:

@@ -157,6 +157,7 @@ class RigNode:
         self._last_heartbeat = -math.inf
         self._status_index = 0
         self._conditioned_at = 0.0
+        self._arm_watchdog = False
 
     # --- input ------------------------------------------------------------------------------
     def handle(self, msg: can.Message, now: float) -> None:
@@ -239,7 +240,8 @@ class RigNode:
         self.stats["runs"] += 1
         self.program = self.codec.programs[spec.program.upper()]
         self.fast, self.samples_sent, self.cycle, self._status_index = fast, 0, 0, 0
-        self._last_heartbeat = now  # the START proves the host alive
+        self._last_heartbeat = now  # the START proves the host alive ...
+        self._arm_watchdog = True  # ... and the watchdog counts from the next poll, after simulate() has run
         self._conditioned_at = now + (0.0 if fast else self.conditioning_s)
         self._set_state("CONDITIONING")
 
@@ -256,16 +258,22 @@ class RigNode:
         return checks
 
     # --- output -----------------------------------------------------------------------------
-    def poll(self, now: float) -> list[can.Message]:
-        """The frames to send at time ``now``."""
+    def poll(self, now: float, *, hold: bool = False) -> list[can.Message]:
+        """The frames to send at time ``now``.
+
+        ``hold``: the transport cannot take more samples now (flow control); status, faults
+        and the watchdog go on, the stream waits.
+        """
         c = self.codec
         running = self.state in (c.states["CONDITIONING"], c.states["RUNNING"])
+        if self._arm_watchdog:
+            self._last_heartbeat, self._arm_watchdog = max(self._last_heartbeat, now), False
         if running and now - self._last_heartbeat > self.heartbeat_timeout_s:
             self._latch("HOST_HEARTBEAT_LOST", (now - self._last_heartbeat) * 1e3)
         if self.state == c.states["CONDITIONING"] and now >= self._conditioned_at:
             self._run.start = now
             self._set_state("RUNNING")
-        if self.state == c.states["RUNNING"]:
+        if self.state == c.states["RUNNING"] and not hold:
             run = self._run
             due = self.samples_sent + self.fast_block if self.fast else int((now - run.start) * self.rate_hz) + 1
             stop = min(run.total, due, self._status_index + self.fast_block)

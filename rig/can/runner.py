@@ -28,10 +28,18 @@ class NodeRunner:
         Any python-can bus; the runner does not shut it down.
     clock : callable
         Monotonic time [s].
+    backlog : callable, optional
+        Frames sent but not yet read by the receiver. Above ``max_backlog`` the node holds its
+        stream (its status and watchdog go on) until the receiver catches up: python-can's
+        virtual bus has no flow control of its own, and an in-process rig racing ahead of its
+        host in FAST mode piles up frames, and the garbage collector's pauses over them can
+        outlast the 500 ms watchdog.
     """
 
-    def __init__(self, node: RigNode, bus: can.BusABC, *, clock=time.monotonic):
+    def __init__(self, node: RigNode, bus: can.BusABC, *, clock=time.monotonic, backlog=None,
+                 max_backlog: int = 4096):
         self.node, self.bus, self.clock = node, bus, clock
+        self.backlog, self.max_backlog = backlog, max_backlog
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
         self.error: BaseException | None = None
@@ -45,9 +53,10 @@ class NodeRunner:
                 while msg is not None:
                     node.handle(msg, clock())
                     msg = bus.recv(timeout=0)
-                for out in node.poll(clock()):
+                hold = self.backlog is not None and self.backlog() > self.max_backlog
+                for out in node.poll(clock(), hold=hold):
                     bus.send(out)
-                wait = node.next_deadline(clock())
+                wait = 0.001 if hold else node.next_deadline(clock())  # held: look again soon
                 if wait > 0:
                     msg = bus.recv(timeout=min(wait, MAX_SLEEP_S))
                     if msg is not None:

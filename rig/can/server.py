@@ -10,8 +10,10 @@ client is in raw mode (python-can's parser would fail); lines are capped; a clie
 stops reading is disconnected after ``drain_timeout_s`` rather than stall the bus; a client
 that disconnects mid-run leaves the rig to its heartbeat watchdog, which stops excitation.
 
-Back-pressure: after each batch, the server waits for clients whose send buffer is full, so
-with FAST pacing the rig streams as fast as the slowest client reads, and loses nothing.
+Back-pressure: while a client's send buffer is full, the rig holds its sample stream (its
+status and its watchdog go on), so with FAST pacing it streams as fast as the slowest client
+reads, and loses nothing; a client relaying frames waits at most ``RELAY_WAIT_S`` for a full
+client, so that a stuck monitor never delays another host's heartbeat into the watchdog.
 """
 
 from __future__ import annotations
@@ -29,6 +31,8 @@ from rig.can.node import RigNode
 
 WRITE_BUFFER_HIGH = 256 * 1024
 RAW_PAUSE_S = 0.1  # python-can reads the rawmode < ok > with one recv: no frame may share its segment
+RELAY_WAIT_S = 0.05
+HOUSEKEEPING_S = 0.1
 LOGGED_MALFORMED = 5
 
 
@@ -52,6 +56,7 @@ class _Client:
         self.held: list[bytes] = []
         self.tokens = wire.TokenBuffer()
         self.frames_in = self.frames_out = self.other_dropped = 0
+        self.congested_since: float | None = None
 
     @property
     def malformed(self) -> int:
@@ -86,8 +91,9 @@ class SocketcandServer:
         """Listen on TCP ``host:port`` (0 picks a free port); returns the address bound."""
         self._server = await asyncio.start_server(self._on_client, host, port, reuse_address=True)
         bound = self._server.sockets[0].getsockname()
+        self._tasks = [asyncio.create_task(self._housekeeping())]
         if self.node is not None:
-            self._rig_task = asyncio.create_task(self._rig_loop())
+            self._tasks.append(asyncio.create_task(self._rig_loop()))
         return bound[0], bound[1]
 
     async def close(self) -> None:
@@ -95,10 +101,10 @@ class SocketcandServer:
             self._server.close()
         for client in list(self.clients):
             client.writer.close()
-        if self.node is not None and hasattr(self, "_rig_task"):
-            self._rig_task.cancel()
+        for task in getattr(self, "_tasks", []):
+            task.cancel()
             try:
-                await self._rig_task
+                await task
             except asyncio.CancelledError:
                 pass
 
@@ -129,7 +135,7 @@ class SocketcandServer:
                     client.frames_in += len(frames)
                     self.stats["frames_from_clients"] += len(frames)
                     self._relay(frames, source=client)
-                    await self._drain()
+                    await self._wait_for_congested(RELAY_WAIT_S)
         except (ConnectionError, OSError):
             pass
         finally:
@@ -195,27 +201,43 @@ class SocketcandServer:
                 self.node.handle(frame, now)
             self._wake.set()
 
-    async def _drain(self) -> None:
-        """Wait for clients whose send buffer is full; drop those that stay stuck."""
-        for client in list(self.clients):
-            transport = client.writer.transport
-            if transport.is_closing() or transport.get_write_buffer_size() <= WRITE_BUFFER_HIGH:
-                continue
-            try:
-                await asyncio.wait_for(client.writer.drain(), self.drain_timeout_s)
-            except (asyncio.TimeoutError, ConnectionError, OSError):
-                self.stats["slow_clients_dropped"] += 1
-                self.log(f"client {client.peer} stopped reading for {self.drain_timeout_s:g} s: disconnected")
-                transport.abort()
+    def _congested(self) -> list[_Client]:
+        return [c for c in self.clients
+                if not c.writer.transport.is_closing() and c.writer.transport.get_write_buffer_size() > WRITE_BUFFER_HIGH]
+
+    async def _wait_for_congested(self, bound_s: float) -> None:
+        """Give full clients up to ``bound_s`` to take their frames (back-pressure on a relaying client)."""
+        congested = self._congested()
+        if congested:
+            await asyncio.wait([asyncio.ensure_future(c.writer.drain()) for c in congested], timeout=bound_s)
+
+    async def _housekeeping(self) -> None:
+        """Disconnect clients whose send buffer has stayed full for ``drain_timeout_s``."""
+        while True:
+            now = self.clock()
+            congested = self._congested()
+            for client in self.clients:
+                if client not in congested:
+                    client.congested_since = None
+                elif client.congested_since is None:
+                    client.congested_since = now
+                elif now - client.congested_since > self.drain_timeout_s:
+                    self.stats["slow_clients_dropped"] += 1
+                    self.log(f"client {client.peer} stopped reading for {self.drain_timeout_s:g} s: disconnected")
+                    client.writer.transport.abort()
+            await asyncio.sleep(HOUSEKEEPING_S)
 
     async def _rig_loop(self) -> None:
         node, clock = self.node, self.clock
         while True:
-            frames = node.poll(clock())
+            hold = bool(self._congested())  # a full client: the stream waits, status and watchdog go on
+            frames = node.poll(clock(), hold=hold)
             if frames:
                 self.stats["frames_from_rig"] += len(frames)
                 self._relay(frames, source=None)
-                await self._drain()
+            if hold:  # wake when a full client has taken its frames, or in 50 ms to tick status and watchdog
+                await self._wait_for_congested(0.05)
+                continue
             wait = node.next_deadline(clock())
             if wait <= 0:
                 await asyncio.sleep(0)  # let the clients' readers run between blocks

@@ -59,6 +59,15 @@ def open_bus(interface: str, *, channel: str, host: str = wire.DEFAULT_HOST, por
         raise TransportError(f"cannot open the {interface} bus ({where}): {exc}") from None
 
 
+def _least_behind(bus: can.BusABC) -> int:
+    """Frames waiting in the emptiest receive queue of the other buses on a virtual channel.
+
+    The least-behind reader sets the pace, so a bus that nobody reads cannot stall the rig.
+    (``channel`` is python-can's list of the channel's queues, VirtualBus in python-can 4.)
+    """
+    return min((q.qsize() for q in bus.channel if q is not bus.queue), default=0)
+
+
 @contextlib.contextmanager
 def in_process_rig(node: RigNode):
     """Run ``node`` in a thread on a private virtual channel; yield the host's bus on that channel."""
@@ -66,7 +75,7 @@ def in_process_rig(node: RigNode):
     channel = f"isu-rig-{uuid.uuid4().hex[:12]}-virtual"
     rig_bus = can.Bus(interface="virtual", channel=channel)
     host_bus = can.Bus(interface="virtual", channel=channel)
-    runner = NodeRunner(node, rig_bus)
+    runner = NodeRunner(node, rig_bus, backlog=lambda: _least_behind(rig_bus))
     try:
         runner.start()
         yield host_bus

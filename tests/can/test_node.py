@@ -189,6 +189,17 @@ def test_heartbeat_watchdog_stops_excitation(bench):
     assert b.node.state == b.codec.states["IDLE"] and b.node.fault is None
 
 
+def test_the_watchdog_counts_from_the_first_poll_after_start(bench):
+    b = bench(conditioning_s=0.0)
+    b.start(short_damping(cycles=10), fast=False)
+    b.step(0.6, heartbeat=False)  # the driver polls 0.6 s after START (simulate() of a long run takes time)
+    assert b.node.state == b.codec.states["RUNNING"]
+    b.run(0.49, heartbeat=False)
+    assert b.node.state == b.codec.states["RUNNING"]
+    b.run(0.02, heartbeat=False)
+    assert b.node.state == b.codec.states["FAULT"] and b.faults()[0][0] == "HOST_HEARTBEAT_LOST"
+
+
 def test_over_travel_interlock_stops_at_the_first_offending_sample(bench, isu):
     b = bench(interlocks=Interlocks(-50.0, 50.0, 30.0))
     spec = short_damping()

@@ -152,3 +152,25 @@ def test_a_rig_node_process_joins_a_bus_only_server(serve, processes, isu_cmd, i
     assert wrong.returncode == 2 and "the rig runs seed = 9, this session asked for 8" in wrong.stderr
     node.send_signal(signal.SIGINT)
     assert node.wait(timeout=10) == 0
+
+
+def test_a_client_that_stops_reading_is_dropped_without_costing_the_session_a_frame(serve, isu_cmd, isu, tmp_path):
+    import socket
+
+    server = serve("--slow-client-timeout-s", "1")
+    stuck = socket.socket()
+    stuck.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 4096)
+    stuck.connect(("127.0.0.1", server.port))
+    for line in (b"< open isu0 >", b"< rawmode >"):
+        time.sleep(0.1)
+        stuck.sendall(line)  # and never reads again
+    big = ("--plan", "damping", "--temperatures", "50", "--currents", "1", "--frequencies", "2", "--cycles", "100")
+    done = subprocess.run([*isu_cmd, "rig", "session", *big, "--transport", "socketcand", "--port", str(server.port),
+                           "--out", str(tmp_path), "--fast"], capture_output=True, text=True, timeout=60)
+    assert done.returncode == 0, done.stderr  # 100,002 frames (4.8 MB): more than any socket buffer holds
+    spec = damping_plan(temperatures=[50], currents=[1.0], frequencies=[2.0], cycles=100)[0]
+    assert_equals_simulate(isu, tmp_path / f"{spec.stem}.csv", spec)
+    assert json.loads((tmp_path / f"{spec.stem}.json").read_text())["can"]["frames_lost"] == 0
+    out, err = server.stop()
+    stuck.close()
+    assert "stopped reading for 1 s: disconnected" in err and "1 slow client(s) dropped" in out

@@ -7,7 +7,6 @@ import time
 from pathlib import Path
 
 import can
-import pytest
 
 from rig.can.transport import quiet_python_can
 

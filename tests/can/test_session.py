@@ -1,6 +1,7 @@
 """Sessions on the in-process virtual bus: files equal to the offline twin's, faults, resume."""
 
 import json
+import time
 from pathlib import Path
 
 import can
@@ -10,7 +11,7 @@ import pytest
 
 from rig.campaign import run_campaign
 from rig.can.client import RigClient
-from rig.can.codec import CSV_COLUMNS, DBC_PATH
+from rig.can.codec import CSV_COLUMNS, DBC_PATH, setup_crc
 from rig.can.errors import ProtocolError, RigFault, RigLost
 from rig.can.node import Interlocks, RigNode
 from rig.can.session import run_session, set_aside
@@ -234,6 +235,37 @@ def test_a_second_host_does_not_take_over_a_run_in_progress(isu, tmp_path, wait)
             beating.join()
         wait(lambda: node.state == node.codec.states["FAULT"], 2.0, "the watchdog, once the first host is silent")
         assert run_session(RigClient(other), isu, [spec], tmp_path / "third", fast=True, progress=False).runs[0]["complete"]
+
+
+def test_the_in_process_rig_holds_its_stream_for_a_host_that_falls_behind(isu, codec, wait):
+    from rig.can.runner import NodeRunner
+
+    backlog = {"frames": 10**6}
+    spec = small_damping()[0]
+    frames = codec.encode_setup(spec)
+    with can.Bus(interface="virtual", channel="backlog-test") as rig_bus, \
+            can.Bus(interface="virtual", channel="backlog-test") as host_bus:
+        node = RigNode(isu, conditioning_s=0.0)
+        with NodeRunner(node, rig_bus, backlog=lambda: backlog["frames"]):
+            client = RigClient(host_bus)
+
+            def start():
+                for fid, data in frames:
+                    client.send(fid, data)
+                client.command("START", fast=True, crc=setup_crc(d for _, d in frames))
+
+            start()
+            wait(lambda: node.state == codec.states["RUNNING"], 2.0, "the rig to take the START")
+            deadline = time.monotonic() + 0.7
+            while time.monotonic() < deadline:  # the host beats, but is "behind"
+                client.recv(0.01)
+            assert node.state == codec.states["RUNNING"] and node.samples_sent == 0
+            backlog["frames"] = 0
+            wait(lambda: node.state == codec.states["DONE"], 5.0, "the run, once the host caught up")
+            backlog["frames"] = 10**6
+            start()  # held again, and this time the host goes silent: the watchdog still stops excitation
+            wait(lambda: node.state == codec.states["FAULT"], 3.0, "the watchdog during a hold")
+            assert node.fault[0] == "HOST_HEARTBEAT_LOST"
 
 
 def test_a_bus_without_a_rig_is_one_clear_error(isu, tmp_path):
