@@ -11,7 +11,7 @@ import argparse
 import sys
 
 from rig.errors import IsuError
-from isu.commands import identify, report, rig
+from isu.commands import demo, identify, report, rig
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -20,7 +20,7 @@ def build_parser() -> argparse.ArgumentParser:
         description="Digital twin of an ISU suspension test bench, and identification of its vane damper.",
     )
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
-    for module in (rig, identify, report):
+    for module in (rig, identify, report, demo):
         module.register(sub)
     return parser
 

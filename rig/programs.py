@@ -34,13 +34,13 @@ from functools import lru_cache
 import numpy as np
 
 from rig.errors import ProgramError
+from rig.layout import PROGRAMS
 from rig.model import Isu
 from rig.paper import test_conditions
 from rig.physics import thermal
 from rig.sensors import measure
 from rig.unit import valve_coefficient
 
-PROGRAMS = ("damping", "stiffness", "valve")
 DAMPING_PRECHARGE_MAIN_MPA = 7.1  # the paper does not state it for the damping test
 STIFFNESS_TEMPERATURE_C = 20.0  # ambient; the paper does not state it
 STIFFNESS_AMPLITUDE_MM = 90.0  # the paper does not state it; 90 of the 100 mm each side

@@ -19,6 +19,7 @@ from __future__ import annotations
 import csv
 import datetime as _dt
 import hashlib
+import io
 import json
 import os
 import tempfile
@@ -262,17 +263,25 @@ def read_sidecar(csv_path: Path) -> dict:
 
 
 def read_csv_table(path: Path) -> pd.DataFrame:
-    """Read a CSV file into a DataFrame, with errors that name the file and line."""
+    """Read a CSV file into a DataFrame, with errors that name the file and line.
+
+    The frame's index is each row's line number in the file (the header is line 1), so that
+    an error found later names the right line even when the file has blank lines.
+    """
     path = Path(path)
-    if not path.exists():
-        raise RunFileError(f"{path}: no such file")
-    if path.stat().st_size == 0:
+    try:
+        data = path.read_bytes()
+    except FileNotFoundError:
+        raise RunFileError(f"{path}: no such file") from None
+    except OSError as exc:
+        raise RunFileError(f"{path}: cannot read the file ({exc.strerror})") from None
+    if not data.strip():
         raise RunFileError(f"{path}: the file is empty (expected a header line and data rows)")
     try:
         with warnings.catch_warnings():
             # a row longer than the header would silently become an index column: make it an error
             warnings.simplefilter("error", pd.errors.ParserWarning)
-            df = pd.read_csv(path, skipinitialspace=True, index_col=False)
+            df = pd.read_csv(io.BytesIO(data), skipinitialspace=True, index_col=False)
     except pd.errors.EmptyDataError:
         raise RunFileError(f"{path}: the file is empty (expected a header line and data rows)") from None
     except (pd.errors.ParserError, pd.errors.ParserWarning) as exc:
@@ -281,7 +290,25 @@ def read_csv_table(path: Path) -> pd.DataFrame:
         raise RunFileError(f"{path}: not a text CSV file ({exc.reason} at byte {exc.start})") from None
     if df.empty:
         raise RunFileError(f"{path}: no data rows after the header line")
+    df.index = _line_numbers(data, len(df))
+    df.index.name = "line"
     return df
+
+
+def _line_numbers(data: bytes, rows: int) -> np.ndarray:
+    """File line numbers of the data rows, skipping blank lines as pandas does."""
+    if b"\n\n" not in data and b"\n\r\n" not in data:
+        return np.arange(rows) + 2
+    numbers = [n for n, line in enumerate(data.split(b"\n"), start=1) if line.strip()]
+    return np.asarray(numbers[1 : rows + 1])
+
+
+def line_of(frame, i: int) -> int:
+    """The file line of positional row i of a frame read by :func:`read_csv_table` (i + 2 otherwise)."""
+    index = getattr(frame, "index", None)
+    if index is not None and index.name == "line":
+        return int(index[i])
+    return i + 2
 
 
 def _first_ragged_line(path: Path) -> str | None:
@@ -312,25 +339,31 @@ def check_numeric(df: pd.DataFrame, columns, path: Path) -> pd.DataFrame:
         bad = values.isna() & raw.notna()
         if bad.any():
             i = int(np.flatnonzero(bad.to_numpy())[0])
-            raise RunFileError(f"{path}: line {i + 2}, column {c}: {raw.iloc[i]!r} is not a number")
+            raise RunFileError(f"{path}: line {line_of(df, i)}, column {c}: {raw.iloc[i]!r} is not a number")
         arr = values.to_numpy(float)
         finite = np.isfinite(arr)
         if not finite.all():
             i = int(np.flatnonzero(~finite)[0])
             what = "empty or NaN" if np.isnan(arr[i]) else "infinite"
-            raise RunFileError(f"{path}: line {i + 2}, column {c}: value is {what} (expected a finite number)")
+            raise RunFileError(f"{path}: line {line_of(df, i)}, column {c}: value is {what} (expected a finite number)")
         out[c] = arr
-    return pd.DataFrame(out)
+    return pd.DataFrame(out, index=df.index)
 
 
-def check_time(time: np.ndarray, path: Path, column="time_s") -> None:
-    """Time must increase strictly: names the first line where it does not."""
-    d = np.diff(time)
+def check_time(time, path: Path, column="time_s") -> None:
+    """Time must increase strictly: names the first line where it does not.
+
+    ``time`` is a column of a frame read by :func:`read_csv_table` (whose index is the file
+    line) or an array (its rows then count from line 2).
+    """
+    values = np.asarray(time, dtype=float)
+    d = np.diff(values)
     if np.any(d <= 0):
         i = int(np.flatnonzero(d <= 0)[0]) + 1
         what = "repeats" if d[i - 1] == 0 else "runs backwards"
         raise RunFileError(
-            f"{path}: line {i + 2}, column {column}: time {what} ({time[i - 1]:g} then {time[i]:g} s); it must increase strictly"
+            f"{path}: line {line_of(time, i)}, column {column}: time {what} ({values[i - 1]:g} then {values[i]:g} s); "
+            "it must increase strictly"
         )
 
 
@@ -352,7 +385,7 @@ def read_run(csv_path: str | Path) -> Run:
     known = [c for c in df.columns if c in CHANNELS]
     data = check_numeric(df, list(dict.fromkeys([*REQUIRED_COLUMNS[program], *known])), path)
     if "time_s" in data:
-        check_time(data["time_s"].to_numpy(), path)
+        check_time(data["time_s"], path)
     return Run(path=path, meta=meta, data=data)
 
 

@@ -24,14 +24,11 @@ import numpy as np
 from pydantic import BaseModel, BeforeValidator, ConfigDict, ValidationError, model_validator
 
 from rig.errors import UnitFileError
+from rig.layout import BASE_UNIT, DATASETS, DEFAULT_UNIT, REPO_ROOT  # noqa: F401 (re-exported)
 from rig.physics import kinematics, oil, valve, vane_damper
 from rig.quantities import UNITS, from_si, to_si
 
 SCHEMA_VERSION = 1
-REPO_ROOT = Path(__file__).resolve().parent.parent
-DATASETS = REPO_ROOT / "datasets"
-DEFAULT_UNIT = DATASETS / "units" / "yang2016.toml"
-BASE_UNIT = DATASETS / "units" / "yang2016-base.toml"
 
 _SI_SPELLING = {dimension: next(iter(table)) for dimension, table in UNITS.items()}
 

@@ -2,13 +2,9 @@
 
 from __future__ import annotations
 
-import argparse
 import sys
 import time
 from pathlib import Path
-
-import numpy as np
-from tqdm import tqdm
 
 from isu.commands import rig_can
 from isu.commands.common import (
@@ -19,14 +15,10 @@ from isu.commands.common import (
     positive_float,
     positive_int,
 )
-from rig import paper
-from rig.campaign import run_campaign
 from rig.errors import DataError, IsuError, RunFileError
-from rig.model import Isu
-from rig.programs import PROGRAMS, damping_plan, stiffness_plan, valve_plan
-from rig.readoff import mid_stroke_force
-from rig.runfiles import read_run, run_paths, write_text
-from rig.unit import BASE_UNIT, DEFAULT_UNIT, load_unit
+from rig.layout import BASE_UNIT, DEFAULT_UNIT, PROGRAMS
+
+# the commands import numpy, pandas and the twin when they run, so that `isu --help` and a bad flag answer at once
 
 
 def register(sub) -> None:
@@ -73,6 +65,8 @@ def _register_simulate(sub) -> None:
 
 def build_plan(args, program: str):
     """The plan a program's flags ask for (shared with ``isu rig session``)."""
+    from rig.programs import damping_plan, stiffness_plan, valve_plan
+
     if program == "damping":
         return damping_plan(
             temperatures=args.temperatures, currents=args.currents, frequencies=args.frequencies,
@@ -89,6 +83,12 @@ def build_plan(args, program: str):
 
 
 def cmd_simulate(args) -> int:
+    from tqdm import tqdm
+
+    from rig.campaign import run_campaign
+    from rig.model import Isu
+    from rig.unit import load_unit
+
     unit = load_unit(args.unit)
     isu = Isu(unit)
     plan = build_plan(args, args.program)
@@ -122,7 +122,12 @@ def _register_readoff(sub) -> None:
 
 def readoff_table(paths):
     """Mid-stroke damping force of every damping run in ``paths``, with Table 9 beside it."""
+    import numpy as np
     import pandas as pd
+
+    from rig import paper
+    from rig.readoff import mid_stroke_force
+    from rig.runfiles import read_run, run_paths
 
     t9 = paper.table9()
     rows = []
@@ -153,6 +158,8 @@ def readoff_table(paths):
 
 
 def cmd_readoff(args) -> int:
+    from rig.runfiles import write_text
+
     table = readoff_table(args.paths)
     print(table.drop(columns=["run"]).to_string(index=False))
     compared = table.dropna(subset=["deviation_pct"])
@@ -183,7 +190,11 @@ def _register_calibrate(sub) -> None:
 
 
 def cmd_calibrate(args) -> int:
+    import numpy as np
+
+    from rig import paper
     from rig.calibrate import calibrate, differences
+    from rig.runfiles import write_text
 
     result, text = calibrate(args.base, starts=args.starts, progress=lambda m: print(m, file=sys.stderr))
     temps, currents, _ = paper.table9_grid()

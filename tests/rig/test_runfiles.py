@@ -86,3 +86,11 @@ def test_bad_sidecar_and_missing_paths(tmp_path):
         read_run(good)
     with pytest.raises(RunFileError, match="no such file or folder"):
         run_paths([tmp_path / "nowhere"])
+
+
+def test_line_numbers_count_blank_lines(tmp_path):
+    header = "time_s,stroke_mm,force_kN,temperature_C,current_A\n"
+    with pytest.raises(RunFileError, match=r"line 5, column stroke_mm: 'x' is not a number"):
+        read_run(csv(tmp_path, header + "0,1,2,30,1\n\n\n0.001,x,2,30,1\n"))
+    with pytest.raises(RunFileError, match=r"line 4, column time_s: time repeats"):
+        read_run(csv(tmp_path, header + "0,1,2,30,1\n\n0,1,2,30,1\n"))
