@@ -303,12 +303,16 @@ class RigNode:
     def _stream(self, start: int, stop: int) -> None:
         run = self._run
         block = {name: run.columns[name][start:stop] for name in CSV_COLUMNS[run.spec.program] if name != "time_s"}
-        first, fault = stop - start, None
-        for name, lo, hi, code, sent in run.checks:
+        first, fault = stop - start, None  # samples to send; (code, value, index) of the first fault
+        for name, lo, hi, code, sent in run.checks:  # interlocks first: they win a tie
             x = block[name]
             bad = np.flatnonzero((x < lo) | (x > hi))
-            if bad.size and bad[0] + (1 if sent else 0) <= first and (fault is None or bad[0] < fault[2]):
-                first, fault = int(bad[0]) + (1 if sent else 0), (code, float(x[bad[0]]), int(bad[0]))
+            if not bad.size:
+                continue
+            i = int(bad[0])
+            if fault is None or i < fault[2]:
+                fault = (code, float(x[i]), i)
+            first = min(first, i + 1 if sent else i)  # a value the DBC cannot carry is never sent
         if first:
             frames = self.codec.encode_samples(run.spec.program, {k: v[:first] for k, v in block.items()}, start)
             ids = [f.frame_id for f in self.codec.sample_frames[run.spec.program]]

@@ -138,7 +138,7 @@ def test_valve_refusals(bench):
 
 
 def test_setup_mismatch_malformed_and_unknown_frames(bench):
-    b, c = bench(), None
+    b = bench()
     c = b.codec
     frames = c.encode_setup(short_damping())
     for fid, data in frames:
@@ -235,6 +235,22 @@ def test_a_value_beyond_the_sensor_range_stops_the_run_before_it(bench, isu):
     b.run(0.1)
     assert b.faults()[0] == ("FORCE_SENSOR_RANGE", pytest.approx(force[first], rel=1e-6), 1)
     assert b.node.samples_sent == first  # a value the DBC cannot carry is never sent
+
+
+def test_an_interlock_and_a_sensor_range_on_one_sample(bench, isu, monkeypatch):
+    """Stroke k mm at sample k: sample 164 is past both the trip (163.9) and MotionA's range (163.83)."""
+    import rig.can.node as node_module
+
+    spec = short_damping()
+    real = simulate(isu, spec)
+    columns = dict(real.columns, stroke_mm=np.arange(len(real.columns["time_s"]), dtype=float))
+    monkeypatch.setattr(node_module, "simulate", lambda *a, **k: dataclasses.replace(real, columns=columns))
+    b = bench(interlocks=Interlocks(-163.9, 163.9, 30.0))
+    b.start(spec)
+    b.run(0.1)
+    assert b.faults()[0] == ("OVER_TRAVEL", 164.0, 1)  # the interlock is what tripped ...
+    assert b.node.samples_sent == 164  # ... but a stroke the DBC cannot carry is never sent
+    assert np.array_equal(b.samples("damping")["stroke_mm"], np.arange(164.0))
 
 
 def test_info_reports_the_configuration(bench, isu):
