@@ -16,8 +16,7 @@ $(VENV)/.installed: pyproject.toml
 setup: $(VENV)/.installed
 
 demo: setup
-	$(BIN)/isu rig simulate --program damping --out runs/damping
-	$(BIN)/isu rig readoff runs/damping
+	$(BIN)/isu demo --out out/demo
 
 test: setup
 	$(BIN)/python -m pytest -q
