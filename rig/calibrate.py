@@ -16,7 +16,9 @@ What is fitted
 Against the 20 cells of Table 9, read off simulated dynamometer cards exactly as
 :mod:`rig.readoff` reads a bench's (noise-free runs at the paper's conditions, 10 cycles at
 1 kHz, the oil heating under the bench's temperature control), the calibration minimises
-the largest relative deviation (minimax, by SLSQP on the epigraph form) subject to:
+the largest relative deviation (minimax, by SLSQP on the epigraph form, with a small
+least-squares term that picks one point of the valley of equally good solutions), from a
+fixed set of physically consistent starts (:data:`START_SHARES`), subject to:
 
 - every coefficient non-decreasing with temperature over the oil's range (the paper: c_c,
   K_c and c_h "increase with increasing temperature");
@@ -39,7 +41,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-from scipy.optimize import least_squares, minimize
+from scipy.optimize import minimize
 
 from rig import paper
 from rig.errors import UnitFileError
@@ -53,6 +55,12 @@ SCALES = {"c_w": 1e-10, "K_w": 1e-3, "c_h": 1e-7}  # typical magnitudes, for con
 NAMES = ("c_w", "K_w", "c_h")
 MIN_OPENING_MM = 0.1
 MIN_SHARES = {"c_w": 0.05, "K_w": 0.15, "c_h": 0.05}
+TIE_BREAK = 1e-3  # weight of the least-squares term that makes the minimax optimum unique
+# Starts of the minimax search: shares of the displaced flow (c_w, K_w, c_h) at the middle
+# cell of Table 9 (80 C, 0.8 A); the valve takes the rest. Each start is a physically
+# consistent unit that matches Table 9's 80 C row exactly with temperature-flat laws.
+START_SHARES = ((0.3, 0.2, 0.2), (0.5, 0.2, 0.1), (0.2, 0.2, 0.3), (0.4, 0.3, 0.1), (0.3, 0.15, 0.3),
+                (0.5, 0.15, 0.2), (0.2, 0.3, 0.2), (0.4, 0.15, 0.15))
 CALIBRATION_CYCLES = 10
 CALIBRATION_RATE_HZ = 1000.0
 
@@ -160,6 +168,28 @@ class _Problem:
         self.min_share = min_share
         self.correction = np.zeros_like(target)
 
+    def start(self, shares, *, row=None, column=None):
+        """A start with flat laws and the given flow shares that matches one Table 9 row exactly.
+
+        The coefficients carry the shares at the middle cell; the openings are those at which
+        the valve passes the rest of the flow at each current of that row.
+        """
+        row = len(self.temperatures) // 2 if row is None else row
+        column = len(self.currents) // 2 if column is None else column
+        displaced = self.area * self.arm_speed
+        dp = (self.target[row] * 1e3 - self.friction) / (self.area * self.lever)  # Eq. (42) inverted
+        s_w, s_k, s_h = shares
+        c_w = s_w * displaced / dp[column]
+        K_w = s_k * self.area
+        c_h = s_h * displaced / np.sqrt(dp[column])
+        c_v = (displaced - c_w * dp - K_w * self.arm_speed - c_h * np.sqrt(dp)) / np.sqrt(dp)
+        grid = np.linspace(self.valve_openings[0], self.valve_openings[-1], 4001)
+        c_v_grid = valve.flow_coefficient(grid, openings=self.valve_openings, coefficients=self.valve_coefficients)
+        openings = np.interp(c_v, c_v_grid, grid) * 1e3
+        levels = [np.log(c / SCALES[n]) for c, n in zip((c_w, K_w, c_h), NAMES)]
+        lo, hi = np.array(self.bounds()).T
+        return np.clip(np.r_[levels[0], 0, 0, levels[1], 0, 0, levels[2], 0, 0, openings], lo, hi)
+
     def unpack(self, p):
         laws = {n: p[3 * k : 3 * k + 3] for k, n in enumerate(NAMES)}
         coeffs = {n: SCALES[n] * np.exp(np.polynomial.polynomial.polyval(self.L, laws[n])) for n in NAMES}
@@ -208,19 +238,25 @@ class _Problem:
         return all(np.all(c["fun"](np.r_[p, 1.0]) >= -tol) for c in self.constraints()[2:])
 
     def minimax(self, p0):
+        """The largest |deviation| minimised (epigraph form), ties broken by a small least-squares term.
+
+        The cells that do not set the largest deviation leave a valley of equally good
+        solutions; the term ``TIE_BREAK * sum(e^2)`` picks its least-squares point, so the
+        calibration has one answer whatever the start.
+        """
         t0 = float(np.max(np.abs(self.errors(p0))))
         res = minimize(
-            lambda z: z[-1],
+            lambda z: z[-1] + TIE_BREAK * float(np.sum(self.errors(z[:-1]) ** 2)),
             np.r_[p0, t0],
             method="SLSQP",
             bounds=self.bounds() + [(0.0, 1.0)],
             constraints=self.constraints(),
-            options={"maxiter": 2000, "ftol": 1e-13},
+            options={"maxiter": 3000, "ftol": 1e-15},
         )
         return res.x[:-1]
 
 
-def calibrate(base: Path = BASE_UNIT, *, starts=12, seed=1, min_shares=None, max_iterations=6, progress=None):
+def calibrate(base: Path = BASE_UNIT, *, starts=len(START_SHARES), min_shares=None, max_iterations=6, progress=None):
     """Calibrate the damper coefficients and the current map to Table 9 (see the module notes).
 
     Parameters
@@ -228,9 +264,7 @@ def calibrate(base: Path = BASE_UNIT, *, starts=12, seed=1, min_shares=None, max
     base : Path
         The base unit file (everything but the calibrated tables).
     starts : int, keyword-only
-        Random starts of the minimax search.
-    seed : int, keyword-only
-        Seed of the starts (the calibration is deterministic for a given seed).
+        How many of :data:`START_SHARES` to start the minimax search from.
     min_shares : dict, keyword-only
         Least share of the displaced flow each gap flow carries at every test point
         (default :data:`MIN_SHARES`).
@@ -290,18 +324,9 @@ def calibrate(base: Path = BASE_UNIT, *, starts=12, seed=1, min_shares=None, max
     problem = _Problem(geometry, temperatures, currents, target, min_share=np.array([shares[n] for n in NAMES])[:, None, None],
                        amplitude=amplitude, frequency=frequency)
 
-    rng = np.random.default_rng(seed)
-    lo, hi = np.array(problem.bounds()).T
     best = None
-    for _ in range(starts):
-        p0 = np.r_[
-            np.concatenate([[rng.uniform(-3, 3), rng.uniform(0, 1.0), 0.0] for _ in NAMES]),
-            np.sort(rng.uniform(0.3, 4.0, 5))[::-1],
-        ]
-        fit = least_squares(problem.errors, np.clip(p0, lo, hi), bounds=(lo, hi), x_scale="jac")
-        if not np.all(np.isfinite(fit.fun)):
-            continue
-        p = problem.minimax(fit.x)
+    for shares_at_start in START_SHARES[:starts]:
+        p = problem.minimax(problem.start(shares_at_start))
         if not problem.feasible(p):
             continue
         worst = float(np.max(np.abs(problem.errors(p))))

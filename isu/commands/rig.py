@@ -184,7 +184,8 @@ def _register_calibrate(sub) -> None:
     )
     p.add_argument("--base", type=Path, default=BASE_UNIT, metavar="FILE", help="base unit (everything but the fitted tables)")
     p.add_argument("--out", type=Path, default=DEFAULT_UNIT, metavar="FILE", help="unit file to write")
-    p.add_argument("--starts", type=positive_int, default=12, metavar="N", help="random starts of the minimax search")
+    p.add_argument("--starts", type=positive_int, default=None, metavar="N",
+                   help="how many of the calibration's deterministic starts to search from (default: all)")
     p.add_argument("--check", action="store_true", help="do not write: exit 1 if --out differs from the calibration's output")
     p.set_defaults(func=cmd_calibrate)
 
@@ -196,7 +197,8 @@ def cmd_calibrate(args) -> int:
     from rig.calibrate import calibrate, differences
     from rig.runfiles import write_text
 
-    result, text = calibrate(args.base, starts=args.starts, progress=lambda m: print(m, file=sys.stderr))
+    options = {} if args.starts is None else {"starts": args.starts}
+    result, text = calibrate(args.base, progress=lambda m: print(m, file=sys.stderr), **options)
     temps, currents, _ = paper.table9_grid()
     dev = result.deviation * 100
     print("deviation from Table 9 [%] (rows: temperature C, columns: current A)")
