@@ -20,7 +20,16 @@ class RunFileError(IsuError):
 
 
 class ProgramError(IsuError):
-    """A test program was asked for conditions it cannot run."""
+    """A test program was asked for conditions it cannot run.
+
+    ``condition`` names the refused condition by its :class:`rig.programs.RunSpec` field
+    (``"current_A"``, ``"openings_mm"``, ...), so that code (the rig node's fault codes)
+    can tell the causes apart without reading the message.
+    """
+
+    def __init__(self, message: str, *, condition: str | None = None):
+        super().__init__(message)
+        self.condition = condition
 
 
 class DataError(IsuError):

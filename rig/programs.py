@@ -178,38 +178,44 @@ def check_spec(isu: Isu, spec: RunSpec) -> None:
     """Refuse conditions the bench or the unit cannot run, naming the condition and the valid range."""
     u = isu.unit
     if spec.program not in PROGRAMS:
-        raise ProgramError(f"program {spec.program!r} is not one of {', '.join(PROGRAMS)}")
+        raise ProgramError(f"program {spec.program!r} is not one of {', '.join(PROGRAMS)}", condition="program")
     t_lo, t_hi = u.temperature_range
     if not t_lo <= spec.temperature_C <= t_hi:
-        raise ProgramError(f"temperature {spec.temperature_C:g} C is outside the unit's range {t_lo:g} to {t_hi:g} C")
+        raise ProgramError(f"temperature {spec.temperature_C:g} C is outside the unit's range {t_lo:g} to {t_hi:g} C",
+                           condition="temperature_C")
     if spec.program == "valve":
         table = u.valve.flow_table.opening
         for o in spec.openings_mm:
             if not table[0] * 1e3 <= o <= table[-1] * 1e3:
-                raise ProgramError(f"valve opening {o:g} mm is outside the valve table {table[0] * 1e3:g} to {table[-1] * 1e3:g} mm")
+                raise ProgramError(f"valve opening {o:g} mm is outside the valve table {table[0] * 1e3:g} to {table[-1] * 1e3:g} mm",
+                                   condition="openings_mm")
         if not spec.openings_mm or not spec.dp_MPa:
-            raise ProgramError("a valve run needs at least one opening and one pressure difference")
+            raise ProgramError("a valve run needs at least one opening and one pressure difference", condition="levels")
         if any(not 0 < p <= u.gas_spring.max_pressure / 1e6 for p in spec.dp_MPa):
-            raise ProgramError(f"valve pressure differences must lie in (0, {u.gas_spring.max_pressure / 1e6:g}] MPa")
+            raise ProgramError(f"valve pressure differences must lie in (0, {u.gas_spring.max_pressure / 1e6:g}] MPa",
+                               condition="dp_MPa")
         if spec.hold_s <= 0:
-            raise ProgramError("hold_s must be positive")
+            raise ProgramError("hold_s must be positive", condition="hold_s")
         return
     lo, hi = u.travel_range
     if not 0 < spec.amplitude_mm <= min(-lo, hi) * 1e3:
-        raise ProgramError(f"amplitude {spec.amplitude_mm:g} mm is outside 0 to {min(-lo, hi) * 1e3:g} mm (the unit's travel)")
+        raise ProgramError(f"amplitude {spec.amplitude_mm:g} mm is outside 0 to {min(-lo, hi) * 1e3:g} mm (the unit's travel)",
+                           condition="amplitude_mm")
     if not 0 < spec.frequency_Hz <= 10.0:
-        raise ProgramError(f"frequency {spec.frequency_Hz:g} Hz is outside the bench's range (0, 10] Hz")
+        raise ProgramError(f"frequency {spec.frequency_Hz:g} Hz is outside the bench's range (0, 10] Hz",
+                           condition="frequency_Hz")
     if spec.cycles < 2:
-        raise ProgramError(f"cycles = {spec.cycles}: at least 2 (the first is the fade-in)")
+        raise ProgramError(f"cycles = {spec.cycles}: at least 2 (the first is the fade-in)", condition="cycles")
     if not 0 <= spec.current_A <= u.valve.max_current:
-        raise ProgramError(f"current {spec.current_A:g} A is outside 0 to {u.valve.max_current:g} A")
+        raise ProgramError(f"current {spec.current_A:g} A is outside 0 to {u.valve.max_current:g} A", condition="current_A")
     g = u.gas_spring
     for name, value, lo_, hi_ in (
         ("precharge_main", spec.precharge_main_MPa, g.precharge_main_min, g.precharge_main_max),
         ("precharge_sub", spec.precharge_sub_MPa, g.precharge_sub_min, g.precharge_sub_max),
     ):
         if not lo_ / 1e6 <= value <= hi_ / 1e6:
-            raise ProgramError(f"{name} {value:g} MPa is outside the unit's range {lo_ / 1e6:g} to {hi_ / 1e6:g} MPa")
+            raise ProgramError(f"{name} {value:g} MPa is outside the unit's range {lo_ / 1e6:g} to {hi_ / 1e6:g} MPa",
+                               condition=f"{name}_MPa")
 
 
 def run_seed(seed: int, spec: RunSpec) -> np.random.SeedSequence:

@@ -47,12 +47,7 @@ def _register_simulate(sub) -> None:
     )
     p.add_argument("--program", choices=PROGRAMS, required=True)
     p.add_argument("--out", type=Path, required=True, metavar="DIR", help="campaign folder")
-    p.add_argument("--temperatures", type=float_list, metavar="LIST", help="oil temperatures [C], e.g. 30,50,80,140")
-    p.add_argument("--currents", type=float_list, metavar="LIST", help="control currents [A] (damping)")
-    p.add_argument("--precharges", type=float_list, metavar="LIST", help="main chamber pre-charges [MPa] (stiffness)")
-    p.add_argument("--frequencies", type=float_list, metavar="LIST", help="excitation frequencies [Hz]")
-    p.add_argument("--amplitude-mm", type=positive_float, metavar="MM", help="wheel travel amplitude [mm]")
-    p.add_argument("--cycles", type=positive_int, metavar="N", help="cycles per run, the fade-in included (default: damping 10, stiffness 3)")
+    add_condition_arguments(p)
     p.add_argument("--rate-hz", type=positive_float, default=1000.0, metavar="HZ", help="sample rate (default 1000)")
     p.add_argument("--seed", type=nonnegative_int, default=0, help="noise seed (default 0)")
     p.add_argument("--noise", type=nonnegative_float, default=1.0, help="sensor noise scale; 0 = ideal sensors (default 1)")
@@ -61,6 +56,18 @@ def _register_simulate(sub) -> None:
     p.add_argument("--overwrite", action="store_true", help="simulate runs again even when complete files exist")
     add_unit_argument(p)
     p.set_defaults(func=cmd_simulate)
+
+
+def add_condition_arguments(parser) -> None:
+    """The test conditions a plan takes (``isu rig simulate`` and ``isu rig session``)."""
+    g = parser.add_argument_group("conditions (defaults: the paper's, Section 4.1)")
+    g.add_argument("--temperatures", type=float_list, metavar="LIST", help="oil temperatures [C], e.g. 30,50,80,140")
+    g.add_argument("--currents", type=float_list, metavar="LIST", help="control currents [A] (damping)")
+    g.add_argument("--precharges", type=float_list, metavar="LIST", help="main chamber pre-charges [MPa] (stiffness)")
+    g.add_argument("--frequencies", type=float_list, metavar="LIST", help="excitation frequencies [Hz]")
+    g.add_argument("--amplitude-mm", type=positive_float, metavar="MM", help="wheel travel amplitude [mm]")
+    g.add_argument("--cycles", type=positive_int, metavar="N",
+                   help="cycles per run, the fade-in included (default: damping 10, stiffness 3)")
 
 
 def build_plan(args, program: str):

@@ -10,7 +10,7 @@ import sys
 from pathlib import Path
 
 from isu.commands import rig as rig_commands
-from isu.commands.common import command_line, float_list, nonnegative_float, nonnegative_int, positive_float, positive_int
+from isu.commands.common import command_line, nonnegative_float, nonnegative_int, positive_float
 from rig.errors import IsuError
 
 PLANS = ("damping", "stiffness", "valve", "paper")
@@ -203,13 +203,7 @@ def _register_session(sub) -> None:
         ))
     p.add_argument("--plan", choices=PLANS, required=True, help="a test program, or paper: every condition of Section 4.1")
     p.add_argument("--out", type=Path, required=True, metavar="DIR", help="campaign folder")
-    g = p.add_argument_group("conditions (as `isu rig simulate`)")
-    g.add_argument("--temperatures", type=float_list, metavar="LIST", help="oil temperatures [C]")
-    g.add_argument("--currents", type=float_list, metavar="LIST", help="control currents [A] (damping)")
-    g.add_argument("--precharges", type=float_list, metavar="LIST", help="main pre-charges [MPa] (stiffness)")
-    g.add_argument("--frequencies", type=float_list, metavar="LIST", help="excitation frequencies [Hz]")
-    g.add_argument("--amplitude-mm", type=positive_float, metavar="MM", help="wheel travel amplitude [mm]")
-    g.add_argument("--cycles", type=positive_int, metavar="N", help="cycles per run, the fade-in included")
+    rig_commands.add_condition_arguments(p)
     p.add_argument("--transport", default="virtual",
                    help="virtual (default: rig in this process), socketcand (`isu rig serve`), or a python-can interface")
     _add_bus_arguments(p)

@@ -37,20 +37,23 @@ from rig.model import Isu
 from rig.programs import RunSpec, check_spec, simulate
 
 # check_spec's messages start with the condition they refuse: (start, fault, RunSpec field of the value)
-_REFUSALS = (
-    ("program", "PROGRAM_INVALID", None),
-    ("temperature", "TEMPERATURE_OUT_OF_RANGE", "temperature_C"),
-    ("valve opening", "VALVE_OPENING_OUT_OF_RANGE", None),
-    ("a valve run needs", "VALVE_LEVELS_MISSING", None),
-    ("valve pressure", "VALVE_DP_OUT_OF_RANGE", None),
-    ("hold_s", "HOLD_TIME_OUT_OF_RANGE", "hold_s"),
-    ("amplitude", "AMPLITUDE_OUT_OF_RANGE", "amplitude_mm"),
-    ("frequency", "FREQUENCY_OUT_OF_RANGE", "frequency_Hz"),
-    ("cycles", "CYCLES_OUT_OF_RANGE", "cycles"),
-    ("current", "CURRENT_OUT_OF_RANGE", "current_A"),
-    ("precharge_main", "PRECHARGE_MAIN_OUT_OF_RANGE", "precharge_main_MPa"),
-    ("precharge_sub", "PRECHARGE_SUB_OUT_OF_RANGE", "precharge_sub_MPa"),
-)
+# refused condition (ProgramError.condition, a RunSpec field) -> fault code; the offending value is the field's
+_REFUSALS = {
+    "program": "PROGRAM_INVALID",
+    "temperature_C": "TEMPERATURE_OUT_OF_RANGE",
+    "openings_mm": "VALVE_OPENING_OUT_OF_RANGE",
+    "levels": "VALVE_LEVELS_MISSING",
+    "dp_MPa": "VALVE_DP_OUT_OF_RANGE",
+    "hold_s": "HOLD_TIME_OUT_OF_RANGE",
+    "amplitude_mm": "AMPLITUDE_OUT_OF_RANGE",
+    "frequency_Hz": "FREQUENCY_OUT_OF_RANGE",
+    "cycles": "CYCLES_OUT_OF_RANGE",
+    "current_A": "CURRENT_OUT_OF_RANGE",
+    "precharge_main_MPa": "PRECHARGE_MAIN_OUT_OF_RANGE",
+    "precharge_sub_MPa": "PRECHARGE_SUB_OUT_OF_RANGE",
+}
+_SCALAR_CONDITIONS = {"temperature_C", "hold_s", "amplitude_mm", "frequency_Hz", "cycles", "current_A",
+                      "precharge_main_MPa", "precharge_sub_MPa"}
 _SENSOR_FAULTS = {
     "stroke_mm": "STROKE_SENSOR_RANGE", "force_kN": "FORCE_SENSOR_RANGE", "velocity_mm_s": "VELOCITY_SENSOR_RANGE",
     "temperature_C": "TEMPERATURE_SENSOR_RANGE", "current_A": "CURRENT_SENSOR_RANGE", "p_main_MPa": "P_MAIN_SENSOR_RANGE",
@@ -67,11 +70,9 @@ class _Refusal(Exception):
 
 def refusal_for(error: ProgramError, spec: RunSpec) -> tuple[str, float]:
     """The fault code and offending value of a condition :func:`check_spec` refused."""
-    text = str(error)
-    for start, code, field in _REFUSALS:
-        if text.startswith(start):
-            return code, float(getattr(spec, field)) if field else math.nan
-    return "COMMAND_REFUSED", math.nan
+    code = _REFUSALS.get(error.condition, "COMMAND_REFUSED")
+    value = float(getattr(spec, error.condition)) if error.condition in _SCALAR_CONDITIONS else math.nan
+    return code, value
 
 
 @dataclass(frozen=True)

@@ -25,7 +25,7 @@ from pathlib import Path
 import can
 from tqdm import tqdm
 
-from rig.campaign import is_complete
+from rig.campaign import is_complete, set_aside
 from rig.can.client import RigClient, RigInfo
 from rig.can.codec import CSV_COLUMNS, PROTOCOL_VERSION
 from rig.can.errors import ProtocolError, RigLost
@@ -38,7 +38,6 @@ from rig.runfiles import (RunWriter, campaign_path, new_campaign, now_iso, read_
 
 SOURCE = "can-session"
 LOG_FORMATS = ("blf", "asc")
-RUN_SUFFIXES = (".csv", ".json", ".csv.part", ".blf", ".asc")
 RIG_FLAGS = {"seed": "--seed", "noise": "--noise", "rate_hz": "--rate-hz", "thermal_model": "--thermal"}
 
 
@@ -195,55 +194,3 @@ def _record_run(client: RigClient, spec: RunSpec, directory: Path, campaign: dic
 
 def _describe(error: BaseException) -> str:
     return "interrupted by the user" if isinstance(error, KeyboardInterrupt) else str(error) or type(error).__name__
-
-
-def set_aside(directory: Path, stem: str, campaign: dict, *, sidecar: dict) -> str | None:
-    """Move what an earlier attempt at ``stem`` left to ``STEM.incomplete-N.*`` (or ``.replaced-N``); the new stem.
-
-    A ``.csv.part`` without its ``.csv`` is a session killed mid-run: it becomes the kept
-    attempt's CSV (cut at its last whole line) with a sidecar marked incomplete.
-    """
-    directory = Path(directory)
-    present = {s: directory / f"{stem}{s}" for s in RUN_SUFFIXES if (directory / f"{stem}{s}").exists()}
-    if not present:
-        return None
-    complete = is_complete(directory, stem)
-    tag = "replaced" if complete else "incomplete"
-    n = 1
-    while any((directory / f"{stem}.{tag}-{n}{s}").exists() for s in RUN_SUFFIXES):
-        n += 1
-    new = f"{stem}.{tag}-{n}"
-    recovered = ".csv.part" in present and ".csv" not in present
-    for suffix, path in present.items():
-        target = ".csv" if recovered and suffix == ".csv.part" else suffix
-        os.replace(path, directory / f"{new}{target}")
-    csv_path, json_path = directory / f"{new}.csv", directory / f"{new}.json"
-    if recovered:
-        rows = _cut_to_last_line(csv_path)
-        meta = {**sidecar, "complete": False, "samples": rows, "csv": csv_path.name, "csv_sha256": sha256_of(csv_path),
-                "finished": None, "can": {"interrupted": "the session recording this run was killed; recovered from "
-                                                         f"{stem}.csv.part by the next session"}}
-    elif json_path.exists():
-        meta = json.loads(json_path.read_text(encoding="utf-8"))
-        meta["csv"] = csv_path.name
-    else:
-        meta = None
-    if meta is not None:
-        meta["set_aside"] = {"of": stem, "when": now_iso()}
-        write_json(json_path, meta)
-    campaign["runs"] = [r for r in campaign["runs"] if r.get("stem") != stem]
-    campaign.setdefault("set_aside", []).append(
-        {"stem": new, "of": stem, "complete": complete, "samples": None if meta is None else meta.get("samples"),
-         "when": now_iso()})
-    write_json(campaign_path(directory), campaign)
-    return new
-
-
-def _cut_to_last_line(path: Path) -> int:
-    """Cut a CSV killed mid-write after its last whole line; the number of data rows left."""
-    data = path.read_bytes()
-    end = data.rfind(b"\n") + 1
-    if end < len(data):
-        with open(path, "r+b") as fh:
-            fh.truncate(end)
-    return max(0, data[:end].count(b"\n") - 1)

@@ -50,6 +50,10 @@ def test_simulate_resumes_and_keeps_complete_runs(tmp_path, cli):
     assert json.loads(meta_path.read_text())["complete"] is True
     camp = json.loads((out / "campaign.json").read_text())
     assert sorted(r["stem"] for r in camp["runs"]) == ["damping_T080C_I0.00A_F0.955Hz", "damping_T080C_I1.20A_F0.955Hz"]
+    # the earlier, incomplete attempt is kept aside, not overwritten
+    aside = "damping_T080C_I1.20A_F0.955Hz.incomplete-1"
+    assert [a["stem"] for a in camp["set_aside"]] == [aside]
+    assert json.loads((out / f"{aside}.json").read_text())["complete"] is False and (out / f"{aside}.csv").exists()
 
 
 def test_readoff_prints_table9_comparison(damping_dir):
