@@ -35,6 +35,8 @@ class Solution:
         Per segment, in the order given.
     n_observations : int
     n_estimated : int
+    hac_lags : int
+        Newey-West lags (the largest, when they differ per segment; 0: white residuals).
     """
 
     specs: tuple
@@ -90,8 +92,9 @@ def least_squares(structure: Structure, segments, specs, *, fixed_covariance=Non
         Covariance of the fixed parameters, passed on to the estimated ones.
     problem : Problem, optional
         A problem already bound to these segments (reused across calls).
-    hac_lags : int
-        Newey-West lags for the covariance (0: white residuals, ``s^2 H^-1``).
+    hac_lags : int or sequence of int
+        Newey-West lags for the covariance (0: white residuals, ``s^2 H^-1``); one per
+        segment when the segments' residuals are correlated over different lengths.
     """
     specs = tuple(specs)
     problem = problem or Problem(structure, segments, len(specs), chunk=chunk)
@@ -107,13 +110,13 @@ def least_squares(structure: Structure, segments, specs, *, fixed_covariance=Non
     estimated = vary & ~bound
     pieces = problem.residuals_and_jacobians(x)
     meat = None
-    if hac_lags > 0:
+    if np.max(hac_lags) > 0:
         meat = long_run_scores([(r, J, idx) for (r, J), idx in zip(pieces, problem.local_index())], len(specs), hac_lags)
     unc = uncertainty(H, cost, problem.n_observations, estimated, fixed_covariance=fixed_covariance, meat=meat)
     return Solution(
         specs=specs, x=x, estimates=tuple(estimates(specs, x, unc, bound)), uncertainty=unc, report=report,
         residuals=tuple(r for r, _ in pieces), n_observations=problem.n_observations, n_estimated=int(estimated.sum()),
-        hac_lags=int(hac_lags),
+        hac_lags=int(np.max(hac_lags)),
     )
 
 

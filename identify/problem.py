@@ -20,6 +20,9 @@ IDENT-NOTES measured a casadi graph that embeds the data as constants at 12 s to
 - A segment maps its local parameters onto the global vector (per-temperature damper
   coefficients, a friction force shared by all, a fixed c_v per current); the chunks'
   contributions are scatter-added into the global normal equations.
+- :class:`MappedProblem`: segments whose local parameters are a smooth numpy function of
+  fewer global ones (the gas spring's reference state from the shared gas volumes, by the
+  twin's own function); the normal equations follow by the chain rule.
 """
 
 from __future__ import annotations
@@ -252,3 +255,83 @@ def point_function(structure: Structure) -> ca.Function:
     r = structure.residual(dict(zip(structure.parameters, ps)), dict(zip(structure.data, ds)), dict(structure.constants))
     p, d = ca.vertcat(*ps), ca.vertcat(*ds)
     return ca.Function(f"{structure.name}_point", [p, d], [r, ca.jacobian(r, p)])
+
+
+class MappedProblem:
+    """A :class:`Problem` whose segments' local parameters are smooth functions of fewer global ones.
+
+    Segment k of ``inner`` holds its own block of local parameters (the structure's, at
+    global positions ``inner.segments[k].index``); ``maps[k] = (outer_index, local_of)``
+    says which global parameters theta[outer_index] it depends on and how:
+    ``local_of(theta[outer_index]) -> local vector``. The map can be any numpy function (the
+    twin's own, e.g. the gas spring's reference state from the unit's gas volumes); its
+    Jacobian G_k is taken by central differences, and the Gauss-Newton normal equations
+    follow by the chain rule, ``g = sum G_k^T g_k``, ``H = sum G_k^T H_k G_k``, exactly those
+    of the residuals as functions of theta. It offers what :func:`identify.estimate.least_squares`
+    asks of a problem (``normal_equations``, ``residuals_and_jacobians``, ``local_index``,
+    ``n_observations``).
+
+    Parameters
+    ----------
+    inner : Problem
+    maps : list of (tuple of int, callable)
+        One per segment of ``inner``, in its order.
+    n_parameters : int
+        Length of theta.
+    scale : array_like
+        Typical magnitude of each global parameter (sets the difference steps).
+    step : float
+        Relative difference step.
+    """
+
+    def __init__(self, inner: Problem, maps, n_parameters: int, *, scale, step: float = 1e-6):
+        if len(maps) != len(inner.segments):
+            raise ValueError("one map per segment of the inner problem")
+        self.inner = inner
+        self.maps = [(np.asarray(idx, dtype=np.int64), fn) for idx, fn in maps]
+        self.n_parameters = int(n_parameters)
+        self.n_observations = inner.n_observations
+        self.scale = np.asarray(scale, dtype=float)
+        self.step = float(step)
+        self.evaluations = 0
+
+    def local_parameters(self, theta) -> np.ndarray:
+        """The inner problem's parameter vector at theta."""
+        theta = np.asarray(theta, dtype=float)
+        phi = np.zeros(self.inner.n_parameters)
+        for seg, (idx, fn) in zip(self.inner.segments, self.maps):
+            phi[list(seg.index)] = fn(theta[idx])
+        return phi
+
+    def map_jacobian(self, k: int, theta) -> np.ndarray:
+        """d local / d theta[outer_index] of segment k (n_local x len(outer_index)), central differences."""
+        idx, fn = self.maps[k]
+        x = np.asarray(theta, dtype=float)[idx]
+        G = np.empty((len(self.inner.structure.parameters), idx.size))
+        for j in range(idx.size):
+            h = self.step * max(abs(x[j]), self.scale[idx[j]])
+            up, down = x.copy(), x.copy()
+            up[j] += h
+            down[j] -= h
+            G[:, j] = (np.asarray(fn(up), dtype=float) - np.asarray(fn(down), dtype=float)) / (2.0 * h)
+        return G
+
+    def _full_jacobian(self, theta) -> np.ndarray:
+        G = np.zeros((self.inner.n_parameters, self.n_parameters))
+        for k, (seg, (idx, _)) in enumerate(zip(self.inner.segments, self.maps)):
+            G[np.ix_(list(seg.index), idx)] += self.map_jacobian(k, theta)
+        return G
+
+    def normal_equations(self, theta) -> tuple[float, np.ndarray, np.ndarray]:
+        cost, g, H = self.inner.normal_equations(self.local_parameters(theta))
+        self.evaluations += 1
+        G = self._full_jacobian(theta)
+        return cost, G.T @ g, G.T @ H @ G
+
+    def residuals_and_jacobians(self, theta) -> list[tuple[np.ndarray, np.ndarray]]:
+        """Per segment: weighted residuals and their Jacobian in the segment's global parameters."""
+        pieces = self.inner.residuals_and_jacobians(self.local_parameters(theta))
+        return [(r, J @ self.map_jacobian(k, theta)) for k, (r, J) in enumerate(pieces)]
+
+    def local_index(self) -> list[tuple]:
+        return [tuple(int(i) for i in idx) for idx, _ in self.maps]

@@ -73,18 +73,22 @@ class Uncertainty:
         return rho
 
 
-def long_run_scores(pieces, n_parameters: int, lags: int) -> np.ndarray:
+def long_run_scores(pieces, n_parameters: int, lags) -> np.ndarray:
     """Newey-West "meat" ``sum_l (1 - |l|/(L+1)) Gamma_l`` of the scores g_k = J_k^T r_k.
 
     ``pieces`` are (residuals, local Jacobian, local-to-global index) per segment; no lag
-    crosses a segment. With the Bartlett kernel the sum is the mean outer product of the
+    crosses a segment. ``lags`` is one L for all segments or one per segment (runs whose
+    residuals are correlated over different lengths, e.g. a speed filter of 5 % of each
+    run's period). With the Bartlett kernel the sum is the mean outer product of the
     scores' sums over L+1 consecutive samples, which cumulative sums give in one pass.
     """
     omega = np.zeros((n_parameters, n_parameters))
-    for r, J, index in pieces:
+    pieces = list(pieces)
+    per_piece = np.broadcast_to(np.asarray(lags, dtype=int), (len(pieces),))
+    for (r, J, index), lag in zip(pieces, per_piece):
         S = J * r[:, None]
         n = S.shape[0]
-        L = int(min(max(lags, 0), n - 1))
+        L = int(min(max(int(lag), 0), n - 1))
         C = np.vstack([np.zeros((1, S.shape[1])), np.cumsum(S, axis=0)])
         B = C[L + 1:] - C[: n - L]
         local = B.T @ B / (L + 1) * (n / max(n - L, 1))
