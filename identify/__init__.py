@@ -1,4 +1,4 @@
-"""Identification of the vane damper and the valve from bench runs (issue 4).
+"""Identification of the vane damper, the valve and the gas spring from bench runs (issues 4 and 6).
 
 Layout, in the order the data flow through it:
 
@@ -10,26 +10,24 @@ Layout, in the order the data flow through it:
 - :mod:`identify.problem`, :mod:`identify.solver`, :mod:`identify.stats`,
   :mod:`identify.estimate`: the casadi least-squares core (built once per model
   structure, data as inputs), the bounded Levenberg-Marquardt, uncertainty and statistics;
-- :mod:`identify.valve`, :mod:`identify.damper`: the estimators (settings in ``__init__``,
-  ``fit()`` returns a frozen result);
-- :mod:`identify.summaries`, :mod:`identify.campaign`, :mod:`identify.fitfile`: what a fit
-  derives, fit.json;
-- :mod:`identify.tables`, :mod:`identify.text`: Tables 3, 4 and 9, the terminal report;
+- :mod:`identify.valve`, :mod:`identify.damper`, :mod:`identify.spring`: the estimators
+  (settings in ``__init__``, ``fit()`` returns a frozen result);
+- :mod:`identify.summaries`, :mod:`identify.spring_summary`, :mod:`identify.campaign`,
+  :mod:`identify.fitfile`: what a fit derives (the spring's law m(f) and the spring the
+  damper fit then takes out), fit.json;
+- :mod:`identify.tables`, :mod:`identify.spring_tables`, :mod:`identify.text`: Tables 3, 4
+  and 9, the stiffness table, the terminal report;
 - :mod:`identify.baseline`: the same damper fit in numpy for scipy (benchmark, checks).
-
-A later estimator (the gas spring of issue 6) plugs into the same core: a
-:class:`~identify.problem.Structure` with its residual, segments per pre-charge and
-frequency, parameter specs; its result can then replace the unit's spring in
-:mod:`identify.separation`.
 """
 
 from identify.campaign import FitSettings, fit_runs
 from identify.columns import ColumnMapping
 from identify.damper import DamperEstimator, DamperFit
 from identify.data import ConditionFlags, Record, load_records
+from identify.spring import SpringEstimator, SpringFit
 from identify.valve import ValveCharacteristic, ValveEstimator, ValveFit
 
 __all__ = [
-    "ColumnMapping", "ConditionFlags", "DamperEstimator", "DamperFit", "FitSettings", "Record", "ValveCharacteristic",
-    "ValveEstimator", "ValveFit", "fit_runs", "load_records",
+    "ColumnMapping", "ConditionFlags", "DamperEstimator", "DamperFit", "FitSettings", "Record", "SpringEstimator",
+    "SpringFit", "ValveCharacteristic", "ValveEstimator", "ValveFit", "fit_runs", "load_records",
 ]

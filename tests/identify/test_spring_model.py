@@ -1,0 +1,100 @@
+"""The spring fit's model pieces against the twin's: Eq. (12)/(17), the wheel force, the chain rule, the lags."""
+
+import casadi as ca
+import numpy as np
+import pytest
+
+from identify.problem import MappedProblem, Problem, Segment, Structure, point_function
+from identify.spring import LOCAL, gas_pressure, reference_locals, spring_structure, spring_unit
+from identify.stats import long_run_scores
+from rig.model import Isu
+from rig.physics import gas_spring
+
+
+def test_eq12_and_17_are_the_twins_on_arrays_and_on_casadi_symbols():
+    rng = np.random.default_rng(1)
+    s = rng.uniform(-0.08, 0.05, 200)
+    kw = dict(p_f0=11e6, h_zf0=0.12, h_zf=0.17, m=1.31)
+    twin = gas_spring.gas_pressure(s, **kw)
+    assert np.allclose(gas_pressure(s, **kw), twin, rtol=1e-14, atol=0)
+    sym = ca.SX.sym("s")
+    f = ca.Function("p", [sym], [gas_pressure(sym, **kw)])
+    assert np.allclose([float(f(x)) for x in s], twin, rtol=1e-14, atol=0)
+
+
+@pytest.mark.parametrize("precharge, frequency", [(7.1, 0.1), (9.5, 1.952)])
+def test_the_residual_at_the_units_values_is_the_twins_wheel_force(unit, precharge, frequency):
+    isu = Isu(unit)
+    f = np.linspace(-0.09, 0.09, 181)
+    v = np.linspace(-0.3, 0.3, 181)
+    m = isu.polytropic_index(frequency)
+    spring = isu.spring(f, precharge_main=precharge * 1e6, precharge_sub=11e6, m=m).wheel_force
+    force = spring + isu.friction(v)
+    v_main, v_sub = isu.gas_volumes()
+    local = reference_locals((v_main, v_sub, m, unit.friction.coulomb_force), precharge_main=precharge * 1e6,
+                             precharge_sub=11e6, piston_area=unit.piston_area, centre_travel=float(isu.piston_travel(0.0)))
+    data = {"travel": isu.piston_travel(f), "ratio": isu.motion_ratio(f),
+            "friction": np.tanh(v / unit.friction.smoothing_speed), "target": force}
+    residual = spring_structure(unit).evaluate(dict(zip(LOCAL, local)), data)
+    assert np.max(np.abs(residual)) < 1e-9 * np.max(force)
+    # and the sub chamber joins inside this stroke at 9.5 MPa only
+    assert (data["travel"].min() < local[3] < data["travel"].max()) == (precharge == 9.5)
+
+
+def test_the_identified_unit_gives_its_gas_volumes_back(unit):
+    u = spring_unit(unit, gas_volume_main=2.0e-3, gas_volume_sub=1.1e-3, gamma=1.3, thermal_time_constant=0.5)
+    assert Isu(u).gas_volumes() == pytest.approx((2.0e-3, 1.1e-3), rel=1e-14)
+    assert Isu(u).polytropic_index(1.0) == pytest.approx(
+        float(gas_spring.polytropic_index(1.0, gamma=1.3, thermal_time_constant=0.5)), rel=1e-14)
+    assert Isu(unit).gas_volumes() != Isu(u).gas_volumes()  # the unit itself is untouched
+
+
+def _linear_structure():
+    return Structure("line", ("a", "b"), ("x", "y"), (), lambda p, d, c: d["y"] - (p["a"] + p["b"] * d["x"]))
+
+
+def test_mapped_problem_is_the_chain_rule_through_the_map():
+    """Two segments whose (a, b) are nonlinear functions of three global parameters: J'J and J'r by hand."""
+    rng = np.random.default_rng(3)
+    x1, x2 = rng.uniform(-1, 1, 300), rng.uniform(-1, 1, 200)
+    y1, y2 = 1 + 2 * x1 + rng.normal(0, 0.1, 300), 0.5 - x2 + rng.normal(0, 0.1, 200)
+    inner = Problem(_linear_structure(), [Segment((0, 1), {"x": x1, "y": y1}), Segment((2, 3), {"x": x2, "y": y2})], 4,
+                    chunk=64)
+    maps = [((0, 1), lambda t: np.array([np.exp(t[0]), t[0] * t[1]])),
+            ((0, 2), lambda t: np.array([t[0] ** 2, np.sin(t[1])]))]
+    problem = MappedProblem(inner, maps, 3, scale=[1.0, 1.0, 1.0])
+    theta = np.array([0.3, 1.7, -0.4])
+
+    def residuals(t):
+        a1, b1 = np.exp(t[0]), t[0] * t[1]
+        a2, b2 = t[0] ** 2, np.sin(t[2])
+        return np.concatenate([y1 - a1 - b1 * x1, y2 - a2 - b2 * x2])
+
+    r = residuals(theta)
+    J = np.column_stack([(residuals(theta + h) - residuals(theta - h)) / 2e-7 for h in np.eye(3) * 1e-7])
+    cost, g, H = problem.normal_equations(theta)
+    assert cost == pytest.approx(0.5 * r @ r, rel=1e-12)
+    assert np.allclose(g, J.T @ r, rtol=1e-6)
+    assert np.allclose(H, J.T @ J, rtol=1e-6)
+    pieces = problem.residuals_and_jacobians(theta)
+    assert np.allclose(pieces[1][1], J[300:, [0, 2]], rtol=1e-6, atol=1e-9)
+    assert problem.local_index() == [(0, 1), (0, 2)]
+
+
+def test_newey_west_lags_per_segment_are_each_segments_own():
+    rng = np.random.default_rng(5)
+    pieces = [(rng.normal(size=500), rng.normal(size=(500, 2)), (0, 1)),
+              (rng.normal(size=300), rng.normal(size=(300, 2)), (1, 2))]
+    both = long_run_scores(pieces, 3, [4, 30])
+    apart = long_run_scores(pieces[:1], 3, 4) + long_run_scores(pieces[1:], 3, 30)
+    assert np.allclose(both, apart, rtol=1e-14)
+    assert not np.allclose(both, long_run_scores(pieces, 3, 4))
+
+
+def test_the_point_function_holds_the_same_residual(unit):
+    structure = spring_structure(unit)
+    p = np.array([11e6, 1.8e-3, 0.9e-3, 0.09, 1.2, 900.0])
+    d = np.array([0.1, 0.56, 0.3, 30e3])
+    r, _ = point_function(structure)(p, d)
+    numpy = structure.evaluate(dict(zip(LOCAL, p)), {k: np.array([v]) for k, v in zip(structure.data, d)})
+    assert float(r) == pytest.approx(float(numpy[0]), rel=1e-12)
