@@ -1,10 +1,13 @@
 """``isu identify fit``: runs in, fit.json out.
 
 :func:`fit_runs` reads the runs, fits the valve (c_v per opening, and per temperature when
-the runs cover several) and the damper (c_w, K_w, c_h per temperature, the seal friction)
-with c_v per current from the valve characteristic, and assembles fit.json
-(:mod:`identify.fitfile`). Which data pinned the damper's scale is stated, and the fit is
-refused when nothing does (``--cv-source none``, or ``valve-runs`` without valve runs).
+the runs cover several), the gas spring (gas volumes, m and friction per pre-charge and
+frequency, the law m(f); :mod:`identify.spring`) and the damper (c_w, K_w, c_h per
+temperature, the seal friction) with c_v per current from the valve characteristic and,
+when stiffness runs are among the inputs, the spring identified from them; and assembles
+fit.json (:mod:`identify.fitfile`). Which data pinned the damper's scale and which spring was
+taken out are stated, and the fit is refused when nothing pins the scale (``--cv-source
+none``, or ``valve-runs`` without valve runs) or the spring asked for is not there.
 """
 
 from __future__ import annotations
@@ -20,12 +23,15 @@ from identify.data import ConditionFlags, check_unit_match, load_records
 from identify.errors import IdentifiabilityError
 from identify.fitfile import SCHEMA, SCHEMA_VERSION
 from identify.separation import UnitSpring
+from identify.spring import SpringEstimator
+from identify.spring_summary import identified_spring, polytropic_law
 from identify.valve import ValveCharacteristic, ValveEstimator
 from rig.model import Isu
 from rig.runfiles import now_iso
 from rig.unit import Unit
 
 CV_SOURCES = ("auto", "valve-runs", "unit", "none")
+SPRING_SOURCES = ("auto", "stiffness-runs", "unit")
 PACKAGES = ("isu-bench", "numpy", "scipy", "casadi", "pandas", "pyarrow", "pydantic")
 
 
@@ -34,6 +40,7 @@ class FitSettings:
     """Settings of ``isu identify fit`` (see its --help)."""
 
     cv_source: str = "auto"
+    spring: str = "auto"
     friction: str = "fit"
     temperature_bin: float = 5.0
     residual_points: int = 400
@@ -61,6 +68,22 @@ def resolve_scale(source: str, valve_fit, unit: Unit) -> tuple[ValveCharacterist
     return ch, text
 
 
+def damper_spring(source: str, spring_fit, law, unit: Unit):
+    """The spring the damper fit takes out of the damping runs, and a warning when it is not the one asked for."""
+    if source == "unit" or (source == "auto" and spring_fit is None):
+        return UnitSpring(Isu(unit)), None
+    if spring_fit is None:
+        raise IdentifiabilityError("--spring stiffness-runs but there are no stiffness runs among the inputs; "
+                                   "give stiffness runs or use --spring unit")
+    spring, reason = identified_spring(spring_fit, law)
+    if spring is not None:
+        return spring, None
+    if source == "stiffness-runs":
+        raise IdentifiabilityError(f"--spring stiffness-runs: {reason}, so m at the damping runs' frequency is "
+                                   f"unknown; give stiffness runs at two frequencies or more, or use --spring unit")
+    return UnitSpring(Isu(unit)), f"the damper fit takes the unit's spring out: {reason}"
+
+
 def fit_runs(paths, *, unit: Unit, mapping: ColumnMapping | None = None, flags: ConditionFlags | None = None,
              settings: FitSettings | None = None, command: str | None = None) -> dict:
     """Fit the runs in ``paths`` and return fit.json's content (see :mod:`identify.fitfile`)."""
@@ -68,11 +91,11 @@ def fit_runs(paths, *, unit: Unit, mapping: ColumnMapping | None = None, flags: 
     records, skipped = load_records(paths, unit=unit, mapping=mapping, flags=flags)
     valve_records = [r for r in records if r.program == "valve"]
     damping_records = [r for r in records if r.program == "damping"]
-    if not valve_records and not damping_records:
-        raise IdentifiabilityError(
-            "nothing to fit: no damping or valve runs among the inputs"
-            + (f" ({len(skipped)} stiffness run(s): the spring's identification is not part of this fit)" if skipped else "")
-        )
+    stiffness_records = [r for r in records if r.program == "stiffness"]
+    if not (valve_records or damping_records or stiffness_records):
+        raise IdentifiabilityError("nothing to fit: no damping, stiffness or valve runs among the inputs")
+    if settings.spring == "stiffness-runs" and damping_records and not stiffness_records:
+        damper_spring(settings.spring, None, None, unit)  # refuses before any fitting
     warnings = check_unit_match(records, unit)
     notes = [f"{s.path.name}: not fitted ({s.reason})" for s in skipped]
     notes += [f"{r.path.name}: {n}" for r in records for n in r.notes]
@@ -84,11 +107,25 @@ def fit_runs(paths, *, unit: Unit, mapping: ColumnMapping | None = None, flags: 
                 parameters[e.name] = e.to_dict()
         notes += valve_fit.notes
         warnings += _solver_warnings("valve", valve_fit.pooled)
+    spring_section, method_spring, spring_fit, law = None, None, None, None
+    if stiffness_records:
+        spring_fit = SpringEstimator(unit).fit(stiffness_records)
+        law = polytropic_law(spring_fit)
+        for e in (*spring_fit.solution.estimates, *law.get("estimates", ())):
+            parameters[e.name] = e.to_dict()
+        spring_section = spring_fit.to_dict(law=law)
+        notes += list(spring_fit.notes)
+        warnings += _solver_warnings("spring", spring_fit.solution) + _identifiability_warnings("spring", spring_fit.solution)
+        warnings += _law_warnings(law)
+        warnings += [f"{r.path.name}: the sidecar marks the run as incomplete" for r in stiffness_records if not r.complete]
+        method_spring = {"model": _spring_model_text(), "solver": spring_fit.solution.report.to_dict()}
     damper_section, method_damper = None, None
     scale_text = None
     if damping_records:
         characteristic, scale_text = resolve_scale(settings.cv_source, valve_fit, unit)
-        spring = UnitSpring(Isu(unit))
+        spring, spring_note = damper_spring(settings.spring, spring_fit, law, unit)
+        if spring_note:
+            warnings.append(spring_note)
         estimator = DamperEstimator(unit, spring=spring, friction=settings.friction,
                                     temperature_bin=settings.temperature_bin)
         fit = estimator.fit(damping_records, characteristic)
@@ -96,7 +133,7 @@ def fit_runs(paths, *, unit: Unit, mapping: ColumnMapping | None = None, flags: 
             parameters[e.name] = e.to_dict()
         damper_section = fit.to_dict(residual_points=settings.residual_points)
         notes += list(fit.notes)
-        warnings += _solver_warnings("damper", fit.solution) + _identifiability_warnings(fit.solution)
+        warnings += _solver_warnings("damper", fit.solution) + _identifiability_warnings("damper", fit.solution)
         warnings += [f"{r.path.name}: the sidecar marks the run as incomplete" for r in damping_records if not r.complete]
         method_damper = {"separation": _separation_text(spring, settings.friction, unit),
                          "solver": fit.solution.report.to_dict()}
@@ -113,13 +150,16 @@ def fit_runs(paths, *, unit: Unit, mapping: ColumnMapping | None = None, flags: 
                       "from casadi's AD; bounded Levenberg-Marquardt on them (identify/problem.py, identify/solver.py)",
             "scale": scale_text,
             "cv_source": settings.cv_source,
+            "spring_source": settings.spring,
             "friction": settings.friction,
             "temperature_bin_K": settings.temperature_bin,
             "damper": method_damper,
+            "spring": method_spring,
         },
         "parameters": parameters,
         "valve": _valve_section(valve_fit, unit),
         "damper": damper_section,
+        "spring": spring_section,
         "warnings": warnings,
         "notes": notes,
         "provenance": _provenance(records, skipped, unit, command),
@@ -162,17 +202,33 @@ def _solver_warnings(what: str, solution) -> list[str]:
     return out
 
 
-def _identifiability_warnings(solution) -> list[str]:
+def _identifiability_warnings(what: str, solution) -> list[str]:
     out = []
     ident = solution.identifiability_dict()
     if ident["rank_deficient"]:
         out.append(
-            f"damper fit: the Jacobian is rank deficient (singular-value ratio {ident['singular_value_ratio']:.2e}); "
+            f"{what} fit: the Jacobian is rank deficient (singular-value ratio {ident['singular_value_ratio']:.2e}); "
             f"not identifiable from these data: {', '.join(ident['unidentifiable'])}"
         )
     for pair in solution.correlation_dict()["flagged"]:
-        out.append(f"damper fit: {pair['a']} and {pair['b']} are correlated (rho = {pair['rho']:+.3f}, |rho| > 0.9)")
+        out.append(f"{what} fit: {pair['a']} and {pair['b']} are correlated (rho = {pair['rho']:+.3f}, |rho| > 0.9)")
     return out
+
+
+def _law_warnings(law: dict) -> list[str]:
+    if law.get("reason"):
+        return [f"spring fit: no law m(f): {law['reason']}"]
+    out = [f"spring fit: {e.name} of the law m(f) has no standard error ({e.note})" for e in law["estimates"] if e.stderr is None]
+    if law.get("p_value") is not None and law["p_value"] < 0.01:
+        out.append(f"spring fit: the law m(f) does not describe the m per condition within their errors "
+                   f"(chi2 = {law['chi2']:.4g} for {law['dof']} degrees of freedom, p = {law['p_value']:.2g})")
+    return out
+
+
+def _spring_model_text() -> str:
+    from identify import spring
+
+    return " ".join((spring.__doc__ or "").split())
 
 
 def _unit_section(unit: Unit) -> dict:

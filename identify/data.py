@@ -18,7 +18,8 @@ file's SHA-256. Everything a user can get wrong is refused with a :class:`InputE
 Conditions come, in that order of authority, from the flags (``--current``, ...), the
 sidecar, the columns (a steady current column, a temperature column), or are estimated
 (the excitation frequency from the stroke's zero crossings, the amplitude from its range);
-the unit supplies the pre-charges when nothing else does. Each record says which.
+the unit supplies the pre-charges when nothing else does (for a damping run; a stiffness
+run's main pre-charge is its test condition and must be stated). Each record says which.
 """
 
 from __future__ import annotations
@@ -34,14 +35,16 @@ from identify.errors import ConditionError, InputError
 from rig.runfiles import check_numeric, check_time, read_csv_table, read_sidecar, run_paths, sha256_of
 from rig.unit import Unit
 
-PROGRAMS_FITTED = ("damping", "valve")
+PROGRAMS_FITTED = ("damping", "stiffness", "valve")
 REQUIRED = {
     "damping": ("time_s", "stroke_mm", "force_kN"),
+    "stiffness": ("time_s", "stroke_mm", "force_kN"),
     "valve": ("opening_mm", "dp_MPa", "flow_l_min"),
 }
 FORCE_LIMIT = 1e6  # N: far above any ISU's force, far below a force written in newtons in a kN column
 TRAVEL_MARGIN = 0.02  # m beyond the unit's travel before a stroke is refused
-MIN_AMPLITUDE = 0.002  # m: a damping run must sweep more than this each way
+MIN_AMPLITUDE = 0.002  # m: a damping or stiffness run must sweep more than this each way
+PRESSURE_LIMIT = 200e6  # Pa: far above any gas pressure of the unit, far below pascals in an MPa column
 CURRENT_TOLERANCE = 0.02  # A between a stated current and the column's mean
 STEADY_CURRENT = 0.05  # A: largest 5-95 % spread of a steady current column
 FREQUENCY_TOLERANCE = 0.02  # relative, stated against estimated frequency
@@ -70,10 +73,10 @@ class Record:
     sha256 : str
         SHA-256 of the CSV file.
     program : str
-        ``"damping"`` or ``"valve"``.
+        ``"damping"``, ``"stiffness"`` or ``"valve"``.
     data : dict
         Quantity (``time``, ``stroke``, ``force``, ``velocity``, ``temperature``, ``current``,
-        ``opening``, ``dp``, ``flow``) -> values in SI (temperature in C).
+        ``p_main``, ``p_sub``, ``opening``, ``dp``, ``flow``) -> values in SI (temperature in C).
     conditions : dict
         ``temperature_C`` (stated set point or None), ``current_A``, ``frequency_Hz``,
         ``amplitude_mm``, ``precharge_main_MPa``, ``precharge_sub_MPa``.
@@ -127,7 +130,7 @@ def load_records(paths, *, unit: Unit, mapping: ColumnMapping | None = None, fla
     Returns
     -------
     (list of Record, list of Skipped)
-        The damping and valve runs, and the files that are not fitted (stiffness runs).
+        The runs, and the files that are not fitted (none at present: every program is).
     """
     mapping = mapping or ColumnMapping()
     files = run_paths(paths)
@@ -141,9 +144,6 @@ def load_records(paths, *, unit: Unit, mapping: ColumnMapping | None = None, fla
     for path, flags in zip(files, per_file):
         meta = read_sidecar(path)
         program = _program(path, meta, flags)
-        if program == "stiffness":
-            skipped.append(Skipped(path, sha256_of(path), program, "stiffness runs identify the gas spring, not the damper"))
-            continue
         records.append(read_record(path, meta=meta, program=program, unit=unit, mapping=mapping, flags=flags))
     return records, skipped
 
@@ -153,7 +153,7 @@ def _program(path: Path, meta: dict, flags: ConditionFlags) -> str | None:
     if stated is not None and flags.program is not None and stated != flags.program:
         raise ConditionError(f"{path}: conflicting conditions: --program {flags.program} but the sidecar says program = {stated}")
     program = flags.program or stated
-    if program is not None and program not in (*PROGRAMS_FITTED, "stiffness"):
+    if program is not None and program not in PROGRAMS_FITTED:
         raise ConditionError(f"{path}: program {program!r} is not one of damping, valve, stiffness")
     return program
 
@@ -189,6 +189,8 @@ def record_from_frame(df: pd.DataFrame, *, path: Path, sha256: str, meta: dict, 
     _check_ranges(path, data, columns, unit, program)
     if program == "damping":
         conditions, how, notes = _damping_conditions(path, data, columns, meta, flags, unit)
+    elif program == "stiffness":
+        conditions, how, notes = _motion_conditions(path, data, columns, meta, flags, unit, precharge_required=True)
     else:
         conditions, how, notes = _valve_conditions(path, data, columns, meta, flags)
     if meta and not meta.get("complete", True):
@@ -201,6 +203,7 @@ def record_from_frame(df: pd.DataFrame, *, path: Path, sha256: str, meta: dict, 
 
 _USED = {
     "damping": ("time_s", "stroke_mm", "force_kN", "velocity_mm_s", "temperature_C", "current_A"),
+    "stiffness": ("time_s", "stroke_mm", "force_kN", "velocity_mm_s", "temperature_C", "p_main_MPa", "p_sub_MPa"),
     "valve": ("time_s", "opening_mm", "dp_MPa", "flow_l_min", "temperature_C"),
 }
 
@@ -268,7 +271,7 @@ def _check_ranges(path: Path, data: dict, columns: dict, unit: Unit, program: st
         raise _range_error(path, i, s_src, stroke[i],
                            f"is outside the unit's travel {lo * 1e3:g} to {hi * 1e3:g} mm (a column in another unit? "
                            f"declare it, e.g. --columns 'stroke_mm={s_src.header}@um')")
-    _check_motion(path, data, s_src)
+    _check_motion(path, data, s_src, program)
     i = _first_outside(data["force"], -FORCE_LIMIT, FORCE_LIMIT)
     if i is not None:
         f_src = columns["force_kN"]
@@ -281,9 +284,16 @@ def _check_ranges(path: Path, data: dict, columns: dict, unit: Unit, program: st
         if i is not None:
             raise _range_error(path, i, columns["current_A"], data["current"][i],
                                f"is outside the valve's 0 to {top:g} A (milliamperes? declare the unit: current_A=NAME@mA)")
+    for name, column in (("p_main", "p_main_MPa"), ("p_sub", "p_sub_MPa")):
+        if name in data:
+            i = _first_outside(data[name], 0.0, PRESSURE_LIMIT)
+            if i is not None:
+                raise _range_error(path, i, columns[column], data[name][i],
+                                   f"is outside 0 to {PRESSURE_LIMIT / 1e6:g} MPa, no gas pressure of the unit (pascals "
+                                   f"in an MPa column? declare the unit: --columns '{column}={columns[column].header}@Pa')")
 
 
-def _check_motion(path: Path, data: dict, source: Source) -> None:
+def _check_motion(path: Path, data: dict, source: Source, program: str) -> None:
     stroke = data["stroke"]
     x = stroke - np.mean(stroke)
     spread = float(np.max(stroke) - np.min(stroke))
@@ -295,13 +305,13 @@ def _check_motion(path: Path, data: dict, source: Source) -> None:
     shown = f"{source.from_si(spread):.4g} {source.unit}"
     if coherent:
         raise InputError(
-            f"{path}: column {source.header}: the stroke sweeps only {shown} peak to peak; a damping run sweeps tens of "
+            f"{path}: column {source.header}: the stroke sweeps only {shown} peak to peak; a {program} run sweeps tens of "
             f"millimetres (more than {2 * MIN_AMPLITUDE * 1e3:g} mm). Are the values in metres? Declare the unit: "
             f"--columns 'stroke_mm={source.header}@m'"
         )
     raise InputError(
         f"{path}: column {source.header}: the run has no motion (the stroke spans {shown}, sensor noise only); "
-        f"a damping run must move the wheel through a cycle"
+        f"a {program} run must move the wheel through a cycle"
     )
 
 
@@ -371,6 +381,17 @@ def _damping_conditions(path, data, columns, meta, flags: ConditionFlags, unit: 
     if temperature is None and "temperature" not in data:
         raise ConditionError(f"{path}: no oil temperature: give --temperature C, a temperature_C column or a sidecar")
     cond["temperature_C"], how["temperature_C"] = temperature, src or "column"
+    motion, motion_how, notes = _motion_conditions(path, data, columns, meta, flags, unit, precharge_required=False)
+    return cond | motion, how | motion_how, notes
+
+
+def _motion_conditions(path, data, columns, meta, flags: ConditionFlags, unit: Unit, *, precharge_required: bool):
+    """Frequency, amplitude and the pre-charges of a damping or stiffness run.
+
+    A stiffness run's main pre-charge is its test condition: without a flag or a sidecar
+    saying it the run is refused (``precharge_required``); a damping run takes the unit's.
+    """
+    cond, how, notes = {}, {}, []
     # frequency and amplitude
     estimated = estimate_frequency(data["time"], data["stroke"])
     stated_f, src_f = _stated(path, "frequency_Hz", flags.frequency_Hz, meta, "Hz", 1e-9)
@@ -394,15 +415,28 @@ def _damping_conditions(path, data, columns, meta, flags: ConditionFlags, unit: 
     cond["amplitude_mm"], how["amplitude_mm"] = amplitude, src_a
     # pre-charges (the spring model needs them)
     g = unit.gas_spring
-    for key, flag_value, default in (
-        ("precharge_main_MPa", flags.precharge_main_MPa, g.precharge_main / 1e6),
-        ("precharge_sub_MPa", flags.precharge_sub_MPa, g.precharge_sub / 1e6),
+    for key, flag_value, default, flag in (
+        ("precharge_main_MPa", flags.precharge_main_MPa, g.precharge_main / 1e6, "--precharge-main-mpa"),
+        ("precharge_sub_MPa", flags.precharge_sub_MPa, g.precharge_sub / 1e6, "--precharge-sub-mpa"),
     ):
         value, src = _stated(path, key, flag_value, meta, "MPa", 1e-9)
+        if value is None and precharge_required and key == "precharge_main_MPa":
+            raise ConditionError(
+                f"{path}: no main chamber pre-charge for this stiffness run: give {flag} MPA or a sidecar with {key} "
+                f"(the pre-charge is the stiffness test's condition; the unit's {default:g} MPa is not assumed)"
+            )
         if value is None:
             value, src = default, "unit"
             notes.append(f"{key} not given: the unit's {default:g} MPa")
+        if value <= 0:
+            raise ConditionError(f"{path}: {key} must be positive, found {value:g} (from the {src})")
         cond[key], how[key] = value, src
+    if cond["precharge_main_MPa"] >= cond["precharge_sub_MPa"]:
+        raise ConditionError(
+            f"{path}: main pre-charge {cond['precharge_main_MPa']:g} MPa (from the {how['precharge_main_MPa']}) must be below "
+            f"the sub chamber's {cond['precharge_sub_MPa']:g} MPa (from the {how['precharge_sub_MPa']}): the sub chamber is "
+            f"charged higher (Eq. (10))"
+        )
     return cond, how, notes
 
 

@@ -61,7 +61,41 @@ def fit_report(fit: dict, *, out=None) -> str:
         ident = damper["identifiability"]
         lines.append(f"    singular-value ratio of the scaled Jacobian: {ident['singular_value_ratio']:.3g}"
                      + (" (rank deficient)" if ident["rank_deficient"] else ""))
+    spring = fit.get("spring")
+    if spring:
+        lines += spring_report(fit)
     if fit["warnings"]:
         lines.append("[[Warnings]]")
         lines += [f"    {w}" for w in fit["warnings"]]
     return "\n".join(lines)
+
+
+def spring_report(fit: dict) -> list[str]:
+    """The spring's part of the terminal report: gas volumes, m and F_c per condition, transitions, the law."""
+    spring, params = fit["spring"], fit["parameters"]
+    st, solver = spring["statistics"], spring["solver"]
+    lines = [
+        f"[[Spring]] {st['observations']} samples, {st['parameters']} estimated, RMSE {st['rmse']:.4g} kN, "
+        f"NRMSE {st['nrmse_pct']:.3g} %, R^2 {st['r2']:.6f}, {solver['iterations']} iterations ({solver['message']})",
+        f"    standard errors: {st['covariance']}",
+    ]
+    for name in spring["unit"]["parameters"]:
+        lines.append(parameter_line(name, params[name]))
+    unit = spring["unit"]
+    lines.append(f"    heights: h_main = {_fmt(unit['h_main_mm']['value'])} mm, h_f0 = {_fmt(unit['h_f0_mm']['value'])} mm"
+                 + ("" if unit["sub_identifiable"] else f" ({unit['note']})"))
+    for c in spring["conditions"]:
+        t = c["transition"]
+        where = (f"transition at {_fmt(t['wheel_travel_mm'])} +/- {_fmt(t['wheel_travel_stderr_mm'], 2)} mm wheel travel"
+                 if t["identifiable"] else f"transition beyond the stroke's {t['beyond']} end (not identifiable)")
+        lines.append(f"    {c['label']}: {where}")
+        for key in ("m", "F_c"):
+            lines.append("    " + parameter_line(c["parameters"][key], params[c["parameters"][key]]))
+    law = spring["law"]
+    if law.get("reason"):
+        lines.append(f"[[Law m(f)]] not fitted: {law['reason']}")
+    else:
+        lines.append(f"[[Law m(f)]] {law['form']}; chi2 {law['chi2']:.4g} for {law['dof']} dof (p = {_fmt(law['p_value'], 3)})")
+        for name in law["parameters"]:
+            lines.append(parameter_line(name, params[name]))
+    return lines

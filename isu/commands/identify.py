@@ -1,4 +1,4 @@
-"""``isu identify ...``: fit the vane damper and the valve to run files; the paper's tables."""
+"""``isu identify ...``: fit the vane damper, the valve and the gas spring to run files; the paper's tables."""
 
 from __future__ import annotations
 
@@ -11,6 +11,7 @@ from isu.commands.common import command_line, nonnegative_float, positive_float,
 from isu.commands.rig import add_unit_argument
 
 CV_SOURCES = ("auto", "valve-runs", "unit", "none")
+SPRING_SOURCES = ("auto", "stiffness-runs", "unit")
 
 
 def finite_float(text: str) -> float:
@@ -26,8 +27,9 @@ FRICTION = ("fit", "unit", "none")
 
 
 def register(sub) -> None:
-    p = sub.add_parser("identify", help="identify the damper and the valve from run files",
-                       description="Identify the vane damper and the valve from run files (casadi least squares).")
+    p = sub.add_parser("identify", help="identify the damper, the valve and the gas spring from run files",
+                       description="Identify the vane damper, the valve and the gas spring from run files (casadi least "
+                                   "squares).")
     isub = p.add_subparsers(dest="identify_command", metavar="IDENTIFY_COMMAND", required=True)
     _register_fit(isub)
     _register_tables(isub)
@@ -36,13 +38,16 @@ def register(sub) -> None:
 def _register_fit(sub) -> None:
     p = sub.add_parser(
         "fit",
-        help="fit c_w, K_w, c_h per temperature and c_v per opening; write fit.json",
+        help="fit c_w, K_w, c_h per temperature, c_v per opening and the gas spring; write fit.json",
         description=(
-            "Read damping and valve runs (CSV files, folders or campaign.json) and fit, with casadi, the valve's c_v per "
-            "opening (and per temperature), and the damper's c_w, K_w, c_h per oil temperature with the seal friction; "
-            "c_v per control current comes from the valve characteristic through the unit's current-to-opening map "
-            "(that is what pins the damper's scale). The spring and stop forces are taken out with the unit's models. "
-            "Writes fit.json (atomically) and prints a fit report."
+            "Read damping, valve and stiffness runs (CSV files, folders or campaign.json) and fit, with casadi, the "
+            "valve's c_v per opening (and per temperature), the gas spring from stiffness runs (gas volumes shared by "
+            "all runs, the polytropic index m and the seal friction per main pre-charge and frequency, the transition "
+            "point where the sub chamber joins, and the law m(f)), and the damper's c_w, K_w, c_h per oil temperature "
+            "with the seal friction; c_v per control current comes from the valve characteristic through the unit's "
+            "current-to-opening map (that is what pins the damper's scale). The spring (identified from stiffness runs "
+            "when given, else the unit's) and the stops are taken out of the damping runs. Writes fit.json "
+            "(atomically) and prints a fit report."
         ),
         formatter_class=argparse.RawDescriptionHelpFormatter,
         epilog=(
@@ -60,7 +65,7 @@ def _register_fit(sub) -> None:
     add_unit_argument(p)
     p.add_argument("--columns", action="append", default=[], metavar="TARGET=SOURCE",
                    help="map a CSV column onto a run-format column (repeat), e.g. 'force_kN=Force (N)'")
-    p.add_argument("--program", choices=("damping", "valve"), help="the files' program when no sidecar says it")
+    p.add_argument("--program", choices=("damping", "valve", "stiffness"), help="the files' program when no sidecar says it")
     p.add_argument("--current", type=nonnegative_float, action="append", metavar="A",
                    help="control current [A]: once for every file, or repeated, one per file in order")
     p.add_argument("--temperature", type=finite_float, action="append", metavar="C",
@@ -74,6 +79,9 @@ def _register_fit(sub) -> None:
     p.add_argument("--cv-source", choices=CV_SOURCES, default="auto",
                    help="what pins the damper's scale: valve runs, the unit's valve table, or none (refuses); "
                         "auto = valve runs when given, else the unit's table")
+    p.add_argument("--spring", choices=SPRING_SOURCES, default="auto",
+                   help="the spring taken out of the damping runs: identified from the stiffness runs, or the unit's; "
+                        "auto = the stiffness runs' when given (and their frequencies give the law m(f)), else the unit's")
     p.add_argument("--friction", choices=FRICTION, default="fit",
                    help="seal friction: fit its Coulomb force (default), take the unit's, or leave it out")
     p.add_argument("--residual-points", type=positive_int, default=400, metavar="N",
@@ -93,8 +101,8 @@ def cmd_fit(args) -> int:
     unit = load_unit(args.unit)
     mapping = ColumnMapping.parse(args.columns)
     flags = condition_flags(args)
-    settings = FitSettings(cv_source=args.cv_source, friction=args.friction, temperature_bin=args.temperature_bin,
-                           residual_points=args.residual_points)
+    settings = FitSettings(cv_source=args.cv_source, spring=args.spring, friction=args.friction,
+                           temperature_bin=args.temperature_bin, residual_points=args.residual_points)
     fit = fit_runs(args.paths, unit=unit, mapping=mapping, flags=flags, settings=settings, command=command_line())
     write_json(args.out, fit)
     if not args.quiet:
@@ -128,11 +136,13 @@ def condition_flags(args):
 def _register_tables(sub) -> None:
     p = sub.add_parser(
         "tables",
-        help="Tables 3, 4 and 9 from fit.json beside the paper's",
+        help="Tables 3, 4 and 9 and the stiffness table from fit.json beside the paper's",
         description=(
             "Write table3, table4 and table9 (CSV and Markdown) in the paper's layout from a fit.json, with the paper's "
             "printed values beside ours and the deviation; Table 9 with the re-derived adjustment range and the 50 to 80 C "
-            "attenuation ratios; Table 4 with its column mapping stated."
+            "attenuation ratios; Table 4 with its column mapping stated; and, from stiffness runs, the stiffness table "
+            "(force and Eq. (30) stiffness per pre-charge and frequency at the static position and the ends of the "
+            "stroke) with the identified spring's parameters and the law m(f)."
         ),
     )
     p.add_argument("fit", type=Path, metavar="FIT", help="fit.json from `isu identify fit`")

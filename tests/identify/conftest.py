@@ -1,5 +1,6 @@
 """Twin campaigns simulated once per session, and their fits."""
 
+import numpy as np
 import pandas as pd
 import pytest
 
@@ -68,13 +69,23 @@ def bench_tables(bench_fit):
     return build_tables(bench_fit)
 
 
-def simulated_records(unit, plan, *, seed, noise=1.0, thermal="ideal"):
+def simulated_records(unit, plan, *, seed, noise=1.0, thermal="ideal", rate_hz=1000.0):
     """Runs simulated in memory and read through the same checks as files (no CSV round trip)."""
     isu = Isu(unit)
     records = []
     for spec in plan:
-        run = simulate(isu, spec, noise=noise, seed=seed, thermal_model=thermal)
+        run = simulate(isu, spec, noise=noise, seed=seed, thermal_model=thermal, rate_hz=rate_hz)
         meta = {"program": spec.program, **spec.conditions()}
         records.append(record_from_frame(pd.DataFrame(run.columns), path=f"{spec.stem}.csv", sha256="", meta=meta,
                                          program=spec.program, unit=unit))
     return records
+
+
+def assert_coverage(inside: dict, errors: list, *, intervals: int, per_interval: int, seeds: int = 20):
+    """Every estimate within 2 % of the truth; the truth inside 90 % of the 95 % intervals pooled, and per interval."""
+    assert len(inside) == intervals
+    assert max(errors) < 0.02
+    pooled = np.mean([hit for hits in inside.values() for hit in hits])
+    assert pooled >= 0.90, f"truth inside the 95 % interval in {100 * pooled:.1f} % of the intervals"
+    for name, hits in inside.items():
+        assert sum(hits) >= per_interval, f"{name}: truth inside the 95 % interval for {sum(hits)} of {seeds} seeds"

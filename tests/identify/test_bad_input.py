@@ -21,15 +21,19 @@ def small_runs(tmp_path_factory, cli):
     return out
 
 
-@pytest.fixture
-def runs(small_runs, tmp_path):
-    """A fresh copy of the small campaign to spoil, and a fit.json already there that must survive."""
-    folder = tmp_path / "runs"
-    shutil.copytree(small_runs, folder)
+def spoilable(campaign, tmp_path, name="runs"):
+    """A fresh copy of a campaign to spoil, and a fit.json already there that must survive."""
+    folder = tmp_path / name
+    shutil.copytree(campaign, folder)
     out = tmp_path / "out" / "fit.json"
     out.parent.mkdir()
     out.write_text("previous fit\n")
     return folder, out
+
+
+@pytest.fixture
+def runs(small_runs, tmp_path):
+    return spoilable(small_runs, tmp_path)
 
 
 def refused(cli, capsys, out, *argv):
@@ -143,16 +147,6 @@ def test_a_temperature_with_one_current_is_refused(cli, capsys, runs):
     folder, out = runs
     err = refused(cli, capsys, out, "identify", "fit", folder / f"{RUN}.csv", "--out", out)
     assert "temperature 80 C: runs at 1 control current(s) only" in err and "at least two currents" in err
-
-
-def test_stiffness_runs_alone_are_nothing_to_fit(cli, capsys, runs, tmp_path):
-    _, out = runs
-    stiffness = tmp_path / "stiffness"
-    assert cli("rig", "simulate", "--program", "stiffness", "--out", stiffness, "--precharges", "7.1",
-               "--frequencies", "0.955", "--cycles", "2") == 0
-    capsys.readouterr()
-    err = refused(cli, capsys, out, "identify", "fit", stiffness, "--out", out)
-    assert "nothing to fit: no damping or valve runs" in err and "1 stiffness run(s)" in err
 
 
 def test_nothing_pins_the_scale(cli, capsys, runs):

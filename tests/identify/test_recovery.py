@@ -9,7 +9,7 @@ from rig import paper
 from rig.programs import damping_plan, valve_plan
 from rig.unit import damper_coefficients, valve_coefficient, valve_opening
 
-from .conftest import simulated_records
+from .conftest import assert_coverage, simulated_records
 
 SYMBOLS = ("c_w", "K_w", "c_h")
 
@@ -94,9 +94,4 @@ def test_truth_inside_the_95_percent_interval_for_90_percent_of_20_seeds(unit):
             true = unit.friction.coulomb_force if e.symbol == "F_c" else truth(unit, e.symbol, labels["temperature_C"])
             inside.setdefault(e.name, []).append(e.ci95[0] <= true <= e.ci95[1])
             errors.append(abs(e.value / true - 1))
-    assert len(inside) == 13
-    assert max(errors) < 0.02
-    pooled = np.mean([hit for hits in inside.values() for hit in hits])
-    assert pooled >= 0.90, f"truth inside the 95 % interval in {100 * pooled:.1f} % of the intervals"
-    for name, hits in inside.items():
-        assert sum(hits) >= 16, f"{name}: truth inside the 95 % interval for {sum(hits)} of 20 seeds"
+    assert_coverage(inside, errors, intervals=13, per_interval=16)

@@ -1,0 +1,171 @@
+"""The gas spring from stiffness runs on the twin: noise-free recovery, the bench's noise and interval coverage.
+
+The truth comes from the unit: the gas volumes (Isu.gas_volumes), m at each frequency
+(Isu.polytropic_index), the transition and Eq. (11)'s reference state
+(Isu.reference_state), the seal friction (unit.friction), Eq. (30) (Isu.spring_stiffness).
+"""
+
+import numpy as np
+import pytest
+from scipy.optimize import brentq
+
+from identify.fitfile import read_fit
+from identify.spring import SpringEstimator
+from identify.spring_summary import SpringSummary, polytropic_law
+from rig.model import Isu
+from rig.physics import gas_spring
+from rig.programs import stiffness_plan
+
+from .conftest import assert_coverage, simulated_records
+from .test_recovery import damper_parameters, truth
+
+REL = 1e-6
+
+
+@pytest.fixture(scope="session")
+def stiffness_ideal_runs(tmp_path_factory, cli):
+    """The paper's stiffness test (4 pre-charges x 4 frequencies) on ideal sensors, the fade-in and one cycle."""
+    out = tmp_path_factory.mktemp("stiffness_ideal") / "stiffness"
+    assert cli("rig", "simulate", "--program", "stiffness", "--out", out, "--noise", "0", "--cycles", "2") == 0
+    return out
+
+
+@pytest.fixture(scope="session")
+def stiffness_ideal_fit(stiffness_ideal_runs, tmp_path_factory, cli):
+    out = tmp_path_factory.mktemp("stiffness_ideal_fit") / "fit.json"
+    assert cli("identify", "fit", stiffness_ideal_runs, "--out", out, "--quiet") == 0
+    return read_fit(out)
+
+
+def true_reference(isu, condition):
+    m = isu.polytropic_index(condition["frequency_Hz"])
+    return isu.reference_state(precharge_main=condition["precharge_main_MPa"] * 1e6,
+                               precharge_sub=condition["precharge_sub_MPa"] * 1e6, m=m)
+
+
+def wheel_travel_at(isu, piston_travel):
+    lo, hi = isu.unit.travel_range
+    return brentq(lambda f: float(isu.piston_travel(f)) - piston_travel, lo, hi, xtol=1e-13)
+
+
+def test_noise_free_runs_give_the_units_spring_back(stiffness_ideal_fit, unit):
+    isu = Isu(unit)
+    fit, params = stiffness_ideal_fit, stiffness_ideal_fit["parameters"]
+    v_main, v_sub = isu.gas_volumes()
+    assert params["V_gas_main"]["value"] == pytest.approx(v_main, rel=REL)
+    assert params["V_gas_sub"]["value"] == pytest.approx(v_sub, rel=REL)
+    heights = fit["spring"]["unit"]
+    assert heights["h_main_mm"]["value"] == pytest.approx(unit.gas_spring.h_main * 1e3, rel=REL)
+    assert heights["h_f0_mm"]["value"] == pytest.approx(unit.gas_spring.h_f0 * 1e3, rel=REL)
+    conditions = fit["spring"]["conditions"]
+    assert len(conditions) == 16
+    for c in conditions:
+        assert params[c["parameters"]["m"]]["value"] == pytest.approx(isu.polytropic_index(c["frequency_Hz"]), rel=REL)
+        assert params[c["parameters"]["F_c"]]["value"] == pytest.approx(unit.friction.coulomb_force, rel=REL)
+    assert params["gamma"]["value"] == pytest.approx(unit.gas_spring.gamma, rel=REL)
+    assert params["tau"]["value"] == pytest.approx(unit.gas_spring.thermal_time_constant, rel=REL)
+
+
+def test_noise_free_transitions_are_the_twins_and_beyond_the_stroke_none_is_given(stiffness_ideal_fit, unit):
+    isu = Isu(unit)
+    g = unit.gas_spring
+    area_main = np.pi * g.d_qz**2 / 4
+    identifiable = set()
+    for c in stiffness_ideal_fit["spring"]["conditions"]:
+        ref = true_reference(isu, c)
+        t = c["transition"]
+        amplitude = c["amplitude_mm"] * 1e-3
+        inside = float(isu.piston_travel(-amplitude)) < ref.transition_travel < float(isu.piston_travel(amplitude))
+        assert t["identifiable"] == inside, c["label"]
+        if not inside:
+            assert ref.transition_travel > float(isu.piston_travel(amplitude)) and t["beyond"] == "bump"
+            assert "wheel_travel_mm" not in t and "p_f0_MPa" not in t and "not identifiable" in t["reason"]
+            continue
+        identifiable.add(c["precharge_main_MPa"])
+        assert t["piston_travel_mm"] == pytest.approx(ref.transition_travel * 1e3, rel=REL)
+        assert t["wheel_travel_mm"] == pytest.approx(wheel_travel_at(isu, ref.transition_travel) * 1e3, rel=REL)
+        assert t["p_f0_MPa"] == pytest.approx(ref.p_f0 / 1e6, rel=REL)
+        h_zf0 = ref.v_zf0 / area_main
+        assert t["h_zf0_mm"] == pytest.approx(h_zf0 * 1e3, rel=REL)
+        h_zf = gas_spring.combined_height(h_zf0, h_f0=g.h_f0, d_qf=g.d_qf, d_qz=g.d_qz)
+        assert t["h_zf_mm"] == pytest.approx(h_zf * 1e3, rel=REL)
+    assert identifiable == {8.8, 9.5}  # the unit's stated design: the sub chamber joins inside +-90 mm only there
+
+
+def test_noise_free_stiffness_table_is_eq30_of_the_unit(stiffness_ideal_fit, unit):
+    isu = Isu(unit)
+    rows = stiffness_ideal_fit["spring"]["table"]
+    assert len(rows) == 16
+    for row in rows:
+        kw = dict(precharge_main=row["precharge_main_MPa"] * 1e6, precharge_sub=11e6,
+                  m=isu.polytropic_index(row["frequency_Hz"]))
+        f = np.array([row["stroke_rebound_mm"], 0.0, row["stroke_bump_mm"]]) * 1e-3
+        force = isu.spring(f, **kw).wheel_force / 1e3
+        stiffness = isu.spring_stiffness(f, **kw) / 1e3
+        for k, where in enumerate(("rebound", "static", "bump")):
+            assert row[f"force_{where}_kN"] == pytest.approx(force[k], rel=REL)
+            assert row[f"stiffness_{where}_N_mm"] == pytest.approx(stiffness[k], rel=REL)
+        speed = 2 * np.pi * row["frequency_Hz"] * row["stroke_bump_mm"] * 1e-3
+        assert row["friction_static_kN"] == pytest.approx(float(isu.friction(speed)) / 1e3, rel=REL)
+        assert row["force_static_kN_measured"] == pytest.approx(force[1], rel=1e-4)  # read off the loop
+
+
+def test_every_run_has_its_model_loop(stiffness_ideal_fit, stiffness_ideal_runs):
+    loops = stiffness_ideal_fit["spring"]["loops"]
+    assert sorted(loop["stem"] for loop in loops) == sorted(p.stem for p in stiffness_ideal_runs.glob("*.csv"))
+    for loop in loops:
+        model, measured = np.asarray(loop["force_kN"]), np.asarray(loop["force_kN_measured"])
+        assert len(model) == len(loop["stroke_mm"]) > 100
+        assert np.max(np.abs(model - measured)) < 1e-5
+
+
+def test_the_damper_fit_takes_the_identified_spring_out(ideal_runs, stiffness_ideal_runs, tmp_path, cli, unit):
+    out = tmp_path / "fit.json"
+    assert cli("identify", "fit", *ideal_runs, stiffness_ideal_runs, "--out", out, "--quiet") == 0
+    fit = read_fit(out)
+    assert fit["method"]["damper"]["separation"]["spring"]["spring"] == "stiffness runs"
+    count = 0
+    for name, p, T in damper_parameters(fit):
+        assert p["value"] == pytest.approx(truth(unit, p["symbol"], T), rel=REL), name
+        count += 1
+    assert count == 12 and fit["spring"]["law"]["parameters"] == ["gamma", "tau"]
+    # the unit's spring on request
+    assert cli("identify", "fit", *ideal_runs, stiffness_ideal_runs, "--out", out, "--quiet", "--spring", "unit") == 0
+    assert read_fit(out)["method"]["damper"]["separation"]["spring"]["spring"] == "unit"
+
+
+def test_truth_inside_the_95_percent_interval_for_90_percent_of_20_seeds(unit):
+    """20 noisy stiffness campaigns (the bench's sensors; 7.1 and 9.5 MPa x the four frequencies, 3 cycles at 200 Hz).
+
+    Intervals checked: the gas volumes, m and F_c per condition, the transition's wheel travel
+    where it lies inside the stroke (9.5 MPa) and the law's gamma and tau: 24 per seed. Pooled,
+    the truth must lie inside at least 90 % of them, and every estimate within 2 % of it; per
+    interval 15 of 20 (with 24 intervals at once, 16 of 20 each would often fail by chance).
+    """
+    isu = Isu(unit)
+    v_main, v_sub = isu.gas_volumes()
+    plan = stiffness_plan(precharges=[7.1, 9.5], cycles=3)
+    inside, errors = {}, []
+
+    def check(name, value, ci, true):
+        inside.setdefault(name, []).append(ci[0] <= true <= ci[1])
+        errors.append(abs(value / true - 1))
+
+    for seed in range(20):
+        fit = SpringEstimator(unit).fit(simulated_records(unit, plan, seed=seed, rate_hz=200.0))
+        for e in fit.solution.estimates:
+            labels = dict(e.labels)
+            true = {"V_main": v_main, "V_sub": v_sub, "F_c": unit.friction.coulomb_force}.get(e.symbol)
+            check(e.name, e.value, e.ci95, isu.polytropic_index(labels["frequency_Hz"]) if true is None else true)
+        for e in polytropic_law(fit)["estimates"]:
+            check(e.name, e.value, e.ci95, {"gamma": unit.gas_spring.gamma, "tau": unit.gas_spring.thermal_time_constant}[e.name])
+        summary = SpringSummary(fit)
+        for g, cond in enumerate(fit.setup.conditions):
+            t = summary.transition(g)
+            if not t["identifiable"]:
+                continue
+            ref = true_reference(isu, dict(cond.labels()))
+            true = wheel_travel_at(isu, ref.transition_travel) * 1e3
+            half = 1.96 * t["wheel_travel_stderr_mm"]
+            check(f"transition[{cond.label}]", t["wheel_travel_mm"], (t["wheel_travel_mm"] - half, t["wheel_travel_mm"] + half), true)
+    assert_coverage(inside, errors, intervals=24, per_interval=15)
