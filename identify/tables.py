@@ -1,5 +1,7 @@
 """Tables 3, 4 and 9 of the paper from a fit.json, with the printed values beside ours.
 
+The stiffness table of the spring fit is in :mod:`identify.spring_tables`.
+
 Everything is computed from fit.json and the paper's printed tables (:mod:`rig.paper`);
 nothing is refitted and nothing typed in.
 
@@ -50,8 +52,17 @@ class Tables:
 
 
 def build_tables(fit: dict) -> Tables:
+    from identify.spring_tables import stiffness_tables  # it formats with this module's helpers
+
     tables = Tables()
-    _table3(fit, tables)
+    if fit["valve"]["source"] == "valve runs" or fit.get("damper"):
+        _table3(fit, tables)
+    else:
+        tables.skipped["table3"] = "fit.json holds no valve or damper fit (only stiffness runs were fitted)"
+    if fit.get("spring"):
+        stiffness_tables(fit, tables)
+    else:
+        tables.skipped["stiffness"] = "fit.json holds no spring fit (no stiffness runs were fitted)"
     if fit.get("damper"):
         _table9(fit, tables)
         _table4(fit, tables)
