@@ -112,10 +112,19 @@ def data_quality(runs) -> dict:
     }
 
 
-def _parameters(fit: dict, symbols) -> list[dict]:
+def _spring_names(fit: dict, *, per_condition: bool = True) -> set:
+    """The parameters of the spring fit (its F_c per condition shares the damper's symbol)."""
+    spring = fit.get("spring") or {}
+    names = set((spring.get("unit") or {}).get("parameters", [])) | set((spring.get("law") or {}).get("parameters", []))
+    for c in spring.get("conditions", []) if per_condition else ():
+        names |= set(c["parameters"].values())
+    return names
+
+
+def _parameters(fit: dict, symbols, *, names=None, exclude=()) -> list[dict]:
     out = []
     for name, p in fit["parameters"].items():
-        if p["symbol"] not in symbols:
+        if (names is None and p["symbol"] not in symbols) or (names is not None and name not in names) or name in exclude:
             continue
         rel = abs(p["stderr"] / p["value"]) * 100 if p.get("stderr") and p["value"] else None
         out.append({"name": name, **p, "rel_pct": rel})
@@ -146,6 +155,16 @@ def _summary(fit: dict, tables, runs, quality) -> dict:
                 "detail": f"largest for openings 1-4 mm ({worst.opening_mm:g} mm)",
                 "class": "ok" if abs(worst.deviation_pct) <= 1.0 else "bad",
             })
+    spring = fit.get("spring")
+    if spring:
+        s = spring["statistics"]
+        law = spring["law"]
+        detail = f"R^2 {s['r2']:.6f}, RMSE {s['rmse'] * 1e3:.1f} N over {s['observations']:,} samples"
+        if law.get("parameters"):
+            gamma, tau = (fit["parameters"][n] for n in law["parameters"])
+            detail += f"; law m(f): gamma {gamma['value']:.4g}, tau {tau['value']:.4g} s"
+        out["tiles"].append({"label": "Spring fit", "value": f"NRMSE {s['nrmse_pct']:.2f} %", "detail": detail,
+                             "class": "ok" if s["nrmse_pct"] < 1.0 else "warn"})
     damper = fit.get("damper")
     if damper:
         s = damper["statistics"]
@@ -179,7 +198,7 @@ def _warnings(fit: dict, quality: dict) -> list[str]:
     for name, p in fit["parameters"].items():
         if p.get("at_bound"):
             out.append(f"{name} sits at a bound of its range ({p.get('note') or 'no standard error'})")
-    for section in ("damper", "valve"):
+    for section in ("damper", "valve", "spring"):
         ident = (fit.get(section) or {}).get("identifiability") or {}
         if ident.get("rank_deficient"):
             out.append(f"{section} fit: the Jacobian is rank deficient; not identifiable: {', '.join(ident.get('unidentifiable', []))}")
@@ -244,8 +263,14 @@ def build_report(fit_path: Path, out_dir: Path, *, runs=None, progress=None) -> 
     if fit.get("damper"):
         add("force_velocity", "Half the compression-rebound difference against stroke velocity: measured and model.",
             lambda: figures.force_velocity(fit))
-    add("valve", "c_v of Eq. (38) against valve opening, and Table 3's flows under Eq. (38).",
-        lambda: figures.valve_characteristic(fit, paper.table3()))
+    if fit.get("spring"):
+        add("polytropic", "Polytropic index m per main pre-charge and frequency (95 % intervals) and the law m(f) of "
+            "rig/physics/gas_spring.py fitted to them, with its 95 % band.", lambda: figures.polytropic_index(fit))
+        add("spring_stiffness", "Wheel stiffness of Eq. (30) of the identified gas spring against stroke, per main "
+            "pre-charge and frequency; it drops where the sub chamber joins.", lambda: figures.spring_stiffness(fit))
+    if fit["valve"].get("source") == "valve runs" or fit.get("damper"):
+        add("valve", "c_v of Eq. (38) against valve opening, and Table 3's flows under Eq. (38).",
+            lambda: figures.valve_characteristic(fit, paper.table3()))
     if fit.get("damper"):
         add("parameters", "c_w, K_w and c_h against the measured oil temperature with 95 % intervals, and the viscosity law.",
             lambda: figures.parameter_trends(fit))
@@ -269,7 +294,8 @@ def build_report(fit_path: Path, out_dir: Path, *, runs=None, progress=None) -> 
                     for name, (c, f, png) in figs.items()},
         "consistency": [f.to_dict() for f in consistency.findings()],
         "quality": quality,
-        "damper_parameters": _parameters(fit, {"c_w", "K_w", "c_h", "F_c"}),
+        "damper_parameters": _parameters(fit, {"c_w", "K_w", "c_h", "F_c"}, exclude=_spring_names(fit)),
+        "spring_parameters": _parameters(fit, (), names=_spring_names(fit, per_condition=False)),
         "valve_parameters": _parameters(fit, {"c_v"}),
         "table9_has_rows": t9 is not None and len(t9) > 0,
         "runs": run_list,

@@ -260,3 +260,56 @@ def correlation_matrix(fit: dict, *, title="Correlation of the estimated paramet
     ax.set_title(title)
     fig.tight_layout()
     return fig
+
+
+# --- the gas spring (stiffness runs) -------------------------------------------------------------
+def polytropic_index(fit: dict, *, title="Polytropic index against excitation frequency (95 % CI) and the fitted law"):
+    """m per pre-charge and frequency with 1.96 stderr bars, and the law m(f) with its 95 % band."""
+    law = fit["spring"]["law"]
+    points = law["points"]
+    if not points:
+        raise ValueError("no m with a standard error to draw")
+    fig, ax = plt.subplots(figsize=(7.5, 4.5))
+    pres = sorted({p["precharge_main_MPa"] for p in points})
+    for colour, pm in zip(_colours(len(pres)), pres):
+        mine = [p for p in points if p["precharge_main_MPa"] == pm]
+        ax.errorbar([p["frequency_Hz"] for p in mine], [p["m"] for p in mine], yerr=[1.96 * p["stderr"] for p in mine],
+                    fmt="o", ms=4, capsize=3, color=colour, label=f"{pm:g} MPa")
+    curve = law.get("curve")
+    if curve:
+        f, m = np.asarray(curve["frequency_Hz"], float), np.asarray(curve["m"], float)
+        gamma, tau = (fit["parameters"][n]["value"] for n in law["parameters"])
+        ax.plot(f, m, "-", color="black", lw=1.2, label=f"law: gamma {gamma:.4g}, tau {tau:.4g} s")
+        if curve.get("stderr"):
+            se = np.asarray(curve["stderr"], float)
+            ax.fill_between(f, m - 1.96 * se, m + 1.96 * se, color="black", alpha=0.15, lw=0)
+    ax.set_xscale("log")
+    ax.set_xlabel("excitation frequency [Hz]")
+    ax.set_ylabel("polytropic index m [-]")
+    ax.grid(alpha=0.3, which="both")
+    ax.legend(fontsize=8, title="main pre-charge", title_fontsize=8, loc="upper left")
+    ax.set_title(title)
+    fig.tight_layout()
+    return fig
+
+
+def spring_stiffness(fit: dict, *, title="Wheel stiffness of the identified gas spring, Eq. (30)"):
+    """Eq. (30)'s wheel stiffness against stroke: one panel per main pre-charge, one line per frequency."""
+    curves = fit["spring"]["curves"]
+    by_precharge: dict[float, list] = {}
+    for c in curves:
+        by_precharge.setdefault(float(c["precharge_main_MPa"]), []).append(c)
+    pres = sorted(by_precharge)
+    fig, axes = _panels(len(pres))
+    for ax, p in zip(axes, pres):
+        group = sorted(by_precharge[p], key=lambda c: c["frequency_Hz"])
+        for colour, c in zip(_colours(len(group)), group):
+            ax.plot(c["stroke_mm"], c["stiffness_N_mm"], lw=1.0, color=colour, label=f"{c['frequency_Hz']:g} Hz")
+        ax.set_title(f"main pre-charge {p:g} MPa")
+        ax.grid(alpha=0.3)
+        ax.set_xlabel("stroke [mm] (compression +)")
+        ax.set_ylabel("wheel stiffness [N/mm]")
+        ax.legend(fontsize=8, title="frequency", title_fontsize=8, loc="best")
+    fig.suptitle(title)
+    fig.tight_layout()
+    return fig
