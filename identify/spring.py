@@ -68,23 +68,12 @@ M_BOUNDS = (0.5, 2.5)  # wide around the physical 1..gamma, so that noise is nev
 START_DEGREE = 8  # Chebyshev degree of the spring force in the start values' linear fit
 
 
-def gas_pressure(s, *, p_f0, h_zf0, h_zf, m):
-    """Eq. (12) for s < 0 and Eq. (17) for s >= 0 on numpy arrays or casadi symbols [Pa].
-
-    The formula of :func:`rig.physics.gas_spring.gas_pressure`, which first converts ``s``
-    to a float array and so cannot take a casadi symbol; tests/identify/test_spring_model.py
-    checks the two agree. (To go when the twin's function accepts symbols.)
-    """
-    h = np.where(s < 0.0, h_zf0, h_zf)
-    return p_f0 * (1.0 - s / h) ** (-m)
-
-
 def spring_residual(p, d, c):
     """Measured force minus stops, minus the gas spring's and the friction's wheel force [N]."""
     h_zf0 = p["v_zf0"] / c["area_main"]
     h_zf = gas_spring.combined_height(h_zf0, h_f0=p["v_f0"] / c["area_sub"], d_qf=c["d_qf"], d_qz=c["d_qz"])
     s = (d["travel"] - p["l_t"]) * c["piston_area"] / c["area_main"]
-    pressure = gas_pressure(s, p_f0=p["p_f0"], h_zf0=h_zf0, h_zf=h_zf, m=p["m"])
+    pressure = gas_spring.gas_pressure(s, p_f0=p["p_f0"], h_zf0=h_zf0, h_zf=h_zf, m=p["m"])
     return d["target"] - (pressure * c["piston_area"] * d["ratio"] + p["F_c"] * d["friction"])
 
 

@@ -61,6 +61,11 @@ def polytropic_index(frequency, *, gamma, thermal_time_constant):
     return np.sqrt((1.0 + (gamma * x) ** 2) / (1.0 + x**2))
 
 
+def _as_array(s):
+    """Lists and numbers as float arrays; arrays and casadi symbols as they are."""
+    return np.asarray(s, dtype=float) if isinstance(s, (list, tuple, int, float)) else s
+
+
 def gas_pressure(s, *, p_f0, h_zf0, h_zf, m):
     """Gas pressure of the two-chamber spring, Eq. (12) for s < 0 and Eq. (17) for s >= 0.
 
@@ -81,8 +86,13 @@ def gas_pressure(s, *, p_f0, h_zf0, h_zf, m):
     -------
     numpy.ndarray
         Pressure p [Pa]; continuous at s = 0, where it is p_f0.
+
+    Notes
+    -----
+    Written with arithmetic and ``numpy.where`` only, so ``s`` may be a casadi symbol (the
+    spring's identification calls this very function).
     """
-    s = np.asarray(s, dtype=float)
+    s = _as_array(s)
     h = np.where(s < 0.0, h_zf0, h_zf)
     return p_f0 * (1.0 - s / h) ** (-m)
 
@@ -93,7 +103,7 @@ def gas_stiffness(s, *, p_f0, h_zf0, h_zf, m):
     ``m p / h (1 - s/h)^-1`` with h = h_zf0 for s < 0 and h_zf for s >= 0; it drops where
     the sub chamber takes part.
     """
-    s = np.asarray(s, dtype=float)
+    s = _as_array(s)
     h = np.where(s < 0.0, h_zf0, h_zf)
     p = p_f0 * (1.0 - s / h) ** (-m)
     return m * p / h / (1.0 - s / h)

@@ -5,21 +5,23 @@ import numpy as np
 import pytest
 
 from identify.problem import MappedProblem, Problem, Segment, Structure, point_function
-from identify.spring import LOCAL, gas_pressure, reference_locals, spring_structure, spring_unit
+from identify.spring import LOCAL, reference_locals, spring_structure, spring_unit
 from identify.stats import long_run_scores
 from rig.model import Isu
 from rig.physics import gas_spring
 
 
-def test_eq12_and_17_are_the_twins_on_arrays_and_on_casadi_symbols():
+def test_eq12_and_17_take_casadi_symbols_and_give_the_arrays_values():
+    # the spring fit builds its casadi residual from the twin's gas_pressure itself
     rng = np.random.default_rng(1)
     s = rng.uniform(-0.08, 0.05, 200)
     kw = dict(p_f0=11e6, h_zf0=0.12, h_zf=0.17, m=1.31)
     twin = gas_spring.gas_pressure(s, **kw)
-    assert np.allclose(gas_pressure(s, **kw), twin, rtol=1e-14, atol=0)
     sym = ca.SX.sym("s")
-    f = ca.Function("p", [sym], [gas_pressure(sym, **kw)])
+    f = ca.Function("p", [sym], [gas_spring.gas_pressure(sym, **kw)])
     assert np.allclose([float(f(x)) for x in s], twin, rtol=1e-14, atol=0)
+    by_hand = 11e6 * (1 - s / np.where(s < 0, 0.12, 0.17)) ** -1.31
+    assert np.allclose(twin, by_hand, rtol=1e-14, atol=0)
 
 
 @pytest.mark.parametrize("precharge, frequency", [(7.1, 0.1), (9.5, 1.952)])
