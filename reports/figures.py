@@ -60,6 +60,26 @@ def _after_first_cycle(run):
     return d[d.time_s >= 1.0 / f] if f and "time_s" in d else d
 
 
+def _loop_panels(runs, *, panel_key, series_key, panel_title, series_label, legend_title, title, models=None):
+    """Force against stroke of runs: one panel per value of ``panel_key``, one loop per ``series_key``."""
+    groups: dict[float, list] = {}
+    for run in runs:
+        groups.setdefault(float(run.meta[panel_key]), []).append(run)
+    fig, axes = _panels(len(groups))
+    for ax, key in zip(axes, sorted(groups)):
+        group = sorted(groups[key], key=lambda r: r.meta[series_key])
+        for colour, run in zip(_colours(len(group)), group):
+            d = _after_first_cycle(run)
+            ax.plot(d.stroke_mm, d.force_kN, lw=0.8, color=colour, label=series_label(run.meta[series_key]))
+            if models and run.path.stem in models:
+                x, F = models[run.path.stem]
+                ax.plot(x, F, lw=1.0, ls="--", color="black", alpha=0.7)
+        _loop_axes(ax, panel_title(key), legend_title + (" (-- model)" if models else ""))
+    fig.suptitle(title)
+    fig.tight_layout()
+    return fig
+
+
 def dynamometer_cards(runs, *, title="Dynamometer cards (cf. Fig. 21 of the paper)"):
     """Force against stroke, one panel per oil temperature and one loop per current.
 
@@ -68,20 +88,8 @@ def dynamometer_cards(runs, *, title="Dynamometer cards (cf. Fig. 21 of the pape
     runs : list of rig.runfiles.Run
         Damping runs.
     """
-    by_temperature: dict[float, list] = {}
-    for run in runs:
-        by_temperature.setdefault(float(run.meta["temperature_C"]), []).append(run)
-    temps = sorted(by_temperature)
-    fig, axes = _panels(len(temps))
-    for ax, T in zip(axes, temps):
-        group = sorted(by_temperature[T], key=lambda r: r.meta["current_A"])
-        for colour, run in zip(_colours(len(group)), group):
-            d = _after_first_cycle(run)
-            ax.plot(d.stroke_mm, d.force_kN, lw=0.8, color=colour, label=f"{run.meta['current_A']:g} A")
-        _loop_axes(ax, f"{T:g} C", "current")
-    fig.suptitle(title)
-    fig.tight_layout()
-    return fig
+    return _loop_panels(runs, panel_key="temperature_C", series_key="current_A", panel_title=lambda T: f"{T:g} C",
+                        series_label=lambda i: f"{i:g} A", legend_title="current", title=title)
 
 
 def stiffness_loops(runs, *, models=None, title="Stiffness loops (cf. Fig. 22 of the paper)"):
@@ -94,23 +102,9 @@ def stiffness_loops(runs, *, models=None, title="Stiffness loops (cf. Fig. 22 of
     models : dict, optional
         stem -> (stroke_mm, force_kN) of the identified model, drawn dashed over the run.
     """
-    by_precharge: dict[float, list] = {}
-    for run in runs:
-        by_precharge.setdefault(float(run.meta["precharge_main_MPa"]), []).append(run)
-    pres = sorted(by_precharge)
-    fig, axes = _panels(len(pres))
-    for ax, p in zip(axes, pres):
-        group = sorted(by_precharge[p], key=lambda r: r.meta["frequency_Hz"])
-        for colour, run in zip(_colours(len(group)), group):
-            d = _after_first_cycle(run)
-            ax.plot(d.stroke_mm, d.force_kN, lw=0.8, color=colour, label=f"{run.meta['frequency_Hz']:g} Hz")
-            if models and run.path.stem in models:
-                x, F = models[run.path.stem]
-                ax.plot(x, F, lw=1.0, ls="--", color="black", alpha=0.7)
-        _loop_axes(ax, f"main pre-charge {p:g} MPa", "frequency" + (" (-- model)" if models else ""))
-    fig.suptitle(title)
-    fig.tight_layout()
-    return fig
+    return _loop_panels(runs, panel_key="precharge_main_MPa", series_key="frequency_Hz",
+                        panel_title=lambda p: f"main pre-charge {p:g} MPa", series_label=lambda f: f"{f:g} Hz",
+                        legend_title="frequency", title=title, models=models)
 
 
 # --- figures from fit.json ------------------------------------------------------------------------

@@ -8,6 +8,17 @@ import shlex
 import sys
 
 
+def finite_float(text: str) -> float:
+    """A finite number (negative allowed: a temperature may be)."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
+    if not math.isfinite(value):
+        raise argparse.ArgumentTypeError(f"{text!r} must be a finite number")
+    return value
+
+
 def float_list(text: str) -> list[float]:
     """A comma-separated list of finite numbers, e.g. ``30,50,80``."""
     items = [t.strip() for t in text.split(",") if t.strip()]
@@ -16,12 +27,9 @@ def float_list(text: str) -> list[float]:
     out = []
     for item in items:
         try:
-            value = float(item)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"{item!r} is not a number (expected e.g. 30,50,80)") from None
-        if not math.isfinite(value):
-            raise argparse.ArgumentTypeError(f"{item!r} is not a finite number")
-        out.append(value)
+            out.append(finite_float(item))
+        except argparse.ArgumentTypeError as exc:
+            raise argparse.ArgumentTypeError(f"{exc} (expected a list such as 30,50,80)") from None
     return out
 
 

@@ -3,26 +3,14 @@
 from __future__ import annotations
 
 import argparse
-import math
 import time
 from pathlib import Path
 
-from isu.commands.common import command_line, nonnegative_float, positive_float, positive_int
+from isu.commands.common import command_line, finite_float, nonnegative_float, positive_float, positive_int
 from isu.commands.rig import add_unit_argument
 
 CV_SOURCES = ("auto", "valve-runs", "unit", "none")
 SPRING_SOURCES = ("auto", "stiffness-runs", "unit")
-
-
-def finite_float(text: str) -> float:
-    """A finite number (a temperature may be negative)."""
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
-    if not math.isfinite(value):
-        raise argparse.ArgumentTypeError(f"{text!r} must be a finite number")
-    return value
 FRICTION = ("fit", "unit", "none")
 
 
