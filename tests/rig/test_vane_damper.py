@@ -41,7 +41,7 @@ def test_pressure_drop_solves_the_flow_balance_like_a_root_finder(v, c):
     dp = V.pressure_drop(v, area=AREA, **c)
     assert abs(V.flow_balance_residual(dp, v, area=AREA, **c)) <= 1e-9 * max(abs(AREA * v), 1e-12)
     if abs(v) > 1e-6:
-        root = brentq(lambda p: float(V.flow_balance_residual(p, v, area=AREA, **c)), -1e15, 1e15, xtol=1e-9, rtol=1e-13)
+        root = brentq(lambda p: float(V.flow_balance_residual(p, v, area=AREA, **c)), -1e15, 1e15, xtol=1e-300, rtol=1e-14)
         assert dp == pytest.approx(root, rel=1e-8)
 
 
