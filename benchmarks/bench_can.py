@@ -34,7 +34,7 @@ from rig.can.node import RigNode
 from rig.can.session import run_session
 from rig.can.transport import in_process_rig, open_bus
 from rig.model import Isu
-from rig.programs import damping_plan
+from rig.runspec import damping_plan
 from rig.unit import load_unit
 
 BUS_CAPACITY = 3703  # frames/s, 500 kbit/s, 8 data bytes, worst-case stuffing

@@ -37,7 +37,7 @@ from identify.solver import levenberg_marquardt
 from identify.valve import ValveCharacteristic
 from rig.campaign import run_campaign
 from rig.model import Isu
-from rig.programs import damping_plan
+from rig.runspec import damping_plan
 from rig.unit import load_unit
 
 ISU = [sys.executable, "-m", "isu"]

@@ -26,7 +26,8 @@ import pandas as pd
 
 from rig.campaign import run_campaign
 from rig.model import Isu
-from rig.programs import _motion, damping_plan, sample_times, simulate, wheel_motion
+from rig.runspec import damping_plan, sample_times, wheel_motion
+from rig.programs import _motion, simulate
 from rig.physics import thermal
 from rig.unit import load_unit
 

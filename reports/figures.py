@@ -22,13 +22,13 @@ PALETTE = plt.get_cmap("viridis")
 
 def save(fig, path: Path) -> bytes:
     """Write a figure as PNG (atomically) and return the bytes."""
-    from rig.runfiles import _atomic_write
+    from rig.runfiles import write_bytes
 
     buf = io.BytesIO()
     fig.savefig(buf, format="png", dpi=DPI, bbox_inches="tight")
     plt.close(fig)
     data = buf.getvalue()
-    _atomic_write(Path(path), data)
+    write_bytes(Path(path), data)
     return data
 
 

@@ -47,7 +47,8 @@ from rig import paper
 from rig.errors import UnitFileError
 from rig.model import Isu
 from rig.physics import oil, valve, vane_damper
-from rig.programs import damping_plan, simulate
+from rig.runspec import damping_plan
+from rig.programs import simulate
 from rig.readoff import mid_stroke_force
 from rig.unit import BASE_UNIT, DEFAULT_UNIT, unit_from_bytes
 

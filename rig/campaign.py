@@ -9,18 +9,24 @@ is done again: nothing recorded is overwritten. The CAN session resumes the same
 
 from __future__ import annotations
 
+import fcntl
 import json
+import math
 import os
 from concurrent.futures import ThreadPoolExecutor
+from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 
 from rig.model import Isu
-from rig.programs import RunSpec, check_spec, simulate
+from rig.errors import RunFileError
+from rig.runspec import RunSpec, check_plan
+from rig.programs import simulate
 from rig.runfiles import (campaign_path, new_campaign, now_iso, read_campaign, read_sidecar, record_run, sha256_of,
                           sidecar_for, write_json, write_run)
 
 RUN_SUFFIXES = (".csv", ".json", ".csv.part", ".blf", ".asc")  # a run's files: data, sidecar, partial data, CAN logs
+LOCK_FILE = ".isu.lock"
 
 
 @dataclass(frozen=True)
@@ -31,10 +37,68 @@ class CampaignResult:
     simulated_seconds: float
 
 
+SETTINGS = ("seed", "noise", "rate_hz", "thermal_model", "unit_sha256")  # besides the conditions, what makes a run
+
+
 def is_complete(directory: Path, stem: str) -> bool:
     """True when the run's CSV and sidecar exist and the sidecar says complete."""
     csv = Path(directory) / f"{stem}.csv"
     return csv.exists() and bool(read_sidecar(csv).get("complete"))
+
+
+def _same(a, b) -> bool:
+    if isinstance(a, (list, tuple)) and isinstance(b, (list, tuple)):
+        return len(a) == len(b) and all(_same(x, y) for x, y in zip(a, b))
+    if isinstance(a, (int, float)) and isinstance(b, (int, float)) and not isinstance(a, bool):
+        return math.isclose(a, b, rel_tol=1e-9, abs_tol=1e-12)
+    return a == b
+
+
+def keep_complete(directory: Path, spec: RunSpec, settings: dict) -> bool:
+    """True when a complete earlier run of ``spec`` is in the folder and may be kept.
+
+    A complete run recorded with other conditions or settings (seed, noise, rate, thermal
+    model, unit file) is not what was asked for: that is refused, naming the key, rather
+    than kept silently or overwritten.
+
+    Raises
+    ------
+    RunFileError
+        When the earlier complete run differs from the request.
+    """
+    if not is_complete(directory, spec.stem):
+        return False
+    meta = read_sidecar(Path(directory) / f"{spec.stem}.csv")
+    wanted = {**spec.conditions(), **{k: settings[k] for k in SETTINGS if k in settings}}
+    for key, value in wanted.items():
+        if key not in meta or not _same(meta[key], value):
+            raise RunFileError(
+                f"{Path(directory) / spec.stem}.json: this complete run was recorded with {key} = {meta.get(key)!r}, "
+                f"the request is {value!r}; record into another --out, or give --overwrite to record it again "
+                "(the earlier run is kept aside)"
+            )
+    return True
+
+
+@contextmanager
+def campaign_lock(directory: Path):
+    """Hold the folder for one recording process at a time (two would move and cut each other's files)."""
+    directory = Path(directory)
+    directory.mkdir(parents=True, exist_ok=True)
+    try:
+        fh = open(directory / LOCK_FILE, "a+")
+    except OSError as exc:
+        raise RunFileError(f"{directory}: cannot use the folder ({exc.strerror})") from None
+    try:
+        try:
+            fcntl.flock(fh, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            raise RunFileError(
+                f"{directory}: another isu process is recording into this folder; wait for it to end or use another --out"
+            ) from None
+        yield
+    finally:
+        fh.close()  # closing releases the lock
 
 
 def run_campaign(isu: Isu, plan: list[RunSpec], directory: Path, *, rate_hz=1000.0, noise=1.0, seed=0,
@@ -49,9 +113,16 @@ def run_campaign(isu: Isu, plan: list[RunSpec], directory: Path, *, rate_hz=1000
         Threads that write CSV files while the next run is simulated (pyarrow releases the GIL).
     """
     directory = Path(directory)
-    for spec in plan:  # refuse bad conditions before anything is written
-        check_spec(isu, spec)
+    check_plan(isu.unit, plan)  # refuse bad conditions before anything is written
+    with campaign_lock(directory):
+        return _run_campaign(isu, plan, directory, rate_hz=rate_hz, noise=noise, seed=seed, thermal_model=thermal_model,
+                             overwrite=overwrite, command=command, progress=progress, workers=workers)
+
+
+def _run_campaign(isu, plan, directory, *, rate_hz, noise, seed, thermal_model, overwrite, command, progress, workers):
     campaign = read_campaign(directory) or new_campaign(unit=isu.unit, seed=seed, source="simulate", command=command)
+    settings = {"seed": int(seed), "noise": float(noise), "rate_hz": float(rate_hz), "thermal_model": thermal_model,
+                "unit_sha256": isu.unit.sha256}
     written, kept, simulated = [], [], 0.0
 
     def sidecar(spec):
@@ -66,7 +137,7 @@ def run_campaign(isu: Isu, plan: list[RunSpec], directory: Path, *, rate_hz=1000
     with ThreadPoolExecutor(max_workers=max(1, workers)) as pool:
         futures = []
         for spec in plan:
-            if not overwrite and is_complete(directory, spec.stem):
+            if not overwrite and keep_complete(directory, spec, settings):
                 kept.append(spec.stem)
                 if progress:
                     progress(spec.stem)
@@ -112,8 +183,10 @@ def set_aside(directory: Path, stem: str, campaign: dict, *, sidecar: dict) -> s
     if recovered:
         rows = _cut_to_last_line(csv_path)
         why = f"the process recording this run was killed; recovered from {stem}.csv.part by the next attempt"
-        meta = {**sidecar, "complete": False, "samples": rows, "csv": csv_path.name, "csv_sha256": sha256_of(csv_path),
+        own = json.loads(json_path.read_text(encoding="utf-8")) if json_path.exists() else sidecar  # RunWriter's own
+        meta = {**own, "complete": False, "samples": rows, "csv": csv_path.name, "csv_sha256": sha256_of(csv_path),
                 "finished": None, "interrupted": why}
+        meta.pop("recording", None)
     elif json_path.exists():
         meta = json.loads(json_path.read_text(encoding="utf-8"))
         meta["csv"] = csv_path.name

@@ -12,16 +12,17 @@ from functools import lru_cache
 from pathlib import Path
 
 import numpy as np
-import pandas as pd
 
 from rig.errors import RunFileError
-from rig.unit import DATASETS
+from rig.layout import DATASETS
 
 PAPER = DATASETS / "paper"
 TABLE3_DP = 7e6  # Pa: "when the valve pressure difference is 7 MPa" (Table 3)
 
 
-def _read(name: str) -> pd.DataFrame:
+def _read(name: str):
+    import pandas as pd  # here, so that the test conditions load without pandas (the CLI's start-up)
+
     path = PAPER / name
     try:
         return pd.read_csv(path, comment="#")
@@ -37,7 +38,7 @@ def source_line(name: str) -> str:
 
 
 @lru_cache(maxsize=None)
-def table9() -> pd.DataFrame:
+def table9() -> "pd.DataFrame":
     """Table 9: damping force [kN] against temperature [C] and control current [A], long format."""
     return _read("table9.csv")
 
@@ -50,19 +51,19 @@ def table9_grid() -> tuple[np.ndarray, np.ndarray, np.ndarray]:
 
 
 @lru_cache(maxsize=None)
-def table9_adjustment_range() -> pd.DataFrame:
+def table9_adjustment_range() -> "pd.DataFrame":
     """Table 9's printed "adjustment range" column [%] (for comparison with the re-derived one)."""
     return _read("table9_adjustment_range.csv")
 
 
 @lru_cache(maxsize=None)
-def table3() -> pd.DataFrame:
+def table3() -> "pd.DataFrame":
     """Table 3: opening [mm], printed c_v [1e-9, unit not printed], flow [l/min] at 7 MPa."""
     return _read("table3.csv")
 
 
 @lru_cache(maxsize=None)
-def table4() -> pd.DataFrame:
+def table4() -> "pd.DataFrame":
     """Table 4 as printed: mantissas and the row's printed scale."""
     return _read("table4.csv")
 

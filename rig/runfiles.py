@@ -53,10 +53,32 @@ os.umask(_UMASK)
 _FILE_MODE = 0o666 & ~_UMASK
 
 
-def _atomic_write(path: Path, data: bytes) -> None:
+def _cannot_write(path: Path, exc: OSError) -> RunFileError:
+    if isinstance(exc, (FileExistsError, NotADirectoryError)):
+        return RunFileError(f"{path}: cannot write there: a file stands where a folder is needed ({exc.strerror})")
+    if isinstance(exc, IsADirectoryError):
+        return RunFileError(f"{path}: cannot write there: it is a folder (give a file name)")
+    return RunFileError(f"{path}: cannot write ({exc.strerror or exc})")
+
+
+def make_folder(directory: Path) -> Path:
+    """Create an output folder, with a one-line error when it cannot be."""
+    directory = Path(directory)
+    try:
+        directory.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise _cannot_write(directory, exc) from None
+    return directory
+
+
+def write_bytes(path: Path, data: bytes) -> None:
+    """Write bytes atomically: a temporary file in the same folder, then a rename."""
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    make_folder(path.parent)
+    try:
+        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    except OSError as exc:
+        raise _cannot_write(path, exc) from None
     try:
         os.fchmod(fd, _FILE_MODE)  # mkstemp makes 0600; a user's files follow their umask
         with os.fdopen(fd, "wb") as fh:
@@ -64,22 +86,24 @@ def _atomic_write(path: Path, data: bytes) -> None:
             fh.flush()
             os.fsync(fh.fileno())
         os.replace(tmp, path)
-    except BaseException:
+    except BaseException as exc:
         try:
             os.unlink(tmp)
         except FileNotFoundError:
             pass
+        if isinstance(exc, OSError):
+            raise _cannot_write(path, exc) from None
         raise
 
 
 def write_json(path: Path, obj) -> None:
     """Write JSON atomically (temporary file, then rename)."""
-    _atomic_write(path, (json.dumps(obj, indent=2, sort_keys=False, allow_nan=False) + "\n").encode())
+    write_bytes(path, (json.dumps(obj, indent=2, sort_keys=False, allow_nan=False) + "\n").encode())
 
 
 def write_text(path: Path, text: str) -> None:
     """Write text atomically (temporary file, then rename)."""
-    _atomic_write(path, text.encode("utf-8"))
+    write_bytes(path, text.encode("utf-8"))
 
 
 def sha256_of(path: Path) -> str:
@@ -114,8 +138,7 @@ class RunWriter:
     """
 
     def __init__(self, directory: Path, stem: str, columns, sidecar: dict):
-        self.directory = Path(directory)
-        self.directory.mkdir(parents=True, exist_ok=True)
+        self.directory = make_folder(directory)
         self.stem = stem
         self.columns = tuple(columns)
         for name in self.columns:
@@ -125,8 +148,14 @@ class RunWriter:
         self.csv_path = self.directory / f"{stem}.csv"
         self.json_path = self.directory / f"{stem}.json"
         self._part = self.directory / f"{stem}.csv.part"
-        self._fh = open(self._part, "wb")
-        self._fh.write((",".join(self.columns) + "\n").encode())
+        # the sidecar first, marked incomplete: a run cut short by a killed process keeps its own metadata
+        write_json(self.json_path, {**self.sidecar, "complete": False, "samples": 0, "csv": self.csv_path.name,
+                                    "recording": True})
+        try:
+            self._fh = open(self._part, "wb")
+            self._fh.write((",".join(self.columns) + "\n").encode())
+        except OSError as exc:
+            raise _cannot_write(self._part, exc) from None
         self._schema = pa.schema([(c, pa.float64()) for c in self.columns])
         self._writer = pacsv.CSVWriter(self._fh, self._schema, write_options=pacsv.WriteOptions(include_header=False))
         self.samples = 0
@@ -139,7 +168,10 @@ class RunWriter:
         if any(len(a) != n for a in arrays):
             raise ValueError("all columns of a block must have the same length")
         if n:
-            self._writer.write_table(pa.Table.from_arrays(arrays, schema=self._schema))
+            try:
+                self._writer.write_table(pa.Table.from_arrays(arrays, schema=self._schema))
+            except OSError as exc:
+                raise _cannot_write(self._part, exc) from None
             self.samples += n
 
     def flush(self) -> None:
@@ -150,11 +182,14 @@ class RunWriter:
         """Finish the run: rename the CSV into place and write the sidecar. Idempotent."""
         if self.closed:
             return self.json_path
-        self._writer.close()
-        self._fh.flush()
-        os.fsync(self._fh.fileno())
-        self._fh.close()
-        os.replace(self._part, self.csv_path)
+        try:
+            self._writer.close()
+            self._fh.flush()
+            os.fsync(self._fh.fileno())
+            self._fh.close()
+            os.replace(self._part, self.csv_path)
+        except OSError as exc:
+            raise _cannot_write(self.csv_path, exc) from None
         meta = dict(self.sidecar)
         meta.update(extra or {})
         meta.update(
@@ -197,14 +232,10 @@ def sidecar_for(spec_conditions: dict, *, unit, seed, rate_hz, noise, source, ex
     return meta
 
 
-def write_run(directory: Path, stem: str, columns: dict, sidecar: dict, *, complete=True) -> Path:
-    """Write a whole run at once (CSV and sidecar, each atomically); returns the sidecar's path."""
+def write_run(directory: Path, stem: str, columns: dict, sidecar: dict) -> Path:
+    """Write a whole, complete run at once (CSV and sidecar, each atomically); returns the sidecar's path."""
     with RunWriter(directory, stem, list(columns), sidecar) as writer:
         writer.append(columns)
-    if not complete:
-        meta = json.loads(writer.json_path.read_text())
-        meta["complete"] = False
-        write_json(writer.json_path, meta)
     return writer.json_path
 
 

@@ -72,7 +72,7 @@ def add_condition_arguments(parser) -> None:
 
 def build_plan(args, program: str):
     """The plan a program's flags ask for (shared with ``isu rig session``)."""
-    from rig.programs import damping_plan, stiffness_plan, valve_plan
+    from rig.runspec import damping_plan, stiffness_plan, valve_plan
 
     if program == "damping":
         return damping_plan(

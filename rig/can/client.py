@@ -18,7 +18,7 @@ import can
 from rig.can.codec import Codec, setup_crc
 from rig.can.errors import ProtocolError, RigFault, RigLost
 from rig.can.recorder import RunRecorder
-from rig.programs import RunSpec
+from rig.runspec import RunSpec
 
 FAULT_UNITS = {
     "TEMPERATURE_OUT_OF_RANGE": "C", "CURRENT_OUT_OF_RANGE": "A", "AMPLITUDE_OUT_OF_RANGE": "mm",

@@ -24,7 +24,7 @@ from cantools.database.errors import DecodeError, EncodeError
 
 from rig.can import e2e
 from rig.can.errors import ProtocolError
-from rig.programs import RunSpec
+from rig.runspec import RunSpec
 from rig.sensors import CHANNELS, MOTION_COLUMNS, MOTION_OPTIONAL, VALVE_COLUMNS, VALVE_OPTIONAL
 
 DBC_PATH = Path(__file__).with_name("isu_bench.dbc")

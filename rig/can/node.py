@@ -34,7 +34,8 @@ from rig.can.codec import CSV_COLUMNS, PROTOCOL_VERSION, Codec, setup_crc
 from rig.can.errors import ProtocolError
 from rig.errors import ProgramError
 from rig.model import Isu
-from rig.programs import RunSpec, check_spec, simulate
+from rig.runspec import RunSpec, check_spec
+from rig.programs import simulate
 
 # check_spec's messages start with the condition they refuse: (start, fault, RunSpec field of the value)
 # refused condition (ProgramError.condition, a RunSpec field) -> fault code; the offending value is the field's
@@ -228,7 +229,7 @@ class RigNode:
 
     def _start(self, spec: RunSpec, *, fast: bool, now: float) -> None:
         try:
-            check_spec(self.isu, spec)
+            check_spec(self.isu.unit, spec)
             run = simulate(self.isu, spec, rate_hz=self.rate_hz, noise=self.noise, seed=self.seed,
                            thermal_model=self.thermal_model)
         except ProgramError as exc:

@@ -32,7 +32,7 @@ from rig.can.errors import ProtocolError, RigLost
 from rig.can.recorder import RunRecorder
 from rig.errors import IsuError
 from rig.model import Isu
-from rig.programs import RunSpec, check_spec, sample_times
+from rig.runspec import RunSpec, check_spec, sample_times
 from rig.runfiles import (RunWriter, campaign_path, new_campaign, now_iso, read_campaign, record_run, sha256_of,
                           sidecar_for, write_json)
 
@@ -61,7 +61,7 @@ class SessionResult:
 def check_plan(isu: Isu, client: RigClient, plan: list[RunSpec]) -> None:
     """Refuse a plan the unit cannot run or the protocol cannot command, before anything is written."""
     for spec in plan:
-        check_spec(isu, spec)
+        check_spec(isu.unit, spec)
         client.codec.encode_setup(spec)
 
 

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from rig.can.codec import CSV_COLUMNS, DBC_PATH, SETUP_A, SETUP_B, Codec
-from rig.programs import RunSpec
+from rig.runspec import RunSpec
 from rig.sensors import CHANNELS
 
 # The unit each column's name spells, written out here independently of the DBC.

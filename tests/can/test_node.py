@@ -9,7 +9,8 @@ import pytest
 
 from rig.can.codec import CSV_COLUMNS, setup_crc
 from rig.can.node import Interlocks, RigNode
-from rig.programs import RunSpec, damping_plan, simulate, valve_plan
+from rig.runspec import RunSpec, damping_plan, valve_plan
+from rig.programs import simulate
 
 
 def msg(fid, data):

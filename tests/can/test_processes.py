@@ -13,7 +13,8 @@ import numpy as np
 
 from rig.can.codec import DBC_PATH
 from rig.can.transport import quiet_python_can
-from rig.programs import damping_plan, simulate
+from rig.runspec import damping_plan
+from rig.programs import simulate
 from rig.runfiles import read_campaign, read_run
 
 PLAN = ("--plan", "damping", "--temperatures", "50", "--currents", "0,1", "--frequencies", "2", "--cycles", "3")

@@ -16,7 +16,8 @@ from rig.can.errors import ProtocolError, RigFault, RigLost
 from rig.can.node import Interlocks, RigNode
 from rig.can.session import run_session, set_aside
 from rig.can.transport import in_process_rig
-from rig.programs import damping_plan, simulate, stiffness_plan, valve_plan
+from rig.runspec import damping_plan, stiffness_plan, valve_plan
+from rig.programs import simulate
 from rig.runfiles import RunWriter, read_campaign, read_run, sidecar_for
 
 

@@ -15,7 +15,7 @@ from identify.separation import friction_basis, noise_level
 from identify.solver import levenberg_marquardt
 from identify.stats import fit_statistics, long_run_scores, uncertainty
 from identify.valve import ValveCharacteristic
-from rig.programs import damping_plan
+from rig.runspec import damping_plan
 
 from .conftest import simulated_records
 

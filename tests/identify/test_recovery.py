@@ -6,7 +6,7 @@ import pytest
 from identify.damper import DamperEstimator
 from identify.valve import ValveEstimator
 from rig import paper
-from rig.programs import damping_plan, valve_plan
+from rig.runspec import damping_plan, valve_plan
 from rig.unit import damper_coefficients, valve_coefficient, valve_opening
 
 from .conftest import assert_coverage, simulated_records

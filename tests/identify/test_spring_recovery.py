@@ -14,7 +14,7 @@ from identify.spring import SpringEstimator
 from identify.spring_summary import SpringSummary, polytropic_law
 from rig.model import Isu
 from rig.physics import gas_spring
-from rig.programs import stiffness_plan
+from rig.runspec import stiffness_plan
 
 from .conftest import assert_coverage, simulated_records
 from .test_recovery import damper_parameters, truth
