@@ -9,11 +9,15 @@ The run file format (:mod:`rig.runfiles`) names each column after its quantity a
 source's unit is read from the header, in that order:
 
 1. an explicit ``@UNIT`` after the source name (``Weg@m``), which is not part of the header;
-2. a unit in brackets at the end of the header (``Force (N)``, ``Stroke [m]``);
+2. a unit in brackets at the end of the header (``Force (N)``, ``Stroke [m]``); brackets
+   that hold no spelling of the column's kind (``Travel (in)``) are refused, naming the
+   valid spellings, rather than read in the canonical unit;
 3. a unit after the last ``_`` or space, if it is a unit of the right kind (``stroke_m``);
 4. otherwise the canonical column's own unit (``stroke_mm`` is millimetres).
 
-Values are converted once, here, to the canonical unit. Time may also be a column of
+The spellings and their conversion to SI are :data:`rig.quantities.UNITS`, the project's
+one table (a ``_`` stands for the ``/`` of a unit in a run-format name: ``velocity_mm_s``).
+Values are converted once, here, to SI. Time may also be a column of
 datetime stamps (ISO 8601 and what pandas reads), turned into seconds from the first row.
 Columns the mapping does not name and the fit does not use are ignored.
 """
@@ -24,6 +28,7 @@ import re
 from dataclasses import dataclass, field
 
 from identify.errors import InputError
+from rig.quantities import UNITS, from_si, to_si
 
 # canonical column -> (dimension, its unit's spelling, the quantity's name inside the code)
 CANONICAL: dict[str, tuple[str, str, str]] = {
@@ -38,19 +43,6 @@ CANONICAL: dict[str, tuple[str, str, str]] = {
     "opening_mm": ("length", "mm", "opening"),
     "dp_MPa": ("pressure", "MPa", "dp"),
     "flow_l_min": ("flow", "l/min", "flow"),
-}
-
-# dimension -> spelling -> (factor, offset) to SI: si = value * factor + offset
-SPELLINGS: dict[str, dict[str, tuple[float, float]]] = {
-    "time": {"s": (1.0, 0.0), "sec": (1.0, 0.0), "ms": (1e-3, 0.0), "us": (1e-6, 0.0), "min": (60.0, 0.0)},
-    "length": {"m": (1.0, 0.0), "cm": (1e-2, 0.0), "mm": (1e-3, 0.0), "um": (1e-6, 0.0), "µm": (1e-6, 0.0)},
-    "force": {"N": (1.0, 0.0), "daN": (10.0, 0.0), "kN": (1e3, 0.0)},
-    "speed": {"m/s": (1.0, 0.0), "m_s": (1.0, 0.0), "mm/s": (1e-3, 0.0), "mm_s": (1e-3, 0.0), "cm/s": (1e-2, 0.0)},
-    "temperature": {"C": (1.0, 0.0), "°C": (1.0, 0.0), "degC": (1.0, 0.0), "K": (1.0, -273.15)},
-    "current": {"A": (1.0, 0.0), "mA": (1e-3, 0.0)},
-    "pressure": {"Pa": (1.0, 0.0), "kPa": (1e3, 0.0), "bar": (1e5, 0.0), "MPa": (1e6, 0.0)},
-    "flow": {"m^3/s": (1.0, 0.0), "m3/s": (1.0, 0.0), "l/s": (1e-3, 0.0), "l/min": (1e-3 / 60, 0.0),
-             "l_min": (1e-3 / 60, 0.0), "L/min": (1e-3 / 60, 0.0), "lpm": (1e-3 / 60, 0.0)},
 }
 
 _BRACKETED = re.compile(r"^(?P<name>.*?)\s*[\(\[]\s*(?P<unit>[^\)\]]+?)\s*[\)\]]\s*$")
@@ -76,15 +68,11 @@ class Source:
 
     def to_si(self, values):
         """Values in the source's unit converted to SI (temperatures in C, as everywhere inside)."""
-        dimension = CANONICAL[self.target][0]
-        factor, offset = SPELLINGS[dimension][self.unit]
-        return values * factor + offset
+        return to_si(values, self.unit, CANONICAL[self.target][0])
 
     def from_si(self, value):
         """An SI value in the source's unit (for messages that quote the file's numbers)."""
-        dimension = CANONICAL[self.target][0]
-        factor, offset = SPELLINGS[dimension][self.unit]
-        return (value - offset) / factor
+        return from_si(value, self.unit, CANONICAL[self.target][0])
 
     @property
     def described(self) -> str:
@@ -93,21 +81,32 @@ class Source:
 
 
 def header_unit(header: str, dimension: str) -> str | None:
-    """The unit spelled in a column header, if it is one of the dimension's spellings."""
-    table = SPELLINGS[dimension]
-    m = _BRACKETED.match(header)
-    if m and m.group("unit") in table:
-        return m.group("unit")
+    """The unit spelled in a column header, if it is one of the dimension's spellings.
+
+    A header that ends in brackets names its unit there and nowhere else; the tail after the
+    last ``_`` or space counts only when it is a spelling, since it is most often a word of
+    the name (``Oil temp``).
+    """
+    table = UNITS[dimension]
+    bracketed = bracketed_unit(header)
+    if bracketed is not None:
+        return bracketed if bracketed in table else None
     for sep in ("_", " "):
         if sep in header:
             tail = header.rsplit(sep, 1)[1]
             if tail in table:
                 return tail
-    # multi-part spellings joined by "_" in headers (velocity_mm_s, flow_l_min)
+    # a unit with a slash, its slash written "_" as the run format does (velocity_mm_s, flow_l_min)
     for spelling in table:
-        if "_" in spelling and header.endswith("_" + spelling):
+        if "/" in spelling and header.endswith("_" + spelling.replace("/", "_")):
             return spelling
     return None
+
+
+def bracketed_unit(header: str) -> str | None:
+    """What stands in brackets at the end of a header (``N`` of ``Force (N)``), or None."""
+    m = _BRACKETED.match(header)
+    return m.group("unit") if m else None
 
 
 @dataclass(frozen=True)
@@ -134,9 +133,9 @@ class ColumnMapping:
             if "@" in source:
                 source, unit = (s.strip() for s in source.rsplit("@", 1))
                 dimension = CANONICAL[target][0]
-                if unit not in SPELLINGS[dimension]:
+                if unit not in UNITS[dimension]:
                     raise InputError(
-                        f"--columns {item!r}: {unit!r} is not a {dimension} unit; valid: {', '.join(SPELLINGS[dimension])}"
+                        f"--columns {item!r}: {unit!r} is not a {dimension} unit; valid: {', '.join(UNITS[dimension])}"
                     )
             pairs.append((target, source, unit))
         return cls(tuple(pairs))
@@ -154,17 +153,24 @@ class ColumnMapping:
             if source in mapped_sources:
                 raise InputError(f"--columns: column {source!r} is mapped to both {mapped_sources[source]} and {target}")
             mapped_sources[source] = target
-            out[target] = _source(target, source, unit)
+            out[target] = _source(target, source, unit, path)
         for target in CANONICAL:
             if target not in out and target in header and target not in mapped_sources:
                 out[target] = Source(target, target, canonical_unit(target), "canonical")
         return out
 
 
-def _source(target: str, header: str, explicit: str | None) -> Source:
+def _source(target: str, header: str, explicit: str | None, path) -> Source:
     dimension, unit, _ = CANONICAL[target]
     if explicit is not None:
         return Source(target, header, explicit, "explicit")
+    bracketed = bracketed_unit(header)
+    if bracketed is not None and bracketed not in UNITS[dimension]:
+        raise InputError(
+            f"{path}: column {header!r} (mapped to {target} by --columns): {bracketed!r} is not a {dimension} unit; "
+            f"valid: {', '.join(UNITS[dimension])} (convert the column, or, if the brackets do not hold its unit, "
+            f"state the unit after @: --columns '{target}={header}@UNIT')"
+        )
     found = header_unit(header, dimension)
     if found is not None:
         return Source(target, header, found, "header")

@@ -157,14 +157,21 @@ def test_nothing_pins_the_scale(cli, capsys, runs):
     assert "no valve runs among the inputs" in err
 
 
-@pytest.mark.parametrize("mapping, what", [
-    ("force=Force (N)", "'force' is not a column of the run format; valid: time_s"),
-    ("force_kN=Kraft", "missing column 'Kraft' (mapped to force_kN by --columns)"),
-    ("force_kN", "expected TARGET=SOURCE"),
-    ("stroke_mm=stroke_mm@furlong", "'furlong' is not a length unit; valid: m, cm, mm"),
-])
-def test_bad_column_mapping(cli, capsys, runs, mapping, what):
+@pytest.mark.parametrize("mapping, renamed, what", [
+    ("force=Force (N)", None, "'force' is not a column of the run format; valid: time_s"),
+    ("force_kN=Kraft", None, "missing column 'Kraft' (mapped to force_kN by --columns)"),
+    ("force_kN", None, "expected TARGET=SOURCE"),
+    ("stroke_mm=stroke_mm@furlong", None, "'furlong' is not a length unit; valid: m, mm, cm"),
+    ("stroke_mm=Travel (in)", "Travel (in)",
+     "column 'Travel (in)' (mapped to stroke_mm by --columns): 'in' is not a length unit; valid: m, mm, cm"),
+    ("force_kN=Force [mm]", "Force [mm]", "column 'Force [mm]' (mapped to force_kN by --columns): 'mm' is not a force unit; "
+                                          "valid: N, kN"),
+], ids=["not a target", "missing source", "no =", "unknown @unit", "unknown unit in brackets", "unit of another kind"])
+def test_bad_column_mapping(cli, capsys, runs, mapping, renamed, what):
     folder, out = runs
+    if renamed is not None:  # the mapped column, under a header that spells its unit
+        target = mapping.split("=", 1)[0]
+        spoil(folder, lambda df: df.rename(columns={target: renamed}))
     err = refused(cli, capsys, out, "identify", "fit", folder, "--out", out, "--columns", mapping)
     assert what in err
 

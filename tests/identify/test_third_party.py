@@ -4,9 +4,11 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from identify.columns import SPELLINGS, ColumnMapping, Source, header_unit
+from identify.columns import CANONICAL, ColumnMapping, Source, header_unit
 from identify.errors import InputError
 from identify.fitfile import read_fit
+from rig import quantities
+from rig.quantities import UNITS
 from rig.unit import damper_coefficients
 
 CURRENTS = ("0.00", "0.50", "0.80", "1.00", "1.20", "1.50")
@@ -87,13 +89,14 @@ def test_a_run_whose_oil_drifts_is_cut_into_temperature_bins(bench_runs, tmp_pat
 @pytest.mark.parametrize("header, dimension, unit", [
     ("Force (N)", "force", "N"), ("Stroke [m]", "length", "m"), ("stroke_mm", "length", "mm"),
     ("velocity_mm_s", "speed", "mm/s"), ("flow_l_min", "flow", "l/min"), ("Oil T (K)", "temperature", "K"),
-    ("Timestamp", "time", None), ("Force (furlong)", "force", None),
+    ("Timestamp", "time", None), ("Force (furlong)", "force", None), ("Travel (in)", "length", None),
+    ("Force (mm)", "force", None), ("flow_L_min", "flow", "l/min"), ("Oil temp (°C)", "temperature", "C"),
 ])
 def test_units_read_from_headers(header, dimension, unit):
     found = header_unit(header, dimension)
     assert (found is None) == (unit is None)
     if unit is not None:  # an alias (mm_s for mm/s) is the same unit
-        assert SPELLINGS[dimension][found] == SPELLINGS[dimension][unit]
+        assert UNITS[dimension][found] == UNITS[dimension][unit]
 
 
 def test_conversions_to_si():
@@ -101,6 +104,29 @@ def test_conversions_to_si():
     assert Source("time_s", "t (ms)", "ms", "header").to_si(np.array([1500.0]))[0] == pytest.approx(1.5)
     assert Source("current_A", "I (mA)", "mA", "header").to_si(np.array([800.0]))[0] == pytest.approx(0.8)
     assert Source("force_kN", "force_kN", "kN", "canonical").to_si(np.array([2.5]))[0] == pytest.approx(2500.0)
+
+
+def test_the_columns_read_through_the_projects_one_unit_table():
+    """rig.quantities converts for the unit file and the columns alike (kelvin with its offset)."""
+    for target, (dimension, unit, _) in CANONICAL.items():
+        assert unit in UNITS[dimension], target
+    assert quantities.to_si(np.array([373.15]), "K", "temperature")[0] == pytest.approx(100.0)
+    assert quantities.from_si(100.0, "K", "temperature") == pytest.approx(373.15)
+    assert quantities.to_si(90.0, "lpm", "flow") == pytest.approx(1.5e-3)
+    read = Source("velocity_mm_s", "v (cm/s)", "cm/s", "header")
+    assert read.to_si(np.array([2.0]))[0] == pytest.approx(0.02) and read.from_si(0.02) == pytest.approx(2.0)
+
+
+def test_a_bracketed_unit_that_is_no_spelling_of_the_column_is_refused():
+    """Not read as the canonical unit: 'Travel (in)' would otherwise be taken as millimetres."""
+    with pytest.raises(InputError) as info:
+        ColumnMapping.parse(["stroke_mm=Travel (in)"]).sources(["Travel (in)"], "x.csv")
+    message = str(info.value)
+    assert message.startswith("x.csv: column 'Travel (in)' (mapped to stroke_mm by --columns): 'in' is not a length unit")
+    assert "valid: m, mm, cm, um" in message and "'stroke_mm=Travel (in)@UNIT'" in message
+    # brackets that do not hold the unit: stated after @, which the header does not override
+    source = ColumnMapping.parse(["force_kN=Force (filtered)@N"]).sources(["Force (filtered)"], "x.csv")["force_kN"]
+    assert (source.unit, source.unit_from) == ("N", "explicit")
 
 
 def test_mapping_errors_name_the_flag():
