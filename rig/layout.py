@@ -9,3 +9,9 @@ DATASETS = REPO_ROOT / "datasets"
 DEFAULT_UNIT = DATASETS / "units" / "yang2016.toml"
 BASE_UNIT = DATASETS / "units" / "yang2016-base.toml"
 PROGRAMS = ("damping", "stiffness", "valve")
+
+# the bench's bus over socketcand (rig.can.socketcand and the CLI's defaults; loopback only by default)
+SOCKETCAND_HOST = "127.0.0.1"
+SOCKETCAND_PORT = 29536
+SOCKETCAND_CHANNEL = "isu0"
+SOCKETCAND_MAX_LINE_BYTES = 256  # longest input element accepted; a valid send line has up to 43 bytes

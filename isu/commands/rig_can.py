@@ -12,10 +12,11 @@ from pathlib import Path
 from isu.commands import rig as rig_commands
 from isu.commands.common import command_line, nonnegative_float, nonnegative_int, positive_float
 from rig.errors import IsuError
+from rig.layout import SOCKETCAND_CHANNEL as DEFAULT_CHANNEL, SOCKETCAND_HOST as DEFAULT_HOST
+from rig.layout import SOCKETCAND_MAX_LINE_BYTES, SOCKETCAND_PORT as DEFAULT_PORT
 
 PLANS = ("damping", "stiffness", "valve", "paper")
 CONDITION_FLAGS = ("temperatures", "currents", "precharges", "frequencies", "amplitude_mm", "cycles")
-DEFAULT_HOST, DEFAULT_PORT, DEFAULT_CHANNEL = "127.0.0.1", 29536, "isu0"  # as rig.can.socketcand
 
 
 def register(sub) -> None:
@@ -110,7 +111,8 @@ def _register_serve(sub) -> None:
     p.add_argument("--port", type=port_number, default=DEFAULT_PORT, help=f"TCP port (default {DEFAULT_PORT}; 0 picks a free one)")
     p.add_argument("--channel", default=DEFAULT_CHANNEL, help=f"CAN channel name clients open (default {DEFAULT_CHANNEL})")
     p.add_argument("--no-rig", action="store_true", help="serve the bus only; a rig joins with `isu rig node`")
-    p.add_argument("--max-line-bytes", type=int, default=256, metavar="N", help="longest input element accepted (default 256)")
+    p.add_argument("--max-line-bytes", type=int, default=SOCKETCAND_MAX_LINE_BYTES, metavar="N",
+                   help=f"longest input element accepted (default {SOCKETCAND_MAX_LINE_BYTES})")
     p.add_argument("--slow-client-timeout-s", type=positive_float, default=5.0, metavar="S",
                    help="disconnect a client that has not read its frames for this long (default 5)")
     _add_rig_arguments(p)

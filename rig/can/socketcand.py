@@ -14,10 +14,9 @@ from dataclasses import dataclass
 
 import can
 
-DEFAULT_HOST = "127.0.0.1"
-DEFAULT_PORT = 29536
-DEFAULT_CHANNEL = "isu0"
-MAX_LINE_BYTES = 256  # the longest valid input, < send 1FFFFFFF 8 ff ff ff ff ff ff ff ff >, has 43
+# defined once in rig.layout (the CLI reads them at start-up, without importing python-can)
+from rig.layout import SOCKETCAND_CHANNEL as DEFAULT_CHANNEL, SOCKETCAND_HOST as DEFAULT_HOST  # noqa: F401
+from rig.layout import SOCKETCAND_MAX_LINE_BYTES as MAX_LINE_BYTES, SOCKETCAND_PORT as DEFAULT_PORT  # noqa: F401
 
 HI = b"< hi >"
 OK = b"< ok >"

@@ -108,3 +108,16 @@ def test_serve_warns_when_not_on_loopback(capsys):
     lines = err.strip().splitlines()
     assert "warning: --host 192.0.2.1 is not a loopback address" in lines[0]
     assert lines[1].startswith("isu: error: cannot listen on 192.0.2.1:0")
+
+
+def test_the_bus_defaults_are_the_wires_own():
+    """One definition (rig.layout) for the server, the client and the CLI's defaults and help."""
+    from isu.cli import build_parser
+    from rig import layout
+    from rig.can import socketcand as wire
+
+    assert (wire.DEFAULT_HOST, wire.DEFAULT_PORT, wire.DEFAULT_CHANNEL, wire.MAX_LINE_BYTES) == (
+        layout.SOCKETCAND_HOST, layout.SOCKETCAND_PORT, layout.SOCKETCAND_CHANNEL, layout.SOCKETCAND_MAX_LINE_BYTES)
+    serve = build_parser().parse_args(["rig", "serve"])
+    assert (serve.host, serve.port, serve.channel, serve.max_line_bytes) == (
+        wire.DEFAULT_HOST, wire.DEFAULT_PORT, wire.DEFAULT_CHANNEL, wire.MAX_LINE_BYTES)
