@@ -12,6 +12,7 @@ import sys
 
 from rig.errors import IsuError
 from isu.commands import demo, identify, report, rig
+from isu.commands.common import running
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -26,10 +27,12 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv=None) -> int:
+    argv = sys.argv[1:] if argv is None else [str(a) for a in argv]
     parser = build_parser()
     args = parser.parse_args(argv)
     try:
-        return int(args.func(args) or 0)
+        with running(argv):
+            return int(args.func(args) or 0)
     except IsuError as exc:
         print(f"isu: error: {exc}", file=sys.stderr)
         return 2

@@ -9,25 +9,19 @@ sidecars.
 from __future__ import annotations
 
 import base64
-import json
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
 
-import numpy as np
 
+from identify.fitfile import read_fit
 from identify.tables import build_tables
 from reports import consistency, figures
 from reports.render import render_html, render_markdown
 from rig import paper
-from rig.errors import DataError, IsuError, RunFileError
+from rig.errors import DataError, RunFileError
 from rig.runfiles import read_run, run_paths, write_text
 
-FIT_SCHEMA = "isu-bench-fit"
-
-
-class ReportError(IsuError):
-    """The report cannot be made from what it was given."""
 
 
 @dataclass
@@ -41,35 +35,24 @@ class Report:
     warnings: list = field(default_factory=list)
 
 
-def load_fit(path: Path) -> dict:
-    """Read fit.json, checking its schema."""
-    path = Path(path)
-    try:
-        fit = json.loads(path.read_text(encoding="utf-8"))
-    except OSError as exc:
-        raise ReportError(f"{path}: cannot read the fit file ({exc.strerror})") from None
-    except (UnicodeDecodeError, json.JSONDecodeError) as exc:
-        raise ReportError(f"{path}: not a JSON fit file ({exc})") from None
-    if not isinstance(fit, dict) or fit.get("schema") != FIT_SCHEMA:
-        raise ReportError(f"{path}: not an isu-bench fit file (expected \"schema\": \"{FIT_SCHEMA}\"; write one with `isu identify fit`)")
-    if fit.get("schema_version") != 1:
-        raise ReportError(f"{path}: fit schema_version {fit.get('schema_version')!r} is not 1")
-    return fit
+def _runs_from(paths, fit: dict):
+    """The runs to draw (the folders given, else the fit's inputs where they still exist) and why any were left out.
 
-
-def _runs_from(paths, fit: dict, fit_path: Path):
-    """The runs to draw: the folders given, else the fit's inputs where they still exist."""
+    A run that is not in the run format (a bench's own CSV fitted through ``--columns``)
+    cannot be drawn from its file; the report then draws it from fit.json's decimated cards.
+    """
     if paths:
         files = run_paths(paths)
     else:
         files = [Path(i["path"]) for i in fit.get("provenance", {}).get("inputs", []) if Path(i["path"]).exists()]
-    runs = []
+    runs, skipped = [], []
     for f in files:
         try:
             runs.append(read_run(f))
         except RunFileError as exc:
-            raise ReportError(f"cannot draw the runs: {exc}") from None
-    return runs
+            skipped.append(f"{f.name} is not drawn from its file (not in the run format: {exc}); "
+                           "its cards come from fit.json")
+    return runs, skipped
 
 
 def _deviation_class(pct) -> str:
@@ -193,26 +176,16 @@ def _summary(fit: dict, tables, runs, quality) -> dict:
     return out
 
 
-def _warnings(fit: dict, quality: dict) -> list[str]:
+def _warnings(fit: dict, quality: dict, not_drawn: list) -> list[str]:
+    """fit.json's warnings (solver, bounds, identifiability, correlations), and what the run files add."""
     out = list(fit.get("warnings", []))
-    for name, p in fit["parameters"].items():
-        if p.get("at_bound"):
-            out.append(f"{name} sits at a bound of its range ({p.get('note') or 'no standard error'})")
-    for section in ("damper", "valve", "spring"):
-        ident = (fit.get(section) or {}).get("identifiability") or {}
-        if ident.get("rank_deficient"):
-            out.append(f"{section} fit: the Jacobian is rank deficient; not identifiable: {', '.join(ident.get('unidentifiable', []))}")
-    corr = (fit.get("damper") or {}).get("correlation")
-    if corr:
-        m = np.asarray(corr["matrix"], float)
-        names = corr["parameters"]
-        for i in range(len(names)):
-            for j in range(i + 1, len(names)):
-                if abs(m[i, j]) > 0.9:
-                    out.append(f"strong correlation {names[i]} ~ {names[j]}: rho = {m[i, j]:+.3f}")
     for run in quality["incomplete"]:
         out.append(f"run {run} is incomplete (cut short); its samples were used as recorded")
-    return out
+    lost = quality["totals"]["frames_lost"] + quality["totals"]["frames_crc_failed"]
+    if lost:
+        out.append(f"{quality['totals']['frames_lost']} CAN frame(s) lost and {quality['totals']['frames_crc_failed']} "
+                   "failing their CRC in the runs drawn")
+    return out + not_drawn
 
 
 def build_report(fit_path: Path, out_dir: Path, *, runs=None, progress=None) -> Report:
@@ -229,8 +202,8 @@ def build_report(fit_path: Path, out_dir: Path, *, runs=None, progress=None) -> 
     """
     say = progress or (lambda msg: None)
     fit_path = Path(fit_path)
-    fit = load_fit(fit_path)
-    run_list = _runs_from(runs, fit, fit_path)
+    fit = read_fit(fit_path)
+    run_list, not_drawn = _runs_from(runs, fit)
     out_dir = Path(out_dir)
     fig_dir = out_dir / "figures"
     tables = build_tables(fit)
@@ -285,7 +258,7 @@ def build_report(fit_path: Path, out_dir: Path, *, runs=None, progress=None) -> 
         "fit": fit,
         "fit_file": str(fit_path),
         "summary": _summary(fit, tables, run_list, quality),
-        "warnings": _warnings(fit, quality),
+        "warnings": _warnings(fit, quality, not_drawn),
         "tables": {name: _records(frame) for name, frame in tables.frames.items()},
         "tables_markdown": tables.markdown,
         "tables_skipped": tables.skipped,

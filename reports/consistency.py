@@ -98,13 +98,26 @@ def table9_findings() -> list[Finding]:
     ]
     i50, i80 = int(np.flatnonzero(temps == 50)[0]), int(np.flatnonzero(temps == 80)[0])
     att = paper.attenuation_ratio(forces[i50], forces[i80])
+    claim = paper.text_claims()["attenuation_50_80"]
+    low, high = sorted(claim["values_pct"])
+    limit = claim["design_limit_pct"]
     out.append(
         Finding(
             "Section 4.2: temperature attenuation ratio 50 -> 80 C, (F50 - F80) / F50 per current",
             f"{_pct(att)}; min {att.min() * 100:.1f} %, max {att.max() * 100:.1f} %",
-            "'19.1 % and 23.5 %' (read as min and max); requirement < 30 %",
-            bool(np.isclose(att.min() * 100, 19.1, atol=0.05) and np.isclose(att.max() * 100, 23.5, atol=0.05)
-                 and att.max() < 0.30),
+            f"'{low:g} % and {high:g} %' (read as min and max); requirement < {limit:g} %",
+            bool(np.isclose(att.min() * 100, low, atol=0.05) and np.isclose(att.max() * 100, high, atol=0.05)
+                 and att.max() * 100 < limit),
+        )
+    )
+    text = paper.text_claims()["adjustment_range"]
+    at = [float(ours[int(np.flatnonzero(temps == T)[0])]) * 100 for T in text["temperatures_C"]]
+    out.append(
+        Finding(
+            "Section 4.2: adjustment range quoted in the text",
+            ", ".join(f"{v:.2f} % at {T:g} C" for v, T in zip(at, text["temperatures_C"])),
+            ", ".join(f"{v:g} % at {T:g} C" for v, T in zip(text["values_pct"], text["temperatures_C"])),
+            bool(np.allclose(at, text["values_pct"], atol=0.051)),
         )
     )
     rises = bool(np.all(np.diff(forces, axis=1) > 0))

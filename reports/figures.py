@@ -115,9 +115,18 @@ def _by_temperature(items):
     return dict(sorted(out.items()))
 
 
+def _card_temperature(fit: dict, card: dict) -> float:
+    """A card's oil temperature: its set point, or (a run without one) the fit's bin nearest its measured oil."""
+    if card.get("temperature_C") is not None:
+        return float(card["temperature_C"])
+    measured = next(r["temperature_measured_C"] for r in fit["damper"]["runs"] if r["file"] == card["file"])
+    bins = [float(t["temperature_C"]) for t in fit["damper"]["temperatures"]]
+    return min(bins, key=lambda T: abs(T - measured))
+
+
 def card_overlays(fit: dict, *, title="Dynamometer cards: measured and identified model (cf. Fig. 21)"):
     """Force against stroke from fit.json's decimated cards: measured (solid) and model (dashed)."""
-    groups = _by_temperature(fit["damper"]["cards"])
+    groups = _by_temperature([{**c, "temperature_C": _card_temperature(fit, c)} for c in fit["damper"]["cards"]])
     fig, axes = _panels(len(groups))
     for ax, (T, cards) in zip(axes, groups.items()):
         cards = sorted(cards, key=lambda c: c["current_A"])
@@ -193,7 +202,7 @@ def parameter_trends(fit: dict, *, title="Damper coefficients against oil temper
         se = np.asarray([s if s is not None else np.nan for s in law["stderr"]], float)
         scale = 10.0 ** np.floor(np.log10(np.nanmax(np.abs(v))))
         ax.errorbar(T, v / scale, yerr=1.96 * se / scale, fmt="o", color="tab:blue", capsize=3, label="fit per temperature")
-        curve = law.get("law", {}).get("curve")
+        curve = (law.get("law") or {}).get("curve")
         if curve:
             ax.plot(curve["temperature_C"], np.asarray(curve["value"]) / scale, "-", color="tab:orange", lw=1.2,
                     label="viscosity law")

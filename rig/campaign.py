@@ -22,7 +22,7 @@ from rig.model import Isu
 from rig.errors import RunFileError
 from rig.runspec import RunSpec, check_plan
 from rig.programs import simulate
-from rig.runfiles import (campaign_path, new_campaign, now_iso, read_campaign, read_sidecar, record_run, sha256_of,
+from rig.runfiles import (campaign_path, make_folder, new_campaign, now_iso, read_campaign, read_sidecar, record_run, sha256_of,
                           sidecar_for, write_json, write_run)
 
 RUN_SUFFIXES = (".csv", ".json", ".csv.part", ".blf", ".asc")  # a run's files: data, sidecar, partial data, CAN logs
@@ -83,8 +83,7 @@ def keep_complete(directory: Path, spec: RunSpec, settings: dict) -> bool:
 @contextmanager
 def campaign_lock(directory: Path):
     """Hold the folder for one recording process at a time (two would move and cut each other's files)."""
-    directory = Path(directory)
-    directory.mkdir(parents=True, exist_ok=True)
+    directory = make_folder(directory)
     try:
         fh = open(directory / LOCK_FILE, "a+")
     except OSError as exc:

@@ -36,6 +36,8 @@ class SpringState:
     s: np.ndarray  # gas-column displacement from the transition, Eq. (10) [m]
     m: float  # polytropic index
     reference: gas_spring.ReferenceState
+    h_zf0: float  # main chamber gas height at s = 0, Eq. (12) [m]
+    h_zf: float  # combined gas height at s = 0, Eq. (16) [m]
 
 
 class Isu:
@@ -132,6 +134,8 @@ class Isu:
             s=s,
             m=m,
             reference=ref,
+            h_zf0=float(h_zf0),
+            h_zf=float(h_zf),
         )
 
     def spring_stiffness(self, f, *, precharge_main, precharge_sub, m, centre=0.0):
@@ -139,10 +143,7 @@ class Isu:
         g = self.unit.gas_spring
         state = self.spring(f, precharge_main=precharge_main, precharge_sub=precharge_sub, m=m, centre=centre)
         area_qz = np.pi * g.d_qz**2 / 4
-        ref = state.reference
-        h_zf0 = ref.v_zf0 / area_qz
-        h_zf = h_zf0 + ref.v_f0 / area_qz
-        dp_ds = gas_spring.gas_stiffness(state.s, p_f0=ref.p_f0, h_zf0=h_zf0, h_zf=h_zf, m=m)
+        dp_ds = gas_spring.gas_stiffness(state.s, p_f0=state.reference.p_f0, h_zf0=state.h_zf0, h_zf=state.h_zf, m=m)
         # dP_s/d(piston travel) = A_m * dp/ds * ds/dl, with ds/dl = A_m / A_qz
         k_s = self.piston_area * dp_ds * self.piston_area / area_qz
         return kinematics.wheel_stiffness(

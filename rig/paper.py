@@ -50,6 +50,13 @@ def table9_grid() -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return grid.index.to_numpy(float), grid.columns.to_numpy(float), grid.to_numpy(float)
 
 
+def table9_force(temperature_C: float, current_A: float) -> float:
+    """Table 9's printed damping force at a test condition [kN]; NaN where the table prints none."""
+    t = table9()
+    match = t[np.isclose(t.temperature_C, temperature_C) & np.isclose(t.current_A, current_A)]
+    return float(match.force_kN.iloc[0]) if len(match) else float("nan")
+
+
 @lru_cache(maxsize=None)
 def table9_adjustment_range() -> "pd.DataFrame":
     """Table 9's printed "adjustment range" column [%] (for comparison with the re-derived one)."""
@@ -73,6 +80,13 @@ def test_conditions() -> dict:
     """Section 4.1's test conditions (``datasets/paper/test_conditions.toml``)."""
     path = PAPER / "test_conditions.toml"
     with open(path, "rb") as fh:
+        return tomllib.load(fh)
+
+
+@lru_cache(maxsize=None)
+def text_claims() -> dict:
+    """Claims the paper's text prints (``datasets/paper/text_claims.toml``), with their place."""
+    with open(PAPER / "text_claims.toml", "rb") as fh:
         return tomllib.load(fh)
 
 

@@ -436,6 +436,9 @@ def read_campaign(directory: Path) -> dict | None:
         raise RunFileError(f"{path}: not a valid campaign file ({exc})") from None
     if not isinstance(data, dict) or not isinstance(data.get("runs"), list):
         raise RunFileError(f"{path}: a campaign file needs a list 'runs'")
+    for i, entry in enumerate(data["runs"]):
+        if not isinstance(entry, dict) or not isinstance(entry.get("csv"), str) or not entry["csv"]:
+            raise RunFileError(f"{path}: runs[{i}] must be an object whose 'csv' names the run's CSV file, found {entry!r}")
     return data
 
 

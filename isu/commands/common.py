@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import contextlib
 import math
 import shlex
 import sys
@@ -73,7 +74,20 @@ def nonnegative_int(text: str) -> int:
     return value
 
 
-def command_line() -> str:
-    """The command line as typed (for provenance records)."""
-    return " ".join(shlex.quote(a) for a in ["isu", *sys.argv[1:]])
+_ARGV: list[list[str]] = []  # the command lines being run, innermost last (isu demo runs others)
 
+
+@contextlib.contextmanager
+def running(argv):
+    """Record the command line a command runs with, for :func:`command_line` (nests)."""
+    _ARGV.append([str(a) for a in argv])
+    try:
+        yield
+    finally:
+        _ARGV.pop()
+
+
+def command_line() -> str:
+    """The command line of the command being run, as typed (for provenance records)."""
+    argv = _ARGV[-1] if _ARGV else sys.argv[1:]
+    return " ".join(shlex.quote(a) for a in ["isu", *argv])

@@ -14,6 +14,7 @@ from __future__ import annotations
 import time
 from pathlib import Path
 
+from isu.commands.common import nonnegative_int
 from rig.errors import IsuError
 
 
@@ -27,7 +28,7 @@ def register(sub) -> None:
         ),
     )
     p.add_argument("--out", type=Path, default=Path("out/demo"), metavar="DIR", help="output folder (default out/demo)")
-    p.add_argument("--seed", default="0", help="sensor noise seed (default 0)")
+    p.add_argument("--seed", type=nonnegative_int, default=0, help="sensor noise seed (default 0)")
     p.set_defaults(func=cmd_demo)
 
 

@@ -136,23 +136,18 @@ def readoff_table(paths):
     from rig.readoff import mid_stroke_force
     from rig.runfiles import read_run, run_paths
 
-    t9 = paper.table9()
     rows = []
     for path in run_paths(paths):
         run = read_run(path)
         if run.program != "damping":
             continue
-        freq = run.meta.get("frequency_Hz")
-        if not freq:
-            raise RunFileError(f"{path}: the sidecar gives no frequency_Hz; the read-off needs the excitation frequency")
+        freq, T, i = (_sidecar_number(run, key) for key in ("frequency_Hz", "temperature_C", "current_A"))
         d = run.data
         try:
-            reading = mid_stroke_force(d["time_s"], d["stroke_mm"], d["force_kN"], frequency=float(freq))
+            reading = mid_stroke_force(d["time_s"], d["stroke_mm"], d["force_kN"], frequency=freq)
         except DataError as exc:
             raise DataError(f"{path}: {exc}") from None
-        T, i = float(run.meta["temperature_C"]), float(run.meta["current_A"])
-        match = t9[np.isclose(t9.temperature_C, T) & np.isclose(t9.current_A, i)]
-        printed = float(match.force_kN.iloc[0]) if len(match) else float("nan")
+        printed = paper.table9_force(T, i)
         rows.append({
             "temperature_C": T, "current_A": i, "force_kN": round(reading.damping_force, 4),
             "cycle_sd_kN": round(reading.spread, 4), "cycles": reading.cycles_used, "paper_force_kN": printed,
@@ -162,6 +157,21 @@ def readoff_table(paths):
     if not rows:
         raise DataError("no damping runs among the files given")
     return pd.DataFrame(rows).sort_values(["temperature_C", "current_A"]).reset_index(drop=True)
+
+
+def _sidecar_number(run, key) -> float:
+    """A positive (frequency) or finite number from a run's sidecar, or a one-line error naming it."""
+    import math
+
+    value = run.meta.get(key)
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) or (
+        key == "frequency_Hz" and value <= 0
+    ):
+        raise RunFileError(
+            f"{run.path.with_suffix('.json')}: [{key}] is {value!r}; the read-off needs it as a "
+            f"{'positive' if key == 'frequency_Hz' else 'finite'} number (the run's sidecar)"
+        )
+    return float(value)
 
 
 def cmd_readoff(args) -> int:
@@ -190,7 +200,8 @@ def _register_calibrate(sub) -> None:
         ),
     )
     p.add_argument("--base", type=Path, default=BASE_UNIT, metavar="FILE", help="base unit (everything but the fitted tables)")
-    p.add_argument("--out", type=Path, default=DEFAULT_UNIT, metavar="FILE", help="unit file to write")
+    p.add_argument("--out", type=Path, default=None, metavar="FILE",
+                   help="unit file to write (default: the committed default unit, which is this command's output)")
     p.add_argument("--starts", type=positive_int, default=None, metavar="N",
                    help="how many of the calibration's deterministic starts to search from (default: all)")
     p.add_argument("--check", action="store_true", help="do not write: exit 1 if --out differs from the calibration's output")
@@ -204,6 +215,10 @@ def cmd_calibrate(args) -> int:
     from rig.calibrate import calibrate, differences
     from rig.runfiles import write_text
 
+    if args.out is None and (args.starts is not None or args.base != BASE_UNIT):
+        raise IsuError("--out: a calibration with other --starts or --base is not the default unit's; name the file "
+                       "to write (the committed datasets/units/yang2016.toml is the output of the defaults)")
+    args.out = DEFAULT_UNIT if args.out is None else args.out
     options = {} if args.starts is None else {"starts": args.starts}
     result, text = calibrate(args.base, progress=lambda m: print(m, file=sys.stderr), **options)
     temps, currents, _ = paper.table9_grid()

@@ -63,9 +63,10 @@ def test_markup_in_file_names_renders_as_text(tmp_path, small_fit):
 
 
 @pytest.mark.parametrize("content, message", [
-    (None, "cannot read the fit file"),
-    ("{not json", "not a JSON fit file"),
+    (None, "no such file"),
+    ("{not json", "not valid JSON"),
     ('{"schema": "something-else"}', "not an isu-bench fit file"),
+    ('{"schema": "isu-bench-fit", "schema_version": 1}', "missing key(s)"),
 ])
 def test_bad_fit_file_is_exit_2_and_writes_nothing(tmp_path, capsys, content, message):
     fit = tmp_path / "fit.json"
@@ -74,3 +75,24 @@ def test_bad_fit_file_is_exit_2_and_writes_nothing(tmp_path, capsys, content, me
     assert main(["report", str(fit), "--out", str(tmp_path / "out")]) == 2
     assert message in capsys.readouterr().err
     assert not (tmp_path / "out").exists()
+
+
+def test_a_fit_of_a_benchs_own_csvs_is_reported_from_fit_json(tmp_path, small_fit):
+    """Files fitted through --columns are not in the run format: the report draws them from fit.json."""
+    import pandas as pd
+
+    files, currents = [], []
+    for i in ("0.00", "0.80", "1.20"):
+        df = pd.read_csv(small_fit["runs"] / f"damping_T080C_I{i}A_F0.955Hz.csv")
+        path = tmp_path / f"export {i}.csv"
+        pd.DataFrame({"Zeit [s]": df.time_s, "Force (N)": df.force_kN * 1e3, "stroke_mm": df.stroke_mm,
+                      "temperature_C": df.temperature_C}).to_csv(path, index=False)
+        files.append(str(path))
+        currents += ["--current", i]
+    fit = tmp_path / "fit.json"
+    assert main(["identify", "fit", *files, "--columns", "time_s=Zeit [s]", "--columns", "force_kN=Force (N)",
+                 *currents, "--frequency-hz", "0.955", "--out", str(fit), "--quiet"]) == 0
+    report = build_report(fit, tmp_path / "rep")
+    html = report.html.read_text()
+    assert '<table id="table9">' in html and (tmp_path / "rep" / "figures" / "cards_model.png").exists()
+    assert sum("is not drawn from its file" in w for w in report.warnings) == 3
