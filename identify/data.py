@@ -32,7 +32,7 @@ import pandas as pd
 
 from identify.columns import ColumnMapping, Source, quantity
 from identify.errors import ConditionError, InputError
-from rig.runfiles import check_numeric, check_time, read_csv_table, read_sidecar, run_paths, sha256_of
+from rig.runfiles import check_numeric, check_time, line_of, read_csv_table, read_sidecar, run_paths, sha256_of
 from rig.unit import Unit
 
 PROGRAMS_FITTED = ("damping", "stiffness", "valve")
@@ -182,11 +182,12 @@ def record_from_frame(df: pd.DataFrame, *, path: Path, sha256: str, meta: dict, 
             f"(map a column of another name with --columns {missing[0]}=NAME)"
         )
     used = [s for s in sources.values() if s.target in _USED[program]]
-    data = _columns_si(df, used, path)
+    frame = _columns_si(df, used, path)  # indexed as df: errors name the file's line (rig.runfiles.line_of)
+    data = {name: frame[name].to_numpy(copy=True) for name in frame.columns}
     columns = {s.target: s for s in used}
     if "time" in data:
-        check_time(data["time"], path, column=columns["time_s"].header)
-    _check_ranges(path, data, columns, unit, program)
+        check_time(frame["time"], path, column=columns["time_s"].header)
+    _check_ranges(path, frame, data, columns, unit, program)
     if program == "damping":
         conditions, how, notes = _damping_conditions(path, data, columns, meta, flags, unit)
     elif program == "stiffness":
@@ -208,7 +209,8 @@ _USED = {
 }
 
 
-def _columns_si(df: pd.DataFrame, used: list[Source], path: Path) -> dict:
+def _columns_si(df: pd.DataFrame, used: list[Source], path: Path) -> pd.DataFrame:
+    """The used columns in SI, named by quantity, with ``df``'s index (the file's line numbers)."""
     out = {}
     numeric = [s for s in used if not (s.target == "time_s" and _is_datetime(df[s.header]))]
     checked = check_numeric(df, [s.header for s in numeric], path)
@@ -217,7 +219,7 @@ def _columns_si(df: pd.DataFrame, used: list[Source], path: Path) -> dict:
     for s in used:
         if s not in numeric:
             out["time"] = _datetime_seconds(df[s.header], s.header, path)
-    return out
+    return pd.DataFrame(out, index=df.index)
 
 
 def _is_datetime(raw: pd.Series) -> bool:
@@ -236,7 +238,7 @@ def _datetime_seconds(raw: pd.Series, header: str, path: Path) -> np.ndarray:
     if bad.any():
         i = int(np.flatnonzero(bad.to_numpy())[0])
         raise InputError(
-            f"{path}: line {i + 2}, column {header}: {raw.iloc[i]!r} is neither a number of seconds nor a date and time "
+            f"{path}: line {line_of(raw, i)}, column {header}: {raw.iloc[i]!r} is neither a number of seconds nor a date and time "
             f"(e.g. 2024-05-01 10:00:00.001)"
         )
     if getattr(stamps.dt, "tz", None) is not None:
@@ -250,45 +252,46 @@ def _first_outside(values, lo, hi):
     return int(np.flatnonzero(bad)[0]) if bad.any() else None
 
 
-def _range_error(path, i, source: Source, value_si, text):
-    return InputError(f"{path}: line {i + 2}, column {source.header}: {source.from_si(value_si):.6g} {source.unit} {text}")
+def _range_error(path, line: int, source: Source, value_si, text):
+    return InputError(f"{path}: line {line}, column {source.header}: {source.from_si(value_si):.6g} {source.unit} {text}")
 
 
-def _check_ranges(path: Path, data: dict, columns: dict, unit: Unit, program: str) -> None:
+def _check_ranges(path: Path, frame: pd.DataFrame, data: dict, columns: dict, unit: Unit, program: str) -> None:
+    """Values outside the unit's physical range; ``frame`` (indexed by file line) names the line."""
     lo_T, hi_T = -40.0, 250.0
     if "temperature" in data:
         i = _first_outside(data["temperature"], lo_T, hi_T)
         if i is not None:
-            raise _range_error(path, i, columns["temperature_C"], data["temperature"][i],
+            raise _range_error(path, line_of(frame, i), columns["temperature_C"], data["temperature"][i],
                                f"is outside {lo_T:g} to {hi_T:g} C (an oil temperature; in kelvin? declare it: temperature_C=NAME@K)")
     if program == "valve":
-        _check_valve_ranges(path, data, columns, unit)
+        _check_valve_ranges(path, frame, data, columns, unit)
         return
     lo, hi = unit.travel_range
     stroke, s_src = data["stroke"], columns["stroke_mm"]
     i = _first_outside(stroke, lo - TRAVEL_MARGIN, hi + TRAVEL_MARGIN)
     if i is not None:
-        raise _range_error(path, i, s_src, stroke[i],
+        raise _range_error(path, line_of(frame, i), s_src, stroke[i],
                            f"is outside the unit's travel {lo * 1e3:g} to {hi * 1e3:g} mm (a column in another unit? "
                            f"declare it, e.g. --columns 'stroke_mm={s_src.header}@um')")
     _check_motion(path, data, s_src, program)
     i = _first_outside(data["force"], -FORCE_LIMIT, FORCE_LIMIT)
     if i is not None:
         f_src = columns["force_kN"]
-        raise _range_error(path, i, f_src, data["force"][i],
+        raise _range_error(path, line_of(frame, i), f_src, data["force"][i],
                            f"is beyond +-{FORCE_LIMIT / 1e3:g} kN, no ISU force (newtons in a kN column? declare the unit: "
                            f"--columns 'force_kN={f_src.header}@N')")
     if "current" in data:
         top = unit.valve.max_current
         i = _first_outside(data["current"], -0.05, top + 0.05)
         if i is not None:
-            raise _range_error(path, i, columns["current_A"], data["current"][i],
+            raise _range_error(path, line_of(frame, i), columns["current_A"], data["current"][i],
                                f"is outside the valve's 0 to {top:g} A (milliamperes? declare the unit: current_A=NAME@mA)")
     for name, column in (("p_main", "p_main_MPa"), ("p_sub", "p_sub_MPa")):
         if name in data:
             i = _first_outside(data[name], 0.0, PRESSURE_LIMIT)
             if i is not None:
-                raise _range_error(path, i, columns[column], data[name][i],
+                raise _range_error(path, line_of(frame, i), columns[column], data[name][i],
                                    f"is outside 0 to {PRESSURE_LIMIT / 1e6:g} MPa, no gas pressure of the unit (pascals "
                                    f"in an MPa column? declare the unit: --columns '{column}={columns[column].header}@Pa')")
 
@@ -315,21 +318,21 @@ def _check_motion(path: Path, data: dict, source: Source, program: str) -> None:
     )
 
 
-def _check_valve_ranges(path: Path, data: dict, columns: dict, unit: Unit) -> None:
+def _check_valve_ranges(path: Path, frame: pd.DataFrame, data: dict, columns: dict, unit: Unit) -> None:
     table = unit.valve.flow_table.opening
     src = columns["opening_mm"]
     i = _first_outside(data["opening"], table[0] - 1e-6, table[-1] + 1e-6)
     if i is not None:
-        raise _range_error(path, i, src, data["opening"][i],
+        raise _range_error(path, line_of(frame, i), src, data["opening"][i],
                            f"is outside the valve's openings {table[0] * 1e3:g} to {table[-1] * 1e3:g} mm (the unit's valve table)")
     src = columns["dp_MPa"]
     i = _first_outside(data["dp"], -100e6, 100e6)
     if i is not None:
-        raise _range_error(path, i, src, data["dp"][i], "is beyond +-100 MPa (pascals in an MPa column? declare the unit: dp_MPa=NAME@Pa)")
+        raise _range_error(path, line_of(frame, i), src, data["dp"][i], "is beyond +-100 MPa (pascals in an MPa column? declare the unit: dp_MPa=NAME@Pa)")
     src = columns["flow_l_min"]
     i = _first_outside(data["flow"], -0.1, 0.1)
     if i is not None:
-        raise _range_error(path, i, src, data["flow"][i], "is beyond +-6000 l/min (another unit? declare it: flow_l_min=NAME@l/s)")
+        raise _range_error(path, line_of(frame, i), src, data["flow"][i], "is beyond +-6000 l/min (another unit? declare it: flow_l_min=NAME@l/s)")
 
 
 # --- conditions ---------------------------------------------------------------------------

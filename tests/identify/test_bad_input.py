@@ -99,6 +99,40 @@ def test_time_must_increase(cli, capsys, runs, kind, what):
     assert f"line 502, column time_s: {what}" in err and "must increase strictly" in err
 
 
+def with_blank_lines(path, after=(1, 50, 50)):
+    """Blank lines inserted after the given file lines (1 = the header); a reader skips them."""
+    lines = path.read_text().splitlines(keepends=True)
+    for number in sorted(after, reverse=True):
+        lines.insert(number, "\n")
+    path.write_text("".join(lines))
+
+
+def _datetime_stamps(df):
+    start = pd.Timestamp("2024-05-01 10:00:00")
+    df["time_s"] = (start + pd.to_timedelta(df.time_s, unit="s")).dt.strftime("%Y-%m-%d %H:%M:%S.%f")
+    df.loc[400, "time_s"] = "soon"
+    return df
+
+
+@pytest.mark.parametrize("change, expected", [
+    (lambda df: df.assign(time_s=df.time_s.where(df.index != 500, df.time_s[499] - 0.01)),
+     "line 505, column time_s: time runs backwards"),
+    (lambda df: df.assign(stroke_mm=df.stroke_mm.where(df.index != 300, 250.0)),
+     "line 305, column stroke_mm: 250 mm is outside the unit's travel"),
+    (lambda df: df.assign(current_A=df.current_A.where(df.index != 200, 1e3)),
+     "line 205, column current_A: 1000 A is outside the valve's"),
+    (lambda df: df.assign(force_kN=df.force_kN.astype(object).where(df.index != 99, "abc")),
+     "line 104, column force_kN: 'abc' is not a number"),
+    (_datetime_stamps, "line 405, column time_s: 'soon' is neither a number of seconds nor a date"),
+], ids=["time backwards", "stroke beyond travel", "current out of range", "not a number", "bad date-time stamp"])
+def test_errors_name_the_files_line_when_it_has_blank_lines(cli, capsys, runs, change, expected):
+    """Three blank lines above the bad row (after the header and line 50): the message names the line in the file."""
+    folder, out = runs
+    with_blank_lines(spoil(folder, change))
+    err = refused(cli, capsys, out, "identify", "fit", folder, "--out", out)
+    assert expected in err
+
+
 def _scaled(column, factor, offset=0.0):
     def change(df):
         df[column] = df[column] * factor + offset
