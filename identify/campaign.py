@@ -219,6 +219,8 @@ def _law_warnings(law: dict) -> list[str]:
     if law.get("reason"):
         return [f"spring fit: no law m(f): {law['reason']}"]
     out = [f"spring fit: {e.name} of the law m(f) has no standard error ({e.note})" for e in law["estimates"] if e.stderr is None]
+    if not law["solver"]["converged"]:
+        out.append(f"spring fit: the solver of the law m(f) did not converge ({law['solver']['message']})")
     if law.get("p_value") is not None and law["p_value"] < 0.01:
         out.append(f"spring fit: the law m(f) does not describe the m per condition within their errors "
                    f"(chi2 = {law['chi2']:.4g} for {law['dof']} degrees of freedom, p = {law['p_value']:.2g})")

@@ -14,6 +14,20 @@ the parameters' typical scales serve the convergence test.
 It stops when the relative fall of the cost and its prediction are both below ``ftol``,
 the scaled step is below ``xtol``, or the largest cosine between the residual and a free
 Jacobian column (MINPACK's gtol) is below ``gtol``.
+
+Stopping is not converging. A step whose cost or normal equations are not finite is
+rejected like one that raises the cost; when none lowers the cost (lambda grows until the
+step vanishes) or the steps become negligible, the point is reported as a minimum only if
+
+- the gradient cosine is at most :data:`CONVERGED_COSINE` (1e-6), or
+- the Gauss-Newton step from it, ``-H_ff^-1 g_f``, moves no parameter by more than
+  :data:`ROUNDING_STEP` (1e-10) of its scale, relative as ``xtol`` is: the residual is then
+  at its rounding floor, where the cosine means nothing (noise-free data).
+
+Otherwise the report says the solver stalled (``converged`` false), and the fit warns. On
+the paper's campaigns with the bench's noise the fits end at cosines of 1e-13 to 1e-9 (valve,
+damper, gas spring, law m(f)); on ideal sensors the residual is rounding, the cosine up to
+0.35, and the Gauss-Newton step 1e-17 to 3e-15: three and five orders inside the thresholds.
 """
 
 from __future__ import annotations
@@ -21,6 +35,9 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+
+CONVERGED_COSINE = 1e-6  # gradient cosine below which a stop for a vanishing step or fall is a minimum
+ROUNDING_STEP = 1e-10  # relative Gauss-Newton step below which the residual is at its rounding floor
 
 
 @dataclass(frozen=True)
@@ -34,13 +51,18 @@ class SolverReport:
     message: str
     cost: float
     gradient_cosine: float
+    newton_step: float = 0.0  # the Gauss-Newton step at the end, relative to the parameters' scales
 
     def to_dict(self) -> dict:
         return {
             "method": self.method, "iterations": self.iterations, "evaluations": self.evaluations,
-            "converged": self.converged, "message": self.message, "cost": self.cost,
-            "gradient_cosine": self.gradient_cosine,
+            "converged": self.converged, "message": self.message, "cost": _json_number(self.cost),
+            "gradient_cosine": _json_number(self.gradient_cosine), "newton_step": _json_number(self.newton_step),
         }
+
+
+def _json_number(x: float) -> float | None:
+    return float(x) if np.isfinite(x) else None
 
 
 def free_set(x, g, lower, upper, vary):
@@ -78,7 +100,10 @@ def levenberg_marquardt(evaluate, x0, *, lower, upper, vary, scale, max_iteratio
     evaluations, lam, nu = 1, lam0, 2.0
     message, converged = "the largest number of iterations was reached", False
     iteration = 0
-    cosine = _cosine(g, H, cost, free_set(x, g, lower, upper, vary))
+    if not _finite(cost, g, H):
+        return x, (cost, g, H), _report(0, evaluations, False, "the cost or its normal equations are not finite at the "
+                                        "start values", cost, np.nan, np.nan)
+    stop = None  # a stop for a vanishing step or fall: a minimum only by the tests of the module notes
     for iteration in range(1, max_iterations + 1):
         free = free_set(x, g, lower, upper, vary)
         if not free.any():
@@ -107,9 +132,10 @@ def levenberg_marquardt(evaluate, x0, *, lower, upper, vary, scale, max_iteratio
             predicted = -(g @ delta + 0.5 * delta @ H @ delta)
             cost_new, g_new, H_new = evaluate(x_new)
             evaluations += 1
-            actual = cost - cost_new
-            rho = actual / predicted if predicted > 0 else -1.0
-            if rho > 1e-4 and np.isfinite(cost_new):
+            finite = _finite(cost_new, g_new, H_new)
+            actual = cost - cost_new if finite else np.nan
+            rho = actual / predicted if predicted > 0 and finite else -1.0
+            if rho > 1e-4:
                 small_step = np.max(np.abs(delta) / scale) <= xtol * (1.0 + np.max(np.abs(x) / scale))
                 small_fall = abs(actual) <= ftol * cost and predicted <= ftol * cost
                 x, cost, g, H = x_new, cost_new, g_new, H_new
@@ -125,21 +151,48 @@ def levenberg_marquardt(evaluate, x0, *, lower, upper, vary, scale, max_iteratio
                 small_step, small_fall = None, None
                 break
         if small_fall is None:
-            message, converged = "no step lowers the cost any further (machine precision)", True
+            stop = "no step lowers the cost any further (machine precision)"
             break
         if small_fall:
-            message, converged = "the cost stopped falling (ftol)", True
+            stop = "the cost stopped falling (ftol)"
             break
         if small_step:
-            message, converged = "the step became negligible (xtol)", True
+            stop = "the step became negligible (xtol)"
             break
-    cosine = _cosine(g, H, cost, free_set(x, g, lower, upper, vary))
-    report = SolverReport(
+    free = free_set(x, g, lower, upper, vary)
+    cosine = _cosine(g, H, cost, free)
+    newton = _newton_step(x, g, H, free, lower, upper, scale)
+    if stop is not None:
+        converged = cosine <= CONVERGED_COSINE or newton <= ROUNDING_STEP
+        message = stop if converged else (
+            f"stalled: {stop}, but the gradient is not zero (cosine {cosine:.2g} > {CONVERGED_COSINE:g}) and the "
+            f"Gauss-Newton step would move the parameters by {newton:.2g} of their scale (> {ROUNDING_STEP:g})"
+        )
+    return x, (cost, g, H), _report(iteration, evaluations, converged, message, cost, cosine, newton)
+
+
+def _report(iterations, evaluations, converged, message, cost, cosine, newton) -> SolverReport:
+    return SolverReport(
         method="Levenberg-Marquardt on casadi normal equations (bounded, Marquardt-scaled)",
-        iterations=iteration, evaluations=evaluations, converged=converged, message=message, cost=float(cost),
-        gradient_cosine=float(cosine),
+        iterations=iterations, evaluations=evaluations, converged=bool(converged), message=message, cost=float(cost),
+        gradient_cosine=float(cosine), newton_step=float(newton),
     )
-    return x, (cost, g, H), report
+
+
+def _finite(cost, g, H) -> bool:
+    return bool(np.isfinite(cost) and np.all(np.isfinite(g)) and np.all(np.isfinite(H)))
+
+
+def _newton_step(x, g, H, free, lower, upper, scale) -> float:
+    """The Gauss-Newton step from x (inside the bounds), relative to the scales as the xtol test is."""
+    if not free.any():
+        return 0.0
+    norm = 1.0 / np.sqrt(np.maximum(np.diag(H)[free], 1e-300))
+    Hn = H[np.ix_(free, free)] * norm[:, None] * norm[None, :]
+    step = np.zeros_like(x)
+    step[free] = norm * np.linalg.lstsq(Hn, -g[free] * norm, rcond=None)[0]  # least norm where H is singular
+    delta = np.clip(x + step, lower, upper) - x
+    return float(np.max(np.abs(delta) / scale) / (1.0 + np.max(np.abs(x) / scale)))
 
 
 def _cosine(g, H, cost, free) -> float:

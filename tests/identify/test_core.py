@@ -1,12 +1,14 @@
 """The casadi core, the solver and the statistics against independent computations."""
 
 from dataclasses import replace
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
 from scipy.optimize import lsq_linear
 
 from identify.baseline import NumpyDamperProblem
+from identify.campaign import _solver_warnings
 from identify.damper import DamperEstimator
 from identify.data import estimate_frequency
 from identify.estimate import least_squares
@@ -59,6 +61,73 @@ def test_bounded_levenberg_marquardt_matches_scipy_on_a_linear_problem():
     assert report.converged
     np.testing.assert_allclose(x, reference, rtol=1e-8, atol=1e-12)
     assert x[1] == 0.0 and x[2] == 400.0  # both bounds active
+
+
+def _quadratic(x):
+    """1/2 |x - 1|^2 per parameter: the minimum at x = 1."""
+    r = x - 1.0
+    return 0.5 * r @ r, r.copy(), np.eye(len(x))
+
+
+def _solve(evaluate, x0=(0.0, 0.0)):
+    x0 = np.asarray(x0, float)
+    n = len(x0)
+    return levenberg_marquardt(evaluate, x0, lower=np.full(n, -np.inf), upper=np.full(n, np.inf), vary=np.ones(n, bool),
+                               scale=np.ones(n), max_iterations=50)
+
+
+def test_a_cost_that_is_nan_for_any_move_is_a_failure_not_a_minimum():
+    start = np.zeros(2)
+
+    def evaluate(x):
+        return _quadratic(x) if np.array_equal(x, start) else (np.nan, np.full(2, np.nan), np.full((2, 2), np.nan))
+
+    x, _, report = _solve(evaluate)
+    assert not report.converged and report.message.startswith("stalled: no step lowers the cost")
+    np.testing.assert_array_equal(x, start)
+    warnings = _solver_warnings("damper", SimpleNamespace(report=report, estimates=()))
+    assert warnings == [f"damper fit: the solver did not converge ({report.message})"]
+
+
+def test_a_non_finite_normal_matrix_rejects_the_step():
+    """Beyond x = 0.5 the cost is finite but J'J is not: the solver stops short of it and says it stalled."""
+    def evaluate(x):
+        cost, g, H = _quadratic(x)
+        return (cost, g, np.full((2, 2), np.inf)) if x[0] > 0.5 else (cost, g, H)
+
+    x, (cost, g, H), report = _solve(evaluate)
+    assert np.all(np.isfinite(H)) and x[0] <= 0.5
+    assert not report.converged and "the gradient is not zero" in report.message
+
+
+def test_a_stalled_solver_is_not_converged():
+    """A cost that does not fall along its own gradient: the old "the cost stopped falling (ftol)"."""
+    x, _, report = _solve(lambda x: (1.0, np.ones(2), np.eye(2)))
+    assert not report.converged and report.message.startswith("stalled:")
+    assert report.gradient_cosine == pytest.approx(np.sqrt(0.5))
+
+
+def test_non_finite_start_values_are_a_failure():
+    _, _, report = _solve(lambda x: (np.inf, np.zeros(2), np.eye(2)))
+    assert not report.converged and "not finite at the start values" in report.message
+    assert report.to_dict()["cost"] is None  # fit.json stays valid JSON
+
+
+def test_a_minimum_is_converged_with_and_without_residual_left():
+    """Noisy data end at a small gradient cosine; noise-free data at the rounding floor, where only the step is small."""
+    rng = np.random.default_rng(0)
+    A = rng.normal(size=(200, 2))
+    for y in (A @ np.array([1.0, 2.0]) + rng.normal(size=200), A @ np.array([1.0, 2.0])):
+        x, _, report = _solve(lambda x: (0.5 * (A @ x - y) @ (A @ x - y), A.T @ (A @ x - y), A.T @ A))
+        assert report.converged, report.message
+        assert report.gradient_cosine <= 1e-6 or report.newton_step <= 1e-10
+
+
+def test_the_paper_campaigns_fits_converge(ideal_fit, bench_fit):
+    """The thresholds against the real fits: noise-free (rounding floor) and with the bench's noise."""
+    for fit in (ideal_fit, bench_fit):
+        assert fit["method"]["damper"]["solver"]["converged"], fit["method"]["damper"]["solver"]
+        assert not [w for w in fit["warnings"] if "did not converge" in w]
 
 
 def test_covariance_is_the_ols_formula_and_passes_on_a_fixed_parameters_variance():

@@ -87,6 +87,7 @@ def test_truth_inside_the_95_percent_interval_for_90_percent_of_20_seeds(unit):
         damping = simulated_records(unit, plan, seed=seed)
         characteristic = ValveEstimator().fit(valve).characteristic()
         solution = DamperEstimator(unit).fit(damping, characteristic).solution
+        assert solution.report.converged, (seed, solution.report.message)
         for e in solution.estimates:
             if not e.vary:
                 continue

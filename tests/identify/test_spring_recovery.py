@@ -64,6 +64,9 @@ def test_noise_free_runs_give_the_units_spring_back(stiffness_ideal_fit, unit):
         assert params[c["parameters"]["F_c"]]["value"] == pytest.approx(unit.friction.coulomb_force, rel=REL)
     assert params["gamma"]["value"] == pytest.approx(unit.gas_spring.gamma, rel=REL)
     assert params["tau"]["value"] == pytest.approx(unit.gas_spring.thermal_time_constant, rel=REL)
+    # converged at the rounding floor, where the gradient cosine means nothing (identify/solver.py)
+    assert fit["method"]["spring"]["solver"]["converged"] and fit["spring"]["law"]["solver"]["converged"]
+    assert not [w for w in fit["warnings"] if "did not converge" in w]
 
 
 def test_noise_free_transitions_are_the_twins_and_beyond_the_stroke_none_is_given(stiffness_ideal_fit, unit):
@@ -153,11 +156,14 @@ def test_truth_inside_the_95_percent_interval_for_90_percent_of_20_seeds(unit):
 
     for seed in range(20):
         fit = SpringEstimator(unit).fit(simulated_records(unit, plan, seed=seed, rate_hz=200.0))
+        assert fit.solution.report.converged, (seed, fit.solution.report.message)
         for e in fit.solution.estimates:
             labels = dict(e.labels)
             true = {"V_main": v_main, "V_sub": v_sub, "F_c": unit.friction.coulomb_force}.get(e.symbol)
             check(e.name, e.value, e.ci95, isu.polytropic_index(labels["frequency_Hz"]) if true is None else true)
-        for e in polytropic_law(fit)["estimates"]:
+        law = polytropic_law(fit)
+        assert law["solver"]["converged"], (seed, law["solver"]["message"])
+        for e in law["estimates"]:
             check(e.name, e.value, e.ci95, {"gamma": unit.gas_spring.gamma, "tau": unit.gas_spring.thermal_time_constant}[e.name])
         summary = SpringSummary(fit)
         for g, cond in enumerate(fit.setup.conditions):
