@@ -95,7 +95,7 @@ def campaign(label, bus_context, isu, plan, out, *, fast=True, wrap=None) -> dic
     with bus_context as bus:
         host = wrap(bus) if wrap else bus
         try:
-            result = run_session(RigClient(host), isu, plan, out, fast=fast, progress=False, transport=label)
+            result = run_session(RigClient(host), isu.unit, plan, out, fast=fast, progress=False, transport=label)
         finally:
             if wrap:
                 host.shutdown()

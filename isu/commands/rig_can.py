@@ -84,6 +84,7 @@ def _add_bus_arguments(p) -> None:
 
 
 def _make_node(args):
+    """The rig node (the twin) with the rig's settings; and the unit it runs."""
     from rig.can.node import Interlocks, RigNode
     from rig.model import Isu
     from rig.unit import load_unit
@@ -96,7 +97,7 @@ def _make_node(args):
     if getattr(args, "over_pressure_MPa", None):
         interlocks = Interlocks(interlocks.travel_min_mm, interlocks.travel_max_mm, args.over_pressure_MPa)
     return RigNode(isu, rate_hz=args.rate_hz, noise=args.noise, seed=args.seed, thermal_model=args.thermal,
-                   interlocks=interlocks), isu
+                   interlocks=interlocks), unit
 
 
 # --- serve ----------------------------------------------------------------------------------------
@@ -128,7 +129,7 @@ def cmd_serve(args) -> int:
 
     if args.max_line_bytes < 64:
         raise IsuError(f"--max-line-bytes {args.max_line_bytes}: at least 64 (a valid send line has up to 43 bytes)")
-    node, isu = (None, None) if args.no_rig else _make_node(args)
+    node, unit = (None, None) if args.no_rig else _make_node(args)
     if not is_loopback(args.host):
         print(f"isu rig serve: warning: --host {args.host} is not a loopback address: the bench's bus is reachable "
               f"from other machines", file=sys.stderr, flush=True)
@@ -142,7 +143,7 @@ def cmd_serve(args) -> int:
             raise IsuError(f"cannot listen on {args.host}:{args.port}: {exc.strerror or exc}; "
                            f"pick another --port (0 picks a free one)") from None
         rig = "none (join one with `isu rig node`)" if node is None else (
-            f"{node.rate_hz} Hz, seed {node.seed}, noise {node.noise:g}, unit {isu.unit.path.name}")
+            f"{node.rate_hz} Hz, seed {node.seed}, noise {node.noise:g}, unit {unit.path.name}")
         print(f"isu rig serve: socketcand on {host}:{port}, channel {args.channel}; rig: {rig}", flush=True)
         stop = asyncio.Event()
         loop = asyncio.get_running_loop()
@@ -232,7 +233,6 @@ def cmd_session(args) -> int:
     from rig.can.client import RigClient
     from rig.can.session import run_session
     from rig.can.transport import in_process_rig, open_bus
-    from rig.model import Isu
     from rig.unit import load_unit
 
     if args.out.exists() and not args.out.is_dir():
@@ -248,10 +248,10 @@ def cmd_session(args) -> int:
         for name, default in (("seed", 0), ("noise", 1.0), ("rate_hz", 1000.0), ("thermal", "controlled")):
             if getattr(args, name) is None:
                 setattr(args, name, default)
-        node, isu = _make_node(args)
+        node, unit = _make_node(args)  # the twin, as the rig in this process
         bus_context, expect = in_process_rig(node), None
-    else:
-        isu = Isu(load_unit(args.unit))
+    else:  # an external rig: the session needs the unit file, not the twin
+        unit = load_unit(args.unit)
         host, port = args.host or DEFAULT_HOST, args.port or DEFAULT_PORT
         bus = open_bus(args.transport, channel=args.channel or DEFAULT_CHANNEL, host=host, port=port,
                        bus_kwargs=dict(args.bus_kwargs))
@@ -259,13 +259,10 @@ def cmd_session(args) -> int:
         expect = {"seed": args.seed, "noise": args.noise, "thermal_model": args.thermal,
                   "rate_hz": None if args.rate_hz is None else int(args.rate_hz)}
     transport = args.transport if virtual or args.transport != "socketcand" else f"socketcand {host}:{port}"
-    try:
-        with bus_context as bus:
-            client = RigClient(bus, rig_timeout_s=args.rig_timeout_s)
-            result = run_session(client, isu, plan, args.out, fast=args.fast, log_format=args.log_format,
-                                 overwrite=args.overwrite, command=command_line(), transport=transport, expect=expect)
-    except OSError as exc:
-        raise IsuError(f"{args.out}: cannot write the run files ({exc.strerror or exc})") from None
+    with bus_context as bus:
+        client = RigClient(bus, rig_timeout_s=args.rig_timeout_s)
+        result = run_session(client, unit, plan, args.out, fast=args.fast, log_format=args.log_format,
+                             overwrite=args.overwrite, command=command_line(), transport=transport, expect=expect)
     _print_summary(result)
     incomplete = [r["stem"] for r in result.runs if not r["complete"]]
     if incomplete:

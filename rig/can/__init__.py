@@ -11,4 +11,5 @@
   side (``isu rig session``): command runs, check and assemble the samples, write run files.
 
 The CAN layer never computes physics; the rig node is the only place where it meets the twin.
+The acquisition side does not even import it: against a real bench it needs the unit file alone.
 """

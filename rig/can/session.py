@@ -6,35 +6,43 @@ Each run gets the twin's files (``STEM.csv``, ``STEM.json``, campaign.json) writ
 :mod:`rig.can.recorder`; ``complete`` is true only when the rig finished the run and every
 sample arrived.
 
-Resuming follows :mod:`rig.campaign`: a complete run is kept (unless ``overwrite``); a run
-that is not gets done again, and whatever an earlier attempt left (an incomplete run, or
-the ``.csv.part`` of a session that was killed) is first set aside under
-``STEM.incomplete-N.*`` (``STEM.replaced-N.*`` for a complete run redone with
-``overwrite``), listed in campaign.json's ``set_aside``. Nothing recorded is overwritten.
+Resuming follows :mod:`rig.campaign`: a complete run is kept (unless ``overwrite``) when it
+was recorded with the same conditions and the rig's same settings (seed, noise, rate,
+thermal model, unit file; :func:`rig.campaign.keep_complete`), and refused, naming the key,
+when it was not; a run that is not complete gets done again, and whatever an earlier
+attempt left (an incomplete run, or the ``.csv.part`` of a session that was killed) is
+first set aside under ``STEM.incomplete-N.*`` (``STEM.replaced-N.*`` for a complete run
+redone with ``overwrite``), listed in campaign.json's ``set_aside``. Nothing recorded is
+overwritten, and one process at a time records into a folder
+(:func:`rig.campaign.campaign_lock`).
+
+The session needs the unit file (:class:`rig.unit.Unit`: the conditions it allows, its
+hash), never the twin: against a real bench nothing here computes physics.
 """
 
 from __future__ import annotations
 
-import json
-import os
 import sys
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import can
 from tqdm import tqdm
 
-from rig.campaign import is_complete, set_aside
+from rig.campaign import SETTINGS, campaign_lock, keep_complete, set_aside
 from rig.can.client import RigClient, RigInfo
 from rig.can.codec import CSV_COLUMNS, PROTOCOL_VERSION
 from rig.can.errors import ProtocolError, RigLost
 from rig.can.recorder import RunRecorder
-from rig.errors import IsuError
-from rig.model import Isu
-from rig.runspec import RunSpec, check_spec, sample_times
-from rig.runfiles import (RunWriter, campaign_path, new_campaign, now_iso, read_campaign, record_run, sha256_of,
+from rig.errors import IsuError, RunFileError
+from rig.runspec import RunSpec, check_plan, sample_times
+from rig.runfiles import (RunWriter, campaign_path, make_folder, new_campaign, now_iso, read_campaign, record_run,
                           sidecar_for, write_json)
+
+if TYPE_CHECKING:
+    from rig.unit import Unit  # loading a unit file validates it with the physics; the session only reads it
 
 SOURCE = "can-session"
 LOG_FORMATS = ("blf", "asc")
@@ -58,13 +66,6 @@ class SessionResult:
         return out
 
 
-def check_plan(isu: Isu, client: RigClient, plan: list[RunSpec]) -> None:
-    """Refuse a plan the unit cannot run or the protocol cannot command, before anything is written."""
-    for spec in plan:
-        check_spec(isu.unit, spec)
-        client.codec.encode_setup(spec)
-
-
 def check_rig(info: RigInfo, unit, expect: dict | None = None) -> None:
     """The rig must speak our protocol, run our unit and, where asked, our seed, noise, rate and thermal model."""
     if info.protocol_version != PROTOCOL_VERSION:
@@ -80,13 +81,19 @@ def check_rig(info: RigInfo, unit, expect: dict | None = None) -> None:
                                 f"`isu rig serve {flag} {wanted}` or drop {flag}")
 
 
-def run_session(client: RigClient, isu: Isu, plan: list[RunSpec], directory: Path, *, fast: bool = False,
+def run_session(client: RigClient, unit: Unit, plan: list[RunSpec], directory: Path, *, fast: bool = False,
                 log_format: str = "blf", overwrite: bool = False, command: str | None = None,
                 transport: str = "virtual", expect: dict | None = None, progress: bool = True) -> SessionResult:
-    """Record every run of ``plan`` into ``directory`` over ``client``'s bus (see the module notes).
+    """Record every run of ``plan`` for ``unit`` into ``directory`` over ``client``'s bus (see the module notes).
 
     Raises
     ------
+    ProgramError, ProtocolError
+        Before anything is written: a condition the unit cannot run, two runs sharing a
+        file stem, a value the protocol cannot command, a rig that is not the one asked for.
+    RunFileError
+        Before anything is recorded: a complete earlier run with other conditions or
+        settings, another process recording into the folder, a folder that cannot be made.
     RigLost, RigFault
         After closing the run in progress as incomplete (every sample received kept) and
         updating campaign.json; the next session with the same folder resumes.
@@ -94,25 +101,35 @@ def run_session(client: RigClient, isu: Isu, plan: list[RunSpec], directory: Pat
     if log_format not in LOG_FORMATS:
         raise IsuError(f"log format {log_format!r} is not one of {', '.join(LOG_FORMATS)}")
     directory = Path(directory)
-    check_plan(isu, client, plan)
+    check_plan(unit, plan)
+    for spec in plan:
+        client.codec.encode_setup(spec)  # what the DBC cannot carry
     info = client.connect()
-    check_rig(info, isu.unit, expect)
-    campaign = read_campaign(directory) or new_campaign(unit=isu.unit, seed=info.seed, source=SOURCE, command=command)
+    check_rig(info, unit, expect)
+    make_folder(directory)
+    with campaign_lock(directory):
+        return _run_session(client, info, unit, plan, directory, fast=fast, log_format=log_format, overwrite=overwrite,
+                            command=command, transport=transport, progress=progress)
+
+
+def _run_session(client, info, unit, plan, directory, *, fast, log_format, overwrite, command, transport, progress):
+    rig_settings = dict(unit=unit, seed=info.seed, rate_hz=info.rate_hz, noise=info.noise, source=SOURCE,
+                        extra={"thermal_model": info.thermal_model, "command": command})
+    settings = {k: v for k, v in sidecar_for({}, **rig_settings).items() if k in SETTINGS}  # as the sidecars hold them
+    campaign = read_campaign(directory) or new_campaign(unit=unit, seed=info.seed, source=SOURCE, command=command)
     result = SessionResult(directory=directory)
     started = now_iso()
-    todo = [s for s in plan if overwrite or not is_complete(directory, s.stem)]
-    result.kept = [s.stem for s in plan if s not in todo]
+    result.kept = [s.stem for s in plan if not overwrite and keep_complete(directory, s, settings)]
+    todo = [s for s in plan if s.stem not in result.kept]
     try:
         with tqdm(total=len(plan), initial=len(result.kept), desc="campaign", unit="run", disable=None if progress else True,
                   file=sys.stderr, position=0) as bar:
             for spec in todo:
-                sidecar = sidecar_for(spec.conditions(), unit=isu.unit, seed=info.seed, rate_hz=info.rate_hz,
-                                      noise=info.noise, source=SOURCE,
-                                      extra={"thermal_model": info.thermal_model, "command": command})
-                aside = set_aside(directory, spec.stem, campaign, sidecar=sidecar)
+                meta = sidecar_for(spec.conditions(), **rig_settings)
+                aside = set_aside(directory, spec.stem, campaign, sidecar=meta)
                 if aside:
                     result.set_aside.append(aside)
-                result.runs.append(_record_run(client, spec, directory, campaign, sidecar, info=info, fast=fast,
+                result.runs.append(_record_run(client, spec, directory, campaign, meta, info=info, fast=fast,
                                                log_format=log_format, transport=transport, progress=progress))
                 bar.update(1)
     finally:
@@ -135,8 +152,10 @@ def _record_run(client: RigClient, spec: RunSpec, directory: Path, campaign: dic
                 fast: bool, log_format: str, transport: str, progress: bool) -> dict:
     """Command one run and record it; the run's summary (its sidecar's ``can`` section plus stem and complete)."""
     log_path = directory / f"{spec.stem}.{log_format}"
-    directory.mkdir(parents=True, exist_ok=True)
-    raw_log = can.Logger(str(log_path))
+    try:
+        raw_log = can.Logger(str(log_path))
+    except OSError as exc:
+        raise RunFileError(f"{log_path}: cannot write the raw frame log ({exc.strerror or exc})") from None
     client.listener = raw_log
     try:
         run_counter = client.start(spec, fast=fast)

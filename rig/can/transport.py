@@ -13,13 +13,15 @@ import contextlib
 import logging
 import socket
 import uuid
+from typing import TYPE_CHECKING
 
 import can
 
 from rig.can import socketcand as wire
 from rig.can.errors import TransportError
-from rig.can.node import RigNode
-from rig.can.runner import NodeRunner
+
+if TYPE_CHECKING:  # the host's side of an external rig needs no twin: the node is imported where it runs
+    from rig.can.node import RigNode
 
 
 def quiet_python_can() -> None:
@@ -71,6 +73,8 @@ def _least_behind(bus: can.BusABC) -> int:
 @contextlib.contextmanager
 def in_process_rig(node: RigNode):
     """Run ``node`` in a thread on a private virtual channel; yield the host's bus on that channel."""
+    from rig.can.runner import NodeRunner
+
     # no trailing digits: python-can's BLF writer reads a channel number from them (and a long one overflows)
     channel = f"isu-rig-{uuid.uuid4().hex[:12]}-virtual"
     rig_bus = can.Bus(interface="virtual", channel=channel)

@@ -58,6 +58,7 @@ def test_session_writes_a_campaign_and_prints_its_summary(capsys, tmp_path):
     (("--plan", "damping", "--noise", "0.0005"), "noise 0.0005: the rig node takes 0 to 65.535 in steps of 0.001"),
     (("--plan", "damping", "--rate-hz", "999.5"), "rate 999.5 Hz: the rig node samples at a whole number of Hz"),
     (("--plan", "stiffness", "--temperatures", "20,30"), "a stiffness campaign takes one temperature"),
+    (("--plan", "damping", "--temperatures", "50,50.04"), "two runs of the plan would share the files damping_T050C_"),
 ])
 def test_bad_session_input_is_one_line(capsys, tmp_path, args, words):
     err = one_line_error(capsys, "rig", "session", "--out", str(tmp_path / "out"), *args)
@@ -75,6 +76,51 @@ def test_no_server_is_one_line_and_quick(capsys, tmp_path):
 def test_out_must_be_a_folder(capsys, tmp_path):
     (tmp_path / "f").write_text("x")
     assert "exists and is not a folder" in one_line_error(capsys, *SESSION, "--out", str(tmp_path / "f"))
+    err = one_line_error(capsys, *SESSION, "--out", str(tmp_path / "f" / "runs"))  # as --out /etc/passwd/runs
+    assert f"{tmp_path / 'f' / 'runs'}: cannot write there: a file stands where a folder is needed" in err
+
+
+def test_a_raw_log_that_cannot_be_written_is_one_line(capsys, tmp_path, monkeypatch):
+    import can
+
+    def refuse(path, *args, **kwargs):
+        raise PermissionError(13, "Permission denied", path)
+
+    monkeypatch.setattr(can, "Logger", refuse)
+    err = one_line_error(capsys, *SESSION, "--out", str(tmp_path))
+    assert "damping_T050C_I1.00A_F2.000Hz.blf: cannot write the raw frame log (Permission denied)" in err
+
+
+STEM = "damping_T050C_I1.00A_F2.000Hz"
+
+
+def sidecar(folder, stem=STEM) -> dict:
+    return json.loads((folder / f"{stem}.json").read_text())
+
+
+@pytest.mark.parametrize("other, recorded", [(("--seed", "5"), "seed = 4"), (("--cycles", "3"), "cycles = 2")])
+def test_a_complete_run_recorded_otherwise_is_refused_and_overwrite_records_it_again(capsys, tmp_path, other, recorded):
+    assert run(capsys, *SESSION, "--out", str(tmp_path), "--seed", "4")[0] == 0
+    first = sidecar(tmp_path)
+    err = one_line_error(capsys, *SESSION, "--out", str(tmp_path), "--seed", "4", *other)
+    assert f"{tmp_path / STEM}.json: this complete run was recorded with {recorded}" in err and "--overwrite" in err
+    assert sidecar(tmp_path) == first and not list(tmp_path.glob("*.replaced-*"))  # refused before anything changed
+    code, out, err = run(capsys, *SESSION, "--out", str(tmp_path), "--seed", "4", *other, "--overwrite")
+    assert code == 0, err
+    assert "1 run(s) recorded, 0 complete run(s) kept, 1 earlier attempt(s) set aside" in out
+    again, aside = sidecar(tmp_path), sidecar(tmp_path, f"{STEM}.replaced-1")
+    assert aside["csv_sha256"] == first["csv_sha256"] and aside["seed"] == 4 and aside["cycles"] == 2
+    assert again["complete"] and (again["seed"], again["cycles"]) == ((5, 2) if other[0] == "--seed" else (4, 3))
+
+
+def test_a_folder_another_process_records_into_is_refused(capsys, tmp_path):
+    from rig.campaign import campaign_lock
+
+    with campaign_lock(tmp_path):  # as another `isu rig session` or `isu rig simulate` holds it
+        err = one_line_error(capsys, *SESSION, "--out", str(tmp_path))
+    assert "another isu process is recording into this folder" in err
+    assert [p.name for p in tmp_path.iterdir()] == [".isu.lock"]
+    assert run(capsys, *SESSION, "--out", str(tmp_path))[0] == 0  # free again
 
 
 @pytest.mark.parametrize("args, words", [

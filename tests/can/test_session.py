@@ -27,7 +27,7 @@ def session(isu, plan, out, *, node_kwargs=None, wrap=None, client_kwargs=None, 
         host_bus = wrap(bus) if wrap else bus
         try:
             client = RigClient(host_bus, **({"rig_timeout_s": 0.5} | (client_kwargs or {})))
-            return run_session(client, isu, plan, out, fast=fast, progress=False, **kwargs)
+            return run_session(client, isu.unit, plan, out, fast=fast, progress=False, **kwargs)
         finally:
             host_bus.shutdown()
 
@@ -203,9 +203,9 @@ def test_the_rig_must_run_the_sessions_unit_and_settings(isu, tmp_path):
     with in_process_rig(RigNode(isu, seed=5)) as bus:
         client = RigClient(bus)
         with pytest.raises(ProtocolError, match="same --unit"):
-            run_session(client, type(isu)(other), small_damping(), tmp_path, progress=False)
+            run_session(client, other, small_damping(), tmp_path, progress=False)
         with pytest.raises(ProtocolError, match="seed = 5, this session asked for 0"):
-            run_session(client, isu, small_damping(), tmp_path, expect={"seed": 0}, progress=False)
+            run_session(client, isu.unit, small_damping(), tmp_path, expect={"seed": 0}, progress=False)
     assert not any(tmp_path.iterdir())
 
 
@@ -229,13 +229,13 @@ def test_a_second_host_does_not_take_over_a_run_in_progress(isu, tmp_path, wait)
         try:
             wait(lambda: node.state == node.codec.states["RUNNING"], 2.0, "the first host's run")
             with pytest.raises(ProtocolError, match="running run 1 for another host"):
-                run_session(RigClient(other), isu, [spec], tmp_path / "second", progress=False)
+                run_session(RigClient(other), isu.unit, [spec], tmp_path / "second", progress=False)
             assert node.state == node.codec.states["RUNNING"] and node.run_counter == 1
         finally:
             stop.set()
             beating.join()
         wait(lambda: node.state == node.codec.states["FAULT"], 2.0, "the watchdog, once the first host is silent")
-        assert run_session(RigClient(other), isu, [spec], tmp_path / "third", fast=True, progress=False).runs[0]["complete"]
+        assert run_session(RigClient(other), isu.unit, [spec], tmp_path / "third", fast=True, progress=False).runs[0]["complete"]
 
 
 def test_the_in_process_rig_holds_its_stream_for_a_host_that_falls_behind(isu, codec, wait):
@@ -272,7 +272,7 @@ def test_the_in_process_rig_holds_its_stream_for_a_host_that_falls_behind(isu, c
 def test_a_bus_without_a_rig_is_one_clear_error(isu, tmp_path):
     with can.Bus(interface="virtual", channel="no-rig-here") as bus:
         with pytest.raises(RigLost, match="no rig answers on .* `isu rig node`"):
-            run_session(RigClient(bus, rig_timeout_s=0.3), isu, small_damping(), tmp_path, progress=False)
+            run_session(RigClient(bus, rig_timeout_s=0.3), isu.unit, small_damping(), tmp_path, progress=False)
     assert not tmp_path.exists() or not any(tmp_path.iterdir())
 
 
@@ -295,7 +295,7 @@ def test_keyboard_interrupt_closes_the_run_incomplete_and_stops_the_rig(isu, tmp
     node = RigNode(isu, conditioning_s=0.0)
     with in_process_rig(node) as bus, Interrupting(bus, codec.by_id) as host_bus:
         with pytest.raises(KeyboardInterrupt):
-            run_session(RigClient(host_bus), isu, [spec], tmp_path, fast=False, progress=False)
+            run_session(RigClient(host_bus), isu.unit, [spec], tmp_path, fast=False, progress=False)
         meta = json.loads((tmp_path / f"{spec.stem}.json").read_text())
         assert not meta["complete"] and meta["can"]["interrupted"] == "interrupted by the user"
         assert meta["samples"] == 150
