@@ -17,17 +17,33 @@ Layout, in the order the data flow through it:
   damper fit then takes out), fit.json;
 - :mod:`identify.tables`, :mod:`identify.spring_tables`, :mod:`identify.text`: Tables 3, 4
   and 9, the stiffness table, the terminal report;
-- :mod:`identify.baseline`: the same damper fit in numpy for scipy (benchmark, checks).
+- :mod:`identify.baseline`: the same damper fit in numpy for scipy (benchmark, checks);
+- :mod:`identify.choices`: the settings' choices, light enough for the command line.
+
+The names below are imported on first use (PEP 562), so that ``import identify.choices``
+(the command line's ``--help``) loads neither numpy nor casadi.
 """
 
-from identify.campaign import FitSettings, fit_runs
-from identify.columns import ColumnMapping
-from identify.damper import DamperEstimator, DamperFit
-from identify.data import ConditionFlags, Record, load_records
-from identify.spring import SpringEstimator, SpringFit
-from identify.valve import ValveCharacteristic, ValveEstimator, ValveFit
+from importlib import import_module
 
-__all__ = [
-    "ColumnMapping", "ConditionFlags", "DamperEstimator", "DamperFit", "FitSettings", "Record", "SpringEstimator",
-    "SpringFit", "ValveCharacteristic", "ValveEstimator", "ValveFit", "fit_runs", "load_records",
-]
+_EXPORTS = {
+    "FitSettings": "identify.campaign", "fit_runs": "identify.campaign", "ColumnMapping": "identify.columns",
+    "DamperEstimator": "identify.damper", "DamperFit": "identify.damper", "ConditionFlags": "identify.data",
+    "Record": "identify.data", "load_records": "identify.data", "SpringEstimator": "identify.spring",
+    "SpringFit": "identify.spring", "ValveCharacteristic": "identify.valve", "ValveEstimator": "identify.valve",
+    "ValveFit": "identify.valve",
+}
+
+__all__ = sorted(_EXPORTS)
+
+
+def __getattr__(name):
+    if name in _EXPORTS:
+        value = getattr(import_module(_EXPORTS[name]), name)
+        globals()[name] = value
+        return value
+    raise AttributeError(f"module 'identify' has no attribute {name!r}")
+
+
+def __dir__():
+    return sorted(set(globals()) | set(_EXPORTS))

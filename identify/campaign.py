@@ -17,6 +17,7 @@ import sys
 from dataclasses import dataclass
 from importlib import metadata
 
+from identify.choices import CV_SOURCES, FRICTION_MODES, SPRING_SOURCES
 from identify.columns import ColumnMapping
 from identify.damper import DamperEstimator
 from identify.data import ConditionFlags, check_unit_match, load_records
@@ -30,8 +31,6 @@ from rig.model import Isu
 from rig.runfiles import now_iso
 from rig.unit import Unit
 
-CV_SOURCES = ("auto", "valve-runs", "unit", "none")
-SPRING_SOURCES = ("auto", "stiffness-runs", "unit")
 PACKAGES = ("isu-bench", "numpy", "scipy", "casadi", "pandas", "pyarrow", "pydantic")
 
 
@@ -44,6 +43,12 @@ class FitSettings:
     friction: str = "fit"
     temperature_bin: float = 5.0
     residual_points: int = 400
+
+    def __post_init__(self):
+        for name, value, choices in (("cv_source", self.cv_source, CV_SOURCES), ("spring", self.spring, SPRING_SOURCES),
+                                     ("friction", self.friction, FRICTION_MODES)):
+            if value not in choices:
+                raise ValueError(f"{name} must be one of {', '.join(choices)}, not {value!r}")
 
 
 def resolve_scale(source: str, valve_fit, unit: Unit) -> tuple[ValveCharacteristic, str]:

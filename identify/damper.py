@@ -30,6 +30,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from identify.binning import Piece, group, measured_temperature, pieces_of
+from identify.choices import FRICTION_MODES
 from identify.errors import IdentifiabilityError
 from identify.estimate import ParameterSpec, Segment, Solution, least_squares
 from identify.problem import CHUNK, Structure
@@ -39,7 +40,6 @@ from rig.model import Isu
 from rig.physics import vane_damper
 from rig.unit import Unit
 
-FRICTION_MODES = ("fit", "unit", "none")
 HAC_MIN_LAGS = 20  # Newey-West lags at the least; twice the speed filter's window when longer
 LOCAL = ("c_w", "K_w", "c_h", "F_c", "c_v")
 UNITS = {"c_w": "m^3/(s Pa)", "K_w": "m^2", "c_h": C_V_UNIT, "F_c": "N", "c_v": C_V_UNIT}

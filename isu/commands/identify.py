@@ -6,12 +6,9 @@ import argparse
 import time
 from pathlib import Path
 
+from identify.choices import CV_SOURCES, FRICTION_MODES, SPRING_SOURCES  # no numpy: --help stays fast
 from isu.commands.common import command_line, finite_float, nonnegative_float, positive_float, positive_int
 from isu.commands.rig import add_unit_argument
-
-CV_SOURCES = ("auto", "valve-runs", "unit", "none")
-SPRING_SOURCES = ("auto", "stiffness-runs", "unit")
-FRICTION = ("fit", "unit", "none")
 
 
 def register(sub) -> None:
@@ -70,7 +67,7 @@ def _register_fit(sub) -> None:
     p.add_argument("--spring", choices=SPRING_SOURCES, default="auto",
                    help="the spring taken out of the damping runs: identified from the stiffness runs, or the unit's; "
                         "auto = the stiffness runs' when given (and their frequencies give the law m(f)), else the unit's")
-    p.add_argument("--friction", choices=FRICTION, default="fit",
+    p.add_argument("--friction", choices=FRICTION_MODES, default="fit",
                    help="seal friction: fit its Coulomb force (default), take the unit's, or leave it out")
     p.add_argument("--residual-points", type=positive_int, default=400, metavar="N",
                    help="residual samples kept per run in fit.json for the report (default 400)")

@@ -1,0 +1,9 @@
+"""The choices of ``isu identify fit``'s settings, once for the fit and the command line.
+
+Plain tuples with no imports, so that the command line can offer them (``--help``, argparse's
+``choices``) without loading numpy or casadi.
+"""
+
+CV_SOURCES = ("auto", "valve-runs", "unit", "none")  # what pins the damper's scale (--cv-source)
+SPRING_SOURCES = ("auto", "stiffness-runs", "unit")  # the spring the damper fit takes out (--spring)
+FRICTION_MODES = ("fit", "unit", "none")  # the seal friction in the damper fit (--friction)
