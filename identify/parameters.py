@@ -15,6 +15,8 @@ import numpy as np
 
 from identify.stats import Uncertainty
 
+AT_BOUND = 1e-9  # a parameter this close to a bound, relative to its scale, sits on it (no standard error)
+
 
 @dataclass(frozen=True)
 class ParameterSpec:
@@ -112,10 +114,10 @@ def _num(x):
 
 
 def at_bounds(specs, x) -> np.ndarray:
-    """Which parameters sit on a bound (within a millionth of their scale)."""
+    """Which parameters sit on a bound (within :data:`AT_BOUND` = 1e-9 of their scale)."""
     out = np.zeros(len(specs), dtype=bool)
     for i, s in enumerate(specs):
-        tol = 1e-9 * s.scale
+        tol = AT_BOUND * s.scale
         out[i] = s.vary and (x[i] <= s.lower + tol or x[i] >= s.upper - tol)
     return out
 
@@ -131,7 +133,7 @@ def estimates(specs, x, unc: Uncertainty, bound_mask) -> list[Estimate]:
         if i in weak:
             se, note = None, "not identifiable from these data (rank-deficient Jacobian): no standard error"
         elif bound_mask[i]:
-            bound = s.lower if x[i] <= s.lower + 1e-9 * s.scale else s.upper
+            bound = s.lower if x[i] <= s.lower + AT_BOUND * s.scale else s.upper
             se, note = None, f"at its bound ({bound:.6g} {s.unit}): no standard error"
         elif not s.vary:
             note = f"fixed: {s.source}" + ("" if se is not None else " (taken as exact: no uncertainty given)")

@@ -29,7 +29,7 @@ import numpy as np
 from scipy import special as _special
 from scipy.optimize import brentq
 
-from identify.parameters import Estimate
+from identify.parameters import AT_BOUND, Estimate
 from identify.separation import UnitSpring
 from identify.solver import levenberg_marquardt
 from identify.spring import SpringFit, reference_locals, spring_unit
@@ -394,7 +394,7 @@ def polytropic_law(fit: SpringFit) -> dict:
     norm = 1.0 / np.sqrt(np.maximum(np.diag(H), 1e-300))
     s = np.linalg.svd(H * norm[:, None] * norm[None, :], compute_uv=False)
     ratio = float(np.sqrt(s[-1] / s[0])) if s[0] > 0 else 0.0
-    at_bound = (theta <= lower + 1e-9 * np.array([1.0, tau0])) | (theta >= upper - 1e-9 * np.array([1.0, tau0]))
+    at_bound = (theta <= lower + AT_BOUND * np.array([1.0, tau0])) | (theta >= upper - AT_BOUND * np.array([1.0, tau0]))
     identifiable = ratio > RANK_RATIO and not at_bound.any()
     cov = np.linalg.inv(H) if identifiable else np.full((2, 2), np.nan)
     chi2, dof = 2.0 * cost, m.size - 2

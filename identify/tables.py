@@ -21,6 +21,7 @@ nothing is refitted and nothing typed in.
 
 from __future__ import annotations
 
+import os
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -28,7 +29,8 @@ import numpy as np
 import pandas as pd
 
 from rig import paper
-from rig.runfiles import write_text
+from rig.errors import RunFileError
+from rig.runfiles import write_bytes
 
 DP_TABLE3 = paper.TABLE3_DP
 MAPPING = {"c_w": "c_w1", "c_h": "c_w2", "K_w": "K_w"}  # ours -> printed column set beside it
@@ -73,18 +75,35 @@ def build_tables(fit: dict) -> Tables:
 
 
 def write_tables(tables: Tables, directory) -> list[Path]:
-    """Write every table (CSV, and Markdown per table); each file atomically."""
+    """Write every table (CSV, and Markdown per table): all of the files, or none.
+
+    Every file's bytes are made first; each is written (atomically) to a staging name beside
+    its target, and only when all are there are they renamed into place. A file that cannot
+    be written is a one-line :class:`~rig.errors.RunFileError`, and the staged files are
+    removed: the folder keeps what it held (earlier tables are not half replaced).
+    """
     directory = Path(directory)
-    written = []
-    for name, frame in tables.frames.items():
-        path = directory / f"{name}.csv"
-        write_text(path, frame.to_csv(index=False, float_format="%.6g"))
-        written.append(path)
-    for name, text in tables.markdown.items():
-        path = directory / f"{name}.md"
-        write_text(path, text)
-        written.append(path)
-    return written
+    files = {directory / f"{name}.csv": frame.to_csv(index=False, float_format="%.6g").encode("utf-8")
+             for name, frame in tables.frames.items()}
+    files |= {directory / f"{name}.md": text.encode("utf-8") for name, text in tables.markdown.items()}
+    for path in files:
+        if path.is_dir():
+            raise RunFileError(f"{path}: cannot write there: it is a folder (give the tables another --out)")
+    staged = []
+    try:
+        for path, data in files.items():
+            stage = path.with_name(f".{path.name}.{os.getpid()}.staged")
+            write_bytes(stage, data)
+            staged.append((stage, path))
+        for stage, path in staged:
+            try:
+                os.replace(stage, path)
+            except OSError as exc:
+                raise RunFileError(f"{path}: cannot write ({exc.strerror or exc})") from None
+    finally:
+        for stage, _ in staged:
+            stage.unlink(missing_ok=True)
+    return list(files)
 
 
 # --- Table 3 ---------------------------------------------------------------------------------

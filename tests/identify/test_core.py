@@ -12,6 +12,7 @@ from identify.campaign import _solver_warnings
 from identify.damper import DamperEstimator
 from identify.data import estimate_frequency
 from identify.estimate import least_squares
+from identify.parameters import AT_BOUND, ParameterSpec, at_bounds
 from identify.problem import Problem
 from identify.separation import friction_basis, noise_level
 from identify.solver import levenberg_marquardt
@@ -128,6 +129,14 @@ def test_the_paper_campaigns_fits_converge(ideal_fit, bench_fit):
     for fit in (ideal_fit, bench_fit):
         assert fit["method"]["damper"]["solver"]["converged"], fit["method"]["damper"]["solver"]
         assert not [w for w in fit["warnings"] if "did not converge" in w]
+
+
+def test_a_parameter_sits_on_its_bound_within_1e_9_of_its_scale():
+    """What parameters.at_bounds says and does: 1e-9 of the scale (not a millionth)."""
+    spec = ParameterSpec("c_w[30C]", "c_w", "m^3/(s Pa)", 1e-11, 0.0, np.inf, True, 1e-11)
+    x = np.array([[0.5e-9 * 1e-11], [1e-7 * 1e-11]])
+    assert at_bounds([spec], x[0])[0] and not at_bounds([spec], x[1])[0]
+    assert AT_BOUND == 1e-9
 
 
 def test_covariance_is_the_ols_formula_and_passes_on_a_fixed_parameters_variance():

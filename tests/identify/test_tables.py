@@ -4,8 +4,10 @@ import numpy as np
 import pandas as pd
 import pytest
 
+from identify import tables as tables_module
 from identify.fitfile import read_fit
 from identify.tables import MAPPING_TEXT
+from rig.errors import RunFileError
 from rig import paper
 from rig.physics import oil
 
@@ -21,6 +23,46 @@ def test_tables_command_writes_csv_and_markdown(bench_fit_path, tmp_path, cli):
     t3 = pd.read_csv(tmp_path / "table3.csv")
     assert {"opening_mm", "c_v", "c_v_printed_equivalent", "flow_l_min_at_7MPa", "paper_c_v_e9", "paper_flow_l_min",
             "deviation_pct"} <= set(t3.columns)
+
+
+def _folder_with_earlier_tables(tmp_path):
+    out = tmp_path / "tables"
+    out.mkdir()
+    (out / "table3.csv").write_text("earlier table 3\n")
+    return out, sorted(p.name for p in out.iterdir())
+
+
+def _refused(cli, capsys, out, before, *argv):
+    assert cli(*argv) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("isu: error: ") and err.count("\n") == 1 and "Traceback" not in err
+    assert sorted(p.name for p in out.iterdir()) == before  # nothing written, no staged file left
+    assert (out / "table3.csv").read_text() == "earlier table 3\n"
+    return err
+
+
+def test_tables_write_all_their_files_or_none_when_one_is_a_folder(bench_fit_path, tmp_path, cli, capsys):
+    out, _ = _folder_with_earlier_tables(tmp_path)
+    (out / "table4.md").mkdir()  # the last file written: every other one would be there before it fails
+    before = sorted(p.name for p in out.iterdir())
+    err = _refused(cli, capsys, out, before, "identify", "tables", bench_fit_path, "--out", out)
+    assert "table4.md: cannot write there: it is a folder" in err
+
+
+def test_tables_write_all_their_files_or_none_when_a_write_fails(bench_fit_path, tmp_path, cli, capsys, monkeypatch):
+    out, before = _folder_with_earlier_tables(tmp_path)
+    written = []
+    real = tables_module.write_bytes
+
+    def failing_third(path, data):
+        if len(written) == 2:
+            raise RunFileError(f"{path}: cannot write (No space left on device)")
+        written.append(path)
+        real(path, data)
+
+    monkeypatch.setattr(tables_module, "write_bytes", failing_third)
+    err = _refused(cli, capsys, out, before, "identify", "tables", bench_fit_path, "--out", out)
+    assert "No space left on device" in err and len(written) == 2
 
 
 def test_printed_adjustment_ranges_and_attenuation_ratios_are_rederived(bench_tables):
