@@ -80,7 +80,9 @@ def write_tables(tables: Tables, directory) -> list[Path]:
     Every file's bytes are made first; each is written (atomically) to a staging name beside
     its target, and only when all are there are they renamed into place. A file that cannot
     be written is a one-line :class:`~rig.errors.RunFileError`, and the staged files are
-    removed: the folder keeps what it held (earlier tables are not half replaced).
+    removed: the folder keeps what it held (earlier tables are not half replaced). What is
+    left to fail after that is a rename inside one folder onto a file, which only a failing
+    file system does; a folder standing where a file goes is refused before anything.
     """
     directory = Path(directory)
     files = {directory / f"{name}.csv": frame.to_csv(index=False, float_format="%.6g").encode("utf-8")
