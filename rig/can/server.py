@@ -57,6 +57,23 @@ class _Client:
         self.tokens = wire.TokenBuffer()
         self.frames_in = self.frames_out = self.other_dropped = 0
         self.congested_since: float | None = None
+        self.drain: asyncio.Task | None = None  # at most one wait for its buffer to empty, however often asked
+
+    def drained(self) -> asyncio.Task:
+        """The task that ends when this client's send buffer is below its limit (or the client is gone)."""
+        if self.drain is None or self.drain.done():
+            self.drain = asyncio.get_running_loop().create_task(self._drain())
+        return self.drain
+
+    async def _drain(self) -> None:
+        try:
+            await self.writer.drain()
+        except (ConnectionError, OSError):
+            pass  # the client is gone: its reader's loop ends and disconnects it
+
+    def stop_draining(self) -> None:
+        if self.drain is not None:
+            self.drain.cancel()
 
     @property
     def malformed(self) -> int:
@@ -100,6 +117,7 @@ class SocketcandServer:
         if self._server is not None:
             self._server.close()
         for client in list(self.clients):
+            client.stop_draining()
             client.writer.close()
         for task in getattr(self, "_tasks", []):
             task.cancel()
@@ -140,6 +158,7 @@ class SocketcandServer:
             pass
         finally:
             self.clients.discard(client)
+            client.stop_draining()
             self.stats["malformed_dropped"] += client.malformed
             writer.close()
             self.log(f"client {client.peer} disconnected ({client.frames_in} frames in, {client.frames_out} out, "
@@ -206,10 +225,14 @@ class SocketcandServer:
                 if not c.writer.transport.is_closing() and c.writer.transport.get_write_buffer_size() > WRITE_BUFFER_HIGH]
 
     async def _wait_for_congested(self, bound_s: float) -> None:
-        """Give full clients up to ``bound_s`` to take their frames (back-pressure on a relaying client)."""
+        """Give full clients up to ``bound_s`` to take their frames (back-pressure on a relaying client).
+
+        Each full client has one drain task, shared by every wait and cancelled when it
+        disconnects: a client that stops reading costs one task, not one per wait.
+        """
         congested = self._congested()
         if congested:
-            await asyncio.wait([asyncio.ensure_future(c.writer.drain()) for c in congested], timeout=bound_s)
+            await asyncio.wait([c.drained() for c in congested], timeout=bound_s)
 
     async def _housekeeping(self) -> None:
         """Disconnect clients whose send buffer has stayed full for ``drain_timeout_s``."""

@@ -135,3 +135,69 @@ def test_clients_share_the_bus_and_malformed_input_is_dropped_silently(serve):
     dropped = int(re.search(r"(\d+) malformed input\(s\) dropped, ", out).group(1))
     assert dropped == 9
     assert "dropped malformed input from 127.0.0.1" in err
+
+
+def test_a_client_that_stops_reading_costs_one_drain_task_and_no_unretrieved_error(monkeypatch):
+    """Every relay waits for a full client; the waits share one drain task, cancelled when it disconnects."""
+    import asyncio
+    import gc
+    import struct
+    import threading
+
+    from rig.can import server as server_module
+
+    monkeypatch.setattr(server_module, "WRITE_BUFFER_HIGH", 4096)  # full after a few hundred frames
+
+    class SmallBuffers(server_module.SocketcandServer):
+        async def _on_client(self, reader, writer):
+            writer.get_extra_info("socket").setsockopt(socket.SOL_SOCKET, socket.SO_SNDBUF, 4096)
+            await super()._on_client(reader, writer)
+
+    loop = asyncio.new_event_loop()
+    errors = []
+    loop.set_exception_handler(lambda _, context: errors.append(context["message"]))
+    thread = threading.Thread(target=loop.run_forever)
+    thread.start()
+
+    def in_loop(fn):
+        async def call():
+            return fn()
+        return asyncio.run_coroutine_threadsafe(call(), loop).result(5)
+
+    def drain_tasks():
+        return len([t for t in asyncio.all_tasks() if t.get_coro().__qualname__.endswith("drain")])
+
+    server = SmallBuffers(node=None, log=lambda line: None, drain_timeout_s=60)
+    try:
+        _, port = asyncio.run_coroutine_threadsafe(server.start("127.0.0.1", 0), loop).result(5)
+        stuck = socket.socket()
+        stuck.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 4096)
+        stuck.connect(("127.0.0.1", port))
+        stuck.settimeout(2)
+        for line in (None, b"< open isu0 >", b"< rawmode >"):
+            if line:
+                stuck.sendall(line)
+            stuck.recv(64)  # < hi >, < ok >, < ok >; and never reads again
+        sender = Raw(port)
+        sender.raw_mode()
+        time.sleep(0.15)
+        sender.send(b"< send 123 8 0 1 2 3 4 5 6 7 >" * 3000)  # ~140 kB to the stuck client: its buffer is full
+        for _ in range(10):  # ten more relays, each waiting for the full client
+            time.sleep(0.06)
+            sender.send(b"< send 123 1 0 >")
+        time.sleep(0.1)
+        assert in_loop(lambda: server._congested() and drain_tasks()) == 1
+        stuck.setsockopt(socket.SOL_SOCKET, socket.SO_LINGER, struct.pack("ii", 1, 0))
+        stuck.close()  # a reset: the server's pending drains fail with ConnectionResetError
+        deadline = time.monotonic() + 3
+        while in_loop(lambda: len(server.clients)) > 1 and time.monotonic() < deadline:
+            time.sleep(0.02)
+        time.sleep(0.05)
+        assert in_loop(lambda: (gc.collect(), drain_tasks())[1]) == 0
+        assert errors == []  # no "Task exception was never retrieved"
+        sender.sock.close()
+    finally:
+        asyncio.run_coroutine_threadsafe(server.close(), loop).result(5)
+        loop.call_soon_threadsafe(loop.stop)
+        thread.join(5)
+        loop.close()
