@@ -8,7 +8,7 @@ cantools. Other modules of :mod:`rig.can` never pack a bit themselves.
 Sample signals are named after the run files' columns (``force_kN``) and scaled to the
 resolution of :data:`rig.sensors.CHANNELS` (factor ``10**-decimals``), so a decoded value
 rounded to ``decimals`` places is the number the offline twin writes. Command signals are
-named after :class:`rig.programs.RunSpec`'s fields.
+named after :class:`rig.runspec.RunSpec`'s fields.
 """
 
 from __future__ import annotations

@@ -10,9 +10,15 @@ Layout (every E2E-protected message of ``isu_bench.dbc``):
 
 Where we depart from profile 1, and why: profile 1 has a 4-bit counter (0..14) in a nibble.
 Ours is 8 bits and counts samples, so that a receiver rebuilds each sample's time from the
-frame itself (timing jitter never becomes data error) and detects up to 255 lost frames
-between two frames it receives; the rig's status frame, which carries the full sample
-index, resynchronises the receiver after longer gaps (:meth:`SequenceTracker.resync`).
+frame itself (timing jitter never becomes data error).
+
+What the counter alone can tell: a counter up to :data:`REPEAT_WINDOW` (8) steps behind the
+expected one is a repeat, so it counts at most :data:`LONGEST_GAP` = 256 - 8 - 1 = 247 frames
+lost between two frames received; a gap of 248 to 255 frames looks like a repeat, and one of
+256 or more like its remainder modulo 256. The rig's status frame carries the full sample
+index and is sent at least every 128 samples (``RigNode.fast_block``), in order with the
+samples: it resynchronises the receiver (:meth:`SequenceTracker.resync`), so while status
+frames arrive, no gap the counter must judge exceeds 128 frames of a message.
 
 The CRC is computed here, vectorised over a block of frames with numpy, and written into
 byte 0 after cantools has encoded the other signals (the same thing cantools'
@@ -28,6 +34,7 @@ INIT = 0xFF
 XOR_OUT = 0xFF
 COUNTER_MODULUS = 256
 REPEAT_WINDOW = 8  # a counter up to this many steps behind the expected one is a repeat, not a wrap
+LONGEST_GAP = COUNTER_MODULUS - REPEAT_WINDOW - 1  # lost frames the counter alone counts right (247)
 
 
 def _table() -> np.ndarray:
@@ -102,8 +109,8 @@ class SequenceTracker:
 
     Frames arrive in the order they were sent (CAN, TCP and python-can's virtual bus keep
     it), so a counter ``delta`` steps ahead of the expected one means ``delta`` frames were
-    lost, and one up to :data:`REPEAT_WINDOW` steps behind it is a repeat of a frame already
-    received.
+    lost (``delta`` up to :data:`LONGEST_GAP`), and one up to :data:`REPEAT_WINDOW` steps
+    behind it is a repeat of a frame already received. Longer gaps need :meth:`resync`.
     """
 
     def __init__(self):

@@ -7,7 +7,7 @@ on any python-can bus, :mod:`rig.can.server` inside the socketcand server's even
 States (RigStatus.RigState): IDLE -> (START) -> CONDITIONING -> RUNNING -> DONE, and FAULT,
 latched until RESET. Safety:
 
-- a START whose conditions :func:`rig.programs.check_spec` refuses (amplitude beyond the
+- a START whose conditions :func:`rig.runspec.check_spec` refuses (amplitude beyond the
   travel, current above the unit's maximum, temperature or pre-charge out of range, ...) is
   refused with a RigFault frame naming the cause; the state does not change;
 - without a host heartbeat for ``heartbeat_timeout_s`` while conditioning or running,
@@ -37,7 +37,6 @@ from rig.model import Isu
 from rig.runspec import RunSpec, check_spec
 from rig.programs import simulate
 
-# check_spec's messages start with the condition they refuse: (start, fault, RunSpec field of the value)
 # refused condition (ProgramError.condition, a RunSpec field) -> fault code; the offending value is the field's
 _REFUSALS = {
     "program": "PROGRAM_INVALID",

@@ -38,7 +38,7 @@ class RunRecorder:
     program : str
         The run's program (its sample messages).
     samples_expected : int
-        Samples in the run (:func:`rig.programs.sample_times`).
+        Samples in the run (:func:`rig.runspec.sample_times`).
     rate_hz : float
         Sample rate [Hz]; sample k is at ``k / rate_hz`` s.
     writer : RunWriter

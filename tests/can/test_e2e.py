@@ -71,3 +71,14 @@ def test_resync_recovers_a_gap_longer_than_the_counter():
     tracker.resync(600)  # a status: 600 samples sent; 590 never arrived
     assert tracker.accept(600 % 256) == 600
     assert tracker.lost == 590
+
+
+def test_the_counter_alone_counts_gaps_up_to_the_longest_gap():
+    """The documented limit: 247 lost frames are counted; 248 look like a repeat (RigStatus resyncs those)."""
+    assert e2e.LONGEST_GAP == 256 - e2e.REPEAT_WINDOW - 1 == 247
+    for gap, index in ((e2e.LONGEST_GAP, 10 + e2e.LONGEST_GAP), (e2e.LONGEST_GAP + 1, None)):
+        tracker = e2e.SequenceTracker()
+        for k in range(10):
+            tracker.accept(k)
+        assert tracker.accept((10 + gap) % 256) == index
+        assert (tracker.lost, tracker.repeated) == ((gap, 0) if index is not None else (0, 1))

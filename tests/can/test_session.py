@@ -300,3 +300,17 @@ def test_keyboard_interrupt_closes_the_run_incomplete_and_stops_the_rig(isu, tmp
         assert not meta["complete"] and meta["can"]["interrupted"] == "interrupted by the user"
         assert meta["samples"] == 150
         wait(lambda: node.state == node.codec.states["IDLE"], 2.0, "the rig to stop on STOP")
+
+
+def test_a_gap_longer_than_the_counter_tells_is_counted_exactly(isu, tmp_path, faulty_bus, codec):
+    """250 samples lost in a row (the counter alone would take the next frames for repeats): RigStatus resyncs."""
+    spec = small_damping()[0]
+    lost = set(range(600, 1100))  # samples 300 to 549, both frames: 250 > e2e.LONGEST_GAP per message
+    session(isu, [spec], tmp_path, wrap=lambda bus: faulty_bus(bus, codec.by_id, drop=lost))
+    c = json.loads((tmp_path / f"{spec.stem}.json").read_text())["can"]
+    assert c["frames_lost"] == 500 and c["frames_duplicated"] == 0 and c["samples_incomplete"] == 0
+    expected = simulate(isu, spec).columns
+    kept = np.r_[0:300, 550:len(expected["time_s"])]
+    data = read_run(tmp_path / f"{spec.stem}.csv").data
+    for name, values in expected.items():
+        assert np.array_equal(data[name].to_numpy(), values[kept]), name
