@@ -194,11 +194,9 @@ def _table3_per_temperature(fit: dict) -> pd.DataFrame:
 
 # --- Table 9 ---------------------------------------------------------------------------------
 def _table9(fit: dict, tables: Tables) -> None:
-    printed = paper.table9()
     rows = []
     for c in fit["damper"]["cells"]:
-        match = printed[np.isclose(printed.temperature_C, c["temperature_C"]) & np.isclose(printed.current_A, c["current_A"])]
-        p = float(match.force_kN.iloc[0]) if len(match) else np.nan
+        p = paper.table9_force(c["temperature_C"], c["current_A"])
         rows.append({
             "temperature_C": c["temperature_C"],
             "current_A": c["current_A"],
@@ -246,8 +244,15 @@ def _table9(fit: dict, tables: Tables) -> None:
     ]
     printed_att = attenuation.paper_pct.dropna() if "paper_pct" in attenuation else pd.Series(dtype=float)
     if len(printed_att):
-        text.append(f"From the printed forces the ratio runs from {printed_att.min():.1f} % to {printed_att.max():.1f} %: "
-                    "the text's \"19.1 % and 23.5 %\" are its extremes; the design limit is 30 %.")
+        claim = paper.text_claims()["attenuation_50_80"]
+        low, high = sorted(claim["values_pct"])
+        extremes = np.isclose(printed_att.min(), low, atol=0.05) and np.isclose(printed_att.max(), high, atol=0.05)
+        text.append(
+            f"From the printed forces the ratio runs from {printed_att.min():.1f} % to {printed_att.max():.1f} %: the "
+            f"text's \"{low:g} % and {high:g} %\" {'are' if extremes else 'are not'} its extremes; the design limit is "
+            f"{claim['design_limit_pct']:g} % ({'met' if printed_att.max() < claim['design_limit_pct'] else 'not met'} "
+            "by the printed forces)."
+        )
     tables.markdown["table9"] = "\n".join(text) + "\n"
 
 
