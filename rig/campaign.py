@@ -18,15 +18,18 @@ from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 
-from rig.model import Isu
+from typing import TYPE_CHECKING
+
 from rig.errors import RunFileError
 from rig.runspec import RunSpec, check_plan
-from rig.programs import simulate
 from rig.runfiles import (campaign_path, make_folder, new_campaign, now_iso, read_campaign, read_sidecar, record_run, sha256_of,
                           sidecar_for, write_json, write_run)
 
 RUN_SUFFIXES = (".csv", ".json", ".csv.part", ".blf", ".asc")  # a run's files: data, sidecar, partial data, CAN logs
 LOCK_FILE = ".isu.lock"
+
+if TYPE_CHECKING:  # the CAN host side resumes with this module and must not load the twin
+    from rig.model import Isu
 
 
 @dataclass(frozen=True)
@@ -100,7 +103,7 @@ def campaign_lock(directory: Path):
         fh.close()  # closing releases the lock
 
 
-def run_campaign(isu: Isu, plan: list[RunSpec], directory: Path, *, rate_hz=1000.0, noise=1.0, seed=0,
+def run_campaign(isu: "Isu", plan: list[RunSpec], directory: Path, *, rate_hz=1000.0, noise=1.0, seed=0,
                  thermal_model="controlled", overwrite=False, command=None, progress=None, workers=2) -> CampaignResult:
     """Simulate every run of ``plan`` into ``directory`` (see the module notes).
 
@@ -119,6 +122,8 @@ def run_campaign(isu: Isu, plan: list[RunSpec], directory: Path, *, rate_hz=1000
 
 
 def _run_campaign(isu, plan, directory, *, rate_hz, noise, seed, thermal_model, overwrite, command, progress, workers):
+    from rig.programs import simulate
+
     campaign = read_campaign(directory) or new_campaign(unit=isu.unit, seed=seed, source="simulate", command=command)
     settings = {"seed": int(seed), "noise": float(noise), "rate_hz": float(rate_hz), "thermal_model": thermal_model,
                 "unit_sha256": isu.unit.sha256}

@@ -4,7 +4,6 @@ import socket
 import subprocess
 import sys
 
-import pytest
 
 HOST_SIDE = ("rig.can.session", "rig.can.client", "rig.can.codec", "rig.can.recorder", "rig.can.transport")
 
@@ -24,7 +23,6 @@ class NoTwin:
 
 no_twin = NoTwin()
 sys.meta_path.insert(0, no_twin)
-__STUB__
 for name in __HOST_SIDE__:
     __import__(name)
 loaded = sorted(m for m in sys.modules if m in ("rig.model", "rig.programs") or m.startswith("rig.physics"))
@@ -39,31 +37,14 @@ assert "rig.model" not in sys.modules and "rig.programs" not in sys.modules
 print("no twin")
 """
 
-# rig.campaign (resume and lock, shared with the offline campaigns) is not the CAN layer's: stubbed, the test
-# checks what the CAN layer's own modules import
-STUB_CAMPAIGN = """
-import types
-stub = types.ModuleType("rig.campaign")
-stub.SETTINGS, stub.campaign_lock, stub.keep_complete, stub.set_aside = (), None, None, None
-sys.modules["rig.campaign"] = stub
-"""
-
-
 def closed_port() -> int:
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))
         return s.getsockname()[1]
 
 
-@pytest.mark.parametrize("campaign", [
-    "stubbed",
-    pytest.param("as is", marks=pytest.mark.xfail(
-        strict=True, reason="rig/campaign.py imports rig.model and rig.programs at module level (run_campaign's); "
-                            "drop this mark once it imports them where run_campaign runs")),
-])
-def test_the_host_side_imports_no_twin(tmp_path, campaign):
-    script = (SCRIPT.replace("__STUB__", STUB_CAMPAIGN if campaign == "stubbed" else "")
-              .replace("__HOST_SIDE__", repr(HOST_SIDE)).replace("__PORT__", str(closed_port()))
+def test_the_host_side_imports_no_twin(tmp_path):
+    script = (SCRIPT.replace("__HOST_SIDE__", repr(HOST_SIDE)).replace("__PORT__", str(closed_port()))
               .replace("__OUT__", repr(str(tmp_path / "runs"))))
     done = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=60)
     assert done.returncode == 0 and done.stdout.strip() == "no twin", done.stderr
