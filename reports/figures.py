@@ -46,12 +46,31 @@ def _panels(n):
     return fig, axes.ravel()[:n]
 
 
-def _loop_axes(ax, title, legend_title):
-    ax.set_title(title)
-    ax.grid(alpha=0.3)
-    ax.set_xlabel("stroke [mm] (compression +)")
-    ax.set_ylabel("wheel force [kN]")
-    ax.legend(fontsize=8, title=legend_title, title_fontsize=8, loc="upper left")
+STROKE, WHEEL_FORCE = "stroke [mm] (compression +)", "wheel force [kN]"
+
+
+def _grouped_panels(items, *, panel, series, draw, panel_title, legend_title, title, xlabel=STROKE, ylabel=WHEEL_FORCE,
+                    legend_loc="upper left"):
+    """One panel per value of ``panel(item)``, one coloured series per item, sorted by ``series(item)``.
+
+    ``draw(ax, item, colour)`` draws one item and labels its series.
+    """
+    groups: dict[float, list] = {}
+    for item in items:
+        groups.setdefault(float(panel(item)), []).append(item)
+    fig, axes = _panels(len(groups))
+    for ax, key in zip(axes, sorted(groups)):
+        group = sorted(groups[key], key=series)
+        for colour, item in zip(_colours(len(group)), group):
+            draw(ax, item, colour)
+        ax.set_title(panel_title(key))
+        ax.grid(alpha=0.3)
+        ax.set_xlabel(xlabel)
+        ax.set_ylabel(ylabel)
+        ax.legend(fontsize=8, title=legend_title, title_fontsize=8, loc=legend_loc)
+    fig.suptitle(title)
+    fig.tight_layout()
+    return fig
 
 
 def _after_first_cycle(run):
@@ -62,22 +81,17 @@ def _after_first_cycle(run):
 
 def _loop_panels(runs, *, panel_key, series_key, panel_title, series_label, legend_title, title, models=None):
     """Force against stroke of runs: one panel per value of ``panel_key``, one loop per ``series_key``."""
-    groups: dict[float, list] = {}
-    for run in runs:
-        groups.setdefault(float(run.meta[panel_key]), []).append(run)
-    fig, axes = _panels(len(groups))
-    for ax, key in zip(axes, sorted(groups)):
-        group = sorted(groups[key], key=lambda r: r.meta[series_key])
-        for colour, run in zip(_colours(len(group)), group):
-            d = _after_first_cycle(run)
-            ax.plot(d.stroke_mm, d.force_kN, lw=0.8, color=colour, label=series_label(run.meta[series_key]))
-            if models and run.path.stem in models:
-                x, F = models[run.path.stem]
-                ax.plot(x, F, lw=1.0, ls="--", color="black", alpha=0.7)
-        _loop_axes(ax, panel_title(key), legend_title + (" (-- model)" if models else ""))
-    fig.suptitle(title)
-    fig.tight_layout()
-    return fig
+
+    def draw(ax, run, colour):
+        d = _after_first_cycle(run)
+        ax.plot(d.stroke_mm, d.force_kN, lw=0.8, color=colour, label=series_label(run.meta[series_key]))
+        if models and run.path.stem in models:
+            x, F = models[run.path.stem]
+            ax.plot(x, F, lw=1.0, ls="--", color="black", alpha=0.7)
+
+    return _grouped_panels(runs, panel=lambda r: r.meta[panel_key], series=lambda r: r.meta[series_key], draw=draw,
+                           panel_title=panel_title, legend_title=legend_title + (" (-- model)" if models else ""),
+                           title=title)
 
 
 def dynamometer_cards(runs, *, title="Dynamometer cards (cf. Fig. 21 of the paper)"):
@@ -108,13 +122,6 @@ def stiffness_loops(runs, *, models=None, title="Stiffness loops (cf. Fig. 22 of
 
 
 # --- figures from fit.json ------------------------------------------------------------------------
-def _by_temperature(items):
-    out: dict[float, list] = {}
-    for item in items:
-        out.setdefault(float(item["temperature_C"]), []).append(item)
-    return dict(sorted(out.items()))
-
-
 def _card_temperature(fit: dict, card: dict) -> float:
     """A card's oil temperature: its set point, or (a run without one) the fit's bin nearest its measured oil."""
     if card.get("temperature_C") is not None:
@@ -126,37 +133,28 @@ def _card_temperature(fit: dict, card: dict) -> float:
 
 def card_overlays(fit: dict, *, title="Dynamometer cards: measured and identified model (cf. Fig. 21)"):
     """Force against stroke from fit.json's decimated cards: measured (solid) and model (dashed)."""
-    groups = _by_temperature([{**c, "temperature_C": _card_temperature(fit, c)} for c in fit["damper"]["cards"]])
-    fig, axes = _panels(len(groups))
-    for ax, (T, cards) in zip(axes, groups.items()):
-        cards = sorted(cards, key=lambda c: c["current_A"])
-        for colour, c in zip(_colours(len(cards)), cards):
-            ax.plot(c["stroke_mm"], c["force_kN"], lw=0.9, color=colour, label=f"{c['current_A']:g} A")
-            ax.plot(c["stroke_mm"], c["model_kN"], lw=0.9, ls="--", color="black", alpha=0.6)
-        _loop_axes(ax, f"{T:g} C", "current (-- model)")
-    fig.suptitle(title)
-    fig.tight_layout()
-    return fig
+
+    def draw(ax, c, colour):
+        ax.plot(c["stroke_mm"], c["force_kN"], lw=0.9, color=colour, label=f"{c['current_A']:g} A")
+        ax.plot(c["stroke_mm"], c["model_kN"], lw=0.9, ls="--", color="black", alpha=0.6)
+
+    return _grouped_panels(fit["damper"]["cards"], panel=lambda c: _card_temperature(fit, c),
+                           series=lambda c: c["current_A"], draw=draw, panel_title=lambda T: f"{T:g} C",
+                           legend_title="current (-- model)", title=title)
 
 
 def force_velocity(fit: dict, *, title="Damping force against stroke velocity: measured (dots) and model (lines)"):
     """The card's half difference against stroke velocity, per temperature, one colour per current."""
-    groups = _by_temperature(fit["damper"]["curves"])
-    fig, axes = _panels(len(groups))
-    for ax, (T, curves) in zip(axes, groups.items()):
-        curves = sorted(curves, key=lambda c: c["current_A"])
-        for colour, c in zip(_colours(len(curves)), curves):
-            b = c["binned"]
-            ax.plot(b["speed_m_s"], b["force_kN_measured"], "o", ms=2.5, color=colour, label=f"{c['current_A']:g} A")
-            ax.plot(b["speed_m_s"], b["force_kN_model"], "-", lw=1.0, color=colour)
-        ax.set_title(f"{T:g} C")
-        ax.grid(alpha=0.3)
-        ax.set_xlabel("stroke velocity [m/s] (compression +)")
-        ax.set_ylabel("damping + friction force at the wheel [kN]")
-        ax.legend(fontsize=8, title="current", title_fontsize=8, loc="upper left")
-    fig.suptitle(title)
-    fig.tight_layout()
-    return fig
+
+    def draw(ax, c, colour):
+        b = c["binned"]
+        ax.plot(b["speed_m_s"], b["force_kN_measured"], "o", ms=2.5, color=colour, label=f"{c['current_A']:g} A")
+        ax.plot(b["speed_m_s"], b["force_kN_model"], "-", lw=1.0, color=colour)
+
+    return _grouped_panels(fit["damper"]["curves"], panel=lambda c: c["temperature_C"], series=lambda c: c["current_A"],
+                           draw=draw, panel_title=lambda T: f"{T:g} C", legend_title="current", title=title,
+                           xlabel="stroke velocity [m/s] (compression +)",
+                           ylabel="damping + friction force at the wheel [kN]")
 
 
 def valve_characteristic(fit: dict, table3, *, title="Valve coefficient c_v of Eq. (38) against opening"):
@@ -298,21 +296,11 @@ def polytropic_index(fit: dict, *, title="Polytropic index against excitation fr
 
 def spring_stiffness(fit: dict, *, title="Wheel stiffness of the identified gas spring, Eq. (30)"):
     """Eq. (30)'s wheel stiffness against stroke: one panel per main pre-charge, one line per frequency."""
-    curves = fit["spring"]["curves"]
-    by_precharge: dict[float, list] = {}
-    for c in curves:
-        by_precharge.setdefault(float(c["precharge_main_MPa"]), []).append(c)
-    pres = sorted(by_precharge)
-    fig, axes = _panels(len(pres))
-    for ax, p in zip(axes, pres):
-        group = sorted(by_precharge[p], key=lambda c: c["frequency_Hz"])
-        for colour, c in zip(_colours(len(group)), group):
-            ax.plot(c["stroke_mm"], c["stiffness_N_mm"], lw=1.0, color=colour, label=f"{c['frequency_Hz']:g} Hz")
-        ax.set_title(f"main pre-charge {p:g} MPa")
-        ax.grid(alpha=0.3)
-        ax.set_xlabel("stroke [mm] (compression +)")
-        ax.set_ylabel("wheel stiffness [N/mm]")
-        ax.legend(fontsize=8, title="frequency", title_fontsize=8, loc="best")
-    fig.suptitle(title)
-    fig.tight_layout()
-    return fig
+
+    def draw(ax, c, colour):
+        ax.plot(c["stroke_mm"], c["stiffness_N_mm"], lw=1.0, color=colour, label=f"{c['frequency_Hz']:g} Hz")
+
+    return _grouped_panels(fit["spring"]["curves"], panel=lambda c: c["precharge_main_MPa"],
+                           series=lambda c: c["frequency_Hz"], draw=draw,
+                           panel_title=lambda p: f"main pre-charge {p:g} MPa", legend_title="frequency", title=title,
+                           ylabel="wheel stiffness [N/mm]", legend_loc="best")
