@@ -214,7 +214,7 @@ def _table9(fit: dict, tables: Tables) -> None:
     tables.frames["table9_adjustment_range"] = adjustment
     tables.frames["table9_attenuation"] = attenuation
     compared = frame.dropna(subset=["paper_force_kN"])
-    worst = compared.loc[compared.deviation_pct.abs().idxmax()] if len(compared) else None
+    worst = paper.largest_deviation(compared)
     text = [
         "# Table 9: ISU damping force against control current and oil temperature (kN)",
         "",

@@ -118,26 +118,22 @@ def _summary(fit: dict, tables, runs, quality) -> dict:
     t9 = tables.frames.get("table9")
     t3 = tables.frames.get("table3")
     out = {"tiles": []}
-    if t9 is not None:
-        cmp9 = t9.dropna(subset=["paper_force_kN"])
-        if len(cmp9):
-            worst = cmp9.loc[cmp9.deviation_pct.abs().idxmax()]
-            out["tiles"].append({
-                "label": "Table 9, model vs paper",
-                "value": f"{worst.deviation_pct:+.2f} %",
-                "detail": f"largest of {len(cmp9)} cells ({worst.temperature_C:g} C, {worst.current_A:g} A)",
-                "class": _deviation_class(float(worst.deviation_pct)),
-            })
-    if t3 is not None:
-        big = t3[(t3.opening_mm >= 1.0 - 1e-9) & t3.deviation_pct.notna()]
-        if len(big):
-            worst = big.loc[big.deviation_pct.abs().idxmax()]
-            out["tiles"].append({
-                "label": "Table 3 flows at 7 MPa",
-                "value": f"{worst.deviation_pct:+.3f} %",
-                "detail": f"largest for openings 1-4 mm ({worst.opening_mm:g} mm)",
-                "class": "ok" if abs(worst.deviation_pct) <= 1.0 else "bad",
-            })
+    worst = None if t9 is None else paper.largest_deviation(t9)
+    if worst is not None:
+        out["tiles"].append({
+            "label": "Table 9, model vs paper",
+            "value": f"{worst.deviation_pct:+.2f} %",
+            "detail": f"largest of {t9.deviation_pct.notna().sum()} cells ({worst.temperature_C:g} C, {worst.current_A:g} A)",
+            "class": _deviation_class(float(worst.deviation_pct)),
+        })
+    worst = None if t3 is None else paper.largest_deviation(t3[t3.opening_mm >= 1.0 - 1e-9])
+    if worst is not None:
+        out["tiles"].append({
+            "label": "Table 3 flows at 7 MPa",
+            "value": f"{worst.deviation_pct:+.3f} %",
+            "detail": f"largest for openings 1-4 mm ({worst.opening_mm:g} mm)",
+            "class": "ok" if abs(worst.deviation_pct) <= 1.0 else "bad",
+        })
     spring = fit.get("spring")
     if spring:
         s = spring["statistics"]

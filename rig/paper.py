@@ -105,5 +105,11 @@ def attenuation_ratio(forces_cold: np.ndarray, forces_hot: np.ndarray) -> np.nda
     return (cold - np.asarray(forces_hot, dtype=float)) / cold
 
 
+def largest_deviation(frame, column: str = "deviation_pct"):
+    """The row of a comparison table with the largest |deviation| among the rows that have one, or None."""
+    compared = frame.dropna(subset=[column])
+    return compared.loc[compared[column].abs().idxmax()] if len(compared) else None
+
+
 def path_of(name: str) -> Path:
     return PAPER / name

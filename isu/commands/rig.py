@@ -179,11 +179,12 @@ def cmd_readoff(args) -> int:
 
     table = readoff_table(args.paths)
     print(table.drop(columns=["run"]).to_string(index=False))
-    compared = table.dropna(subset=["deviation_pct"])
-    if len(compared):
-        worst = compared.loc[compared.deviation_pct.abs().idxmax()]
+    from rig.paper import largest_deviation
+
+    worst = largest_deviation(table)
+    if worst is not None:
         print(f"\nlargest deviation from Table 9: {worst.deviation_pct:+.2f} % "
-              f"({worst.temperature_C:g} C, {worst.current_A:g} A) over {len(compared)} cell(s)")
+              f"({worst.temperature_C:g} C, {worst.current_A:g} A) over {table.deviation_pct.notna().sum()} cell(s)")
     if args.out:
         write_text(args.out, table.to_csv(index=False))
         print(f"written {args.out}")
