@@ -9,7 +9,7 @@ CSV. Both paths fit the same residuals from the same start values (c_v per curre
 unit's valve table, the same separation): the casadi path (identify/problem.py: MX graph
 over 2048-sample chunks, mapped over blocks on two threads, J'J and J'r by casadi's AD,
 bounded Levenberg-Marquardt on them) and scipy's least_squares, ``lm`` (MINPACK) and
-``trf``, with the analytic Jacobian of identify/baseline.py on the same parameters scaled
+``trf``, with the analytic Jacobian of benchmarks/baseline.py on the same parameters scaled
 to order one. Each path's wall time includes its build: for casadi the symbolic functions
 (their process cache cleared before every repeat), the map and the data's layout; for scipy
 the concatenated arrays. The CSV loading and the shared set-up (separation, start values)
@@ -29,12 +29,12 @@ from pathlib import Path
 
 import numpy as np
 
-from identify.baseline import NumpyDamperProblem
-from identify.damper import DamperEstimator
-from identify.data import load_records
-from identify.problem import Problem, block_functions, chunk_functions
-from identify.solver import levenberg_marquardt
-from identify.valve import ValveCharacteristic
+from baseline import NumpyDamperProblem  # benchmarks/baseline.py, beside this script
+from identify.core.problem import Problem, block_functions, chunk_functions
+from identify.core.solver import levenberg_marquardt
+from identify.io.records import load_records
+from identify.models.valve import ValveCharacteristic
+from identify.models.vane import DamperEstimator
 from rig.campaign import run_campaign
 from rig.model import Isu
 from rig.runspec import damping_plan

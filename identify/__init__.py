@@ -1,37 +1,37 @@
-"""Identification of the vane damper, the valve and the gas spring from bench runs (issues 4 and 6).
+"""Identification of a damper, the valve and the gas spring from bench runs, with uncertainties.
 
-Layout, in the order the data flow through it:
+Rooms, in the order the data flow through them:
 
-- :mod:`identify.columns`, :mod:`identify.data`: run files and third-party CSVs in,
-  checked, in SI (column mapping, units, datetime stamps, conditions and their sources);
-- :mod:`identify.binning`: temperature bins (drifting runs cut into pieces);
-- :mod:`identify.separation`: the damping force separated from spring, stops (and how
-  friction is handled), the wheel speed and its noise;
-- :mod:`identify.problem`, :mod:`identify.solver`, :mod:`identify.stats`,
-  :mod:`identify.estimate`: the casadi least-squares core (built once per model
-  structure, data as inputs), the bounded Levenberg-Marquardt, uncertainty and statistics;
-- :mod:`identify.valve`, :mod:`identify.damper`, :mod:`identify.spring`: the estimators
-  (settings in ``__init__``, ``fit()`` returns a frozen result);
-- :mod:`identify.summaries`, :mod:`identify.spring_summary`, :mod:`identify.campaign`,
-  :mod:`identify.fitfile`: what a fit derives (the spring's law m(f) and the spring the
-  damper fit then takes out), fit.json;
-- :mod:`identify.tables`, :mod:`identify.spring_tables`, :mod:`identify.text`: Tables 3, 4
-  and 9, the stiffness table, the terminal report;
-- :mod:`identify.baseline`: the same damper fit in numpy for scipy (benchmark, checks);
-- :mod:`identify.choices`: the settings' choices, light enough for the command line.
+- :mod:`identify.io`: run files and a bench's own CSVs in, checked, in SI (column mapping and
+  units, conditions and where each came from, temperature bins, the wheel speed); fit.json;
+- :mod:`identify.models`: one module per model of the force, each an entry of the registry
+  (:mod:`identify.models.registry`): the ISU's vane damper (``isu-vane``, Eq. (43)), the valve
+  (``valve``, Eq. (38)), the gas spring (``gas-spring``, Eq. (10)-(19));
+- :mod:`identify.core`: the least-squares machinery, which knows no damper (casadi residuals
+  and normal equations, the bounded Levenberg-Marquardt, covariance and statistics);
+- :mod:`identify.fit`: the fit of a set of runs (``isu identify fit``), and
+  :mod:`identify.result`: its frozen result with ``fit_report()``;
+- :mod:`identify.tables`: Tables 3, 4 and 9 beside the paper's, the stiffness table;
+- :mod:`identify.choices`, :mod:`identify.errors`: the settings' choices (light enough for the
+  command line's ``--help``) and the errors a user can cause.
 
-The names below are imported on first use (PEP 562), so that ``import identify.choices``
-(the command line's ``--help``) loads neither numpy nor casadi.
+Dependencies point one way: ``io`` and ``core`` import nothing of the models; the models import
+``core`` and ``io``; :mod:`identify.fit` composes them; the tables read fit.json only.
+
+The names below are imported on first use (PEP 562), so that ``import identify.choices`` (the
+command line's ``--help``) loads neither numpy nor casadi.
 """
 
 from importlib import import_module
 
 _EXPORTS = {
-    "FitSettings": "identify.campaign", "fit_runs": "identify.campaign", "ColumnMapping": "identify.columns",
-    "DamperEstimator": "identify.damper", "DamperFit": "identify.damper", "ConditionFlags": "identify.data",
-    "Record": "identify.data", "load_records": "identify.data", "SpringEstimator": "identify.spring",
-    "SpringFit": "identify.spring", "ValveCharacteristic": "identify.valve", "ValveEstimator": "identify.valve",
-    "ValveFit": "identify.valve",
+    "FitSettings": "identify.fit", "fit_runs": "identify.fit", "FitResult": "identify.result",
+    "ColumnMapping": "identify.io.columns", "ConditionFlags": "identify.io.records", "Record": "identify.io.records",
+    "load_records": "identify.io.records", "read_fit": "identify.io.fitfile",
+    "DamperEstimator": "identify.models.vane", "DamperFit": "identify.models.vane",
+    "SpringEstimator": "identify.models.spring", "SpringFit": "identify.models.spring",
+    "ValveCharacteristic": "identify.models.valve", "ValveEstimator": "identify.models.valve",
+    "ValveFit": "identify.models.valve", "build_tables": "identify.tables.build",
 }
 
 __all__ = sorted(_EXPORTS)

@@ -23,6 +23,7 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
     for module in (rig, identify, report, demo):
         module.register(sub)
+    parser.set_defaults(isu_main=main)  # for commands that compose others (isu demo), without importing this module
     return parser
 
 

@@ -14,7 +14,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 
-from identify.fitfile import read_fit
+from identify.io.fitfile import read_fit
 from identify.tables import build_tables
 from reports import consistency, figures
 from reports.render import render_html, render_markdown

@@ -9,6 +9,7 @@ DATASETS = REPO_ROOT / "datasets"
 DEFAULT_UNIT = DATASETS / "units" / "yang2016.toml"
 BASE_UNIT = DATASETS / "units" / "yang2016-base.toml"
 PROGRAMS = ("damping", "stiffness", "valve")
+PLANS = (*PROGRAMS, "paper")  # the programs, and every test of Section 4.1 together
 
 # the bench's bus over socketcand (rig.can.socketcand and the CLI's defaults; loopback only by default)
 SOCKETCAND_HOST = "127.0.0.1"

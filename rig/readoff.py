@@ -14,11 +14,15 @@ those columns can be read.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
+import pandas as pd
 
-from rig.errors import DataError
+from rig import paper
+from rig.errors import DataError, RunFileError
+from rig.runfiles import read_run, run_paths
 
 
 @dataclass(frozen=True)
@@ -115,3 +119,45 @@ def mid_stroke_force(time, stroke, force, *, frequency, skip_cycles=1, centre=0.
         per_cycle=per_cycle,
         cycles_used=int(per_cycle.size),
     )
+
+
+def readoff_table(paths):
+    """Mid-stroke damping force of every damping run in ``paths``, with Table 9 beside it (``isu rig readoff``).
+
+    Returns a DataFrame with one row per damping run: temperature, current, the read-off
+    force and its spread over the cycles, the printed force and the deviation from it.
+    """
+    rows = []
+    for path in run_paths(paths):
+        run = read_run(path)
+        if run.program != "damping":
+            continue
+        freq, T, i = (_sidecar_number(run, key) for key in ("frequency_Hz", "temperature_C", "current_A"))
+        d = run.data
+        try:
+            reading = mid_stroke_force(d["time_s"], d["stroke_mm"], d["force_kN"], frequency=freq)
+        except DataError as exc:
+            raise DataError(f"{path}: {exc}") from None
+        printed = paper.table9_force(T, i)
+        rows.append({
+            "temperature_C": T, "current_A": i, "force_kN": round(reading.damping_force, 4),
+            "cycle_sd_kN": round(reading.spread, 4), "cycles": reading.cycles_used, "paper_force_kN": printed,
+            "deviation_pct": round((reading.damping_force / printed - 1) * 100, 3) if np.isfinite(printed) else float("nan"),
+            "complete": run.complete, "run": path.name,
+        })
+    if not rows:
+        raise DataError("no damping runs among the files given")
+    return pd.DataFrame(rows).sort_values(["temperature_C", "current_A"]).reset_index(drop=True)
+
+
+def _sidecar_number(run, key) -> float:
+    """A positive (frequency) or finite number from a run's sidecar, or a one-line error naming it."""
+    value = run.meta.get(key)
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) or (
+        key == "frequency_Hz" and value <= 0
+    ):
+        raise RunFileError(
+            f"{run.path.with_suffix('.json')}: [{key}] is {value!r}; the read-off needs it as a "
+            f"{'positive' if key == 'frequency_Hz' else 'finite'} number (the run's sidecar)"
+        )
+    return float(value)

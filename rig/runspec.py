@@ -14,7 +14,7 @@ from dataclasses import asdict, dataclass, field
 import numpy as np
 
 from rig.errors import ProgramError
-from rig.layout import PROGRAMS
+from rig.layout import PLANS, PROGRAMS
 from rig.paper import test_conditions
 
 DAMPING_PRECHARGE_MAIN_MPA = 7.1  # the paper does not state it for the damping test
@@ -165,6 +165,45 @@ def valve_plan(*, temperatures=None, openings=None, dp_MPa=VALVE_DP_MPA, hold_s=
         )
         for t in temps
     ]
+
+
+def plan_for(program: str, *, temperatures=None, currents=None, precharges=None, frequencies=None, amplitude_mm=None,
+             cycles=None) -> list[RunSpec]:
+    """The runs a program takes with the conditions given (None: the paper's, Section 4.1).
+
+    ``program`` is one of :data:`rig.layout.PLANS`; ``"paper"`` is every test of Section 4.1 at the
+    paper's conditions and takes none. A condition a program has no use for is refused,
+    naming it, so that a plan is never silently other than asked.
+    """
+    given = {"temperatures": temperatures, "currents": currents, "precharges": precharges,
+             "frequencies": frequencies, "amplitude_mm": amplitude_mm, "cycles": cycles}
+    given = {k: v for k, v in given.items() if v is not None}
+    takes = {"damping": {"temperatures", "currents", "frequencies", "amplitude_mm", "cycles"},
+             "stiffness": {"temperatures", "precharges", "frequencies", "amplitude_mm", "cycles"},
+             "valve": {"temperatures"}, "paper": set()}
+    if program not in takes:
+        raise ProgramError(f"program {program!r}: valid programs are {', '.join(PLANS)}", condition="program")
+    extra = sorted(set(given) - takes[program])
+    if extra:
+        words = {"temperatures": "oil temperatures", "currents": "control currents", "precharges": "main pre-charges",
+                 "frequencies": "frequencies", "amplitude_mm": "an amplitude", "cycles": "a cycle count"}
+        what = ("is every test of Section 4.1 at the paper's conditions; it takes no" if program == "paper"
+                else "takes no")
+        raise ProgramError(f"the {program} program {what} {', '.join(words[e] for e in extra)}", condition=extra[0])
+    if program == "paper":
+        return [*damping_plan(), *stiffness_plan(), *valve_plan()]
+    if program == "damping":
+        return damping_plan(temperatures=temperatures, currents=currents, frequencies=frequencies,
+                            amplitude_mm=amplitude_mm, cycles=10 if cycles is None else cycles)
+    if program == "stiffness":
+        extra_kw = {} if amplitude_mm is None else {"amplitude_mm": amplitude_mm}
+        if temperatures is not None:
+            if len(temperatures) != 1:
+                raise ProgramError("a stiffness campaign is run at one oil temperature", condition="temperature_C")
+            extra_kw["temperature_C"] = temperatures[0]
+        return stiffness_plan(precharges=precharges, frequencies=frequencies, cycles=3 if cycles is None else cycles,
+                              **extra_kw)
+    return valve_plan(temperatures=temperatures)
 
 
 def check_spec(unit, spec: RunSpec) -> None:

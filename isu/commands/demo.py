@@ -33,7 +33,7 @@ def register(sub) -> None:
 
 
 def cmd_demo(args) -> int:
-    from isu.cli import main  # the demo composes the commands themselves
+    main = args.isu_main  # the command line's own entry point (isu.cli sets it): the demo composes the commands
 
     out = args.out
     runs, fit, tables, report = out / "runs", out / "fit.json", out / "tables", out / "report"
@@ -42,7 +42,7 @@ def cmd_demo(args) -> int:
         ("CAN rig session, valve program", ["rig", "session", "--plan", "valve", "--fast", "--seed", args.seed, "--out", runs]),
         ("fit", ["identify", "fit", runs, "--out", fit]),
         ("Tables 3, 4 and 9", ["identify", "tables", fit, "--out", tables]),
-        ("report", ["report", fit, "--runs", runs, "--out", report, "--quiet"]),
+        ("report", ["report", fit, "--run", runs, "--out", report, "--quiet"]),
     ]
     started = time.perf_counter()
     for number, (title, argv) in enumerate(steps, start=1):

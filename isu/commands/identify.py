@@ -8,7 +8,7 @@ from pathlib import Path
 
 from identify.choices import CV_SOURCES, FRICTION_MODES, SPRING_SOURCES  # no numpy: --help stays fast
 from isu.commands.common import command_line, finite_float, nonnegative_float, positive_float, positive_int
-from isu.commands.rig import add_unit_argument
+from isu.commands.options import add_deprecated, add_unit_argument
 
 
 def register(sub) -> None:
@@ -37,30 +37,39 @@ def _register_fit(sub) -> None:
         formatter_class=argparse.RawDescriptionHelpFormatter,
         epilog=(
             "third-party CSV files:\n"
-            "  --columns TARGET=SOURCE maps a file's column onto the run format's; the unit is read from the header\n"
+            "  --column TARGET=SOURCE maps a file's column onto the run format's; the unit is read from the header\n"
             "  ('Force (N)', 'Stroke [m]') or given after @ ('Weg@m'); time may be date-time stamps. Conditions a file\n"
-            "  lacks come from --current, --temperature (or a temperature column), --frequency-hz, ...\n"
+            "  lacks come from --current-a, --temperature-c (or a temperature column), --frequency-hz, ...\n"
             "example:\n"
-            "  isu identify fit bench.csv --out fit.json --columns time_s=Timestamp --columns 'force_kN=Force (N)' \\\n"
-            "      --columns 'stroke_mm=Travel (m)' --current 0.8 --temperature 50"
+            "  isu identify fit bench.csv --out fit.json --column time_s=Timestamp --column 'force_kN=Force (N)' \\\n"
+            "      --column 'stroke_mm=Travel (m)' --current-a 0.8 --temperature-c 50"
         ),
     )
     p.add_argument("paths", nargs="+", type=Path, metavar="PATH", help="run CSVs, folders or campaign.json")
     p.add_argument("--out", type=Path, required=True, metavar="FILE", help="fit.json to write")
     add_unit_argument(p)
-    p.add_argument("--columns", action="append", default=[], metavar="TARGET=SOURCE",
-                   help="map a CSV column onto a run-format column (repeat), e.g. 'force_kN=Force (N)'")
+    p.add_argument("--column", dest="columns", action="append", default=[], metavar="TARGET=SOURCE",
+                   help="map a CSV column onto a run-format column, e.g. 'force_kN=Force (N)'; repeat for several")
+    add_deprecated(p, "--columns", "--column", dest="columns", append=True)
     p.add_argument("--program", choices=("damping", "valve", "stiffness"), help="the files' program when no sidecar says it")
-    p.add_argument("--current", type=nonnegative_float, action="append", metavar="A",
-                   help="control current [A]: once for every file, or repeated, one per file in order")
-    p.add_argument("--temperature", type=finite_float, action="append", metavar="C",
-                   help="oil temperature set point [C]: once for every file, or repeated, one per file in order")
-    p.add_argument("--frequency-hz", type=positive_float, metavar="HZ", help="excitation frequency (else from the stroke)")
-    p.add_argument("--amplitude-mm", type=positive_float, metavar="MM", help="excitation amplitude (else from the stroke)")
-    p.add_argument("--precharge-main-mpa", type=positive_float, metavar="MPA", help="main chamber pre-charge (else the unit's)")
-    p.add_argument("--precharge-sub-mpa", type=positive_float, metavar="MPA", help="sub chamber pre-charge (else the unit's)")
-    p.add_argument("--temperature-bin", type=positive_float, default=5.0, metavar="K",
+    g = p.add_argument_group("conditions the files do not state: give a flag once for every file, or once per file in "
+                             "the order the files are listed")
+    for flag, dest, kind, metavar, text, old in (
+        ("--current-a", "current", nonnegative_float, "A", "control current [A]", "--current"),
+        ("--temperature-c", "temperature", finite_float, "C", "oil temperature set point [C]", "--temperature"),
+        ("--frequency-hz", "frequency_hz", positive_float, "HZ", "excitation frequency [Hz] (else from the stroke)", None),
+        ("--amplitude-mm", "amplitude_mm", positive_float, "MM", "excitation amplitude [mm] (else from the stroke)", None),
+        ("--precharge-main-mpa", "precharge_main_mpa", positive_float, "MPA", "main chamber pre-charge [MPa] (else the "
+         "unit's; a stiffness run must state it)", None),
+        ("--precharge-sub-mpa", "precharge_sub_mpa", positive_float, "MPA", "sub chamber pre-charge [MPa] (else the "
+         "unit's)", None),
+    ):
+        g.add_argument(flag, dest=dest, type=kind, action="append", metavar=metavar, help=text)
+        if old:
+            add_deprecated(g, old, flag, dest=dest, append=True, convert=kind)
+    p.add_argument("--temperature-bin-k", dest="temperature_bin", type=positive_float, default=5.0, metavar="K",
                    help="width of the temperature bins a drifting run is cut into (default 5 K)")
+    add_deprecated(p, "--temperature-bin", "--temperature-bin-k", dest="temperature_bin", convert=positive_float)
     p.add_argument("--cv-source", choices=CV_SOURCES, default="auto",
                    help="what pins the damper's scale: valve runs, the unit's valve table, or none (refuses); "
                         "auto = valve runs when given, else the unit's table")
@@ -76,46 +85,26 @@ def _register_fit(sub) -> None:
 
 
 def cmd_fit(args) -> int:
-    from identify.campaign import FitSettings, fit_runs
-    from identify.columns import ColumnMapping
-    from identify.text import fit_report
+    from identify.fit import FitSettings, fit_runs
+    from identify.io.columns import ColumnMapping
+    from identify.io.records import flags_per_file
     from rig.runfiles import write_json
     from rig.unit import load_unit
 
     started = time.perf_counter()
     unit = load_unit(args.unit)
     mapping = ColumnMapping.parse(args.columns)
-    flags = condition_flags(args)
+    flags = flags_per_file(args.paths, program=args.program, current_A=args.current, temperature_C=args.temperature,
+                           frequency_Hz=args.frequency_hz, amplitude_mm=args.amplitude_mm,
+                           precharge_main_MPa=args.precharge_main_mpa, precharge_sub_MPa=args.precharge_sub_mpa)
     settings = FitSettings(cv_source=args.cv_source, spring=args.spring, friction=args.friction,
                            temperature_bin=args.temperature_bin, residual_points=args.residual_points)
-    fit = fit_runs(args.paths, unit=unit, mapping=mapping, flags=flags, settings=settings, command=command_line())
-    write_json(args.out, fit)
+    result = fit_runs(args.paths, unit=unit, mapping=mapping, flags=flags, settings=settings, command=command_line())
+    write_json(args.out, result.to_dict())
     if not args.quiet:
-        print(fit_report(fit, out=args.out))
+        print(result.fit_report(out=args.out))
     print(f"written {args.out} in {time.perf_counter() - started:.2f} s")
     return 0
-
-
-def condition_flags(args):
-    """ConditionFlags for the files: one set, or one per file when --current/--temperature repeat."""
-    from identify.data import ConditionFlags
-    from identify.errors import ConditionError
-    from rig.runfiles import run_paths
-
-    common = dict(program=args.program, frequency_Hz=args.frequency_hz, amplitude_mm=args.amplitude_mm,
-                  precharge_main_MPa=args.precharge_main_mpa, precharge_sub_MPa=args.precharge_sub_mpa)
-    lists = {"current_A": args.current or [], "temperature_C": args.temperature or []}
-    if all(len(v) <= 1 for v in lists.values()):
-        return ConditionFlags(**common, **{k: (v[0] if v else None) for k, v in lists.items()})
-    n = len(run_paths(args.paths))
-    for key, values in lists.items():
-        if len(values) not in (0, 1, n):
-            flag = "--current" if key == "current_A" else "--temperature"
-            raise ConditionError(f"{flag} given {len(values)} times for {n} run file(s): give it once for all, or once per file")
-    return [
-        ConditionFlags(**common, **{k: (v[i] if len(v) == n else (v[0] if v else None)) for k, v in lists.items()})
-        for i in range(n)
-    ]
 
 
 def _register_tables(sub) -> None:
@@ -136,7 +125,7 @@ def _register_tables(sub) -> None:
 
 
 def cmd_tables(args) -> int:
-    from identify.fitfile import read_fit
+    from identify.io.fitfile import read_fit
     from identify.tables import build_tables, write_tables
 
     tables = build_tables(read_fit(args.fit))

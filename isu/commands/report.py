@@ -5,6 +5,8 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
+from isu.commands.options import add_deprecated
+
 
 def register(sub) -> None:
     p = sub.add_parser(
@@ -17,8 +19,9 @@ def register(sub) -> None:
         ),
     )
     p.add_argument("fit", type=Path, metavar="FIT_JSON", help="fit.json from `isu identify fit`")
-    p.add_argument("--runs", type=Path, nargs="+", metavar="PATH",
-                   help="run CSVs, folders or campaign.json to draw (default: the fit's input files)")
+    p.add_argument("--run", dest="runs", type=Path, action="append", metavar="PATH",
+                   help="a run CSV, folder or campaign.json to draw (default: the fit's input files); repeat for several")
+    add_deprecated(p, "--runs", "--run", dest="runs", append=True, convert=Path, nargs="+")
     p.add_argument("--out", type=Path, required=True, metavar="DIR", help="report folder")
     p.add_argument("--quiet", action="store_true", help="do not list the figures as they are drawn")
     p.set_defaults(func=cmd_report)

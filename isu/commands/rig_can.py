@@ -5,82 +5,28 @@ python-can and cantools are imported inside the commands, so ``isu --help`` stay
 
 from __future__ import annotations
 
-import argparse
 import sys
 from pathlib import Path
 
-from isu.commands import rig as rig_commands
-from isu.commands.common import command_line, nonnegative_float, nonnegative_int, positive_float
+from isu.commands.common import command_line, positive_float
+from isu.commands.options import (
+    add_bus_arguments,
+    add_condition_arguments,
+    add_deprecated,
+    add_interlock_arguments,
+    add_rig_arguments,
+    plan_of,
+    port_number,
+)
 from rig.errors import IsuError
 from rig.layout import SOCKETCAND_CHANNEL as DEFAULT_CHANNEL, SOCKETCAND_HOST as DEFAULT_HOST
-from rig.layout import SOCKETCAND_MAX_LINE_BYTES, SOCKETCAND_PORT as DEFAULT_PORT
-
-PLANS = ("damping", "stiffness", "valve", "paper")
-CONDITION_FLAGS = ("temperatures", "currents", "precharges", "frequencies", "amplitude_mm", "cycles")
+from rig.layout import PLANS, SOCKETCAND_MAX_LINE_BYTES, SOCKETCAND_PORT as DEFAULT_PORT
 
 
 def register(sub) -> None:
     _register_serve(sub)
     _register_node(sub)
     _register_session(sub)
-
-
-# --- argument types -----------------------------------------------------------------------------
-def port_number(text: str) -> int:
-    value = nonnegative_int(text)
-    if value > 65535:
-        raise argparse.ArgumentTypeError(f"{text!r} is not a TCP port (0 to 65535)")
-    return value
-
-
-def seed_number(text: str) -> int:
-    value = nonnegative_int(text)
-    if value >= 2**32:
-        raise argparse.ArgumentTypeError(f"{text!r}: the rig's seed is a 32-bit number (0 to 4294967295)")
-    return value
-
-
-def bus_kwarg(text: str) -> tuple[str, object]:
-    """``KEY=VALUE`` for the python-can bus; VALUE becomes an int, float or bool when it reads as one."""
-    key, sep, value = text.partition("=")
-    if not sep or not key.isidentifier():
-        raise argparse.ArgumentTypeError(f"{text!r} is not KEY=VALUE (e.g. bitrate=500000)")
-    for cast in (int, float):
-        try:
-            return key, cast(value)
-        except ValueError:
-            pass
-    return key, {"true": True, "false": False}.get(value.lower(), value)
-
-
-def _add_rig_arguments(p, *, defaults: bool = True) -> None:
-    """The twin's settings on the rig (``defaults=False``: None unless given, to check an external rig)."""
-    g = p.add_argument_group("rig settings")
-    g.add_argument("--seed", type=seed_number, default=0 if defaults else None, help="noise seed (default 0)")
-    g.add_argument("--noise", type=nonnegative_float, default=1.0 if defaults else None,
-                   help="sensor noise scale, to 0.001; 0 = ideal sensors (default 1)")
-    g.add_argument("--rate-hz", type=positive_float, default=1000.0 if defaults else None, metavar="HZ",
-                   help="sample rate, whole Hz (default 1000)")
-    g.add_argument("--thermal", choices=("controlled", "ideal"), default="controlled" if defaults else None,
-                   help="oil heating held by the bench's control (default), or held exactly at the set point")
-    rig_commands.add_unit_argument(g)
-
-
-def _add_interlock_arguments(p) -> None:
-    g = p.add_argument_group("interlocks")
-    g.add_argument("--over-travel-mm", type=positive_float, metavar="MM",
-                   help="over-travel trip, |wheel travel| beyond it (default: the unit's travel + 1 mm)")
-    g.add_argument("--over-pressure-MPa", type=positive_float, metavar="MPA",
-                   help="over-pressure trip (default: the unit's maximum pressure)")
-
-
-def _add_bus_arguments(p) -> None:
-    g = p.add_argument_group("bus")
-    g.add_argument("--host", default=None, help=f"socketcand server (default {DEFAULT_HOST})")
-    g.add_argument("--port", type=port_number, default=None, help=f"socketcand port (default {DEFAULT_PORT})")
-    g.add_argument("--channel", default=None, help=f"CAN channel (default {DEFAULT_CHANNEL} for socketcand)")
-    g.add_argument("--bus-kwargs", type=bus_kwarg, nargs="+", default=[], metavar="KEY=VALUE",
-                   help="extra python-can bus arguments, e.g. bitrate=500000")
 
 
 def _make_node(args):
@@ -94,8 +40,8 @@ def _make_node(args):
     interlocks = Interlocks.from_unit(unit)
     if getattr(args, "over_travel_mm", None):
         interlocks = Interlocks(-args.over_travel_mm, args.over_travel_mm, interlocks.pressure_max_MPa)
-    if getattr(args, "over_pressure_MPa", None):
-        interlocks = Interlocks(interlocks.travel_min_mm, interlocks.travel_max_mm, args.over_pressure_MPa)
+    if getattr(args, "over_pressure_mpa", None):
+        interlocks = Interlocks(interlocks.travel_min_mm, interlocks.travel_max_mm, args.over_pressure_mpa)
     return RigNode(isu, rate_hz=args.rate_hz, noise=args.noise, seed=args.seed, thermal_model=args.thermal,
                    interlocks=interlocks), unit
 
@@ -116,8 +62,8 @@ def _register_serve(sub) -> None:
                    help=f"longest input element accepted (default {SOCKETCAND_MAX_LINE_BYTES})")
     p.add_argument("--slow-client-timeout-s", type=positive_float, default=5.0, metavar="S",
                    help="disconnect a client that has not read its frames for this long (default 5)")
-    _add_rig_arguments(p)
-    _add_interlock_arguments(p)
+    add_rig_arguments(p)
+    add_interlock_arguments(p)
     p.set_defaults(func=cmd_serve)
 
 
@@ -167,9 +113,9 @@ def _register_node(sub) -> None:
         "node", help="run the rig node on a python-can bus (e.g. joining `isu rig serve --no-rig`)",
         description="Run the rig node in the foreground on any python-can bus: socketcand, socketcan (vcan0), ...")
     p.add_argument("--interface", required=True, help="python-can interface: socketcand, socketcan, ...")
-    _add_bus_arguments(p)
-    _add_rig_arguments(p)
-    _add_interlock_arguments(p)
+    add_bus_arguments(p)
+    add_rig_arguments(p)
+    add_interlock_arguments(p)
     p.set_defaults(func=cmd_node)
 
 
@@ -202,31 +148,23 @@ def _register_session(sub) -> None:
         description=(
             "Command each run of a plan over CAN and record the decoded samples in the run file format (CSV + JSON "
             "sidecar, campaign.json) and the raw frames in a python-can log per run. Complete runs already in --out are "
-            "kept, so an interrupted session resumes. --transport virtual runs the rig in this process."
+            "kept, so an interrupted session resumes. --interface virtual runs the rig in this process."
         ))
     p.add_argument("--plan", choices=PLANS, required=True, help="a test program, or paper: every condition of Section 4.1")
     p.add_argument("--out", type=Path, required=True, metavar="DIR", help="campaign folder")
-    rig_commands.add_condition_arguments(p)
-    p.add_argument("--transport", default="virtual",
-                   help="virtual (default: rig in this process), socketcand (`isu rig serve`), or a python-can interface")
-    _add_bus_arguments(p)
+    add_condition_arguments(p)
+    p.add_argument("--interface", default="virtual",
+                   help="python-can interface: virtual (default: the rig in this process), socketcand (`isu rig serve`), "
+                        "socketcan, ...")
+    add_deprecated(p, "--transport", "--interface", dest="interface")
+    add_bus_arguments(p)
     p.add_argument("--fast", action="store_true", help="simulated time: the rig streams as fast as the bus takes it")
     p.add_argument("--log-format", choices=("blf", "asc"), default="blf", help="raw frame log per run (default blf)")
     p.add_argument("--overwrite", action="store_true", help="record complete runs again (the old files are kept aside)")
     p.add_argument("--rig-timeout-s", type=positive_float, default=1.0, metavar="S",
                    help="no frame from the rig for this long = rig lost (default 1)")
-    _add_rig_arguments(p, defaults=False)
+    add_rig_arguments(p, defaults=False)
     p.set_defaults(func=cmd_session)
-
-
-def session_plan(args):
-    """The plan of ``--plan`` and the condition flags (paper: every program at the paper's conditions)."""
-    if args.plan != "paper":
-        return rig_commands.build_plan(args, args.plan)
-    given = [f"--{f.replace('_', '-')}" for f in CONDITION_FLAGS if getattr(args, f) is not None]
-    if given:
-        raise IsuError(f"--plan paper is every condition of Section 4.1; it takes no {', '.join(given)}")
-    return [spec for program in ("damping", "stiffness", "valve") for spec in rig_commands.build_plan(args, program)]
 
 
 def cmd_session(args) -> int:
@@ -237,14 +175,14 @@ def cmd_session(args) -> int:
 
     if args.out.exists() and not args.out.is_dir():
         raise IsuError(f"--out {args.out}: exists and is not a folder")
-    plan = session_plan(args)
-    virtual = args.transport == "virtual"
+    plan = plan_of(args, args.plan)
+    virtual = args.interface == "virtual"
     if virtual:
         given = [flag for flag, v in (("--host", args.host), ("--port", args.port), ("--channel", args.channel),
-                                      ("--bus-kwargs", args.bus_kwargs)) if v]
+                                      ("--bus-kwarg", args.bus_kwargs)) if v]
         if given:
-            raise IsuError(f"{', '.join(given)}: with --transport virtual the rig runs in this process; "
-                           f"these are for --transport socketcand (or another python-can interface)")
+            raise IsuError(f"{', '.join(given)}: with --interface virtual the rig runs in this process; "
+                           f"these are for --interface socketcand (or another python-can interface)")
         for name, default in (("seed", 0), ("noise", 1.0), ("rate_hz", 1000.0), ("thermal", "controlled")):
             if getattr(args, name) is None:
                 setattr(args, name, default)
@@ -253,12 +191,12 @@ def cmd_session(args) -> int:
     else:  # an external rig: the session needs the unit file, not the twin
         unit = load_unit(args.unit)
         host, port = args.host or DEFAULT_HOST, args.port or DEFAULT_PORT
-        bus = open_bus(args.transport, channel=args.channel or DEFAULT_CHANNEL, host=host, port=port,
+        bus = open_bus(args.interface, channel=args.channel or DEFAULT_CHANNEL, host=host, port=port,
                        bus_kwargs=dict(args.bus_kwargs))
         bus_context = bus  # a python-can bus is a context manager that shuts itself down
         expect = {"seed": args.seed, "noise": args.noise, "thermal_model": args.thermal,
                   "rate_hz": None if args.rate_hz is None else int(args.rate_hz)}
-    transport = args.transport if virtual or args.transport != "socketcand" else f"socketcand {host}:{port}"
+    transport = args.interface if virtual or args.interface != "socketcand" else f"socketcand {host}:{port}"
     with bus_context as bus:
         client = RigClient(bus, rig_timeout_s=args.rig_timeout_s)
         result = run_session(client, unit, plan, args.out, fast=args.fast, log_format=args.log_format,

@@ -1,11 +1,15 @@
 """Twin campaigns simulated once per session, and their fits."""
 
+import importlib.util
+import sys
+from pathlib import Path
+
 import numpy as np
 import pandas as pd
 import pytest
 
-from identify.data import record_from_frame
-from identify.fitfile import read_fit
+from identify.io.records import record_from_frame
+from identify.io.fitfile import read_fit
 from identify.tables import build_tables
 from isu.cli import main
 from rig.model import Isu
@@ -89,3 +93,15 @@ def assert_coverage(inside: dict, errors: list, *, intervals: int, per_interval:
     assert pooled >= 0.90, f"truth inside the 95 % interval in {100 * pooled:.1f} % of the intervals"
     for name, hits in inside.items():
         assert sum(hits) >= per_interval, f"{name}: truth inside the 95 % interval for {sum(hits)} of {seeds} seeds"
+
+
+def benchmark_module(name: str):
+    """A module of benchmarks/ (not an installed package), imported from its file."""
+    key = f"isu_benchmarks_{name}"
+    if key not in sys.modules:
+        path = Path(__file__).resolve().parents[2] / "benchmarks" / f"{name}.py"
+        spec = importlib.util.spec_from_file_location(key, path)
+        module = importlib.util.module_from_spec(spec)
+        sys.modules[key] = module
+        spec.loader.exec_module(module)
+    return sys.modules[key]

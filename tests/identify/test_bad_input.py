@@ -16,7 +16,7 @@ RUN = "damping_T080C_I0.00A_F0.955Hz"
 def small_runs(tmp_path_factory, cli):
     """Two damping runs at 80 C (0 and 1.2 A), 3 cycles each, the bench's noise."""
     out = tmp_path_factory.mktemp("small") / "damping"
-    assert cli("rig", "simulate", "--program", "damping", "--out", out, "--temperatures", "80", "--currents", "0,1.2",
+    assert cli("rig", "simulate", "--program", "damping", "--out", out, "--temperature-c", "80", "--current-a", "0", "--current-a", "1.2",
                "--cycles", "3") == 0
     return out
 
@@ -69,7 +69,7 @@ def test_missing_column(cli, capsys, runs):
     folder, out = runs
     spoil(folder, lambda df: df.drop(columns=["force_kN"]))
     err = refused(cli, capsys, out, "identify", "fit", folder, "--out", out)
-    assert "missing column(s) force_kN" in err and "--columns force_kN=NAME" in err
+    assert "missing column(s) force_kN" in err and "--column force_kN=NAME" in err
 
 
 @pytest.mark.parametrize("value, what", [(np.nan, "empty or NaN"), (np.inf, "infinite"), ("abc", "is not a number")])
@@ -173,7 +173,7 @@ def test_values_out_of_range_or_contradicting_the_sidecar(cli, capsys, runs, cha
 
 def test_conflicting_current_flag_and_sidecar(cli, capsys, runs):
     folder, out = runs
-    err = refused(cli, capsys, out, "identify", "fit", folder, "--out", out, "--current", "0.5")
+    err = refused(cli, capsys, out, "identify", "fit", folder, "--out", out, "--current-a", "0.5")
     assert "conflicting conditions" in err and "current 0.5 A" in err and "current_A = 0" in err
 
 
@@ -193,12 +193,12 @@ def test_nothing_pins_the_scale(cli, capsys, runs):
 
 @pytest.mark.parametrize("mapping, renamed, what", [
     ("force=Force (N)", None, "'force' is not a column of the run format; valid: time_s"),
-    ("force_kN=Kraft", None, "missing column 'Kraft' (mapped to force_kN by --columns)"),
+    ("force_kN=Kraft", None, "missing column 'Kraft' (mapped to force_kN by --column)"),
     ("force_kN", None, "expected TARGET=SOURCE"),
     ("stroke_mm=stroke_mm@furlong", None, "'furlong' is not a length unit; valid: m, mm, cm"),
     ("stroke_mm=Travel (in)", "Travel (in)",
-     "column 'Travel (in)' (mapped to stroke_mm by --columns): 'in' is not a length unit; valid: m, mm, cm"),
-    ("force_kN=Force [mm]", "Force [mm]", "column 'Force [mm]' (mapped to force_kN by --columns): 'mm' is not a force unit; "
+     "column 'Travel (in)' (mapped to stroke_mm by --column): 'in' is not a length unit; valid: m, mm, cm"),
+    ("force_kN=Force [mm]", "Force [mm]", "column 'Force [mm]' (mapped to force_kN by --column): 'mm' is not a force unit; "
                                           "valid: N, kN"),
 ], ids=["not a target", "missing source", "no =", "unknown @unit", "unknown unit in brackets", "unit of another kind"])
 def test_bad_column_mapping(cli, capsys, runs, mapping, renamed, what):
@@ -206,7 +206,7 @@ def test_bad_column_mapping(cli, capsys, runs, mapping, renamed, what):
     if renamed is not None:  # the mapped column, under a header that spells its unit
         target = mapping.split("=", 1)[0]
         spoil(folder, lambda df: df.rename(columns={target: renamed}))
-    err = refused(cli, capsys, out, "identify", "fit", folder, "--out", out, "--columns", mapping)
+    err = refused(cli, capsys, out, "identify", "fit", folder, "--out", out, "--column", mapping)
     assert what in err
 
 

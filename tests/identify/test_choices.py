@@ -5,22 +5,44 @@ import sys
 
 import pytest
 
-from identify import campaign, choices, damper
-from isu.commands import identify as command
+from identify.fit import FitSettings
+from identify.models.vane import DamperEstimator
+from isu.cli import build_parser
+from rig.unit import load_unit
+
+# the documented choices (docs/identification.md), typed in
+OFFERED = {"cv_source": ("auto", "valve-runs", "unit", "none"), "spring": ("auto", "stiffness-runs", "unit"),
+           "friction": ("fit", "unit", "none")}
 
 
-def test_the_command_line_and_the_fit_share_one_set_of_choices():
-    assert command.CV_SOURCES is choices.CV_SOURCES and command.SPRING_SOURCES is choices.SPRING_SOURCES
-    assert command.FRICTION_MODES is choices.FRICTION_MODES is damper.FRICTION_MODES
-    with pytest.raises(ValueError, match="cv_source must be one of auto, valve-runs, unit, none"):
-        campaign.FitSettings(cv_source="valve")
+@pytest.mark.parametrize("setting", sorted(OFFERED))
+def test_every_choice_the_command_line_offers_the_fit_accepts_and_nothing_else(setting, capsys):
+    parser = build_parser()
+    flag = "--" + setting.replace("_", "-")
+    for value in OFFERED[setting]:
+        args = parser.parse_args(["identify", "fit", "r.csv", "--out", "f.json", flag, value])
+        assert getattr(args, setting) == value
+        FitSettings(**{setting: value})
+    with pytest.raises(SystemExit) as exc:
+        parser.parse_args(["identify", "fit", "r.csv", "--out", "f.json", flag, "bogus"])
+    assert exc.value.code == 2 and "invalid choice: 'bogus'" in capsys.readouterr().err
+    with pytest.raises(ValueError, match=f"{setting} must be one of {', '.join(OFFERED[setting])}"):
+        FitSettings(**{setting: "bogus"})
+
+
+def test_the_damper_estimator_takes_every_friction_mode_the_command_line_offers():
+    unit = load_unit()
+    for mode in OFFERED["friction"]:
+        assert DamperEstimator(unit, friction=mode).friction == mode
+    with pytest.raises(ValueError, match="friction must be one of fit, unit, none"):
+        DamperEstimator(unit, friction="coulomb")
 
 
 def test_help_loads_neither_numpy_nor_casadi():
     code = ("import sys\n"
             "from isu.cli import main\n"
             "try:\n    main(['identify', 'fit', '--help'])\nexcept SystemExit:\n    pass\n"
-            "print(sorted(m for m in ('numpy', 'casadi', 'pandas', 'identify.campaign') if m in sys.modules))")
+            "print(sorted(m for m in ('numpy', 'casadi', 'pandas', 'identify.fit') if m in sys.modules))")
     result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60, check=True)
     *help_lines, loaded = result.stdout.strip().splitlines()
     assert loaded == "[]"

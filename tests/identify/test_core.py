@@ -7,20 +7,21 @@ import numpy as np
 import pytest
 from scipy.optimize import lsq_linear
 
-from identify.baseline import NumpyDamperProblem
-from identify.campaign import _solver_warnings
-from identify.damper import DamperEstimator
-from identify.data import estimate_frequency
-from identify.estimate import least_squares
-from identify.parameters import AT_BOUND, ParameterSpec, at_bounds
-from identify.problem import Problem
-from identify.separation import friction_basis, noise_level
-from identify.solver import levenberg_marquardt
-from identify.stats import fit_statistics, long_run_scores, uncertainty
-from identify.valve import ValveCharacteristic
+from identify.core.least_squares import least_squares
+from identify.core.parameters import AT_BOUND, ParameterSpec, at_bounds
+from identify.core.problem import Problem
+from identify.core.solver import levenberg_marquardt
+from identify.core.stats import fit_statistics, long_run_scores, uncertainty
+from identify.fit import _solver_warnings
+from identify.io.records import estimate_frequency, load_records
+from identify.io.signals import friction_basis, noise_level
+from identify.models.valve import ValveCharacteristic
+from identify.models.vane import DamperEstimator
 from rig.runspec import damping_plan
 
-from .conftest import simulated_records
+from .conftest import benchmark_module, simulated_records
+
+NumpyDamperProblem = benchmark_module("baseline").NumpyDamperProblem
 
 
 @pytest.fixture(scope="module")
@@ -31,7 +32,7 @@ def small_setup(unit):
 
 
 def test_chunked_casadi_normal_equations_equal_the_analytic_jacobians(small_setup):
-    """Odd chunk sizes (padding, blocks) against the hand-derived Jacobian of identify.baseline."""
+    """Odd chunk sizes (padding, blocks) against the hand-derived Jacobian of benchmarks/baseline.py."""
     numpy_problem = NumpyDamperProblem(small_setup)
     x = numpy_problem.x0 * np.linspace(0.97, 1.03, len(numpy_problem.x0))
     r, J = numpy_problem.residuals(x), numpy_problem.jacobian(x)
@@ -167,19 +168,18 @@ def test_a_rank_deficient_jacobian_is_named():
     assert np.isnan(u.stderr[1]) and np.isfinite(u.stderr[0])
 
 
-def test_newey_west_meat_equals_the_bartlett_sum():
+@pytest.mark.parametrize("n, L", [(300, 6), (40, 39), (25, 60), (6, 3), (200, 0)])
+def test_newey_west_meat_is_the_bartlett_sum_over_lags_exactly(n, L):
     rng = np.random.default_rng(7)
-    r = np.convolve(rng.normal(size=300), np.ones(5) / 5, mode="same")
-    J = rng.normal(size=(300, 2))
-    L = 6
+    r = np.convolve(rng.normal(size=n), np.ones(5) / 5, mode="same")
+    J = rng.normal(size=(n, 2))
     S = J * r[:, None]
     explicit = S.T @ S
-    for lag in range(1, L + 1):
+    for lag in range(1, min(L, n - 1) + 1):  # the textbook sum, lag by lag
         G = S[lag:].T @ S[:-lag]
-        explicit = explicit + (1 - lag / (L + 1)) * (G + G.T)
+        explicit = explicit + (1 - lag / (min(L, n - 1) + 1)) * (G + G.T)
     got = long_run_scores([(r, J, (0, 1))], 2, L)
-    # the block-sum form differs from the explicit sum only at the series' ends
-    np.testing.assert_allclose(got, explicit, rtol=0.05)
+    np.testing.assert_allclose(got, explicit, rtol=1e-12, atol=1e-12 * np.abs(explicit).max())
 
 
 def test_r2_of_a_linear_fit_is_the_squared_correlation():
@@ -218,3 +218,16 @@ def test_damping_runs_alone_cannot_pin_the_scale(small_setup):
     pinned = least_squares(small_setup.structure, small_setup.segments, small_setup.specs)
     assert not pinned.identifiability_dict()["rank_deficient"]
     assert pinned.uncertainty.singular_ratio > 1e-4
+
+
+@pytest.mark.slow
+def test_casadi_and_scipy_on_the_hand_derived_jacobian_reach_one_optimum_on_the_paper_campaign(bench_runs, unit):
+    """The paper's damping campaign with the bench's noise: the casadi fit's cost is scipy's (trf, analytic Jacobian)."""
+    records, _ = load_records([bench_runs[0]], unit=unit)
+    assert len(records) == 24
+    fit = DamperEstimator(unit).fit(records, ValveCharacteristic.from_unit(unit))
+    x, cost, result = NumpyDamperProblem(fit.setup).solve(method="trf", xtol=1e-12, ftol=1e-12, gtol=1e-12)
+    assert result.success
+    assert cost == pytest.approx(fit.solution.report.cost, rel=1e-6)
+    free = NumpyDamperProblem(fit.setup).free
+    np.testing.assert_allclose(x[free], fit.solution.x[free], rtol=1e-4)

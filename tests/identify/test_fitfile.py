@@ -6,7 +6,7 @@ from pathlib import Path
 
 import numpy as np
 
-from identify.fitfile import SCHEMA_VERSION
+from identify.io.fitfile import SCHEMA_VERSION
 
 
 def test_every_parameter_is_a_full_record(bench_fit):

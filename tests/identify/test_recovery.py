@@ -3,8 +3,8 @@
 import numpy as np
 import pytest
 
-from identify.damper import DamperEstimator
-from identify.valve import ValveEstimator
+from identify.models.vane import DamperEstimator
+from identify.models.valve import ValveEstimator
 from rig import paper
 from rig.runspec import damping_plan, valve_plan
 from rig.unit import damper_coefficients, valve_coefficient, valve_opening

@@ -7,7 +7,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from identify.fitfile import read_fit
+from identify.io.fitfile import read_fit
 
 from .test_bad_input import refused, small_runs, spoilable  # noqa: F401 (small_runs: a fixture)
 
@@ -18,8 +18,8 @@ RUN = "stiffness_P09.5MPa_F0.955Hz"
 def small_stiffness(tmp_path_factory, cli):
     """Stiffness runs at 9.5 MPa, 0.955 and 1.952 Hz, the fade-in and one cycle, the bench's noise."""
     out = tmp_path_factory.mktemp("small_stiffness") / "stiffness"
-    assert cli("rig", "simulate", "--program", "stiffness", "--out", out, "--precharges", "9.5",
-               "--frequencies", "0.955,1.952", "--cycles", "2") == 0
+    assert cli("rig", "simulate", "--program", "stiffness", "--out", out, "--precharge-main-mpa", "9.5",
+               "--frequency-hz", "0.955", "--frequency-hz", "1.952", "--cycles", "2") == 0
     return out
 
 
@@ -69,7 +69,7 @@ def _still(df):
 
 @pytest.mark.parametrize("change, messages", [
     (lambda df: df.drop(columns=["force_kN"]), (f"{RUN}.csv: missing column(s) force_kN for a stiffness run",
-                                                "--columns force_kN=NAME")),
+                                                "--column force_kN=NAME")),
     (_set("force_kN", 99, np.nan), (f"{RUN}.csv: line 101, column force_kN", "empty or NaN")),
     (_set("stroke_mm", 99, np.inf), (f"{RUN}.csv: line 101, column stroke_mm", "infinite")),
     (_backwards, ("line 302, column time_s: time runs backwards",)),

@@ -4,9 +4,9 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from identify.problem import MappedProblem, Problem, Segment, Structure, point_function
-from identify.spring import LOCAL, reference_locals, spring_structure, spring_unit
-from identify.stats import long_run_scores
+from identify.core.problem import MappedProblem, Problem, Segment, Structure, point_function
+from identify.models.spring_model import LOCAL, reference_locals, spring_structure, spring_unit
+from identify.core.stats import long_run_scores
 from rig.model import Isu
 from rig.physics import gas_spring
 

@@ -9,9 +9,9 @@ import numpy as np
 import pytest
 from scipy.optimize import brentq
 
-from identify.fitfile import read_fit
-from identify.spring import SpringEstimator
-from identify.spring_summary import SpringSummary, polytropic_law
+from identify.io.fitfile import read_fit
+from identify.models.spring import SpringEstimator
+from identify.models.spring_summary import SpringSummary, polytropic_law
 from rig.model import Isu
 from rig.physics import gas_spring
 from rig.runspec import stiffness_plan
@@ -104,7 +104,9 @@ def test_noise_free_stiffness_table_is_eq30_of_the_unit(stiffness_ideal_fit, uni
                   m=isu.polytropic_index(row["frequency_Hz"]))
         f = np.array([row["stroke_rebound_mm"], 0.0, row["stroke_bump_mm"]]) * 1e-3
         force = isu.spring(f, **kw).wheel_force / 1e3
-        stiffness = isu.spring_stiffness(f, **kw) / 1e3
+        # Eq. (30)'s stiffness is dF/df: checked by a central difference of the force, not by Eq. (30) itself
+        h = 1e-6
+        stiffness = (isu.spring(f + h, **kw).wheel_force - isu.spring(f - h, **kw).wheel_force) / (2 * h) / 1e3
         for k, where in enumerate(("rebound", "static", "bump")):
             assert row[f"force_{where}_kN"] == pytest.approx(force[k], rel=REL)
             assert row[f"stiffness_{where}_N_mm"] == pytest.approx(stiffness[k], rel=REL)

@@ -1,15 +1,16 @@
 """Tables 3, 4 and 9 in the paper's layout: the derived columns against the paper's facts."""
 
+import math
+
 import numpy as np
 import pandas as pd
 import pytest
 
-from identify import tables as tables_module
-from identify.fitfile import read_fit
-from identify.tables import MAPPING_TEXT
-from rig.errors import RunFileError
+from identify.io.fitfile import read_fit
+from identify.tables import writer as tables_module
+from identify.tables.paper import MAPPING_TEXT
 from rig import paper
-from rig.physics import oil
+from rig.errors import RunFileError
 
 
 def test_tables_command_writes_csv_and_markdown(bench_fit_path, tmp_path, cli):
@@ -67,7 +68,7 @@ def test_tables_write_all_their_files_or_none_when_a_write_fails(bench_fit_path,
 
 def test_printed_adjustment_ranges_and_attenuation_ratios_are_rederived(bench_tables):
     adj = bench_tables.frames["table9_adjustment_range"].set_index("temperature_C")
-    # NOTES.md: 38.86, 28.93, 34.15, 27.45 % from the printed forces; printed 38.9, 28.9, 34.1, 27.5 %
+    # docs/paper-notes.md: 38.86, 28.93, 34.15, 27.45 % from the printed forces; printed 38.9, 28.9, 34.1, 27.5 %
     np.testing.assert_allclose(adj.paper_rederived_pct.loc[[30, 50, 80, 140]], [38.86, 28.93, 34.15, 27.45], atol=0.006)
     np.testing.assert_allclose(adj.paper_printed_pct.loc[[30, 50, 80, 140]], [38.9, 28.9, 34.1, 27.5])
     att = bench_tables.frames["table9_attenuation"].set_index("current_A")
@@ -83,13 +84,22 @@ def test_printed_adjustment_ranges_and_attenuation_ratios_are_rederived(bench_ta
 def test_table3_states_the_printed_columns_meaning(bench_tables):
     t3 = bench_tables.frames["table3"].set_index("opening_mm")
     big = t3.loc[t3.index >= 1.0]
-    # Q/dp at 7 MPa is what the printed c_v column holds (NOTES.md: 420 l/min per 1e-9 in every column from 1 mm)
+    # Q/dp at 7 MPa is what the printed c_v column holds (docs/paper-notes.md: 420 l/min per 1e-9 from 1 mm on)
     np.testing.assert_allclose(big.c_v_printed_equivalent * 1e9, big.paper_c_v_e9, rtol=0.01)
     np.testing.assert_allclose(big.paper_flow_l_min / big.paper_c_v_e9, 420.0, rtol=1e-9)
-    # NOTES.md: 3.2 l/min gives 0.0076 (printed 0.01), 23.7 l/min gives 0.0564 (printed 0.059)
+    # docs/paper-notes.md: 3.2 l/min gives 0.0076 (printed 0.01), 23.7 l/min gives 0.0564 (printed 0.059)
     assert t3.loc[0.1, "c_v_printed_equivalent"] * 1e9 == pytest.approx(0.0076, abs=5e-5)
     assert t3.loc[0.5, "c_v_printed_equivalent"] * 1e9 == pytest.approx(0.0564, abs=5e-5)
     assert "rounds these two columns inconsistently" in bench_tables.markdown["table3"]
+
+
+def walther_viscosity_mm2_s(T_C, nu40_mm2_s, nu100_mm2_s):
+    """ASTM D341 (Walther), typed in: log10(log10(nu + 0.7)) = A - B log10(T), nu in mm^2/s, T in kelvin."""
+    def w(nu):
+        return math.log10(math.log10(nu + 0.7))
+    B = (w(nu40_mm2_s) - w(nu100_mm2_s)) / (math.log10(373.15) - math.log10(313.15))
+    A = w(nu40_mm2_s) + B * math.log10(313.15)
+    return 10.0 ** (10.0 ** (A - B * math.log10(T_C + 273.15))) - 0.7
 
 
 def test_table4_rows_mapping_and_the_110_C_row_from_the_viscosity_law(bench_tables, bench_fit, unit):
@@ -103,13 +113,14 @@ def test_table4_rows_mapping_and_the_110_C_row_from_the_viscosity_law(bench_tabl
     bins = bench_fit["damper"]["temperatures"]
     T = [b["temperature_measured_C"] for b in bins]
     m = unit.model
+    # the law by hand: ln c = a0 + a1 L + a2 L^2 with L = ln(nu(T_ref)/nu(T)), least squares over the bins
+    nu = lambda t: walther_viscosity_mm2_s(t, m.oil.nu40 * 1e6, m.oil.nu100 * 1e6)  # noqa: E731
+    L = np.array([math.log(nu(m.damper.law_reference_temperature) / nu(t)) for t in [*T, 110.0]])
+    V = np.vander(L, 3, increasing=True)
     for symbol in ("c_w", "K_w", "c_h"):
         values = [params[f"{symbol}[{b['temperature_C']:g}C]"]["value"] for b in bins]
-        law = oil.fit_coefficient_law(T, values, nu40=m.oil.nu40, nu100=m.oil.nu100,
-                                      reference_temperature=m.damper.law_reference_temperature, degree=2)
-        at110 = oil.coefficient_at(110.0, law, nu40=m.oil.nu40, nu100=m.oil.nu100,
-                                   reference_temperature=m.damper.law_reference_temperature)
-        assert t4.loc[110, symbol] == pytest.approx(float(at110), rel=1e-6)
+        a = np.linalg.lstsq(V[:-1], np.log(values), rcond=None)[0]
+        assert t4.loc[110, symbol] == pytest.approx(math.exp(V[-1] @ a), rel=1e-6)
         assert t4.loc[110, f"{symbol}_stderr"] > 0
         for b in bins:
             p = params[f"{symbol}[{b['temperature_C']:g}C]"]

@@ -4,16 +4,16 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from identify.columns import CANONICAL, ColumnMapping, Source, header_unit
+from identify.io.columns import CANONICAL, ColumnMapping, Source, header_unit
 from identify.errors import InputError
-from identify.fitfile import read_fit
+from identify.io.fitfile import read_fit
 from rig import quantities
 from rig.quantities import UNITS
 from rig.unit import damper_coefficients
 
 CURRENTS = ("0.00", "0.50", "0.80", "1.00", "1.20", "1.50")
-MAPPING = ["--columns", "time_s=Timestamp", "--columns", "force_kN=Force (N)", "--columns", "stroke_mm=Travel [m]",
-           "--columns", "temperature_C=Oil temp (degC)"]
+MAPPING = ["--column", "time_s=Timestamp", "--column", "force_kN=Force (N)", "--column", "stroke_mm=Travel [m]",
+           "--column", "temperature_C=Oil temp (degC)"]
 
 
 def third_party(df: pd.DataFrame) -> pd.DataFrame:
@@ -41,7 +41,7 @@ def test_a_third_party_csv_fits_through_columns(bench_runs, tmp_path, cli, unit)
         third_party(df).to_csv(path, index=False)
         files.append(path)
     out = tmp_path / "fit.json"
-    currents = [a for i in CURRENTS for a in ("--current", i)]
+    currents = [a for i in CURRENTS for a in ("--current-a", i)]
     assert cli("identify", "fit", *files, "--out", out, *MAPPING, *currents, "--quiet") == 0
     fit = read_fit(out)
     (b,) = fit["damper"]["temperatures"]
@@ -122,7 +122,7 @@ def test_a_bracketed_unit_that_is_no_spelling_of_the_column_is_refused():
     with pytest.raises(InputError) as info:
         ColumnMapping.parse(["stroke_mm=Travel (in)"]).sources(["Travel (in)"], "x.csv")
     message = str(info.value)
-    assert message.startswith("x.csv: column 'Travel (in)' (mapped to stroke_mm by --columns): 'in' is not a length unit")
+    assert message.startswith("x.csv: column 'Travel (in)' (mapped to stroke_mm by --column): 'in' is not a length unit")
     assert "valid: m, mm, cm, um" in message and "'stroke_mm=Travel (in)@UNIT'" in message
     # brackets that do not hold the unit: stated after @, which the header does not override
     source = ColumnMapping.parse(["force_kN=Force (filtered)@N"]).sources(["Force (filtered)"], "x.csv")["force_kN"]

@@ -43,7 +43,7 @@ def chromium(tmp_path, *args):
 @pytest.fixture(scope="module")
 def report(small_fit):
     out = small_fit["root"] / "browser-report"
-    assert main(["report", str(small_fit["fit"]), "--runs", str(small_fit["runs"]), "--out", str(out), "--quiet"]) == 0
+    assert main(["report", str(small_fit["fit"]), "--run", str(small_fit["runs"]), "--out", str(out), "--quiet"]) == 0
     return out / "index.html"
 
 

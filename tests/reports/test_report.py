@@ -14,7 +14,7 @@ from reports.build import build_report
 @pytest.fixture(scope="module")
 def report(small_fit):
     out = small_fit["root"] / "report"
-    assert main(["report", str(small_fit["fit"]), "--runs", str(small_fit["runs"]), "--out", str(out), "--quiet"]) == 0
+    assert main(["report", str(small_fit["fit"]), "--run", str(small_fit["runs"]), "--out", str(out), "--quiet"]) == 0
     return out
 
 
@@ -78,7 +78,7 @@ def test_bad_fit_file_is_exit_2_and_writes_nothing(tmp_path, capsys, content, me
 
 
 def test_a_fit_of_a_benchs_own_csvs_is_reported_from_fit_json(tmp_path, small_fit):
-    """Files fitted through --columns are not in the run format: the report draws them from fit.json."""
+    """Files fitted through --column are not in the run format: the report draws them from fit.json."""
     import pandas as pd
 
     files, currents = [], []
@@ -88,9 +88,9 @@ def test_a_fit_of_a_benchs_own_csvs_is_reported_from_fit_json(tmp_path, small_fi
         pd.DataFrame({"Zeit [s]": df.time_s, "Force (N)": df.force_kN * 1e3, "stroke_mm": df.stroke_mm,
                       "temperature_C": df.temperature_C}).to_csv(path, index=False)
         files.append(str(path))
-        currents += ["--current", i]
+        currents += ["--current-a", i]
     fit = tmp_path / "fit.json"
-    assert main(["identify", "fit", *files, "--columns", "time_s=Zeit [s]", "--columns", "force_kN=Force (N)",
+    assert main(["identify", "fit", *files, "--column", "time_s=Zeit [s]", "--column", "force_kN=Force (N)",
                  *currents, "--frequency-hz", "0.955", "--out", str(fit), "--quiet"]) == 0
     report = build_report(fit, tmp_path / "rep")
     html = report.html.read_text()

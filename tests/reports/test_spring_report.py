@@ -14,10 +14,10 @@ def spring_report(tmp_path_factory):
     """Stiffness runs at 7.1 and 9.5 MPa x the four frequencies (the fade-in and one cycle at 200 Hz), fitted, reported."""
     root = tmp_path_factory.mktemp("spring_report")
     runs, fit, out = root / "runs", root / "fit.json", root / "report"
-    assert main(["rig", "simulate", "--program", "stiffness", "--out", str(runs), "--precharges", "7.1,9.5",
+    assert main(["rig", "simulate", "--program", "stiffness", "--out", str(runs), "--precharge-main-mpa", "7.1", "--precharge-main-mpa", "9.5",
                  "--cycles", "2", "--rate-hz", "200"]) == 0
     assert main(["identify", "fit", str(runs), "--out", str(fit), "--quiet"]) == 0
-    assert main(["report", str(fit), "--runs", str(runs), "--out", str(out), "--quiet"]) == 0
+    assert main(["report", str(fit), "--run", str(runs), "--out", str(out), "--quiet"]) == 0
     return {"out": out, "fit": json.loads(fit.read_text())}
 
 

@@ -6,7 +6,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from isu.commands.rig import readoff_table
+from rig.readoff import readoff_table
 from rig import paper
 from rig.runfiles import read_campaign, read_run
 
@@ -60,7 +60,7 @@ def test_oil_heats_under_the_bench_control_by_less_than_a_kelvin(damping_dir):
 
 
 def test_noise_is_seeded(tmp_path, cli, damping_dir):
-    args = ["rig", "simulate", "--program", "damping", "--temperatures", "30", "--currents", "1.0", "--cycles", "2"]
+    args = ["rig", "simulate", "--program", "damping", "--temperature-c", "30", "--current-a", "1.0", "--cycles", "2"]
     assert cli(*args, "--out", tmp_path / "a") == 0
     assert cli(*args, "--out", tmp_path / "b") == 0
     assert cli(*args, "--out", tmp_path / "c", "--seed", "7") == 0

@@ -16,13 +16,13 @@ def run_isu(*args):
     [
         (["rig", "simulate", "--program", "shock", "--out", "x"], "invalid choice: 'shock'"),
         (["rig", "simulate", "--program", "damping"], "the following arguments are required: --out"),
-        (["rig", "simulate", "--program", "damping", "--out", "x", "--currents", "1,abc"], "'abc' is not a number"),
+        (["rig", "simulate", "--program", "damping", "--out", "x", "--current-a", "abc"], "'abc' is not a number"),
         (["rig", "simulate", "--program", "damping", "--out", "x", "--rate-hz", "-5"], "must be a positive number"),
-        (["rig", "simulate", "--program", "damping", "--out", "x", "--currents", "2.0"], "current 2 A is outside 0 to 1.5 A"),
-        (["rig", "simulate", "--program", "damping", "--out", "x", "--temperatures", "300"],
+        (["rig", "simulate", "--program", "damping", "--out", "x", "--current-a", "2.0"], "current 2 A is outside 0 to 1.5 A"),
+        (["rig", "simulate", "--program", "damping", "--out", "x", "--temperature-c", "300"],
          "temperature 300 C is outside the unit's range 20 to 150 C"),
         (["rig", "simulate", "--program", "damping", "--out", "x", "--amplitude-mm", "150"], "amplitude 150 mm is outside 0 to 100 mm"),
-        (["rig", "simulate", "--program", "stiffness", "--out", "x", "--precharges", "12"], "precharge_main 12 MPa is outside"),
+        (["rig", "simulate", "--program", "stiffness", "--out", "x", "--precharge-main-mpa", "12"], "precharge_main 12 MPa is outside"),
         (["rig", "simulate", "--program", "damping", "--out", "x", "--unit", "nope.toml"], "cannot read the unit file"),
         (["rig", "readoff", "nowhere"], "nowhere: no such file or folder"),
     ],
@@ -37,7 +37,7 @@ def test_bad_input_is_one_line_and_exit_2(tmp_path, args, message):
 
 def test_simulate_resumes_and_keeps_complete_runs(tmp_path, cli):
     out = tmp_path / "camp"
-    args = ["rig", "simulate", "--program", "damping", "--out", out, "--temperatures", "80", "--currents", "0,1.2", "--cycles", "3"]
+    args = ["rig", "simulate", "--program", "damping", "--out", out, "--temperature-c", "80", "--current-a", "0", "--current-a", "1.2", "--cycles", "3"]
     assert cli(*args) == 0
     first = (out / "damping_T080C_I0.00A_F0.955Hz.csv").stat().st_mtime_ns
     # a run cut short earlier is redone; the complete one is kept untouched
@@ -88,9 +88,9 @@ def test_malformed_campaign_entries_are_named(tmp_path, runs):
 
 
 @pytest.mark.parametrize("args, message", [
-    (["rig", "simulate", "--program", "valve", "--temperatures", "30", "--out", "{file}"], "a file stands where a folder is needed"),
+    (["rig", "simulate", "--program", "valve", "--temperature-c", "30", "--out", "{file}"], "a file stands where a folder is needed"),
     (["rig", "readoff", "{runs}", "--out", "{file}/x.csv"], "a file stands where a folder is needed"),
-    (["rig", "simulate", "--program", "damping", "--currents", "0.5,0.5", "--out", "{dir}"], "would share the files"),
+    (["rig", "simulate", "--program", "damping", "--current-a", "0.5", "--current-a", "0.5", "--out", "{dir}"], "would share the files"),
 ])
 def test_unwritable_outputs_and_duplicate_runs_are_one_line(tmp_path, damping_dir, args, message):
     (tmp_path / "afile").write_text("x")
@@ -102,7 +102,7 @@ def test_unwritable_outputs_and_duplicate_runs_are_one_line(tmp_path, damping_di
 
 def test_a_complete_run_with_other_conditions_is_not_kept_silently(tmp_path, cli):
     out = tmp_path / "camp"
-    args = ["rig", "simulate", "--program", "damping", "--temperatures", "80", "--currents", "0", "--cycles", "2", "--out", out]
+    args = ["rig", "simulate", "--program", "damping", "--temperature-c", "80", "--current-a", "0", "--cycles", "2", "--out", out]
     assert cli(*args) == 0
     result = run_isu(*args[:-2], "--seed", "5", "--out", out)
     assert result.returncode == 2 and "recorded with seed = 0, the request is 5" in result.stderr

@@ -1,7 +1,8 @@
 """The casadi least-squares core: a residual written once per sample, evaluated in chunks.
 
-IDENT-NOTES measured a casadi graph that embeds the data as constants at 12 s to build and
-0.3 s to solve. Here the graph never sees the data:
+A casadi graph that embeds the data as constants takes seconds to build for tens of thousands
+of samples, far longer than the solve (docs/identification.md, "casadi"). Here the graph never
+sees the data:
 
 - A model states its residual as a function of named parameters, named data columns and
   constants, in arithmetic and numpy ufuncs only, so the same code runs on numpy arrays and
@@ -267,7 +268,7 @@ class MappedProblem:
     twin's own, e.g. the gas spring's reference state from the unit's gas volumes); its
     Jacobian G_k is taken by central differences, and the Gauss-Newton normal equations
     follow by the chain rule, ``g = sum G_k^T g_k``, ``H = sum G_k^T H_k G_k``, exactly those
-    of the residuals as functions of theta. It offers what :func:`identify.estimate.least_squares`
+    of the residuals as functions of theta. It offers what :func:`identify.core.least_squares.least_squares`
     asks of a problem (``normal_equations``, ``residuals_and_jacobians``, ``local_index``,
     ``n_observations``).
 

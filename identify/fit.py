@@ -1,11 +1,12 @@
-"""``isu identify fit``: runs in, fit.json out.
+"""The fit of a set of runs, as ``isu identify fit`` does it: runs in, a :class:`~identify.result.FitResult` out.
 
 :func:`fit_runs` reads the runs, fits the valve (c_v per opening, and per temperature when
 the runs cover several), the gas spring (gas volumes, m and friction per pre-charge and
-frequency, the law m(f); :mod:`identify.spring`) and the damper (c_w, K_w, c_h per
+frequency, the law m(f); :mod:`identify.models.spring`) and the damper (c_w, K_w, c_h per
 temperature, the seal friction) with c_v per current from the valve characteristic and,
-when stiffness runs are among the inputs, the spring identified from them; and assembles
-fit.json (:mod:`identify.fitfile`). Which data pinned the damper's scale and which spring was
+when stiffness runs are among the inputs, the spring identified from them; each through its
+entry of :mod:`identify.models.registry`. The result holds fit.json's content
+(:mod:`identify.io.fitfile`). Which data pinned the damper's scale and which spring was
 taken out are stated, and the fit is refused when nothing pins the scale (``--cv-source
 none``, or ``valve-runs`` without valve runs) or the spring asked for is not there.
 """
@@ -18,15 +19,15 @@ from dataclasses import dataclass
 from importlib import metadata
 
 from identify.choices import CV_SOURCES, FRICTION_MODES, SPRING_SOURCES
-from identify.columns import ColumnMapping
-from identify.damper import DamperEstimator
-from identify.data import ConditionFlags, check_unit_match, load_records
 from identify.errors import IdentifiabilityError
-from identify.fitfile import SCHEMA, SCHEMA_VERSION
-from identify.separation import UnitSpring
-from identify.spring import SpringEstimator
-from identify.spring_summary import identified_spring, polytropic_law
-from identify.valve import ValveCharacteristic, ValveEstimator
+from identify.io.columns import ColumnMapping
+from identify.io.fitfile import SCHEMA, SCHEMA_VERSION
+from identify.io.records import ConditionFlags, check_unit_match, load_records
+from identify.models import registry, separation
+from identify.models.separation import UnitSpring, identified_spring
+from identify.models.spring_summary import polytropic_law
+from identify.models.valve import ValveCharacteristic
+from identify.result import FitResult
 from rig.model import Isu
 from rig.runfiles import now_iso
 from rig.unit import Unit
@@ -90,8 +91,23 @@ def damper_spring(source: str, spring_fit, law, unit: Unit):
 
 
 def fit_runs(paths, *, unit: Unit, mapping: ColumnMapping | None = None, flags: ConditionFlags | None = None,
-             settings: FitSettings | None = None, command: str | None = None) -> dict:
-    """Fit the runs in ``paths`` and return fit.json's content (see :mod:`identify.fitfile`)."""
+             settings: FitSettings | None = None, command: str | None = None) -> FitResult:
+    """Fit the runs in ``paths``; the result's :meth:`~identify.result.FitResult.to_dict` is fit.json's content.
+
+    Parameters
+    ----------
+    paths : list of path
+        Run files, folders or campaign.json.
+    unit : Unit
+        The unit description (geometry, valve map, spring, stops).
+    mapping : ColumnMapping, optional
+        How a bench's own CSV columns map onto the run format's.
+    flags : ConditionFlags or list of ConditionFlags, optional
+        Conditions the files do not state (one for all, or one per file).
+    settings : FitSettings, optional
+    command : str, optional
+        The command line, for provenance.
+    """
     settings = settings or FitSettings()
     records, skipped = load_records(paths, unit=unit, mapping=mapping, flags=flags)
     valve_records = [r for r in records if r.program == "valve"]
@@ -104,7 +120,8 @@ def fit_runs(paths, *, unit: Unit, mapping: ColumnMapping | None = None, flags: 
     warnings = check_unit_match(records, unit)
     notes = [f"{s.path.name}: not fitted ({s.reason})" for s in skipped]
     notes += [f"{r.path.name}: {n}" for r in records for n in r.notes]
-    valve_fit = ValveEstimator(temperature_bin=settings.temperature_bin).fit(valve_records) if valve_records else None
+    valve_model, spring_model, damper_model = (registry.get(n) for n in ("valve", "gas-spring", "isu-vane"))
+    valve_fit = valve_model.estimator(temperature_bin=settings.temperature_bin).fit(valve_records) if valve_records else None
     parameters = {}
     if valve_fit is not None:
         for sol in (valve_fit.pooled, valve_fit.per_temperature):
@@ -114,16 +131,16 @@ def fit_runs(paths, *, unit: Unit, mapping: ColumnMapping | None = None, flags: 
         warnings += _solver_warnings("valve", valve_fit.pooled)
     spring_section, method_spring, spring_fit, law = None, None, None, None
     if stiffness_records:
-        spring_fit = SpringEstimator(unit).fit(stiffness_records)
+        spring_fit = spring_model.estimator(unit).fit(stiffness_records)
         law = polytropic_law(spring_fit)
         for e in (*spring_fit.solution.estimates, *law.get("estimates", ())):
             parameters[e.name] = e.to_dict()
-        spring_section = spring_fit.to_dict(law=law)
+        spring_section = spring_model.summary(spring_fit, law=law)
         notes += list(spring_fit.notes)
         warnings += _solver_warnings("spring", spring_fit.solution) + _identifiability_warnings("spring", spring_fit.solution)
         warnings += _law_warnings(law)
         warnings += [f"{r.path.name}: the sidecar marks the run as incomplete" for r in stiffness_records if not r.complete]
-        method_spring = {"model": _spring_model_text(), "solver": spring_fit.solution.report.to_dict()}
+        method_spring = {"model": spring_model.notes, "solver": spring_fit.solution.report.to_dict()}
     damper_section, method_damper = None, None
     scale_text = None
     if damping_records:
@@ -131,28 +148,28 @@ def fit_runs(paths, *, unit: Unit, mapping: ColumnMapping | None = None, flags: 
         spring, spring_note = damper_spring(settings.spring, spring_fit, law, unit)
         if spring_note:
             warnings.append(spring_note)
-        estimator = DamperEstimator(unit, spring=spring, friction=settings.friction,
-                                    temperature_bin=settings.temperature_bin)
+        estimator = damper_model.estimator(unit, spring=spring, friction=settings.friction,
+                                           temperature_bin=settings.temperature_bin)
         fit = estimator.fit(damping_records, characteristic)
         for e in fit.solution.estimates:
             parameters[e.name] = e.to_dict()
-        damper_section = fit.to_dict(residual_points=settings.residual_points)
+        damper_section = damper_model.summary(fit, residual_points=settings.residual_points)
         notes += list(fit.notes)
         warnings += _solver_warnings("damper", fit.solution) + _identifiability_warnings("damper", fit.solution)
         warnings += [f"{r.path.name}: the sidecar marks the run as incomplete" for r in damping_records if not r.complete]
         method_damper = {"separation": _separation_text(spring, settings.friction, unit),
                          "solver": fit.solution.report.to_dict()}
-    return {
+    return FitResult.from_dict({
         "schema": SCHEMA,
         "schema_version": SCHEMA_VERSION,
         "created": now_iso(),
         "unit": _unit_section(unit),
         "method": {
-            "model": "Eq. (43) in its total-flow form, rig/physics/vane_damper.py (Q = A_e ds/dt = c_w dp + K_w ds/dt + "
-                     "(c_h + c_v) sgn(dp) sqrt|dp|); valve Eq. (38), rig/physics/valve.py",
+            "model": f"{damper_model.name}: {damper_model.equation}; {valve_model.name}: {valve_model.equation}",
             "casadi": "residual built once per model structure as an MX graph over 2048-sample chunks, mapped over "
                       "blocks of chunks on two threads; data passed in through casadi's buffer interface; J'J and J'r "
-                      "from casadi's AD; bounded Levenberg-Marquardt on them (identify/problem.py, identify/solver.py)",
+                      "from casadi's AD; bounded Levenberg-Marquardt on them (identify/core/problem.py, "
+                      "identify/core/solver.py)",
             "scale": scale_text,
             "cv_source": settings.cv_source,
             "spring_source": settings.spring,
@@ -168,7 +185,7 @@ def fit_runs(paths, *, unit: Unit, mapping: ColumnMapping | None = None, flags: 
         "warnings": warnings,
         "notes": notes,
         "provenance": _provenance(records, skipped, unit, command),
-    }
+    })
 
 
 def _valve_section(valve_fit, unit: Unit) -> dict:
@@ -180,8 +197,6 @@ def _valve_section(valve_fit, unit: Unit) -> dict:
 
 
 def _separation_text(spring, friction: str, unit: Unit) -> dict:
-    from identify import separation
-
     return {
         "spring": spring.describe(),
         "stops": "the unit's bump and rebound stop model (rig.model.Isu.stops) subtracted; zero inside the travel",
@@ -232,10 +247,7 @@ def _law_warnings(law: dict) -> list[str]:
     return out
 
 
-def _spring_model_text() -> str:
-    from identify import spring
 
-    return " ".join((spring.__doc__ or "").split())
 
 
 def _unit_section(unit: Unit) -> dict:

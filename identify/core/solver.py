@@ -1,6 +1,6 @@
 """A bounded, scaled Levenberg-Marquardt on normal equations (casadi's J^T J and J^T r).
 
-The residuals stay inside casadi (:mod:`identify.problem`); the solver sees only the
+The residuals stay inside casadi (:mod:`identify.core.problem`); the solver sees only the
 normal equations of the parameters, a few dozen numbers. Each iteration solves
 
     (H_ff + lambda diag(H_ff)) delta_f = -g_f
@@ -36,6 +36,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from identify.core.numbers import finite_or_none
+
 CONVERGED_COSINE = 1e-6  # gradient cosine below which a stop for a vanishing step or fall is a minimum
 ROUNDING_STEP = 1e-10  # relative Gauss-Newton step below which the residual is at its rounding floor
 
@@ -56,13 +58,9 @@ class SolverReport:
     def to_dict(self) -> dict:
         return {
             "method": self.method, "iterations": self.iterations, "evaluations": self.evaluations,
-            "converged": self.converged, "message": self.message, "cost": _json_number(self.cost),
-            "gradient_cosine": _json_number(self.gradient_cosine), "newton_step": _json_number(self.newton_step),
+            "converged": self.converged, "message": self.message, "cost": finite_or_none(self.cost),
+            "gradient_cosine": finite_or_none(self.gradient_cosine), "newton_step": finite_or_none(self.newton_step),
         }
-
-
-def _json_number(x: float) -> float | None:
-    return float(x) if np.isfinite(x) else None
 
 
 def free_set(x, g, lower, upper, vary):
@@ -109,7 +107,7 @@ def levenberg_marquardt(evaluate, x0, *, lower, upper, vary, scale, max_iteratio
         if not free.any():
             message, converged = "every parameter is fixed or held at a bound", True
             break
-        cosine = _cosine(g, H, cost, free)
+        cosine = gradient_cosine(g, H, cost, free)
         if cosine <= gtol or cost == 0.0:
             message, converged = "the residual is orthogonal to the Jacobian (gtol)", True
             break
@@ -160,7 +158,7 @@ def levenberg_marquardt(evaluate, x0, *, lower, upper, vary, scale, max_iteratio
             stop = "the step became negligible (xtol)"
             break
     free = free_set(x, g, lower, upper, vary)
-    cosine = _cosine(g, H, cost, free)
+    cosine = gradient_cosine(g, H, cost, free)
     newton = _newton_step(x, g, H, free, lower, upper, scale)
     if stop is not None:
         converged = cosine <= CONVERGED_COSINE or newton <= ROUNDING_STEP
@@ -195,7 +193,8 @@ def _newton_step(x, g, H, free, lower, upper, scale) -> float:
     return float(np.max(np.abs(delta) / scale) / (1.0 + np.max(np.abs(x) / scale)))
 
 
-def _cosine(g, H, cost, free) -> float:
+def gradient_cosine(g, H, cost, free) -> float:
+    """The largest cosine between the residual and a free Jacobian column (MINPACK's gtol test)."""
     if not free.any() or cost <= 0:
         return 0.0
     denom = np.sqrt(np.maximum(np.diag(H)[free], 1e-300) * 2.0 * cost)

@@ -1,7 +1,7 @@
 """The damper fit in plain numpy with an analytic Jacobian, for scipy.optimize.least_squares.
 
 The benchmark's reference path (``benchmarks/bench_identify.py``) and an independent check
-of casadi's derivatives (tests): the same residuals as :mod:`identify.damper` (the same
+of casadi's derivatives (tests): the same residuals as :mod:`identify.models.vane` (the same
 function, :func:`identify.damper.damper_residual`, evaluated on arrays), and their
 Jacobian from the implicit derivative of the flow balance of Eq. (43), written by hand:
 
@@ -16,7 +16,7 @@ from __future__ import annotations
 import numpy as np
 from scipy.optimize import least_squares
 
-from identify.damper import LOCAL, DamperProblemData
+from identify.models.vane import LOCAL, DamperProblemData
 
 
 class NumpyDamperProblem:

@@ -1,9 +1,9 @@
 """Column mapping and units at the edge: third-party CSV headers onto the run file's columns.
 
 The run file format (:mod:`rig.runfiles`) names each column after its quantity and unit
-(``force_kN``). A bench's own CSV may call it ``Force (N)``; ``--columns`` maps it::
+(``force_kN``). A bench's own CSV may call it ``Force (N)``; ``--column`` maps it::
 
-    --columns time_s=Timestamp --columns "force_kN=Force (N)" --columns "stroke_mm=Weg@m"
+    --column time_s=Timestamp --column "force_kN=Force (N)" --column "stroke_mm=Weg@m"
 
 ``TARGET=SOURCE`` maps the file's column SOURCE onto the canonical column TARGET. The
 source's unit is read from the header, in that order:
@@ -111,7 +111,7 @@ def bracketed_unit(header: str) -> str | None:
 
 @dataclass(frozen=True)
 class ColumnMapping:
-    """``TARGET=SOURCE[@UNIT]`` pairs from ``--columns``; unmapped canonical columns map to themselves."""
+    """``TARGET=SOURCE[@UNIT]`` pairs from ``--column``; unmapped canonical columns map to themselves."""
 
     pairs: tuple[tuple[str, str, str | None], ...] = field(default=())
 
@@ -120,14 +120,14 @@ class ColumnMapping:
         pairs, seen = [], set()
         for item in items or ():
             if "=" not in item:
-                raise InputError(f"--columns {item!r}: expected TARGET=SOURCE, e.g. time_s=Timestamp or 'force_kN=Force (N)'")
+                raise InputError(f"--column {item!r}: expected TARGET=SOURCE, e.g. time_s=Timestamp or 'force_kN=Force (N)'")
             target, source = (s.strip() for s in item.split("=", 1))
             if target not in CANONICAL:
-                raise InputError(f"--columns {item!r}: {target!r} is not a column of the run format; valid: {', '.join(CANONICAL)}")
+                raise InputError(f"--column {item!r}: {target!r} is not a column of the run format; valid: {', '.join(CANONICAL)}")
             if not source:
-                raise InputError(f"--columns {item!r}: the source column name is empty")
+                raise InputError(f"--column {item!r}: the source column name is empty")
             if target in seen:
-                raise InputError(f"--columns: {target} is mapped twice")
+                raise InputError(f"--column: {target} is mapped twice")
             seen.add(target)
             unit = None
             if "@" in source:
@@ -135,7 +135,7 @@ class ColumnMapping:
                 dimension = CANONICAL[target][0]
                 if unit not in UNITS[dimension]:
                     raise InputError(
-                        f"--columns {item!r}: {unit!r} is not a {dimension} unit; valid: {', '.join(UNITS[dimension])}"
+                        f"--column {item!r}: {unit!r} is not a {dimension} unit; valid: {', '.join(UNITS[dimension])}"
                     )
             pairs.append((target, source, unit))
         return cls(tuple(pairs))
@@ -148,10 +148,10 @@ class ColumnMapping:
         for target, source, unit in self.pairs:
             if source not in header:
                 raise InputError(
-                    f"{path}: missing column {source!r} (mapped to {target} by --columns); found {', '.join(header)}"
+                    f"{path}: missing column {source!r} (mapped to {target} by --column); found {', '.join(header)}"
                 )
             if source in mapped_sources:
-                raise InputError(f"--columns: column {source!r} is mapped to both {mapped_sources[source]} and {target}")
+                raise InputError(f"--column: column {source!r} is mapped to both {mapped_sources[source]} and {target}")
             mapped_sources[source] = target
             out[target] = _source(target, source, unit, path)
         for target in CANONICAL:
@@ -167,9 +167,9 @@ def _source(target: str, header: str, explicit: str | None, path) -> Source:
     bracketed = bracketed_unit(header)
     if bracketed is not None and bracketed not in UNITS[dimension]:
         raise InputError(
-            f"{path}: column {header!r} (mapped to {target} by --columns): {bracketed!r} is not a {dimension} unit; "
+            f"{path}: column {header!r} (mapped to {target} by --column): {bracketed!r} is not a {dimension} unit; "
             f"valid: {', '.join(UNITS[dimension])} (convert the column, or, if the brackets do not hold its unit, "
-            f"state the unit after @: --columns '{target}={header}@UNIT')"
+            f"state the unit after @: --column '{target}={header}@UNIT')"
         )
     found = header_unit(header, dimension)
     if found is not None:

@@ -1,4 +1,4 @@
-"""The two-chamber gas spring from stiffness runs (Fig. 22): gas volumes, m and friction.
+"""``gas-spring``: the two-chamber gas spring from stiffness runs (Fig. 22): gas volumes, m and friction.
 
 Model of one sample (wheel travel f, wheel speed v; the vane damper is decoupled, as in the
 paper's stiffness test)::
@@ -24,7 +24,7 @@ Parameters, and why so
   run's pre-charges, the gas volumes and m by the twin's own
   :func:`rig.physics.gas_spring.reference_state` (the gas isothermal at the centre of the
   excitation and polytropic about it); from it h_zf0, h_zf (Eq. (16)) and the wheel travel
-  of the transition, with delta-method standard errors (:mod:`identify.spring_summary`).
+  of the transition, with delta-method standard errors (:mod:`identify.models.spring_summary`).
 
 Eq. (11)'s quantities are not fitted per run because a run that never reaches the
 transition cannot tell them apart: p_f0, h_zf0 and l_f then lie on one polytrope, and any
@@ -35,75 +35,36 @@ the transition (the 8.8 and 9.5 MPa runs of the paper's test on the default unit
 says, per run, whether the transition lies inside the stroke; where it does not, the run
 holds no information on it and none is reported.
 
-The residual is a :class:`~identify.problem.Structure` in Eq. (11)'s local parameters
+The residual is a :class:`~identify.core.problem.Structure` in Eq. (11)'s local parameters
 (p_f0, v_zf0, v_f0, l_f, m, F_c), one block per run; the shared parameters reach it through
-the reference state (:class:`~identify.problem.MappedProblem`, the chain rule through the
+the reference state (:class:`~identify.core.problem.MappedProblem`, the chain rule through the
 twin's function). Friction's speed and its noise are handled as in the damper fit
-(:mod:`identify.separation`); the first cycle (the fade-in, while the gas settles into its
+(:mod:`identify.io.signals`); the first cycle (the fade-in, while the gas settles into its
 periodic state) is left out.
 """
 
 from __future__ import annotations
 
-import dataclasses
 from dataclasses import dataclass, field
 
 import numpy as np
 from numpy.polynomial import chebyshev
 from scipy.optimize import brentq
 
-from identify.data import Record
+from identify.core.least_squares import ParameterSpec, Segment, Solution, least_squares
+from identify.core.problem import CHUNK, MappedProblem, Problem, Structure
 from identify.errors import IdentifiabilityError
-from identify.estimate import ParameterSpec, Segment, Solution, least_squares
-from identify.problem import CHUNK, MappedProblem, Problem, Structure
-from identify.separation import friction_basis, wheel_speed
+from identify.io.records import Record
+from identify.io.signals import friction_basis, wheel_speed
+from identify.models.registry import Model, ParameterInfo
+from identify.models.spring_model import LOCAL, reference_locals, spring_structure, spring_unit
+from identify.models.spring_summary import spring_section
 from rig.model import Isu
-from rig.physics import gas_spring
 from rig.unit import Unit
 
-LOCAL = ("p_f0", "v_zf0", "v_f0", "l_t", "m", "F_c")
-DATA = ("travel", "ratio", "friction", "target")
 HAC_MIN_LAGS = 1  # Newey-West lags at the least (white residuals need none); else twice the speed filter's window
 M_BOUNDS = (0.5, 2.5)  # wide around the physical 1..gamma, so that noise is never clipped
 START_DEGREE = 8  # Chebyshev degree of the spring force in the start values' linear fit
-
-
-def spring_residual(p, d, c):
-    """Measured force minus stops, minus the gas spring's and the friction's wheel force [N]."""
-    h_zf0 = p["v_zf0"] / c["area_main"]
-    h_zf = gas_spring.combined_height(h_zf0, h_f0=p["v_f0"] / c["area_sub"], d_qf=c["d_qf"], d_qz=c["d_qz"])
-    s = (d["travel"] - p["l_t"]) * c["piston_area"] / c["area_main"]
-    pressure = gas_spring.gas_pressure(s, p_f0=p["p_f0"], h_zf0=h_zf0, h_zf=h_zf, m=p["m"])
-    return d["target"] - (pressure * c["piston_area"] * d["ratio"] + p["F_c"] * d["friction"])
-
-
-def spring_structure(unit: Unit) -> Structure:
-    g = unit.gas_spring
-    constants = (
-        ("piston_area", float(unit.piston_area)), ("area_main", float(np.pi * g.d_qz**2 / 4)),
-        ("area_sub", float(np.pi * g.d_qf**2 / 4)), ("d_qf", float(g.d_qf)), ("d_qz", float(g.d_qz)),
-    )
-    return Structure("spring", LOCAL, DATA, constants, spring_residual)
-
-
-def spring_unit(unit: Unit, *, gas_volume_main=None, gas_volume_sub=None, gamma=None, thermal_time_constant=None) -> Unit:
-    """The unit with its gas volumes (and the polytropic law) replaced: the identified spring as the twin's model.
-
-    The heights of the unit file are the volumes over the chambers' areas, so that
-    :meth:`rig.model.Isu.gas_volumes` gives the volumes back.
-    """
-    g = unit.gas_spring
-    update = {}
-    if gas_volume_main is not None:
-        update["h_main"] = float(gas_volume_main) / (np.pi * g.d_qz**2 / 4)
-    if gas_volume_sub is not None:
-        update["h_f0"] = float(gas_volume_sub) / (np.pi * g.d_qf**2 / 4)
-    if gamma is not None:
-        update["gamma"] = float(gamma)
-    if thermal_time_constant is not None:
-        update["thermal_time_constant"] = float(thermal_time_constant)
-    model = unit.model.model_copy(update={"gas_spring": g.model_copy(update=update)})
-    return dataclasses.replace(unit, model=model)
 
 
 @dataclass(frozen=True, eq=False)
@@ -207,18 +168,8 @@ class SpringFit:
                            thermal_time_constant=thermal_time_constant)
 
     def to_dict(self, *, law: dict | None = None, loop_points: int = 360) -> dict:
-        """fit.json's ``spring`` section (plain types): see :mod:`identify.spring_summary`."""
-        from identify.spring_summary import spring_section  # the summaries build on this module
-
+        """fit.json's ``spring`` section (plain types): see :mod:`identify.models.spring_summary`."""
         return spring_section(self, law=law, loop_points=loop_points)
-
-
-def reference_locals(theta_run, *, precharge_main, precharge_sub, piston_area, centre_travel) -> np.ndarray:
-    """Eq. (11)'s local parameters of one run from (V_main, V_sub, m, F_c): the twin's reference state."""
-    v_main, v_sub, m, friction = (float(x) for x in theta_run)
-    ref = gas_spring.reference_state(precharge_main, precharge_sub, m, gas_volume_main=v_main, gas_volume_sub=v_sub,
-                                     piston_area=piston_area, centre_travel=centre_travel)
-    return np.array([ref.p_f0, ref.v_zf0, ref.v_f0, ref.transition_travel, m, friction])
 
 
 class SpringEstimator:
@@ -438,3 +389,24 @@ def _linear_reading(runs, n_groups):
         slope[g] = float(chebyshev.chebval(0.0, chebyshev.chebder(coef[:-1]))) / half
         friction[g] = max(float(coef[-1]), 0.0)
     return level, slope, friction
+
+
+MODEL = Model(
+    name="gas-spring",
+    kind="spring",
+    title="two-chamber gas spring: gas volumes shared, polytropic index and seal friction per pre-charge and frequency",
+    equation="Eq. (10)-(19) and (27)/(30) through the linkage (rig/physics/gas_spring.py), plus seal friction "
+             "F_c tanh(v/v_s)",
+    parameters=(
+        ParameterInfo("V_main", "m^3", "main chamber gas volume at pre-charge, full rebound", 0.0, np.inf),
+        ParameterInfo("V_sub", "m^3", "sub chamber gas volume at pre-charge, on its stop", 0.0, np.inf),
+        ParameterInfo("m", "1", "polytropic index", *M_BOUNDS, ("precharge_main", "frequency")),
+        ParameterInfo("F_c", "N", "seal friction's Coulomb force at the wheel", 0.0, np.inf,
+                      ("precharge_main", "frequency")),
+    ),
+    structure=spring_structure,
+    start=_linear_reading,
+    estimator=SpringEstimator,
+    summary=spring_section,
+    applies_to=("stiffness",),
+)

@@ -17,9 +17,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from identify.damper import LOCAL, DamperFit
-from identify.problem import point_function
-from identify.stats import autocorrelation, fit_statistics
+from identify.core.numbers import rounded, rounded_list
+from identify.core.problem import point_function
+from identify.core.stats import autocorrelation, rounded_statistics
 from rig import paper
 from rig.errors import DataError
 from rig.model import Isu
@@ -30,30 +30,16 @@ from rig.readoff import mid_stroke_force
 COEFFICIENTS = ("c_w", "K_w", "c_h")
 
 
-def _r(x, digits=6):
-    return None if x is None or not np.isfinite(x) else float(f"{float(x):.{digits}g}")
-
-
-def _list(a, digits=6):
-    """Values rounded to ``digits`` significant digits, None for non-finite (vectorised)."""
-    a = np.asarray(a, dtype=float).ravel()
-    out = a.copy()
-    nz = np.isfinite(a) & (a != 0)
-    scale = 10.0 ** (digits - 1 - np.floor(np.log10(np.abs(a[nz]))))
-    out[nz] = np.round(a[nz] * scale) / scale
-    return [float(v) if np.isfinite(v) else None for v in out.tolist()]
-
-
 class DamperSummary:
-    """Derived quantities of a :class:`DamperFit` (see the module notes)."""
+    """Derived quantities of an ``isu-vane`` fit (:class:`identify.models.vane.DamperFit`; see the module notes)."""
 
-    def __init__(self, fit: DamperFit, *, temperature_bin: float, residual_points: int = 400, card_points: int = 360):
+    def __init__(self, fit, *, residual_points: int = 400, card_points: int = 360):
         self.fit = fit
         self.setup = fit.setup
         self.solution = fit.solution
         self.unit = fit.setup.unit
         self.isu = Isu(self.unit)
-        self.width = temperature_bin
+        self.width = fit.setup.temperature_bin
         self.residual_points = residual_points
         self.card_points = card_points
         self.names = self.solution.names
@@ -99,7 +85,7 @@ class DamperSummary:
         """Model force at mid-stroke over an array of wheel speeds [N] (numpy, the same residual)."""
         v = np.asarray(speeds, dtype=float)
         lever = float(self.isu.damper_lever(0.0))
-        params = dict(zip(LOCAL, self.solution.x[self.local(nominal, current)]))
+        params = dict(zip(self.setup.structure.parameters, self.solution.x[self.local(nominal, current)]))
         data = {"arm_speed": lever * v, "lever": np.full_like(v, lever), "target": np.zeros_like(v),
                 "friction": seal_friction(v, coulomb_force=1.0, smoothing_speed=self.unit.friction.smoothing_speed)}
         return -np.asarray(self.setup.structure.evaluate(params, data), dtype=float)
@@ -115,34 +101,34 @@ class DamperSummary:
             r = np.concatenate([res for piece, res in self.by_segment if piece in members])
             out.append({
                 "temperature_C": float(nominal),
-                "temperature_measured_C": _r(float(np.mean(T))),
-                "temperature_range_C": [_r(float(T.min())), _r(float(T.max()))],
+                "temperature_measured_C": rounded(float(np.mean(T))),
+                "temperature_range_C": [rounded(float(T.min())), rounded(float(T.max()))],
                 "currents_A": sorted({round(float(rec.conditions["current_A"]), 3) for rec in recs.values()}),
                 "runs": sorted(recs),
                 "samples": int(sum(p.samples for p in members)),
                 "parameters": [f"{s}[{nominal:g}C]" for s in COEFFICIENTS],
-                "statistics": _stats_kN(y, r, 3),
+                "statistics": rounded_statistics(y, r, 3),
             })
         return out
 
     def currents(self) -> list[dict]:
         ch = self.setup.characteristic
         return [
-            {"current_A": float(i), "opening_mm": _r(o * 1e3), "parameter": f"c_v[{i:.2f}A]", "source": ch.source}
+            {"current_A": float(i), "opening_mm": rounded(o * 1e3), "parameter": f"c_v[{i:.2f}A]", "source": ch.source}
             for i, o in zip(self.setup.currents, self.setup.openings)
         ]
 
     def statistics(self) -> dict:
         y = np.concatenate([self.setup.separated[p.record.path].target[p.mask] for p, _ in self.by_segment])
         r = np.concatenate([res for _, res in self.by_segment])
-        out = _stats_kN(y, r, self.solution.n_estimated)
+        out = rounded_statistics(y, r, self.solution.n_estimated)
         u = self.solution.uncertainty
-        out["residual_sd_kN"] = _r(np.sqrt(u.sigma2) / 1e3)
+        out["residual_sd_kN"] = rounded(np.sqrt(u.sigma2) / 1e3)
         out["covariance"] = ("Newey-West, Bartlett kernel, " f"{self.solution.hac_lags} lags" if u.method == "newey-west"
                              else "s^2 (J'J)^-1 (white residuals)")
         est = [i for i, s in enumerate(self.solution.specs) if s.vary and np.isfinite(u.iid_stderr[i])]
         ratio = [np.sqrt(self.cov[i, i]) / u.iid_stderr[i] for i in est if u.iid_stderr[i] > 0 and np.isfinite(self.cov[i, i])]
-        out["stderr_over_white_stderr"] = _r(float(np.median(ratio))) if ratio else None
+        out["stderr_over_white_stderr"] = rounded(float(np.median(ratio))) if ratio else None
         return out
 
     def runs(self) -> list[dict]:
@@ -156,9 +142,9 @@ class DamperSummary:
                 "sha256": rec.sha256,
                 "current_A": float(rec.conditions["current_A"]),
                 "temperature_C": rec.conditions.get("temperature_C"),
-                "temperature_measured_C": _r(float(np.mean(rec.data["temperature"]))) if "temperature" in rec.data else None,
-                "frequency_Hz": _r(rec.conditions["frequency_Hz"]),
-                "amplitude_mm": _r(rec.conditions["amplitude_mm"]),
+                "temperature_measured_C": rounded(float(np.mean(rec.data["temperature"]))) if "temperature" in rec.data else None,
+                "frequency_Hz": rounded(rec.conditions["frequency_Hz"]),
+                "amplitude_mm": rounded(rec.conditions["amplitude_mm"]),
                 "precharge_main_MPa": rec.conditions["precharge_main_MPa"],
                 "precharge_sub_MPa": rec.conditions["precharge_sub_MPa"],
                 "conditions_from": dict(rec.sources),
@@ -167,9 +153,9 @@ class DamperSummary:
                 "samples_used": int(used.sum()),
                 "complete": rec.complete,
                 "velocity": sep.velocity_source,
-                "velocity_noise_mm_s": _r(sep.velocity_noise * 1e3),
+                "velocity_noise_mm_s": rounded(sep.velocity_noise * 1e3),
                 "stop_samples": sep.stop_samples,
-                "statistics": _stats_kN(sep.target[used], r[used], 0) if used.any() else None,
+                "statistics": rounded_statistics(sep.target[used], r[used], 0) if used.any() else None,
                 "readoff": self.readoff(rec),
                 "notes": list(rec.notes),
             }
@@ -182,7 +168,7 @@ class DamperSummary:
                                        frequency=rec.conditions["frequency_Hz"])
         except DataError as exc:
             return {"force_kN": None, "reason": str(exc)}
-        return {"force_kN": _r(reading.damping_force / 1e3), "cycle_sd_kN": _r(reading.spread / 1e3),
+        return {"force_kN": rounded(reading.damping_force / 1e3), "cycle_sd_kN": rounded(reading.spread / 1e3),
                 "cycles": reading.cycles_used}
 
     def cells(self, runs: list[dict]) -> list[dict]:
@@ -199,15 +185,15 @@ class DamperSummary:
                 measured = [w["force_kN"] for w in whole if w.get("force_kN") is not None]
                 out.append({
                     "temperature_C": float(nominal),
-                    "temperature_measured_C": _r(T_meas),
+                    "temperature_measured_C": rounded(T_meas),
                     "current_A": float(current),
-                    "peak_speed_m_s": _r(speed),
-                    "force_kN": _r(force / 1e3),
-                    "force_stderr_kN": _r(None if se is None else se / 1e3),
-                    "force_kN_measured": _r(float(np.mean(measured))) if measured else None,
+                    "peak_speed_m_s": rounded(speed),
+                    "force_kN": rounded(force / 1e3),
+                    "force_stderr_kN": rounded(None if se is None else se / 1e3),
+                    "force_kN_measured": rounded(float(np.mean(measured))) if measured else None,
                     "measured_runs": len(measured),
                     "runs": sorted({p.record.path.name for p in mine}),
-                    "speed_spread_pct": _r(100 * (max(speeds) / min(speeds) - 1)),
+                    "speed_spread_pct": rounded(100 * (max(speeds) / min(speeds) - 1)),
                 })
         return out
 
@@ -221,8 +207,8 @@ class DamperSummary:
             idx = [self.index(f"{symbol}[{nominal:g}C]") for nominal, _ in self.setup.bins]
             T = np.array([self._measured(nominal) for nominal, _ in self.setup.bins])
             values = self.solution.x[idx]
-            entry = {"temperature_measured_C": _list(T), "value": _list(values, 8),
-                     "stderr": [_r(np.sqrt(self.cov[i, i])) for i in idx], "unit": self.solution.specs[idx[0]].unit}
+            entry = {"temperature_measured_C": rounded_list(T), "value": rounded_list(values, 8),
+                     "stderr": [rounded(np.sqrt(self.cov[i, i])) for i in idx], "unit": self.solution.specs[idx[0]].unit}
             if len(idx) < 2 or np.any(values <= 0):
                 entry["law"] = None
                 entry["reason"] = "the law needs two temperatures or more and positive values"
@@ -232,11 +218,11 @@ class DamperSummary:
                 grid = np.linspace(lo, hi, 27)
                 entry["law"] = {
                     "form": "ln c = a0 + a1 L + a2 L^2, L = ln(nu(T_ref)/nu(T)) (rig/physics/oil.py)",
-                    "coefficients": _list(law, 10), "degree": degree,
+                    "coefficients": rounded_list(law, 10), "degree": degree,
                     "reference_temperature_C": m.damper.law_reference_temperature,
                     "nu40_mm2_s": m.oil.nu40 * 1e6, "nu100_mm2_s": m.oil.nu100 * 1e6,
-                    "max_deviation_pct": _r(100 * oil.law_deviation(T, values, law, **kw)),
-                    "curve": {"temperature_C": _list(grid), "value": _list(oil.coefficient_at(grid, law, **kw), 8)},
+                    "max_deviation_pct": rounded(100 * oil.law_deviation(T, values, law, **kw)),
+                    "curve": {"temperature_C": rounded_list(grid), "value": rounded_list(oil.coefficient_at(grid, law, **kw), 8)},
                 }
             out[symbol] = entry
         return out
@@ -261,8 +247,8 @@ class DamperSummary:
             for symbol in COEFFICIENTS:
                 if near.size:
                     i = self.index(f"{symbol}[{nominals[near[0]]:g}C]")
-                    row[symbol] = _r(self.solution.x[i], 8)
-                    row[f"{symbol}_stderr"] = _r(np.sqrt(self.cov[i, i]))
+                    row[symbol] = rounded(self.solution.x[i], 8)
+                    row[f"{symbol}_stderr"] = rounded(np.sqrt(self.cov[i, i]))
                     row["source"] = f"fit ({T_bins[near[0]]:.4g} C measured)"
                     continue
                 idx = [self.index(f"{symbol}[{n:g}C]") for n in nominals]
@@ -275,8 +261,8 @@ class DamperSummary:
                 value, weights = _law_value(T, T_bins, values, degree, kw)
                 C = self.cov[np.ix_(idx, idx)]
                 grad = value * weights / values
-                row[symbol] = _r(value, 8)
-                row[f"{symbol}_stderr"] = _r(np.sqrt(max(grad @ C @ grad, 0.0))) if np.all(np.isfinite(C)) else None
+                row[symbol] = rounded(value, 8)
+                row[f"{symbol}_stderr"] = rounded(np.sqrt(max(grad @ C @ grad, 0.0))) if np.all(np.isfinite(C)) else None
                 inside = T_bins.min() <= T <= T_bins.max()
                 row["source"] = "viscosity law, " + ("interpolated" if inside else "extrapolated") + " (no run at this temperature)"
             rows.append(row)
@@ -304,9 +290,9 @@ class DamperSummary:
                 total.append(r)
             rows.append({
                 "temperature_C": float(nominal),
-                "even_rms_kN": _r(np.sqrt(np.mean(np.square(even))) / 1e3) if even else None,
-                "odd_rms_kN": _r(np.sqrt(np.mean(np.square(odd))) / 1e3) if odd else None,
-                "residual_rms_kN": _r(np.sqrt(np.mean(np.concatenate(total) ** 2)) / 1e3),
+                "even_rms_kN": rounded(np.sqrt(np.mean(np.square(even))) / 1e3) if even else None,
+                "odd_rms_kN": rounded(np.sqrt(np.mean(np.square(odd))) / 1e3) if odd else None,
+                "residual_rms_kN": rounded(np.sqrt(np.mean(np.concatenate(total) ** 2)) / 1e3),
             })
         return {
             "text": "residual averaged in 32 stroke bins, compression and rebound apart: the even part is what the spring "
@@ -340,8 +326,8 @@ class DamperSummary:
                     count.append(int(sel.sum()))
             out.append({
                 "temperature_C": nominal, "current_A": current,
-                "mid_stroke_model": {"speed_m_s": _list(grid), "force_kN": _list(model)},
-                "binned": {"speed_m_s": _list(centres), "force_kN_measured": _list(meas), "force_kN_model": _list(mod),
+                "mid_stroke_model": {"speed_m_s": rounded_list(grid), "force_kN": rounded_list(model)},
+                "binned": {"speed_m_s": rounded_list(centres), "force_kN_measured": rounded_list(meas), "force_kN_model": rounded_list(mod),
                            "samples": count,
                            "text": "damping + friction force (measured minus spring and stops) and the model's, averaged "
                                    "over all strokes in 42 speed bins"},
@@ -362,9 +348,9 @@ class DamperSummary:
             out.append({
                 "file": path.name, "temperature_C": rec.conditions.get("temperature_C"),
                 "current_A": float(rec.conditions["current_A"]),
-                "stroke_mm": _list(rec.data["stroke"][sel] * 1e3),
-                "force_kN": _list(rec.data["force"][sel] / 1e3),
-                "model_kN": _list((rec.data["force"][sel] - r[sel]) / 1e3),
+                "stroke_mm": rounded_list(rec.data["stroke"][sel] * 1e3),
+                "force_kN": rounded_list(rec.data["force"][sel] / 1e3),
+                "model_kN": rounded_list((rec.data["force"][sel] - r[sel]) / 1e3),
             })
         return out
 
@@ -378,9 +364,9 @@ class DamperSummary:
             T = rec.data["temperature"][sel] if "temperature" in rec.data else np.full(sel.size, rec.conditions["temperature_C"])
             rows.append({
                 "file": path.name, "current_A": float(rec.conditions["current_A"]),
-                "time_s": _list(rec.data["time"][sel]), "stroke_mm": _list(rec.data["stroke"][sel] * 1e3),
-                "velocity_mm_s": _list(sep.wheel_speed[sel] * 1e3), "temperature_C": _list(T),
-                "residual_kN": _list(r[sel] / 1e3),
+                "time_s": rounded_list(rec.data["time"][sel]), "stroke_mm": rounded_list(rec.data["stroke"][sel] * 1e3),
+                "velocity_mm_s": rounded_list(sep.wheel_speed[sel] * 1e3), "temperature_C": rounded_list(T),
+                "residual_kN": rounded_list(r[sel] / 1e3),
             })
         return {"points_per_run": self.residual_points, "runs": rows}
 
@@ -388,9 +374,9 @@ class DamperSummary:
         return autocorrelation(self.solution.residuals, 50)
 
 
-def damper_section(fit: DamperFit, *, temperature_bin: float, residual_points: int = 400) -> dict:
-    """fit.json's ``damper`` section for a fit (see :mod:`identify.fitfile`)."""
-    summary = DamperSummary(fit, temperature_bin=temperature_bin, residual_points=residual_points)
+def damper_section(fit, *, residual_points: int = 400) -> dict:
+    """fit.json's ``damper`` section for an ``isu-vane`` fit (see :mod:`identify.io.fitfile`)."""
+    summary = DamperSummary(fit, residual_points=residual_points)
     runs = summary.runs()
     cells = summary.cells(runs)
     return {
@@ -411,12 +397,6 @@ def damper_section(fit: DamperFit, *, temperature_bin: float, residual_points: i
         "residuals": summary.residual_samples(),
         "autocorrelation": summary.autocorrelation(),
     }
-
-
-def _stats_kN(y, r, k) -> dict:
-    s = fit_statistics(np.asarray(y) / 1e3, np.asarray(r) / 1e3, k)
-    digits = {"aic": 12, "bic": 12}  # compared by differences of a few units
-    return {key: (_r(v, digits.get(key, 6)) if isinstance(v, float) else v) for key, v in s.items()} | {"unit": "kN"}
 
 
 def _law_value(T, T_bins, values, degree, kw):

@@ -13,7 +13,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from identify.stats import Uncertainty
+from identify.core.numbers import finite_or_none
+from identify.core.stats import Uncertainty
 
 AT_BOUND = 1e-9  # a parameter this close to a bound, relative to its scale, sits on it (no standard error)
 
@@ -82,12 +83,12 @@ class Estimate:
     def to_dict(self) -> dict:
         return {
             "symbol": self.symbol,
-            "value": _num(self.value),
-            "stderr": _num(self.stderr),
-            "ci95": None if self.ci95 is None else [_num(self.ci95[0]), _num(self.ci95[1])],
+            "value": finite_or_none(self.value),
+            "stderr": finite_or_none(self.stderr),
+            "ci95": None if self.ci95 is None else [finite_or_none(self.ci95[0]), finite_or_none(self.ci95[1])],
             "unit": self.unit,
             "at_bound": bool(self.at_bound),
-            "initial": _num(self.initial),
+            "initial": finite_or_none(self.initial),
             "vary": bool(self.vary),
             "labels": dict(self.labels),
             "source": self.source,
@@ -105,12 +106,6 @@ class Estimate:
             labels=tuple(d.get("labels", {}).items()), source=d.get("source", "fit"), note=d.get("note", ""),
         )
 
-
-def _num(x):
-    if x is None:
-        return None
-    x = float(x)
-    return x if math.isfinite(x) else None
 
 
 def at_bounds(specs, x) -> np.ndarray:

@@ -1,6 +1,75 @@
-"""A fit report for the terminal (lmfit's ``fit_report`` style), rendered from fit.json's content."""
+"""The result of a fit, in lmfit's manner: one frozen record with parameters, statistics, warnings and a report.
+
+:class:`FitResult` is what :func:`identify.fit.fit_runs` returns and what a fit.json holds:
+
+- :attr:`FitResult.parameters`: every parameter by id as an
+  :class:`~identify.core.parameters.Estimate` (value, standard error, 95 % interval, unit,
+  whether it sits at a bound, its start, and a note where an uncertainty is missing);
+- :attr:`FitResult.statistics`: the goodness of fit of each part (valve, damper, spring);
+- :attr:`FitResult.warnings`: what the fit cannot vouch for;
+- :meth:`FitResult.to_dict`: fit.json's content (plain JSON types), :meth:`FitResult.from_dict`
+  back; :meth:`FitResult.fit_report`: the text ``isu identify fit`` prints (value +- standard
+  error (%), correlations, the reason an uncertainty is missing).
+
+A Python user needs neither the command line nor fit.json::
+
+    from identify.fit import fit_runs
+    from rig.unit import load_unit
+
+    result = fit_runs(["runs/"], unit=load_unit())
+    print(result.fit_report())
+    result.parameters["c_w[30C]"].value
+"""
 
 from __future__ import annotations
+
+import copy
+import json
+from dataclasses import dataclass, field
+from types import MappingProxyType
+
+from identify.core.parameters import Estimate
+
+
+@dataclass(frozen=True, eq=False)
+class FitResult:
+    """A fit's result (see the module notes); build it with :meth:`from_dict`."""
+
+    content: MappingProxyType = field(repr=False)
+    parameters: MappingProxyType
+    warnings: tuple
+
+    @classmethod
+    def from_dict(cls, data: dict) -> "FitResult":
+        """The result of fit.json's content (a deep copy is kept: later changes to ``data`` do not reach it)."""
+        data = copy.deepcopy(data)
+        params = {name: Estimate.from_dict(name, rec) for name, rec in data.get("parameters", {}).items()}
+        return cls(content=MappingProxyType(data), parameters=MappingProxyType(params),
+                   warnings=tuple(data.get("warnings", ())))
+
+    @property
+    def statistics(self) -> dict:
+        """Goodness of fit per part that was fitted (``valve``, ``damper``, ``spring``): RMSE, NRMSE, R^2, AIC, BIC."""
+        out = {}
+        for part in ("valve", "damper", "spring"):
+            section = self.content.get(part)
+            if isinstance(section, dict) and section.get("statistics"):
+                out[part] = copy.deepcopy(section["statistics"])
+        return out
+
+    def to_dict(self) -> dict:
+        """fit.json's content (a copy: plain JSON types)."""
+        return copy.deepcopy(dict(self.content))
+
+    def to_json(self) -> str:
+        return json.dumps(self.to_dict(), indent=2, allow_nan=False) + "\n"
+
+    def fit_report(self, *, out=None) -> str:
+        """The terminal report ``isu identify fit`` prints; ``out`` names the fit.json it went to."""
+        return fit_report(self.content, out=out)
+
+    def __getitem__(self, key):
+        return self.content[key]
 
 
 def _fmt(x, digits=5):

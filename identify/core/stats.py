@@ -23,6 +23,8 @@ from dataclasses import dataclass
 import numpy as np
 from scipy import special as _special
 
+from identify.core.numbers import rounded
+
 RANK_RATIO = 1e-7
 CORRELATION_FLAG = 0.9
 
@@ -74,13 +76,19 @@ class Uncertainty:
 
 
 def long_run_scores(pieces, n_parameters: int, lags) -> np.ndarray:
-    """Newey-West "meat" ``sum_l (1 - |l|/(L+1)) Gamma_l`` of the scores g_k = J_k^T r_k.
+    """Newey-West "meat" of the scores s_t = J_t^T r_t, exactly: ``sum_{|l| <= L} (1 - |l|/(L+1)) Gamma_l``.
 
-    ``pieces`` are (residuals, local Jacobian, local-to-global index) per segment; no lag
-    crosses a segment. ``lags`` is one L for all segments or one per segment (runs whose
-    residuals are correlated over different lengths, e.g. a speed filter of 5 % of each
-    run's period). With the Bartlett kernel the sum is the mean outer product of the
-    scores' sums over L+1 consecutive samples, which cumulative sums give in one pass.
+    ``Gamma_l = sum_t s_t s_{t-l}^T`` over each segment (no lag crosses a segment), so that
+    with ``L = 0`` this is ``J^T diag(r^2) J``. ``pieces`` are (residuals, local Jacobian,
+    local-to-global index) per segment; ``lags`` is one L for all segments or one per
+    segment (runs whose residuals are correlated over different lengths, e.g. a speed filter
+    of 5 % of each run's period).
+
+    The Bartlett weight of lag l is the number of windows of L+1 consecutive samples that hold
+    both samples, over L+1, when the windows run past both ends of the segment (the scores
+    taken as zero there). So the sum is ``(1/(L+1)) sum_m B_m B_m^T`` over every window m,
+    B_m the sum of the scores in it, which cumulative sums give in one pass: O(n k^2) however
+    long the lags (a 0.02 Hz stiffness run filters over thousands of samples).
     """
     omega = np.zeros((n_parameters, n_parameters))
     pieces = list(pieces)
@@ -88,10 +96,11 @@ def long_run_scores(pieces, n_parameters: int, lags) -> np.ndarray:
     for (r, J, index), lag in zip(pieces, per_piece):
         S = J * r[:, None]
         n = S.shape[0]
-        L = int(min(max(int(lag), 0), n - 1))
+        L = int(min(max(int(lag), 0), max(n - 1, 0)))
         C = np.vstack([np.zeros((1, S.shape[1])), np.cumsum(S, axis=0)])
-        B = C[L + 1:] - C[: n - L]
-        local = B.T @ B / (L + 1) * (n / max(n - L, 1))
+        starts = np.arange(-L, n)  # window m holds samples m .. m + L, cut to the segment
+        B = C[np.minimum(starts + L, n - 1) + 1] - C[np.maximum(starts, 0)]
+        local = B.T @ B / (L + 1)
         idx = np.asarray(index)
         np.add.at(omega, (idx[:, None], idx[None, :]), local)
     return omega
@@ -199,6 +208,13 @@ def fit_statistics(y, residual, n_parameters: int) -> dict:
         "aic": float(loglik_term + 2 * n_parameters),
         "bic": float(loglik_term + n_parameters * np.log(n)) if n else float("nan"),
     }
+
+
+def rounded_statistics(y, residual, n_parameters: int, *, scale: float = 1e3, unit: str = "kN") -> dict:
+    """:func:`fit_statistics` of ``y / scale`` (6 significant digits; AIC and BIC to 12, compared by differences)."""
+    s = fit_statistics(np.asarray(y) / scale, np.asarray(residual) / scale, n_parameters)
+    digits = {"aic": 12, "bic": 12}
+    return {key: (rounded(v, digits.get(key, 6)) if isinstance(v, float) else v) for key, v in s.items()} | {"unit": unit}
 
 
 def autocorrelation(segments, max_lag: int = 50) -> dict:

@@ -1,4 +1,4 @@
-"""The vane damper's coefficients per oil temperature from damping runs, Eq. (43).
+"""``isu-vane``: the ISU vane damper's coefficients per oil temperature from damping runs, Eq. (43).
 
 Model of one sample (wheel travel f, wheel speed v, arm-end speed ds/dt = lever(f) v)::
 
@@ -6,12 +6,12 @@ Model of one sample (wheel travel f, wheel speed v, arm-end speed ds/dt = lever(
 
 with ``dp`` from :func:`rig.physics.vane_damper.pressure_drop` (the twin's own closed form
 of Eq. (43), called here with casadi symbols) and ``F_target`` the measured force minus the
-spring and the stops (:mod:`identify.separation`). Per temperature bin T: c_w, K_w, c_h;
+spring and the stops (:mod:`identify.models.separation`). Per temperature bin T: c_w, K_w, c_h;
 shared: the seal friction's F_c; fixed: c_v per control current i, from the valve
 characteristic (valve runs, or the unit's valve table) through the unit's current-to-
 opening map, its uncertainty passed on to the estimates.
 
-Identifiability (IDENT-NOTES): ``(A_e - K_w)``, c_w and ``c_h + c_v`` share one scale the
+Identifiability (docs/identification.md): ``(A_e - K_w)``, c_w and ``c_h + c_v`` share one scale the
 damping force cannot see; the absolute c_v pins it, and at least two currents per
 temperature are needed so that c_h and the scale do not trade off. The estimator refuses
 otherwise. K_w is seen only through ``A_e - K_w``, so its relative error is that of
@@ -29,13 +29,15 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from identify.binning import Piece, group, measured_temperature, pieces_of
 from identify.choices import FRICTION_MODES
+from identify.core.least_squares import ParameterSpec, Segment, Solution, least_squares
+from identify.core.problem import CHUNK, Structure
 from identify.errors import IdentifiabilityError
-from identify.estimate import ParameterSpec, Segment, Solution, least_squares
-from identify.problem import CHUNK, Structure
-from identify.separation import Separated, UnitSpring, separate
-from identify.valve import C_V_UNIT, ValveCharacteristic
+from identify.io.binning import Piece, group, measured_temperature, pieces_of
+from identify.models.registry import Model, ParameterInfo
+from identify.models.separation import Separated, UnitSpring, separate
+from identify.models.valve import C_V_UNIT, ValveCharacteristic
+from identify.models.vane_summary import damper_section
 from rig.model import Isu
 from rig.physics import vane_damper
 from rig.unit import Unit
@@ -89,10 +91,8 @@ class DamperFit:
         return self.solution.estimate(f"{symbol}[{temperature:g}C]").value
 
     def to_dict(self, *, residual_points: int = 400) -> dict:
-        """fit.json's ``damper`` section (plain types): see :mod:`identify.summaries`."""
-        from identify.summaries import damper_section  # the summaries build on this module
-
-        return damper_section(self, temperature_bin=self.setup.temperature_bin, residual_points=residual_points)
+        """fit.json's ``damper`` section (plain types): see :mod:`identify.models.vane_summary`."""
+        return damper_section(self, residual_points=residual_points)
 
 
 class DamperEstimator:
@@ -269,3 +269,26 @@ def _flow_balance_start(members: list[Piece], separated: dict, cv_of: dict, area
         max(coef[2], floor[2]),
     ])
     return start, np.maximum(np.abs(start), typical * 1e-2)
+
+
+MODEL = Model(
+    name="isu-vane",
+    kind="damper",
+    title="ISU vane damper: laminar gaps, shear flow and throttle orifices in parallel with the valve",
+    equation="Eq. (43) in its total-flow form, A_e ds/dt = c_w dp + K_w ds/dt + (c_h + c_v) sgn(dp) sqrt|dp| "
+             "(rig/physics/vane_damper.py), plus seal friction F_c tanh(v/v_s)",
+    parameters=(
+        ParameterInfo("c_w", UNITS["c_w"], "laminar gap coefficient, Eq. (39)", 0.0, np.inf, ("temperature",)),
+        ParameterInfo("K_w", UNITS["K_w"], "shear (Couette) flow coefficient, Eq. (39); below A_e", 0.0, np.inf,
+                      ("temperature",)),
+        ParameterInfo("c_h", UNITS["c_h"], "throttle orifice coefficient, Eq. (40)", 0.0, np.inf, ("temperature",)),
+        ParameterInfo("F_c", UNITS["F_c"], "seal friction's Coulomb force at the wheel", 0.0, np.inf),
+        ParameterInfo("c_v", UNITS["c_v"], "valve coefficient of Eq. (38) per control current (held fixed)", 0.0,
+                      np.inf, ("current",)),
+    ),
+    structure=damper_structure,
+    start=_flow_balance_start,
+    estimator=DamperEstimator,
+    summary=damper_section,
+    applies_to=("damping",),
+)

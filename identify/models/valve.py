@@ -1,4 +1,4 @@
-"""The proportional valve's coefficient c_v against opening (Eq. (38), Table 3) from flow runs.
+"""``valve``: the proportional valve's coefficient c_v against opening (Eq. (38), Table 3) from flow runs.
 
 Each sample of a valve run is a flow Q at a pressure difference dp and an opening x; the
 residual is ``Q - c_v(x) sgn(dp) sqrt(|dp|)`` (:func:`rig.physics.valve.valve_flow`, the
@@ -23,11 +23,12 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy import special as _special
 
-from identify.binning import group, measured_temperature, pieces_of
+from identify.core.least_squares import ParameterSpec, Segment, Solution, least_squares
+from identify.core.problem import Structure
+from identify.core.stats import fit_statistics
 from identify.errors import IdentifiabilityError
-from identify.estimate import ParameterSpec, Segment, Solution, least_squares
-from identify.problem import Structure
-from identify.stats import fit_statistics
+from identify.io.binning import group, measured_temperature, pieces_of
+from identify.models.registry import Model, ParameterInfo
 from rig.physics import valve
 from rig.unit import Unit, valve_opening
 
@@ -168,7 +169,7 @@ class ValveEstimator:
     Parameters
     ----------
     temperature_bin : float
-        Width of the temperature bins [K] (see :mod:`identify.binning`).
+        Width of the temperature bins [K] (see :mod:`identify.io.binning`).
     min_samples : int
         Smallest number of samples a temperature bin or opening must hold.
     """
@@ -218,15 +219,25 @@ class ValveEstimator:
         specs = []
         for k, (T, j) in enumerate(keys):
             mine = [c for c, p in zip(cells, param_of) if p == k]
-            u = valve.valve_flow(np.concatenate([c[2] for c in mine]), c_v=1.0)
-            q = np.concatenate([c[3] for c in mine])
-            start = max(float(u @ q / (u @ u)), 0.0) if u @ u > 0 else 0.0
+            start = valve_start(np.concatenate([c[2] for c in mine]), np.concatenate([c[3] for c in mine]))
             x = openings[j]
             name = f"c_v[{x * 1e3:.3f}mm]" if T is None else f"c_v[{x * 1e3:.3f}mm,{T:g}C]"
             labels = (("opening_mm", round(float(x * 1e3), 6)),) + (() if T is None else (("temperature_C", float(T)),))
             specs.append(ParameterSpec(name, "c_v", C_V_UNIT, start, 0.0, np.inf, True, max(start, 1e-9), labels))
         segments = [Segment(index=(p,), data={"dp": c[2], "flow": c[3]}) for c, p in zip(cells, param_of)]
         return least_squares(VALVE, segments, specs)
+
+
+def valve_start(dp, flow) -> float:
+    """c_v to start from: the flow's least-squares fit through the origin on sgn(dp) sqrt|dp| [m^3/(s Pa^0.5)]."""
+    u = valve.valve_flow(np.asarray(dp, dtype=float), c_v=1.0)
+    q = np.asarray(flow, dtype=float)
+    return max(float(u @ q / (u @ u)), 0.0) if u @ u > 0 else 0.0
+
+
+def valve_section(fit: "ValveFit") -> dict:
+    """fit.json's ``valve`` section of a valve fit."""
+    return {"source": "valve runs", **fit.to_dict()}
 
 
 def _rounded(openings):
@@ -261,3 +272,18 @@ def _derating_test(pooled: Solution, per_T: Solution, present, openings, temps) 
     )
     return {"openings": rows, "tests": n, "significant_openings_mm": significant, "verdict": verdict,
             "text": "per opening: chi-square of the per-temperature c_v against the pooled one, in standard errors"}
+
+
+MODEL = Model(
+    name="valve",
+    kind="valve",
+    title="proportional valve: c_v against opening, pooled over oil temperatures and per temperature",
+    equation="Eq. (38), Q = c_v sgn(dp) sqrt|dp| (rig/physics/valve.py)",
+    parameters=(ParameterInfo("c_v", C_V_UNIT, "valve coefficient of Eq. (38) per opening (and oil temperature)", 0.0,
+                              np.inf, ("opening", "temperature")),),
+    structure=lambda: VALVE,
+    start=valve_start,
+    estimator=ValveEstimator,
+    summary=valve_section,
+    applies_to=("valve",),
+)

@@ -22,7 +22,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from identify.data import Record
+from identify.io.records import Record
 from identify.errors import ConditionError
 
 
@@ -56,7 +56,7 @@ def temperature_pieces(record: Record, *, width: float, min_samples: int) -> tup
         raise ConditionError(
             f"{record.path}: conflicting conditions: the {record.sources['temperature_C']} gives {stated:g} C but column "
             f"{header} reads {T.min():.4g} to {T.max():.4g} C, never within {width / 2:g} K of it "
-            f"(bin width --temperature-bin {width:g} K)"
+            f"(bin width --temperature-bin-k {width:g})"
         )
     anchor = 0.0 if stated is None else float(stated)
     centre = anchor + width * np.round((T - anchor) / width)

@@ -1,7 +1,7 @@
 """What a spring fit derives: fit.json's ``spring`` section, the law m(f), the spring for the damper.
 
 Everything is computed from the fit (parameters, covariance, residuals), the runs it read
-and the twin's own functions at the identified values (:func:`identify.spring.spring_unit`:
+and the twin's own functions at the identified values (:func:`identify.models.spring_model.spring_unit`:
 the unit with the fitted gas volumes); the tables and the report only format it.
 
 - **Per condition** (main pre-charge and frequency): m and F_c; Eq. (11)'s reference state
@@ -27,14 +27,13 @@ from __future__ import annotations
 
 import numpy as np
 from scipy import special as _special
-from scipy.optimize import brentq
+from scipy.optimize import brentq, least_squares
 
-from identify.parameters import AT_BOUND, Estimate
-from identify.separation import UnitSpring
-from identify.solver import levenberg_marquardt
-from identify.spring import SpringFit, reference_locals, spring_unit
-from identify.stats import RANK_RATIO
-from identify.summaries import _list, _r, _stats_kN
+from identify.core.numbers import rounded, rounded_list
+from identify.core.parameters import Estimate
+from identify.core.solver import SolverReport, gradient_cosine
+from identify.core.stats import RANK_RATIO, rounded_statistics
+from identify.models.spring_model import reference_locals, spring_unit
 from rig.errors import DataError
 from rig.model import Isu
 from rig.physics import gas_spring
@@ -68,9 +67,9 @@ def delta(fun, x, idx, covariance, scale):
 
 
 class SpringSummary:
-    """Derived quantities of a :class:`~identify.spring.SpringFit` (see the module notes)."""
+    """Derived quantities of a ``gas-spring`` fit (:class:`identify.models.spring.SpringFit`; see the module notes)."""
 
-    def __init__(self, fit: SpringFit, *, loop_points: int = 360):
+    def __init__(self, fit, *, loop_points: int = 360):
         self.fit = fit
         self.setup = fit.setup
         self.solution = fit.solution
@@ -132,10 +131,10 @@ class SpringSummary:
         for key, i, area, text in (("h_main", 0, self.area_main, "main chamber gas height at pre-charge, V_main / A_qz"),
                                    ("h_f0", 1, self.area_sub, "sub chamber gas height at pre-charge, V_sub / A_qf")):
             se = np.sqrt(self.cov[i, i]) if np.isfinite(self.cov[i, i]) else None
-            out[f"{key}_mm"] = {"value": _r(self.x[i] / area * 1e3, DIGITS), "stderr": _r(None if se is None else se / area * 1e3),
+            out[f"{key}_mm"] = {"value": rounded(self.x[i] / area * 1e3, DIGITS), "stderr": rounded(None if se is None else se / area * 1e3),
                                 "text": text}
         out["h_f0_in_main_mm"] = {
-            "value": _r(self.x[1] / self.area_main * 1e3, DIGITS),
+            "value": rounded(self.x[1] / self.area_main * 1e3, DIGITS),
             "text": "(d_qf/d_qz)^2 h_f0: the sub chamber's gas in main-chamber height, the step of Eq. (16)",
         }
         if not self.setup.sub_identifiable:
@@ -149,10 +148,10 @@ class SpringSummary:
             runs = self.runs_of(g)
             out.append({
                 "label": cond.label,
-                "precharge_main_MPa": _r(cond.precharge_main / 1e6),
-                "precharge_sub_MPa": _r(cond.precharge_sub / 1e6),
-                "frequency_Hz": _r(cond.frequency),
-                "amplitude_mm": _r(self.amplitude(g) * 1e3),
+                "precharge_main_MPa": rounded(cond.precharge_main / 1e6),
+                "precharge_sub_MPa": rounded(cond.precharge_sub / 1e6),
+                "frequency_Hz": rounded(cond.frequency),
+                "amplitude_mm": rounded(self.amplitude(g) * 1e3),
                 "runs": [r.record.path.name for r in runs],
                 "parameters": {"m": self.setup.m_name(g), "F_c": self.setup.friction_name(g)},
                 "transition": self.transition(g),
@@ -185,14 +184,14 @@ class SpringSummary:
             value, se = delta(state, self.x, idx, self.cov, self.scale)
             f_t = self.wheel_travel(l_t)
             rate = float(self.isu.motion_ratio(f_t))  # d l / d f: the wheel travel's error from the piston's
-            err = (lambda i, k=1.0: None if se is None else _r(se[i] * k))
+            err = (lambda i, k=1.0: None if se is None else rounded(se[i] * k))
             return {
                 "identifiable": True,
-                "wheel_travel_mm": _r(f_t * 1e3, DIGITS), "wheel_travel_stderr_mm": err(0, 1e3 / rate),
-                "piston_travel_mm": _r(l_t * 1e3, DIGITS), "piston_travel_stderr_mm": err(0, 1e3),
-                "p_f0_MPa": _r(value[1] / 1e6, DIGITS), "p_f0_stderr_MPa": err(1, 1e-6),
-                "h_zf0_mm": _r(value[2] * 1e3, DIGITS), "h_zf0_stderr_mm": err(2, 1e3),
-                "h_zf_mm": _r(value[3] * 1e3, DIGITS), "h_zf_stderr_mm": err(3, 1e3),
+                "wheel_travel_mm": rounded(f_t * 1e3, DIGITS), "wheel_travel_stderr_mm": err(0, 1e3 / rate),
+                "piston_travel_mm": rounded(l_t * 1e3, DIGITS), "piston_travel_stderr_mm": err(0, 1e3),
+                "p_f0_MPa": rounded(value[1] / 1e6, DIGITS), "p_f0_stderr_MPa": err(1, 1e-6),
+                "h_zf0_mm": rounded(value[2] * 1e3, DIGITS), "h_zf0_stderr_mm": err(2, 1e3),
+                "h_zf_mm": rounded(value[3] * 1e3, DIGITS), "h_zf_stderr_mm": err(3, 1e3),
                 "text": "the sub chamber takes part above this travel (s > 0 of Eq. (10)); h_zf0 of Eq. (12) and h_zf of "
                         "Eq. (16) are the gas heights there",
             }
@@ -209,7 +208,7 @@ class SpringSummary:
             why = (f"the sub chamber takes part over the whole stroke (the pressure at its rebound end, "
                    f"{p_ends[0] / 1e6:.4g} MPa, is above the transition's)")
         return {
-            "identifiable": False, "beyond": where, "bound_wheel_travel_mm": _r(bound * 1e3),
+            "identifiable": False, "beyond": where, "bound_wheel_travel_mm": rounded(bound * 1e3),
             "reason": f"not identifiable from these runs: the transition lies beyond the stroke's {where} end; {why}. "
                       f"The loop is one polytrope, which any point along it would draw, so neither the transition, "
                       f"p_f0 nor the heights h_zf0 and h_zf there are reported",
@@ -232,18 +231,18 @@ class SpringSummary:
             static_friction = F_c * float(np.tanh(peak / v_s))
             measured = self.static_readoff(g)
             row = {
-                "precharge_main_MPa": _r(cond.precharge_main / 1e6), "frequency_Hz": _r(cond.frequency),
-                "m": _r(self.x[2 + g], DIGITS), "m_stderr": _r(np.sqrt(self.cov[2 + g, 2 + g])),
-                "stroke_rebound_mm": _r(-A * 1e3), "stroke_bump_mm": _r(A * 1e3),
+                "precharge_main_MPa": rounded(cond.precharge_main / 1e6), "frequency_Hz": rounded(cond.frequency),
+                "m": rounded(self.x[2 + g], DIGITS), "m_stderr": rounded(np.sqrt(self.cov[2 + g, 2 + g])),
+                "stroke_rebound_mm": rounded(-A * 1e3), "stroke_bump_mm": rounded(A * 1e3),
             }
             for k, where in enumerate(("rebound", "static", "bump")):
-                row[f"force_{where}_kN"] = _r(value[k] / 1e3, DIGITS)
-                row[f"force_{where}_stderr_kN"] = _r(se[k] / 1e3)
-                row[f"stiffness_{where}_N_mm"] = _r(value[3 + k] / 1e3, DIGITS)
-                row[f"stiffness_{where}_stderr_N_mm"] = _r(se[3 + k] / 1e3)
+                row[f"force_{where}_kN"] = rounded(value[k] / 1e3, DIGITS)
+                row[f"force_{where}_stderr_kN"] = rounded(se[k] / 1e3)
+                row[f"stiffness_{where}_N_mm"] = rounded(value[3 + k] / 1e3, DIGITS)
+                row[f"stiffness_{where}_stderr_N_mm"] = rounded(se[3 + k] / 1e3)
             row |= {
-                "F_c_kN": _r(F_c / 1e3, DIGITS), "F_c_stderr_kN": _r(F_c_se / 1e3),
-                "friction_static_kN": _r(static_friction / 1e3, DIGITS),
+                "F_c_kN": rounded(F_c / 1e3, DIGITS), "F_c_stderr_kN": rounded(F_c_se / 1e3),
+                "friction_static_kN": rounded(static_friction / 1e3, DIGITS),
                 "force_static_kN_measured": measured["spring_kN"], "friction_static_kN_measured": measured["friction_kN"],
                 "transition_wheel_travel_mm": self.transition(g).get("wheel_travel_mm"),
             }
@@ -264,7 +263,7 @@ class SpringSummary:
             frictions.append(reading.damping_force)
         if not springs:
             return {"spring_kN": None, "friction_kN": None}
-        return {"spring_kN": _r(float(np.mean(springs)) / 1e3), "friction_kN": _r(float(np.mean(frictions)) / 1e3)}
+        return {"spring_kN": rounded(float(np.mean(springs)) / 1e3), "friction_kN": rounded(float(np.mean(frictions)) / 1e3)}
 
     def curves(self, points: int = 121) -> list[dict]:
         out = []
@@ -272,9 +271,9 @@ class SpringSummary:
             A = self.amplitude(g)
             f = np.linspace(-A, A, points)
             F, k = self.spring_at(self.x, g, f)
-            out.append({"label": cond.label, "precharge_main_MPa": _r(cond.precharge_main / 1e6),
-                        "frequency_Hz": _r(cond.frequency), "stroke_mm": _list(f * 1e3), "force_kN": _list(F / 1e3),
-                        "stiffness_N_mm": _list(k / 1e3)})
+            out.append({"label": cond.label, "precharge_main_MPa": rounded(cond.precharge_main / 1e6),
+                        "frequency_Hz": rounded(cond.frequency), "stroke_mm": rounded_list(f * 1e3), "force_kN": rounded_list(F / 1e3),
+                        "stiffness_N_mm": rounded_list(k / 1e3)})
         return out
 
     def loops(self) -> list[dict]:
@@ -287,8 +286,8 @@ class SpringSummary:
             sel = last[:: max(1, int(np.ceil(last.size / self.loop_points)))]
             force = rec.data["force"][run.mask][sel]
             out.append({"stem": rec.path.stem, "file": rec.path.name, "label": self.setup.conditions[run.group].label,
-                        "stroke_mm": _list(run.stroke[sel] * 1e3), "force_kN": _list((force - r[sel]) / 1e3),
-                        "force_kN_measured": _list(force / 1e3)})
+                        "stroke_mm": rounded_list(run.stroke[sel] * 1e3), "force_kN": rounded_list((force - r[sel]) / 1e3),
+                        "force_kN_measured": rounded_list(force / 1e3)})
         return out
 
     def runs(self) -> list[dict]:
@@ -299,11 +298,11 @@ class SpringSummary:
                 "file": rec.path.name, "sha256": rec.sha256, "condition": self.setup.conditions[run.group].label,
                 "precharge_main_MPa": rec.conditions["precharge_main_MPa"],
                 "precharge_sub_MPa": rec.conditions["precharge_sub_MPa"],
-                "frequency_Hz": _r(rec.conditions["frequency_Hz"]), "amplitude_mm": _r(rec.conditions["amplitude_mm"]),
+                "frequency_Hz": rounded(rec.conditions["frequency_Hz"]), "amplitude_mm": rounded(rec.conditions["amplitude_mm"]),
                 "conditions_from": dict(rec.sources), "columns": {k: s.described for k, s in rec.columns.items()},
                 "samples": rec.samples, "samples_used": int(run.mask.sum()), "complete": rec.complete,
-                "velocity": run.velocity_source, "velocity_noise_mm_s": _r(run.velocity_noise * 1e3),
-                "stop_samples": run.stop_samples, "statistics": _stats_kN(run.target, r, 0),
+                "velocity": run.velocity_source, "velocity_noise_mm_s": rounded(run.velocity_noise * 1e3),
+                "stop_samples": run.stop_samples, "statistics": rounded_statistics(run.target, r, 0),
                 "pressures": self.pressure_check(run), "notes": list(rec.notes),
             }
             out.append(row)
@@ -321,22 +320,22 @@ class SpringSummary:
         out = {"text": "gas pressures measured by the bench, not used by the fit, against the identified model"}
         for q in have:
             diff = rec.data[q][run.mask] - np.asarray(getattr(state, q), dtype=float)
-            out[q] = {"rmse_MPa": _r(float(np.sqrt(np.mean(diff**2))) / 1e6), "bias_MPa": _r(float(np.mean(diff)) / 1e6)}
+            out[q] = {"rmse_MPa": rounded(float(np.sqrt(np.mean(diff**2))) / 1e6), "bias_MPa": rounded(float(np.mean(diff)) / 1e6)}
         return out
 
     def statistics(self) -> dict:
         y = np.concatenate([r.target for r in self.setup.runs])
         res = np.concatenate(self.solution.residuals)
-        out = _stats_kN(y, res, self.solution.n_estimated)
+        out = rounded_statistics(y, res, self.solution.n_estimated)
         u = self.solution.uncertainty
-        out["residual_sd_kN"] = _r(np.sqrt(u.sigma2) / 1e3)
+        out["residual_sd_kN"] = rounded(np.sqrt(u.sigma2) / 1e3)
         out["covariance"] = ("Newey-West, Bartlett kernel, per run twice the speed filter's window in lags (at most "
                              f"{self.solution.hac_lags})" if u.method == "newey-west" else "s^2 (J'J)^-1 (white residuals)")
         return out
 
 
 # --- the law m(f) --------------------------------------------------------------------------------
-def polytropic_law(fit: SpringFit) -> dict:
+def polytropic_law(fit) -> dict:
     """gamma and tau of :func:`rig.physics.gas_spring.polytropic_index` fitted to the m per condition (GLS).
 
     Returns a dict with ``estimates`` (Estimate records of gamma and tau, or absent), the
@@ -346,9 +345,9 @@ def polytropic_law(fit: SpringFit) -> dict:
     sol, setup = fit.solution, fit.setup
     groups = [g for g in range(len(setup.conditions))
               if sol.estimates[2 + g].stderr is not None and np.isfinite(sol.uncertainty.covariance[2 + g, 2 + g])]
-    points = [{"label": setup.conditions[g].label, "frequency_Hz": _r(setup.conditions[g].frequency),
-               "precharge_main_MPa": _r(setup.conditions[g].precharge_main / 1e6), "m": _r(sol.x[2 + g], DIGITS),
-               "stderr": _r(sol.estimates[2 + g].stderr), "parameter": setup.m_name(g)} for g in groups]
+    points = [{"label": setup.conditions[g].label, "frequency_Hz": rounded(setup.conditions[g].frequency),
+               "precharge_main_MPa": rounded(setup.conditions[g].precharge_main / 1e6), "m": rounded(sol.x[2 + g], DIGITS),
+               "stderr": rounded(sol.estimates[2 + g].stderr), "parameter": setup.m_name(g)} for g in groups]
     out = {"form": "m = |(1 + i w tau gamma) / (1 + i w tau)|, w = 2 pi f (rig/physics/gas_spring.py, "
                    "polytropic_index): 1 quasi-static, gamma adiabatic",
            "points": points}
@@ -371,30 +370,23 @@ def polytropic_law(fit: SpringFit) -> dict:
     def residual(theta):
         return whiten @ (m - model(theta))
 
-    def jacobian(theta):
-        J = np.empty((m.size, 2))
-        for j in range(2):
-            h = STEP * abs(theta[j])
-            up, down = theta.copy(), theta.copy()
-            up[j] += h
-            down[j] -= h
-            J[:, j] = (residual(up) - residual(down)) / (2 * h)
-        return J
-
-    def evaluate(theta):
-        r, J = residual(theta), jacobian(theta)
-        return 0.5 * float(r @ r), J.T @ r, J.T @ J
-
     gamma0 = float(np.clip(np.max(m), 1.0 + 1e-3, 3.0))
     taus = np.logspace(-3, 3, 121)
     tau0 = float(taus[int(np.argmin([np.sum(residual(np.array([gamma0, t])) ** 2) for t in taus]))])
     lower, upper = np.array([1.0, 1e-6]), np.array([5.0, 1e6])
-    theta, (cost, _, H), report = levenberg_marquardt(evaluate, np.array([gamma0, tau0]), lower=lower, upper=upper,
-                                                      vary=np.array([True, True]), scale=np.array([1.0, tau0]))
+    result = least_squares(residual, np.array([gamma0, tau0]), jac="3-point", bounds=(lower, upper),
+                           x_scale=np.array([1.0, tau0]), xtol=1e-12, ftol=1e-12, gtol=1e-12)
+    theta, cost, J = result.x, float(result.cost), result.jac
+    H = J.T @ J
+    report = SolverReport(
+        method="scipy.optimize.least_squares (trust region reflective, 3-point Jacobian)", iterations=int(result.njev or 0),
+        evaluations=int(result.nfev), converged=bool(result.success), message=str(result.message), cost=cost,
+        gradient_cosine=gradient_cosine(J.T @ result.fun, H, cost, np.ones(2, dtype=bool)),
+    )
     norm = 1.0 / np.sqrt(np.maximum(np.diag(H), 1e-300))
     s = np.linalg.svd(H * norm[:, None] * norm[None, :], compute_uv=False)
     ratio = float(np.sqrt(s[-1] / s[0])) if s[0] > 0 else 0.0
-    at_bound = (theta <= lower + AT_BOUND * np.array([1.0, tau0])) | (theta >= upper - AT_BOUND * np.array([1.0, tau0]))
+    at_bound = result.active_mask != 0
     identifiable = ratio > RANK_RATIO and not at_bound.any()
     cov = np.linalg.inv(H) if identifiable else np.full((2, 2), np.nan)
     chi2, dof = 2.0 * cost, m.size - 2
@@ -425,13 +417,13 @@ def polytropic_law(fit: SpringFit) -> dict:
         "parameters": ["gamma", "tau"],
         "estimates": estimates,
         "covariance": None if not identifiable else [[float(v) for v in row] for row in cov],
-        "correlation": None if not identifiable else _r(cov[0, 1] / np.sqrt(cov[0, 0] * cov[1, 1])),
-        "chi2": _r(chi2), "dof": int(dof),
-        "p_value": _r(float(_special.chdtrc(dof, chi2))) if dof > 0 else None,
-        "singular_value_ratio": _r(ratio),
+        "correlation": None if not identifiable else rounded(cov[0, 1] / np.sqrt(cov[0, 0] * cov[1, 1])),
+        "chi2": rounded(chi2), "dof": int(dof),
+        "p_value": rounded(float(_special.chdtrc(dof, chi2))) if dof > 0 else None,
+        "singular_value_ratio": rounded(ratio),
         "solver": report.to_dict(),
-        "curve": {"frequency_Hz": _list(grid), "m": _list(curve, 8),
-                  "stderr": None if band is None else _list(band)},
+        "curve": {"frequency_Hz": rounded_list(grid), "m": rounded_list(curve, 8),
+                  "stderr": None if band is None else rounded_list(band)},
         "text": "generalised least squares on the m per condition with their covariance from the spring fit "
                 "(correlated through the shared gas volume); 95 % intervals from the normal quantile, the m's "
                 "covariance being known; chi2 tests the law",
@@ -439,38 +431,7 @@ def polytropic_law(fit: SpringFit) -> dict:
     return out
 
 
-def identified_spring(fit: SpringFit, law: dict):
-    """The identified spring for the damper fit (gas volumes, and m(f) from the law), or the reason there is none."""
-    if not law.get("estimates") or any(e.stderr is None for e in law["estimates"]):
-        reason = law.get("reason") or "the law m(f) is not identified from the stiffness runs' frequencies"
-        return None, reason
-    gamma, tau = (e.value for e in law["estimates"])
-    return IdentifiedSpring(fit, gamma=gamma, thermal_time_constant=tau), None
-
-
-class IdentifiedSpring(UnitSpring):
-    """The gas spring identified from stiffness runs, at each damping run's pre-charges and frequency."""
-
-    def __init__(self, fit: SpringFit, *, gamma: float, thermal_time_constant: float):
-        super().__init__(Isu(fit.identified_unit(gamma=gamma, thermal_time_constant=thermal_time_constant)))
-        self.volumes = fit.gas_volumes
-        self.gamma, self.tau = gamma, thermal_time_constant
-        self.files = [r.record.path.name for r in fit.setup.runs]
-
-    def describe(self) -> dict:
-        return {
-            "spring": "stiffness runs",
-            "text": (
-                f"gas spring identified from {len(self.files)} stiffness run(s): gas volumes {self.volumes[0] * 1e3:.5g} l "
-                f"(main) and {self.volumes[1] * 1e3:.5g} l (sub), m at each run's frequency from the law fitted to them "
-                f"(gamma {self.gamma:.4g}, tau {self.tau:.4g} s), at the run's pre-charges; subtracted from the measured "
-                f"force as exact (its uncertainty is not passed on to the damper's)"
-            ),
-            "runs": self.files,
-        }
-
-
-def spring_section(fit: SpringFit, *, law: dict | None = None, loop_points: int = 360) -> dict:
+def spring_section(fit, *, law: dict | None = None, loop_points: int = 360) -> dict:
     """fit.json's ``spring`` section (see :mod:`identify.fitfile`); ``law`` from :func:`polytropic_law` when given."""
     summary = SpringSummary(fit, loop_points=loop_points)
     law = polytropic_law(fit) if law is None else law

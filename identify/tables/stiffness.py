@@ -15,7 +15,7 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 
-from identify.tables import Tables, _markdown
+from identify.tables.writer import Tables, markdown_table
 
 COLUMNS_SHOWN = {
     "precharge_main_MPa": "{:g}", "frequency_Hz": "{:g}", "m": "{:.5f}", "m_stderr": "{:.2g}", "F_c_kN": "{:.4f}",
@@ -47,11 +47,11 @@ def stiffness_tables(fit: dict, tables: Tables) -> None:
         "gap). transition_wheel_travel_mm: where the sub chamber joins (s = 0 of Eq. (10)), empty where it lies "
         "beyond the stroke. The paper prints no such table; the standard errors of every cell are in stiffness.csv.",
         "",
-        _markdown(shown, COLUMNS_SHOWN),
+        markdown_table(shown, COLUMNS_SHOWN),
         "",
         "## The identified spring",
         "",
-        _markdown(params, {"value": "{:.6g}", "stderr": "{:.2g}", "ci95_low": "{:.6g}", "ci95_high": "{:.6g}"}),
+        markdown_table(params, {"value": "{:.6g}", "stderr": "{:.2g}", "ci95_low": "{:.6g}", "ci95_high": "{:.6g}"}),
         "",
         f"Gas heights at pre-charge (Eq. (16)): h_main = {unit['h_main_mm']['value']:.5g} mm, "
         f"h_f0 = {unit['h_f0_mm']['value']:.5g} mm." + ("" if unit["sub_identifiable"] else f" {unit['note']}."),

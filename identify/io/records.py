@@ -30,7 +30,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from identify.columns import ColumnMapping, Source, quantity
+from identify.io.columns import ColumnMapping, Source, quantity
 from identify.errors import ConditionError, InputError
 from rig.runfiles import check_numeric, check_time, line_of, read_csv_table, read_sidecar, run_paths, sha256_of
 from rig.unit import Unit
@@ -61,6 +61,34 @@ class ConditionFlags:
     amplitude_mm: float | None = None
     precharge_main_MPa: float | None = None
     precharge_sub_MPa: float | None = None
+
+
+# the command line's flag of each condition, for messages
+FLAGS = {"current_A": "--current-a", "temperature_C": "--temperature-c", "frequency_Hz": "--frequency-hz",
+         "amplitude_mm": "--amplitude-mm", "precharge_main_MPa": "--precharge-main-mpa",
+         "precharge_sub_MPa": "--precharge-sub-mpa"}
+
+
+def flags_per_file(paths, *, program: str | None = None, **given) -> ConditionFlags | list[ConditionFlags]:
+    """Conditions from flags given once for every file, or once per file in the order the inputs list them.
+
+    ``given`` maps a :class:`ConditionFlags` field to the list of values given for it (empty:
+    not given). A list of one value holds for every file; a list as long as the inputs' run
+    files holds one value per file; any other length is refused, naming the flag.
+    """
+    lists = {k: list(v or ()) for k, v in given.items()}
+    unknown = sorted(set(lists) - set(FLAGS))
+    if unknown:
+        raise ValueError(f"not a condition: {', '.join(unknown)}")
+    if all(len(v) <= 1 for v in lists.values()):
+        return ConditionFlags(program=program, **{k: (v[0] if v else None) for k, v in lists.items()})
+    n = len(run_paths(paths))
+    for key, values in lists.items():
+        if len(values) not in (0, 1, n):
+            raise ConditionError(f"{FLAGS[key]} given {len(values)} times for {n} run file(s): give it once for all "
+                                 f"files, or once per file in the order they are listed")
+    return [ConditionFlags(program=program, **{k: (v[i] if len(v) == n else (v[0] if v else None))
+                                               for k, v in lists.items()}) for i in range(n)]
 
 
 @dataclass(frozen=True, eq=False)
@@ -179,7 +207,7 @@ def record_from_frame(df: pd.DataFrame, *, path: Path, sha256: str, meta: dict, 
     if missing:
         raise InputError(
             f"{path}: missing column(s) {', '.join(missing)} for a {program} run; found {', '.join(map(str, df.columns))} "
-            f"(map a column of another name with --columns {missing[0]}=NAME)"
+            f"(map a column of another name with --column {missing[0]}=NAME)"
         )
     used = [s for s in sources.values() if s.target in _USED[program]]
     frame = _columns_si(df, used, path)  # indexed as df: errors name the file's line (rig.runfiles.line_of)
@@ -273,14 +301,14 @@ def _check_ranges(path: Path, frame: pd.DataFrame, data: dict, columns: dict, un
     if i is not None:
         raise _range_error(path, line_of(frame, i), s_src, stroke[i],
                            f"is outside the unit's travel {lo * 1e3:g} to {hi * 1e3:g} mm (a column in another unit? "
-                           f"declare it, e.g. --columns 'stroke_mm={s_src.header}@um')")
+                           f"declare it, e.g. --column 'stroke_mm={s_src.header}@um')")
     _check_motion(path, data, s_src, program)
     i = _first_outside(data["force"], -FORCE_LIMIT, FORCE_LIMIT)
     if i is not None:
         f_src = columns["force_kN"]
         raise _range_error(path, line_of(frame, i), f_src, data["force"][i],
                            f"is beyond +-{FORCE_LIMIT / 1e3:g} kN, no ISU force (newtons in a kN column? declare the unit: "
-                           f"--columns 'force_kN={f_src.header}@N')")
+                           f"--column 'force_kN={f_src.header}@N')")
     if "current" in data:
         top = unit.valve.max_current
         i = _first_outside(data["current"], -0.05, top + 0.05)
@@ -293,7 +321,7 @@ def _check_ranges(path: Path, frame: pd.DataFrame, data: dict, columns: dict, un
             if i is not None:
                 raise _range_error(path, line_of(frame, i), columns[column], data[name][i],
                                    f"is outside 0 to {PRESSURE_LIMIT / 1e6:g} MPa, no gas pressure of the unit (pascals "
-                                   f"in an MPa column? declare the unit: --columns '{column}={columns[column].header}@Pa')")
+                                   f"in an MPa column? declare the unit: --column '{column}={columns[column].header}@Pa')")
 
 
 def _check_motion(path: Path, data: dict, source: Source, program: str) -> None:
@@ -310,7 +338,7 @@ def _check_motion(path: Path, data: dict, source: Source, program: str) -> None:
         raise InputError(
             f"{path}: column {source.header}: the stroke sweeps only {shown} peak to peak; a {program} run sweeps tens of "
             f"millimetres (more than {2 * MIN_AMPLITUDE * 1e3:g} mm). Are the values in metres? Declare the unit: "
-            f"--columns 'stroke_mm={source.header}@m'"
+            f"--column 'stroke_mm={source.header}@m'"
         )
     raise InputError(
         f"{path}: column {source.header}: the run has no motion (the stroke spans {shown}, sensor noise only); "
@@ -374,7 +402,7 @@ def _damping_conditions(path, data, columns, meta, flags: ConditionFlags, unit: 
         if current is None:
             current, src = round(mean, 3), "column"
     if current is None:
-        raise ConditionError(f"{path}: no control current: give --current A, a current_A column or a sidecar with current_A")
+        raise ConditionError(f"{path}: no control current: give --current-a A, a current_A column or a sidecar with current_A")
     top = unit.valve.max_current
     if not -CURRENT_TOLERANCE <= current <= top + CURRENT_TOLERANCE:
         raise ConditionError(f"{path}: control current {current:g} A (from the {src}) is outside the valve's 0 to {top:g} A")
@@ -382,7 +410,7 @@ def _damping_conditions(path, data, columns, meta, flags: ConditionFlags, unit: 
     # temperature: a stated set point and/or the measured column
     temperature, src = _stated(path, "temperature_C", flags.temperature_C, meta, "C", 1e-6)
     if temperature is None and "temperature" not in data:
-        raise ConditionError(f"{path}: no oil temperature: give --temperature C, a temperature_C column or a sidecar")
+        raise ConditionError(f"{path}: no oil temperature: give --temperature-c C, a temperature_C column or a sidecar")
     cond["temperature_C"], how["temperature_C"] = temperature, src or "column"
     motion, motion_how, notes = _motion_conditions(path, data, columns, meta, flags, unit, precharge_required=False)
     return cond | motion, how | motion_how, notes
@@ -446,7 +474,7 @@ def _motion_conditions(path, data, columns, meta, flags: ConditionFlags, unit: U
 def _valve_conditions(path, data, columns, meta, flags: ConditionFlags):
     temperature, src = _stated(path, "temperature_C", flags.temperature_C, meta, "C", 1e-6)
     if temperature is None and "temperature" not in data:
-        raise ConditionError(f"{path}: no oil temperature: give --temperature C, a temperature_C column or a sidecar")
+        raise ConditionError(f"{path}: no oil temperature: give --temperature-c C, a temperature_C column or a sidecar")
     return {"temperature_C": temperature}, {"temperature_C": src or "column"}, []
 
 

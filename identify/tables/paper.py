@@ -1,12 +1,12 @@
 """Tables 3, 4 and 9 of the paper from a fit.json, with the printed values beside ours.
 
-The stiffness table of the spring fit is in :mod:`identify.spring_tables`.
+The stiffness table of the spring fit is in :mod:`identify.tables.stiffness`.
 
 Everything is computed from fit.json and the paper's printed tables (:mod:`rig.paper`);
 nothing is refitted and nothing typed in.
 
 - **Table 3**: c_v of Eq. (38) per opening, its flow at 7 MPa, and the printed column's
-  meaning (Q/dp at 7 MPa, NOTES.md) beside the printed c_v and flow; the deviation is of the
+  meaning (Q/dp at 7 MPa, docs/paper-notes.md) beside the printed c_v and flow; the deviation is of the
   flow (the printed column that follows Eq. (38)), with the printed c_v's own deviation too.
 - **Table 9**: the model's mid-stroke force at each test condition, the force read off the
   measured cards, the printed force, and both deviations; the adjustment range
@@ -21,16 +21,11 @@ nothing is refitted and nothing typed in.
 
 from __future__ import annotations
 
-import os
-from dataclasses import dataclass, field
-from pathlib import Path
-
 import numpy as np
 import pandas as pd
 
 from rig import paper
-from rig.errors import RunFileError
-from rig.runfiles import write_bytes
+from identify.tables.writer import Tables, deviation_pct, markdown_table, nan_if_none
 
 DP_TABLE3 = paper.TABLE3_DP
 MAPPING = {"c_w": "c_w1", "c_h": "c_w2", "K_w": "K_w"}  # ours -> printed column set beside it
@@ -44,72 +39,8 @@ MAPPING_TEXT = (
 )
 
 
-@dataclass
-class Tables:
-    """The tables as DataFrames and Markdown, and what could not be made (and why)."""
-
-    frames: dict = field(default_factory=dict)  # name -> DataFrame
-    markdown: dict = field(default_factory=dict)  # name -> str
-    skipped: dict = field(default_factory=dict)  # name -> reason
-
-
-def build_tables(fit: dict) -> Tables:
-    from identify.spring_tables import stiffness_tables  # it formats with this module's helpers
-
-    tables = Tables()
-    if fit["valve"]["source"] == "valve runs" or fit.get("damper"):
-        _table3(fit, tables)
-    else:
-        tables.skipped["table3"] = "fit.json holds no valve or damper fit (only stiffness runs were fitted)"
-    if fit.get("spring"):
-        stiffness_tables(fit, tables)
-    else:
-        tables.skipped["stiffness"] = "fit.json holds no spring fit (no stiffness runs were fitted)"
-    if fit.get("damper"):
-        _table9(fit, tables)
-        _table4(fit, tables)
-    else:
-        for name in ("table9", "table4"):
-            tables.skipped[name] = "fit.json holds no damper fit (no damping runs were fitted)"
-    return tables
-
-
-def write_tables(tables: Tables, directory) -> list[Path]:
-    """Write every table (CSV, and Markdown per table): all of the files, or none.
-
-    Every file's bytes are made first; each is written (atomically) to a staging name beside
-    its target, and only when all are there are they renamed into place. A file that cannot
-    be written is a one-line :class:`~rig.errors.RunFileError`, and the staged files are
-    removed: the folder keeps what it held (earlier tables are not half replaced). What is
-    left to fail after that is a rename inside one folder onto a file, which only a failing
-    file system does; a folder standing where a file goes is refused before anything.
-    """
-    directory = Path(directory)
-    files = {directory / f"{name}.csv": frame.to_csv(index=False, float_format="%.6g").encode("utf-8")
-             for name, frame in tables.frames.items()}
-    files |= {directory / f"{name}.md": text.encode("utf-8") for name, text in tables.markdown.items()}
-    for path in files:
-        if path.is_dir():
-            raise RunFileError(f"{path}: cannot write there: it is a folder (give the tables another --out)")
-    staged = []
-    try:
-        for path, data in files.items():
-            stage = path.with_name(f".{path.name}.{os.getpid()}.staged")
-            write_bytes(stage, data)
-            staged.append((stage, path))
-        for stage, path in staged:
-            try:
-                os.replace(stage, path)
-            except OSError as exc:
-                raise RunFileError(f"{path}: cannot write ({exc.strerror or exc})") from None
-    finally:
-        for stage, _ in staged:
-            stage.unlink(missing_ok=True)
-    return list(files)
-
-
 # --- Table 3 ---------------------------------------------------------------------------------
-def _table3(fit: dict, tables: Tables) -> None:
+def table3(fit: dict, tables: Tables) -> None:
     valve = fit["valve"]
     params = fit["parameters"]
     if valve["source"] == "valve runs":
@@ -134,8 +65,8 @@ def _table3(fit: dict, tables: Tables) -> None:
             "flow_l_min_at_7MPa": flow,
             "paper_c_v_e9": p_cv,
             "paper_flow_l_min": p_flow,
-            "deviation_pct": _dev(flow, p_flow),
-            "deviation_printed_c_v_pct": _dev(equivalent * 1e9, p_cv),
+            "deviation_pct": deviation_pct(flow, p_flow),
+            "deviation_printed_c_v_pct": deviation_pct(equivalent * 1e9, p_cv),
         })
     frame = pd.DataFrame(out)
     tables.frames["table3"] = frame
@@ -144,10 +75,10 @@ def _table3(fit: dict, tables: Tables) -> None:
         "# Table 3: valve flow coefficient c_v against opening, at 7 MPa",
         "",
         f"Source of our c_v: {source}. c_v is the coefficient of Eq. (38), Q = c_v sqrt(dp) [m^3/(s Pa^0.5)]; the "
-        "paper's printed c_v column is Q/dp at 7 MPa [m^3/(s Pa), x 1e-9] (NOTES.md), so we print that equivalent "
+        "paper's printed c_v column is Q/dp at 7 MPa [m^3/(s Pa), x 1e-9] (docs/paper-notes.md), so we print that equivalent "
         "beside it. deviation_pct compares the flows at 7 MPa; deviation_printed_c_v_pct the printed c_v column.",
         "",
-        _markdown(frame, {"c_v": "{:.5g}", "c_v_stderr": "{:.2g}", "c_v_printed_equivalent": "{:.5g}",
+        markdown_table(frame, {"c_v": "{:.5g}", "c_v_stderr": "{:.2g}", "c_v_printed_equivalent": "{:.5g}",
                           "flow_l_min_at_7MPa": "{:.4g}", "deviation_pct": "{:+.3f}", "deviation_printed_c_v_pct": "{:+.2f}"}),
         "",
         f"Largest |deviation| of the flow for openings from 1 mm up: {worst:.3g} %.",
@@ -168,7 +99,7 @@ def _table3(fit: dict, tables: Tables) -> None:
             "",
             f"Verdict: {fit['valve']['derating']['verdict']} ({fit['valve']['derating']['text']}).",
             "",
-            _markdown(per_t, {"c_v": "{:.6g}", "c_v_stderr": "{:.2g}", "deviation_from_pooled_pct": "{:+.4f}",
+            markdown_table(per_t, {"c_v": "{:.6g}", "c_v_stderr": "{:.2g}", "deviation_from_pooled_pct": "{:+.4f}",
                               "z": "{:+.2f}"}),
         ]
     tables.markdown["table3"] = "\n".join(text) + "\n"
@@ -183,9 +114,9 @@ def _table3_per_temperature(fit: dict) -> pd.DataFrame:
         pooled = params[f"c_v[{opening:.3f}mm]"]
         rows.append({
             "opening_mm": opening, "temperature_C": p["labels"]["temperature_C"], "c_v": p["value"],
-            "c_v_stderr": _nan(p["stderr"]),
+            "c_v_stderr": nan_if_none(p["stderr"]),
             # a closed valve's c_v is zero within its noise: no relative deviation to speak of
-            "deviation_from_pooled_pct": (_dev(p["value"], pooled["value"])
+            "deviation_from_pooled_pct": (deviation_pct(p["value"], pooled["value"])
                                           if pooled["stderr"] and pooled["value"] > 3 * pooled["stderr"] else np.nan),
             "z": (p["value"] - pooled["value"]) / p["stderr"] if p["stderr"] else np.nan,
         })
@@ -193,7 +124,7 @@ def _table3_per_temperature(fit: dict) -> pd.DataFrame:
 
 
 # --- Table 9 ---------------------------------------------------------------------------------
-def _table9(fit: dict, tables: Tables) -> None:
+def table9(fit: dict, tables: Tables) -> None:
     rows = []
     for c in fit["damper"]["cells"]:
         p = paper.table9_force(c["temperature_C"], c["current_A"])
@@ -201,11 +132,11 @@ def _table9(fit: dict, tables: Tables) -> None:
             "temperature_C": c["temperature_C"],
             "current_A": c["current_A"],
             "force_kN": c["force_kN"],
-            "force_stderr_kN": _nan(c["force_stderr_kN"]),
-            "force_kN_measured": _nan(c["force_kN_measured"]),
+            "force_stderr_kN": nan_if_none(c["force_stderr_kN"]),
+            "force_kN_measured": nan_if_none(c["force_kN_measured"]),
             "paper_force_kN": p,
-            "deviation_pct": _dev(c["force_kN"], p),
-            "deviation_measured_pct": _dev(_nan(c["force_kN_measured"]), p),
+            "deviation_pct": deviation_pct(c["force_kN"], p),
+            "deviation_measured_pct": deviation_pct(nan_if_none(c["force_kN_measured"]), p),
             "temperature_measured_C": c["temperature_measured_C"],
         })
     frame = pd.DataFrame(rows).sort_values(["temperature_C", "current_A"]).reset_index(drop=True)
@@ -223,7 +154,7 @@ def _table9(fit: dict, tables: Tables) -> None:
         "counts them); force_kN_measured: half the compression-rebound difference at mid-stroke read off the measured "
         "cards (cycles after the first); paper_force_kN: as printed.",
         "",
-        _markdown(frame, {"force_kN": "{:.3f}", "force_stderr_kN": "{:.2g}", "force_kN_measured": "{:.3f}",
+        markdown_table(frame, {"force_kN": "{:.3f}", "force_stderr_kN": "{:.2g}", "force_kN_measured": "{:.3f}",
                           "deviation_pct": "{:+.2f}", "deviation_measured_pct": "{:+.2f}",
                           "temperature_measured_C": "{:.2f}"}),
         "",
@@ -235,11 +166,11 @@ def _table9(fit: dict, tables: Tables) -> None:
         "",
         "## Adjustment range (F(1.2 A) - F(0 A)) / F(0 A), re-derived",
         "",
-        _markdown(adjustment, {c: "{:.2f}" for c in adjustment.columns if c != "temperature_C"}),
+        markdown_table(adjustment, {c: "{:.2f}" for c in adjustment.columns if c != "temperature_C"}),
         "",
         "## Temperature attenuation ratio from 50 C to 80 C, (F50 - F80) / F50, re-derived",
         "",
-        _markdown(attenuation, {c: "{:.2f}" for c in attenuation.columns if c != "current_A"}),
+        markdown_table(attenuation, {c: "{:.2f}" for c in attenuation.columns if c != "current_A"}),
         "",
     ]
     printed_att = attenuation.paper_pct.dropna() if "paper_pct" in attenuation else pd.Series(dtype=float)
@@ -294,15 +225,15 @@ def _adjust(forces, currents):
 
 
 # --- Table 4 ---------------------------------------------------------------------------------
-def _table4(fit: dict, tables: Tables) -> None:
+def table4(fit: dict, tables: Tables) -> None:
     printed = paper.table4()
     rows = []
     for row in fit["damper"]["table4"]:
         match = printed[np.isclose(printed.temperature_C, row["temperature_C"])]
         out = {"temperature_C": row["temperature_C"], "source": row["source"]}
         for symbol in ("c_w", "K_w", "c_h"):
-            out[symbol] = _nan(row.get(symbol))
-            out[f"{symbol}_stderr"] = _nan(row.get(f"{symbol}_stderr"))
+            out[symbol] = nan_if_none(row.get(symbol))
+            out[f"{symbol}_stderr"] = nan_if_none(row.get(f"{symbol}_stderr"))
         if len(match):
             m = match.iloc[0]
             for col in ("c_w1", "c_w2", "c_w3", "K_w"):
@@ -311,10 +242,10 @@ def _table4(fit: dict, tables: Tables) -> None:
         rows.append(out)
     frame = pd.DataFrame(rows)
     tables.frames["table4"] = frame
-    tables.markdown["table4"] = _table4_markdown(fit, frame, printed)
+    tables.markdown["table4"] = _table4markdown_table(fit, frame, printed)
 
 
-def _table4_markdown(fit: dict, frame: pd.DataFrame, printed: pd.DataFrame) -> str:
+def _table4markdown_table(fit: dict, frame: pd.DataFrame, printed: pd.DataFrame) -> str:
     values = printed[["c_w1", "c_w2", "c_w3", "K_w"]].to_numpy(float) * printed["scale"].to_numpy(float)[:, None]
     negative = {c: int(np.sum(values[:, k] < 0)) for k, c in enumerate(("c_w1", "c_w2", "c_w3", "K_w"))}
     facts = [
@@ -346,7 +277,7 @@ def _table4_markdown(fit: dict, frame: pd.DataFrame, printed: pd.DataFrame) -> s
             dev.append(abs(c.force_kN / float(m.force_kN.iloc[0]) - 1))
     if dev:
         facts.append(f"- Our coefficients, through Eq. (43), reproduce the printed Table 9 within {100 * max(dev):.2f} % "
-                     "in every printed cell (table9.md). NOTES.md records that no reading of the printed Table 4 tried "
+                     "in every printed cell (table9.md). docs/paper-notes.md records that no reading of the printed Table 4 tried "
                      "(column orders, unit scales, free area and velocity ratio) reproduces Table 9 closely; that search "
                      "is not repeated here. A model cannot honour both tables, and we keep Table 9, which was measured.")
     fmt = {c: "{:.4g}" for c in frame.columns if c not in ("temperature_C", "source")}
@@ -360,7 +291,7 @@ def _table4_markdown(fit: dict, frame: pd.DataFrame, printed: pd.DataFrame) -> s
         "",
         MAPPING_TEXT,
         "",
-        _markdown(frame, fmt),
+        markdown_table(frame, fmt),
         "",
         "The printed values and ours cannot be compared number for number, and no deviation is given. Why, from "
         "facts computed from the printed table:",
@@ -368,34 +299,3 @@ def _table4_markdown(fit: dict, frame: pd.DataFrame, printed: pd.DataFrame) -> s
         *facts,
         "",
     ])
-
-
-# --- helpers --------------------------------------------------------------------------------
-def _nan(x):
-    return np.nan if x is None else float(x)
-
-
-def _dev(ours, theirs):
-    if ours is None or theirs is None or not np.isfinite(ours) or not np.isfinite(theirs) or theirs == 0:
-        return np.nan
-    return float(100 * (ours / theirs - 1))
-
-
-def _markdown(frame: pd.DataFrame, formats: dict) -> str:
-    head = "| " + " | ".join(frame.columns) + " |"
-    rule = "| " + " | ".join("---" for _ in frame.columns) + " |"
-    lines = [head, rule]
-    for _, row in frame.iterrows():
-        cells = []
-        for c in frame.columns:
-            v = row[c]
-            if isinstance(v, (float, np.floating)) and not np.isfinite(v):
-                cells.append("")
-            elif c in formats and isinstance(v, (int, float, np.integer, np.floating)):
-                cells.append(formats[c].format(v))
-            elif isinstance(v, (float, np.floating)):
-                cells.append(f"{v:g}")
-            else:
-                cells.append(str(v).replace("|", "\\|"))
-        lines.append("| " + " | ".join(cells) + " |")
-    return "\n".join(lines)
