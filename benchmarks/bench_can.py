@@ -11,7 +11,7 @@ frame's arrival measured against its due time (its index over the rate).
 Peers measured in the same process, for the ratios: python-can's virtual bus alone (two
 threads, a sender and a receiver of 8-byte frames, no encoding), and the worst-case capacity
 of a 500 kbit/s classic CAN bus, 3,703 frames/s (135 bits per 8-byte frame with stuffing).
-Goals (issue 3): zero lost frames everywhere; (a) >= 20,000 frames/s; (b) >= 5 x 3,703
+Goals: zero lost frames everywhere; (a) >= 20,000 frames/s; (b) >= 5 x 3,703
 frames/s; the whole campaign in FAST mode in under 30 s.
 """
 

@@ -14,7 +14,7 @@ to order one. Each path's wall time includes its build: for casadi the symbolic 
 (their process cache cleared before every repeat), the map and the data's layout; for scipy
 the concatenated arrays. The CSV loading and the shared set-up (separation, start values)
 are timed beside them, and the whole ``isu identify fit`` of the campaign (a new process,
-imports included). Goals (issue 4): final costs equal within 1e-6 relative; casadi at least
+imports included). Goals: final costs equal within 1e-6 relative; casadi at least
 2x faster than scipy; ``isu identify fit`` under 3 s.
 """
 

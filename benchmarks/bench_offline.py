@@ -10,7 +10,7 @@ sampled at 1 kHz: 251 s of bench time):
 - peer, per-sample loop: the same physics stepped one sample at a time in Python (one run,
   extrapolated), the way a naive time-stepping twin would run.
 
-Goal (issue 2): at least 1000x real time. Run: ``python benchmarks/bench_offline.py``.
+Goal: at least 1000x real time. Run: ``python benchmarks/bench_offline.py``.
 """
 
 from __future__ import annotations

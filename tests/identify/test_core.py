@@ -210,7 +210,7 @@ def test_friction_through_a_noisy_speed_is_the_mean_of_tanh():
 
 
 def test_damping_runs_alone_cannot_pin_the_scale(small_setup):
-    """IDENT-NOTES: with c_v free as well, (A_e - K_w), c_w and c_h + c_v share one scale."""
+    """docs/identification.md: with c_v free as well, (A_e - K_w), c_w and c_h + c_v share one scale."""
     specs = tuple(replace(s, vary=True) if s.symbol == "c_v" else s for s in small_setup.specs)
     free = least_squares(small_setup.structure, small_setup.segments, specs, max_iterations=5)
     assert free.identifiability_dict()["rank_deficient"]

@@ -53,7 +53,9 @@ def test_with_the_benchs_noise_every_parameter_is_within_2_percent(bench_fit, un
     assert bench_fit["parameters"]["F_c"]["value"] == pytest.approx(unit.friction.coulomb_force, rel=0.02)
 
 
-def test_table9_from_the_fit_is_within_2_percent_of_the_paper(bench_tables):
+@pytest.mark.calibration_regression
+def test_calibration_regression_table9_from_the_fit_within_2_percent_of_the_paper(bench_tables):
+    """The unit is calibrated to Table 9: this guards the round trip twin -> fit -> Table 9, not the physics."""
     t9 = bench_tables.frames["table9"].dropna(subset=["paper_force_kN"])
     assert len(t9) == 20  # every printed cell
     assert np.all(np.abs(t9.force_kN / t9.paper_force_kN - 1) < 0.02)
@@ -61,7 +63,9 @@ def test_table9_from_the_fit_is_within_2_percent_of_the_paper(bench_tables):
     assert np.allclose(t9.force_kN, t9.force_kN_measured, rtol=2e-3)
 
 
-def test_table3_from_the_fit_is_within_1_percent_for_openings_from_1_mm(bench_tables):
+@pytest.mark.calibration_regression
+def test_calibration_regression_table3_from_the_fit_within_1_percent_for_openings_from_1_mm(bench_tables):
+    """The unit's valve table is computed from Table 3's flows: this guards the round trip, not the physics."""
     t3 = bench_tables.frames["table3"]
     big = t3[t3.opening_mm >= 1.0]
     assert len(big) == 7

@@ -1,4 +1,4 @@
-"""The report in a real browser: headless Chromium opens it from disk (issue 5's browser test).
+"""The report in a real browser: headless Chromium opens it from disk (the report's browser test).
 
 Checks: no console messages, every image decoded (naturalWidth > 0), the three tables
 present, and a screenshot of the first screen that is not blank. Chromium is Debian's

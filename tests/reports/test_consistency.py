@@ -1,4 +1,4 @@
-"""The report's paper-consistency section re-derives NOTES.md's facts from the printed tables."""
+"""The report's paper-consistency section re-derives docs/paper-notes.md's facts from the printed tables."""
 
 import re
 
