@@ -10,6 +10,7 @@ from __future__ import annotations
 import argparse
 import sys
 
+from rig import __version__
 from rig.errors import IsuError
 from isu.commands import demo, identify, report, rig
 from isu.commands.common import running
@@ -20,6 +21,7 @@ def build_parser() -> argparse.ArgumentParser:
         prog="isu",
         description="Digital twin of an ISU suspension test bench, and identification of its vane damper.",
     )
+    parser.add_argument("--version", action="version", version=f"isu-bench {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
     for module in (rig, identify, report, demo):
         module.register(sub)

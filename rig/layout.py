@@ -1,17 +1,35 @@
-"""Where the project's data live and what its programs are called (no heavy imports: the CLI reads it at start-up)."""
+"""Where the project's data live and what its programs are called (no heavy imports: the CLI reads it at start-up).
+
+The data the code needs at run time ship inside the ``rig`` package (``rig/data/``) and are
+found with :mod:`importlib.resources`, wherever the package is installed: the paper's printed
+tables, text claims and test conditions (``data/paper``), the shipped unit descriptions
+(``data/units``, loaded by name: ``--unit yang2016``) and the JSON Schemas of the run files
+(``data/schemas``). The repository's top-level ``datasets/`` folder holds examples and user
+data only; nothing reads it.
+"""
 
 from __future__ import annotations
 
-from pathlib import Path
+from importlib.resources import files
 
-REPO_ROOT = Path(__file__).resolve().parent.parent
-DATASETS = REPO_ROOT / "datasets"
-DEFAULT_UNIT = DATASETS / "units" / "yang2016.toml"
-BASE_UNIT = DATASETS / "units" / "yang2016-base.toml"
+DATA = files("rig") / "data"
+PAPER_DATA = DATA / "paper"
+UNITS_DATA = DATA / "units"
+SCHEMAS = DATA / "schemas"
+DEFAULT_UNIT_NAME = "yang2016"
+BASE_UNIT_NAME = "yang2016-base"
+DEFAULT_UNIT = UNITS_DATA / f"{DEFAULT_UNIT_NAME}.toml"
+BASE_UNIT = UNITS_DATA / f"{BASE_UNIT_NAME}.toml"
 PROGRAMS = ("damping", "stiffness", "valve")
+DATA_FORMATS = ("csv", "parquet")  # run files: the data table of a run (the sidecar is JSON in both)
 
 # the bench's bus over socketcand (rig.can.socketcand and the CLI's defaults; loopback only by default)
 SOCKETCAND_HOST = "127.0.0.1"
 SOCKETCAND_PORT = 29536
 SOCKETCAND_CHANNEL = "isu0"
 SOCKETCAND_MAX_LINE_BYTES = 256  # longest input element accepted; a valid send line has up to 43 bytes
+
+
+def shipped_units() -> tuple[str, ...]:
+    """The names of the unit descriptions shipped with the package (``--unit NAME``), sorted."""
+    return tuple(sorted(p.name.removesuffix(".toml") for p in UNITS_DATA.iterdir() if p.name.endswith(".toml")))

@@ -1,4 +1,4 @@
-"""The paper's printed tables and test conditions, read from ``datasets/paper``.
+"""The paper's printed tables, text claims and test conditions, shipped in ``rig/data/paper``.
 
 The files hold the numbers as printed, each with its source in a header line. Anything
 derived from them (adjustment ranges, attenuation ratios, c_v under Eq. (38)) is computed
@@ -9,14 +9,12 @@ from __future__ import annotations
 
 import tomllib
 from functools import lru_cache
-from pathlib import Path
 
 import numpy as np
 
 from rig.errors import RunFileError
-from rig.layout import DATASETS
+from rig.layout import PAPER_DATA as PAPER
 
-PAPER = DATASETS / "paper"
 TABLE3_DP = 7e6  # Pa: "when the valve pressure difference is 7 MPa" (Table 3)
 
 
@@ -25,14 +23,15 @@ def _read(name: str):
 
     path = PAPER / name
     try:
-        return pd.read_csv(path, comment="#")
+        with path.open("rb") as fh:
+            return pd.read_csv(fh, comment="#")
     except (OSError, pd.errors.ParserError) as exc:
         raise RunFileError(f"{path}: cannot read the paper's table ({exc})") from None
 
 
 def source_line(name: str) -> str:
     """The ``# source:`` header line of a paper table."""
-    with open(PAPER / name, encoding="utf-8") as fh:
+    with (PAPER / name).open(encoding="utf-8") as fh:
         first = fh.readline().strip()
     return first.removeprefix("#").strip().removeprefix("source:").strip()
 
@@ -77,17 +76,14 @@ def table4() -> "pd.DataFrame":
 
 @lru_cache(maxsize=None)
 def test_conditions() -> dict:
-    """Section 4.1's test conditions (``datasets/paper/test_conditions.toml``)."""
-    path = PAPER / "test_conditions.toml"
-    with open(path, "rb") as fh:
-        return tomllib.load(fh)
+    """Section 4.1's test conditions (``rig/data/paper/test_conditions.toml``)."""
+    return tomllib.loads((PAPER / "test_conditions.toml").read_text(encoding="utf-8"))
 
 
 @lru_cache(maxsize=None)
 def text_claims() -> dict:
-    """Claims the paper's text prints (``datasets/paper/text_claims.toml``), with their place."""
-    with open(PAPER / "text_claims.toml", "rb") as fh:
-        return tomllib.load(fh)
+    """Claims the paper's text prints (``rig/data/paper/text_claims.toml``), with their place."""
+    return tomllib.loads((PAPER / "text_claims.toml").read_text(encoding="utf-8"))
 
 
 def adjustment_range(forces_by_current: np.ndarray, currents: np.ndarray, *, low=0.0, high=1.2) -> np.ndarray:
@@ -110,6 +106,3 @@ def largest_deviation(frame, column: str = "deviation_pct"):
     compared = frame.dropna(subset=[column])
     return compared.loc[compared[column].abs().idxmax()] if len(compared) else None
 
-
-def path_of(name: str) -> Path:
-    return PAPER / name

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import hashlib
 import math
+import os
 import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -24,7 +25,7 @@ import numpy as np
 from pydantic import BaseModel, BeforeValidator, ConfigDict, ValidationError, model_validator
 
 from rig.errors import UnitFileError
-from rig.layout import BASE_UNIT, DATASETS, DEFAULT_UNIT, REPO_ROOT  # noqa: F401 (re-exported)
+from rig.layout import BASE_UNIT, DEFAULT_UNIT, DEFAULT_UNIT_NAME, UNITS_DATA, shipped_units  # noqa: F401 (re-exported)
 from rig.physics import kinematics, oil, valve, vane_damper
 from rig.quantities import UNITS, from_si, to_si
 
@@ -282,6 +283,8 @@ class Unit:
         SHA-256 of the file's bytes (recorded in every run's sidecar).
     sources : dict
         ``"section.key" -> (value, unit, source)`` as written in the file.
+    shipped : str or None
+        The name of the shipped unit it was loaded from (``"yang2016"``), None for a user's file.
     """
 
     model: UnitModel
@@ -289,6 +292,7 @@ class Unit:
     sha256: str
     sources: dict = field(repr=False)
     laws: dict = field(repr=False)
+    shipped: str | None = None
 
     def __getattr__(self, name):
         # sections read as attributes: unit.kinematics.r1 (never for dunders, so copy and pickle work)
@@ -397,25 +401,77 @@ def _cross_checks(path: Path, m: UnitModel) -> None:
         fail("kinematics", "the rod must push the piston into the cylinder over the whole travel (check l_OA, theta_A, l_AD)")
 
 
-def load_unit(path: str | Path | None = None) -> Unit:
-    """Read and validate a unit description.
+def load_unit(unit: str | Path | None = None) -> Unit:
+    """Read and validate a unit description, given by the name of a shipped unit or by a file.
 
     Parameters
     ----------
-    path : str or Path, optional
-        The TOML file; the committed default unit when omitted.
+    unit : str or Path, optional
+        A shipped unit's name (``"yang2016"``, ``"yang2016-base"``: see
+        :func:`rig.layout.shipped_units`), or the path of a TOML file. A bare word (no folder,
+        no suffix) is a name; anything else is a path. The default unit when omitted.
 
     Raises
     ------
     UnitFileError
-        The file is missing, is not TOML, or a key is missing, unknown or out of range.
+        An unknown name (the message lists the shipped ones); the file is missing, is not
+        TOML, or a key is missing, unknown or out of range.
     """
-    path = Path(path) if path is not None else DEFAULT_UNIT
+    name = DEFAULT_UNIT_NAME if unit is None else _unit_name(unit)
+    if name is not None:
+        names = shipped_units()
+        if name not in names:
+            raise UnitFileError(f"unit {name!r}: no shipped unit of that name; shipped: {', '.join(names)} "
+                                "(or give the path of a unit file, e.g. ./my-unit.toml)")
+        resource = UNITS_DATA / f"{name}.toml"
+        return _with_shipped(unit_from_bytes(resource.read_bytes(), Path(str(resource))), name)
+    path = Path(unit)
     try:
         data = path.read_bytes()
     except OSError as exc:
-        raise UnitFileError(f"{path}: cannot read the unit file ({exc.strerror})") from None
-    return unit_from_bytes(data, path)
+        raise UnitFileError(f"{path}: cannot read the unit file ({exc.strerror}); shipped units, by name: "
+                            f"{', '.join(shipped_units())}") from None
+    loaded = unit_from_bytes(data, path)
+    shipped_dir = Path(str(UNITS_DATA)).resolve()
+    if loaded.path.parent == shipped_dir and loaded.path.name.endswith(".toml"):  # a shipped file named by its path
+        return _with_shipped(loaded, loaded.path.name.removesuffix(".toml"))
+    return loaded
+
+
+def _unit_name(unit) -> str | None:
+    """The shipped unit's name when ``unit`` is a bare word, else None (a path)."""
+    text = str(unit)
+    if not text or "/" in text or os.sep in text or "." in text:
+        return None
+    return text
+
+
+def _with_shipped(unit: Unit, name: str) -> Unit:
+    from dataclasses import replace
+
+    return replace(unit, shipped=name)
+
+
+def unit_reference(unit: Unit, relative_to) -> dict:
+    """How a written file names its unit: ``{"name", "sha256", "file"}``, never a machine's absolute path.
+
+    Parameters
+    ----------
+    unit : Unit
+    relative_to : str or Path
+        The folder the record is written into (a campaign folder, a fit's folder).
+
+    Returns
+    -------
+    dict
+        ``name``: the shipped unit's name (what ``--unit`` takes), or the ``name`` key inside
+        a user's file; ``sha256``: of the file's bytes; ``file``: None for a shipped unit,
+        else the user's file as a path relative to ``relative_to`` (POSIX separators).
+    """
+    if unit.shipped is not None:
+        return {"name": unit.shipped, "sha256": unit.sha256, "file": None}
+    rel = os.path.relpath(Path(unit.path).resolve(), Path(relative_to).resolve())
+    return {"name": unit.model.name, "sha256": unit.sha256, "file": Path(rel).as_posix()}
 
 
 def unit_from_bytes(data: bytes, path: Path) -> Unit:

@@ -16,7 +16,7 @@ from isu.commands.common import (
     positive_int,
 )
 from rig.errors import DataError, IsuError, RunFileError
-from rig.layout import BASE_UNIT, DEFAULT_UNIT, PROGRAMS
+from rig.layout import BASE_UNIT, DEFAULT_UNIT, DEFAULT_UNIT_NAME, PROGRAMS
 
 # the commands import numpy, pandas and the twin when they run, so that `isu --help` and a bad flag answer at once
 
@@ -31,8 +31,8 @@ def register(sub) -> None:
 
 
 def add_unit_argument(parser) -> None:
-    parser.add_argument("--unit", type=Path, default=None, metavar="FILE",
-                        help=f"unit description (TOML); default {DEFAULT_UNIT.relative_to(DEFAULT_UNIT.parents[2])}")
+    parser.add_argument("--unit", default=None, metavar="NAME|FILE",
+                        help=f"unit description: a shipped unit's name or a TOML file (default {DEFAULT_UNIT_NAME})")
 
 
 def _register_simulate(sub) -> None:
@@ -218,7 +218,7 @@ def cmd_calibrate(args) -> int:
 
     if args.out is None and (args.starts is not None or args.base != BASE_UNIT):
         raise IsuError("--out: a calibration with other --starts or --base is not the default unit's; name the file "
-                       "to write (the committed datasets/units/yang2016.toml is the output of the defaults)")
+                       "to write (the shipped rig/data/units/yang2016.toml is the output of the defaults)")
     args.out = DEFAULT_UNIT if args.out is None else args.out
     options = {} if args.starts is None else {"starts": args.starts}
     result, text = calibrate(args.base, progress=lambda m: print(m, file=sys.stderr), **options)
