@@ -35,7 +35,7 @@ import numpy as np
 from rig.errors import ProgramError
 from rig.model import Isu
 from rig.physics import thermal
-from rig.runspec import RunSpec, check_spec, run_seed, sample_times, wheel_motion
+from rig.runspec import RunSpec, check_noise, check_rate, check_spec, run_seed, sample_times, wheel_motion
 from rig.sensors import measure
 from rig.unit import valve_coefficient
 
@@ -64,7 +64,7 @@ def simulate(isu: Isu, spec: RunSpec, *, rate_hz=1000.0, noise=1.0, seed=0, ther
     rate_hz : float, keyword-only
         Sample rate [Hz].
     noise : float, keyword-only
-        Sensor noise scale (0 = ideal sensors).
+        Sensor noise scale, 0 (ideal sensors) to :data:`rig.runspec.NOISE_MAX`.
     seed : int, keyword-only
         Campaign seed (see :func:`run_seed`).
     thermal_model : {"controlled", "ideal"}, keyword-only
@@ -74,11 +74,9 @@ def simulate(isu: Isu, spec: RunSpec, *, rate_hz=1000.0, noise=1.0, seed=0, ther
     -------
     RunData
     """
-    check_spec(isu.unit, spec)
-    if not 1.0 <= rate_hz <= 100e3:
-        raise ProgramError(f"rate {rate_hz:g} Hz is outside 1 Hz to 100 kHz")
-    if noise < 0:
-        raise ProgramError(f"noise {noise:g} must be 0 or more")
+    check_rate(rate_hz)
+    check_noise(noise)
+    check_spec(isu.unit, spec, rate_hz=rate_hz)  # the conditions, and the sample count the machine can hold
     if thermal_model not in ("controlled", "ideal"):
         raise ProgramError(f"thermal model {thermal_model!r} is not 'controlled' or 'ideal'")
     rng = np.random.default_rng(run_seed(seed, spec))

@@ -8,8 +8,11 @@ refuses two runs that would share a file stem.
 
 from __future__ import annotations
 
+import math
+import os
 import zlib
 from dataclasses import asdict, dataclass, field
+from functools import lru_cache
 
 import numpy as np
 
@@ -21,6 +24,15 @@ DAMPING_PRECHARGE_MAIN_MPA = 7.1  # the paper does not state it for the damping 
 STIFFNESS_TEMPERATURE_C = 20.0  # ambient; the paper does not state it
 STIFFNESS_AMPLITUDE_MM = 90.0  # the paper does not state it; 90 of the 100 mm each side
 VALVE_DP_MPA = (1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 7.0, 8.0, 9.0, 10.0)
+
+# The bench's settings, checked here for the offline campaign and the CAN session alike.
+RATE_RANGE_HZ = (1.0, 100e3)
+NOISE_MAX = 65.535  # the sensor noise scale's largest value: what RigUnit.Noise (16 bit, 0.001) carries
+# Memory a run takes per sample while it is simulated and written (the twin's arrays, the
+# sensor noise, the writer's buffers; about 300 bytes measured, with margin), and the share
+# of the machine's memory one run may take.
+BYTES_PER_SAMPLE = 512
+MEMORY_SHARE = 0.5
 
 
 def _sub_default() -> float:
@@ -167,7 +179,81 @@ def valve_plan(*, temperatures=None, openings=None, dp_MPa=VALVE_DP_MPA, hold_s=
     ]
 
 
-def check_spec(unit, spec: RunSpec) -> None:
+def check_rate(rate_hz: float) -> None:
+    """Refuse a sample rate outside :data:`RATE_RANGE_HZ`."""
+    lo, hi = RATE_RANGE_HZ
+    if not (isinstance(rate_hz, (int, float)) and math.isfinite(rate_hz) and lo <= rate_hz <= hi):
+        raise ProgramError(f"rate {rate_hz:g} Hz is outside {lo:g} Hz to {hi / 1e3:g} kHz", condition="rate_hz")
+
+
+def check_noise(noise: float) -> None:
+    """Refuse a sensor noise scale outside 0 to :data:`NOISE_MAX` (one limit for the twin offline and over CAN)."""
+    if not (isinstance(noise, (int, float)) and math.isfinite(noise) and 0 <= noise <= NOISE_MAX):
+        raise ProgramError(f"noise {noise:g} is outside 0 to {NOISE_MAX:g} (the sensor noise scale; 1 = the bench's "
+                           "sensors, 0 = ideal sensors)", condition="noise")
+
+
+@lru_cache(maxsize=1)
+def max_samples() -> int:
+    """The most samples one run may hold on this machine: a share of its memory over the bytes a sample takes."""
+    memory = _memory_bytes()
+    return max(1, int(memory * MEMORY_SHARE // BYTES_PER_SAMPLE))
+
+
+def _memory_bytes() -> int:
+    """The machine's memory, or the control group's limit when that is lower [bytes]."""
+    try:
+        total = os.sysconf("SC_PHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
+    except (ValueError, OSError, AttributeError):
+        total = 4 << 30
+    for limit_file in ("/sys/fs/cgroup/memory.max", "/sys/fs/cgroup/memory/memory.limit_in_bytes"):
+        try:
+            with open(limit_file, encoding="ascii") as fh:
+                text = fh.read().strip()
+        except OSError:
+            continue
+        if text.isdigit() and 0 < int(text) < total:
+            total = int(text)
+    return total
+
+
+def _gib(n_bytes: float) -> str:
+    return f"{n_bytes / 2**30:.3g} GiB"
+
+
+def sample_count(spec: RunSpec, rate_hz: float) -> int:
+    """The number of samples a run records at ``rate_hz``, refused beyond what the machine can hold (:func:`max_samples`).
+
+    Raises
+    ------
+    ProgramError
+        The count exceeds :func:`max_samples` (the message gives the limit, the memory it
+        stands for, and the longest run that fits).
+    """
+    limit = max_samples()
+    try:
+        if spec.program == "valve":
+            per_level = spec.hold_s * rate_hz
+            exact = per_level * len(spec.openings_mm) * len(spec.dp_MPa)
+        else:
+            exact = spec.cycles * rate_hz / spec.frequency_Hz
+    except (OverflowError, ZeroDivisionError):
+        exact = math.inf
+    if not math.isfinite(exact) or exact > limit:
+        what = (f"hold_s = {spec.hold_s:g} s x {len(spec.openings_mm)} opening(s) x {len(spec.dp_MPa)} pressure difference(s)"
+                if spec.program == "valve" else f"cycles = {spec.cycles} at {spec.frequency_Hz:g} Hz")
+        longest = limit / rate_hz
+        raise ProgramError(
+            f"{what} and {rate_hz:g} Hz is {exact:.3g} samples; a run holds at most {limit:,} samples on this machine "
+            f"({_gib(limit * BYTES_PER_SAMPLE)} of its {_gib(_memory_bytes())} at {BYTES_PER_SAMPLE} bytes a sample), "
+            f"{longest:,.0f} s at {rate_hz:g} Hz: shorten the run or lower --rate-hz",
+            condition="hold_s" if spec.program == "valve" else "cycles")
+    if spec.program == "valve":
+        return int(round(spec.hold_s * rate_hz)) * len(spec.openings_mm) * len(spec.dp_MPa)
+    return int(round(spec.cycles * rate_hz / spec.frequency_Hz)) + 1
+
+
+def check_spec(unit, spec: RunSpec, *, rate_hz: float | None = None) -> None:
     """Refuse conditions the bench or the unit cannot run, naming the condition and the valid range.
 
     Parameters
@@ -175,6 +261,8 @@ def check_spec(unit, spec: RunSpec) -> None:
     unit : rig.unit.Unit
         The unit the runs are for.
     spec : RunSpec
+    rate_hz : float, optional
+        The sample rate: when given, the run's sample count is bounded too (:func:`sample_count`).
     """
     u = unit
     if spec.program not in PROGRAMS:
@@ -194,8 +282,10 @@ def check_spec(unit, spec: RunSpec) -> None:
         if any(not 0 < p <= u.gas_spring.max_pressure / 1e6 for p in spec.dp_MPa):
             raise ProgramError(f"valve pressure differences must lie in (0, {u.gas_spring.max_pressure / 1e6:g}] MPa",
                                condition="dp_MPa")
-        if spec.hold_s <= 0:
+        if not spec.hold_s > 0:
             raise ProgramError("hold_s must be positive", condition="hold_s")
+        if rate_hz is not None:
+            sample_count(spec, rate_hz)
         return
     lo, hi = u.travel_range
     if not 0 < spec.amplitude_mm <= min(-lo, hi) * 1e3:
@@ -216,13 +306,15 @@ def check_spec(unit, spec: RunSpec) -> None:
         if not lo_ / 1e6 <= value <= hi_ / 1e6:
             raise ProgramError(f"{name} {value:g} MPa is outside the unit's range {lo_ / 1e6:g} to {hi_ / 1e6:g} MPa",
                                condition=f"{name}_MPa")
+    if rate_hz is not None:
+        sample_count(spec, rate_hz)
 
 
-def check_plan(unit, plan) -> None:
-    """:func:`check_spec` for every run, and no two runs sharing a file stem."""
+def check_plan(unit, plan, *, rate_hz: float | None = None) -> None:
+    """:func:`check_spec` for every run (at ``rate_hz`` when given), and no two runs sharing a file stem."""
     seen: dict[str, RunSpec] = {}
     for spec in plan:
-        check_spec(unit, spec)
+        check_spec(unit, spec, rate_hz=rate_hz)
         if spec.stem in seen:
             raise ProgramError(
                 f"two runs of the plan would share the files {spec.stem}.*: conditions must differ by at least the "
@@ -238,12 +330,8 @@ def run_seed(seed: int, spec: RunSpec) -> np.random.SeedSequence:
 
 
 def sample_times(spec: RunSpec, rate_hz: float) -> np.ndarray:
-    """Sample times of a run [s]."""
-    if spec.program == "valve":
-        n = int(round(spec.hold_s * rate_hz)) * len(spec.openings_mm) * len(spec.dp_MPa)
-    else:
-        n = int(round(spec.cycles * rate_hz / spec.frequency_Hz)) + 1
-    return np.arange(n) / rate_hz
+    """Sample times of a run [s] (their number bounded by :func:`sample_count`)."""
+    return np.arange(sample_count(spec, rate_hz)) / rate_hz
 
 
 def wheel_motion(spec: RunSpec, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
