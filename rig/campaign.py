@@ -15,17 +15,19 @@ import math
 import os
 from concurrent.futures import ThreadPoolExecutor
 from contextlib import contextmanager
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 from typing import TYPE_CHECKING
 
 from rig.errors import RunFileError
-from rig.runspec import RunSpec, check_plan
-from rig.runfiles import (campaign_path, make_folder, new_campaign, now_iso, read_campaign, read_sidecar, record_run, sha256_of,
-                          sidecar_for, write_json, write_run)
+from rig.runspec import RunSpec, check_noise, check_plan, check_rate
+from rig.runfiles import (SUFFIXES, REQUIRED_COLUMNS, campaign_path, check_data_format, check_recorded, data_file_of,
+                          data_format_of, encode_table, make_folder, now_iso, open_campaign, read_ipc_stream, read_sidecar,
+                          record_run, sha256_of, sidecar_for, write_bytes, write_json, write_run, run_schema)
 
-RUN_SUFFIXES = (".csv", ".json", ".csv.part", ".blf", ".asc")  # a run's files: data, sidecar, partial data, CAN logs
+# a run's files: data, sidecar, partial data (CSV lines, or an Arrow IPC stream on its way to Parquet), CAN logs
+RUN_SUFFIXES = (".csv", ".parquet", ".json", ".csv.part", ".parquet.part", ".blf", ".asc")
 LOCK_FILE = ".isu.lock"
 
 if TYPE_CHECKING:  # the CAN host side resumes with this module and must not load the twin
@@ -38,15 +40,42 @@ class CampaignResult:
     written: list
     kept: list
     simulated_seconds: float
+    set_aside: list = field(default_factory=list)
 
 
-SETTINGS = ("seed", "noise", "rate_hz", "thermal_model", "unit_sha256")  # besides the conditions, what makes a run
+# besides the conditions, what makes a run; a sidecar of format version 1 recorded CSV
+SETTINGS = ("seed", "noise", "rate_hz", "thermal_model", "unit_sha256", "data_format")
+_RECORDED_DEFAULTS = {"data_format": "csv"}
+
+
+def run_state(directory: Path, stem: str) -> tuple[str | None, str | None]:
+    """What the folder holds of run ``stem``: ``(state, why)``.
+
+    ``state`` is None (no sidecar), ``"complete"`` (the sidecar says complete and its data
+    file is what it recorded: :func:`rig.runfiles.check_recorded`), ``"damaged"`` (the
+    sidecar says complete but the data file is missing or not what it recorded; ``why``
+    says how) or ``"incomplete"``.
+    """
+    sidecar = Path(directory) / f"{stem}.json"
+    if not sidecar.exists():
+        return None, None
+    meta = read_sidecar(sidecar)
+    if not meta.get("complete"):
+        return "incomplete", None
+    name = data_file_of(meta)
+    data = Path(directory) / (name or f"{stem}{SUFFIXES[data_format_of(meta)]}")
+    if not data.exists():
+        return "damaged", f"{data.name}: the sidecar says complete but the data file is missing"
+    try:
+        check_recorded(data, meta)
+    except RunFileError as exc:
+        return "damaged", str(exc)
+    return "complete", None
 
 
 def is_complete(directory: Path, stem: str) -> bool:
-    """True when the run's CSV and sidecar exist and the sidecar says complete."""
-    csv = Path(directory) / f"{stem}.csv"
-    return csv.exists() and bool(read_sidecar(csv).get("complete"))
+    """True when the run's data file and sidecar exist, the sidecar says complete and the file is what it recorded."""
+    return run_state(directory, stem)[0] == "complete"
 
 
 def _same(a, b) -> bool:
@@ -61,8 +90,9 @@ def keep_complete(directory: Path, spec: RunSpec, settings: dict) -> bool:
     """True when a complete earlier run of ``spec`` is in the folder and may be kept.
 
     A complete run recorded with other conditions or settings (seed, noise, rate, thermal
-    model, unit file) is not what was asked for: that is refused, naming the key, rather
-    than kept silently or overwritten.
+    model, unit file, data format) is not what was asked for: that is refused, naming the
+    key, rather than kept silently or overwritten. A run whose data file is not what its
+    sidecar recorded (cut or changed since) is not complete: it is redone.
 
     Raises
     ------
@@ -71,12 +101,13 @@ def keep_complete(directory: Path, spec: RunSpec, settings: dict) -> bool:
     """
     if not is_complete(directory, spec.stem):
         return False
-    meta = read_sidecar(Path(directory) / f"{spec.stem}.csv")
+    meta = read_sidecar(Path(directory) / f"{spec.stem}.json")
     wanted = {**spec.conditions(), **{k: settings[k] for k in SETTINGS if k in settings}}
     for key, value in wanted.items():
-        if key not in meta or not _same(meta[key], value):
+        recorded = meta.get(key, _RECORDED_DEFAULTS.get(key))
+        if recorded is None or not _same(recorded, value):
             raise RunFileError(
-                f"{Path(directory) / spec.stem}.json: this complete run was recorded with {key} = {meta.get(key)!r}, "
+                f"{Path(directory) / spec.stem}.json: this complete run was recorded with {key} = {recorded!r}, "
                 f"the request is {value!r}; record into another --out, or give --overwrite to record it again "
                 "(the earlier run is kept aside)"
             )
@@ -104,7 +135,8 @@ def campaign_lock(directory: Path):
 
 
 def run_campaign(isu: "Isu", plan: list[RunSpec], directory: Path, *, rate_hz=1000.0, noise=1.0, seed=0,
-                 thermal_model="controlled", overwrite=False, command=None, progress=None, workers=2) -> CampaignResult:
+                 thermal_model="controlled", overwrite=False, command=None, progress=None, workers=2,
+                 data_format="csv") -> CampaignResult:
     """Simulate every run of ``plan`` into ``directory`` (see the module notes).
 
     Parameters
@@ -112,31 +144,39 @@ def run_campaign(isu: "Isu", plan: list[RunSpec], directory: Path, *, rate_hz=10
     progress : callable, optional
         Called with each run's stem when its files are written.
     workers : int, keyword-only
-        Threads that write CSV files while the next run is simulated (pyarrow releases the GIL).
+        Threads that write the data files while the next run is simulated (pyarrow releases the GIL).
+    data_format : {"csv", "parquet"}, keyword-only
+        The runs' data files (a campaign holds one format).
     """
     directory = Path(directory)
-    check_plan(isu.unit, plan)  # refuse bad conditions before anything is written
+    # refuse bad conditions and settings before anything is written
+    check_data_format(data_format)
+    check_rate(rate_hz)
+    check_noise(noise)
+    check_plan(isu.unit, plan, rate_hz=rate_hz)
     with campaign_lock(directory):
         return _run_campaign(isu, plan, directory, rate_hz=rate_hz, noise=noise, seed=seed, thermal_model=thermal_model,
-                             overwrite=overwrite, command=command, progress=progress, workers=workers)
+                             overwrite=overwrite, command=command, progress=progress, workers=workers,
+                             data_format=data_format)
 
 
-def _run_campaign(isu, plan, directory, *, rate_hz, noise, seed, thermal_model, overwrite, command, progress, workers):
+def _run_campaign(isu, plan, directory, *, rate_hz, noise, seed, thermal_model, overwrite, command, progress, workers,
+                  data_format):
     from rig.programs import simulate
 
-    campaign = read_campaign(directory) or new_campaign(unit=isu.unit, seed=seed, source="simulate", command=command)
+    campaign = open_campaign(directory, unit=isu.unit, seed=seed, source="simulate", command=command, data_format=data_format)
     settings = {"seed": int(seed), "noise": float(noise), "rate_hz": float(rate_hz), "thermal_model": thermal_model,
-                "unit_sha256": isu.unit.sha256}
-    written, kept, simulated = [], [], 0.0
+                "unit_sha256": isu.unit.sha256, "data_format": data_format}
+    written, kept, aside, simulated = [], [], [], 0.0
 
     def sidecar(spec):
         return sidecar_for(
             spec.conditions(), unit=isu.unit, seed=seed, rate_hz=rate_hz, noise=noise, source="simulate",
-            extra={"thermal_model": thermal_model, "command": command},
+            extra={"thermal_model": thermal_model, "command": command}, directory=directory, data_format=data_format,
         )
 
     def write(run, meta):
-        return write_run(directory, run.spec.stem, run.columns, meta)
+        return write_run(directory, run.spec.stem, run.columns, meta, data_format=data_format)
 
     with ThreadPoolExecutor(max_workers=max(1, workers)) as pool:
         futures = []
@@ -149,7 +189,9 @@ def _run_campaign(isu, plan, directory, *, rate_hz, noise, seed, thermal_model, 
             run = simulate(isu, spec, rate_hz=rate_hz, noise=noise, seed=seed, thermal_model=thermal_model)
             simulated += len(run.columns["time_s"]) / rate_hz
             meta = sidecar(spec)
-            set_aside(directory, spec.stem, campaign, sidecar=meta)
+            moved = set_aside(directory, spec.stem, campaign, sidecar=meta)
+            if moved:
+                aside.append(moved)
             futures.append(pool.submit(write, run, meta))
         for future in futures:
             sidecar_path = future.result()
@@ -160,51 +202,82 @@ def _run_campaign(isu, plan, directory, *, rate_hz, noise, seed, thermal_model, 
     for stem in kept:  # a folder written before campaign.json existed still gets listed
         if not any(r.get("stem") == stem for r in campaign["runs"]):
             campaign = record_run(directory, campaign, directory / f"{stem}.json")
-    return CampaignResult(directory=directory, written=written, kept=kept, simulated_seconds=simulated)
+    return CampaignResult(directory=directory, written=written, kept=kept, simulated_seconds=simulated, set_aside=aside)
 
 
 def set_aside(directory: Path, stem: str, campaign: dict, *, sidecar: dict) -> str | None:
-    """Move what an earlier attempt at ``stem`` left to ``STEM.incomplete-N.*`` (or ``.replaced-N``); the new stem.
+    """Move what an earlier attempt at ``stem`` left to ``STEM.TAG-N.*``; the new stem, or None when nothing was there.
 
-    A ``.csv.part`` without its ``.csv`` is a session killed mid-run: it becomes the kept
-    attempt's CSV (cut at its last whole line) with a sidecar marked incomplete.
+    TAG is ``incomplete`` (the attempt was cut short), ``replaced`` (a complete run redone
+    with ``overwrite``) or ``damaged`` (its sidecar says complete but the data file is not
+    what it recorded; the set-aside sidecar's ``damaged`` says how). A ``.csv.part`` or
+    ``.parquet.part`` without its data file is a session killed mid-run: it becomes the kept
+    attempt's data file (a CSV cut at its last whole line; the Arrow stream's whole batches
+    written as Parquet) with a sidecar marked incomplete.
     """
     directory = Path(directory)
     present = {s: directory / f"{stem}{s}" for s in RUN_SUFFIXES if (directory / f"{stem}{s}").exists()}
     if not present:
         return None
-    complete = is_complete(directory, stem)
-    tag = "replaced" if complete else "incomplete"
+    state, why = run_state(directory, stem)
+    tag = {"complete": "replaced", "damaged": "damaged"}.get(state, "incomplete")
     n = 1
     while any((directory / f"{stem}.{tag}-{n}{s}").exists() for s in RUN_SUFFIXES):
         n += 1
     new = f"{stem}.{tag}-{n}"
-    recovered = ".csv.part" in present and ".csv" not in present
+    parts = [s for s in (".csv.part", ".parquet.part") if s in present and s.removesuffix(".part") not in present]
     for suffix, path in present.items():
-        target = ".csv" if recovered and suffix == ".csv.part" else suffix
+        target = suffix.removesuffix(".part") if suffix in parts else suffix
         os.replace(path, directory / f"{new}{target}")
-    csv_path, json_path = directory / f"{new}.csv", directory / f"{new}.json"
-    if recovered:
-        rows = _cut_to_last_line(csv_path)
-        why = f"the process recording this run was killed; recovered from {stem}.csv.part by the next attempt"
-        own = json.loads(json_path.read_text(encoding="utf-8")) if json_path.exists() else sidecar  # RunWriter's own
-        meta = {**own, "complete": False, "samples": rows, "csv": csv_path.name, "csv_sha256": sha256_of(csv_path),
-                "finished": None, "interrupted": why}
+    json_path = directory / f"{new}.json"
+    own = json.loads(json_path.read_text(encoding="utf-8")) if json_path.exists() else None  # RunWriter's own
+    meta = None
+    if parts:
+        fmt = parts[0].removesuffix(".part").lstrip(".")
+        data_path = directory / f"{new}.{fmt}"
+        base = own or sidecar
+        rows = _cut_to_last_line(data_path) if fmt == "csv" else _stream_to_parquet(data_path, base.get("program"))
+        why_cut = f"the process recording this run was killed; recovered from {stem}.{fmt}.part by the next attempt"
+        meta = {**base, "data_format": fmt, "complete": False, "samples": rows, fmt: data_path.name,
+                f"{fmt}_sha256": sha256_of(data_path), "finished": None, "interrupted": why_cut}
         meta.pop("recording", None)
-    elif json_path.exists():
-        meta = json.loads(json_path.read_text(encoding="utf-8"))
-        meta["csv"] = csv_path.name
-    else:
-        meta = None
+    elif own is not None:
+        meta = own
+        fmt = data_format_of(meta)
+        data_path = directory / f"{new}.{fmt}"
+        meta[fmt] = data_path.name
+        if meta.pop("recording", None) and data_path.exists():  # killed between its data file and its final sidecar
+            meta.update({"complete": False, "samples": _rows(data_path, fmt), f"{fmt}_sha256": sha256_of(data_path),
+                         "finished": None, "interrupted": "the process recording this run was killed before it wrote "
+                                                          "the final sidecar; recovered by the next attempt"})
+        if state == "damaged":
+            meta["damaged"] = why
     if meta is not None:
         meta["set_aside"] = {"of": stem, "when": now_iso()}
         write_json(json_path, meta)
     campaign["runs"] = [r for r in campaign["runs"] if r.get("stem") != stem]
     campaign.setdefault("set_aside", []).append(
-        {"stem": new, "of": stem, "complete": complete, "samples": None if meta is None else meta.get("samples"),
+        {"stem": new, "of": stem, "complete": state == "complete", "samples": None if meta is None else meta.get("samples"),
          "when": now_iso()})
     write_json(campaign_path(directory), campaign)
     return new
+
+
+def _rows(path: Path, fmt: str) -> int:
+    if fmt == "parquet":
+        import pyarrow.parquet as pq
+
+        return pq.ParquetFile(path).metadata.num_rows
+    data = path.read_bytes()
+    return max(0, sum(1 for line in data.split(b"\n") if line.strip()) - 1)
+
+
+def _stream_to_parquet(path: Path, program: str | None) -> int:
+    """Rewrite a killed Parquet run's Arrow IPC stream as a Parquet file; the rows it kept."""
+    empty = run_schema(REQUIRED_COLUMNS.get(program or "damping", REQUIRED_COLUMNS["damping"]))
+    table = read_ipc_stream(path, empty)
+    write_bytes(path, encode_table(table, "parquet"))
+    return table.num_rows
 
 
 def _cut_to_last_line(path: Path) -> int:

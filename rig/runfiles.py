@@ -1,17 +1,22 @@
-"""The run file format: one CSV per run, a JSON sidecar with the same stem, and campaign.json.
+"""The run file format: one data table per run (CSV or Parquet), a JSON sidecar with the same stem, and campaign.json.
 
 Written by the offline test programs and by the CAN acquisition client, read by the
-identification and the report. See the README's "Run file format" section.
+identification and the report. ``docs/formats.md`` documents every key; the JSON Schemas
+of the sidecar and of campaign.json ship in ``rig/data/schemas``.
 
-- ``STEM.csv``: a header line of column names (the unit spelled in each name) and one row
-  per sample; compression positive for stroke and force.
-- ``STEM.json``: the run's conditions and provenance, and ``complete``: false when the run
-  was cut short (its CSV then holds every sample received before the cut).
-- ``campaign.json``: the list of runs in the folder, updated after every run.
+- ``STEM.csv`` or ``STEM.parquet`` (``data_format``): the run's samples, one column per
+  channel, the unit spelled in each name (Parquet also keeps it in the schema's metadata);
+  compression positive for stroke and force.
+- ``STEM.json``: the run's conditions and provenance, what was written (``samples`` and the
+  data file's SHA-256, checked on every read), and ``complete``: false when the run was cut
+  short (its data file then holds every sample received before the cut).
+- ``campaign.json``: the list of runs in the folder, updated after every run; a campaign
+  holds one data format.
 
 Every file is written to a temporary name in the same folder and renamed into place, so a
-reader never sees half a file. :class:`RunWriter` streams a run's CSV as samples arrive
-(``STEM.csv.part``) and renames it when the run ends, complete or not.
+reader never sees half a file. :class:`RunWriter` streams a run as samples arrive
+(``STEM.csv.part``, or an Arrow IPC stream ``STEM.parquet.part`` that becomes the Parquet
+file) and renames or converts it when the run ends, complete or not.
 """
 
 from __future__ import annotations
@@ -22,6 +27,7 @@ import hashlib
 import io
 import json
 import os
+import re
 import tempfile
 import warnings
 from dataclasses import dataclass
@@ -31,20 +37,49 @@ import numpy as np
 import pandas as pd
 import pyarrow as pa
 import pyarrow.csv as pacsv
+import pyarrow.ipc as paipc
+import pyarrow.parquet as pq
 
 import rig
 from rig.errors import RunFileError
+from rig.layout import DATA_FORMATS
 from rig.sensors import CHANNELS, MOTION_COLUMNS, VALVE_COLUMNS
 
 FORMAT = "isu-bench-run"
 CAMPAIGN_FORMAT = "isu-bench-campaign"
-FORMAT_VERSION = 1
+FORMAT_VERSION = 2  # 2: data_format (csv or parquet), unit_name, unit_file relative to the folder or null
 CAMPAIGN_FILE = "campaign.json"
 REQUIRED_COLUMNS = {"damping": MOTION_COLUMNS, "stiffness": MOTION_COLUMNS, "valve": VALVE_COLUMNS}
-REQUIRED_SIDECAR_KEYS = (
-    "program", "amplitude_mm", "frequency_Hz", "current_A", "temperature_C", "precharge_main_MPa",
-    "precharge_sub_MPa", "seed", "unit_file", "unit_sha256", "version", "complete",
-)
+SUFFIXES = {"csv": ".csv", "parquet": ".parquet"}
+PARQUET_METADATA_KEY = b"isu-bench"
+# the unit each channel's name spells (rig.quantities' spelling), kept in a Parquet file's schema
+COLUMN_UNITS = {
+    "time_s": "s", "stroke_mm": "mm", "force_kN": "kN", "velocity_mm_s": "mm/s", "temperature_C": "C",
+    "current_A": "A", "p_main_MPa": "MPa", "p_sub_MPa": "MPa", "opening_mm": "mm", "dp_MPa": "MPa",
+    "flow_l_min": "l/min",
+}
+_SHA256 = re.compile(r"[0-9a-f]{64}")
+
+
+def check_data_format(data_format: str) -> str:
+    """``data_format`` if it is one of :data:`rig.layout.DATA_FORMATS`, else a one-line error."""
+    if data_format not in DATA_FORMATS:
+        raise RunFileError(f"data format {data_format!r} is not one of {', '.join(DATA_FORMATS)}")
+    return data_format
+
+
+def data_format_of(meta: dict, path: Path | None = None) -> str:
+    """The data format a sidecar records (``csv`` for a sidecar of format version 1), else the file's suffix."""
+    fmt = meta.get("data_format")
+    if fmt is None:
+        fmt = "parquet" if path is not None and Path(path).suffix == ".parquet" else "csv"
+    if fmt not in DATA_FORMATS:
+        raise RunFileError(f"{_sidecar_name(path)}: [data_format] is {fmt!r}; valid: {', '.join(DATA_FORMATS)}")
+    return fmt
+
+
+def _sidecar_name(path) -> str:
+    return "the sidecar" if path is None else str(Path(path).with_suffix(".json"))
 
 
 # --- atomic writes ----------------------------------------------------------------------
@@ -119,8 +154,31 @@ def now_iso() -> str:
 
 
 # --- writing a run ------------------------------------------------------------------------
+def run_schema(columns) -> pa.Schema:
+    """The run's Arrow schema: float64 columns, each with its unit; the units also in the schema's metadata."""
+    fields = [pa.field(c, pa.float64(), metadata={b"unit": COLUMN_UNITS[c].encode()}) for c in columns]
+    meta = {"format": FORMAT, "format_version": FORMAT_VERSION, "units": {c: COLUMN_UNITS[c] for c in columns}}
+    return pa.schema(fields, metadata={PARQUET_METADATA_KEY: json.dumps(meta).encode()})
+
+
+def _csv_header(columns) -> bytes:
+    return (",".join(columns) + "\n").encode()
+
+
+def encode_table(table: pa.Table, data_format: str) -> bytes:
+    """A run's table as the bytes of its data file (CSV: shortest round-trip decimals; Parquet: zstd)."""
+    if data_format == "csv":
+        sink = io.BytesIO()
+        sink.write(_csv_header(table.column_names))
+        pacsv.write_csv(table, sink, write_options=pacsv.WriteOptions(include_header=False))
+        return sink.getvalue()
+    sink = pa.BufferOutputStream()
+    pq.write_table(table, sink, compression="zstd", write_statistics=False)
+    return sink.getvalue().to_pybytes()
+
+
 class RunWriter:
-    """Stream one run's samples to ``STEM.csv.part``; :meth:`close` renames it and writes the sidecar.
+    """Stream one run's samples to ``STEM.csv.part`` (or ``STEM.parquet.part``); :meth:`close` finishes it and writes the sidecar.
 
     Parameters
     ----------
@@ -131,33 +189,42 @@ class RunWriter:
     columns : sequence of str
         Column names, in order.
     sidecar : dict
-        The sidecar's keys except ``complete``, ``samples`` and the CSV's hash.
+        The sidecar's keys except ``complete``, ``samples`` and the data file's name and hash.
+    data_format : {"csv", "parquet"}, optional
+        The data file's format; default the sidecar's ``data_format``, else CSV.
 
     Use as a context manager: an exception inside the block closes the run as incomplete,
-    keeping every sample appended so far.
+    keeping every sample appended so far. A Parquet run streams an Arrow IPC file while it
+    records (every appended block is whole on disk after :meth:`flush`, as a CSV's lines
+    are) and is converted to Parquet when it closes.
     """
 
-    def __init__(self, directory: Path, stem: str, columns, sidecar: dict):
+    def __init__(self, directory: Path, stem: str, columns, sidecar: dict, data_format: str | None = None):
         self.directory = make_folder(directory)
         self.stem = stem
         self.columns = tuple(columns)
         for name in self.columns:
             if name not in CHANNELS:
                 raise RunFileError(f"{stem}: unknown column {name!r}; valid: {', '.join(CHANNELS)}")
-        self.sidecar = dict(sidecar)
-        self.csv_path = self.directory / f"{stem}.csv"
+        self.data_format = check_data_format(data_format or sidecar.get("data_format") or "csv")
+        self.sidecar = {**sidecar, "data_format": self.data_format}
+        self.data_path = self.directory / f"{stem}{SUFFIXES[self.data_format]}"
+        self.csv_path = self.data_path  # the name of format version 1; the data file of either format
         self.json_path = self.directory / f"{stem}.json"
-        self._part = self.directory / f"{stem}.csv.part"
+        self._part = self.data_path.with_name(self.data_path.name + ".part")
         # the sidecar first, marked incomplete: a run cut short by a killed process keeps its own metadata
-        write_json(self.json_path, {**self.sidecar, "complete": False, "samples": 0, "csv": self.csv_path.name,
+        write_json(self.json_path, {**self.sidecar, "complete": False, "samples": 0, self.data_format: self.data_path.name,
                                     "recording": True})
+        self._schema = run_schema(self.columns)
         try:
             self._fh = open(self._part, "wb")
-            self._fh.write((",".join(self.columns) + "\n").encode())
+            if self.data_format == "csv":
+                self._fh.write(_csv_header(self.columns))
+                self._writer = pacsv.CSVWriter(self._fh, self._schema, write_options=pacsv.WriteOptions(include_header=False))
+            else:
+                self._writer = paipc.new_stream(self._fh, self._schema)
         except OSError as exc:
             raise _cannot_write(self._part, exc) from None
-        self._schema = pa.schema([(c, pa.float64()) for c in self.columns])
-        self._writer = pacsv.CSVWriter(self._fh, self._schema, write_options=pacsv.WriteOptions(include_header=False))
         self.samples = 0
         self.closed = False
 
@@ -179,7 +246,7 @@ class RunWriter:
         self._fh.flush()
 
     def close(self, *, complete: bool, extra: dict | None = None) -> Path:
-        """Finish the run: rename the CSV into place and write the sidecar. Idempotent."""
+        """Finish the run: rename (CSV) or convert (Parquet) the data file into place and write the sidecar. Idempotent."""
         if self.closed:
             return self.json_path
         try:
@@ -187,23 +254,19 @@ class RunWriter:
             self._fh.flush()
             os.fsync(self._fh.fileno())
             self._fh.close()
-            os.replace(self._part, self.csv_path)
+            if self.data_format == "csv":
+                os.replace(self._part, self.data_path)
+                digest = sha256_of(self.data_path)
+            else:
+                data = encode_table(read_ipc_stream(self._part, self._schema), "parquet")
+                write_bytes(self.data_path, data)
+                self._part.unlink()
+                digest = hashlib.sha256(data).hexdigest()
         except OSError as exc:
-            raise _cannot_write(self.csv_path, exc) from None
-        meta = dict(self.sidecar)
-        meta.update(extra or {})
-        meta.update(
-            {
-                "complete": bool(complete),
-                "samples": self.samples,
-                "csv": self.csv_path.name,
-                "csv_sha256": sha256_of(self.csv_path),
-                "finished": now_iso(),
-            }
-        )
-        write_json(self.json_path, meta)
+            raise _cannot_write(self.data_path, exc) from None
         self.closed = True
-        return self.json_path
+        return _finish(self.json_path, self.sidecar, self.data_format, self.data_path.name, self.samples, digest,
+                       complete=complete, extra=extra)
 
     def __enter__(self):
         return self
@@ -213,18 +276,52 @@ class RunWriter:
         return False
 
 
-def sidecar_for(spec_conditions: dict, *, unit, seed, rate_hz, noise, source, extra=None) -> dict:
-    """The sidecar's common keys for a run."""
+def _finish(json_path: Path, sidecar: dict, data_format: str, name: str, samples: int, digest: str, *, complete: bool,
+            extra: dict | None) -> Path:
+    meta = {**sidecar, **(extra or {}), "data_format": data_format, "complete": bool(complete), "samples": int(samples),
+            data_format: name, f"{data_format}_sha256": digest, "finished": now_iso()}
+    write_json(json_path, meta)
+    return json_path
+
+
+def read_ipc_stream(path: Path, schema: pa.Schema | None = None) -> pa.Table:
+    """Every whole record batch of an Arrow IPC stream (a Parquet run's ``.part``), a killed writer's last one dropped."""
+    batches = []
+    with open(path, "rb") as fh:
+        try:
+            reader = paipc.open_stream(fh)
+        except (pa.ArrowInvalid, OSError):
+            if schema is None:
+                raise RunFileError(f"{path}: not an Arrow IPC stream (no schema was written)") from None
+            return schema.empty_table()
+        schema = reader.schema
+        while True:
+            try:
+                batches.append(reader.read_next_batch())
+            except StopIteration:
+                break
+            except (pa.ArrowInvalid, OSError):  # cut mid-batch: what came before is whole
+                break
+    return pa.Table.from_batches(batches, schema=schema)
+
+
+def sidecar_for(spec_conditions: dict, *, unit, seed, rate_hz, noise, source, extra=None, directory=None,
+                data_format: str = "csv") -> dict:
+    """The sidecar's common keys for a run.
+
+    ``directory`` is the campaign folder, to which a user's own unit file is named relatively
+    (:func:`rig.unit.unit_reference`); the current folder when omitted.
+    """
     meta = {
         "format": FORMAT,
         "format_version": FORMAT_VERSION,
         "version": rig.__version__,
+        "data_format": check_data_format(data_format),
         **spec_conditions,
         "seed": int(seed),
         "rate_hz": float(rate_hz),
         "noise": float(noise),
-        "unit_file": str(unit.path),
-        "unit_sha256": unit.sha256,
+        **unit_keys(unit, directory),
         "source": source,
         "started": now_iso(),
     }
@@ -232,11 +329,38 @@ def sidecar_for(spec_conditions: dict, *, unit, seed, rate_hz, noise, source, ex
     return meta
 
 
-def write_run(directory: Path, stem: str, columns: dict, sidecar: dict) -> Path:
-    """Write a whole, complete run at once (CSV and sidecar, each atomically); returns the sidecar's path."""
-    with RunWriter(directory, stem, list(columns), sidecar) as writer:
-        writer.append(columns)
-    return writer.json_path
+def unit_keys(unit, directory=None) -> dict:
+    """``unit_name``, ``unit_sha256`` and ``unit_file`` of a sidecar or campaign.json (see :func:`rig.unit.unit_reference`)."""
+    from rig.unit import unit_reference
+
+    ref = unit_reference(unit, Path.cwd() if directory is None else directory)
+    return {"unit_name": ref["name"], "unit_sha256": ref["sha256"], "unit_file": ref["file"]}
+
+
+def write_run(directory: Path, stem: str, columns: dict, sidecar: dict, *, data_format: str | None = None) -> Path:
+    """Write a whole, complete run at once (data file and sidecar, each atomically); returns the sidecar's path.
+
+    The sidecar is written first, marked as recording (a killed process leaves the run's
+    metadata), then the data file, then the final sidecar.
+    """
+    directory = make_folder(directory)
+    fmt = check_data_format(data_format or sidecar.get("data_format") or "csv")
+    names = list(columns)
+    for name in names:
+        if name not in CHANNELS:
+            raise RunFileError(f"{stem}: unknown column {name!r}; valid: {', '.join(CHANNELS)}")
+    arrays = [np.asarray(columns[c], dtype=np.float64) for c in names]
+    if any(len(a) != len(arrays[0]) for a in arrays):
+        raise ValueError("all columns of a run must have the same length")
+    table = pa.Table.from_arrays(arrays, schema=run_schema(names))
+    sidecar = {**sidecar, "data_format": fmt}
+    data_path = directory / f"{stem}{SUFFIXES[fmt]}"
+    json_path = directory / f"{stem}.json"
+    write_json(json_path, {**sidecar, "complete": False, "samples": 0, fmt: data_path.name, "recording": True})
+    data = encode_table(table, fmt)
+    write_bytes(data_path, data)
+    return _finish(json_path, sidecar, fmt, data_path.name, table.num_rows, hashlib.sha256(data).hexdigest(),
+                   complete=True, extra=None)
 
 
 # --- reading a run -------------------------------------------------------------------------
@@ -247,7 +371,7 @@ class Run:
     Attributes
     ----------
     path : Path
-        The CSV file.
+        The data file (CSV or Parquet).
     meta : dict
         The sidecar (empty when there is none).
     data : pandas.DataFrame
@@ -266,6 +390,10 @@ class Run:
     def complete(self) -> bool:
         return bool(self.meta.get("complete", True))
 
+    @property
+    def data_format(self) -> str:
+        return data_format_of(self.meta, self.path)
+
     def si(self, column: str) -> np.ndarray:
         """A column converted to SI (``run.si("force_kN")`` in newtons)."""
         return self.data[column].to_numpy(float) / CHANNELS[column].si_factor
@@ -279,9 +407,9 @@ def infer_program(columns) -> str:
     return "damping"
 
 
-def read_sidecar(csv_path: Path) -> dict:
-    """The sidecar of a run's CSV, or {} when there is none."""
-    path = Path(csv_path).with_suffix(".json")
+def read_sidecar(data_path: Path) -> dict:
+    """The sidecar of a run's data file (``STEM.csv`` or ``STEM.parquet`` -> ``STEM.json``), or {} when there is none."""
+    path = Path(data_path).with_suffix(".json")
     if not path.exists():
         return {}
     try:
@@ -290,22 +418,157 @@ def read_sidecar(csv_path: Path) -> dict:
         raise RunFileError(f"{path}: not a valid JSON sidecar ({exc})") from None
     if not isinstance(meta, dict):
         raise RunFileError(f"{path}: the sidecar must be a JSON object")
+    version = meta.get("format_version")
+    if version is not None and (isinstance(version, bool) or not isinstance(version, int) or version > FORMAT_VERSION):
+        raise RunFileError(f"{path}: [format_version] is {version!r}; this isu-bench {rig.__version__} reads run files of "
+                           f"format version 1 to {FORMAT_VERSION} (a newer isu-bench wrote it?)")
     return meta
 
 
-def read_csv_table(path: Path) -> pd.DataFrame:
+def _read_bytes(path: Path) -> bytes:
+    try:
+        return Path(path).read_bytes()
+    except FileNotFoundError:
+        raise RunFileError(f"{path}: no such file") from None
+    except IsADirectoryError:
+        raise RunFileError(f"{path}: is a folder, not a run's data file") from None
+    except OSError as exc:
+        raise RunFileError(f"{path}: cannot read the file ({exc.strerror})") from None
+
+
+def is_parquet(path: Path, data: bytes | None = None) -> bool:
+    """A Parquet file: its suffix is ``.parquet``, or it starts with Parquet's magic bytes."""
+    if Path(path).suffix.lower() == ".parquet":
+        return True
+    head = data[:4] if data is not None else _head(path)
+    return head == b"PAR1"
+
+
+def _head(path: Path) -> bytes:
+    try:
+        with open(path, "rb") as fh:
+            return fh.read(4)
+    except OSError:
+        return b""
+
+
+def check_recorded(data_path: str | Path, meta: dict, *, data: bytes | None = None) -> None:
+    """The data file must be what its sidecar says was written: ``samples`` rows and the recorded SHA-256.
+
+    A sidecar without ``samples`` or without the hash (a bench's own sidecar) is checked for
+    what it has. A sidecar still marked ``recording`` (its process was killed before it
+    finished) records nothing yet and is not checked.
+
+    Parameters
+    ----------
+    data_path : str or Path
+        The run's CSV or Parquet file.
+    meta : dict
+        Its sidecar (:func:`read_sidecar`).
+    data : bytes, optional
+        The file's bytes, when already read.
+
+    Raises
+    ------
+    RunFileError
+        The sidecar's ``samples`` or hash is malformed, or the file does not match them
+        (cut, appended to or edited after it was written); the message names the file.
+    """
+    path = Path(data_path)
+    if not meta or meta.get("recording"):
+        return
+    fmt = data_format_of(meta, path)
+    key = f"{fmt}_sha256"
+    sidecar = path.with_suffix(".json")
+    recorded_hash, samples = meta.get(key), meta.get("samples")
+    if recorded_hash is not None and not (isinstance(recorded_hash, str) and _SHA256.fullmatch(recorded_hash)):
+        raise RunFileError(f"{sidecar}: [{key}] is {recorded_hash!r}; expected the data file's SHA-256 (64 hex digits)")
+    if samples is not None and (isinstance(samples, bool) or not isinstance(samples, int) or samples < 0):
+        raise RunFileError(f"{sidecar}: [samples] is {samples!r}; expected the number of sample rows (a whole number >= 0)")
+    if recorded_hash is None and samples is None:
+        return
+    data = _read_bytes(path) if data is None else data
+    if samples is not None:
+        rows = _count_rows(path, data, fmt)
+        if rows != samples:
+            raise RunFileError(f"{path}: holds {rows} sample row(s), its sidecar {sidecar.name} records samples = {samples}: "
+                               "the file was cut or changed after it was written (record the run again; a resumed "
+                               "campaign redoes it)")
+    if recorded_hash is not None and hashlib.sha256(data).hexdigest() != recorded_hash:
+        raise RunFileError(f"{path}: its SHA-256 is not the {key} its sidecar {sidecar.name} records: the file was changed "
+                           "after it was written (record the run again; a resumed campaign redoes it)")
+
+
+def _count_rows(path: Path, data: bytes, fmt: str) -> int:
+    if fmt == "parquet" or is_parquet(path, data):
+        try:
+            return pq.ParquetFile(io.BytesIO(data)).metadata.num_rows
+        except (pa.ArrowException, OSError) as exc:
+            raise RunFileError(f"{path}: not a readable Parquet file ({exc})") from None
+    lines = data.count(b"\n") + (0 if data.endswith(b"\n") or not data else 1)
+    if b"\n\n" in data or b"\n\r\n" in data or data.startswith(b"\n"):
+        lines = sum(1 for line in data.split(b"\n") if line.strip())
+    return max(0, lines - 1)
+
+
+def read_table(path: str | Path, *, data: bytes | None = None) -> pd.DataFrame:
+    """Read a run's data file, CSV or Parquet, into a DataFrame, with errors that name the file and place.
+
+    A CSV's frame is indexed by each row's line in the file (:func:`read_csv_table`); a
+    Parquet file's by its row number, counted from 1 (index name ``row``). :func:`place_of`
+    names a row of either in a message. Parquet columns keep their units in the schema's
+    metadata; a unit there that contradicts the one the column's name spells is an error.
+    """
+    path = Path(path)
+    data = _read_bytes(path) if data is None else data
+    if is_parquet(path, data):
+        return read_parquet_table(path, data=data)
+    return read_csv_table(path, data=data)
+
+
+def read_parquet_table(path: str | Path, *, data: bytes | None = None) -> pd.DataFrame:
+    """Read a Parquet file into a DataFrame indexed by row number (from 1), checking its columns and units."""
+    path = Path(path)
+    data = _read_bytes(path) if data is None else data
+    try:
+        table = pq.read_table(io.BytesIO(data))
+    except (pa.ArrowException, OSError) as exc:
+        raise RunFileError(f"{path}: not a readable Parquet file ({str(exc).strip()})") from None
+    names = table.column_names
+    twice = sorted({n for n in names if names.count(n) > 1})
+    if twice:
+        raise RunFileError(f"{path}: column {twice[0]} appears {names.count(twice[0])} times; each column must appear once")
+    for field in table.schema:
+        t = field.type
+        if not (pa.types.is_integer(t) or pa.types.is_floating(t) or pa.types.is_decimal(t) or pa.types.is_boolean(t)
+                or pa.types.is_string(t) or pa.types.is_large_string(t) or pa.types.is_null(t)
+                or pa.types.is_timestamp(t)):
+            raise RunFileError(f"{path}: column {field.name} is of type {t}; expected numbers")
+        unit = (field.metadata or {}).get(b"unit")
+        if unit is not None and field.name in COLUMN_UNITS and unit.decode(errors="replace") != COLUMN_UNITS[field.name]:
+            raise RunFileError(f"{path}: column {field.name}: the file's metadata gives the unit "
+                               f"{unit.decode(errors='replace')!r}, the name spells {COLUMN_UNITS[field.name]!r}")
+    if table.num_rows == 0:
+        raise RunFileError(f"{path}: no data rows")
+    df = table.to_pandas()
+    df.index = pd.RangeIndex(1, len(df) + 1, name="row")
+    return df
+
+
+def parquet_units(path: str | Path) -> dict:
+    """Column -> unit, as a Parquet run file's schema metadata records them."""
+    schema = pq.read_schema(path)
+    return {f.name: (f.metadata or {}).get(b"unit", b"").decode() for f in schema}
+
+
+def read_csv_table(path: Path, *, data: bytes | None = None) -> pd.DataFrame:
     """Read a CSV file into a DataFrame, with errors that name the file and line.
 
     The frame's index is each row's line number in the file (the header is line 1), so that
     an error found later names the right line even when the file has blank lines.
     """
     path = Path(path)
-    try:
-        data = path.read_bytes()
-    except FileNotFoundError:
-        raise RunFileError(f"{path}: no such file") from None
-    except OSError as exc:
-        raise RunFileError(f"{path}: cannot read the file ({exc.strerror})") from None
+    data = _read_bytes(path) if data is None else data
     if not data.strip():
         raise RunFileError(f"{path}: the file is empty (expected a header line and data rows)")
     try:
@@ -316,11 +579,18 @@ def read_csv_table(path: Path) -> pd.DataFrame:
     except pd.errors.EmptyDataError:
         raise RunFileError(f"{path}: the file is empty (expected a header line and data rows)") from None
     except (pd.errors.ParserError, pd.errors.ParserWarning) as exc:
-        raise RunFileError(f"{path}: malformed CSV ({_first_ragged_line(path) or str(exc).strip()})") from None
+        raise RunFileError(f"{path}: malformed CSV ({_first_ragged_line(data) or str(exc).strip()})") from None
     except UnicodeDecodeError as exc:
         raise RunFileError(f"{path}: not a text CSV file ({exc.reason} at byte {exc.start})") from None
     if df.empty:
         raise RunFileError(f"{path}: no data rows after the header line")
+    header = next(csv.reader(io.StringIO(data.lstrip(b"\r\n").split(b"\n", 1)[0].decode("utf-8", errors="replace")),
+                             skipinitialspace=True), [])
+    twice = [name for i, name in enumerate(header) if name in header[:i]]
+    if twice:
+        fields = [str(i + 1) for i, name in enumerate(header) if name == twice[0]]
+        raise RunFileError(f"{path}: line 1 names column {twice[0]} {len(fields)} times (fields {', '.join(fields)}); "
+                           "each column must appear once")
     df.index = _line_numbers(data, len(df))
     df.index.name = "line"
     return df
@@ -342,19 +612,26 @@ def line_of(frame, i: int) -> int:
     return i + 2
 
 
-def _first_ragged_line(path: Path) -> str | None:
+def place_of(frame, i: int) -> str:
+    """Where positional row i of a frame read by :func:`read_table` is in its file: ``"line 7"`` (CSV) or ``"row 6"`` (Parquet)."""
+    index = getattr(frame, "index", None)
+    if index is not None and index.name == "row":
+        return f"row {int(index[i])}"
+    return f"line {line_of(frame, i)}"
+
+
+def _first_ragged_line(data: bytes) -> str | None:
     """'line N has K fields, the header M' for the first row whose length differs from the header's."""
-    with open(path, newline="", encoding="utf-8", errors="replace") as fh:
-        rows = csv.reader(fh)
-        header = next(rows, [])
-        for number, row in enumerate(rows, start=2):
-            if row and len(row) != len(header):
-                return f"line {number} has {len(row)} fields, the header {len(header)}"
+    rows = csv.reader(io.StringIO(data.decode("utf-8", errors="replace"), newline=""))
+    header = next(rows, [])
+    for number, row in enumerate(rows, start=2):
+        if row and len(row) != len(header):
+            return f"line {number} has {len(row)} fields, the header {len(header)}"
     return None
 
 
 def check_numeric(df: pd.DataFrame, columns, path: Path) -> pd.DataFrame:
-    """Check that the columns exist, are numbers and are finite; errors name line and column.
+    """Check that the columns exist, are numbers and are finite; errors name the line (CSV) or row (Parquet) and column.
 
     Returns a copy of the columns as float64. Line numbers count the header as line 1.
     """
@@ -366,26 +643,30 @@ def check_numeric(df: pd.DataFrame, columns, path: Path) -> pd.DataFrame:
     out = {}
     for c in columns:
         raw = df[c]
+        if isinstance(raw, pd.DataFrame):  # a header that names the column twice
+            raise RunFileError(f"{path}: column {c} appears {raw.shape[1]} times; each column must appear once")
+        if pd.api.types.is_bool_dtype(raw) or pd.api.types.is_datetime64_any_dtype(raw):
+            raise RunFileError(f"{path}: column {c} holds {raw.dtype} values; expected numbers")
         values = pd.to_numeric(raw, errors="coerce")
         bad = values.isna() & raw.notna()
         if bad.any():
             i = int(np.flatnonzero(bad.to_numpy())[0])
-            raise RunFileError(f"{path}: line {line_of(df, i)}, column {c}: {raw.iloc[i]!r} is not a number")
+            raise RunFileError(f"{path}: {place_of(df, i)}, column {c}: {raw.iloc[i]!r} is not a number")
         arr = values.to_numpy(float)
         finite = np.isfinite(arr)
         if not finite.all():
             i = int(np.flatnonzero(~finite)[0])
             what = "empty or NaN" if np.isnan(arr[i]) else "infinite"
-            raise RunFileError(f"{path}: line {line_of(df, i)}, column {c}: value is {what} (expected a finite number)")
+            raise RunFileError(f"{path}: {place_of(df, i)}, column {c}: value is {what} (expected a finite number)")
         out[c] = arr
     return pd.DataFrame(out, index=df.index)
 
 
 def check_time(time, path: Path, column="time_s") -> None:
-    """Time must increase strictly: names the first line where it does not.
+    """Time must increase strictly: names the first line (CSV) or row (Parquet) where it does not.
 
-    ``time`` is a column of a frame read by :func:`read_csv_table` (whose index is the file
-    line) or an array (its rows then count from line 2).
+    ``time`` is a column of a frame read by :func:`read_table` (whose index is the file's
+    line or row) or an array (its rows then count from line 2).
     """
     values = np.asarray(time, dtype=float)
     d = np.diff(values)
@@ -393,27 +674,31 @@ def check_time(time, path: Path, column="time_s") -> None:
         i = int(np.flatnonzero(d <= 0)[0]) + 1
         what = "repeats" if d[i - 1] == 0 else "runs backwards"
         raise RunFileError(
-            f"{path}: line {line_of(time, i)}, column {column}: time {what} ({values[i - 1]:g} then {values[i]:g} s); "
+            f"{path}: {place_of(time, i)}, column {column}: time {what} ({values[i - 1]:g} then {values[i]:g} s); "
             "it must increase strictly"
         )
 
 
-def read_run(csv_path: str | Path) -> Run:
-    """Read one run (CSV and sidecar) written in the run file format, checking it.
+def read_run(data_path: str | Path) -> Run:
+    """Read one run (CSV or Parquet, and its sidecar) written in the run file format, checking it.
 
     Raises
     ------
     RunFileError
-        Missing file or columns, non-numeric or non-finite values, time not increasing,
-        or a malformed sidecar; the message names the file, line and column.
+        Missing file or columns, non-numeric or non-finite values, time not increasing, a
+        malformed sidecar, or a data file that is not what its sidecar recorded (its
+        ``samples`` and SHA-256, :func:`check_recorded`); the message names the file and
+        the line (CSV), row (Parquet) and column.
     """
-    path = Path(csv_path)
+    path = Path(data_path)
     meta = read_sidecar(path)
-    df = read_csv_table(path)
+    data = _read_bytes(path)
+    check_recorded(path, meta, data=data)
+    df = read_table(path, data=data)
     program = meta.get("program") or infer_program(df.columns)
     if program not in REQUIRED_COLUMNS:
         raise RunFileError(f"{path}: program {program!r} is not one of {', '.join(REQUIRED_COLUMNS)}")
-    known = [c for c in df.columns if c in CHANNELS]
+    known = [c for c in dict.fromkeys(df.columns) if c in CHANNELS]
     data = check_numeric(df, list(dict.fromkeys([*REQUIRED_COLUMNS[program], *known])), path)
     if "time_s" in data:
         check_time(data["time_s"], path)
@@ -423,6 +708,15 @@ def read_run(csv_path: str | Path) -> Run:
 # --- campaigns ------------------------------------------------------------------------------
 def campaign_path(directory: Path) -> Path:
     return Path(directory) / CAMPAIGN_FILE
+
+
+def data_file_of(entry: dict) -> str | None:
+    """The data file a sidecar or a campaign entry names (its ``csv`` or ``parquet`` key), or None."""
+    for fmt in DATA_FORMATS:
+        name = entry.get(fmt)
+        if isinstance(name, str) and name:
+            return name
+    return None
 
 
 def read_campaign(directory: Path) -> dict | None:
@@ -437,20 +731,22 @@ def read_campaign(directory: Path) -> dict | None:
     if not isinstance(data, dict) or not isinstance(data.get("runs"), list):
         raise RunFileError(f"{path}: a campaign file needs a list 'runs'")
     for i, entry in enumerate(data["runs"]):
-        if not isinstance(entry, dict) or not isinstance(entry.get("csv"), str) or not entry["csv"]:
-            raise RunFileError(f"{path}: runs[{i}] must be an object whose 'csv' names the run's CSV file, found {entry!r}")
+        if not isinstance(entry, dict) or data_file_of(entry) is None:
+            raise RunFileError(f"{path}: runs[{i}] must be an object whose 'csv' names the run's CSV file (or whose "
+                               f"'parquet' names its Parquet file), found {entry!r}")
     return data
 
 
-def new_campaign(*, unit, seed, source, command=None, extra=None) -> dict:
+def new_campaign(*, unit, seed, source, command=None, extra=None, directory=None, data_format: str = "csv") -> dict:
+    """A new campaign.json's keys; ``directory`` is the campaign folder (see :func:`sidecar_for`)."""
     camp = {
         "format": CAMPAIGN_FORMAT,
         "format_version": FORMAT_VERSION,
         "version": rig.__version__,
         "created": now_iso(),
         "source": source,
-        "unit_file": str(unit.path),
-        "unit_sha256": unit.sha256,
+        "data_format": check_data_format(data_format),
+        **unit_keys(unit, directory),
         "seed": int(seed),
         "command": command,
         "runs": [],
@@ -459,12 +755,32 @@ def new_campaign(*, unit, seed, source, command=None, extra=None) -> dict:
     return camp
 
 
+def open_campaign(directory: Path, *, unit, seed, source, command=None, data_format: str = "csv") -> dict:
+    """The folder's campaign.json, or a new one; a campaign holds runs of one data format.
+
+    Raises
+    ------
+    RunFileError
+        campaign.json is malformed, or records another data format than ``data_format``.
+    """
+    campaign = read_campaign(directory)
+    if campaign is None:
+        return new_campaign(unit=unit, seed=seed, source=source, command=command, directory=directory,
+                            data_format=data_format)
+    have = campaign.get("data_format", "csv")
+    if have != data_format:
+        raise RunFileError(f"{campaign_path(directory)}: this campaign's runs are {have} files and a campaign holds one "
+                           f"data format; record --format {data_format} into another --out (or use --format {have})")
+    return campaign
+
+
 def record_run(directory: Path, campaign: dict, sidecar_path: Path) -> dict:
     """Add or replace a run's entry in the campaign and rewrite campaign.json atomically."""
     meta = json.loads(Path(sidecar_path).read_text())
+    fmt = data_format_of(meta)
     entry = {
         "stem": Path(sidecar_path).stem,
-        "csv": meta.get("csv", Path(sidecar_path).with_suffix(".csv").name),
+        fmt: data_file_of(meta) or Path(sidecar_path).with_suffix(SUFFIXES[fmt]).name,
         "sidecar": Path(sidecar_path).name,
         "program": meta.get("program"),
         "complete": bool(meta.get("complete")),
@@ -479,22 +795,22 @@ def record_run(directory: Path, campaign: dict, sidecar_path: Path) -> dict:
 
 
 def run_paths(paths) -> list[Path]:
-    """Expand files, folders and campaign.json files into the run CSVs they name, in order.
+    """Expand files, folders and campaign.json files into the run data files (CSV, Parquet) they name, in order.
 
     A folder with a campaign.json contributes the runs it lists; a folder without one, every
-    ``*.csv`` in it.
+    ``*.csv`` and ``*.parquet`` in it.
     """
     out: list[Path] = []
     for p in map(Path, paths):
         if p.is_dir():
             camp = read_campaign(p)
             if camp is not None:
-                out.extend(p / r["csv"] for r in camp["runs"])
+                out.extend(p / data_file_of(r) for r in camp["runs"])
             else:
-                out.extend(sorted(p.glob("*.csv")))
+                out.extend(sorted([*p.glob("*.csv"), *p.glob("*.parquet")]))
         elif p.name == CAMPAIGN_FILE:
             camp = read_campaign(p.parent)
-            out.extend(p.parent / r["csv"] for r in camp["runs"])
+            out.extend(p.parent / data_file_of(r) for r in camp["runs"])
         elif p.exists():
             out.append(p)
         else:
@@ -502,3 +818,14 @@ def run_paths(paths) -> list[Path]:
     if not out:
         raise RunFileError(f"no run files found in {', '.join(map(str, paths))}")
     return list(dict.fromkeys(out))
+
+
+# --- schemas ------------------------------------------------------------------------------
+def load_schema(name: str) -> dict:
+    """A shipped JSON Schema (``rig/data/schemas/NAME.schema.json``): ``"run-sidecar"``, ``"campaign"``."""
+    from rig.layout import SCHEMAS
+
+    names = sorted(p.name.removesuffix(".schema.json") for p in SCHEMAS.iterdir() if p.name.endswith(".schema.json"))
+    if name not in names:
+        raise RunFileError(f"schema {name!r}: no such schema; shipped: {', '.join(names)}")
+    return json.loads((SCHEMAS / f"{name}.schema.json").read_text(encoding="utf-8"))

@@ -16,7 +16,7 @@ from isu.commands.common import (
     positive_int,
 )
 from rig.errors import DataError, IsuError, RunFileError
-from rig.layout import BASE_UNIT, DEFAULT_UNIT, DEFAULT_UNIT_NAME, PROGRAMS
+from rig.layout import BASE_UNIT, DATA_FORMATS, DEFAULT_UNIT, DEFAULT_UNIT_NAME, PROGRAMS
 
 # the commands import numpy, pandas and the twin when they run, so that `isu --help` and a bad flag answer at once
 
@@ -28,6 +28,11 @@ def register(sub) -> None:
     _register_readoff(rig_sub)
     _register_calibrate(rig_sub)
     rig_can.register(rig_sub)
+
+
+def add_format_argument(parser) -> None:
+    parser.add_argument("--format", choices=DATA_FORMATS, default="csv", dest="data_format",
+                        help="run data files: csv (default) or parquet (the sidecar is JSON either way)")
 
 
 def add_unit_argument(parser) -> None:
@@ -54,6 +59,7 @@ def _register_simulate(sub) -> None:
     p.add_argument("--thermal", choices=("controlled", "ideal"), default="controlled",
                    help="oil heating held by the bench's control (default), or held exactly at the set point")
     p.add_argument("--overwrite", action="store_true", help="simulate runs again even when complete files exist")
+    add_format_argument(p)
     add_unit_argument(p)
     p.set_defaults(func=cmd_simulate)
 
@@ -104,9 +110,11 @@ def cmd_simulate(args) -> int:
         result = run_campaign(
             isu, plan, args.out, rate_hz=args.rate_hz, noise=args.noise, seed=args.seed, thermal_model=args.thermal,
             overwrite=args.overwrite, command=command_line(), progress=lambda stem: bar.update(1),
+            data_format=args.data_format,
         )
     wall = time.perf_counter() - started
-    print(f"{len(result.written)} run(s) written, {len(result.kept)} complete run(s) kept, in {args.out}/")
+    print(f"{len(result.written)} run(s) written, {len(result.kept)} complete run(s) kept"
+          f"{f', {len(result.set_aside)} earlier attempt(s) set aside' if result.set_aside else ''}, in {args.out}/")
     if result.written:
         print(f"simulated {result.simulated_seconds:.1f} s of bench time in {wall:.2f} s of wall time "
               f"({result.simulated_seconds / wall:.0f}x real time)")

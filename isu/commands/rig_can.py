@@ -212,6 +212,7 @@ def _register_session(sub) -> None:
     _add_bus_arguments(p)
     p.add_argument("--fast", action="store_true", help="simulated time: the rig streams as fast as the bus takes it")
     p.add_argument("--log-format", choices=("blf", "asc"), default="blf", help="raw frame log per run (default blf)")
+    rig_commands.add_format_argument(p)
     p.add_argument("--overwrite", action="store_true", help="record complete runs again (the old files are kept aside)")
     p.add_argument("--rig-timeout-s", type=positive_float, default=1.0, metavar="S",
                    help="no frame from the rig for this long = rig lost (default 1)")
@@ -262,7 +263,8 @@ def cmd_session(args) -> int:
     with bus_context as bus:
         client = RigClient(bus, rig_timeout_s=args.rig_timeout_s)
         result = run_session(client, unit, plan, args.out, fast=args.fast, log_format=args.log_format,
-                             overwrite=args.overwrite, command=command_line(), transport=transport, expect=expect)
+                             overwrite=args.overwrite, command=command_line(), transport=transport, expect=expect,
+                             data_format=args.data_format)
     _print_summary(result)
     incomplete = [r["stem"] for r in result.runs if not r["complete"]]
     if incomplete:

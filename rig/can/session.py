@@ -38,7 +38,7 @@ from rig.can.errors import ProtocolError, RigLost
 from rig.can.recorder import RunRecorder
 from rig.errors import IsuError, RunFileError
 from rig.runspec import RunSpec, check_plan, sample_times
-from rig.runfiles import (RunWriter, campaign_path, make_folder, new_campaign, now_iso, read_campaign, record_run,
+from rig.runfiles import (RunWriter, campaign_path, check_data_format, make_folder, now_iso, open_campaign, record_run,
                           sidecar_for, write_json)
 
 if TYPE_CHECKING:
@@ -83,7 +83,8 @@ def check_rig(info: RigInfo, unit, expect: dict | None = None) -> None:
 
 def run_session(client: RigClient, unit: Unit, plan: list[RunSpec], directory: Path, *, fast: bool = False,
                 log_format: str = "blf", overwrite: bool = False, command: str | None = None,
-                transport: str = "virtual", expect: dict | None = None, progress: bool = True) -> SessionResult:
+                transport: str = "virtual", expect: dict | None = None, progress: bool = True,
+                data_format: str = "csv") -> SessionResult:
     """Record every run of ``plan`` for ``unit`` into ``directory`` over ``client``'s bus (see the module notes).
 
     Raises
@@ -101,22 +102,26 @@ def run_session(client: RigClient, unit: Unit, plan: list[RunSpec], directory: P
     if log_format not in LOG_FORMATS:
         raise IsuError(f"log format {log_format!r} is not one of {', '.join(LOG_FORMATS)}")
     directory = Path(directory)
+    check_data_format(data_format)
     check_plan(unit, plan)
     for spec in plan:
         client.codec.encode_setup(spec)  # what the DBC cannot carry
     info = client.connect()
     check_rig(info, unit, expect)
+    check_plan(unit, plan, rate_hz=info.rate_hz)  # the sample counts at the rig's rate
     make_folder(directory)
     with campaign_lock(directory):
         return _run_session(client, info, unit, plan, directory, fast=fast, log_format=log_format, overwrite=overwrite,
-                            command=command, transport=transport, progress=progress)
+                            command=command, transport=transport, progress=progress, data_format=data_format)
 
 
-def _run_session(client, info, unit, plan, directory, *, fast, log_format, overwrite, command, transport, progress):
+def _run_session(client, info, unit, plan, directory, *, fast, log_format, overwrite, command, transport, progress,
+                 data_format):
     rig_settings = dict(unit=unit, seed=info.seed, rate_hz=info.rate_hz, noise=info.noise, source=SOURCE,
-                        extra={"thermal_model": info.thermal_model, "command": command})
+                        extra={"thermal_model": info.thermal_model, "command": command}, directory=directory,
+                        data_format=data_format)
     settings = {k: v for k, v in sidecar_for({}, **rig_settings).items() if k in SETTINGS}  # as the sidecars hold them
-    campaign = read_campaign(directory) or new_campaign(unit=unit, seed=info.seed, source=SOURCE, command=command)
+    campaign = open_campaign(directory, unit=unit, seed=info.seed, source=SOURCE, command=command, data_format=data_format)
     result = SessionResult(directory=directory)
     started = now_iso()
     result.kept = [s.stem for s in plan if not overwrite and keep_complete(directory, s, settings)]
