@@ -504,7 +504,7 @@ def _count_rows(path: Path, data: bytes, fmt: str) -> int:
         try:
             return pq.ParquetFile(io.BytesIO(data)).metadata.num_rows
         except (pa.ArrowException, OSError) as exc:
-            raise RunFileError(f"{path}: not a readable Parquet file ({exc})") from None
+            raise RunFileError(f"{path}: not a readable Parquet file ({_one_line(exc)})") from None
     lines = data.count(b"\n") + (0 if data.endswith(b"\n") or not data else 1)
     if b"\n\n" in data or b"\n\r\n" in data or data.startswith(b"\n"):
         lines = sum(1 for line in data.split(b"\n") if line.strip())
@@ -526,14 +526,18 @@ def read_table(path: str | Path, *, data: bytes | None = None) -> pd.DataFrame:
     return read_csv_table(path, data=data)
 
 
+def _one_line(exc: BaseException) -> str:
+    return " ".join(str(exc).split())[:300]
+
+
 def read_parquet_table(path: str | Path, *, data: bytes | None = None) -> pd.DataFrame:
     """Read a Parquet file into a DataFrame indexed by row number (from 1), checking its columns and units."""
     path = Path(path)
     data = _read_bytes(path) if data is None else data
     try:
-        table = pq.read_table(io.BytesIO(data))
+        table = pq.ParquetFile(io.BytesIO(data)).read()
     except (pa.ArrowException, OSError) as exc:
-        raise RunFileError(f"{path}: not a readable Parquet file ({str(exc).strip()})") from None
+        raise RunFileError(f"{path}: not a readable Parquet file ({_one_line(exc)})") from None
     names = table.column_names
     twice = sorted({n for n in names if names.count(n) > 1})
     if twice:

@@ -1,0 +1,111 @@
+"""The installed package: shipped data found by importlib.resources, units by name, no machine paths in what is written."""
+
+import fnmatch
+import json
+import shutil
+import subprocess
+import sys
+import tomllib
+from importlib import metadata
+from pathlib import Path
+
+import pytest
+
+import rig
+from rig import layout
+from rig.errors import UnitFileError
+from rig.unit import load_unit, unit_reference
+
+REPO = Path(__file__).resolve().parents[2]
+
+
+def run_isu(*args, cwd):
+    return subprocess.run([sys.executable, "-m", "isu", *map(str, args)], capture_output=True, text=True, cwd=cwd,
+                          timeout=120)
+
+
+def test_every_shipped_data_file_is_declared_package_data():
+    config = tomllib.loads((REPO / "pyproject.toml").read_text())["tool"]["setuptools"]
+    patterns = config["package-data"]
+    assert config["packages"]["find"]["namespaces"] is True  # rig/data/* ship as namespace packages
+    files = [p for p in (REPO / "rig" / "data").rglob("*") if p.is_file() and "__pycache__" not in p.parts]
+    assert {p.parent.name for p in files} == {"paper", "units", "schemas"}
+    for path in files:
+        package = ".".join(path.parent.relative_to(REPO).parts)
+        globs = patterns.get(package, []) + patterns.get("*", [])
+        assert any(fnmatch.fnmatch(path.name, g) for g in globs), f"{path.relative_to(REPO)} would not ship"
+
+
+def test_rig_and_the_cli_name_no_top_level_datasets_folder():
+    for path in [*(REPO / "rig").rglob("*.py"), *(REPO / "isu").rglob("*.py")]:
+        text = path.read_text()
+        assert "datasets/paper" not in text and "datasets/units" not in text and '"datasets"' not in text, path
+
+
+def test_shipped_units_load_by_name():
+    assert layout.shipped_units() == ("yang2016", "yang2016-base")
+    unit = load_unit("yang2016")
+    assert unit.shipped == "yang2016" and unit.sha256 == load_unit().sha256
+    assert unit.sha256 == __import__("hashlib").sha256((REPO / "rig/data/units/yang2016.toml").read_bytes()).hexdigest()
+    # the same file named by its path is the shipped unit too
+    assert load_unit(REPO / "rig/data/units/yang2016.toml").shipped == "yang2016"
+    with pytest.raises(UnitFileError, match=r"\[damper.coefficients\] missing"):  # the calibration's input, by name
+        load_unit("yang2016-base")
+
+
+@pytest.mark.parametrize("given, message", [
+    ("yang2017", "unit 'yang2017': no shipped unit of that name; shipped: yang2016, yang2016-base (or give the path "
+                 "of a unit file, e.g. ./my-unit.toml)"),
+    ("nope.toml", "nope.toml: cannot read the unit file (No such file or directory); shipped units, by name: "
+                  "yang2016, yang2016-base"),
+])
+def test_a_bad_unit_is_one_line_listing_the_shipped_names(tmp_path, given, message):
+    result = run_isu("rig", "simulate", "--program", "valve", "--temperatures", "30", "--unit", given, "--out", "x",
+                     cwd=tmp_path)
+    assert result.returncode == 2 and result.stderr.strip().splitlines() == [f"isu: error: {message}"]
+    assert not (tmp_path / "x").exists()
+
+
+def test_unit_reference_names_a_users_file_relative_to_the_folder(tmp_path):
+    (tmp_path / "units").mkdir()
+    shutil.copy(REPO / "rig/data/units/yang2016.toml", tmp_path / "units" / "mine.toml")
+    unit = load_unit(tmp_path / "units" / "mine.toml")
+    assert unit.shipped is None
+    assert unit_reference(unit, tmp_path / "runs" / "a") == {"name": "yang2016", "sha256": unit.sha256,
+                                                             "file": "../../units/mine.toml"}
+    assert unit_reference(load_unit(), tmp_path) == {"name": "yang2016", "sha256": unit.sha256, "file": None}
+
+
+def test_version_prints_the_installed_version(tmp_path):
+    result = run_isu("--version", cwd=tmp_path)
+    assert result.returncode == 0 and result.stdout.strip() == f"isu-bench {metadata.version('isu-bench')}"
+    assert metadata.version("isu-bench") == rig.__version__
+
+
+def test_nothing_written_holds_an_absolute_path_of_the_machine(tmp_path):
+    """Runs simulated and recorded over CAN with a user's unit file, from relative paths: no absolute path in any file."""
+    (tmp_path / "units").mkdir()
+    shutil.copy(REPO / "rig/data/units/yang2016.toml", tmp_path / "units" / "mine.toml")
+    steps = [
+        ("rig", "simulate", "--program", "valve", "--temperatures", "30", "--unit", "units/mine.toml", "--out", "sim"),
+        ("rig", "simulate", "--program", "damping", "--temperatures", "30", "--currents", "0", "--cycles", "2",
+         "--format", "parquet", "--out", "sim_p"),
+        ("rig", "session", "--plan", "damping", "--temperatures", "30", "--currents", "0", "--cycles", "2", "--fast",
+         "--unit", "units/mine.toml", "--out", "can"),
+    ]
+    for argv in steps:
+        result = run_isu(*argv, cwd=tmp_path)
+        assert result.returncode == 0, result.stderr
+    machine = {str(tmp_path), str(tmp_path.resolve()), str(Path.home()), str(REPO), sys.prefix}
+    written = [p for d in ("sim", "sim_p", "can") for p in (tmp_path / d).iterdir() if p.is_file()]
+    assert len(written) >= 9
+    for path in written:
+        text = path.read_bytes().decode("latin-1")
+        for prefix in machine:
+            assert prefix not in text, f"{path.name} holds {prefix}"
+    meta = json.loads((tmp_path / "sim" / "valve_T030C.json").read_text())
+    assert (meta["unit_name"], meta["unit_file"]) == ("yang2016", "../units/mine.toml")
+    camp = json.loads((tmp_path / "can" / "campaign.json").read_text())
+    assert camp["unit_file"] == "../units/mine.toml" and camp["unit_sha256"] == meta["unit_sha256"]
+    shipped = json.loads((tmp_path / "sim_p" / "campaign.json").read_text())
+    assert (shipped["unit_name"], shipped["unit_file"]) == ("yang2016", None)
