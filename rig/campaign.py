@@ -13,6 +13,7 @@ import fcntl
 import json
 import math
 import os
+import threading
 from concurrent.futures import ThreadPoolExecutor
 from contextlib import contextmanager
 from dataclasses import dataclass, field
@@ -175,8 +176,18 @@ def _run_campaign(isu, plan, directory, *, rate_hz, noise, seed, thermal_model, 
             extra={"thermal_model": thermal_model, "command": command}, directory=directory, data_format=data_format,
         )
 
-    def write(run, meta):
-        return write_run(directory, run.spec.stem, run.columns, meta, data_format=data_format)
+    lock = threading.Lock()  # campaign.json is updated by the writer threads, in the plan's order
+    finished: dict[int, Path] = {}
+
+    def write(index, run, meta):
+        sidecar_path = write_run(directory, run.spec.stem, run.columns, meta, data_format=data_format)
+        with lock:
+            finished[index] = sidecar_path
+            while len(written) in finished:
+                path = finished.pop(len(written))
+                record_run(directory, campaign, path)
+                written.append(path.stem)
+        return sidecar_path
 
     with ThreadPoolExecutor(max_workers=max(1, workers)) as pool:
         futures = []
@@ -189,14 +200,13 @@ def _run_campaign(isu, plan, directory, *, rate_hz, noise, seed, thermal_model, 
             run = simulate(isu, spec, rate_hz=rate_hz, noise=noise, seed=seed, thermal_model=thermal_model)
             simulated += len(run.columns["time_s"]) / rate_hz
             meta = sidecar(spec)
-            moved = set_aside(directory, spec.stem, campaign, sidecar=meta)
+            with lock:
+                moved = set_aside(directory, spec.stem, campaign, sidecar=meta)
             if moved:
                 aside.append(moved)
-            futures.append(pool.submit(write, run, meta))
+            futures.append(pool.submit(write, len(futures), run, meta))
         for future in futures:
             sidecar_path = future.result()
-            campaign = record_run(directory, campaign, sidecar_path)
-            written.append(sidecar_path.stem)
             if progress:
                 progress(sidecar_path.stem)
     for stem in kept:  # a folder written before campaign.json existed still gets listed

@@ -166,14 +166,19 @@ def _csv_header(columns) -> bytes:
 
 
 def encode_table(table: pa.Table, data_format: str) -> bytes:
-    """A run's table as the bytes of its data file (CSV: shortest round-trip decimals; Parquet: zstd)."""
+    """A run's table as the bytes of its data file.
+
+    CSV: the shortest decimal that reads back as the same float64. Parquet: plain-encoded
+    float64 pages compressed with snappy (dictionary pages and zstd make files half as large
+    and writing two to three times slower; benchmarks/bench_formats.py).
+    """
     if data_format == "csv":
         sink = io.BytesIO()
         sink.write(_csv_header(table.column_names))
         pacsv.write_csv(table, sink, write_options=pacsv.WriteOptions(include_header=False))
         return sink.getvalue()
     sink = pa.BufferOutputStream()
-    pq.write_table(table, sink, compression="zstd", write_statistics=False)
+    pq.write_table(table, sink, compression="snappy", use_dictionary=False, write_statistics=False)
     return sink.getvalue().to_pybytes()
 
 
@@ -338,10 +343,10 @@ def unit_keys(unit, directory=None) -> dict:
 
 
 def write_run(directory: Path, stem: str, columns: dict, sidecar: dict, *, data_format: str | None = None) -> Path:
-    """Write a whole, complete run at once (data file and sidecar, each atomically); returns the sidecar's path.
+    """Write a whole, complete run at once (data file, then sidecar, each atomically); returns the sidecar's path.
 
-    The sidecar is written first, marked as recording (a killed process leaves the run's
-    metadata), then the data file, then the final sidecar.
+    A process killed between the two leaves a data file without its sidecar, which the next
+    attempt sets aside (:func:`rig.campaign.set_aside`): the run is redone, nothing is lost.
     """
     directory = make_folder(directory)
     fmt = check_data_format(data_format or sidecar.get("data_format") or "csv")
@@ -356,7 +361,6 @@ def write_run(directory: Path, stem: str, columns: dict, sidecar: dict, *, data_
     sidecar = {**sidecar, "data_format": fmt}
     data_path = directory / f"{stem}{SUFFIXES[fmt]}"
     json_path = directory / f"{stem}.json"
-    write_json(json_path, {**sidecar, "complete": False, "samples": 0, fmt: data_path.name, "recording": True})
     data = encode_table(table, fmt)
     write_bytes(data_path, data)
     return _finish(json_path, sidecar, fmt, data_path.name, table.num_rows, hashlib.sha256(data).hexdigest(),

@@ -335,13 +335,26 @@ def sample_times(spec: RunSpec, rate_hz: float) -> np.ndarray:
 
 
 def wheel_motion(spec: RunSpec, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Wheel travel [m] and velocity [m/s] of a sinusoidal run with its one-cycle fade-in."""
+    """Wheel travel [m] and velocity [m/s] of a sinusoidal run with its one-cycle fade-in.
+
+    ``f = A w(t) sin(w0 t)`` with the envelope ``w = (1 - cos(pi f0 t)) / 2`` over the first
+    cycle and 1 after it; the envelope's terms are computed over the first cycle only (after
+    it they are exactly 1 and 0), and the sine and cosine once per sample.
+    """
     A = spec.amplitude_mm * 1e-3
     f0 = spec.frequency_Hz
     w0 = 2 * np.pi * f0
-    ramp = np.clip(t * f0, 0.0, 1.0)
-    envelope = 0.5 * (1.0 - np.cos(np.pi * ramp))
-    d_envelope = np.where(t * f0 < 1.0, 0.5 * np.pi * f0 * np.sin(np.pi * ramp), 0.0)
-    travel = A * envelope * np.sin(w0 * t)
-    speed = A * (d_envelope * np.sin(w0 * t) + envelope * w0 * np.cos(w0 * t))
-    return travel, speed
+    t = np.asarray(t, dtype=float)
+    flat = t.reshape(-1)
+    x = w0 * flat
+    sin, cos = np.sin(x), np.cos(x)
+    travel = A * sin
+    speed = A * (w0 * cos)
+    fade = np.flatnonzero(flat * f0 < 1.0)
+    if fade.size:
+        ramp = np.clip(flat[fade] * f0, 0.0, 1.0)
+        envelope = 0.5 * (1.0 - np.cos(np.pi * ramp))
+        d_envelope = 0.5 * np.pi * f0 * np.sin(np.pi * ramp)
+        travel[fade] = A * envelope * sin[fade]
+        speed[fade] = A * (d_envelope * sin[fade] + envelope * w0 * cos[fade])
+    return travel.reshape(t.shape), speed.reshape(t.shape)
