@@ -28,3 +28,17 @@ def valve_dir(tmp_path_factory, cli):
     out = tmp_path_factory.mktemp("valve")
     assert cli("rig", "simulate", "--program", "valve", "--out", out) == 0
     return out
+
+
+@pytest.fixture
+def isu_at(monkeypatch, capsys):
+    """Run ``isu`` in-process from a folder (relative paths as a user types them); returns (exit code, stdout, stderr)."""
+
+    def run(cwd, *argv):
+        monkeypatch.chdir(cwd)
+        capsys.readouterr()
+        code = main([str(a) for a in argv])
+        captured = capsys.readouterr()
+        return code, captured.out, captured.err
+
+    return run

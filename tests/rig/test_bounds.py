@@ -1,8 +1,5 @@
 """Counts and the noise scale are bounded in rig, with the limit in the message, for simulate and the CAN rig alike."""
 
-import subprocess
-import sys
-
 import numpy as np
 import pytest
 
@@ -11,18 +8,13 @@ from rig.errors import ProgramError
 from rig.runspec import NOISE_MAX, RunSpec, damping_plan, max_samples, sample_count, valve_plan
 
 
-def run_isu(*args, cwd):
-    return subprocess.run([sys.executable, "-m", "isu", *map(str, args)], capture_output=True, text=True, cwd=cwd,
-                          timeout=120)
-
-
 @pytest.mark.parametrize("cycles", ["1000000000", "99999999999999999999", "1" + "0" * 400])
-def test_a_run_longer_than_the_machine_holds_is_one_line_with_the_limit(tmp_path, cycles):
-    result = run_isu("rig", "simulate", "--program", "damping", "--temperatures", "30", "--currents", "0",
-                     "--cycles", cycles, "--out", "x", cwd=tmp_path)
-    assert result.returncode == 2, result.stderr
-    lines = result.stderr.strip().splitlines()
-    assert len(lines) == 1 and "Traceback" not in result.stderr
+def test_a_run_longer_than_the_machine_holds_is_one_line_with_the_limit(tmp_path, isu_at, cycles):
+    code, _, err = isu_at(tmp_path, "rig", "simulate", "--program", "damping", "--temperatures", "30", "--currents", "0",
+                          "--cycles", cycles, "--out", "x")
+    assert code == 2, err
+    lines = err.strip().splitlines()
+    assert len(lines) == 1
     assert f"a run holds at most {max_samples():,} samples on this machine" in lines[0]
     assert f"cycles = {cycles} at 0.955 Hz" in lines[0]
     assert not (tmp_path / "x").exists()  # refused before the folder was made
@@ -63,11 +55,11 @@ def test_the_noise_limit_is_the_one_the_rig_carries_over_can():
 
 
 @pytest.mark.parametrize("noise", ["1e308", "65.536"])
-def test_simulate_refuses_noise_beyond_the_limit(tmp_path, noise):
-    result = run_isu("rig", "simulate", "--program", "valve", "--temperatures", "30", "--noise", noise, "--out", "x",
-                     cwd=tmp_path)
-    assert result.returncode == 2 and "is outside 0 to 65.535 (the sensor noise scale" in result.stderr
-    assert len(result.stderr.strip().splitlines()) == 1 and not (tmp_path / "x").exists()
+def test_simulate_refuses_noise_beyond_the_limit(tmp_path, isu_at, noise):
+    code, _, err = isu_at(tmp_path, "rig", "simulate", "--program", "valve", "--temperatures", "30", "--noise", noise,
+                          "--out", "x")
+    assert code == 2 and "is outside 0 to 65.535 (the sensor noise scale" in err
+    assert len(err.strip().splitlines()) == 1 and not (tmp_path / "x").exists()
 
 
 def test_the_largest_noise_writes_finite_samples(tmp_path, cli):
@@ -80,7 +72,7 @@ def test_the_largest_noise_writes_finite_samples(tmp_path, cli):
     assert data.flow_l_min.std() > 1.0  # the noise is there (sd 0.05 l/min x 65.5)
 
 
-def test_session_refuses_the_same_noise(tmp_path):
-    result = run_isu("rig", "session", "--plan", "valve", "--temperatures", "30", "--fast", "--noise", "1e308",
-                     "--out", "x", cwd=tmp_path)
-    assert result.returncode == 2 and "65.535" in result.stderr and "Traceback" not in result.stderr
+def test_session_refuses_the_same_noise(tmp_path, isu_at):
+    code, _, err = isu_at(tmp_path, "rig", "session", "--plan", "valve", "--temperatures", "30", "--fast", "--noise", "1e308",
+                          "--out", "x")
+    assert code == 2 and "65.535" in err and len(err.strip().splitlines()) == 1 and not (tmp_path / "x").exists()

@@ -59,10 +59,10 @@ def test_shipped_units_load_by_name():
     ("nope.toml", "nope.toml: cannot read the unit file (No such file or directory); shipped units, by name: "
                   "yang2016, yang2016-base"),
 ])
-def test_a_bad_unit_is_one_line_listing_the_shipped_names(tmp_path, given, message):
-    result = run_isu("rig", "simulate", "--program", "valve", "--temperatures", "30", "--unit", given, "--out", "x",
-                     cwd=tmp_path)
-    assert result.returncode == 2 and result.stderr.strip().splitlines() == [f"isu: error: {message}"]
+def test_a_bad_unit_is_one_line_listing_the_shipped_names(tmp_path, isu_at, given, message):
+    code, _, err = isu_at(tmp_path, "rig", "simulate", "--program", "valve", "--temperatures", "30", "--unit", given,
+                          "--out", "x")
+    assert code == 2 and err.strip().splitlines() == [f"isu: error: {message}"]
     assert not (tmp_path / "x").exists()
 
 
@@ -82,7 +82,7 @@ def test_version_prints_the_installed_version(tmp_path):
     assert metadata.version("isu-bench") == rig.__version__
 
 
-def test_nothing_written_holds_an_absolute_path_of_the_machine(tmp_path):
+def test_nothing_written_holds_an_absolute_path_of_the_machine(tmp_path, isu_at):
     """Runs simulated and recorded over CAN with a user's unit file, from relative paths: no absolute path in any file."""
     (tmp_path / "units").mkdir()
     shutil.copy(REPO / "rig/data/units/yang2016.toml", tmp_path / "units" / "mine.toml")
@@ -94,8 +94,8 @@ def test_nothing_written_holds_an_absolute_path_of_the_machine(tmp_path):
          "--unit", "units/mine.toml", "--out", "can"),
     ]
     for argv in steps:
-        result = run_isu(*argv, cwd=tmp_path)
-        assert result.returncode == 0, result.stderr
+        code, _, err = isu_at(tmp_path, *argv)
+        assert code == 0, err
     machine = {str(tmp_path), str(tmp_path.resolve()), str(Path.home()), str(REPO), sys.prefix}
     written = [p for d in ("sim", "sim_p", "can") for p in (tmp_path / d).iterdir() if p.is_file()]
     assert len(written) >= 9

@@ -2,8 +2,6 @@
 
 import hashlib
 import json
-import subprocess
-import sys
 
 import pytest
 
@@ -48,11 +46,10 @@ def test_an_edited_value_is_an_error_by_its_hash(campaign):
         read_run(path)
 
 
-def test_the_report_and_the_readoff_refuse_a_cut_run_in_one_line(campaign, tmp_path):
+def test_the_readoff_refuses_a_cut_run_in_one_line(campaign, tmp_path, isu_at):
     cut(campaign / f"{STEMS[1]}.csv", 1499)
-    result = subprocess.run([sys.executable, "-m", "isu", "rig", "readoff", campaign], capture_output=True, text=True,
-                            timeout=120)
-    assert result.returncode == 2 and "holds 1499 sample row(s)" in result.stderr and "Traceback" not in result.stderr
+    code, _, err = isu_at(tmp_path, "rig", "readoff", campaign)
+    assert code == 2 and len(err.strip().splitlines()) == 1 and "holds 1499 sample row(s)" in err
 
 
 def test_resume_redoes_a_cut_run_and_keeps_it_aside_as_damaged(campaign, cli, capsys):
