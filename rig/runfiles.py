@@ -214,7 +214,6 @@ class RunWriter:
         self.data_format = check_data_format(data_format or sidecar.get("data_format") or "csv")
         self.sidecar = {**sidecar, "data_format": self.data_format}
         self.data_path = self.directory / f"{stem}{SUFFIXES[self.data_format]}"
-        self.csv_path = self.data_path  # the name of format version 1; the data file of either format
         self.json_path = self.directory / f"{stem}.json"
         self._part = self.data_path.with_name(self.data_path.name + ".part")
         # the sidecar first, marked incomplete: a run cut short by a killed process keeps its own metadata

@@ -102,3 +102,16 @@ def test_a_sidecar_that_records_nothing_checks_nothing(tmp_path):
     check_recorded(path, {"samples": 2, "csv_sha256": hashlib.sha256(path.read_bytes()).hexdigest()})
     with pytest.raises(RunFileError, match="holds 2 sample row"):
         check_recorded(path, {"samples": 3})
+
+
+def test_a_session_resume_redoes_a_cut_run_too(tmp_path, cli):
+    args = ("rig", "session", "--plan", "damping", "--temperatures", "30", "--currents", "0", "--cycles", "2", "--fast",
+            "--out", tmp_path)
+    assert cli(*args) == 0
+    stem = "damping_T030C_I0.00A_F0.955Hz"
+    original = (tmp_path / f"{stem}.csv").read_bytes()
+    cut(tmp_path / f"{stem}.csv", 100)
+    assert cli(*args) == 0
+    assert (tmp_path / f"{stem}.csv").read_bytes() == original  # recorded again, sample for sample
+    assert "holds 100 sample row(s)" in json.loads((tmp_path / f"{stem}.damaged-1.json").read_text())["damaged"]
+    assert (tmp_path / f"{stem}.damaged-1.blf").exists()  # the earlier attempt's raw frames are kept with it
