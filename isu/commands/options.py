@@ -20,7 +20,7 @@ import argparse
 import sys
 
 from isu.commands.common import finite_float, nonnegative_float, nonnegative_int, positive_float, positive_int
-from rig.layout import SOCKETCAND_CHANNEL, SOCKETCAND_HOST, SOCKETCAND_PORT
+from rig.layout import DATA_FORMATS, SOCKETCAND_CHANNEL, SOCKETCAND_HOST, SOCKETCAND_PORT
 
 
 def _warn(old: str, new: str, how: str = "") -> None:
@@ -73,6 +73,11 @@ def add_deprecated(parser, old: str, new: str, *, dest: str, append: bool = Fals
     """
     parser.add_argument(old, dest=dest, action=_DeprecatedAction, new=new, append=append, split=split,
                         convert=convert, nargs=nargs, help=argparse.SUPPRESS)
+
+
+def add_format_argument(parser) -> None:
+    parser.add_argument("--format", choices=DATA_FORMATS, default="csv", dest="data_format",
+                        help="run data files: csv (default) or parquet (the sidecar is JSON either way)")
 
 
 def add_unit_argument(parser) -> None:

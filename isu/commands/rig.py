@@ -8,7 +8,13 @@ from pathlib import Path
 
 from isu.commands import rig_can
 from isu.commands.common import command_line, positive_int
-from isu.commands.options import add_condition_arguments, add_rig_arguments, add_unit_argument, plan_of
+from isu.commands.options import (
+    add_condition_arguments,
+    add_format_argument,
+    add_rig_arguments,
+    add_unit_argument,
+    plan_of,
+)
 from rig.errors import IsuError
 from rig.layout import PROGRAMS
 
@@ -39,6 +45,7 @@ def _register_simulate(sub) -> None:
     add_condition_arguments(p)
     p.add_argument("--overwrite", action="store_true", help="simulate runs again even when complete files exist")
     add_rig_arguments(p)
+    add_format_argument(p)
     p.set_defaults(func=cmd_simulate)
 
 
@@ -57,9 +64,11 @@ def cmd_simulate(args) -> int:
         result = run_campaign(
             isu, plan, args.out, rate_hz=args.rate_hz, noise=args.noise, seed=args.seed, thermal_model=args.thermal,
             overwrite=args.overwrite, command=command_line(), progress=lambda stem: bar.update(1),
+            data_format=args.data_format,
         )
     wall = time.perf_counter() - started
-    print(f"{len(result.written)} run(s) written, {len(result.kept)} complete run(s) kept, in {args.out}/")
+    print(f"{len(result.written)} run(s) written, {len(result.kept)} complete run(s) kept"
+          f"{f', {len(result.set_aside)} earlier attempt(s) set aside' if result.set_aside else ''}, in {args.out}/")
     if result.written:
         print(f"simulated {result.simulated_seconds:.1f} s of bench time in {wall:.2f} s of wall time "
               f"({result.simulated_seconds / wall:.0f}x real time)")
@@ -125,7 +134,7 @@ def cmd_calibrate(args) -> int:
     from rig.calibrate import calibrate, differences
     from rig.layout import BASE_UNIT
     from rig.runfiles import write_text
-    from rig.unit import load_unit
+    from rig.unit import load_unit, unit_file
 
     if args.check == (args.out is not None):
         raise IsuError("isu rig calibrate: give --out FILE (the unit file to write) or --check (write nothing)")
@@ -133,7 +142,8 @@ def cmd_calibrate(args) -> int:
         raise IsuError("--check verifies the output of the default calibration; it takes no --starts or --base")
     checked = load_unit(args.unit) if args.check else None
     options = {} if args.starts is None else {"starts": args.starts}
-    result, text = calibrate(args.base or BASE_UNIT, progress=lambda m: print(m, file=sys.stderr), **options)
+    base = BASE_UNIT if args.base is None else unit_file(args.base)
+    result, text = calibrate(base, progress=lambda m: print(m, file=sys.stderr), **options)
     temps, currents, _ = paper.table9_grid()
     dev = result.deviation * 100
     print("deviation from Table 9 [%] (rows: temperature C, columns: current A)")

@@ -13,6 +13,7 @@ from isu.commands.options import (
     add_bus_arguments,
     add_condition_arguments,
     add_deprecated,
+    add_format_argument,
     add_interlock_arguments,
     add_rig_arguments,
     plan_of,
@@ -160,6 +161,7 @@ def _register_session(sub) -> None:
     add_bus_arguments(p)
     p.add_argument("--fast", action="store_true", help="simulated time: the rig streams as fast as the bus takes it")
     p.add_argument("--log-format", choices=("blf", "asc"), default="blf", help="raw frame log per run (default blf)")
+    add_format_argument(p)
     p.add_argument("--overwrite", action="store_true", help="record complete runs again (the old files are kept aside)")
     p.add_argument("--rig-timeout-s", type=positive_float, default=1.0, metavar="S",
                    help="no frame from the rig for this long = rig lost (default 1)")
@@ -200,7 +202,8 @@ def cmd_session(args) -> int:
     with bus_context as bus:
         client = RigClient(bus, rig_timeout_s=args.rig_timeout_s)
         result = run_session(client, unit, plan, args.out, fast=args.fast, log_format=args.log_format,
-                             overwrite=args.overwrite, command=command_line(), transport=transport, expect=expect)
+                             overwrite=args.overwrite, command=command_line(), transport=transport, expect=expect,
+                             data_format=args.data_format)
     _print_summary(result)
     incomplete = [r["stem"] for r in result.runs if not r["complete"]]
     if incomplete:
