@@ -8,7 +8,7 @@ Jacobian from the implicit derivative of the flow balance of Eq. (43), written b
     (A_e - K_w) ds/dt = c_w dp + C u,   u = sgn(dp) sqrt|dp|,   dp = u |u|,   C = c_h + c_v
     d dp / d theta = -(d balance / d theta) * 2|u| / (2 c_w |u| + C)
 
-with d balance / d(c_w, K_w, c_h) = (dp, ds/dt, u). The force is ``lever A_e dp + F_c phi``.
+with d balance / d(c_w, K_w, c_h) = (dp, ds/dt, u). The force is ``lever A_e dp + F_c phi + F_0``.
 """
 
 from __future__ import annotations
@@ -61,6 +61,7 @@ class NumpyDamperProblem:
             "K_w": force_per_dp * (-ds * gain),
             "c_h": force_per_dp * (-u * gain),
             "F_c": -d["friction"],
+            "F_0": -np.ones_like(ds),
             "c_v": force_per_dp * (-u * gain),
         }
         J = np.zeros((self.n_observations, len(self.vary)))

@@ -5,5 +5,8 @@ Plain tuples with no imports, so that the command line can offer them (``--help`
 """
 
 CV_SOURCES = ("auto", "valve-runs", "unit", "none")  # what pins the damper's scale (--cv-source)
-SPRING_SOURCES = ("auto", "stiffness-runs", "unit")  # the spring the damper fit takes out (--spring)
+SPRING_SOURCES = ("auto", "stiffness-runs", "unit", "none")  # the spring the damper fit takes out (--spring)
 FRICTION_MODES = ("fit", "unit", "none")  # the seal friction in the damper fit (--friction)
+# the damper model (--model): a registry name, or auto (every applicable one, the best by BIC)
+MODEL_CHOICES = ("auto", "isu-vane", "piecewise", "digressive")
+STROKE_ZERO = ("mean", "first", "none")  # the stroke's zero (--stroke-zero)

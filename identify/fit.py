@@ -1,55 +1,84 @@
 """The fit of a set of runs, as ``isu identify fit`` does it: runs in, a :class:`~identify.result.FitResult` out.
 
-:func:`fit_runs` reads the runs, fits the valve (c_v per opening, and per temperature when
-the runs cover several), the gas spring (gas volumes, m and friction per pre-charge and
-frequency, the law m(f); :mod:`identify.models.spring`) and the damper (c_w, K_w, c_h per
-temperature, the seal friction) with c_v per current from the valve characteristic and,
-when stiffness runs are among the inputs, the spring identified from them; each through its
-entry of :mod:`identify.models.registry`. The result holds fit.json's content
-(:mod:`identify.io.fitfile`). Which data pinned the damper's scale and which spring was
-taken out are stated, and the fit is refused when nothing pins the scale (``--cv-source
-none``, or ``valve-runs`` without valve runs) or the spring asked for is not there.
+:func:`fit_runs` reads the runs and conditions the damping and stiffness runs
+(:mod:`identify.io.conditioning`: signs, zero, steady window, frequency, velocity, temperature
+per cycle). Then, where the runs are an ISU's (a unit is given, or the files are the twin's or a
+CAN session's), it fits the valve (c_v per opening, and per temperature when the runs cover
+several) and the gas spring from stiffness runs, as before; and the damper with the model asked
+for (``--model``), each through its entry of :mod:`identify.models.registry`:
+
+- ``isu-vane`` (Eq. (43)), the default for an ISU's runs: c_w, K_w, c_h per temperature with c_v
+  per current from the valve characteristic, after the spring (the one identified from stiffness
+  runs, else the unit's) and the stops are taken out;
+- a generic model (``piecewise``, ``digressive``) per test setting and temperature, for any
+  damper: a conventional dyno's files need no unit, no current and no spring (``--spring none``
+  is the default without a unit);
+- ``auto`` fits every applicable model, compares them (parameters, R^2, NRMSE, AIC, BIC from
+  the residuals in newtons, so that they compare), keeps the best by BIC and records all.
+
+The chosen fit passes the adequacy gates (:mod:`identify.adequacy`); a fit worse than a constant
+or with parameters run away is refused. The model-free characterisation
+(:mod:`identify.characterize`) comes with every fit of damping runs. Which data pinned the
+ISU damper's scale and which spring was taken out are stated, and the fit is refused when nothing
+pins the scale (``--cv-source none``, or ``valve-runs`` without valve runs) or the spring asked
+for is not there.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import platform
 import sys
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from importlib import metadata
+from pathlib import Path
 
-from identify.choices import CV_SOURCES, FRICTION_MODES, SPRING_SOURCES
-from identify.errors import IdentifiabilityError
+import numpy as np
+
+from identify import adequacy as gates
+from identify import characterize
+from identify.choices import CV_SOURCES, FRICTION_MODES, MODEL_CHOICES, SPRING_SOURCES
+from identify.core.stats import fit_statistics
+from identify.errors import IdentifiabilityError, IdentifyError
 from identify.io.columns import ColumnMapping
+from identify.io.conditioning import ConditioningSettings, condition_records
 from identify.io.fitfile import SCHEMA, SCHEMA_VERSION
 from identify.io.records import ConditionFlags, check_unit_match, load_records
 from identify.models import registry, separation
-from identify.models.separation import UnitSpring, identified_spring
+from identify.models.generic import SMOOTHING_SPEED
+from identify.models.separation import NoSpring, UnitSpring, identified_spring
 from identify.models.spring_summary import polytropic_law
 from identify.models.valve import ValveCharacteristic
 from identify.result import FitResult
 from rig.model import Isu
 from rig.runfiles import now_iso
-from rig.unit import Unit
+from rig.paper import test_conditions
+from rig.unit import Unit, unit_reference
 
 PACKAGES = ("isu-bench", "numpy", "scipy", "casadi", "pandas", "pyarrow", "pydantic")
+GENERIC = ("piecewise", "digressive")
 
 
 @dataclass(frozen=True)
 class FitSettings:
     """Settings of ``isu identify fit`` (see its --help)."""
 
+    model: str | None = None  # None: isu-vane for an ISU's runs, auto otherwise
     cv_source: str = "auto"
     spring: str = "auto"
     friction: str = "fit"
     temperature_bin: float = 5.0
     residual_points: int = 400
+    conditioning: ConditioningSettings = field(default_factory=ConditioningSettings)
+    name: str | None = None
 
     def __post_init__(self):
         for name, value, choices in (("cv_source", self.cv_source, CV_SOURCES), ("spring", self.spring, SPRING_SOURCES),
                                      ("friction", self.friction, FRICTION_MODES)):
             if value not in choices:
                 raise ValueError(f"{name} must be one of {', '.join(choices)}, not {value!r}")
+        if self.model is not None and self.model not in MODEL_CHOICES:
+            raise ValueError(f"model must be one of {', '.join(MODEL_CHOICES)}, not {self.model!r}")
 
 
 def resolve_scale(source: str, valve_fit, unit: Unit) -> tuple[ValveCharacteristic, str]:
@@ -76,6 +105,8 @@ def resolve_scale(source: str, valve_fit, unit: Unit) -> tuple[ValveCharacterist
 
 def damper_spring(source: str, spring_fit, law, unit: Unit):
     """The spring the damper fit takes out of the damping runs, and a warning when it is not the one asked for."""
+    if source == "none":
+        return NoSpring(), None
     if source == "unit" or (source == "auto" and spring_fit is None):
         return UnitSpring(Isu(unit)), None
     if spring_fit is None:
@@ -90,16 +121,18 @@ def damper_spring(source: str, spring_fit, law, unit: Unit):
     return UnitSpring(Isu(unit)), f"the damper fit takes the unit's spring out: {reason}"
 
 
-def fit_runs(paths, *, unit: Unit, mapping: ColumnMapping | None = None, flags: ConditionFlags | None = None,
-             settings: FitSettings | None = None, command: str | None = None) -> FitResult:
+def fit_runs(paths, *, unit: Unit | None, mapping: ColumnMapping | None = None,
+             flags: ConditionFlags | list | None = None, settings: FitSettings | None = None,
+             command: str | None = None, relative_to=None) -> FitResult:
     """Fit the runs in ``paths``; the result's :meth:`~identify.result.FitResult.to_dict` is fit.json's content.
 
     Parameters
     ----------
     paths : list of path
         Run files, folders or campaign.json.
-    unit : Unit
-        The unit description (geometry, valve map, spring, stops).
+    unit : Unit or None
+        The ISU's description (geometry, valve map, spring, stops); None for a damper that is not
+        an ISU (a conventional dyno's files).
     mapping : ColumnMapping, optional
         How a bench's own CSV columns map onto the run format's.
     flags : ConditionFlags or list of ConditionFlags, optional
@@ -107,132 +140,254 @@ def fit_runs(paths, *, unit: Unit, mapping: ColumnMapping | None = None, flags: 
     settings : FitSettings, optional
     command : str, optional
         The command line, for provenance.
+    relative_to : path, optional
+        The folder fit.json goes to: a user's unit file is named relative to it (the current folder
+        when omitted), never by a machine's absolute path.
     """
     settings = settings or FitSettings()
+    mapping = mapping or ColumnMapping()
+    relative_to = Path.cwd() if relative_to is None else Path(relative_to)
     records, skipped = load_records(paths, unit=unit, mapping=mapping, flags=flags)
     valve_records = [r for r in records if r.program == "valve"]
-    damping_records = [r for r in records if r.program == "damping"]
-    stiffness_records = [r for r in records if r.program == "stiffness"]
-    if not (valve_records or damping_records or stiffness_records):
+    damping_raw = [r for r in records if r.program == "damping"]
+    stiffness_raw = [r for r in records if r.program == "stiffness"]
+    if not (valve_records or damping_raw or stiffness_raw):
         raise IdentifiabilityError("nothing to fit: no damping, stiffness or valve runs among the inputs")
-    if settings.spring == "stiffness-runs" and damping_records and not stiffness_records:
-        damper_spring(settings.spring, None, None, unit)  # refuses before any fitting
+    spring_source = _spring_source(settings.spring, unit)
+    if spring_source == "stiffness-runs" and damping_raw and not stiffness_raw:
+        damper_spring(spring_source, None, None, unit)  # refuses before any fitting
+    smoothing = unit.friction.smoothing_speed if unit is not None else SMOOTHING_SPEED
+    conditioned, conditioning = condition_records(records, settings.conditioning, smoothing_speed=smoothing)
+    damping_records = [r for r in conditioned if r.program == "damping"]
+    stiffness_records = [r for r in conditioned if r.program == "stiffness"]
     warnings = check_unit_match(records, unit)
     notes = [f"{s.path.name}: not fitted ({s.reason})" for s in skipped]
     notes += [f"{r.path.name}: {n}" for r in records for n in r.notes]
-    valve_model, spring_model, damper_model = (registry.get(n) for n in ("valve", "gas-spring", "isu-vane"))
-    valve_fit = valve_model.estimator(temperature_bin=settings.temperature_bin).fit(valve_records) if valve_records else None
-    parameters = {}
-    if valve_fit is not None:
+    parameters, method = {}, {}
+    valve_fit, valve_model = None, registry.get("valve")
+    if valve_records:
+        valve_fit = valve_model.estimator(temperature_bin=settings.temperature_bin).fit(valve_records)
         for sol in (valve_fit.pooled, valve_fit.per_temperature):
             for e in (sol.estimates if sol is not None else ()):
                 parameters[e.name] = e.to_dict()
         notes += valve_fit.notes
-        warnings += _solver_warnings("valve", valve_fit.pooled)
-    spring_section, method_spring, spring_fit, law = None, None, None, None
+        warnings += gates.solver_warnings("valve", valve_fit.pooled)
+        method["valve"] = f"{valve_model.name}: {valve_model.equation}"
+    spring_section, spring_fit, law = None, None, None
     if stiffness_records:
-        spring_fit = spring_model.estimator(unit).fit(stiffness_records)
+        spring_model = registry.get("gas-spring")
+        spring_fit = spring_model.estimator(unit, skip_cycles=0).fit(stiffness_records)
         law = polytropic_law(spring_fit)
         for e in (*spring_fit.solution.estimates, *law.get("estimates", ())):
             parameters[e.name] = e.to_dict()
         spring_section = spring_model.summary(spring_fit, law=law)
         notes += list(spring_fit.notes)
-        warnings += _solver_warnings("spring", spring_fit.solution) + _identifiability_warnings("spring", spring_fit.solution)
-        warnings += _law_warnings(law)
+        warnings += (gates.solver_warnings("spring", spring_fit.solution)
+                     + gates.identifiability_warnings("spring", spring_fit.solution) + _law_warnings(law))
         warnings += [f"{r.path.name}: the sidecar marks the run as incomplete" for r in stiffness_records if not r.complete]
-        method_spring = {"model": spring_model.notes, "solver": spring_fit.solution.report.to_dict()}
-    damper_section, method_damper = None, None
-    scale_text = None
+        method["spring"] = {"model": spring_model.notes, "solver": spring_fit.solution.report.to_dict()}
+    damper_section, comparison, characterisation = None, None, None
     if damping_records:
-        characteristic, scale_text = resolve_scale(settings.cv_source, valve_fit, unit)
-        spring, spring_note = damper_spring(settings.spring, spring_fit, law, unit)
-        if spring_note:
-            warnings.append(spring_note)
-        estimator = damper_model.estimator(unit, spring=spring, friction=settings.friction,
-                                           temperature_bin=settings.temperature_bin)
-        fit = estimator.fit(damping_records, characteristic)
-        for e in fit.solution.estimates:
+        chosen, comparison, spring = _fit_damper(damping_records, unit, settings, spring_source, valve_fit, spring_fit,
+                                                 law, warnings)
+        damper_section = chosen["section"]
+        for e in chosen["fit"].solution.estimates:
             parameters[e.name] = e.to_dict()
-        damper_section = damper_model.summary(fit, residual_points=settings.residual_points)
-        notes += list(fit.notes)
-        warnings += _solver_warnings("damper", fit.solution) + _identifiability_warnings("damper", fit.solution)
+        notes += list(chosen["fit"].notes)
+        warnings += chosen["warnings"]
         warnings += [f"{r.path.name}: the sidecar marks the run as incomplete" for r in damping_records if not r.complete]
-        method_damper = {"separation": _separation_text(spring, settings.friction, unit),
-                         "solver": fit.solution.report.to_dict()}
+        method["damper"] = {"model": chosen["model"].name, "equation": chosen["model"].equation,
+                            "notes": chosen["model"].notes, "scale": chosen.get("scale"),
+                            "separation": _separation_text(spring, settings.friction, unit, chosen["model"].name),
+                            "solver": chosen["fit"].solution.report.to_dict()}
+        characterisation = characterize.to_json(characterize.characterisation(damping_records))
     return FitResult.from_dict({
         "schema": SCHEMA,
         "schema_version": SCHEMA_VERSION,
         "created": now_iso(),
-        "unit": _unit_section(unit),
+        "context": _context(unit, damping_raw, damper_section, settings),
+        "unit": None if unit is None else _unit_section(unit, relative_to),
         "method": {
-            "model": f"{damper_model.name}: {damper_model.equation}; {valve_model.name}: {valve_model.equation}",
+            **method,
             "casadi": "residual built once per model structure as an MX graph over 2048-sample chunks, mapped over "
                       "blocks of chunks on two threads; data passed in through casadi's buffer interface; J'J and J'r "
                       "from casadi's AD; bounded Levenberg-Marquardt on them (identify/core/problem.py, "
                       "identify/core/solver.py)",
-            "scale": scale_text,
             "cv_source": settings.cv_source,
-            "spring_source": settings.spring,
+            "spring_source": spring_source,
             "friction": settings.friction,
             "temperature_bin_K": settings.temperature_bin,
-            "damper": method_damper,
-            "spring": method_spring,
         },
+        "reading": {"columns": [list(p) for p in mapping.pairs], "flags": _flags_record(flags, records)},
+        "conditioning": {"settings": settings.conditioning.to_dict(), "runs": conditioning},
         "parameters": parameters,
         "valve": _valve_section(valve_fit, unit),
         "damper": damper_section,
+        "models": comparison,
+        "characterisation": characterisation,
         "spring": spring_section,
         "warnings": warnings,
         "notes": notes,
-        "provenance": _provenance(records, skipped, unit, command),
+        "provenance": _provenance(records, skipped, unit, command, relative_to),
     })
 
 
-def _valve_section(valve_fit, unit: Unit) -> dict:
+def _spring_source(asked: str, unit: Unit | None) -> str:
+    if unit is None:
+        if asked in ("unit", "stiffness-runs"):
+            raise IdentifiabilityError(f"--spring {asked}: there is no unit, so no gas spring to take out; give --unit "
+                                       f"for an ISU's runs, or leave --spring out (none)")
+        return "none"
+    return asked
+
+
+def default_model(unit: Unit | None) -> str:
+    """``isu-vane`` for an ISU's runs, ``auto`` (the generic models) for any other damper's."""
+    return "isu-vane" if unit is not None else "auto"
+
+
+def _candidates(asked: str | None, unit: Unit | None) -> list[str]:
+    asked = asked or default_model(unit)
+    if asked == "auto":
+        return (["isu-vane"] if unit is not None else []) + list(GENERIC)
+    if asked == "isu-vane" and unit is None:
+        raise IdentifiabilityError("--model isu-vane is the ISU's vane damper (Eq. (43)): it needs the unit (--unit), "
+                                   "the runs' control currents and the valve; for another damper use --model piecewise, "
+                                   "digressive or auto")
+    return [asked]
+
+
+def _fit_damper(records, unit, settings: FitSettings, spring_source, valve_fit, spring_fit, law, warnings):
+    """Fit the damping runs with the model(s) asked for; the chosen one, the comparison, the spring taken out."""
+    spring = None
+    if unit is not None:
+        spring, spring_note = damper_spring(spring_source, spring_fit, law, unit)
+        if spring_note:
+            warnings.append(spring_note)
+    names = _candidates(settings.model, unit)
+    fits, failed = {}, {}
+    for name in names:
+        try:
+            fits[name] = _fit_one(name, records, unit, settings, spring, valve_fit)
+        except IdentifyError as exc:
+            if len(names) == 1:
+                raise
+            failed[name] = str(exc)
+    if not fits:
+        raise IdentifiabilityError("no model could be fitted: " + "; ".join(f"{n}: {why}" for n, why in failed.items()))
+    best = min(fits, key=lambda n: fits[n]["compare"]["bic"])
+    chosen = fits[best]
+    gates.check_refusals(best, chosen["section"]["adequacy"], chosen["fit"].solution.estimates)
+    better = None
+    if gates.adequacy_warnings(best, chosen["section"]["adequacy"]) and len(names) == 1:
+        # the model asked for describes the data poorly: would another do better?
+        others = [n for n in _candidates("auto", unit) if n != best]
+        for name in others:
+            try:
+                fits[name] = _fit_one(name, records, unit, settings, spring, valve_fit)
+            except IdentifyError as exc:
+                failed[name] = str(exc)
+        rivals = [fits[n]["compare"] | {"name": n} for n in others if n in fits]
+        rivals = [r for r in rivals if r["r2"] > chosen["compare"]["r2"]]
+        better = max(rivals, key=lambda r: r["r2"]) if rivals else None
+    poor = gates.adequacy_warnings(best, chosen["section"]["adequacy"], better)
+    chosen["section"]["adequacy"]["warnings"] = poor
+    chosen["warnings"] = chosen["warnings"] + poor
+    comparison = [{"name": n, **fits[n]["compare"], "chosen": n == best, "failed": None,
+                   "parameters_estimated": fits[n]["fit"].solution.n_estimated,
+                   "adequacy": fits[n]["section"]["adequacy"],
+                   "parameters": {e.name: e.to_dict() for e in fits[n]["fit"].solution.estimates}} for n in fits]
+    comparison += [{"name": n, "chosen": False, "failed": why} for n, why in failed.items()]
+    return chosen, comparison, spring
+
+
+def _fit_one(name: str, records, unit, settings: FitSettings, spring, valve_fit) -> dict:
+    model = registry.get(name)
+    if name == "isu-vane":
+        characteristic, scale_text = resolve_scale(settings.cv_source, valve_fit, unit)
+        fit = model.estimator(unit, spring=spring, friction=settings.friction,
+                              temperature_bin=settings.temperature_bin).fit(records, characteristic)
+        section = model.summary(fit, residual_points=settings.residual_points)
+        y = np.concatenate([fit.setup.separated[p.record.path].target[p.mask] for p in fit.setup.pieces])
+        out = {"scale": scale_text}
+    else:
+        friction = settings.friction if settings.friction in ("fit", "none") else "fit"
+        smoothing = unit.friction.smoothing_speed if unit is not None else SMOOTHING_SPEED
+        data = records if unit is None else _separated(records, unit, spring)
+        fit = model.estimator(friction=friction, smoothing_speed=smoothing,
+                              temperature_bin=settings.temperature_bin).fit(data)
+        section = model.summary(fit, residual_points=settings.residual_points)
+        y = np.concatenate([p.record.data["force"][p.mask] for p in fit.setup.pieces])
+        out = {}
+    r = np.concatenate(fit.solution.residuals)
+    s = fit_statistics(y, r, fit.solution.n_estimated)
+    compare = {k: s[k] for k in ("r2", "nrmse_pct", "aic", "bic", "observations")}
+    warnings = (gates.solver_warnings(f"damper ({name})", fit.solution)
+                + gates.identifiability_warnings(f"damper ({name})", fit.solution))
+    return {"model": model, "fit": fit, "section": section, "compare": compare, "warnings": warnings, **out}
+
+
+def _separated(records, unit: Unit, spring):
+    """Damping records with the spring and stops taken out of the force (a generic model fitted to an ISU)."""
+    isu = Isu(unit)
+    out = []
+    for r in records:
+        target = separation.separate(r, isu, spring).target
+        out.append(dataclasses.replace(r, data={**r.data, "force": target}))
+    return out
+
+
+def _context(unit, damping_raw, damper_section, settings: FitSettings) -> dict:
+    """What was tested: an ISU or another damper, and whether the runs are the paper's damping test."""
+    paper = False
+    if unit is not None and damping_raw and damper_section and damper_section.get("model") == "isu-vane":
+        d = test_conditions()["damping"]
+        paper = all(abs(r.conditions["frequency_Hz"] / d["frequency_Hz"] - 1) < 0.02
+                    and abs(r.conditions["amplitude_mm"] / d["amplitude_mm"] - 1) < 0.02 for r in damping_raw
+                    if r.conditions.get("frequency_Hz") and r.conditions.get("amplitude_mm"))
+    name = settings.name or (unit.name if unit is not None else "damper")
+    return {"kind": "isu" if unit is not None else "damper", "paper": bool(paper), "name": name}
+
+
+def _flags_record(flags, records) -> list[dict]:
+    """The conditions given on the command line per file, so that the report reads the files as the fit did."""
+    per_file = flags if isinstance(flags, list) else [flags or ConditionFlags()] * len(records)
+    return [{"path": str(r.path), **{k: v for k, v in dataclasses.asdict(f).items() if v is not None}}
+            for r, f in zip(records, per_file)]
+
+
+def _valve_section(valve_fit, unit: Unit | None) -> dict | None:
     if valve_fit is not None:
         return {"source": "valve runs", **valve_fit.to_dict()}
+    if unit is None:
+        return None
     ch = ValveCharacteristic.from_unit(unit)
     return {"source": "unit valve table", "detail": ch.detail, "openings_mm": [float(o * 1e3) for o in ch.openings],
             "c_v": [float(c) for c in ch.c_v], "c_v_unit": "m^3/(s Pa^0.5)"}
 
 
-def _separation_text(spring, friction: str, unit: Unit) -> dict:
+def _separation_text(spring, friction: str, unit: Unit | None, model: str) -> dict:
+    velocity = ("the velocity column, smoothed (Savitzky-Golay, cubic, 5 % of the period) when noisy; else the stroke "
+                "differentiated by the same filter; the friction's tanh averaged over the remaining noise")
+    if unit is None:
+        return {"spring": {"spring": "none", "text": "nothing taken out: no unit, so no gas spring; the model's F_0 and "
+                                                      "k x take the gas force and a linear stiffness"},
+                "stops": "none (no unit)", "velocity": velocity,
+                "friction": {"fit": f"fitted with the model: F_c tanh(v/v_s), v_s = {SMOOTHING_SPEED * 1e3:g} mm/s",
+                             "none": "not modelled"}.get(friction, friction)}
     return {
         "spring": spring.describe(),
         "stops": "the unit's bump and rebound stop model (rig.model.Isu.stops) subtracted; zero inside the travel",
         "friction": {
-            "fit": f"fitted with the damper: F_c tanh(v/v_s) at the wheel, one F_c for all runs, v_s = "
-                   f"{unit.friction.smoothing_speed * 1e3:g} mm/s from the unit",
+            "fit": f"fitted with the damper: F_c tanh(v/v_s) at the wheel, v_s = "
+                   f"{unit.friction.smoothing_speed * 1e3:g} mm/s from the unit"
+                   + (", one F_c for all runs" if model == "isu-vane" else ", per setting and temperature"),
             "unit": f"the unit's F_c = {unit.friction.coulomb_force:g} N, v_s = {unit.friction.smoothing_speed * 1e3:g} mm/s",
             "none": "not modelled: the seal friction is counted into the damper's force",
         }[friction],
-        "velocity": "the velocity column, smoothed (Savitzky-Golay, cubic, 5 % of the period) when noisy; else the "
-                    "stroke differentiated by the same filter; the friction's tanh averaged over the remaining noise",
+        "velocity": velocity,
         "text": " ".join((separation.__doc__ or "").split()),
     }
-
-
-def _solver_warnings(what: str, solution) -> list[str]:
-    out = []
-    if not solution.report.converged:
-        out.append(f"{what} fit: the solver did not converge ({solution.report.message})")
-    for e in solution.estimates:
-        if e.at_bound:
-            out.append(f"{what} fit: {e.name} = {e.value:.6g} {e.unit} sits at its bound; it has no standard error")
-    return out
-
-
-def _identifiability_warnings(what: str, solution) -> list[str]:
-    out = []
-    ident = solution.identifiability_dict()
-    if ident["rank_deficient"]:
-        out.append(
-            f"{what} fit: the Jacobian is rank deficient (singular-value ratio {ident['singular_value_ratio']:.2e}); "
-            f"not identifiable from these data: {', '.join(ident['unidentifiable'])}"
-        )
-    for pair in solution.correlation_dict()["flagged"]:
-        out.append(f"{what} fit: {pair['a']} and {pair['b']} are correlated (rho = {pair['rho']:+.3f}, |rho| > 0.9)")
-    return out
 
 
 def _law_warnings(law: dict) -> list[str]:
@@ -250,16 +405,17 @@ def _law_warnings(law: dict) -> list[str]:
 
 
 
-def _unit_section(unit: Unit) -> dict:
+def _unit_section(unit: Unit, relative_to: Path) -> dict:
     isu = Isu(unit)
+    ref = unit_reference(unit, relative_to)
     return {
-        "file": str(unit.path), "sha256": unit.sha256, "name": unit.name,
+        "name": ref["name"], "sha256": ref["sha256"], "file": ref["file"],
         "damper_area_m2": unit.damper_area, "lever_mid_stroke": float(isu.damper_lever(0.0)),
         "max_current_A": unit.valve.max_current,
     }
 
 
-def _provenance(records, skipped, unit: Unit, command) -> dict:
+def _provenance(records, skipped, unit: Unit | None, command, relative_to: Path) -> dict:
     versions = {}
     for name in PACKAGES:
         try:
@@ -275,7 +431,7 @@ def _provenance(records, skipped, unit: Unit, command) -> dict:
     return {
         "command": command,
         "inputs": inputs,
-        "unit_file": {"path": str(unit.path), "sha256": unit.sha256},
+        "unit_file": None if unit is None else unit_reference(unit, relative_to),
         "packages": versions,
         "python": sys.version.split()[0],
         "platform": platform.platform(),

@@ -95,10 +95,12 @@ def fit_report(fit: dict, *, out=None) -> str:
     programs = {}
     for item in prov["inputs"]:
         programs[item["program"]] = programs.get(item["program"], 0) + 1
-    lines.append("[[Fit]] " + ", ".join(f"{n} {p} run(s)" for p, n in sorted(programs.items()))
-                 + (f" -> {out}" if out else ""))
+    context = fit.get("context") or {}
+    lines.append(f"[[Fit]] {context.get('name', '')}: " if context.get("name") else "[[Fit]] ")
+    lines[-1] += (", ".join(f"{n} {p} run(s)" for p, n in sorted(programs.items())) + (f" -> {out}" if out else ""))
+    lines += conditioning_report(fit)
     params = fit["parameters"]
-    valve = fit["valve"]
+    valve = fit.get("valve") or {}
     if valve.get("source") == "valve runs":
         st = valve["statistics"]
         lines.append(f"[[Valve]] c_v against opening, {st['observations']} samples, fit {st['fit_pct']:.4g} %, "
@@ -107,22 +109,11 @@ def fit_report(fit: dict, *, out=None) -> str:
             lines.append(parameter_line(name, params[name]))
         if valve.get("derating"):
             lines.append(f"    temperature derating: {valve['derating']['verdict']}")
+    if fit.get("models") and len(fit["models"]) > 1:
+        lines += models_report(fit["models"])
     damper = fit.get("damper")
     if damper:
-        st = damper["statistics"]
-        solver = fit["method"]["damper"]["solver"]
-        lines.append(
-            f"[[Damper]] {st['observations']} samples, {st['parameters']} estimated, RMSE {st['rmse']:.4g} kN, "
-            f"NRMSE {st['nrmse_pct']:.3g} %, R^2 {st['r2']:.6f}, {solver['iterations']} iterations ({solver['message']})"
-        )
-        lines.append(f"    scale: {fit['method']['scale']}")
-        lines.append(f"    standard errors: {st['covariance']}")
-        for b in damper["temperatures"]:
-            for name in b["parameters"]:
-                lines.append(parameter_line(name, params[name]))
-        lines.append(parameter_line("F_c", params["F_c"]))
-        for c in damper["currents"]:
-            lines.append(parameter_line(c["parameter"], params[c["parameter"]]) + f"  (opening {c['opening_mm']:.4g} mm)")
+        lines += vane_report(fit) if damper.get("model") == "isu-vane" else generic_report(fit)
         flagged = damper["correlation"]["flagged"]
         lines.append("[[Correlations]] " + ("none with |rho| > 0.9" if not flagged else ""))
         for pair in flagged:
@@ -137,6 +128,88 @@ def fit_report(fit: dict, *, out=None) -> str:
         lines.append("[[Warnings]]")
         lines += [f"    {w}" for w in fit["warnings"]]
     return "\n".join(lines)
+
+
+def conditioning_report(fit: dict) -> list[str]:
+    """One line per conditioned run: its steady window, signs, zero, frequency and temperature."""
+    runs = (fit.get("conditioning") or {}).get("runs") or []
+    if not runs:
+        return []
+    lines = ["[[Conditioning]] steady window, signs, stroke zero, frequency, temperature per run"]
+    for c in runs:
+        w, T = c["window"], c.get("temperature")
+        temp = "" if not T else (f", {T['range_C'][0]:.4g} C" if T["range_C"][0] == T["range_C"][1]
+                                 else f", {T['range_C'][0]:.4g}-{T['range_C'][1]:.4g} C")
+        flips = f", flipped {'+'.join(c['flips'])}" if c["flips"] else ""
+        lines.append(f"    {c['file']}: {w['cycles']} cycles {w['start_s']:.4g}-{w['end_s']:.4g} s ({w['how']}), "
+                     f"{c['frequency_Hz']['value']:.4g} Hz, +-{c['amplitude_mm']['value']:.4g} mm, zero "
+                     f"{c['stroke_zero']['offset_mm']:.4g} mm ({c['stroke_zero']['mode']}){flips}{temp}, "
+                     f"{c['energy_J_per_cycle']:.4g} J per cycle")
+    return lines
+
+
+def models_report(models: list) -> list[str]:
+    lines = ["[[Models]] compared by BIC (residuals in newtons)",
+             f"    {'model':<12s} {'params':>6s} {'R^2':>10s} {'NRMSE %':>8s} {'AIC':>14s} {'BIC':>14s}"]
+    for m in sorted(models, key=lambda m: (m.get("failed") is not None, m.get("bic") or 0.0)):
+        if m.get("failed"):
+            lines.append(f"    {m['name']:<12s} failed: {m['failed']}")
+            continue
+        lines.append(f"    {m['name']:<12s} {m['parameters_estimated']:>6d} {m['r2']:>10.6f} {m['nrmse_pct']:>8.3g} "
+                     f"{m['aic']:>14.6g} {m['bic']:>14.6g}" + ("   <- kept" if m["chosen"] else ""))
+    return lines
+
+
+def vane_report(fit: dict) -> list[str]:
+    damper, params = fit["damper"], fit["parameters"]
+    st = damper["statistics"]
+    solver = fit["method"]["damper"]["solver"]
+    lines = [
+        f"[[Damper]] isu-vane: {st['observations']} samples, {st['parameters']} estimated, RMSE {st['rmse']:.4g} kN, "
+        f"NRMSE {st['nrmse_pct']:.3g} %, R^2 {st['r2']:.6f}, {solver['iterations']} iterations ({solver['message']})",
+        f"    scale: {fit['method']['damper']['scale']}",
+        f"    standard errors: {st['covariance']}",
+    ]
+    lines += _adequacy_line(damper)
+    for b in damper["temperatures"]:
+        for name in b["parameters"]:
+            lines.append(parameter_line(name, params[name]))
+    lines.append(parameter_line("F_c", params["F_c"]))
+    for c in damper["currents"]:
+        lines.append(parameter_line(c["parameter"], params[c["parameter"]]) + f"  (opening {c['opening_mm']:.4g} mm)")
+    return lines
+
+
+def generic_report(fit: dict) -> list[str]:
+    damper, params = fit["damper"], fit["parameters"]
+    st = damper["statistics"]
+    solver = fit["method"]["damper"]["solver"]
+    lines = [
+        f"[[Damper]] {damper['model']}: {st['observations']} samples, {st['parameters']} estimated, RMSE "
+        f"{st['rmse']:.4g} N, NRMSE {st['nrmse_pct']:.3g} %, R^2 {st['r2']:.6f}, {solver['iterations']} iterations "
+        f"({solver['message']})",
+        f"    {fit['method']['damper']['equation']}",
+        f"    standard errors: {st['covariance']}",
+    ]
+    lines += _adequacy_line(damper)
+    for g in damper["groups"]:
+        where = ", ".join(x for x in (g["setting"], None if g["temperature_C"] is None else
+                                      f"{g['temperature_measured_C']:.4g} C measured") if x)
+        lines.append(f"  [{g['label'] or 'all runs'}] {where or 'one setting, temperature unknown'}: "
+                     f"{len(g['runs'])} run(s), R^2 {g['statistics']['r2']:.5f}")
+        for name in g["parameters"]:
+            lines.append(parameter_line(name, params[name]))
+    return lines
+
+
+def _adequacy_line(damper: dict) -> list[str]:
+    a = damper.get("adequacy")
+    if not a:
+        return []
+    unit = a.get("unit", "")
+    return [f"    adequacy: R^2 {a['r2']:.5f}, NRMSE {a['nrmse_pct']:.3g} %, residual asymmetry "
+            f"{a['residual_asymmetry_pct']:+.3g} % (compression RMS {a['rms_residual_compression']:.4g} {unit}, rebound "
+            f"{a['rms_residual_rebound']:.4g} {unit}), lag-1 autocorrelation {a['lag1_autocorrelation']:.3g}"]
 
 
 def spring_report(fit: dict) -> list[str]:

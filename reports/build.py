@@ -16,7 +16,7 @@ from pathlib import Path
 
 from identify.io.fitfile import read_fit
 from identify.tables import build_tables
-from reports import consistency, figures
+from reports import consistency, damper, figures
 from reports.render import render_html, render_markdown
 from rig import paper
 from rig.errors import DataError, RunFileError
@@ -199,12 +199,9 @@ def build_report(fit_path: Path, out_dir: Path, *, runs=None, progress=None) -> 
     say = progress or (lambda msg: None)
     fit_path = Path(fit_path)
     fit = read_fit(fit_path)
-    run_list, not_drawn = _runs_from(runs, fit)
     out_dir = Path(out_dir)
     fig_dir = out_dir / "figures"
     tables = build_tables(fit)
-    quality = data_quality(run_list)
-
     figs: dict[str, tuple[str, str, bytes]] = {}  # name -> (caption, file name, png)
 
     def add(name, caption, make):
@@ -215,6 +212,11 @@ def build_report(fit_path: Path, out_dir: Path, *, runs=None, progress=None) -> 
             return
         figs[name] = (caption, f"figures/{name}.png", figures.save(fig, fig_dir / f"{name}.png"))
         say(f"figure {name}")
+
+    if (fit.get("damper") or {}).get("model", "isu-vane") != "isu-vane":
+        return _damper_report(fit, fit_path, out_dir, tables, figs, add)
+    run_list, not_drawn = _runs_from(runs, fit)
+    quality = data_quality(run_list)
 
     damping_runs = [r for r in run_list if r.program == "damping"]
     stiffness_runs = [r for r in run_list if r.program == "stiffness"]
@@ -250,7 +252,8 @@ def build_report(fit_path: Path, out_dir: Path, *, runs=None, progress=None) -> 
 
     t9 = tables.frames.get("table9")
     context = {
-        "title": f"Identification report: {fit['unit'].get('name', 'unit')}",
+        "title": f"Identification report: {fit['context']['name']}",
+        "paper": bool(fit["context"].get("paper")),
         "fit": fit,
         "fit_file": str(fit_path),
         "summary": _summary(fit, tables, run_list, quality),
@@ -261,7 +264,7 @@ def build_report(fit_path: Path, out_dir: Path, *, runs=None, progress=None) -> 
         "deviation_class": _deviation_class,
         "figures": {name: {"caption": c, "file": f, "data": base64.b64encode(png).decode("ascii")}
                     for name, (c, f, png) in figs.items()},
-        "consistency": [f.to_dict() for f in consistency.findings()],
+        "consistency": [f.to_dict() for f in consistency.findings()] if fit["context"].get("paper") else [],
         "quality": quality,
         "damper_parameters": _parameters(fit, {"c_w", "K_w", "c_h", "F_c"}, exclude=_spring_names(fit)),
         "spring_parameters": _parameters(fit, (), names=_spring_names(fit, per_condition=False)),
@@ -269,9 +272,37 @@ def build_report(fit_path: Path, out_dir: Path, *, runs=None, progress=None) -> 
         "table9_has_rows": t9 is not None and len(t9) > 0,
         "runs": run_list,
     }
+    return _write(out_dir, context, figs, "report")
+
+
+def _write(out_dir: Path, context: dict, figs: dict, template: str) -> Report:
     html_path = out_dir / "index.html"
     md_path = out_dir / "report.md"
-    write_text(html_path, render_html(context))
-    write_text(md_path, render_markdown(context))
+    write_text(html_path, render_html(context, template))
+    write_text(md_path, render_markdown(context, template))
     return Report(directory=out_dir, html=html_path, markdown=md_path,
                   figures={n: out_dir / f for n, (_, f, _) in figs.items()}, warnings=context["warnings"])
+
+
+def _damper_report(fit: dict, fit_path: Path, out_dir: Path, tables, figs: dict, add) -> Report:
+    """The report of a damper fitted with a generic model (:mod:`reports.damper`)."""
+    inputs = fit["provenance"]["inputs"]
+    quality = {"incomplete": [Path(i["path"]).name for i in inputs if i.get("complete") is False], "runs": inputs}
+    not_drawn = damper.figures(fit, add)
+    warnings = list(fit.get("warnings", [])) + not_drawn
+    context = {
+        "title": f"Identification report: {fit['context']['name']}",
+        "fit": fit,
+        "fit_file": fit_path.name,
+        "tiles": damper.tiles(fit, quality),
+        "warnings": warnings,
+        "poor": (fit["damper"].get("adequacy") or {}).get("warnings", []),
+        "tables": {name: _records(frame) for name, frame in tables.frames.items()},
+        "tables_markdown": tables.markdown,
+        "figures": {name: {"caption": c, "file": f, "data": base64.b64encode(png).decode("ascii")}
+                    for name, (c, f, png) in figs.items()},
+        "conditioning": (fit.get("conditioning") or {}).get("runs", []),
+        "models": [m for m in (fit.get("models") or []) if not m.get("failed")],
+        "failed_models": [m for m in (fit.get("models") or []) if m.get("failed")],
+    }
+    return _write(out_dir, context, figs, "damper")

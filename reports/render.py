@@ -36,9 +36,10 @@ def _environment(autoescape: bool) -> Environment:
     return env
 
 
-def render_html(context: dict) -> str:
-    return _environment(True).get_template("report.html.j2").render(**context)
+def render_html(context: dict, template: str = "report") -> str:
+    """``report`` (an ISU's identification) or ``damper`` (a generic damper model's) as HTML."""
+    return _environment(True).get_template(f"{template}.html.j2").render(**context)
 
 
-def render_markdown(context: dict) -> str:
-    return _environment(False).get_template("report.md.j2").render(**context)
+def render_markdown(context: dict, template: str = "report") -> str:
+    return _environment(False).get_template(f"{template}.md.j2").render(**context)

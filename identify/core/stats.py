@@ -217,6 +217,33 @@ def rounded_statistics(y, residual, n_parameters: int, *, scale: float = 1e3, un
     return {key: (rounded(v, digits.get(key, 6)) if isinstance(v, float) else v) for key, v in s.items()} | {"unit": unit}
 
 
+def adequacy(y, residual, compression, segments) -> dict:
+    """How well a fit describes its data, beyond R^2: the numbers the fit's adequacy gates read.
+
+    - ``r2``, ``nrmse_pct``: of the whole signal (:func:`fit_statistics`);
+    - ``residual_asymmetry_pct``: the mean residual in compression minus that in rebound, in % of
+      the signal's RMS: a model that describes one direction worse than the other leaves it;
+    - ``rms_residual_compression``, ``rms_residual_rebound``: in the signal's unit;
+    - ``lag1_autocorrelation``: of the residuals, pooled over the segments (no lag crosses one):
+      near 0 for white residuals, near 1 where the model misses a shape the data follow.
+    """
+    y = np.asarray(y, dtype=float)
+    r = np.asarray(residual, dtype=float)
+    up = np.asarray(compression, dtype=bool)
+    s = fit_statistics(y, r, 0)
+    rms = float(np.sqrt(np.mean(y * y))) or 1.0
+    mean_c = float(np.mean(r[up])) if up.any() else 0.0
+    mean_r = float(np.mean(r[~up])) if (~up).any() else 0.0
+    acf = autocorrelation(segments, 1)["acf"]
+    return {
+        "r2": rounded(s["r2"], 8), "nrmse_pct": rounded(s["nrmse_pct"]),
+        "residual_asymmetry_pct": rounded(100 * (mean_c - mean_r) / rms),
+        "rms_residual_compression": rounded(np.sqrt(np.mean(r[up] ** 2)) if up.any() else None),
+        "rms_residual_rebound": rounded(np.sqrt(np.mean(r[~up] ** 2)) if (~up).any() else None),
+        "lag1_autocorrelation": rounded(acf[1] if len(acf) > 1 else None),
+    }
+
+
 def autocorrelation(segments, max_lag: int = 50) -> dict:
     """Residual autocorrelation over lags 0..max_lag, pooled over segments (no lag crosses one)."""
     num = np.zeros(max_lag + 1)

@@ -8,7 +8,9 @@ The damper's coefficients change with oil temperature (c_h by several % per kelv
   ``--temperature``), or on multiples of ``width`` when none is stated. A run held at its
   set point (the bench's control keeps it within a fraction of a kelvin) is one piece; a
   run whose oil drifts through several bins is cut into pieces, one per bin;
-- a run without a temperature column is one piece at its stated temperature;
+- a run without a temperature column is one piece at its stated temperature, or at an unknown
+  temperature (``None``) when nothing states one: the models whose coefficients are per
+  temperature refuse it, the others fit it as one bin;
 - pieces of fewer than ``min_samples`` samples are dropped (and said so).
 
 A bin's coefficients are the ones at the mean measured temperature of its samples; that
@@ -32,8 +34,8 @@ class Piece:
 
     record: Record
     mask: np.ndarray
-    nominal: float
-    measured: float
+    nominal: float | None
+    measured: float | None
 
     @property
     def samples(self) -> int:
@@ -49,7 +51,8 @@ def temperature_pieces(record: Record, *, width: float, min_samples: int) -> tup
     stated = record.conditions.get("temperature_C")
     n = record.samples
     if "temperature" not in record.data:
-        return [Piece(record, np.ones(n, dtype=bool), float(stated), float(stated))], []
+        known = None if stated is None else float(stated)
+        return [Piece(record, np.ones(n, dtype=bool), known, known)], []
     T = record.data["temperature"]
     if stated is not None and (T.min() > stated + width / 2 or T.max() < stated - width / 2):
         header = record.columns["temperature_C"].header
@@ -88,16 +91,17 @@ def pieces_of(records, *, width: float, min_samples: int) -> tuple[list[Piece], 
     return pieces, notes
 
 
-def group(pieces) -> dict[float, list[Piece]]:
-    """Pieces by nominal temperature, coldest first."""
-    out: dict[float, list[Piece]] = {}
+def group(pieces) -> dict[float | None, list[Piece]]:
+    """Pieces by nominal temperature, coldest first (an unknown temperature last)."""
+    out: dict = {}
     for p in pieces:
-        key = next((k for k in out if abs(k - p.nominal) < 1e-6), p.nominal)
+        key = next((k for k in out if k is not None and p.nominal is not None and abs(k - p.nominal) < 1e-6), p.nominal)
         out.setdefault(key, []).append(p)
-    return dict(sorted(out.items()))
+    return dict(sorted(out.items(), key=lambda kv: (kv[0] is None, kv[0] or 0.0)))
 
 
-def measured_temperature(pieces) -> float:
-    """Mean measured temperature over the pieces' samples."""
-    total = sum(p.samples for p in pieces)
-    return float(sum(p.measured * p.samples for p in pieces) / total)
+def measured_temperature(pieces) -> float | None:
+    """Mean measured temperature over the pieces' samples (None where it is unknown)."""
+    known = [p for p in pieces if p.measured is not None]
+    total = sum(p.samples for p in known)
+    return float(sum(p.measured * p.samples for p in known) / total) if total else None

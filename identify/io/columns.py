@@ -43,9 +43,15 @@ CANONICAL: dict[str, tuple[str, str, str]] = {
     "opening_mm": ("length", "mm", "opening"),
     "dp_MPa": ("pressure", "MPa", "dp"),
     "flow_l_min": ("flow", "l/min", "flow"),
+    "setting": (None, "", "setting"),  # a label (clicks, shim stack), not a quantity: no unit
 }
 
 _BRACKETED = re.compile(r"^(?P<name>.*?)\s*[\(\[]\s*(?P<unit>[^\)\]]+?)\s*[\)\]]\s*$")
+
+
+def is_label(column: str) -> bool:
+    """A canonical column that holds labels (text), not a quantity."""
+    return CANONICAL[column][0] is None
 
 
 def canonical_unit(column: str) -> str:
@@ -130,6 +136,8 @@ class ColumnMapping:
                 raise InputError(f"--column: {target} is mapped twice")
             seen.add(target)
             unit = None
+            if "@" in source and is_label(target):
+                raise InputError(f"--column {item!r}: {target} holds labels, which have no unit")
             if "@" in source:
                 source, unit = (s.strip() for s in source.rsplit("@", 1))
                 dimension = CANONICAL[target][0]
@@ -162,6 +170,8 @@ class ColumnMapping:
 
 def _source(target: str, header: str, explicit: str | None, path) -> Source:
     dimension, unit, _ = CANONICAL[target]
+    if dimension is None:
+        return Source(target, header, "", "label")
     if explicit is not None:
         return Source(target, header, explicit, "explicit")
     bracketed = bracketed_unit(header)

@@ -33,8 +33,8 @@ from pathlib import Path
 from identify.errors import FitFileError
 
 SCHEMA = "isu-bench-fit"
-SCHEMA_VERSION = 1
-REQUIRED = ("schema", "schema_version", "parameters", "valve", "damper", "method", "provenance", "warnings")
+SCHEMA_VERSION = 2
+REQUIRED = ("schema", "schema_version", "context", "parameters", "valve", "damper", "method", "provenance", "warnings")
 
 
 def read_fit(path) -> dict:

@@ -15,11 +15,17 @@ file's SHA-256. Everything a user can get wrong is refused with a :class:`InputE
   measured column (a steady current column that reads another current, a temperature
   column that never comes near the stated temperature).
 
-Conditions come, in that order of authority, from the flags (``--current``, ...), the
-sidecar, the columns (a steady current column, a temperature column), or are estimated
-(the excitation frequency from the stroke's zero crossings, the amplitude from its range);
-the unit supplies the pre-charges when nothing else does (for a damping run; a stiffness
-run's main pre-charge is its test condition and must be stated). Each record says which.
+Conditions come, in that order of authority, from the flags (``--current-a``, ...), the
+sidecar or the columns (a steady current column, a temperature column, a setting column);
+the frequency and amplitude a file does not state are estimated from its steady cycles by the
+conditioning (:mod:`identify.io.conditioning`), which also checks the stated ones against the
+stroke. The unit supplies the pre-charges when nothing else does (for a damping run; a
+stiffness run's main pre-charge is its test condition and must be stated). Each record says
+which. Without a unit (a damper dyno's files) the physical ranges are generic ones.
+
+A control current is needed only by the ISU's vane damper model, an oil temperature only where
+the model's coefficients are per temperature; a run without either is read, and the model that
+needs it refuses, naming the files.
 """
 
 from __future__ import annotations
@@ -30,10 +36,10 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from identify.io.columns import ColumnMapping, Source, quantity
+from identify.io.columns import ColumnMapping, Source, is_label, quantity
 from identify.errors import ConditionError, InputError
-from rig.runfiles import check_numeric, check_time, line_of, read_csv_table, read_sidecar, run_paths, sha256_of
-from rig.unit import Unit
+from rig.runfiles import check_numeric, check_recorded, check_time, place_of, read_sidecar, read_table, run_paths, sha256_of
+from rig.unit import Unit, load_unit
 
 PROGRAMS_FITTED = ("damping", "stiffness", "valve")
 REQUIRED = {
@@ -45,9 +51,12 @@ FORCE_LIMIT = 1e6  # N: far above any ISU's force, far below a force written in 
 TRAVEL_MARGIN = 0.02  # m beyond the unit's travel before a stroke is refused
 MIN_AMPLITUDE = 0.002  # m: a damping or stiffness run must sweep more than this each way
 PRESSURE_LIMIT = 200e6  # Pa: far above any gas pressure of the unit, far below pascals in an MPa column
+STROKE_LIMIT = 1.0  # m: without a unit, no damper dyno strokes further
+VELOCITY_LIMIT = 100.0  # m/s: far beyond any bench's stroke velocity
+CURRENT_LIMIT = 10.0  # A: without a unit, no proportional valve's current goes higher
+TIME_LIMIT = 1e6  # s: a run lasts less than twelve days
 CURRENT_TOLERANCE = 0.02  # A between a stated current and the column's mean
 STEADY_CURRENT = 0.05  # A: largest 5-95 % spread of a steady current column
-FREQUENCY_TOLERANCE = 0.02  # relative, stated against estimated frequency
 
 
 @dataclass(frozen=True)
@@ -61,12 +70,13 @@ class ConditionFlags:
     amplitude_mm: float | None = None
     precharge_main_MPa: float | None = None
     precharge_sub_MPa: float | None = None
+    setting: str | None = None
 
 
 # the command line's flag of each condition, for messages
 FLAGS = {"current_A": "--current-a", "temperature_C": "--temperature-c", "frequency_Hz": "--frequency-hz",
          "amplitude_mm": "--amplitude-mm", "precharge_main_MPa": "--precharge-main-mpa",
-         "precharge_sub_MPa": "--precharge-sub-mpa"}
+         "precharge_sub_MPa": "--precharge-sub-mpa", "setting": "--setting"}
 
 
 def flags_per_file(paths, *, program: str | None = None, **given) -> ConditionFlags | list[ConditionFlags]:
@@ -115,6 +125,14 @@ class Record:
     complete : bool
         False when the sidecar marks the run as cut short.
     notes : tuple of str
+    unit_sha256 : str or None
+        The unit file the sidecar names.
+    lines : numpy.ndarray or None
+        The file's line (CSV) or row (Parquet) number of each sample, for messages (:meth:`place`).
+    speed : identify.io.signals.SpeedEstimate or None
+        The wheel speed conditioning estimated (:mod:`identify.io.conditioning`).
+    cycles : numpy.ndarray or None
+        Where each steady cycle starts (sample index), and the end of the last, once conditioned.
     """
 
     path: Path
@@ -127,6 +145,10 @@ class Record:
     complete: bool = True
     notes: tuple = field(default=())
     unit_sha256: str | None = None
+    lines: np.ndarray | None = field(default=None, repr=False)
+    speed: object = field(default=None, repr=False)
+    cycles: np.ndarray | None = field(default=None, repr=False)
+    place_word: str = "line"
 
     @property
     def samples(self) -> int:
@@ -134,6 +156,10 @@ class Record:
 
     def has(self, name: str) -> bool:
         return name in self.data
+
+    def place(self, i: int) -> str:
+        """Where sample i is in the file: ``line N`` of a CSV, ``row N`` of a Parquet file."""
+        return f"{self.place_word} {int(self.lines[i]) if self.lines is not None else i + 2}"
 
 
 @dataclass(frozen=True)
@@ -146,7 +172,25 @@ class Skipped:
     reason: str
 
 
-def load_records(paths, *, unit: Unit, mapping: ColumnMapping | None = None, flags=None):
+def unit_for_runs(paths, asked: str | None):
+    """The unit a fit reads the runs with: the one asked for (``none``: no unit), else the default unit when
+    the runs are isu-bench's own (the twin's or a CAN session's: their sidecars name a unit), else none.
+
+    A conventional damper dyno's files carry no sidecar of ours, so they are read without a unit:
+    no gas spring, no valve, generic ranges.
+    """
+    if asked is not None and str(asked).lower() == "none":
+        return None
+    if asked is not None:
+        return load_unit(asked)
+    for path in run_paths(paths):
+        meta = read_sidecar(path)
+        if meta.get("format") == "isu-bench-run" or meta.get("unit_sha256"):
+            return load_unit()
+    return None
+
+
+def load_records(paths, *, unit: Unit | None, mapping: ColumnMapping | None = None, flags=None):
     """Read and check every run in ``paths`` (files, folders, campaign.json).
 
     Parameters
@@ -186,15 +230,17 @@ def _program(path: Path, meta: dict, flags: ConditionFlags) -> str | None:
     return program
 
 
-def read_record(path: Path, *, meta: dict, program: str | None, unit: Unit, mapping: ColumnMapping,
+def read_record(path: Path, *, meta: dict, program: str | None, unit: Unit | None, mapping: ColumnMapping,
                 flags: ConditionFlags) -> Record:
     """Read one CSV with its sidecar into a checked :class:`Record` (see the module notes)."""
     path = Path(path)
-    return record_from_frame(read_csv_table(path), path=path, sha256=sha256_of(path), meta=meta, program=program,
+    if meta:
+        check_recorded(path, meta)  # a cut or edited run is not what its sidecar recorded
+    return record_from_frame(read_table(path), path=path, sha256=sha256_of(path), meta=meta, program=program,
                              unit=unit, mapping=mapping, flags=flags)
 
 
-def record_from_frame(df: pd.DataFrame, *, path: Path, sha256: str, meta: dict, program: str | None, unit: Unit,
+def record_from_frame(df: pd.DataFrame, *, path: Path, sha256: str, meta: dict, program: str | None, unit: Unit | None,
                       mapping: ColumnMapping | None = None, flags: ConditionFlags | None = None) -> Record:
     """A checked :class:`Record` from a table already read (``path`` names it in messages)."""
     mapping = mapping or ColumnMapping()
@@ -209,17 +255,21 @@ def record_from_frame(df: pd.DataFrame, *, path: Path, sha256: str, meta: dict, 
             f"{path}: missing column(s) {', '.join(missing)} for a {program} run; found {', '.join(map(str, df.columns))} "
             f"(map a column of another name with --column {missing[0]}=NAME)"
         )
-    used = [s for s in sources.values() if s.target in _USED[program]]
+    used = [s for s in sources.values() if s.target in _USED[program] and not is_label(s.target)]
     frame = _columns_si(df, used, path)  # indexed as df: errors name the file's line (rig.runfiles.line_of)
     data = {name: frame[name].to_numpy(copy=True) for name in frame.columns}
     columns = {s.target: s for s in used}
+    data_setting = None
+    if "setting" in sources and program == "damping":
+        columns["setting"] = sources["setting"]
+        data_setting = _label_column(df, sources["setting"].header, path)
     if "time" in data:
         check_time(frame["time"], path, column=columns["time_s"].header)
     _check_ranges(path, frame, data, columns, unit, program)
     if program == "damping":
-        conditions, how, notes = _damping_conditions(path, data, columns, meta, flags, unit)
+        conditions, how, notes = _damping_conditions(path, data, columns, meta, flags, unit, data_setting)
     elif program == "stiffness":
-        conditions, how, notes = _motion_conditions(path, data, columns, meta, flags, unit, precharge_required=True)
+        conditions, how, notes = _motion_conditions(path, meta, flags, unit, precharge_required=True)
     else:
         conditions, how, notes = _valve_conditions(path, data, columns, meta, flags)
     if meta and not meta.get("complete", True):
@@ -227,11 +277,13 @@ def record_from_frame(df: pd.DataFrame, *, path: Path, sha256: str, meta: dict, 
     return Record(
         path=path, sha256=sha256, program=program, data=data, conditions=conditions, sources=how,
         columns=columns, complete=bool(meta.get("complete", True)), notes=tuple(notes), unit_sha256=meta.get("unit_sha256"),
+        lines=np.asarray(frame.index, dtype=np.int64) if frame.index.name in ("line", "row") else None,
+        place_word="row" if frame.index.name == "row" else "line",
     )
 
 
 _USED = {
-    "damping": ("time_s", "stroke_mm", "force_kN", "velocity_mm_s", "temperature_C", "current_A"),
+    "damping": ("time_s", "stroke_mm", "force_kN", "velocity_mm_s", "temperature_C", "current_A", "setting"),
     "stiffness": ("time_s", "stroke_mm", "force_kN", "velocity_mm_s", "temperature_C", "p_main_MPa", "p_sub_MPa"),
     "valve": ("time_s", "opening_mm", "dp_MPa", "flow_l_min", "temperature_C"),
 }
@@ -250,6 +302,23 @@ def _columns_si(df: pd.DataFrame, used: list[Source], path: Path) -> pd.DataFram
     return pd.DataFrame(out, index=df.index)
 
 
+def _label_column(df: pd.DataFrame, header: str, path: Path) -> str:
+    """A file's one label from a text column (a setting); it must not change within the file."""
+    raw = df[header]
+    text = raw.astype(str).str.strip()
+    empty = raw.isna() | (text == "")
+    if empty.any():
+        i = int(np.flatnonzero(empty.to_numpy())[0])
+        raise InputError(f"{path}: {place_of(df, i)}, column {header}: empty (every row needs the run's setting)")
+    first = text.iloc[0]
+    other = np.flatnonzero((text != first).to_numpy())
+    if other.size:
+        i = int(other[0])
+        raise InputError(f"{path}: {place_of(df, i)}, column {header}: {text.iloc[i]!r} after {first!r}; a file holds "
+                         f"one test setting (split the file by setting)")
+    return first
+
+
 def _is_datetime(raw: pd.Series) -> bool:
     if pd.api.types.is_numeric_dtype(raw):
         return False
@@ -266,7 +335,7 @@ def _datetime_seconds(raw: pd.Series, header: str, path: Path) -> np.ndarray:
     if bad.any():
         i = int(np.flatnonzero(bad.to_numpy())[0])
         raise InputError(
-            f"{path}: line {line_of(raw, i)}, column {header}: {raw.iloc[i]!r} is neither a number of seconds nor a date and time "
+            f"{path}: {place_of(raw, i)}, column {header}: {raw.iloc[i]!r} is neither a number of seconds nor a date and time "
             f"(e.g. 2024-05-01 10:00:00.001)"
         )
     if getattr(stamps.dt, "tz", None) is not None:
@@ -280,46 +349,64 @@ def _first_outside(values, lo, hi):
     return int(np.flatnonzero(bad)[0]) if bad.any() else None
 
 
-def _range_error(path, line: int, source: Source, value_si, text):
-    return InputError(f"{path}: line {line}, column {source.header}: {source.from_si(value_si):.6g} {source.unit} {text}")
+def _range_error(path, place: str, source: Source, value_si, text):
+    return InputError(f"{path}: {place}, column {source.header}: {source.from_si(value_si):.6g} {source.unit} {text}")
 
 
-def _check_ranges(path: Path, frame: pd.DataFrame, data: dict, columns: dict, unit: Unit, program: str) -> None:
-    """Values outside the unit's physical range; ``frame`` (indexed by file line) names the line."""
+def _check_ranges(path: Path, frame: pd.DataFrame, data: dict, columns: dict, unit: Unit | None, program: str) -> None:
+    """Values outside the unit's physical range (generic ones without a unit); ``frame`` names the line."""
     lo_T, hi_T = -40.0, 250.0
     if "temperature" in data:
         i = _first_outside(data["temperature"], lo_T, hi_T)
         if i is not None:
-            raise _range_error(path, line_of(frame, i), columns["temperature_C"], data["temperature"][i],
+            raise _range_error(path, place_of(frame, i), columns["temperature_C"], data["temperature"][i],
                                f"is outside {lo_T:g} to {hi_T:g} C (an oil temperature; in kelvin? declare it: temperature_C=NAME@K)")
     if program == "valve":
         _check_valve_ranges(path, frame, data, columns, unit)
         return
-    lo, hi = unit.travel_range
+    if "time" in data:
+        span = float(data["time"][-1] - data["time"][0])
+        if span > TIME_LIMIT:
+            i = int(np.argmax(data["time"] - data["time"][0] > TIME_LIMIT))
+            raise _range_error(path, place_of(frame, i), columns["time_s"], data["time"][i],
+                               f"is {span:.3g} s after the first sample; a run lasts at most {TIME_LIMIT:g} s "
+                               f"(milliseconds? declare the unit: --column 'time_s={columns['time_s'].header}@ms')")
+    if unit is not None:
+        lo, hi = unit.travel_range
+        limits, what = (lo - TRAVEL_MARGIN, hi + TRAVEL_MARGIN), f"the unit's travel {lo * 1e3:g} to {hi * 1e3:g} mm"
+    else:
+        limits, what = (-STROKE_LIMIT, STROKE_LIMIT), f"any damper's stroke, +-{STROKE_LIMIT * 1e3:g} mm"
     stroke, s_src = data["stroke"], columns["stroke_mm"]
-    i = _first_outside(stroke, lo - TRAVEL_MARGIN, hi + TRAVEL_MARGIN)
+    i = _first_outside(stroke, *limits)
     if i is not None:
-        raise _range_error(path, line_of(frame, i), s_src, stroke[i],
-                           f"is outside the unit's travel {lo * 1e3:g} to {hi * 1e3:g} mm (a column in another unit? "
-                           f"declare it, e.g. --column 'stroke_mm={s_src.header}@um')")
+        raise _range_error(path, place_of(frame, i), s_src, stroke[i],
+                           f"is outside {what} (a column in another unit? declare it, e.g. "
+                           f"--column 'stroke_mm={s_src.header}@um')")
     _check_motion(path, data, s_src, program)
+    if "velocity" in data:
+        i = _first_outside(data["velocity"], -VELOCITY_LIMIT, VELOCITY_LIMIT)
+        if i is not None:
+            v_src = columns["velocity_mm_s"]
+            raise _range_error(path, place_of(frame, i), v_src, data["velocity"][i],
+                               f"is beyond +-{VELOCITY_LIMIT:g} m/s, no stroke velocity of a bench (another unit? declare "
+                               f"it: --column 'velocity_mm_s={v_src.header}@m/s')")
     i = _first_outside(data["force"], -FORCE_LIMIT, FORCE_LIMIT)
     if i is not None:
         f_src = columns["force_kN"]
-        raise _range_error(path, line_of(frame, i), f_src, data["force"][i],
+        raise _range_error(path, place_of(frame, i), f_src, data["force"][i],
                            f"is beyond +-{FORCE_LIMIT / 1e3:g} kN, no ISU force (newtons in a kN column? declare the unit: "
                            f"--column 'force_kN={f_src.header}@N')")
     if "current" in data:
-        top = unit.valve.max_current
+        top = unit.valve.max_current if unit is not None else CURRENT_LIMIT
         i = _first_outside(data["current"], -0.05, top + 0.05)
         if i is not None:
-            raise _range_error(path, line_of(frame, i), columns["current_A"], data["current"][i],
+            raise _range_error(path, place_of(frame, i), columns["current_A"], data["current"][i],
                                f"is outside the valve's 0 to {top:g} A (milliamperes? declare the unit: current_A=NAME@mA)")
     for name, column in (("p_main", "p_main_MPa"), ("p_sub", "p_sub_MPa")):
         if name in data:
             i = _first_outside(data[name], 0.0, PRESSURE_LIMIT)
             if i is not None:
-                raise _range_error(path, line_of(frame, i), columns[column], data[name][i],
+                raise _range_error(path, place_of(frame, i), columns[column], data[name][i],
                                    f"is outside 0 to {PRESSURE_LIMIT / 1e6:g} MPa, no gas pressure of the unit (pascals "
                                    f"in an MPa column? declare the unit: --column '{column}={columns[column].header}@Pa')")
 
@@ -346,45 +433,81 @@ def _check_motion(path: Path, data: dict, source: Source, program: str) -> None:
     )
 
 
-def _check_valve_ranges(path: Path, frame: pd.DataFrame, data: dict, columns: dict, unit: Unit) -> None:
+def _check_valve_ranges(path: Path, frame: pd.DataFrame, data: dict, columns: dict, unit: Unit | None) -> None:
+    if unit is None:
+        raise ConditionError(f"{path}: a valve run is read against a unit's valve (its openings and current map): "
+                             f"give --unit")
     table = unit.valve.flow_table.opening
     src = columns["opening_mm"]
     i = _first_outside(data["opening"], table[0] - 1e-6, table[-1] + 1e-6)
     if i is not None:
-        raise _range_error(path, line_of(frame, i), src, data["opening"][i],
+        raise _range_error(path, place_of(frame, i), src, data["opening"][i],
                            f"is outside the valve's openings {table[0] * 1e3:g} to {table[-1] * 1e3:g} mm (the unit's valve table)")
     src = columns["dp_MPa"]
     i = _first_outside(data["dp"], -100e6, 100e6)
     if i is not None:
-        raise _range_error(path, line_of(frame, i), src, data["dp"][i], "is beyond +-100 MPa (pascals in an MPa column? declare the unit: dp_MPa=NAME@Pa)")
+        raise _range_error(path, place_of(frame, i), src, data["dp"][i], "is beyond +-100 MPa (pascals in an MPa column? declare the unit: dp_MPa=NAME@Pa)")
     src = columns["flow_l_min"]
     i = _first_outside(data["flow"], -0.1, 0.1)
     if i is not None:
-        raise _range_error(path, line_of(frame, i), src, data["flow"][i], "is beyond +-6000 l/min (another unit? declare it: flow_l_min=NAME@l/s)")
+        raise _range_error(path, place_of(frame, i), src, data["flow"][i], "is beyond +-6000 l/min (another unit? declare it: flow_l_min=NAME@l/s)")
+    if not np.any(data["flow"] != 0):
+        raise InputError(f"{path}: column {src.header}: the flow is zero in every row; a valve run measures the flow "
+                         f"through the valve at each opening and pressure difference")
 
 
 # --- conditions ---------------------------------------------------------------------------
-def _stated(path: Path, name: str, flag_value, meta: dict, unit_text: str, tolerance: float):
-    """The flag's or the sidecar's value of a condition (and which), refusing a conflict."""
+# what a stated condition may be: (positive only, upper bound, unit), beyond any bench's range
+STATED_LIMITS = {
+    "frequency_Hz": (True, 1e3, "Hz"), "amplitude_mm": (True, 1e3, "mm"), "current_A": (False, 1e2, "A"),
+    "temperature_C": (False, 250.0, "C"), "precharge_main_MPa": (True, 200.0, "MPa"),
+    "precharge_sub_MPa": (True, 200.0, "MPa"),
+}
+
+
+def _stated(path: Path, name: str, flag_value, meta: dict, tolerance: float):
+    """The flag's or the sidecar's value of a condition (and which), checked, refusing a conflict."""
+    positive, top, unit_text = STATED_LIMITS[name]
     side = meta.get(name)
-    if side is not None and not isinstance(side, (int, float)):
-        raise ConditionError(f"{path}: the sidecar's {name} = {side!r} is not a number")
-    if flag_value is not None and side is not None and abs(float(side) - flag_value) > tolerance:
+    if side is not None:
+        if isinstance(side, bool) or not isinstance(side, (int, float)):
+            raise ConditionError(f"{_sidecar(path)}: [{name}] is {side!r}; expected a number in {unit_text}")
+        if not np.isfinite(side) or (positive and side <= 0) or abs(side) > top or (name == "temperature_C" and side < -40):
+            valid = f"0 to {top:g}" if positive else (f"-40 to {top:g}" if name == "temperature_C" else f"0 to {top:g}")
+            raise ConditionError(f"{_sidecar(path)}: [{name}] is {side!r}; valid: a finite number {valid} {unit_text}"
+                                 f"{' (above 0)' if positive else ''}")
+    if flag_value is not None and side is not None and abs(float(side) - flag_value) > tolerance * max(1.0, abs(side)):
         raise ConditionError(
-            f"{path}: conflicting conditions: the flag gives {name.rsplit('_', 1)[0]} {flag_value:g} {unit_text} "
-            f"but the sidecar says {name} = {float(side):g}"
+            f"{path}: conflicting conditions: {FLAGS[name]} gives {flag_value:g} {unit_text} but the sidecar says "
+            f"{name} = {float(side):g}"
         )
     if flag_value is not None:
-        return float(flag_value), "flag"
+        return float(flag_value) + 0.0, "flag"  # + 0.0: -0.0 is 0
     if side is not None:
-        return float(side), "sidecar"
+        return float(side) + 0.0, "sidecar"
     return None, None
 
 
-def _damping_conditions(path, data, columns, meta, flags: ConditionFlags, unit: Unit):
+def _sidecar(path: Path) -> Path:
+    return Path(path).with_suffix(".json")
+
+
+def _setting(path, data_setting, meta: dict, flags: ConditionFlags):
+    """The test setting (clicks, shim stack, valve position) from the flag, the sidecar or a setting column."""
+    side = meta.get("setting")
+    if side is not None and (not isinstance(side, str) or not side.strip()):
+        raise ConditionError(f"{_sidecar(path)}: [setting] is {side!r}; expected a label such as \"3 clicks\"")
+    found = [(v, src) for v, src in ((flags.setting, "flag"), (side, "sidecar"), (data_setting, "column")) if v is not None]
+    if len({v.strip() for v, _ in found}) > 1:
+        shown = ", ".join(f"the {src} {v!r}" for v, src in found)
+        raise ConditionError(f"{path}: conflicting settings: {shown}")
+    return (found[0][0].strip(), found[0][1]) if found else (None, None)
+
+
+def _damping_conditions(path, data, columns, meta, flags: ConditionFlags, unit: Unit | None, data_setting):
     cond, how, notes = {}, {}, []
-    # current
-    current, src = _stated(path, "current_A", flags.current_A, meta, "A", 1e-6)
+    # current (the ISU's valve): stated, or a steady current column
+    current, src = _stated(path, "current_A", flags.current_A, meta, 1e-6)
     if "current" in data:
         col = data["current"]
         lo, hi = np.percentile(col, [5, 95])
@@ -400,57 +523,44 @@ def _damping_conditions(path, data, columns, meta, flags: ConditionFlags, unit: 
                 f"{path}: conflicting conditions: the {src} gives current {current:g} A but column {header} reads {mean:.3f} A"
             )
         if current is None:
-            current, src = round(mean, 3), "column"
-    if current is None:
-        raise ConditionError(f"{path}: no control current: give --current-a A, a current_A column or a sidecar with current_A")
-    top = unit.valve.max_current
-    if not -CURRENT_TOLERANCE <= current <= top + CURRENT_TOLERANCE:
-        raise ConditionError(f"{path}: control current {current:g} A (from the {src}) is outside the valve's 0 to {top:g} A")
-    cond["current_A"], how["current_A"] = float(min(max(current, 0.0), top)), src
-    # temperature: a stated set point and/or the measured column
-    temperature, src = _stated(path, "temperature_C", flags.temperature_C, meta, "C", 1e-6)
-    if temperature is None and "temperature" not in data:
-        raise ConditionError(f"{path}: no oil temperature: give --temperature-c C, a temperature_C column or a sidecar")
-    cond["temperature_C"], how["temperature_C"] = temperature, src or "column"
-    motion, motion_how, notes = _motion_conditions(path, data, columns, meta, flags, unit, precharge_required=False)
+            current, src = round(mean, 3) + 0.0, "column"
+    if current is not None and unit is not None:
+        top = unit.valve.max_current
+        if not -CURRENT_TOLERANCE <= current <= top + CURRENT_TOLERANCE:
+            raise ConditionError(f"{path}: control current {current:g} A (from the {src}) is outside the valve's 0 to "
+                                 f"{top:g} A")
+        current = float(min(max(current, 0.0), top)) + 0.0
+    cond["current_A"], how["current_A"] = current, src
+    # temperature: a stated set point and/or the measured column (none at all is allowed: one bin, unknown)
+    temperature, src = _stated(path, "temperature_C", flags.temperature_C, meta, 1e-6)
+    cond["temperature_C"] = temperature
+    how["temperature_C"] = src or ("column" if "temperature" in data else None)
+    cond["setting"], how["setting"] = _setting(path, data_setting, meta, flags)
+    motion, motion_how, notes = _motion_conditions(path, meta, flags, unit, precharge_required=False)
     return cond | motion, how | motion_how, notes
 
 
-def _motion_conditions(path, data, columns, meta, flags: ConditionFlags, unit: Unit, *, precharge_required: bool):
-    """Frequency, amplitude and the pre-charges of a damping or stiffness run.
+def _motion_conditions(path, meta, flags: ConditionFlags, unit: Unit | None, *, precharge_required: bool):
+    """Stated frequency and amplitude, and the pre-charges of a damping or stiffness run.
 
-    A stiffness run's main pre-charge is its test condition: without a flag or a sidecar
-    saying it the run is refused (``precharge_required``); a damping run takes the unit's.
+    What is not stated is estimated by the conditioning, which checks the stated against the
+    stroke. A stiffness run's main pre-charge is its test condition: without a flag or a sidecar
+    saying it the run is refused (``precharge_required``); a damping run of an ISU takes the
+    unit's; without a unit there is no gas spring to need one.
     """
     cond, how, notes = {}, {}, []
-    # frequency and amplitude
-    estimated = estimate_frequency(data["time"], data["stroke"])
-    stated_f, src_f = _stated(path, "frequency_Hz", flags.frequency_Hz, meta, "Hz", 1e-9)
-    if stated_f is not None and stated_f <= 0:
-        raise ConditionError(f"{path}: frequency_Hz must be positive, found {stated_f:g}")
-    if stated_f is not None and estimated is not None and abs(estimated / stated_f - 1) > FREQUENCY_TOLERANCE:
-        raise ConditionError(
-            f"{path}: conflicting conditions: the {src_f} gives frequency {stated_f:g} Hz but the stroke "
-            f"(column {columns['stroke_mm'].header}) oscillates at {estimated:.4g} Hz"
-        )
-    if stated_f is None and estimated is None:
-        raise ConditionError(
-            f"{path}: cannot tell the excitation frequency (fewer than two full cycles in the stroke); give --frequency-hz"
-        )
-    cond["frequency_Hz"], how["frequency_Hz"] = (stated_f, src_f) if stated_f is not None else (estimated, "estimated")
-    amplitude, src_a = _stated(path, "amplitude_mm", flags.amplitude_mm, meta, "mm", 1e-9)
-    if amplitude is None or amplitude <= 0:
-        late = data["time"] >= data["time"][0] + 1.0 / cond["frequency_Hz"]
-        x = data["stroke"][late] if late.sum() > 10 else data["stroke"]
-        amplitude, src_a = 0.5 * float(np.max(x) - np.min(x)) * 1e3, "estimated"
-    cond["amplitude_mm"], how["amplitude_mm"] = amplitude, src_a
-    # pre-charges (the spring model needs them)
+    for key, flag_value in (("frequency_Hz", flags.frequency_Hz), ("amplitude_mm", flags.amplitude_mm)):
+        cond[key], how[key] = _stated(path, key, flag_value, meta, 1e-9)
+    if unit is None:
+        if precharge_required:
+            raise ConditionError(f"{path}: a stiffness run is fitted with a unit's gas spring geometry: give --unit")
+        return cond | {"precharge_main_MPa": None, "precharge_sub_MPa": None}, how, notes
     g = unit.gas_spring
     for key, flag_value, default, flag in (
         ("precharge_main_MPa", flags.precharge_main_MPa, g.precharge_main / 1e6, "--precharge-main-mpa"),
         ("precharge_sub_MPa", flags.precharge_sub_MPa, g.precharge_sub / 1e6, "--precharge-sub-mpa"),
     ):
-        value, src = _stated(path, key, flag_value, meta, "MPa", 1e-9)
+        value, src = _stated(path, key, flag_value, meta, 1e-9)
         if value is None and precharge_required and key == "precharge_main_MPa":
             raise ConditionError(
                 f"{path}: no main chamber pre-charge for this stiffness run: give {flag} MPA or a sidecar with {key} "
@@ -459,8 +569,6 @@ def _motion_conditions(path, data, columns, meta, flags: ConditionFlags, unit: U
         if value is None:
             value, src = default, "unit"
             notes.append(f"{key} not given: the unit's {default:g} MPa")
-        if value <= 0:
-            raise ConditionError(f"{path}: {key} must be positive, found {value:g} (from the {src})")
         cond[key], how[key] = value, src
     if cond["precharge_main_MPa"] >= cond["precharge_sub_MPa"]:
         raise ConditionError(
@@ -472,44 +580,16 @@ def _motion_conditions(path, data, columns, meta, flags: ConditionFlags, unit: U
 
 
 def _valve_conditions(path, data, columns, meta, flags: ConditionFlags):
-    temperature, src = _stated(path, "temperature_C", flags.temperature_C, meta, "C", 1e-6)
+    temperature, src = _stated(path, "temperature_C", flags.temperature_C, meta, 1e-6)
     if temperature is None and "temperature" not in data:
         raise ConditionError(f"{path}: no oil temperature: give --temperature-c C, a temperature_C column or a sidecar")
     return {"temperature_C": temperature}, {"temperature_C": src or "column"}, []
 
 
-def estimate_frequency(time, stroke, *, hysteresis=0.2):
-    """Excitation frequency from the stroke's upward zero crossings [Hz], or None (< 2 cycles).
-
-    A crossing counts when the stroke goes from below ``-h`` to above ``+h`` (h a fraction of
-    its half range), so that sensor noise near zero does not add crossings; its time is
-    interpolated linearly between the two samples around zero.
-    """
-    t = np.asarray(time, dtype=float)
-    x = np.asarray(stroke, dtype=float)
-    x = x - 0.5 * (np.max(x) + np.min(x))
-    h = hysteresis * 0.5 * (np.max(x) - np.min(x))
-    if h <= 0:
-        return None
-    state = np.where(x > h, 1, np.where(x < -h, -1, 0))
-    idx = np.flatnonzero(state)
-    if idx.size < 2:
-        return None
-    s = state[idx]
-    ups = np.flatnonzero((s[:-1] < 0) & (s[1:] > 0))
-    times = []
-    for k in ups:
-        a, b = idx[k], idx[k + 1]
-        seg = x[a : b + 1]
-        j = int(np.flatnonzero((seg[:-1] <= 0) & (seg[1:] > 0))[-1]) + a
-        times.append(t[j] - x[j] * (t[j + 1] - t[j]) / (x[j + 1] - x[j]))
-    if len(times) < 3:
-        return None
-    return float((len(times) - 1) / (times[-1] - times[0]))
-
-
-def check_unit_match(records, unit: Unit) -> list[str]:
+def check_unit_match(records, unit: Unit | None) -> list[str]:
     """Warnings for runs recorded or simulated with another unit file than the fit's."""
+    if unit is None:
+        return []
     other = sorted({r.path.name for r in records if r.unit_sha256 and r.unit_sha256 != unit.sha256})
     if not other:
         return []

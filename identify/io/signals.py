@@ -15,6 +15,8 @@ standard errors allow for (a Newey-West covariance, :mod:`identify.core.stats`).
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 from scipy.signal import savgol_coeffs, savgol_filter
 
@@ -25,8 +27,38 @@ SMOOTHING_WINDOW = 0.05  # of the excitation period: the Savitzky-Golay window f
 NOISE_FLOOR = 1e-3  # of the friction's smoothing speed: velocity noise below it is left alone
 
 
-def wheel_speed(record: Record, *, smoothing_speed: float) -> tuple[np.ndarray, str, float, int]:
-    """The wheel speed [m/s], how it was obtained, its remaining noise [m/s], the filter's window [samples]."""
+@dataclass(frozen=True, eq=False)
+class SpeedEstimate:
+    """The wheel speed of a run and how it was obtained.
+
+    Attributes
+    ----------
+    values : numpy.ndarray
+        df/dt per sample [m/s].
+    source : str
+        How: the velocity column, smoothed or not, or the stroke differentiated.
+    noise : float
+        Estimated noise left on it [m/s].
+    window_samples : int
+        The Savitzky-Golay filter's window (0: none), the length over which its remaining noise
+        is correlated (the fit's Newey-West lags follow it).
+    """
+
+    values: np.ndarray
+    source: str
+    noise: float
+    window_samples: int
+
+    def window(self, part: slice) -> "SpeedEstimate":
+        """The estimate over some of the samples."""
+        return SpeedEstimate(self.values[part], self.source, self.noise, self.window_samples)
+
+    def as_tuple(self) -> tuple[np.ndarray, str, float, int]:
+        return self.values, self.source, self.noise, self.window_samples
+
+
+def estimate_speed(record: Record, *, smoothing_speed: float) -> SpeedEstimate:
+    """The wheel speed of a record (see the module notes); ``conditions["frequency_Hz"]`` sets the filter."""
     t = record.data["time"]
     dt = np.diff(t)
     step = float(np.median(dt))
@@ -39,17 +71,28 @@ def wheel_speed(record: Record, *, smoothing_speed: float) -> tuple[np.ndarray, 
         header = record.columns["velocity_mm_s"].header
         sigma = noise_level(v)
         if sigma <= NOISE_FLOOR * smoothing_speed or window >= len(v) or not uniform:
-            return v, f"column {header}", sigma, 0
+            return SpeedEstimate(v, f"column {header}", sigma, 0)
         smooth = savgol_filter(v, window, 3)
         gain = float(np.linalg.norm(savgol_coeffs(window, 3)))
-        return smooth, f"column {header}, smoothed (Savitzky-Golay, cubic, {window} samples)", sigma * gain, window
+        return SpeedEstimate(smooth, f"column {header}, smoothed (Savitzky-Golay, cubic, {window} samples)",
+                             sigma * gain, window)
     x = record.data["stroke"]
     if uniform:
         v = savgol_filter(x, window, 3, deriv=1, delta=step)
     else:
         v = np.gradient(savgol_filter(x, window, 3), t)
     gain = float(np.linalg.norm(savgol_coeffs(window, 3, deriv=1, delta=step)))
-    return v, f"stroke differentiated (Savitzky-Golay, cubic, {window} samples)", noise_level(x) * gain, window
+    return SpeedEstimate(v, f"stroke differentiated (Savitzky-Golay, cubic, {window} samples)", noise_level(x) * gain,
+                         window)
+
+
+def wheel_speed(record: Record, *, smoothing_speed: float) -> tuple[np.ndarray, str, float, int]:
+    """The wheel speed [m/s], how it was obtained, its remaining noise [m/s], the filter's window [samples].
+
+    The estimate conditioning attached to the record when there is one, else estimated here.
+    """
+    speed = record.speed if record.speed is not None else estimate_speed(record, smoothing_speed=smoothing_speed)
+    return speed.as_tuple()
 
 
 def noise_level(x) -> float:

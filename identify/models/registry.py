@@ -24,6 +24,8 @@ MODULES: dict[str, str] = {
     "isu-vane": "identify.models.vane",
     "valve": "identify.models.valve",
     "gas-spring": "identify.models.spring",
+    "piecewise": "identify.models.piecewise",
+    "digressive": "identify.models.digressive",
 }
 
 KINDS = ("damper", "valve", "spring")

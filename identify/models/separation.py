@@ -66,8 +66,18 @@ class UnitSpring:
                 "its excitation frequency, subtracted from the measured force; stroke from the static position, "
                 "excitation centred there"
             ),
-            "unit_file": str(self.isu.unit.path),
+            "unit": self.isu.unit.shipped or self.isu.unit.path.name,
         }
+
+
+class NoSpring:
+    """No spring taken out (``--spring none``): the bench's force is the damper's and what the model holds."""
+
+    def wheel_force(self, record) -> np.ndarray:
+        return np.zeros(record.samples)
+
+    def describe(self) -> dict:
+        return {"spring": "none", "text": "no spring taken out of the measured force (--spring none)"}
 
 
 def identified_spring(fit, law: dict):

@@ -2,12 +2,12 @@
 
 Model of one sample (wheel travel f, wheel speed v, arm-end speed ds/dt = lever(f) v)::
 
-    F_target = lever(f) A_e dp(ds/dt; c_w[T], K_w[T], c_h[T], c_v[i]) + F_c tanh(v / v_s)
+    F_target = lever(f) A_e dp(ds/dt; c_w[T], K_w[T], c_h[T], c_v[i]) + F_c tanh(v / v_s) + F_0
 
 with ``dp`` from :func:`rig.physics.vane_damper.pressure_drop` (the twin's own closed form
 of Eq. (43), called here with casadi symbols) and ``F_target`` the measured force minus the
 spring and the stops (:mod:`identify.models.separation`). Per temperature bin T: c_w, K_w, c_h;
-shared: the seal friction's F_c; fixed: c_v per control current i, from the valve
+shared: the seal friction's F_c and a constant offset F_0; fixed: c_v per control current i, from the valve
 characteristic (valve runs, or the unit's valve table) through the unit's current-to-
 opening map, its uncertainty passed on to the estimates.
 
@@ -16,6 +16,11 @@ damping force cannot see; the absolute c_v pins it, and at least two currents pe
 temperature are needed so that c_h and the scale do not trade off. The estimator refuses
 otherwise. K_w is seen only through ``A_e - K_w``, so its relative error is that of
 ``A_e - K_w`` times ``(A_e - K_w) / K_w``.
+
+F_0 is the load cell's zero, bounded to :data:`LOAD_CELL_ZERO` of the largest force: the ISU's
+force at rest is its gas spring's, which the separation models, so an offset free to take any
+value would hide a wrong spring (a conventional damper's force with an ISU's 24 kN spring taken
+out); bounded, such a fit is left worse than a constant, and the adequacy gate refuses it.
 
 Start values: the seal friction from a linear fit at low wheel speed (``F = F_c tanh(v/v_s)
 + a v + b v|v|``), then, per temperature, the flow balance of Eq. (43), which is linear in
@@ -43,14 +48,15 @@ from rig.physics import vane_damper
 from rig.unit import Unit
 
 HAC_MIN_LAGS = 20  # Newey-West lags at the least; twice the speed filter's window when longer
-LOCAL = ("c_w", "K_w", "c_h", "F_c", "c_v")
-UNITS = {"c_w": "m^3/(s Pa)", "K_w": "m^2", "c_h": C_V_UNIT, "F_c": "N", "c_v": C_V_UNIT}
+LOCAL = ("c_w", "K_w", "c_h", "F_c", "F_0", "c_v")
+UNITS = {"c_w": "m^3/(s Pa)", "K_w": "m^2", "c_h": C_V_UNIT, "F_c": "N", "F_0": "N", "c_v": C_V_UNIT}
+LOAD_CELL_ZERO = 0.05  # |F_0| at most this share of the largest force: a load cell's zero, never a spring
 
 
 def damper_residual(p, d, c):
     """Measured damping-plus-friction force minus the model's [N] (numpy or casadi)."""
     dp = vane_damper.pressure_drop(d["arm_speed"], area=c["area"], c_w=p["c_w"], K_w=p["K_w"], c_h=p["c_h"], c_v=p["c_v"])
-    return d["target"] - (vane_damper.damper_force(dp, area=c["area"]) * d["lever"] + p["F_c"] * d["friction"])
+    return d["target"] - (vane_damper.damper_force(dp, area=c["area"]) * d["lever"] + p["F_c"] * d["friction"] + p["F_0"])
 
 
 def damper_structure(area: float) -> Structure:
@@ -134,12 +140,21 @@ class DamperEstimator:
         records = [r for r in records if r.program == "damping"]
         if not records:
             raise IdentifiabilityError("no damping runs to fit")
+        for key, what, flag in (("current_A", "control current", "--current-a A"),
+                                ("temperature_C", "oil temperature", "--temperature-c C")):
+            lacking = [r.path.name for r in records if r.conditions.get(key) is None
+                       and not (key == "temperature_C" and "temperature" in r.data)]
+            if lacking:
+                raise IdentifiabilityError(
+                    f"the isu-vane model fits c_w, K_w, c_h per oil temperature with c_v per control current, but "
+                    f"{len(lacking)} run(s) state no {what} ({', '.join(lacking[:3])}{', ...' if len(lacking) > 3 else ''}): "
+                    f"give {flag}, or fit a generic damper model (--model piecewise, digressive or auto)")
         isu = Isu(self.unit)
         spring = self.spring or UnitSpring(isu)
         separated = {r.path: separate(r, isu, spring) for r in records}
         pieces, notes = pieces_of(records, width=self.temperature_bin, min_samples=self.min_samples)
         bins = group(pieces)
-        currents = tuple(sorted({round(float(r.conditions["current_A"]), 3) for r in records}))
+        currents = tuple(sorted({round(float(r.conditions["current_A"]), 3) + 0.0 for r in records}))
         openings, c_v, c_v_cov = characteristic.at_currents(self.unit, currents)
         _check_currents(bins, currents, c_v)
         stops = sum(s.stop_samples for s in separated.values())
@@ -173,8 +188,8 @@ class DamperEstimator:
     def _parameters(self, bins, separated, currents, c_v, openings, characteristic):
         area = self.unit.damper_area
         n_bins = len(bins)
-        i_friction = 3 * n_bins
-        i_cv = {i: i_friction + 1 + k for k, i in enumerate(currents)}
+        i_friction, i_offset = 3 * n_bins, 3 * n_bins + 1
+        i_cv = {i: i_friction + 2 + k for k, i in enumerate(currents)}
         cv_of = dict(zip(currents, c_v))
         F_c0 = self._friction_start(separated)
         specs: list[ParameterSpec] = []
@@ -191,7 +206,7 @@ class DamperEstimator:
                 current = round(float(p.record.conditions["current_A"]), 3)
                 m = p.mask
                 segments.append(Segment(
-                    index=(3 * b, 3 * b + 1, 3 * b + 2, i_friction, i_cv[current]),
+                    index=(3 * b, 3 * b + 1, 3 * b + 2, i_friction, i_offset, i_cv[current]),
                     data={"arm_speed": s.arm_speed[m], "lever": s.lever[m], "target": s.target[m],
                           "friction": s.friction_basis[m]},
                 ))
@@ -203,6 +218,11 @@ class DamperEstimator:
             {"fit": "fit", "unit": f"the unit's friction.coulomb_force ({self.unit.path.name})",
              "none": "friction left out (counted into the damper)"}[self.friction],
         ))
+        target = np.concatenate([s.target for s in separated.values()])
+        bound = LOAD_CELL_ZERO * float(np.max(np.abs(target)))
+        start = float(np.clip(np.mean(target), -0.5 * bound, 0.5 * bound))
+        specs.append(ParameterSpec("F_0", "F_0", "N", start, -bound, bound, True, max(bound, 1.0), (),
+                                   f"fit: a load cell's zero, within {LOAD_CELL_ZERO:.0%} of the largest force"))
         for i, o in zip(currents, openings):
             specs.append(ParameterSpec(f"c_v[{i:.2f}A]", "c_v", C_V_UNIT, float(cv_of[i]), 0.0, np.inf, False,
                                        max(float(cv_of[i]), 1e-12), (("current_A", i), ("opening_mm", float(o * 1e3))),
@@ -283,6 +303,7 @@ MODEL = Model(
                       ("temperature",)),
         ParameterInfo("c_h", UNITS["c_h"], "throttle orifice coefficient, Eq. (40)", 0.0, np.inf, ("temperature",)),
         ParameterInfo("F_c", UNITS["F_c"], "seal friction's Coulomb force at the wheel", 0.0, np.inf),
+        ParameterInfo("F_0", UNITS["F_0"], "constant offset: the load cell's zero, within 5 % of the largest force"),
         ParameterInfo("c_v", UNITS["c_v"], "valve coefficient of Eq. (38) per control current (held fixed)", 0.0,
                       np.inf, ("current",)),
     ),

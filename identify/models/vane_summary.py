@@ -19,7 +19,7 @@ import numpy as np
 
 from identify.core.numbers import rounded, rounded_list
 from identify.core.problem import point_function
-from identify.core.stats import autocorrelation, rounded_statistics
+from identify.core.stats import adequacy, autocorrelation, rounded_statistics
 from rig import paper
 from rig.errors import DataError
 from rig.model import Isu
@@ -56,7 +56,8 @@ class DamperSummary:
         return self.names.index(name)
 
     def local(self, nominal: float, current: float) -> list[int]:
-        return [self.index(f"{s}[{nominal:g}C]") for s in COEFFICIENTS] + [self.index("F_c"), self.index(f"c_v[{current:.2f}A]")]
+        return ([self.index(f"{s}[{nominal:g}C]") for s in COEFFICIENTS]
+                + [self.index("F_c"), self.index("F_0"), self.index(f"c_v[{current:.2f}A]")])
 
     def local_covariance(self, idx) -> np.ndarray | None:
         C = self.cov[np.ix_(idx, idx)].copy()
@@ -67,16 +68,22 @@ class DamperSummary:
                 C[:, k] = 0.0
         return None if not np.all(np.isfinite(C)) else C
 
+    def _damping_only(self, idx) -> np.ndarray:
+        """The local parameters with the offset F_0 at 0: a card read at mid-stroke holds none of it."""
+        p = self.solution.x[idx].copy()
+        p[self.setup.structure.parameters.index("F_0")] = 0.0
+        return p
+
     def mid_stroke_force(self, nominal: float, current: float, speed: float) -> tuple[float, float | None]:
-        """Model force at mid-stroke and wheel speed ``speed`` [N], and its standard error [N]."""
+        """Model force at mid-stroke and wheel speed ``speed`` (damper and friction, no offset) [N], and its stderr [N]."""
         lever = float(self.isu.damper_lever(0.0))
         friction = float(seal_friction(speed, coulomb_force=1.0, smoothing_speed=self.unit.friction.smoothing_speed))
         d = np.array([lever * speed, lever, 0.0, friction])
         idx = self.local(nominal, current)
-        p = self.solution.x[idx]
-        r, J = point_function(self.setup.structure)(p, d)
+        r, J = point_function(self.setup.structure)(self._damping_only(idx), d)
         force = -float(r)
         g = np.asarray(J, dtype=float).ravel()
+        g[self.setup.structure.parameters.index("F_0")] = 0.0
         C = self.local_covariance(idx)
         se = None if C is None else float(np.sqrt(max(float(g @ C @ g), 0.0)))
         return force, se
@@ -85,7 +92,7 @@ class DamperSummary:
         """Model force at mid-stroke over an array of wheel speeds [N] (numpy, the same residual)."""
         v = np.asarray(speeds, dtype=float)
         lever = float(self.isu.damper_lever(0.0))
-        params = dict(zip(self.setup.structure.parameters, self.solution.x[self.local(nominal, current)]))
+        params = dict(zip(self.setup.structure.parameters, self._damping_only(self.local(nominal, current))))
         data = {"arm_speed": lever * v, "lever": np.full_like(v, lever), "target": np.zeros_like(v),
                 "friction": seal_friction(v, coulomb_force=1.0, smoothing_speed=self.unit.friction.smoothing_speed)}
         return -np.asarray(self.setup.structure.evaluate(params, data), dtype=float)
@@ -379,7 +386,12 @@ def damper_section(fit, *, residual_points: int = 400) -> dict:
     summary = DamperSummary(fit, residual_points=residual_points)
     runs = summary.runs()
     cells = summary.cells(runs)
+    y = np.concatenate([fit.setup.separated[p.record.path].target[p.mask] for p in fit.setup.pieces])
+    v = np.concatenate([fit.setup.separated[p.record.path].wheel_speed[p.mask] for p in fit.setup.pieces])
+    r = np.concatenate(fit.solution.residuals)
     return {
+        "model": "isu-vane",
+        "adequacy": adequacy(y / 1e3, r / 1e3, v > 0, [res / 1e3 for res in fit.solution.residuals]) | {"unit": "kN"},
         "temperatures": summary.temperatures(),
         "currents": summary.currents(),
         "friction": {"parameter": "F_c", "smoothing_speed_m_s": fit.setup.unit.friction.smoothing_speed,

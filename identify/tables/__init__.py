@@ -5,6 +5,8 @@
   :func:`~identify.tables.writer.write_tables`);
 - :mod:`identify.tables.paper`: Tables 3, 4 and 9 with the printed values beside ours;
 - :mod:`identify.tables.stiffness`: the gas spring per pre-charge and frequency;
+- :mod:`identify.tables.dyno`: the dyno sheet (peak forces, force-velocity, loop energy) and a
+  generic damper model's parameters per setting and temperature;
 - :mod:`identify.tables.build`: which tables a fit.json allows (:func:`build_tables`).
 
 Tables are computed from fit.json (plain dicts) and the paper's printed tables; nothing is

@@ -6,9 +6,9 @@ import argparse
 import time
 from pathlib import Path
 
-from identify.choices import CV_SOURCES, FRICTION_MODES, SPRING_SOURCES  # no numpy: --help stays fast
+from identify.choices import CV_SOURCES, FRICTION_MODES, MODEL_CHOICES, SPRING_SOURCES, STROKE_ZERO  # no numpy: --help
 from isu.commands.common import command_line, finite_float, nonnegative_float, positive_float, positive_int
-from isu.commands.options import add_deprecated, add_unit_argument
+from isu.commands.options import add_deprecated
 
 
 def register(sub) -> None:
@@ -18,6 +18,7 @@ def register(sub) -> None:
     isub = p.add_subparsers(dest="identify_command", metavar="IDENTIFY_COMMAND", required=True)
     _register_fit(isub)
     _register_tables(isub)
+    _register_characterize(isub)
 
 
 def _register_fit(sub) -> None:
@@ -45,9 +46,36 @@ def _register_fit(sub) -> None:
             "      --column 'stroke_mm=Travel (m)' --current-a 0.8 --temperature-c 50"
         ),
     )
-    p.add_argument("paths", nargs="+", type=Path, metavar="PATH", help="run CSVs, folders or campaign.json")
+    add_reading_arguments(p)
     p.add_argument("--out", type=Path, required=True, metavar="FILE", help="fit.json to write")
-    add_unit_argument(p)
+    p.add_argument("--model", choices=MODEL_CHOICES, default=None,
+                   help="the damper model: isu-vane (Eq. (43), the default for an ISU's runs), piecewise, digressive, or "
+                        "auto (every applicable model, the best by BIC; the default for other dampers)")
+    p.add_argument("--name", default=None, help="what was tested, for the report's title (default: the unit's name)")
+    p.add_argument("--temperature-bin-k", dest="temperature_bin", type=positive_float, default=5.0, metavar="K",
+                   help="width of the temperature bins a drifting run is cut into (default 5 K)")
+    add_deprecated(p, "--temperature-bin", "--temperature-bin-k", dest="temperature_bin", convert=positive_float)
+    p.add_argument("--cv-source", choices=CV_SOURCES, default="auto",
+                   help="what pins the damper's scale: valve runs, the unit's valve table, or none (refuses); "
+                        "auto = valve runs when given, else the unit's table")
+    p.add_argument("--spring", choices=SPRING_SOURCES, default="auto",
+                   help="the spring taken out of the damping runs: identified from the stiffness runs, the unit's, or "
+                        "none; auto = the stiffness runs' when given (and their frequencies give the law m(f)), else the "
+                        "unit's; none without a unit")
+    p.add_argument("--friction", choices=FRICTION_MODES, default="fit",
+                   help="seal friction: fit its Coulomb force (default), take the unit's, or leave it out")
+    p.add_argument("--residual-points", type=positive_int, default=400, metavar="N",
+                   help="residual samples kept per run in fit.json for the report (default 400)")
+    p.add_argument("--quiet", action="store_true", help="print only where fit.json went")
+    p.set_defaults(func=cmd_fit)
+
+
+def add_reading_arguments(p) -> None:
+    """How the runs are read and conditioned: shared by ``isu identify fit`` and ``isu identify characterize``."""
+    p.add_argument("paths", nargs="+", type=Path, metavar="PATH", help="run CSVs, folders or campaign.json")
+    p.add_argument("--unit", default=None, metavar="NAME|FILE|none",
+                   help="the ISU's unit description (a shipped name such as yang2016, or a TOML file); none for a damper "
+                        "that is not an ISU (default: the shipped unit for isu-bench's own run files, none otherwise)")
     p.add_argument("--column", dest="columns", action="append", default=[], metavar="TARGET=SOURCE",
                    help="map a CSV column onto a run-format column, e.g. 'force_kN=Force (N)'; repeat for several")
     add_deprecated(p, "--columns", "--column", dest="columns", append=True)
@@ -55,7 +83,9 @@ def _register_fit(sub) -> None:
     g = p.add_argument_group("conditions the files do not state: give a flag once for every file, or once per file in "
                              "the order the files are listed")
     for flag, dest, kind, metavar, text, old in (
-        ("--current-a", "current", nonnegative_float, "A", "control current [A]", "--current"),
+        ("--setting", "setting", str, "LABEL", "the test setting (clicks, shim stack, valve position); a setting "
+         "column or the sidecar's may give it instead", None),
+        ("--current-a", "current", nonnegative_float, "A", "control current [A] (the ISU's valve)", "--current"),
         ("--temperature-c", "temperature", finite_float, "C", "oil temperature set point [C]", "--temperature"),
         ("--frequency-hz", "frequency_hz", positive_float, "HZ", "excitation frequency [Hz] (else from the stroke)", None),
         ("--amplitude-mm", "amplitude_mm", positive_float, "MM", "excitation amplitude [mm] (else from the stroke)", None),
@@ -67,42 +97,55 @@ def _register_fit(sub) -> None:
         g.add_argument(flag, dest=dest, type=kind, action="append", metavar=metavar, help=text)
         if old:
             add_deprecated(g, old, flag, dest=dest, append=True, convert=kind)
-    p.add_argument("--temperature-bin-k", dest="temperature_bin", type=positive_float, default=5.0, metavar="K",
-                   help="width of the temperature bins a drifting run is cut into (default 5 K)")
-    add_deprecated(p, "--temperature-bin", "--temperature-bin-k", dest="temperature_bin", convert=positive_float)
-    p.add_argument("--cv-source", choices=CV_SOURCES, default="auto",
-                   help="what pins the damper's scale: valve runs, the unit's valve table, or none (refuses); "
-                        "auto = valve runs when given, else the unit's table")
-    p.add_argument("--spring", choices=SPRING_SOURCES, default="auto",
-                   help="the spring taken out of the damping runs: identified from the stiffness runs, or the unit's; "
-                        "auto = the stiffness runs' when given (and their frequencies give the law m(f)), else the unit's")
-    p.add_argument("--friction", choices=FRICTION_MODES, default="fit",
-                   help="seal friction: fit its Coulomb force (default), take the unit's, or leave it out")
-    p.add_argument("--residual-points", type=positive_int, default=400, metavar="N",
-                   help="residual samples kept per run in fit.json for the report (default 400)")
-    p.add_argument("--quiet", action="store_true", help="print only where fit.json went")
-    p.set_defaults(func=cmd_fit)
+    c = p.add_argument_group("conditioning (recorded in fit.json)")
+    c.add_argument("--flip", dest="flips", action="append", default=[], metavar="QUANTITY[=PATH]",
+                   help="reverse stroke or force, recorded the other way (the tool's convention is compression "
+                        "positive); =PATH for the files at or under PATH only; repeat for several")
+    c.add_argument("--stroke-zero", choices=STROKE_ZERO, default="mean",
+                   help="the stroke's zero: the mean of the steady window (default), the first sample, or as recorded")
+    c.add_argument("--window-s", dest="window", default=None, metavar="START:END",
+                   help="the steady window in seconds from each file's first sample (default: found from the data)")
+    c.add_argument("--allow-gaps", action="store_true",
+                   help="split a file at gaps in its time stamps and fit the parts apart (default: refuse)")
 
 
-def cmd_fit(args) -> int:
-    from identify.fit import FitSettings, fit_runs
+def reading_of(args):
+    """(unit, column mapping, per-file conditions, conditioning settings) that the reading flags ask for."""
     from identify.io.columns import ColumnMapping
-    from identify.io.records import flags_per_file
-    from rig.runfiles import write_json
-    from rig.unit import load_unit
+    from identify.io.conditioning import ConditioningSettings, Flip, parse_window
+    from identify.io.records import flags_per_file, unit_for_runs
 
-    started = time.perf_counter()
-    unit = load_unit(args.unit)
+    unit = unit_for_runs(args.paths, args.unit)
     mapping = ColumnMapping.parse(args.columns)
     flags = flags_per_file(args.paths, program=args.program, current_A=args.current, temperature_C=args.temperature,
                            frequency_Hz=args.frequency_hz, amplitude_mm=args.amplitude_mm,
-                           precharge_main_MPa=args.precharge_main_mpa, precharge_sub_MPa=args.precharge_sub_mpa)
-    settings = FitSettings(cv_source=args.cv_source, spring=args.spring, friction=args.friction,
-                           temperature_bin=args.temperature_bin, residual_points=args.residual_points)
-    result = fit_runs(args.paths, unit=unit, mapping=mapping, flags=flags, settings=settings, command=command_line())
+                           precharge_main_MPa=args.precharge_main_mpa, precharge_sub_MPa=args.precharge_sub_mpa,
+                           setting=args.setting)
+    conditioning = ConditioningSettings(flips=tuple(Flip.parse(f) for f in args.flips), stroke_zero=args.stroke_zero,
+                                        window=None if args.window is None else parse_window(args.window),
+                                        allow_gaps=args.allow_gaps)
+    return unit, mapping, flags, conditioning
+
+
+def cmd_fit(args) -> int:
+    import sys
+
+    from identify.fit import FitSettings, fit_runs
+    from rig.runfiles import write_json
+
+    started = time.perf_counter()
+    unit, mapping, flags, conditioning = reading_of(args)
+    settings = FitSettings(model=args.model, cv_source=args.cv_source, spring=args.spring, friction=args.friction,
+                           temperature_bin=args.temperature_bin, residual_points=args.residual_points,
+                           conditioning=conditioning, name=args.name)
+    result = fit_runs(args.paths, unit=unit, mapping=mapping, flags=flags, settings=settings, command=command_line(),
+                      relative_to=args.out.parent)
     write_json(args.out, result.to_dict())
     if not args.quiet:
         print(result.fit_report(out=args.out))
+    damper = result["damper"] or {}
+    for w in damper.get("adequacy", {}).get("warnings", ()):
+        print(f"isu: warning: {w}", file=sys.stderr)
     print(f"written {args.out} in {time.perf_counter() - started:.2f} s")
     return 0
 
@@ -135,3 +178,47 @@ def cmd_tables(args) -> int:
         print(f"{name}: not written ({reason})")
     return 0
 
+
+def _register_characterize(sub) -> None:
+    p = sub.add_parser(
+        "characterize",
+        help="the dyno sheet without a model: peak forces, force against velocity, energy per cycle",
+        description=(
+            "Condition damping runs as the fit does (signs, stroke zero, steady window, velocity, temperature per cycle) "
+            "and write, with no model, peak_force.csv (per file and direction: the force at peak velocity averaged over "
+            "the steady cycles, compression positive), force_velocity.csv (the force in velocity bins per setting and "
+            "direction), loop_energy.csv (the energy dissipated per cycle), a Markdown version of each, and "
+            "conditioning.json (what was done to each file)."
+        ),
+    )
+    add_reading_arguments(p)
+    p.add_argument("--out", type=Path, required=True, metavar="DIR", help="folder for the tables")
+    p.set_defaults(func=cmd_characterize)
+
+
+def cmd_characterize(args) -> int:
+    from identify.characterize import characterisation, to_json
+    from identify.errors import IdentifiabilityError
+    from identify.io.conditioning import condition_records
+    from identify.io.records import load_records
+    from identify.models.generic import SMOOTHING_SPEED
+    from identify.tables.dyno import dyno_tables
+    from identify.tables.writer import Tables, write_tables
+    from rig.runfiles import write_json
+
+    started = time.perf_counter()
+    unit, mapping, flags, conditioning = reading_of(args)
+    records, _ = load_records(args.paths, unit=unit, mapping=mapping, flags=flags)
+    damping = [r for r in records if r.program == "damping"]
+    if not damping:
+        raise IdentifiabilityError("nothing to characterise: no damping runs among the inputs")
+    smoothing = unit.friction.smoothing_speed if unit is not None else SMOOTHING_SPEED
+    conditioned, reports = condition_records(damping, conditioning, smoothing_speed=smoothing)
+    tables = Tables()
+    dyno_tables({"characterisation": to_json(characterisation(conditioned))}, tables)
+    written = write_tables(tables, args.out)
+    write_json(args.out / "conditioning.json", {"settings": conditioning.to_dict(), "runs": reports})
+    for path in [*written, args.out / "conditioning.json"]:
+        print(f"written {path}")
+    print(f"{len(conditioned)} run(s) characterised in {time.perf_counter() - started:.2f} s")
+    return 0

@@ -21,10 +21,22 @@ def small_runs(tmp_path_factory, cli):
     return out
 
 
-def spoilable(campaign, tmp_path, name="runs"):
-    """A fresh copy of a campaign to spoil, and a fit.json already there that must survive."""
+def spoilable(campaign, tmp_path, name="runs", *, keep_record=False):
+    """A fresh copy of a campaign to spoil, and a fit.json already there that must survive.
+
+    The sidecars lose the recording's check (sample count and hash; a bench's own sidecar states
+    conditions only), so that a spoiled CSV reaches the checks of its content; ``keep_record``
+    keeps it, for the check that a run is what its sidecar recorded.
+    """
     folder = tmp_path / name
     shutil.copytree(campaign, folder)
+    if not keep_record:
+        for side in folder.glob("*.json"):
+            meta = json.loads(side.read_text())
+            if isinstance(meta, dict) and "runs" not in meta:
+                for key in ("samples", "csv_sha256"):
+                    meta.pop(key, None)
+                side.write_text(json.dumps(meta))
     out = tmp_path / "out" / "fit.json"
     out.parent.mkdir()
     out.write_text("previous fit\n")
@@ -56,6 +68,13 @@ def spoil(folder, change):
     if df is not None:
         df.to_csv(path, index=False)
     return path
+
+
+def test_a_run_cut_after_it_was_recorded_is_an_error_in_a_fit(cli, capsys, small_runs, tmp_path):
+    folder, out = spoilable(small_runs, tmp_path, keep_record=True)
+    spoil(folder, lambda df: df.iloc[: len(df) // 2])  # complete by its sidecar, half of it left
+    err = refused(cli, capsys, out, "identify", "fit", folder, "--out", out)
+    assert f"{RUN}.csv" in err and "cut or changed after it was written" in err
 
 
 def test_empty_file(cli, capsys, runs):
@@ -174,7 +193,7 @@ def test_values_out_of_range_or_contradicting_the_sidecar(cli, capsys, runs, cha
 def test_conflicting_current_flag_and_sidecar(cli, capsys, runs):
     folder, out = runs
     err = refused(cli, capsys, out, "identify", "fit", folder, "--out", out, "--current-a", "0.5")
-    assert "conflicting conditions" in err and "current 0.5 A" in err and "current_A = 0" in err
+    assert "conflicting conditions" in err and "--current-a gives 0.5 A" in err and "current_A = 0" in err
 
 
 def test_a_temperature_with_one_current_is_refused(cli, capsys, runs):

@@ -12,8 +12,9 @@ from identify.core.parameters import AT_BOUND, ParameterSpec, at_bounds
 from identify.core.problem import Problem
 from identify.core.solver import levenberg_marquardt
 from identify.core.stats import fit_statistics, long_run_scores, uncertainty
-from identify.fit import _solver_warnings
-from identify.io.records import estimate_frequency, load_records
+from identify.adequacy import solver_warnings
+from identify.io.conditioning import estimate_frequency
+from identify.io.records import load_records
 from identify.io.signals import friction_basis, noise_level
 from identify.models.valve import ValveCharacteristic
 from identify.models.vane import DamperEstimator
@@ -87,7 +88,7 @@ def test_a_cost_that_is_nan_for_any_move_is_a_failure_not_a_minimum():
     x, _, report = _solve(evaluate)
     assert not report.converged and report.message.startswith("stalled: no step lowers the cost")
     np.testing.assert_array_equal(x, start)
-    warnings = _solver_warnings("damper", SimpleNamespace(report=report, estimates=()))
+    warnings = solver_warnings("damper", SimpleNamespace(report=report, estimates=()))
     assert warnings == [f"damper fit: the solver did not converge ({report.message})"]
 
 

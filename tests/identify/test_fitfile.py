@@ -12,7 +12,7 @@ from identify.io.fitfile import SCHEMA_VERSION
 def test_every_parameter_is_a_full_record(bench_fit):
     assert bench_fit["schema"] == "isu-bench-fit" and bench_fit["schema_version"] == SCHEMA_VERSION
     params = bench_fit["parameters"]
-    assert len(params) == 12 + 1 + 6 + 10 + 40  # damper, friction, c_v per current, valve per opening and per T
+    assert len(params) == 12 + 1 + 1 + 6 + 10 + 40  # damper, friction, offset, c_v per current, valve per opening and per T
     for name, p in params.items():
         assert {"value", "stderr", "ci95", "unit", "at_bound"} <= set(p), name
         if p["stderr"] is not None:
@@ -49,5 +49,5 @@ def test_provenance_names_inputs_with_their_hashes(bench_fit, bench_runs):
     assert len(prov["inputs"]) == 28
     for item in prov["inputs"]:
         assert item["sha256"] == hashlib.sha256(Path(item["path"]).read_bytes()).hexdigest()
-    assert bench_fit["method"]["scale"].startswith("c_v per control current from c_v against opening fitted to 4 valve run")
+    assert bench_fit["method"]["damper"]["scale"].startswith("c_v per control current from c_v against opening fitted to 4 valve run")
     json.dumps(bench_fit, allow_nan=False)  # strict JSON, no NaN

@@ -31,6 +31,7 @@ def test_noise_free_runs_give_the_units_parameters_back(ideal_fit, unit):
         count += 1
     assert count == 12  # c_w, K_w, c_h at 30, 50, 80, 140 C
     assert ideal_fit["parameters"]["F_c"]["value"] == pytest.approx(unit.friction.coulomb_force, rel=1e-6)
+    assert abs(ideal_fit["parameters"]["F_0"]["value"]) < 0.01  # no offset: 1e-6 of the 12 kN forces [N]
 
 
 def test_noise_free_valve_runs_give_the_units_valve_table_back(ideal_fit, unit):
@@ -96,7 +97,11 @@ def test_truth_inside_the_95_percent_interval_for_90_percent_of_20_seeds(unit):
             if not e.vary:
                 continue
             labels = dict(e.labels)
+            if e.symbol == "F_0":  # the twin's load cell has no offset: within 2 % of a kilonewton of 0
+                inside.setdefault(e.name, []).append(e.ci95[0] <= 0.0 <= e.ci95[1])
+                errors.append(abs(e.value) / 1e3)
+                continue
             true = unit.friction.coulomb_force if e.symbol == "F_c" else truth(unit, e.symbol, labels["temperature_C"])
             inside.setdefault(e.name, []).append(e.ci95[0] <= true <= e.ci95[1])
             errors.append(abs(e.value / true - 1))
-    assert_coverage(inside, errors, intervals=13, per_interval=16)
+    assert_coverage(inside, errors, intervals=14, per_interval=16)

@@ -19,7 +19,7 @@ def small_stiffness(tmp_path_factory, cli):
     """Stiffness runs at 9.5 MPa, 0.955 and 1.952 Hz, the fade-in and one cycle, the bench's noise."""
     out = tmp_path_factory.mktemp("small_stiffness") / "stiffness"
     assert cli("rig", "simulate", "--program", "stiffness", "--out", out, "--precharge-main-mpa", "9.5",
-               "--frequency-hz", "0.955", "--frequency-hz", "1.952", "--cycles", "2") == 0
+               "--frequency-hz", "0.955", "--frequency-hz", "1.952", "--cycles", "3") == 0
     return out
 
 
@@ -102,11 +102,11 @@ def test_the_main_precharge_must_be_stated(cli, capsys, stiffness):
 
 
 @pytest.mark.parametrize("flags, change, message", [
-    (("--precharge-main-mpa", "7.1"), None, "conflicting conditions: the flag gives precharge_main 7.1 MPa but the sidecar "
+    (("--precharge-main-mpa", "7.1"), None, "conflicting conditions: --precharge-main-mpa gives 7.1 MPa but the sidecar "
                                             "says precharge_main_MPa = 9.5"),
     ((), lambda meta: meta.update(precharge_sub_MPa=9.0), "main pre-charge 9.5 MPa (from the sidecar) must be below the "
                                                           "sub chamber's 9 MPa"),
-    (("--frequency-hz", "0.5"), None, "conflicting conditions: the flag gives frequency 0.5 Hz but the sidecar says "
+    (("--frequency-hz", "0.5"), None, "conflicting conditions: --frequency-hz gives 0.5 Hz but the sidecar says "
                                       "frequency_Hz = 0.955"),
 ], ids=["pre-charge flag against sidecar", "main above sub", "frequency flag against sidecar"])
 def test_conflicting_stiffness_conditions(cli, capsys, stiffness, flags, change, message):
@@ -129,16 +129,12 @@ def test_the_identified_spring_for_the_damper_needs_a_law(cli, capsys, stiffness
     assert "no stiffness runs among the inputs" in err
 
 
-def test_an_incomplete_stiffness_run_is_fitted_and_said_so(cli, stiffness):
+def test_an_incomplete_stiffness_run_with_one_steady_cycle_is_refused_naming_it(cli, capsys, stiffness):
     folder, out = stiffness
-    spoil(folder, lambda df: df.iloc[: len(df) * 3 // 4])  # cut short in its second cycle
+    spoil(folder, lambda df: df.iloc[: len(df) * 3 // 4])  # cut short in its third cycle: the fade-in and one more
     side(folder, lambda meta: meta.update(complete=False))
-    assert cli("identify", "fit", folder, "--out", out, "--quiet") == 0
-    fit = read_fit(out)
-    assert f"{RUN}.csv: the sidecar marks the run as incomplete" in fit["warnings"]
-    run = next(r for r in fit["spring"]["runs"] if r["file"] == f"{RUN}.csv")
-    assert not run["complete"] and run["samples_used"] == run["samples"]  # less than two cycles: all of it
-    assert any(f"{RUN}.csv: less than 2 cycles" in n for n in fit["notes"])
+    err = refused(cli, capsys, out, "identify", "fit", folder, "--out", out)
+    assert f"{RUN}.csv: 1 steady cycle(s)" in err and "at least 2 whole cycles" in err and "--window-s" in err
 
 
 def test_nothing_to_fit(cli, capsys, tmp_path):

@@ -26,7 +26,7 @@ REL = 1e-6
 def stiffness_ideal_runs(tmp_path_factory, cli):
     """The paper's stiffness test (4 pre-charges x 4 frequencies) on ideal sensors, the fade-in and one cycle."""
     out = tmp_path_factory.mktemp("stiffness_ideal") / "stiffness"
-    assert cli("rig", "simulate", "--program", "stiffness", "--out", out, "--noise", "0", "--cycles", "2") == 0
+    assert cli("rig", "simulate", "--program", "stiffness", "--out", out, "--noise", "0", "--cycles", "3") == 0
     return out
 
 
@@ -121,7 +121,7 @@ def test_every_run_has_its_model_loop(stiffness_ideal_fit, stiffness_ideal_runs)
     for loop in loops:
         model, measured = np.asarray(loop["force_kN"]), np.asarray(loop["force_kN_measured"])
         assert len(model) == len(loop["stroke_mm"]) > 100
-        assert np.max(np.abs(model - measured)) < 1e-5
+        assert np.max(np.abs(model - measured) / np.abs(measured)) < 1e-5  # fit.json keeps 6 significant digits
 
 
 def test_the_damper_fit_takes_the_identified_spring_out(ideal_runs, stiffness_ideal_runs, tmp_path, cli, unit):

@@ -42,7 +42,8 @@ def test_a_third_party_csv_fits_through_columns(bench_runs, tmp_path, cli, unit)
         files.append(path)
     out = tmp_path / "fit.json"
     currents = [a for i in CURRENTS for a in ("--current-a", i)]
-    assert cli("identify", "fit", *files, "--out", out, *MAPPING, *currents, "--quiet") == 0
+    # an ISU bench's own export: the unit says it is an ISU (without it the files are a generic damper's)
+    assert cli("identify", "fit", *files, "--out", out, "--unit", "yang2016", *MAPPING, *currents, "--quiet") == 0
     fit = read_fit(out)
     (b,) = fit["damper"]["temperatures"]
     assert b["temperature_C"] == 50.0 and b["currents_A"] == [float(i) for i in CURRENTS]
@@ -74,7 +75,7 @@ def test_a_run_whose_oil_drifts_is_cut_into_temperature_bins(bench_runs, tmp_pat
         pd.concat([a, b]).drop(columns=["velocity_mm_s"]).to_csv(path, index=False)
         files.append(path)
     out = tmp_path / "fit.json"
-    assert cli("identify", "fit", *files, "--out", out, "--quiet") == 0
+    assert cli("identify", "fit", *files, "--out", out, "--unit", "yang2016", "--quiet") == 0
     fit = read_fit(out)
     assert [b["temperature_C"] for b in fit["damper"]["temperatures"]] == [50.0, 80.0]
     assert any("cut into 2 temperature bins" in n for n in fit["notes"])
@@ -109,6 +110,8 @@ def test_conversions_to_si():
 def test_the_columns_read_through_the_projects_one_unit_table():
     """rig.quantities converts for the unit file and the columns alike (kelvin with its offset)."""
     for target, (dimension, unit, _) in CANONICAL.items():
+        if dimension is None:  # a label column (the setting) has no unit
+            continue
         assert unit in UNITS[dimension], target
     assert quantities.to_si(np.array([373.15]), "K", "temperature")[0] == pytest.approx(100.0)
     assert quantities.from_si(100.0, "K", "temperature") == pytest.approx(373.15)

@@ -15,7 +15,7 @@ def spring_report(tmp_path_factory):
     root = tmp_path_factory.mktemp("spring_report")
     runs, fit, out = root / "runs", root / "fit.json", root / "report"
     assert main(["rig", "simulate", "--program", "stiffness", "--out", str(runs), "--precharge-main-mpa", "7.1", "--precharge-main-mpa", "9.5",
-                 "--cycles", "2", "--rate-hz", "200"]) == 0
+                 "--cycles", "3", "--rate-hz", "200"]) == 0
     assert main(["identify", "fit", str(runs), "--out", str(fit), "--quiet"]) == 0
     assert main(["report", str(fit), "--run", str(runs), "--out", str(out), "--quiet"]) == 0
     return {"out": out, "fit": json.loads(fit.read_text())}

@@ -1,0 +1,104 @@
+"""Whether a fit can be vouched for: the gates every damper fit passes before it is reported.
+
+- **R^2 below 0** (the model explains less than the signal's mean does): refused, exit 2. The
+  usual causes are named: a sign convention (``--flip``), a column mapping or unit, a spring
+  taken out that the bench does not have (``--spring``).
+- **R^2 below 0.9 or NRMSE above 10 %**: reported with a warning, on stderr, in fit.json and as
+  a red tile in the report, naming a better model where one was fitted.
+- **A parameter beyond 10^6 times its start value**: a failed fit (the solver ran off along a
+  direction the data do not hold), refused, naming the parameter.
+- A solver that did not converge, parameters at a bound, a rank-deficient Jacobian, correlations
+  above 0.9: warnings (:func:`solver_warnings`, :func:`identifiability_warnings`).
+"""
+
+from __future__ import annotations
+
+import math
+
+from identify.errors import IdentifyError
+
+R2_REFUSED = 0.0
+R2_WARNING = 0.9
+NRMSE_WARNING = 10.0  # %
+RUNAWAY = 1e6  # an estimate this many times its start value is a failed fit
+
+
+class AdequacyError(IdentifyError):
+    """A fit the tool cannot vouch for: worse than a constant, or parameters run away."""
+
+
+def check_refusals(model: str, adequacy: dict, estimates) -> None:
+    """Refuse a fit worse than a constant or with a parameter run away (see the module notes)."""
+    r2 = adequacy.get("r2")
+    if r2 is None or not math.isfinite(r2) or r2 < R2_REFUSED:
+        shown = "not a number" if r2 is None or not math.isfinite(r2) else f"{r2:.4g}"
+        raise AdequacyError(
+            f"the {model} model explains less than a constant (R^2 = {shown}): check the signs (--flip), the column "
+            f"mapping and units (--column), and --spring (a gas spring taken out that the bench does not have)"
+        )
+    for e in estimates:
+        scale = max(abs(e.initial), 1e-300) if math.isfinite(e.initial) else 1e-300
+        if e.vary and abs(e.value) > RUNAWAY * scale and abs(e.value) > 1e-300:
+            raise AdequacyError(
+                f"the {model} fit failed: {e.name} = {e.value:.3g} {e.unit} is more than {RUNAWAY:.0e} times its start "
+                f"value {e.initial:.3g}, a direction the data do not hold; check the stroke's zero (--stroke-zero), the "
+                f"column units and the model (--model)"
+            )
+
+
+def adequacy_warnings(model: str, adequacy: dict, better: dict | None = None) -> list[str]:
+    """Warnings for a fit below the gates (see the module notes); ``better``: a model that does better."""
+    r2, nrmse = adequacy.get("r2"), adequacy.get("nrmse_pct")
+    low = []
+    if r2 is not None and r2 < R2_WARNING:
+        low.append(f"R^2 = {r2:.4g} < {R2_WARNING:g}")
+    if nrmse is not None and nrmse > NRMSE_WARNING:
+        low.append(f"NRMSE = {nrmse:.3g} % > {NRMSE_WARNING:g} %")
+    if not low:
+        return []
+    text = f"the {model} model describes these data poorly ({', '.join(low)})"
+    if better is not None:
+        text += (f"; the {better['name']} model does better (R^2 = {better['r2']:.4g}, NRMSE = {better['nrmse_pct']:.3g} %): "
+                 f"--model {better['name']}")
+    return [text]
+
+
+SHOWN = 6  # names listed in one warning before "and N more"
+
+
+def _listed(items) -> str:
+    items = list(items)
+    more = f" and {len(items) - SHOWN} more" if len(items) > SHOWN else ""
+    return ", ".join(items[:SHOWN]) + more
+
+
+def solver_warnings(what: str, solution) -> list[str]:
+    out = []
+    if not solution.report.converged:
+        out.append(f"{what} fit: the solver did not converge ({solution.report.message})")
+    bound = [e for e in solution.estimates if e.at_bound]
+    if len(bound) == 1:
+        e = bound[0]
+        out.append(f"{what} fit: {e.name} = {e.value:.6g} {e.unit} sits at its bound; it has no standard error")
+    elif bound:
+        out.append(f"{what} fit: {len(bound)} parameters sit at a bound and have no standard error: "
+                   + _listed(f"{e.name} = {e.value:.4g} {e.unit}" for e in bound))
+    return out
+
+
+def identifiability_warnings(what: str, solution) -> list[str]:
+    out = []
+    ident = solution.identifiability_dict()
+    if ident["rank_deficient"]:
+        out.append(
+            f"{what} fit: the Jacobian is rank deficient (singular-value ratio {ident['singular_value_ratio']:.2e}); "
+            f"not identifiable from these data: {', '.join(ident['unidentifiable'])}"
+        )
+    flagged = solution.correlation_dict()["flagged"]
+    if len(flagged) <= 3:
+        for pair in flagged:
+            out.append(f"{what} fit: {pair['a']} and {pair['b']} are correlated (rho = {pair['rho']:+.3f}, |rho| > 0.9)")
+    else:
+        out.append(f"{what} fit: {len(flagged)} pairs of parameters are correlated with |rho| > 0.9 (fit.json's "
+                   f"correlation lists them): " + _listed(f"{p['a']} and {p['b']} ({p['rho']:+.3f})" for p in flagged))
+    return out

@@ -1,0 +1,326 @@
+"""What every generic damper model shares: the force around its law, the estimator, the fit record.
+
+A generic model describes a damper by its force against stroke velocity, compression (v > 0)
+and rebound (v < 0) each with its own law ``f(|v|; theta)`` (the model's :class:`DamperLaw`),
+plus what a dyno's load cell measures besides the damping force::
+
+    F = F_0 + k x + F_c tanh(v / v_s) + f_c(v; theta_c)   (v > 0)
+    F = F_0 + k x + F_c tanh(v / v_s) - f_r(-v; theta_r)  (v < 0)
+
+with x the stroke from its zero (:mod:`identify.io.conditioning`), everything compression
+positive, in newtons. ``F_0`` is the constant force a mono-tube's gas and the load cell's zero
+add; ``k`` a linear stiffness (the gas spring of a mono-tube, the bench's compliance) that opens
+the F-v loop, kept only where the data identify it (its estimate at least
+:data:`K_SIGNIFICANCE` standard errors from zero; else it is held at 0 and the fit says so);
+``F_c`` a Coulomb friction smoothed over :data:`SMOOTHING_SPEED`, seen through the velocity's
+noise (:func:`identify.io.signals.friction_basis`).
+
+Parameters are estimated per test setting and temperature bin (a *group*); runs of a group
+share them. Start values: for each candidate of the law's nonlinear parameters (a knee
+velocity, an exponent) the force is linear in the rest, so linear least squares over a grid
+gives a start close to the optimum; the best candidate starts the casadi fit.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass, field
+from typing import Callable
+
+import numpy as np
+
+from identify.core.least_squares import ParameterSpec, Segment, Solution, least_squares
+from identify.core.problem import CHUNK, Structure
+from identify.errors import IdentifiabilityError
+from identify.io.binning import group, measured_temperature, pieces_of
+from identify.io.signals import friction_basis, wheel_speed
+from identify.models.registry import ParameterInfo
+
+SMOOTHING_SPEED = 0.005  # m/s: the Coulomb friction's tanh reaches 76 % at 5 mm/s
+K_SIGNIFICANCE = 2.0  # standard errors from zero for the stiffness to be kept
+HAC_MIN_LAGS = 20  # Newey-West lags at the least; twice the speed filter's window when longer
+DIRECTIONS = (("c", "compression"), ("r", "rebound"))
+COMMON = (
+    ParameterInfo("F_0", "N", "constant force: gas force and load-cell zero, compression positive", -1e5, 1e5,
+                  ("setting", "temperature")),
+    ParameterInfo("k", "N/m", "linear stiffness in parallel (gas spring, compliance)", -1e7, 1e7,
+                  ("setting", "temperature")),
+    ParameterInfo("F_c", "N", "Coulomb friction, smoothed over v_s", 0.0, 1e5, ("setting", "temperature")),
+)
+
+
+@dataclass(frozen=True)
+class DamperLaw:
+    """One direction's force law of a generic model (compression and rebound each get their own).
+
+    Attributes
+    ----------
+    parameters : tuple of ParameterInfo
+        Per direction; the fit's symbols get ``_c`` and ``_r``.
+    force : callable
+        ``force(u, p) -> F``: the force at speed ``u >= 0`` [N], ``p`` by symbol; numpy- and
+        casadi-compatible, differentiable in ``p``.
+    candidates : callable
+        ``candidates(u_max) -> list of dict``: values of the law's nonlinear parameters to start from.
+    basis : callable
+        ``basis(u, nonlinear) -> (matrix, names)``: with the nonlinear parameters fixed, the
+        force is ``matrix @ coefficients``; ``names`` are the coefficients' symbols.
+    """
+
+    parameters: tuple
+    force: Callable
+    candidates: Callable
+    basis: Callable
+
+
+def residual_for(law: DamperLaw) -> Callable:
+    """The generic residual (measured minus model force [N]) around one law, for :class:`Structure`."""
+
+    def residual(p, d, c):
+        comp = {s.symbol: p[f"{s.symbol}_c"] for s in law.parameters}
+        reb = {s.symbol: p[f"{s.symbol}_r"] for s in law.parameters}
+        v = d["speed"]
+        up = d["compression"]  # 1 where v > 0: the direction is data, not a parameter
+        damping = up * law.force(np.fmax(v, 0.0), comp) - (1.0 - up) * law.force(np.fmax(-v, 0.0), reb)
+        return d["force"] - (p["F_0"] + p["k"] * d["stroke"] + p["F_c"] * d["friction"] + damping)
+
+    return residual
+
+
+def local_symbols(law: DamperLaw) -> tuple:
+    return tuple(f"{s.symbol}_{d}" for d, _ in DIRECTIONS for s in law.parameters) + tuple(c.symbol for c in COMMON)
+
+
+def structure_for(name: str, law: DamperLaw, residual: Callable) -> Structure:
+    return Structure(name, local_symbols(law), ("speed", "compression", "stroke", "friction", "force"), (), residual)
+
+
+def all_parameters(law: DamperLaw) -> tuple:
+    """The registry's parameter list: the law's per direction, then the common ones."""
+    out = []
+    for d, word in DIRECTIONS:
+        for s in law.parameters:
+            out.append(ParameterInfo(f"{s.symbol}_{d}", s.unit, f"{s.description} ({word})", s.lower, s.upper,
+                                     ("setting", "temperature")))
+    return (*out, *COMMON)
+
+
+@dataclass(frozen=True)
+class Group:
+    """Runs sharing one set of parameters: a test setting and a temperature bin."""
+
+    setting: str | None
+    temperature: float | None
+    pieces: tuple
+    label: str
+
+    @property
+    def runs(self) -> list[str]:
+        return sorted({p.record.path.name for p in self.pieces})
+
+
+@dataclass(frozen=True, eq=False)
+class GenericSetup:
+    """Everything a generic fit set up, for its summary."""
+
+    model: str
+    law: DamperLaw
+    structure: Structure
+    specs: tuple
+    segments: tuple
+    pieces: tuple  # per segment
+    groups: tuple
+    speed: dict  # record path -> (speed, source, noise, window)
+    friction: dict  # record path -> friction basis
+    smoothing_speed: float
+    notes: tuple
+    temperature_bin: float
+
+    def index(self, name: str) -> int:
+        return [s.name for s in self.specs].index(name)
+
+
+@dataclass(frozen=True, eq=False)
+class GenericFit:
+    """Result of :meth:`GenericDamperEstimator.fit`."""
+
+    solution: Solution
+    setup: GenericSetup
+    notes: tuple = field(default=())
+
+
+def group_label(setting, temperature, *, settings: int, temperatures: int) -> str:
+    parts = []
+    if settings > 1 or (setting is not None and settings == 1 and temperatures == 0):
+        parts.append(str(setting))
+    if temperature is not None and temperatures >= 1:
+        parts.append(f"{temperature:g}C")
+    return ",".join(parts)
+
+
+class GenericDamperEstimator:
+    """Fit one generic damper law per setting and temperature bin to damping runs.
+
+    Parameters
+    ----------
+    name : str
+        The model's registry name.
+    law : DamperLaw
+    residual : callable
+        :func:`residual_for` of the law, built once at import (the structure's cache key).
+    friction : {"fit", "none"}
+        Fit the Coulomb friction, or leave it out (held at 0).
+    smoothing_speed : float
+        v_s [m/s].
+    temperature_bin : float
+        Width of a temperature bin [K].
+    """
+
+    def __init__(self, name: str, law: DamperLaw, residual: Callable, *, friction: str = "fit",
+                 smoothing_speed: float = SMOOTHING_SPEED, temperature_bin: float = 5.0, min_samples: int = 200,
+                 max_iterations: int = 200, chunk: int = CHUNK):
+        if friction not in ("fit", "none"):
+            raise IdentifiabilityError(f"--friction {friction}: a generic damper model fits its friction or leaves it "
+                                       f"out (fit, none); 'unit' needs a unit's friction")
+        self.name, self.law, self.residual = name, law, residual
+        self.friction = friction
+        self.smoothing_speed = float(smoothing_speed)
+        self.temperature_bin = float(temperature_bin)
+        self.min_samples = int(min_samples)
+        self.max_iterations = int(max_iterations)
+        self.chunk = int(chunk)
+
+    def setup(self, records) -> GenericSetup:
+        records = [r for r in records if r.program == "damping"]
+        if not records:
+            raise IdentifiabilityError("no damping runs to fit")
+        pieces, notes = pieces_of(records, width=self.temperature_bin, min_samples=self.min_samples)
+        speed = {r.path: wheel_speed(r, smoothing_speed=self.smoothing_speed) for r in records}
+        friction = {r.path: friction_basis(speed[r.path][0], smoothing_speed=self.smoothing_speed,
+                                           velocity_noise=speed[r.path][2]) for r in records}
+        groups = self._groups(pieces)
+        specs, segments, seg_pieces = [], [], []
+        n_local = len(local_symbols(self.law))
+        for g, grp in enumerate(groups):
+            start, scale = self._start(grp, speed, friction)
+            labels = []
+            if grp.setting is not None:
+                labels.append(("setting", grp.setting))
+            if grp.temperature is not None:
+                labels += [("temperature_C", float(grp.temperature)),
+                           ("temperature_measured_C", measured_temperature(list(grp.pieces)))]
+            suffix = f"[{grp.label}]" if grp.label else ""
+            for info in all_parameters(self.law):
+                vary = not (info.symbol == "F_c" and self.friction == "none")
+                value = start[info.symbol] if vary else 0.0
+                specs.append(ParameterSpec(f"{info.symbol}{suffix}", info.symbol, info.unit, float(value), info.lower,
+                                           info.upper, vary, float(scale[info.symbol]), tuple(labels),
+                                           "fit" if vary else "friction left out (--friction none)"))
+            for p in grp.pieces:
+                m = p.mask
+                v = speed[p.record.path][0][m]
+                segments.append(Segment(
+                    index=tuple(range(g * n_local, (g + 1) * n_local)),
+                    data={"speed": v, "compression": (v > 0).astype(float), "stroke": p.record.data["stroke"][m],
+                          "friction": friction[p.record.path][m], "force": p.record.data["force"][m]},
+                ))
+                seg_pieces.append(p)
+        structure = structure_for(self.name, self.law, self.residual)
+        return GenericSetup(model=self.name, law=self.law, structure=structure, specs=tuple(specs),
+                            segments=tuple(segments), pieces=tuple(seg_pieces), groups=tuple(groups), speed=speed,
+                            friction=friction, smoothing_speed=self.smoothing_speed, notes=tuple(notes),
+                            temperature_bin=self.temperature_bin)
+
+    def fit(self, records) -> GenericFit:
+        setup = self.setup(records)
+        window = max((s[3] for s in setup.speed.values()), default=0)
+        lags = max(HAC_MIN_LAGS, 2 * window)
+        solution = least_squares(setup.structure, setup.segments, setup.specs, chunk=self.chunk,
+                                 max_iterations=self.max_iterations, hac_lags=lags)
+        notes = list(setup.notes)
+        weak = [i for i, (s, e) in enumerate(zip(setup.specs, solution.estimates))
+                if s.symbol == "k" and s.vary and (e.stderr is None or abs(e.value) < K_SIGNIFICANCE * e.stderr)]
+        if weak:
+            specs = list(setup.specs)
+            for i in weak:
+                e = solution.estimates[i]
+                specs[i] = ParameterSpec(specs[i].name, "k", specs[i].unit, 0.0, specs[i].lower, specs[i].upper, False,
+                                         specs[i].scale, specs[i].labels,
+                                         "not identified by the data: held at 0")
+                shown = "no standard error" if e.stderr is None else f"{e.value:.4g} +/- {e.stderr:.2g} N/m"
+                notes.append(f"{specs[i].name}: the stiffness is not identified ({shown}, less than "
+                             f"{K_SIGNIFICANCE:g} standard errors from 0): held at 0")
+            x = solution.x.copy()
+            specs = [ParameterSpec(s.name, s.symbol, s.unit, float(0.0 if i in weak else x[i]), s.lower, s.upper, s.vary,
+                                   s.scale, s.labels, s.source) for i, s in enumerate(specs)]
+            setup = dataclasses.replace(setup, specs=tuple(specs))
+            solution = least_squares(setup.structure, setup.segments, setup.specs, chunk=self.chunk,
+                                     max_iterations=self.max_iterations, hac_lags=lags)
+        return GenericFit(solution=solution, setup=setup, notes=tuple(notes))
+
+    # --- set-up --------------------------------------------------------------------------------
+    def _groups(self, pieces) -> list[Group]:
+        keys = {}
+        for p in pieces:
+            setting = p.record.conditions.get("setting")
+            if setting is None and p.record.conditions.get("current_A") is not None:
+                setting = f"{p.record.conditions['current_A']:.2f} A"
+            keys.setdefault(setting, []).append(p)
+        settings = sorted(keys, key=lambda s: (s is None, str(s)))
+        out = []
+        n_temps = len({p.nominal for p in pieces if p.nominal is not None})
+        for s in settings:
+            for nominal, members in group(keys[s]).items():
+                out.append(Group(s, nominal, tuple(members), group_label(s, nominal, settings=len(settings),
+                                                                          temperatures=n_temps)))
+        return out
+
+    def _start(self, grp: Group, speed: dict, friction: dict):
+        """Start values of one group: linear least squares over the law's candidates (see the module notes)."""
+        v = np.concatenate([speed[p.record.path][0][p.mask] for p in grp.pieces])
+        x = np.concatenate([p.record.data["stroke"][p.mask] for p in grp.pieces])
+        phi = np.concatenate([friction[p.record.path][p.mask] for p in grp.pieces])
+        F = np.concatenate([p.record.data["force"][p.mask] for p in grp.pieces])
+        up = v > 0
+        u_max = float(np.max(np.abs(v))) or 1.0
+        best = None
+        for nonlinear in self.law.candidates(u_max):
+            Bc, names = self.law.basis(np.where(up, v, 0.0), nonlinear)
+            Br, _ = self.law.basis(np.where(up, 0.0, -v), nonlinear)
+            common = [np.ones_like(v), x] + ([phi] if self.friction == "fit" else [])
+            X = np.column_stack([Bc, -Br, *common])
+            norm = np.maximum(np.max(np.abs(X), axis=0), 1e-300)
+            coef = np.linalg.lstsq(X / norm, F, rcond=None)[0] / norm
+            sse = float(np.sum((F - X @ coef) ** 2))
+            if best is None or sse < best[0]:
+                best = (sse, nonlinear, coef, names)
+        _, nonlinear, coef, names = best
+        nb = len(names)
+        start = {}
+        for k, (d, _) in enumerate(DIRECTIONS):
+            for j, name in enumerate(names):
+                start[f"{name}_{d}"] = coef[k * nb + j]
+            for key, value in nonlinear.items():
+                start[f"{key}_{d}"] = value
+        start["F_0"], start["k"] = coef[2 * nb], coef[2 * nb + 1]
+        start["F_c"] = coef[2 * nb + 2] if self.friction == "fit" else 0.0
+        f_scale = max(float(np.std(F)), 1.0)
+        scale = {"F_0": f_scale, "k": f_scale / max(float(np.ptp(x)), 1e-6), "F_c": f_scale}
+        for info in all_parameters(self.law):
+            lo, hi = info.lower, info.upper
+            value = float(np.clip(start[info.symbol], lo, hi))
+            if info.symbol not in scale:  # the law's: a coefficient's typical size, or a nonlinear one's own
+                typical = abs(value) if info.symbol.rsplit("_", 1)[0] in nonlinear else f_scale / u_max ** 1
+                scale[info.symbol] = max(abs(value), 1e-3 * typical, 1e-12)
+            inside = 1e-3 * scale[info.symbol]  # a start on a bound would be held there
+            start[info.symbol] = float(min(max(value, lo + inside), hi - inside))
+        return start, scale
+
+
+def model_curve(law: DamperLaw, x: np.ndarray, speeds, *, smoothing_speed: float, names: dict) -> np.ndarray:
+    """The model's force-velocity curve [N] at ``speeds`` [m/s]: the law and the friction (no F_0, no k x)."""
+    v = np.asarray(speeds, dtype=float)
+    comp = {s.symbol: x[names[f"{s.symbol}_c"]] for s in law.parameters}
+    reb = {s.symbol: x[names[f"{s.symbol}_r"]] for s in law.parameters}
+    damping = np.where(v > 0, law.force(np.fmax(v, 0.0), comp), -law.force(np.fmax(-v, 0.0), reb))
+    return damping + x[names["F_c"]] * np.tanh(v / smoothing_speed)

@@ -1,0 +1,80 @@
+"""The dyno sheet's tables (peak forces, force-velocity, loop energy) and a generic model's parameters.
+
+From fit.json's ``characterisation`` (:mod:`identify.characterize`, no model) and, for a generic
+damper model, its ``damper`` section: one row per setting and temperature with every parameter
+and its standard error. Nothing is refitted.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pandas as pd
+
+from identify.tables.writer import Tables, markdown_table
+
+TITLES = {
+    "peak_force": ("Peak forces", "The force at peak velocity per file and direction, averaged over the steady cycles "
+                   "(compression positive; the gas force is in it, as the load cell reads it), with its spread over "
+                   "the cycles."),
+    "force_velocity": ("Force against velocity", "The force averaged in velocity bins over every steady sample of a "
+                       "setting's files, per direction."),
+    "loop_energy": ("Energy per cycle", "The energy each steady cycle dissipates (the loop area of force against "
+                    "stroke) and its mean power."),
+}
+FORMATS = {
+    "temperature_C": "{:.1f}", "frequency_hz": "{:.4g}", "peak_velocity_m_s": "{:.4f}", "peak_force_n": "{:.1f}",
+    "peak_force_std_n": "{:.2f}", "velocity_m_s": "{:.4f}", "force_n": "{:.1f}", "force_std_n": "{:.1f}",
+    "start_s": "{:.3f}", "end_s": "{:.3f}", "energy_j": "{:.3f}", "power_w": "{:.2f}",
+}
+
+
+def characterisation_frames(fit: dict) -> dict:
+    """fit.json's characterisation as DataFrames (empty dict without one)."""
+    c = fit.get("characterisation") or {}
+    return {name: pd.DataFrame(columns) for name, columns in c.items()}
+
+
+def dyno_tables(fit: dict, tables: Tables) -> None:
+    """Add peak_force, force_velocity and loop_energy (frames and Markdown) from fit.json."""
+    for name, frame in characterisation_frames(fit).items():
+        tables.frames[name] = frame
+        title, text = TITLES[name]
+        shown = frame
+        if name == "loop_energy" and len(frame) > 60:  # the CSV has every cycle; the page a summary per file
+            shown = (frame.groupby(["file", "setting"], sort=False)
+                     .agg(cycles=("cycle", "size"), temperature_C=("temperature_C", "median"),
+                          energy_j=("energy_j", "mean"), power_w=("power_w", "mean")).reset_index())
+            text += " Per file: the mean over its cycles (loop_energy.csv has every cycle)."
+        tables.markdown[name] = f"# {title}\n\n{text}\n\n{markdown_table(shown, FORMATS)}\n"
+
+
+def model_parameter_frame(fit: dict) -> pd.DataFrame:
+    """A generic model's parameters: one row per setting and temperature bin, value and standard error per symbol."""
+    damper, params = fit["damper"], fit["parameters"]
+    rows = []
+    for g in damper["groups"]:
+        row = {"setting": g["setting"] or "", "temperature_C": g["temperature_C"],
+               "temperature_measured_C": g["temperature_measured_C"], "runs": len(g["runs"]),
+               "r2": g["statistics"]["r2"]}
+        for name in g["parameters"]:
+            p = params[name]
+            row[p["symbol"]] = p["value"]
+            row[f"{p['symbol']}_stderr"] = np.nan if p["stderr"] is None else p["stderr"]
+        rows.append(row)
+    return pd.DataFrame(rows)
+
+
+def model_tables(fit: dict, tables: Tables) -> None:
+    """Add ``model`` (frame and Markdown): the generic damper model's parameters per setting and temperature."""
+    damper = fit["damper"]
+    frame = model_parameter_frame(fit)
+    tables.frames["model"] = frame
+    equation = fit["method"]["damper"]["equation"]
+    fmt = {c: "{:.4g}" for c in frame.columns if c not in ("setting", "runs")}
+    fmt["r2"] = "{:.5f}"
+    units = {p["symbol"]: p["unit"] for p in fit["parameters"].values()}
+    legend = ", ".join(f"{s} [{u}]" for s, u in units.items() if s in frame.columns)
+    tables.markdown["model"] = (
+        f"# The {damper['model']} model per setting and temperature\n\n{equation}\n\nUnits: {legend}; the _stderr "
+        f"columns are standard errors ({damper['statistics']['covariance']}).\n\n{markdown_table(frame, fmt)}\n"
+    )

@@ -1,0 +1,101 @@
+"""The report of a damper that was fitted with a generic model: what a dyno engineer reads first.
+
+It is about the bench that was tested, not the paper: its name (``--name``, else the unit's),
+the model kept and the models compared, the force-velocity curve with the binned measurements,
+the mean steady cycle of every run, the dyno sheet's peak forces, what conditioning did to each
+file, the residuals, and the provenance. Everything comes from fit.json; the runs' raw signals
+(the stroke over time with the steady window) are read again through the column mapping and the
+conditions fit.json recorded, so a bench's own CSV is drawn without mapping it again.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from identify.io.columns import ColumnMapping
+from identify.io.records import ConditionFlags, load_records, unit_for_runs
+from reports import figures_damper
+from rig.errors import IsuError
+
+
+def signals(fit: dict) -> tuple[list[dict], list[str]]:
+    """The stroke over time of each conditioned run, read as the fit read it, and why any is not drawn."""
+    reading = fit.get("reading") or {}
+    mapping = ColumnMapping(tuple(tuple(p) for p in reading.get("columns", [])))
+    flags = {f["path"]: f for f in reading.get("flags", [])}
+    kind = (fit.get("context") or {}).get("kind")
+    out, missing = [], []
+    for c in (fit.get("conditioning") or {}).get("runs", []):
+        path = Path(c["path"])
+        if "[part " in path.name or not path.exists():
+            missing.append(f"{c['file']}: not drawn from its file (the file is not where the fit read it)")
+            continue
+        given = {k: v for k, v in flags.get(c["path"], {}).items() if k != "path"}
+        try:
+            unit = unit_for_runs([path], None if kind == "isu" else "none")
+            (record,), _ = load_records([path], unit=unit, mapping=mapping, flags=ConditionFlags(**given))
+        except (IsuError, TypeError) as exc:
+            missing.append(f"{c['file']}: not drawn from its file ({exc})")
+            continue
+        t = record.data["time"]
+        out.append({"file": c["file"], "time_s": t - t[0], "stroke_mm": record.data["stroke"] * 1e3,
+                    "window": (c["window"]["start_s"], c["window"]["end_s"])})
+    return out, missing
+
+
+def tiles(fit: dict, quality: dict) -> list[dict]:
+    damper, models = fit["damper"], fit.get("models") or []
+    a = damper["adequacy"]
+    poor = bool(a.get("warnings"))
+    out = [{
+        "label": "Damper model", "value": damper["model"],
+        "detail": f"R^2 {a['r2']:.4f}, NRMSE {a['nrmse_pct']:.3g} %, lag-1 autocorrelation {a['lag1_autocorrelation']:.2f}",
+        "class": "bad" if poor else "ok",
+    }]
+    fitted = [m for m in models if not m.get("failed")]
+    if len(fitted) > 1:
+        chosen = next(m for m in fitted if m["chosen"])
+        rivals = sorted((m for m in fitted if not m["chosen"]), key=lambda m: m["bic"])
+        out.append({"label": "Models compared", "value": f"{len(fitted)}",
+                    "detail": f"kept {chosen['name']} by BIC; next {rivals[0]['name']} (BIC +{rivals[0]['bic'] - chosen['bic']:,.0f}, "
+                              f"R^2 {rivals[0]['r2']:.4f})", "class": ""})
+    peak = (fit.get("characterisation") or {}).get("peak_force")
+    if peak and peak["peak_force_n"]:
+        F = np.asarray(peak["peak_force_n"], float)
+        v = np.asarray(peak["peak_velocity_m_s"], float)
+        out.append({"label": "Peak force", "value": f"{F.max():+.0f} / {F.min():+.0f} N",
+                    "detail": f"compression / rebound, at {v[np.argmax(F)]:+.3f} / {v[np.argmin(F)]:+.3f} m/s", "class": ""})
+    runs = (fit.get("conditioning") or {}).get("runs", [])
+    flipped = sum(1 for r in runs if r["flips"])
+    out.append({"label": "Conditioning", "value": f"{sum(r['window']['cycles'] for r in runs)} cycles",
+                "detail": f"steady cycles kept from {len(runs)} run(s); {flipped} with a sign flipped", "class": ""})
+    settings = sorted({g["setting"] or "one setting" for g in damper["groups"]})
+    temps = sorted({g["temperature_C"] for g in damper["groups"] if g["temperature_C"] is not None})
+    out.append({"label": "Settings and temperatures", "value": f"{len(settings)} x {max(len(temps), 1)}",
+                "detail": ", ".join(settings[:4]) + (f"; {temps[0]:g} to {temps[-1]:g} C" if temps else ""),
+                "class": ""})
+    out.append({"label": "Data quality", "value": f"{len(quality['incomplete'])} incomplete",
+                "detail": f"{len(runs)} run(s) read", "class": "ok" if not quality["incomplete"] else "bad"})
+    return out
+
+
+def figures(fit: dict, add) -> list[str]:
+    """Draw the damper report's figures with ``add(name, caption, make)``; returns the notes of what was not drawn."""
+    add("force_velocity", "Force against velocity per setting and temperature: the model (line, 95 % band) and the "
+        "measured force minus the fitted F_0 and k x, averaged in velocity bins (dots, +-1 standard deviation).",
+        lambda: figures_damper.force_velocity(fit))
+    add("cards", "The mean steady cycle of each run (the cycles averaged by phase), its spread over the cycles "
+        "(shaded) and the model (dashed).", lambda: figures_damper.mean_cycles(fit))
+    if fit.get("characterisation"):
+        add("peak_forces", "Peak force against peak velocity per file, compression and rebound (the dyno sheet, no "
+            "model), +-1 standard deviation over the steady cycles.", lambda: figures_damper.peak_forces(fit))
+    drawn, missing = signals(fit)
+    if drawn:
+        add("conditioning", "Each run's stroke as recorded, read through the column mapping fit.json records, and the "
+            "steady window the fit kept (shaded): the ramp-up and the coast-down are left out.",
+            lambda: figures_damper.conditioning_signals(drawn))
+    add("residuals", "Residuals against stroke velocity and stroke, and their autocorrelation.",
+        lambda: figures_damper.residuals(fit))
+    return missing
