@@ -27,8 +27,12 @@ class AdequacyError(IdentifyError):
     """A fit the tool cannot vouch for: worse than a constant, or parameters run away."""
 
 
-def check_refusals(model: str, adequacy: dict, estimates) -> None:
-    """Refuse a fit worse than a constant or with a parameter run away (see the module notes)."""
+def check_refusals(model: str, adequacy: dict, solution) -> None:
+    """Refuse a fit worse than a constant or with a parameter run away (see the module notes).
+
+    A parameter's reference is its start value, or its typical magnitude where the start is
+    nearer 0 than that (a coefficient started at a bound's edge).
+    """
     r2 = adequacy.get("r2")
     if r2 is None or not math.isfinite(r2) or r2 < R2_REFUSED:
         shown = "not a number" if r2 is None or not math.isfinite(r2) else f"{r2:.4g}"
@@ -36,12 +40,13 @@ def check_refusals(model: str, adequacy: dict, estimates) -> None:
             f"the {model} model explains less than a constant (R^2 = {shown}): check the signs (--flip), the column "
             f"mapping and units (--column), and --spring (a gas spring taken out that the bench does not have)"
         )
-    for e in estimates:
-        scale = max(abs(e.initial), 1e-300) if math.isfinite(e.initial) else 1e-300
-        if e.vary and abs(e.value) > RUNAWAY * scale and abs(e.value) > 1e-300:
+    for spec, e in zip(solution.specs, solution.estimates):
+        start = abs(e.initial) if math.isfinite(e.initial) else 0.0
+        scale = max(start, abs(spec.scale), 1e-300)
+        if e.vary and abs(e.value) > RUNAWAY * scale:
             raise AdequacyError(
                 f"the {model} fit failed: {e.name} = {e.value:.3g} {e.unit} is more than {RUNAWAY:.0e} times its start "
-                f"value {e.initial:.3g}, a direction the data do not hold; check the stroke's zero (--stroke-zero), the "
+                f"value {scale:.3g}, a direction the data do not hold; check the stroke's zero (--stroke-zero), the "
                 f"column units and the model (--model)"
             )
 

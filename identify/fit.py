@@ -277,7 +277,7 @@ def _fit_damper(records, unit, settings: FitSettings, spring_source, valve_fit, 
         raise IdentifiabilityError("no model could be fitted: " + "; ".join(f"{n}: {why}" for n, why in failed.items()))
     best = min(fits, key=lambda n: fits[n]["compare"]["bic"])
     chosen = fits[best]
-    gates.check_refusals(best, chosen["section"]["adequacy"], chosen["fit"].solution.estimates)
+    gates.check_refusals(best, chosen["section"]["adequacy"], chosen["fit"].solution)
     better = None
     if gates.adequacy_warnings(best, chosen["section"]["adequacy"]) and len(names) == 1:
         # the model asked for describes the data poorly: would another do better?

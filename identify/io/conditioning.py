@@ -186,13 +186,13 @@ def _uniform_time(record: Record):
 
 
 def _stamp_resolution(t) -> float:
-    d = np.diff(t)
-    d = d[d > 0]
-    small = float(np.min(d)) if d.size else 0.0
-    for r in (1e-6, 1e-5, 1e-4, 1e-3, 1e-2):
+    """The coarsest decimal step (10 ms to 1 us) every stamp is a multiple of, or the smallest step between them."""
+    t = np.asarray(t, dtype=float)
+    for r in (1e-2, 1e-3, 1e-4, 1e-5, 1e-6):
         if np.allclose(np.round(t / r) * r, t, atol=r * 1e-3, rtol=0):
-            return r if r >= small * 0.5 else small
-    return small
+            return r
+    d = np.diff(t)
+    return float(np.min(d[d > 0])) if np.any(d > 0) else 0.0
 
 
 def _time_error(record: Record, t, step, gaps) -> InputError:

@@ -66,7 +66,8 @@ def test_markup_in_file_names_renders_as_text(tmp_path, small_fit):
     (None, "no such file"),
     ("{not json", "not valid JSON"),
     ('{"schema": "something-else"}', "not an isu-bench fit file"),
-    ('{"schema": "isu-bench-fit", "schema_version": 1}', "missing key(s)"),
+    ('{"schema": "isu-bench-fit", "schema_version": 2}', "missing key(s)"),
+    ('{"schema": "isu-bench-fit", "schema_version": 1}', "schema_version 1; this version reads 2"),
 ])
 def test_bad_fit_file_is_exit_2_and_writes_nothing(tmp_path, capsys, content, message):
     fit = tmp_path / "fit.json"
@@ -90,8 +91,8 @@ def test_a_fit_of_a_benchs_own_csvs_is_reported_from_fit_json(tmp_path, small_fi
         files.append(str(path))
         currents += ["--current-a", i]
     fit = tmp_path / "fit.json"
-    assert main(["identify", "fit", *files, "--column", "time_s=Zeit [s]", "--column", "force_kN=Force (N)",
-                 *currents, "--frequency-hz", "0.955", "--out", str(fit), "--quiet"]) == 0
+    assert main(["identify", "fit", *files, "--unit", "yang2016", "--column", "time_s=Zeit [s]", "--column",
+                 "force_kN=Force (N)", *currents, "--frequency-hz", "0.955", "--out", str(fit), "--quiet"]) == 0
     report = build_report(fit, tmp_path / "rep")
     html = report.html.read_text()
     assert '<table id="table9">' in html and (tmp_path / "rep" / "figures" / "cards_model.png").exists()

@@ -10,7 +10,7 @@ from rig.runspec import NOISE_MAX, RunSpec, damping_plan, max_samples, sample_co
 
 @pytest.mark.parametrize("cycles", ["1000000000", "99999999999999999999", "1" + "0" * 400])
 def test_a_run_longer_than_the_machine_holds_is_one_line_with_the_limit(tmp_path, isu_at, cycles):
-    code, _, err = isu_at(tmp_path, "rig", "simulate", "--program", "damping", "--temperatures", "30", "--currents", "0",
+    code, _, err = isu_at(tmp_path, "rig", "simulate", "--program", "damping", "--temperature-c", "30", "--current-a", "0",
                           "--cycles", cycles, "--out", "x")
     assert code == 2, err
     lines = err.strip().splitlines()
@@ -56,7 +56,7 @@ def test_the_noise_limit_is_the_one_the_rig_carries_over_can():
 
 @pytest.mark.parametrize("noise", ["1e308", "65.536"])
 def test_simulate_refuses_noise_beyond_the_limit(tmp_path, isu_at, noise):
-    code, _, err = isu_at(tmp_path, "rig", "simulate", "--program", "valve", "--temperatures", "30", "--noise", noise,
+    code, _, err = isu_at(tmp_path, "rig", "simulate", "--program", "valve", "--temperature-c", "30", "--noise", noise,
                           "--out", "x")
     assert code == 2 and "is outside 0 to 65.535 (the sensor noise scale" in err
     assert len(err.strip().splitlines()) == 1 and not (tmp_path / "x").exists()
@@ -65,7 +65,7 @@ def test_simulate_refuses_noise_beyond_the_limit(tmp_path, isu_at, noise):
 def test_the_largest_noise_writes_finite_samples(tmp_path, cli):
     from rig.runfiles import read_run
 
-    assert cli("rig", "simulate", "--program", "valve", "--temperatures", "30", "--noise", NOISE_MAX,
+    assert cli("rig", "simulate", "--program", "valve", "--temperature-c", "30", "--noise", NOISE_MAX,
                "--out", tmp_path) == 0
     data = read_run(tmp_path / "valve_T030C.csv").data
     assert np.isfinite(data.to_numpy()).all()
@@ -73,6 +73,6 @@ def test_the_largest_noise_writes_finite_samples(tmp_path, cli):
 
 
 def test_session_refuses_the_same_noise(tmp_path, isu_at):
-    code, _, err = isu_at(tmp_path, "rig", "session", "--plan", "valve", "--temperatures", "30", "--fast", "--noise", "1e308",
+    code, _, err = isu_at(tmp_path, "rig", "session", "--plan", "valve", "--temperature-c", "30", "--fast", "--noise", "1e308",
                           "--out", "x")
     assert code == 2 and "65.535" in err and len(err.strip().splitlines()) == 1 and not (tmp_path / "x").exists()

@@ -60,7 +60,7 @@ def test_shipped_units_load_by_name():
                   "yang2016, yang2016-base"),
 ])
 def test_a_bad_unit_is_one_line_listing_the_shipped_names(tmp_path, isu_at, given, message):
-    code, _, err = isu_at(tmp_path, "rig", "simulate", "--program", "valve", "--temperatures", "30", "--unit", given,
+    code, _, err = isu_at(tmp_path, "rig", "simulate", "--program", "valve", "--temperature-c", "30", "--unit", given,
                           "--out", "x")
     assert code == 2 and err.strip().splitlines() == [f"isu: error: {message}"]
     assert not (tmp_path / "x").exists()
@@ -87,10 +87,10 @@ def test_nothing_written_holds_an_absolute_path_of_the_machine(tmp_path, isu_at)
     (tmp_path / "units").mkdir()
     shutil.copy(REPO / "rig/data/units/yang2016.toml", tmp_path / "units" / "mine.toml")
     steps = [
-        ("rig", "simulate", "--program", "valve", "--temperatures", "30", "--unit", "units/mine.toml", "--out", "sim"),
-        ("rig", "simulate", "--program", "damping", "--temperatures", "30", "--currents", "0", "--cycles", "2",
+        ("rig", "simulate", "--program", "valve", "--temperature-c", "30", "--unit", "units/mine.toml", "--out", "sim"),
+        ("rig", "simulate", "--program", "damping", "--temperature-c", "30", "--current-a", "0", "--cycles", "2",
          "--format", "parquet", "--out", "sim_p"),
-        ("rig", "session", "--plan", "damping", "--temperatures", "30", "--currents", "0", "--cycles", "2", "--fast",
+        ("rig", "session", "--plan", "damping", "--temperature-c", "30", "--current-a", "0", "--cycles", "2", "--fast",
          "--unit", "units/mine.toml", "--out", "can"),
     ]
     for argv in steps:

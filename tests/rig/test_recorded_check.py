@@ -9,7 +9,7 @@ from rig.errors import RunFileError
 from rig.runfiles import check_recorded, read_run, read_sidecar
 
 STEMS = ("damping_T080C_I0.00A_F0.955Hz", "damping_T080C_I1.20A_F0.955Hz")
-ARGS = ("rig", "simulate", "--program", "damping", "--temperatures", "80", "--currents", "0,1.2", "--cycles", "3")
+ARGS = ("rig", "simulate", "--program", "damping", "--temperature-c", "80", "--current-a", "0", "--current-a", "1.2", "--cycles", "3")
 
 
 @pytest.fixture
@@ -105,7 +105,7 @@ def test_a_sidecar_that_records_nothing_checks_nothing(tmp_path):
 
 
 def test_a_session_resume_redoes_a_cut_run_too(tmp_path, cli):
-    args = ("rig", "session", "--plan", "damping", "--temperatures", "30", "--currents", "0", "--cycles", "2", "--fast",
+    args = ("rig", "session", "--plan", "damping", "--temperature-c", "30", "--current-a", "0", "--cycles", "2", "--fast",
             "--out", tmp_path)
     assert cli(*args) == 0
     stem = "damping_T030C_I0.00A_F0.955Hz"

@@ -14,7 +14,7 @@ from rig.runfiles import (COLUMN_UNITS, RunWriter, parquet_units, read_run, read
 from rig.sensors import CHANNELS
 
 COLUMNS = ("time_s", "stroke_mm", "force_kN", "temperature_C", "current_A")
-ARGS = ("rig", "simulate", "--program", "damping", "--temperatures", "50", "--currents", "0,1.2", "--cycles", "3")
+ARGS = ("rig", "simulate", "--program", "damping", "--temperature-c", "50", "--current-a", "0", "--current-a", "1.2", "--cycles", "3")
 
 
 def block(n, start=0):
@@ -169,7 +169,7 @@ def test_a_parquet_run_cut_short_is_kept_and_marked_incomplete(tmp_path):
 
 
 def test_a_session_records_parquet_with_the_numbers_of_a_csv_session(tmp_path, cli):
-    args = ("rig", "session", "--plan", "damping", "--temperatures", "30", "--currents", "1.2", "--cycles", "2", "--fast")
+    args = ("rig", "session", "--plan", "damping", "--temperature-c", "30", "--current-a", "1.2", "--cycles", "2", "--fast")
     assert cli(*args, "--out", tmp_path / "c") == 0
     assert cli(*args, "--format", "parquet", "--out", tmp_path / "p") == 0
     stem = "damping_T030C_I1.20A_F0.955Hz"

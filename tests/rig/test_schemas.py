@@ -45,23 +45,23 @@ def written(tmp_path_factory):
 
     root = tmp_path_factory.mktemp("written")
     cli = lambda *a: main([str(x) for x in a])  # noqa: E731
-    small = ("--temperatures", "30", "--cycles", "2")
-    assert cli("rig", "simulate", "--program", "valve", "--temperatures", "30", "--out", root / "sim") == 0
-    assert cli("rig", "simulate", "--program", "stiffness", "--precharges", "7.1", "--frequencies", "1.952", "--cycles", "2",
+    small = ("--temperature-c", "30", "--cycles", "2")
+    assert cli("rig", "simulate", "--program", "valve", "--temperature-c", "30", "--out", root / "sim") == 0
+    assert cli("rig", "simulate", "--program", "stiffness", "--precharge-main-mpa", "7.1", "--frequency-hz", "1.952", "--cycles", "2",
                "--out", root / "sim") == 0
-    assert cli("rig", "simulate", "--program", "damping", *small, "--currents", "0,1.2", "--format", "parquet",
+    assert cli("rig", "simulate", "--program", "damping", *small, "--current-a", "0", "--current-a", "1.2", "--format", "parquet",
                "--out", root / "sim_parquet") == 0
     # a resume: one run cut (set aside as damaged), one marked incomplete (set aside as incomplete)
     parquet = sorted((root / "sim_parquet").glob("*.parquet"))
     parquet[0].write_bytes(parquet[0].read_bytes()[:-10])
     side = parquet[1].with_suffix(".json")
     side.write_text(json.dumps({**json.loads(side.read_text()), "complete": False}))
-    assert cli("rig", "simulate", "--program", "damping", *small, "--currents", "0,1.2", "--format", "parquet",
+    assert cli("rig", "simulate", "--program", "damping", *small, "--current-a", "0", "--current-a", "1.2", "--format", "parquet",
                "--out", root / "sim_parquet") == 0
     for fmt in ("csv", "parquet"):
-        assert cli("rig", "session", "--plan", "damping", *small, "--currents", "0", "--fast", "--format", fmt,
+        assert cli("rig", "session", "--plan", "damping", *small, "--current-a", "0", "--fast", "--format", fmt,
                    "--out", root / f"can_{fmt}") == 0
-    assert cli("rig", "session", "--plan", "valve", "--temperatures", "30", "--fast", "--out", root / "can_csv") == 0
+    assert cli("rig", "session", "--plan", "valve", "--temperature-c", "30", "--fast", "--out", root / "can_csv") == 0
     # a run stopped by the rig's over-travel trip, then the session resumed without it
     isu, plan = Isu(load_unit()), damping_plan(temperatures=[30], currents=[0.5], cycles=2)
     with in_process_rig(RigNode(isu, interlocks=Interlocks(-40.0, 40.0, 30.0))) as bus:
