@@ -142,16 +142,16 @@ class RigClient:
             return None
         fault = c.decode(c.fault, msg.data)
         names = {v: k for k, v in c.faults.items()}
-        fault["name"] = names.get(fault["FaultCode"], f"FAULT_{fault['FaultCode']}")
+        fault["name"] = names.get(fault["Code"], f"FAULT_{fault['Code']}")
         return fault
 
     def fault_error(self, fault: dict, what: str) -> RigFault:
-        value = fault["FaultValue"]
+        value = fault["Value"]
         unit = FAULT_UNITS.get(fault["name"], "")
         shown = "" if math.isnan(value) else f" ({value:.6g} {unit})".replace(" )", ")")
-        tail = "; the rig stopped excitation and stays in FAULT until reset" if fault["FaultLatched"] else ""
+        tail = "; the rig stopped excitation and stays in FAULT until reset" if fault["Latched"] else ""
         return RigFault(f"{what}: rig fault {fault['name']}{shown}{tail}", code=fault["name"], value=value,
-                        latched=bool(fault["FaultLatched"]))
+                        latched=bool(fault["Latched"]))
 
     # --- commands -------------------------------------------------------------------------------
     def command(self, action: str, *, fast: bool = False, crc: int = 0) -> None:
@@ -213,7 +213,7 @@ class RigClient:
 
         def answer(msg):
             fault = self._fault(msg)
-            if fault is not None and not fault["FaultLatched"]:
+            if fault is not None and not fault["Latched"]:
                 raise self.fault_error(fault, f"{spec.stem}: START refused")
             s = self.status
             if msg.arbitration_id == c.status.frame_id and s["RunCounter"] == expected \
@@ -257,6 +257,6 @@ class RigClient:
                                       reason="the rig returned to IDLE before the end (stopped by another host?)")
             elif fid == fault_id:
                 fault = self._fault(msg)
-                if fault is not None and fault["FaultLatched"] and fault["RunCounter"] == run_counter:
+                if fault is not None and fault["Latched"] and fault["RunCounter"] == run_counter:
                     recorder.finish(self.status["SampleIndex"] if self.status else None)
                     return RunOutcome(done=False, run_counter=run_counter, reason=fault["name"], fault=fault)

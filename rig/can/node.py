@@ -344,9 +344,9 @@ class RigNode:
 
     def _fault_frame(self, code: str, value: float, *, latched: bool) -> None:
         c = self.codec
-        self._out.append(self._message(c.fault, c.encode(c.fault, FaultCode=c.faults[code], FaultLatched=int(latched),
+        self._out.append(self._message(c.fault, c.encode(c.fault, Code=c.faults[code], Latched=int(latched),
                                                           RigState=self.state, RunCounter=self.run_counter,
-                                                          FaultValue=value)))
+                                                          Value=value)))
 
     def _refuse(self, code: str, value: float = math.nan) -> None:
         self.stats["refused"] += 1

@@ -195,7 +195,7 @@ def _record_run(client: RigClient, spec: RunSpec, directory: Path, campaign: dic
         meta["interrupted"] = (_describe(error) if error is not None else outcome.reason if not outcome.done
                                else f"{n_expected - summary['samples_written']} sample(s) missing (frames lost or corrupted)")
     if outcome is not None and outcome.fault:
-        value = outcome.fault["FaultValue"]
+        value = outcome.fault["Value"]
         meta["fault"] = {"code": outcome.fault["name"], "value": None if value != value else float(value)}
     record_run(directory, campaign, writer.close(complete=complete, extra={"can": meta}))
     if isinstance(error, RigLost):

@@ -54,7 +54,7 @@ def test_session_writes_a_campaign_and_prints_its_summary(capsys, tmp_path):
     (("--plan", "damping", "--amplitude-mm", "150"), "amplitude 150 mm is outside 0 to 100 mm"),
     (("--plan", "damping", "--currents", "2"), "current 2 A is outside 0 to 1.5 A"),
     (("--plan", "damping", "--frequencies", "0.9555"), "frequency_Hz = 0.9555 Hz cannot be commanded over CAN"),
-    (("--plan", "damping", "--cycles", "300"), 'Expected signal "cycles" value smaller than or equal to 255'),
+    (("--plan", "damping", "--cycles", "300"), "cycles = 300 cannot be commanded over CAN: HostSetupA_Cycles carries 0 to 255"),
     (("--plan", "damping", "--noise", "0.0005"), "noise 0.0005: the rig node takes 0 to 65.535 in steps of 0.001"),
     (("--plan", "damping", "--rate-hz", "999.5"), "rate 999.5 Hz: the rig node samples at a whole number of Hz"),
     (("--plan", "stiffness", "--temperatures", "20,30"), "a stiffness campaign takes one temperature"),

@@ -1,41 +1,106 @@
-"""The DBC: loads strictly, scales every sample signal as rig.sensors.CHANNELS, fits the bus."""
+"""The DBC: loads strictly, one naming convention, documented, tool-clean, scaled as rig.sensors.CHANNELS."""
 
 import math
+import re
 
 import cantools
 import numpy as np
 import pytest
 
-from rig.can.codec import CSV_COLUMNS, DBC_PATH, SETUP_A, SETUP_B, Codec
+from rig.can.codec import CSV_COLUMNS, DBC_PATH, PROTOCOL_VERSION, SETUP_A, SETUP_B, SETUP_FIELDS, Codec
 from rig.runspec import RunSpec
 from rig.sensors import CHANNELS
 
-# The unit each column's name spells, written out here independently of the DBC.
+# The unit each column's or condition's name spells, written out here independently of the DBC.
 UNITS = {"stroke_mm": "mm", "force_kN": "kN", "velocity_mm_s": "mm/s", "temperature_C": "C", "current_A": "A",
-         "p_main_MPa": "MPa", "p_sub_MPa": "MPa", "opening_mm": "mm", "dp_MPa": "MPa", "flow_l_min": "l/min"}
+         "p_main_MPa": "MPa", "p_sub_MPa": "MPa", "opening_mm": "mm", "dp_MPa": "MPa", "flow_l_min": "l/min",
+         "amplitude_mm": "mm", "frequency_Hz": "Hz", "precharge_main_MPa": "MPa", "precharge_sub_MPa": "MPa",
+         "hold_s": "s", "openings_mm": "mm"}
+UNIT_SUFFIX = re.compile(r"_(mm|kN|mm_s|C|A|MPa|l_min|Hz|s|ms)$")
+
+
+def database():
+    return cantools.database.load_file(DBC_PATH, strict=True)
 
 
 def test_loads_in_strict_mode():
-    db = cantools.database.load_file(DBC_PATH, strict=True)
+    db = database()
     assert {m.name for m in db.messages} >= {"RigFault", "HostCommand", "HostSetupA", "HostSetupB", "HostHeartbeat",
                                              "RigStatus", "MotionA", "MotionB", "ValveA", "ValveB"}
     assert all(not m.is_extended_frame and not m.is_fd and m.length <= 8 for m in db.messages)
 
 
-def test_sample_signal_scaling_equals_channels():
+def test_every_signal_name_is_unique_message_prefixed_and_without_a_unit():
+    db = database()
+    names = [s.name for m in db.messages for s in m.signals]
+    assert len(names) == len(set(names))
+    for message in db.messages:
+        for signal in message.signals:
+            assert signal.name.startswith(message.name + "_"), signal.name
+            assert not UNIT_SUFFIX.search(signal.name), signal.name  # units live in the unit field only
+
+
+def test_every_message_and_signal_is_commented_and_every_message_has_send_type_and_cycle_time():
+    db = database()
+    assert db.dbc.attributes["BusType"].value == "CAN" and db.dbc.attributes["DBName"].value == "isu_bench"
+    for message in db.messages:
+        assert message.comment, message.name
+        assert {"GenMsgSendType", "GenMsgCycleTime"} <= set(message.dbc.attributes), message.name
+        for signal in message.signals:
+            assert signal.comment, signal.name
+    cyclic = {m.name: m.cycle_time for m in db.messages if m.send_type == "Cyclic"}
+    assert cyclic == {"HostHeartbeat": 100, "MotionA": 1, "MotionB": 1, "ValveA": 1, "ValveB": 1}
+    assert db.get_message_by_name("RigStatus").send_type == "CyclicAndSpontaneous"
+
+
+def test_the_e2e_data_ids_are_explained_where_they_are_used():
+    db = database()
+    assert "E2EDataId" in db.dbc.attribute_definitions and "E2EDataId" in _database_comment()
+    for name in ("MotionA", "MotionB", "ValveA", "ValveB"):
+        message = db.get_message_by_name(name)
+        data_id = message.dbc.attributes["E2EDataId"].value
+        crc = message.get_signal_by_name(f"{name}_E2E_Crc")
+        assert f"0x{data_id:04X}" in crc.comment and f"{data_id & 0xFF:02x} {data_id >> 8:02x}" in crc.comment
+
+
+def _database_comment() -> str:
+    text = DBC_PATH.read_text()
+    return re.search(r'^CM_ "(.*?)";', text, re.M | re.S).group(1)
+
+
+def test_protocol_version_is_bumped_with_the_names():
+    assert PROTOCOL_VERSION == 2
+    assert "protocol version 2" in _database_comment()
+    assert 'VERSION "isu-bench 2"' in DBC_PATH.read_text()
+
+
+def test_sample_signal_scaling_and_units_equal_the_run_file_columns():
     codec = Codec()
     for program, frames in codec.sample_frames.items():
         carried = []
         for frame in frames:
-            for name in frame.signals:
+            for column, name in zip(frame.signals, frame.signal_names):
                 signal = frame.message.get_signal_by_name(name)
-                channel = CHANNELS[name]
+                channel = CHANNELS[column]
                 assert signal.scale == 10.0 ** -channel.decimals, (frame.message.name, name)
                 # the offset must be a whole number of steps, or decoded values would not be decimals
                 assert round(signal.offset / signal.scale) * signal.scale == pytest.approx(signal.offset, abs=1e-12)
-                assert signal.unit == UNITS[name]
-                carried.append(name)
+                assert signal.unit == UNITS[column]
+                carried.append(column)
         assert sorted(carried) == sorted(c for c in CSV_COLUMNS[program] if c != "time_s")
+
+
+def test_setup_signals_carry_runspec_fields_in_their_units():
+    db = database()
+    setup = [s for m in ("HostSetupA", "HostSetupB") for s in db.get_message_by_name(m).signals]
+    assert set(SETUP_FIELDS.values()) == set(SETUP_A) | set(SETUP_B) <= set(RunSpec.__dataclass_fields__)
+    for signal in setup:
+        short = signal.name.split("_", 1)[1]
+        if short in SETUP_FIELDS:
+            assert (signal.unit or "") == UNITS.get(SETUP_FIELDS[short], ""), signal.name
+    for name, field in (("HostValveOpening_Opening", "openings_mm"), ("HostValveDp_Dp", "dp_MPa")):
+        message = db.get_message_by_name(name.split("_")[0])
+        assert message.get_signal_by_name(name).unit == UNITS[field]
 
 
 def test_e2e_layout_and_unique_data_ids():
@@ -43,18 +108,11 @@ def test_e2e_layout_and_unique_data_ids():
     ids = []
     for frames in codec.sample_frames.values():
         for frame in frames:
-            crc = frame.message.get_signal_by_name("E2E_Crc")
-            counter = frame.message.get_signal_by_name("E2E_Counter")
+            crc = frame.message.get_signal_by_name(f"{frame.message.name}_E2E_Crc")
+            counter = frame.message.get_signal_by_name(f"{frame.message.name}_E2E_Counter")
             assert (crc.start, crc.length, counter.start, counter.length) == (0, 8, 8, 8)
             ids.append(frame.data_id)
     assert len(set(ids)) == 4
-
-
-def test_command_signals_are_runspec_fields():
-    db = cantools.database.load_file(DBC_PATH, strict=True)
-    names = {s.name for m in ("HostSetupA", "HostSetupB") for s in db.get_message_by_name(m).signals}
-    assert set(SETUP_A) | set(SETUP_B) <= names
-    assert set(SETUP_A) | set(SETUP_B) <= set(RunSpec.__dataclass_fields__)
 
 
 @pytest.mark.parametrize("program", ["damping", "valve"])
@@ -64,10 +122,10 @@ def test_every_raw_value_round_trips_to_its_decimal(program):
     frames = codec.sample_frames[program]
     ranges = {}
     for frame in frames:
-        for name in frame.signals:
+        for column, name in zip(frame.signals, frame.signal_names):
             s = frame.message.get_signal_by_name(name)
             lo, hi = (-(2 ** (s.length - 1)), 2 ** (s.length - 1) - 1) if s.is_signed else (0, 2 ** s.length - 1)
-            ranges[name] = np.round(np.arange(lo, hi + 1) * s.scale + s.offset, CHANNELS[name].decimals)
+            ranges[column] = np.round(np.arange(lo, hi + 1) * s.scale + s.offset, CHANNELS[column].decimals)
     n = max(len(v) for v in ranges.values())
     columns = {name: np.resize(v, n) for name, v in ranges.items()}  # cycles the shorter ranges
     blocks = codec.encode_samples(program, columns, start=0)
@@ -78,12 +136,56 @@ def test_every_raw_value_round_trips_to_its_decimal(program):
             assert np.array_equal(values[name], columns[name]), name
 
 
+def test_a_fault_value_round_trips_and_none_is_nan(codec):
+    for value, back in ((507.3, 507.3), (-163.84, -163.84), (float("nan"), None), (1e12, 2147483.647)):
+        data = codec.encode(codec.fault, Code=17, Latched=1, RigState=4, RunCounter=3, Value=value)
+        got = codec.decode(codec.fault, data)["Value"]
+        assert math.isnan(got) if back is None else got == pytest.approx(back, abs=1e-9)
+
+
 def test_one_sample_at_1_kHz_fits_a_500_kbit_bus():
     """Worst-case bit stuffing, classic CAN, 11-bit ID: 47 + 8 n + floor((34 + 8 n - 1) / 4) bits."""
     codec = Codec()
-    db = cantools.database.load_file(DBC_PATH, strict=True)
-    bitrate = db.dbc.attributes["Baudrate"].value
+    bitrate = database().dbc.attributes["Baudrate"].value
     for frames in codec.sample_frames.values():
         bits = sum(47 + 8 * f.length + math.floor((34 + 8 * f.length - 1) / 4) for f in frames)
         load = bits * 1000 / bitrate
         assert load <= 0.55  # practical ceilings are 50-70 %; two 8-byte frames are 54 %
+
+
+# --- the ecosystem's tools ------------------------------------------------------------------------
+def encoding(signal) -> tuple:
+    """What a tool must keep of a signal: where it sits, how it is coded, what it means."""
+    return (signal.start, signal.length, signal.byte_order, signal.is_signed, signal.is_float, float(signal.scale),
+            float(signal.offset), float(signal.minimum), float(signal.maximum), signal.unit or "")
+
+
+def assert_same_signals(db, other, tool):
+    for message in db.messages:
+        back = other.get_message_by_frame_id(message.frame_id)
+        assert back.name.removeprefix("FRAME_") == message.name and back.length == message.length, tool  # ARXML: FRAME_x
+        assert {s.name for s in back.signals} == {s.name for s in message.signals}, (tool, message.name)
+        for signal in message.signals:
+            assert encoding(back.get_signal_by_name(signal.name)) == encoding(signal), (tool, signal.name)
+
+
+@pytest.mark.parametrize("fmt", ["arxml", "kcd"])
+def test_canmatrix_round_trip_keeps_every_signal(tmp_path, fmt):
+    """DBC -> ARXML (or KCD) -> DBC with canmatrix, reloaded strictly by cantools: every signal as it was.
+
+    canmatrix's ARXML writer has no timing section, so cycle times are compared on the KCD trip only."""
+    from canmatrix import formats
+
+    matrix = formats.loadp_flat(str(DBC_PATH))
+    formats.dumpp({"": matrix}, str(tmp_path / f"bench.{fmt}"))
+    formats.dumpp({"": formats.loadp_flat(str(tmp_path / f"bench.{fmt}"))}, str(tmp_path / "back.dbc"))
+    db, back = database(), cantools.database.load_file(tmp_path / "back.dbc", strict=True)
+    assert_same_signals(db, back, fmt)
+    if fmt == "kcd":
+        assert [m.cycle_time or 0 for m in back.messages] == [m.cycle_time or 0 for m in db.messages]
+
+
+def test_cantools_sym_output_loads_back_with_every_signal(tmp_path):
+    db = database()
+    (tmp_path / "bench.sym").write_text(db.as_sym_string())
+    assert_same_signals(db, cantools.database.load_file(tmp_path / "bench.sym", strict=True), "sym")

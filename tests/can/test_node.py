@@ -54,7 +54,7 @@ class Bench:
 
     def faults(self):
         names = {v: k for k, v in self.codec.faults.items()}
-        return [(names[f["FaultCode"]], f["FaultValue"], f["FaultLatched"]) for f in self.decoded("RigFault")]
+        return [(names[f["Code"]], f["Value"], f["Latched"]) for f in self.decoded("RigFault")]
 
     def samples(self, program):
         """Decoded sample columns, by sample index, of every sample frame sent."""

@@ -11,7 +11,7 @@ import can
 import cantools
 import numpy as np
 
-from rig.can.codec import DBC_PATH
+from rig.can.codec import DBC_PATH, SAMPLE_COLUMNS
 from rig.can.transport import quiet_python_can
 from rig.runspec import damping_plan
 from rig.programs import simulate
@@ -77,10 +77,11 @@ def test_a_python_can_logger_records_the_session_frame_for_frame(serve, processe
             decoded = [message.decode(bytes(f.data), allow_truncated=False, allow_excess=False)
                        for f in frames[part::2]]
             for signal_ in message.signals:
-                if signal_.name.startswith("E2E"):
+                if "_E2E_" in signal_.name:
                     continue
                 values = np.round([d[signal_.name] for d in decoded], 3)
-                assert np.allclose(values, data[signal_.name].to_numpy(), rtol=0, atol=1e-9), signal_.name
+                column = SAMPLE_COLUMNS[signal_.name]
+                assert np.allclose(values, data[column].to_numpy(), rtol=0, atol=1e-9), signal_.name
         own = [m for m in can.LogReader(str(tmp_path / "runs" / f"{stem}.blf")) if m.arbitration_id in (0x200, 0x201)]
         assert [bytes(m.data) for m in own] == [bytes(f.data) for f in frames]  # the session's log: the same frames
         assert_equals_simulate(isu, tmp_path / "runs" / f"{stem}.csv", spec)
@@ -127,8 +128,8 @@ def test_a_killed_client_trips_the_rigs_watchdog_and_is_recovered(serve, process
             msg = watcher.recv(0.1)
             if msg is not None and msg.arbitration_id == codec.fault.frame_id:
                 fault = codec.decode(codec.fault, msg.data)
-    assert fault is not None and fault["FaultCode"] == codec.faults["HOST_HEARTBEAT_LOST"] and fault["FaultLatched"] == 1
-    assert 500 <= fault["FaultValue"] < 1000  # tripped within half a second of the host's last beat
+    assert fault is not None and fault["Code"] == codec.faults["HOST_HEARTBEAT_LOST"] and fault["Latched"] == 1
+    assert 500 <= fault["Value"] < 1000  # tripped within half a second of the host's last beat
 
     done = run_session(isu_cmd, server.port, out, "--fast")  # resets the rig, recovers the .part, records both
     assert done.returncode == 0, done.stderr

@@ -74,12 +74,14 @@ def test_raw_log_decodes_strictly_to_the_csv(isu, tmp_path):
             rows.setdefault(msg.arbitration_id, []).append(d)
     data = read_run(tmp_path / f"{spec.stem}.csv").data
     assert len(rows[0x200]) == len(rows[0x201]) == len(data)
-    for mid, names in ((0x200, ("stroke_mm", "force_kN", "velocity_mm_s")),
-                       (0x201, ("temperature_C", "current_A", "p_main_MPa", "p_sub_MPa"))):
-        for name in names:
+    for mid, names in ((0x200, {"MotionA_Stroke": "stroke_mm", "MotionA_Force": "force_kN", "MotionA_Velocity": "velocity_mm_s"}),
+                       (0x201, {"MotionB_OilTemperature": "temperature_C", "MotionB_Current": "current_A",
+                                "MotionB_PressureMain": "p_main_MPa", "MotionB_PressureSub": "p_sub_MPa"})):
+        for name, column in names.items():
             decoded = np.round([r[name] for r in rows[mid]], 3)
-            assert np.allclose(decoded, data[name], atol=1e-9), name
-        assert [r["E2E_Counter"] for r in rows[mid]] == [k % 256 for k in range(len(data))]
+            assert np.allclose(decoded, data[column], atol=1e-9), name
+        counter = "MotionA_E2E_Counter" if mid == 0x200 else "MotionB_E2E_Counter"
+        assert [r[counter] for r in rows[mid]] == [k % 256 for k in range(len(data))]
 
 
 @pytest.mark.parametrize("plan", [
