@@ -211,7 +211,8 @@ def _register_session(sub) -> None:
                    help="virtual (default: rig in this process), socketcand (`isu rig serve`), or a python-can interface")
     _add_bus_arguments(p)
     p.add_argument("--fast", action="store_true", help="simulated time: the rig streams as fast as the bus takes it")
-    p.add_argument("--log-format", choices=("blf", "asc"), default="blf", help="raw frame log per run (default blf)")
+    p.add_argument("--log-format", choices=("blf", "asc", "mf4"), default="blf",
+                   help="raw frame log per run, stamped with the rig's sample time (default blf; mf4 needs asammdf)")
     p.add_argument("--overwrite", action="store_true", help="record complete runs again (the old files are kept aside)")
     p.add_argument("--rig-timeout-s", type=positive_float, default=1.0, metavar="S",
                    help="no frame from the rig for this long = rig lost (default 1)")

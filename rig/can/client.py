@@ -237,12 +237,13 @@ class RigClient:
                 continue
             fid = msg.arbitration_id
             if fid in sample_ids and not msg.is_extended_id:
-                recorder.add(fid, msg.data)
+                recorder.add(fid, msg.data, token=msg)
             elif fid == status_id:
                 s = self._track_status(msg)
                 if s is None or s["RunCounter"] != run_counter:
                     continue
                 if s["RigState"] == states["RUNNING"]:
+                    recorder.clock(msg.timestamp, s["SampleIndex"])
                     recorder.resync(s["SampleIndex"])
                     if progress:
                         progress(s["SampleIndex"])

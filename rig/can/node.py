@@ -30,6 +30,7 @@ from dataclasses import dataclass
 import can
 import numpy as np
 
+from rig.can import e2e
 from rig.can.codec import CSV_COLUMNS, PROTOCOL_VERSION, Codec, setup_crc
 from rig.can.errors import ProtocolError
 from rig.errors import ProgramError
@@ -118,13 +119,14 @@ class RigNode:
     conditioning_s : float
         Time spent conditioning before a real-time run starts [s] (none with FAST pacing).
     fast_block : int
-        Samples per :meth:`poll` with FAST pacing; also the most samples between two status frames.
+        Samples per :meth:`poll` with FAST pacing; also the most samples between two status frames
+        (at most :data:`rig.can.e2e.STATUS_EVERY`, which receivers rely on).
     """
 
     def __init__(self, isu: Isu, *, rate_hz: int = 1000, noise: float = 1.0, seed: int = 0,
                  thermal_model: str = "controlled", interlocks: Interlocks | None = None, codec: Codec | None = None,
                  heartbeat_timeout_s: float = 0.5, status_period_s: float = 0.1, conditioning_s: float = 0.5,
-                 fast_block: int = 128):
+                 fast_block: int = e2e.STATUS_EVERY):
         self.isu = isu
         self.codec = codec or Codec()
         c = self.codec
@@ -134,6 +136,9 @@ class RigNode:
             raise ProgramError(f"noise {noise:g}: the rig node takes 0 to 65.535 in steps of 0.001 (RigUnit.Noise)")
         if not 0 <= seed < 2**32 or int(seed) != seed:
             raise ProgramError(f"seed {seed}: the rig node takes a whole number from 0 to 4294967295 (RigInfo.Seed)")
+        if int(fast_block) != fast_block or not 1 <= fast_block <= e2e.STATUS_EVERY:
+            raise ProgramError(f"fast_block {fast_block}: 1 to {e2e.STATUS_EVERY} samples (a RigStatus at least every "
+                               f"{e2e.STATUS_EVERY} samples places the frames)")
         if thermal_model not in c.thermal_models:
             raise ProgramError(f"thermal model {thermal_model!r} is not one of {', '.join(c.thermal_models)}")
         self.rate_hz, self.noise, self.seed, self.thermal_model = int(rate_hz), float(noise), int(seed), thermal_model

@@ -1,19 +1,25 @@
 """Assemble one run's samples from its frames: E2E checks, counts, and the run's CSV.
 
-Frames are collected per message and handled in blocks: the CRC is checked vectorised
-(:func:`rig.can.e2e.check`), cantools decodes the frames that pass, and each frame's counter
-gives its sample index (:class:`rig.can.e2e.SequenceTracker`). A sample is written once
-both of its frames have arrived; a sample missing one is counted, never written half
-(the run files have no missing values). Each sample's time is its index over the rate,
-so arrival jitter never becomes a time error.
+Frames are collected per message. When the rig's RigStatus says how many samples it has
+sent, the frames since the previous status are checked and placed as one window: the CRC
+vectorised (:func:`rig.can.e2e.check`), the sample index from the counter and the rig's
+count (:class:`rig.can.e2e.SequenceReceiver`), then cantools decodes the frames placed. A
+sample is written once both of its frames are placed; a sample missing one is counted,
+never written half (the run files have no missing values). Each sample's time is its index
+over the rate, so arrival jitter never becomes a time error.
 
 Counts (the sidecar's ``can`` section):
 
 - ``frames_received``: sample frames that arrived for this run;
 - ``frames_crc_failed``: dropped for a wrong CRC; ``frames_malformed``: a wrong length;
-- ``frames_duplicated``: repeats of a frame already received (dropped);
-- ``frames_lost``: frame positions with no good frame, from the counters and the rig's
-  sample count (a frame dropped for its CRC is also lost);
+- ``frames_duplicated``: copies of a frame already placed (dropped);
+- ``frames_out_of_sequence``: a valid CRC but not the rig's (beyond the samples the rig has
+  sent, or out of the order of its frames): dropped, never written;
+- ``frames_conflicting``: two different frames claiming one index in one place (dropped,
+  the index is lost); ``frames_unplaceable``: in a window longer than the counter tells
+  apart (two status frames in a row lost);
+- ``frames_lost``: frame positions with no frame placed (a frame dropped for its CRC, out
+  of sequence or conflicting leaves its position lost);
 - ``samples_written``, ``samples_incomplete`` (one of the sample's frames is lost).
 """
 
@@ -25,8 +31,6 @@ from rig.can import e2e
 from rig.can.codec import CSV_COLUMNS, Codec
 from rig.runfiles import RunWriter
 from rig.sensors import CHANNELS
-
-BLOCK_FRAMES = 1024
 
 
 class RunRecorder:
@@ -43,71 +47,93 @@ class RunRecorder:
         Sample rate [Hz]; sample k is at ``k / rate_hz`` s.
     writer : RunWriter
         Receives complete samples, in order, as soon as they are final.
+    log : rig.can.rawlog.SampleTimeLog, optional
+        The run's raw frame log: told the index of every frame placed, so that it stamps
+        each with its sample time.
     """
 
-    def __init__(self, codec: Codec, program: str, samples_expected: int, rate_hz: float, writer: RunWriter):
+    def __init__(self, codec: Codec, program: str, samples_expected: int, rate_hz: float, writer: RunWriter,
+                 log=None):
         self.codec = codec
         self.frames = {f.frame_id: f for f in codec.sample_frames[program]}
         self.columns = CSV_COLUMNS[program]
         self.samples_expected = int(samples_expected)
         self.rate_hz = float(rate_hz)
         self.writer = writer
-        self.trackers = {fid: e2e.SequenceTracker() for fid in self.frames}
-        self.pending: dict[int, list] = {fid: [] for fid in self.frames}
+        self.log = log
+        self.receivers = {fid: e2e.SequenceReceiver() for fid in self.frames}
+        self.pending: dict[int, list] = {fid: [] for fid in self.frames}  # (data, token), arrival order
         self.values = {c: np.zeros(self.samples_expected) for c in self.columns if c != "time_s"}
         self.have = {fid: np.zeros(self.samples_expected, dtype=bool) for fid in self.frames}
         self.received = self.crc_failed = self.malformed = self.beyond = 0
         self.samples_incomplete = 0
         self.samples_sent: int | None = None
         self._written_upto = 0
-        self._queued = 0
 
-    def add(self, fid: int, data: bytes) -> None:
-        """Take one sample frame of this run's messages (``fid`` must be one of them)."""
+    def add(self, fid: int, data: bytes, token=None) -> None:
+        """Take one sample frame of this run's messages (``fid`` must be one of them); ``token``: its log entry."""
         self.received += 1
         if len(data) != self.frames[fid].length:
             self.malformed += 1
             return
-        self.pending[fid].append(data)
-        self._queued += 1
-        if self._queued >= BLOCK_FRAMES:
-            self.process()
+        self.pending[fid].append((bytes(data), token))
 
-    def process(self) -> None:
-        """Check and decode every frame collected so far."""
-        for fid, datas in self.pending.items():
-            if not datas:
+    def _check_crcs(self) -> None:
+        """CRC-check the frames collected so far and hand the good ones to their receivers."""
+        for fid, items in self.pending.items():
+            if not items:
                 continue
             frame = self.frames[fid]
-            block = np.frombuffer(b"".join(datas), dtype=np.uint8).reshape(len(datas), frame.length)
+            block = np.frombuffer(b"".join(d for d, _ in items), dtype=np.uint8).reshape(len(items), frame.length)
             self.pending[fid] = []
             good = e2e.check(block, frame.data_id)
             self.crc_failed += int((~good).sum())
-            if not good.any():
-                continue
-            counters, values = self.codec.decode_samples(frame, block[good])
-            tracker = self.trackers[fid]
-            indices = [tracker.accept(c) for c in counters]
-            keep = np.array([i is not None and i < self.samples_expected for i in indices], dtype=bool)
-            self.beyond += sum(1 for i in indices if i is not None and i >= self.samples_expected)
-            where = np.array([i for i in indices if i is not None and i < self.samples_expected], dtype=np.int64)
-            for name, v in values.items():
-                self.values[name][where] = v[keep]
-            self.have[fid][where] = True
-        self._queued = 0
+            receiver = self.receivers[fid]
+            for (data, token), ok, counter in zip(items, good.tolist(), e2e.counters(block).tolist()):
+                if ok:
+                    receiver.add(counter, data, token)
+
+    def _take(self, fid: int, placed: list) -> None:
+        """Decode the frames a receiver placed and keep their values."""
+        frame = self.frames[fid]
+        inside = [p for p in placed if p[1] < self.samples_expected]
+        self.beyond += len(placed) - len(inside)
+        if self.log is not None:
+            self.log.place({id(token): index for token, index, _ in placed if token is not None})
+        if not inside:
+            return
+        block = np.frombuffer(b"".join(p[2] for p in inside), dtype=np.uint8).reshape(len(inside), frame.length)
+        _, values = self.codec.decode_samples(frame, block)
+        where = np.array([p[1] for p in inside], dtype=np.int64)
+        for name, v in values.items():
+            self.values[name][where] = v
+        self.have[fid][where] = True
+
+    def clock(self, arrival: float, samples_sent: int) -> None:
+        """A RUNNING status of this run arrived at ``arrival`` [s]: the first one sets the log's sample clock."""
+        if self.log is not None:
+            self.log.set_clock(arrival, samples_sent)
 
     def resync(self, samples_sent: int) -> None:
         """The rig says it has sent ``samples_sent`` samples of this run (RigStatus.SampleIndex)."""
-        self.process()
+        self._check_crcs()
+        if self.samples_sent is not None and samples_sent < self.samples_sent:
+            return  # a status that contradicts an earlier one is not the rig's
         self.samples_sent = samples_sent
-        for tracker in self.trackers.values():
-            tracker.resync(samples_sent)
+        for fid, receiver in self.receivers.items():
+            self._take(fid, receiver.close(samples_sent))
+        if self.log is not None:
+            self.log.release()
         self.flush()
 
+    def process(self) -> None:
+        """Check the CRCs of every frame collected so far (placing waits for the rig's next status)."""
+        self._check_crcs()
+
     def flush(self, upto: int | None = None) -> None:
-        """Write every final sample: those before ``upto`` (default: before every message's next expected frame)."""
+        """Write every final sample: those before ``upto`` (default: before every message's placed window)."""
         if upto is None:
-            upto = min(t.next_index for t in self.trackers.values())
+            upto = min(r.base for r in self.receivers.values())
         upto = min(upto, self.samples_expected)
         lo = self._written_upto
         if upto <= lo:
@@ -124,15 +150,21 @@ class RunRecorder:
         self._written_upto = upto
 
     def finish(self, samples_sent: int | None = None) -> None:
-        """End of the run (``samples_sent`` from the rig's DONE), or a cut (None): write every sample received."""
+        """End of the run (``samples_sent`` from the rig's DONE), or a cut (None): write every sample placed."""
         if samples_sent is not None:
             self.resync(samples_sent)
-        self.process()
-        self.flush(max(t.next_index for t in self.trackers.values()))
+        else:
+            self._check_crcs()
+            for fid, receiver in self.receivers.items():
+                self._take(fid, receiver.close_cut())
+        if self.log is not None:
+            self.log.release()
+        self.flush(max(r.base for r in self.receivers.values()))
 
     def summary(self) -> dict:
         """The counts (see the module notes), plain types."""
         sent = self.samples_sent
+        r = self.receivers.values()
         return {
             "samples_expected": self.samples_expected,
             "samples_sent": sent,
@@ -140,9 +172,12 @@ class RunRecorder:
             "samples_incomplete": self.samples_incomplete,
             "frames_expected": None if sent is None else sent * len(self.frames),
             "frames_received": self.received,
-            "frames_lost": sum(t.lost for t in self.trackers.values()),
-            "frames_duplicated": sum(t.repeated for t in self.trackers.values()),
+            "frames_lost": sum(x.lost for x in r),
+            "frames_duplicated": sum(x.duplicated for x in r),
             "frames_crc_failed": self.crc_failed,
             "frames_malformed": self.malformed,
+            "frames_out_of_sequence": sum(x.out_of_sequence for x in r),
+            "frames_conflicting": sum(x.conflicting for x in r),
+            "frames_unplaceable": sum(x.unplaceable for x in r),
             "frames_beyond_run": self.beyond,
         }

@@ -1,8 +1,8 @@
 """A campaign over CAN: command each run of a plan, record it in the run file format, resume.
 
 Each run gets the twin's files (``STEM.csv``, ``STEM.json``, campaign.json) written by
-:class:`rig.runfiles.RunWriter`, plus the raw frames in a python-can log (``STEM.blf`` or
-``STEM.asc``). The sidecar's ``can`` section holds the frame counts of
+:class:`rig.runfiles.RunWriter`, plus the raw frames in a python-can log (``STEM.blf``,
+``STEM.asc`` or ``STEM.mf4``) stamped with the rig's sample time (:mod:`rig.can.rawlog`). The sidecar's ``can`` section holds the frame counts of
 :mod:`rig.can.recorder`; ``complete`` is true only when the rig finished the run and every
 sample arrived.
 
@@ -22,21 +22,22 @@ hash), never the twin: against a real bench nothing here computes physics.
 
 from __future__ import annotations
 
+import os
 import sys
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-import can
 from tqdm import tqdm
 
 from rig.campaign import SETTINGS, campaign_lock, keep_complete, set_aside
 from rig.can.client import RigClient, RigInfo
 from rig.can.codec import CSV_COLUMNS, PROTOCOL_VERSION
 from rig.can.errors import ProtocolError, RigLost
+from rig.can.rawlog import LOG_FORMATS, SampleTimeLog, check_format, open_writer
 from rig.can.recorder import RunRecorder
-from rig.errors import IsuError, RunFileError
+from rig.errors import IsuError
 from rig.runspec import RunSpec, check_plan, sample_times
 from rig.runfiles import (RunWriter, campaign_path, make_folder, new_campaign, now_iso, read_campaign, record_run,
                           sidecar_for, write_json)
@@ -45,7 +46,6 @@ if TYPE_CHECKING:
     from rig.unit import Unit  # loading a unit file validates it with the physics; the session only reads it
 
 SOURCE = "can-session"
-LOG_FORMATS = ("blf", "asc")
 RIG_FLAGS = {"seed": "--seed", "noise": "--noise", "rate_hz": "--rate-hz", "thermal_model": "--thermal"}
 
 
@@ -98,8 +98,7 @@ def run_session(client: RigClient, unit: Unit, plan: list[RunSpec], directory: P
         After closing the run in progress as incomplete (every sample received kept) and
         updating campaign.json; the next session with the same folder resumes.
     """
-    if log_format not in LOG_FORMATS:
-        raise IsuError(f"log format {log_format!r} is not one of {', '.join(LOG_FORMATS)}")
+    check_format(log_format)
     directory = Path(directory)
     check_plan(unit, plan)
     for spec in plan:
@@ -128,6 +127,7 @@ def _run_session(client, info, unit, plan, directory, *, fast, log_format, overw
                 meta = sidecar_for(spec.conditions(), **rig_settings)
                 aside = set_aside(directory, spec.stem, campaign, sidecar=meta)
                 if aside:
+                    _set_logs_aside(directory, spec.stem, aside)
                     result.set_aside.append(aside)
                 result.runs.append(_record_run(client, spec, directory, campaign, meta, info=info, fast=fast,
                                                log_format=log_format, transport=transport, progress=progress))
@@ -144,6 +144,14 @@ def _run_session(client, info, unit, plan, directory, *, fast, log_format, overw
     return result
 
 
+def _set_logs_aside(directory: Path, stem: str, aside: str) -> None:
+    """Move an earlier attempt's raw log that :func:`rig.campaign.set_aside` does not know by its suffix."""
+    for fmt in LOG_FORMATS:
+        left = directory / f"{stem}.{fmt}"
+        if left.exists():
+            os.replace(left, directory / f"{aside}.{fmt}")
+
+
 def _pacing(fast: bool) -> str:
     return "fast" if fast else "realtime"
 
@@ -152,10 +160,7 @@ def _record_run(client: RigClient, spec: RunSpec, directory: Path, campaign: dic
                 fast: bool, log_format: str, transport: str, progress: bool) -> dict:
     """Command one run and record it; the run's summary (its sidecar's ``can`` section plus stem and complete)."""
     log_path = directory / f"{spec.stem}.{log_format}"
-    try:
-        raw_log = can.Logger(str(log_path))
-    except OSError as exc:
-        raise RunFileError(f"{log_path}: cannot write the raw frame log ({exc.strerror or exc})") from None
+    raw_log = SampleTimeLog(open_writer(log_path), info.rate_hz)
     client.listener = raw_log
     try:
         run_counter = client.start(spec, fast=fast)
@@ -164,9 +169,10 @@ def _record_run(client: RigClient, spec: RunSpec, directory: Path, campaign: dic
         raw_log.stop()
         log_path.unlink(missing_ok=True)  # nothing was recorded: a refused START leaves no run behind
         raise
+    raw_log.start_stream()
     n_expected = len(sample_times(spec, info.rate_hz))
     writer = RunWriter(directory, spec.stem, CSV_COLUMNS[spec.program], sidecar)
-    recorder = RunRecorder(client.codec, spec.program, n_expected, info.rate_hz, writer)
+    recorder = RunRecorder(client.codec, spec.program, n_expected, info.rate_hz, writer, log=raw_log)
     bar = tqdm(total=n_expected, desc=spec.stem, unit="sample", leave=False, disable=None if progress else True,
                file=sys.stderr, position=1)
     started = time.perf_counter()
@@ -188,9 +194,10 @@ def _record_run(client: RigClient, spec: RunSpec, directory: Path, campaign: dic
     wall = time.perf_counter() - started
     summary = recorder.summary()
     complete = outcome is not None and outcome.done and summary["samples_written"] == n_expected
-    meta = {"transport": transport, "pacing": _pacing(fast), "raw_log": log_path.name, "rig_run_counter": run_counter,
-            **summary, "wall_s": round(wall, 3),
-            "frames_per_s": round(summary["frames_received"] / wall) if wall > 0 else None}
+    meta = {"transport": transport, "pacing": _pacing(fast), "raw_log": log_path.name, "log_time": "sample",
+            "rig_run_counter": run_counter, **summary, "wall_s": round(wall, 3),
+            "frames_per_s": round(summary["frames_received"] / wall) if wall > 0 else None,
+            "arrival": raw_log.arrival()}
     if not complete:
         meta["interrupted"] = (_describe(error) if error is not None else outcome.reason if not outcome.done
                                else f"{n_expected - summary['samples_written']} sample(s) missing (frames lost or corrupted)")

@@ -133,13 +133,17 @@ class FaultyBus(can.BusABC):
     """Wrap a host's bus and damage the rig's sample frames on their way in.
 
     The k-th sample frame received (0-based, over the bus's life) is dropped if k is in
-    ``drop``, has a data bit flipped if in ``corrupt``, is delivered twice if in ``duplicate``;
-    after ``cut_after`` sample frames the bus fails as a closed connection does.
+    ``drop``, has a data bit flipped if in ``corrupt``, is delivered twice if in ``duplicate``,
+    and is followed by the frames ``inject[k]`` (a list of ``can.Message``, as another client
+    on the bus would send them); after ``cut_after`` sample frames the bus fails as a closed
+    connection does.
     """
 
-    def __init__(self, inner: can.BusABC, sample_ids, *, drop=(), corrupt=(), duplicate=(), cut_after=None):
+    def __init__(self, inner: can.BusABC, sample_ids, *, drop=(), corrupt=(), duplicate=(), inject=None,
+                 cut_after=None):
         self.inner, self.sample_ids = inner, set(sample_ids)
         self.drop, self.corrupt, self.duplicate = set(drop), set(corrupt), set(duplicate)
+        self.inject = dict(inject or {})
         self.cut_after = cut_after
         self.samples_seen = 0
         self._queue: deque = deque()
@@ -148,7 +152,9 @@ class FaultyBus(can.BusABC):
 
     def _recv_internal(self, timeout):
         if self._queue:
-            return self._queue.popleft(), True
+            queued = self._queue.popleft()
+            queued.timestamp = queued.timestamp or time.time()
+            return queued, True
         msg = self.inner.recv(timeout)
         if msg is None or msg.arbitration_id not in self.sample_ids:
             return msg, True
@@ -157,6 +163,8 @@ class FaultyBus(can.BusABC):
         if self.cut_after is not None and k >= self.cut_after:
             raise can.CanOperationError("connection reset by peer (injected)")
         if k in self.drop:
+            if k in self.inject:
+                self._queue.extend(self.inject[k])
             return None, True
         if k in self.corrupt:
             data = bytearray(msg.data)
@@ -165,6 +173,7 @@ class FaultyBus(can.BusABC):
         if k in self.duplicate:
             self._queue.append(can.Message(arbitration_id=msg.arbitration_id, data=msg.data, is_extended_id=False,
                                            timestamp=msg.timestamp))
+        self._queue.extend(self.inject.get(k, ()))
         return msg, True
 
     def send(self, msg, timeout=None):

@@ -91,6 +91,15 @@ def test_a_raw_log_that_cannot_be_written_is_one_line(capsys, tmp_path, monkeypa
     assert "damping_T050C_I1.00A_F2.000Hz.blf: cannot write the raw frame log (Permission denied)" in err
 
 
+def test_mf4_without_asammdf_is_one_line_before_anything_is_written(capsys, tmp_path, monkeypatch):
+    import sys
+
+    monkeypatch.setitem(sys.modules, "asammdf", None)  # as if not installed: importing it raises ImportError
+    err = one_line_error(capsys, *SESSION, "--out", str(tmp_path / "out"), "--log-format", "mf4")
+    assert "--log-format mf4 needs asammdf" in err and "pip install 'isu-bench[mdf]'" in err
+    assert not (tmp_path / "out").exists()
+
+
 STEM = "damping_T050C_I1.00A_F2.000Hz"
 
 
@@ -127,7 +136,7 @@ def test_a_folder_another_process_records_into_is_refused(capsys, tmp_path):
     (("rig", "session", "--plan", "damping", "--out", "x", "--port", "70000"), "'70000' is not a TCP port"),
     (("rig", "session", "--plan", "damping", "--out", "x", "--bus-kwargs", "nonsense"), "is not KEY=VALUE"),
     (("rig", "session", "--plan", "nope", "--out", "x"), "invalid choice: 'nope'"),
-    (("rig", "session", "--plan", "damping", "--out", "x", "--log-format", "mf4"), "invalid choice: 'mf4'"),
+    (("rig", "session", "--plan", "damping", "--out", "x", "--log-format", "trc"), "invalid choice: 'trc'"),
     (("rig", "session", "--plan", "damping", "--out", "x", "--seed", "-1"), "'-1' must be 0 or a positive whole number"),
     (("rig", "serve", "--port", "x"), "'x' is not a whole number"),
     (("rig", "node",), "the following arguments are required: --interface"),

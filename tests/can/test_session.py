@@ -84,6 +84,44 @@ def test_raw_log_decodes_strictly_to_the_csv(isu, tmp_path):
         assert [r[counter] for r in rows[mid]] == [k % 256 for k in range(len(data))]
 
 
+@pytest.mark.parametrize("log_format", ["blf", "asc"])
+def test_log_timestamps_are_the_rigs_sample_time_in_fast_mode(isu, tmp_path, log_format):
+    """Frame k of a run at rate r is stamped t0 + k / r, though FAST pacing streams it in a fraction of that."""
+    spec = small_damping()[0]
+    session(isu, [spec], tmp_path, log_format=log_format, node_kwargs={"rate_hz": 2000})
+    frames = list(can.LogReader(str(tmp_path / f"{spec.stem}.{log_format}")))
+    motion = [m for m in frames if m.arbitration_id == 0x200]
+    n = len(read_run(tmp_path / f"{spec.stem}.csv").data)
+    assert len(motion) == n
+    t = np.array([m.timestamp for m in motion])
+    assert np.allclose(t - t[0], np.arange(n) / 2000, rtol=0, atol=2e-6)  # the formats keep microseconds
+    stamps = [m.timestamp for m in frames]
+    assert stamps == sorted(stamps)  # status, heartbeats and commands in between never go back
+    arrival = json.loads((tmp_path / f"{spec.stem}.json").read_text())["can"]["arrival"]
+    assert arrival["stream_wall_s"] < (n - 1) / 2000  # it did arrive faster than real time
+
+
+@pytest.mark.filterwarnings("ignore:The inplace keyword:DeprecationWarning", "ignore:The inplace keyword")
+def test_an_mf4_log_decodes_with_asammdf_to_uniquely_named_columns_equal_to_the_csv(isu, tmp_path):
+    """asammdf's extract_bus_logging with the DBC: one column per signal, named once, the run file's numbers."""
+    from asammdf import MDF
+
+    spec = small_damping()[1]
+    session(isu, [spec], tmp_path, log_format="mf4")
+    decoded = MDF(tmp_path / f"{spec.stem}.mf4").extract_bus_logging({"CAN": [(str(DBC_PATH), 0)]})
+    columns = list(decoded.to_dataframe().columns)
+    assert len(columns) == len(set(columns))
+    data = read_run(tmp_path / f"{spec.stem}.csv").data
+    names = {"MotionA_Stroke": "stroke_mm", "MotionA_Force": "force_kN", "MotionA_Velocity": "velocity_mm_s",
+             "MotionB_OilTemperature": "temperature_C", "MotionB_Current": "current_A",
+             "MotionB_PressureMain": "p_main_MPa", "MotionB_PressureSub": "p_sub_MPa"}
+    assert set(names) <= set(columns) and "RigStatus_SampleIndex" in columns
+    for name, column in names.items():
+        signal = decoded.get(name)  # one occurrence: no "Multiple occurrences" error
+        assert np.array_equal(np.round(signal.samples.astype(float), 3), data[column].to_numpy()), name
+        assert np.allclose(np.diff(signal.timestamps), 1e-3, rtol=0, atol=2e-6)  # sample time in the log
+
+
 @pytest.mark.parametrize("plan", [
     stiffness_plan(precharges=[5.5], frequencies=[1.952], cycles=2),
     valve_plan(temperatures=[80], openings=[0.5, 4.0], dp_MPa=(3.0, 7.0), hold_s=0.05),
@@ -154,6 +192,16 @@ def test_a_cut_connection_keeps_every_sample_and_the_next_session_resumes(isu, t
     assert camp["set_aside"][0]["of"] == plan[1].stem and camp["set_aside"][0]["samples"] == 500
     run_campaign(isu, plan, tmp_path / "offline")
     assert_same_run(path(second, ".csv"), tmp_path / "offline" / f"{second}.csv")
+
+
+def test_an_mf4_log_of_a_cut_run_is_set_aside_not_overwritten(isu, tmp_path, faulty_bus, codec):
+    spec = small_damping()[0]
+    with pytest.raises(RigLost):
+        session(isu, [spec], tmp_path, log_format="mf4", wrap=lambda bus: faulty_bus(bus, codec.by_id, cut_after=1001))
+    first = (tmp_path / f"{spec.stem}.mf4").read_bytes()
+    session(isu, [spec], tmp_path, log_format="mf4")
+    assert (tmp_path / f"{spec.stem}.incomplete-1.mf4").read_bytes() == first
+    assert (tmp_path / f"{spec.stem}.mf4").stat().st_size > len(first)
 
 
 def test_an_interlock_stops_the_session_and_the_next_one_resets_the_rig(isu, tmp_path):
