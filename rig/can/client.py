@@ -9,6 +9,7 @@ frames, START with their CRC, then a RigStatus with the next run counter, or a R
 
 from __future__ import annotations
 
+import errno
 import math
 import time
 from dataclasses import dataclass
@@ -49,6 +50,31 @@ class RunOutcome:
     fault: dict | None = None  # the RigFault frame, decoded, with its "name"
 
 
+def bus_failure(exc: BaseException) -> str:
+    """What went wrong with a bus, in words, on one line.
+
+    python-can's socketcand interface embeds a whole traceback in its error's text; the
+    cause it wraps (an OSError) says it in one line.
+    """
+    cause = exc
+    while not isinstance(cause, OSError) and cause.__cause__ is not None:
+        cause = cause.__cause__
+    if isinstance(cause, OSError):
+        words = _ERRNO_WORDS.get(cause.errno) or cause.strerror or type(cause).__name__
+        return f"{words} ({type(cause).__name__})" if cause.errno in _ERRNO_WORDS else words
+    text = str(exc).split("Traceback (most recent call last)")[0]
+    return " ".join(text.split()) or type(exc).__name__
+
+
+_ERRNO_WORDS = {
+    errno.ECONNRESET: "the connection was reset: the server stopped or was killed",
+    errno.EPIPE: "the connection is closed: the server stopped or was killed",
+    errno.ECONNABORTED: "the connection was aborted",
+    errno.ENETDOWN: "the network interface is down",
+    errno.ENODEV: "the CAN interface is gone",
+}
+
+
 class RigClient:
     """The host's end of the protocol on ``bus`` (see the module notes).
 
@@ -75,6 +101,7 @@ class RigClient:
         self._next_heartbeat = -math.inf
         self._last_rig_frame = clock()
         self._seen_rig = False
+        self.frames_malformed = 0  # control frames of the protocol's IDs that the DBC cannot decode: dropped
 
     # --- frames -------------------------------------------------------------------------------
     def send(self, frame_id: int, data: bytes) -> None:
@@ -82,13 +109,14 @@ class RigClient:
         try:
             self.bus.send(msg)
         except (can.CanError, OSError) as exc:
-            raise RigLost(f"cannot send on {self.bus.channel_info}: {exc}") from None
+            raise RigLost(f"cannot send on {self.bus.channel_info}: {bus_failure(exc)}") from None
         if self.listener is not None:
             msg.timestamp = time.time()
             self.listener(msg)
 
     def recv(self, timeout: float) -> can.Message | None:
-        """Next frame (None on timeout); beats the heartbeat; RigLost when the rig has gone quiet."""
+        """Next frame (None on timeout or for a frame of the protocol's IDs with the wrong length, which is
+        logged, counted and dropped); beats the heartbeat; RigLost when the rig has gone quiet."""
         now = self.clock()
         if now >= self._next_heartbeat:
             self._next_heartbeat = now + self.heartbeat_period_s
@@ -97,7 +125,7 @@ class RigClient:
         try:
             msg = self.bus.recv(timeout)
         except (can.CanError, OSError) as exc:
-            raise RigLost(f"lost the bus {self.bus.channel_info}: {exc}") from None
+            raise RigLost(f"lost the bus {self.bus.channel_info}: {bus_failure(exc)}") from None
         now = self.clock()
         if msg is None:
             if now - self._last_rig_frame > self.rig_timeout_s:
@@ -106,41 +134,55 @@ class RigClient:
                                   f"serve one with `isu rig serve` (without --no-rig) or join one with `isu rig node`")
                 raise RigLost(f"no frame from the rig for {now - self._last_rig_frame:.1f} s on {self.bus.channel_info}")
             return None
+        if self.listener is not None:
+            self.listener(msg)
+        if not msg.is_extended_id and len(msg.data) != self.codec.lengths.get(msg.arbitration_id, len(msg.data)):
+            self.frames_malformed += 1  # any client can send any length: counted and dropped, never fatal
+            return None
         if msg.arbitration_id in self._rig_ids and not msg.is_extended_id:
             self._last_rig_frame = now
             self._seen_rig = True
-        if self.listener is not None:
-            self.listener(msg)
         return msg
 
     def _wait_for(self, what: str, accept) -> dict:
-        """Receive until ``accept(msg)`` returns a value; RigLost after answer_timeout_s."""
+        """Receive until ``accept(msg, status)`` returns a value (``status``: msg decoded as a RigStatus, or None);
+        RigLost after answer_timeout_s."""
         deadline = self.clock() + self.answer_timeout_s
         while self.clock() < deadline:
             msg = self.recv(0.05)
             if msg is None:
                 continue
-            self._track_status(msg)
-            value = accept(msg)
+            status = self._track_status(msg)
+            value = accept(msg, status)
             if value is not None:
                 return value
         raise RigLost(f"the rig did not answer {what} within {self.answer_timeout_s:g} s on {self.bus.channel_info}")
 
+    def _decode(self, message, msg: can.Message) -> dict | None:
+        """``msg`` decoded as ``message``, or None when it is another frame or one the DBC cannot decode.
+
+        Any bus client can send a frame of any ID and length; one that is malformed is
+        counted (:attr:`frames_malformed`) and dropped, never fatal.
+        """
+        if msg.arbitration_id != message.frame_id or msg.is_extended_id or msg.is_remote_frame or msg.is_error_frame:
+            return None
+        try:
+            return self.codec.decode(message, bytes(msg.data))
+        except ProtocolError:
+            self.frames_malformed += 1
+            return None
+
     def _track_status(self, msg: can.Message) -> dict | None:
-        c = self.codec
-        if msg.arbitration_id == c.status.frame_id and not msg.is_extended_id:
-            try:
-                self.status = c.decode(c.status, msg.data)
-            except ProtocolError:
-                return None
-            return self.status
-        return None
+        status = self._decode(self.codec.status, msg)
+        if status is not None:
+            self.status = status
+        return status
 
     def _fault(self, msg: can.Message) -> dict | None:
         c = self.codec
-        if msg.arbitration_id != c.fault.frame_id or msg.is_extended_id:
+        fault = self._decode(c.fault, msg)
+        if fault is None:
             return None
-        fault = c.decode(c.fault, msg.data)
         names = {v: k for k, v in c.faults.items()}
         fault["name"] = names.get(fault["Code"], f"FAULT_{fault['Code']}")
         return fault
@@ -164,11 +206,11 @@ class RigClient:
         self.command("INFO")
         found: dict = {}
 
-        def info(msg):
-            if msg.arbitration_id == c.info.frame_id:
-                found["info"] = c.decode(c.info, msg.data)
-            elif msg.arbitration_id == c.unit_info.frame_id:
-                found["unit"] = c.decode(c.unit_info, msg.data)
+        def info(msg, status):
+            for key, message in (("info", c.info), ("unit", c.unit_info)):
+                decoded = self._decode(message, msg)
+                if decoded is not None:
+                    found[key] = decoded
             return found if len(found) == 2 and self.status is not None else None
 
         self._wait_for("INFO", info)
@@ -197,28 +239,25 @@ class RigClient:
         """RESET, and wait until the rig reports IDLE."""
         c = self.codec
         self.command("RESET")
-        self._wait_for("RESET", lambda m: self.status if m.arbitration_id == c.status.frame_id
-                       and self.status["RigState"] == c.states["IDLE"] else None)
+        self._wait_for("RESET", lambda m, status: status if status and status["RigState"] == c.states["IDLE"] else None)
 
     def start(self, spec: RunSpec, *, fast: bool) -> int:
         """Send the setup and START; the rig's run counter once it accepts, RigFault if it refuses."""
         c = self.codec
         frames = c.encode_setup(spec)
         if self.status is None:
-            self._wait_for("a status request", lambda m: self.status if m.arbitration_id == c.status.frame_id else None)
+            self._wait_for("a status request", lambda m, status: status)
         expected = (self.status["RunCounter"] + 1) % 65536
         for frame_id, data in frames:
             self.send(frame_id, data)
         self.command("START", fast=fast, crc=setup_crc(d for _, d in frames))
 
-        def answer(msg):
+        def answer(msg, status):
             fault = self._fault(msg)
             if fault is not None and not fault["Latched"]:
                 raise self.fault_error(fault, f"{spec.stem}: START refused")
-            s = self.status
-            if msg.arbitration_id == c.status.frame_id and s["RunCounter"] == expected \
-                    and s["RigState"] != c.states["IDLE"]:
-                return s
+            if status and status["RunCounter"] == expected and status["RigState"] != c.states["IDLE"]:
+                return status
             return None
 
         return self._wait_for(f"START of {spec.stem}", answer)["RunCounter"]

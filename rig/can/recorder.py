@@ -10,8 +10,10 @@ over the rate, so arrival jitter never becomes a time error.
 
 Counts (the sidecar's ``can`` section):
 
-- ``frames_received``: sample frames that arrived for this run;
-- ``frames_crc_failed``: dropped for a wrong CRC; ``frames_malformed``: a wrong length;
+- ``frames_received``: sample frames that arrived for this run (of the DBC's length);
+- ``frames_crc_failed``: dropped for a wrong CRC; ``frames_malformed``: frames of any of the
+  protocol's IDs with another length than the DBC's (the client drops them on arrival,
+  :meth:`rig.can.client.RigClient.recv`; the session adds its count);
 - ``frames_duplicated``: copies of a frame already placed (dropped);
 - ``frames_out_of_sequence``: a valid CRC but not the rig's (beyond the samples the rig has
   sent, or out of the order of its frames): dropped, never written;

@@ -176,6 +176,7 @@ def _record_run(client: RigClient, spec: RunSpec, directory: Path, campaign: dic
     bar = tqdm(total=n_expected, desc=spec.stem, unit="sample", leave=False, disable=None if progress else True,
                file=sys.stderr, position=1)
     started = time.perf_counter()
+    malformed_before = client.frames_malformed
     outcome, error = None, None
     try:
         outcome = client.acquire(spec, run_counter, recorder, progress=lambda n: bar.update(n - bar.n))
@@ -193,6 +194,7 @@ def _record_run(client: RigClient, spec: RunSpec, directory: Path, campaign: dic
         bar.close()
     wall = time.perf_counter() - started
     summary = recorder.summary()
+    summary["frames_malformed"] += client.frames_malformed - malformed_before  # status, fault, ... frames too
     complete = outcome is not None and outcome.done and summary["samples_written"] == n_expected
     meta = {"transport": transport, "pacing": _pacing(fast), "raw_log": log_path.name, "log_time": "sample",
             "rig_run_counter": run_counter, **summary, "wall_s": round(wall, 3),
@@ -219,4 +221,7 @@ def _record_run(client: RigClient, spec: RunSpec, directory: Path, campaign: dic
 
 
 def _describe(error: BaseException) -> str:
-    return "interrupted by the user" if isinstance(error, KeyboardInterrupt) else str(error) or type(error).__name__
+    """One line: why the run stopped (the sidecar's ``interrupted``)."""
+    if isinstance(error, KeyboardInterrupt):
+        return "interrupted by the user"
+    return " ".join(str(error).split()) or type(error).__name__

@@ -7,6 +7,7 @@ port it bound) and is always stopped, killed if it must be, when the test ends.
 from __future__ import annotations
 
 import selectors
+import socket
 import signal
 import subprocess
 import sys
@@ -181,8 +182,78 @@ class FaultyBus(can.BusABC):
 
     def shutdown(self):
         super().shutdown()
+        self.inner.shutdown()  # idempotent: a bus its owner also shuts down is fine
 
 
 @pytest.fixture
 def faulty_bus():
     return FaultyBus
+
+
+class InProcessServer:
+    """A :class:`rig.can.server.SocketcandServer` on 127.0.0.1 (a free port) in its own thread and event loop.
+
+    Lines it logs are kept in :attr:`lines`; exceptions its loop would report in :attr:`loop_errors`.
+    """
+
+    def __init__(self, node=None, **kwargs):
+        import asyncio
+        import threading
+
+        from rig.can.server import SocketcandServer
+
+        self.loop = asyncio.new_event_loop()
+        self.lines: list[str] = []
+        self.loop_errors: list[str] = []
+        self.loop.set_exception_handler(lambda _, context: self.loop_errors.append(context["message"]))
+        self.thread = threading.Thread(target=self.loop.run_forever, name="socketcand-test-server", daemon=True)
+        self.thread.start()
+        self.server = self.call(lambda: SocketcandServer(node=node, log=self.lines.append, **kwargs))
+        _, self.port = self.wait(self.server.start("127.0.0.1", 0))
+
+    def wait(self, coroutine, timeout: float = 10):
+        import asyncio
+
+        return asyncio.run_coroutine_threadsafe(coroutine, self.loop).result(timeout)
+
+    def call(self, fn, timeout: float = 10):
+        async def run():
+            return fn()
+
+        return self.wait(run(), timeout)
+
+    def reset_clients(self) -> None:
+        """Reset every client's connection (RST), as a server that is killed with data in flight does."""
+        import struct
+
+        def reset():
+            for client in list(self.server.clients):
+                sock = client.writer.get_extra_info("socket")
+                if sock is not None:
+                    sock.setsockopt(socket.SOL_SOCKET, socket.SO_LINGER, struct.pack("ii", 1, 0))
+                client.writer.transport.abort()
+
+        self.loop.call_soon_threadsafe(reset)
+
+    def close(self) -> None:
+        try:
+            self.wait(self.server.close())
+        finally:
+            self.loop.call_soon_threadsafe(self.loop.stop)
+            self.thread.join(10)
+            self.loop.close()
+
+
+@pytest.fixture
+def in_process_server():
+    """Start servers with ``in_process_server(node, **kwargs)``; each is closed at the end of the test."""
+    started: list[InProcessServer] = []
+
+    def start(node=None, **kwargs) -> InProcessServer:
+        server = InProcessServer(node, **kwargs)
+        started.append(server)
+        return server
+
+    yield start
+    for server in started:
+        server.close()

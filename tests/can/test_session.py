@@ -159,6 +159,22 @@ def test_dropped_corrupted_and_duplicated_frames_are_counted_exactly(isu, tmp_pa
         assert np.array_equal(data[name].to_numpy(), values[kept]), name
 
 
+def test_malformed_frames_of_any_id_are_counted_and_dropped_never_fatal(isu, tmp_path, faulty_bus, codec):
+    """A RigFault of 2 bytes where the DBC says 8 (as `< send 080 2 01 02 >` puts on the bus), and more of its kind."""
+    spec = small_damping()[0]
+
+    def frame(fid, data):
+        return can.Message(arbitration_id=fid, data=data, is_extended_id=False)
+
+    inject = {1000: [frame(0x080, b"\x01\x02")], 1001: [frame(0x120, b"\x02\x00\x01")], 1002: [frame(0x200, b"\x00\x01")],
+              1003: [frame(0x121, b"\x02")], 1004: [frame(0x122, b"")], 1005: [frame(0x201, bytes(9)[:7])]}
+    result = session(isu, [spec], tmp_path, wrap=lambda bus: faulty_bus(bus, codec.by_id, inject=inject))
+    run = result.runs[0]
+    assert run["complete"] and run["frames_malformed"] == 6 and run["frames_lost"] == 0
+    run_campaign(isu, [spec], tmp_path / "offline")
+    assert_same_run(tmp_path / f"{spec.stem}.csv", tmp_path / "offline" / f"{spec.stem}.csv")
+
+
 def test_a_cut_connection_keeps_every_sample_and_the_next_session_resumes(isu, tmp_path, faulty_bus, codec):
     plan = small_damping()
     n = len(simulate(isu, plan[0]).columns["time_s"])
