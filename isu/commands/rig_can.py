@@ -10,7 +10,7 @@ import sys
 from pathlib import Path
 
 from isu.commands import rig as rig_commands
-from isu.commands.common import command_line, nonnegative_float, nonnegative_int, positive_float
+from isu.commands.common import command_line, nonnegative_float, nonnegative_int, positive_float, positive_int
 from rig.errors import IsuError
 from rig.layout import SOCKETCAND_CHANNEL as DEFAULT_CHANNEL, SOCKETCAND_HOST as DEFAULT_HOST
 from rig.layout import SOCKETCAND_MAX_LINE_BYTES, SOCKETCAND_PORT as DEFAULT_PORT
@@ -116,6 +116,11 @@ def _register_serve(sub) -> None:
                    help=f"longest input element accepted (default {SOCKETCAND_MAX_LINE_BYTES})")
     p.add_argument("--slow-client-timeout-s", type=positive_float, default=5.0, metavar="S",
                    help="disconnect a client that has not read its frames for this long (default 5)")
+    p.add_argument("--idle-timeout-s", type=positive_float, default=10.0, metavar="S",
+                   help="close a connection that has not opened a channel in raw mode within this long (default 10)")
+    p.add_argument("--max-connections", type=positive_int, default=64, metavar="N",
+                   help="connections served at once; more are refused in one line (default 64, at most what "
+                        "the process's file limit allows)")
     _add_rig_arguments(p)
     _add_interlock_arguments(p)
     p.set_defaults(func=cmd_serve)
@@ -136,7 +141,8 @@ def cmd_serve(args) -> int:
 
     async def main() -> None:
         server = SocketcandServer(channel=args.channel, node=node, max_line_bytes=args.max_line_bytes,
-                                  drain_timeout_s=args.slow_client_timeout_s)
+                                  drain_timeout_s=args.slow_client_timeout_s, idle_timeout_s=args.idle_timeout_s,
+                                  max_connections=args.max_connections)
         try:
             host, port = await server.start(args.host, args.port)
         except OSError as exc:
@@ -155,7 +161,8 @@ def cmd_serve(args) -> int:
         extra = "" if node is None else f", {node.stats['runs']} run(s), {node.stats['refused']} command(s) refused"
         print(f"isu rig serve: stopped; {s['clients']} client(s), {s['frames_from_clients']} frame(s) from clients, "
               f"{s['frames_from_rig']} from the rig, {s['malformed_dropped']} malformed input(s) dropped, "
-              f"{s['slow_clients_dropped']} slow client(s) dropped{extra}", flush=True)
+              f"{s['slow_clients_dropped']} slow client(s) dropped, {s['idle_closed']} connection(s) closed idle, "
+              f"{s['refused']} refused{extra}", flush=True)
 
     asyncio.run(main())
     return 0
@@ -182,8 +189,8 @@ def cmd_node(args) -> int:
                        "(its default transport runs the rig in-process) or socketcand")
     node, _ = _make_node(args)
     channel = args.channel or DEFAULT_CHANNEL
-    bus = open_bus(args.interface, channel=channel, host=args.host or DEFAULT_HOST, port=args.port or DEFAULT_PORT,
-                   bus_kwargs=dict(args.bus_kwargs))
+    bus = open_bus(args.interface, channel=channel, host=args.host or DEFAULT_HOST,
+                   port=DEFAULT_PORT if args.port is None else args.port, bus_kwargs=dict(args.bus_kwargs))
     print(f"isu rig node: on {bus.channel_info}; Ctrl-C to stop", flush=True)
     try:
         NodeRunner(node, bus).run()
@@ -253,7 +260,7 @@ def cmd_session(args) -> int:
         bus_context, expect = in_process_rig(node), None
     else:  # an external rig: the session needs the unit file, not the twin
         unit = load_unit(args.unit)
-        host, port = args.host or DEFAULT_HOST, args.port or DEFAULT_PORT
+        host, port = args.host or DEFAULT_HOST, DEFAULT_PORT if args.port is None else args.port
         bus = open_bus(args.transport, channel=args.channel or DEFAULT_CHANNEL, host=host, port=port,
                        bus_kwargs=dict(args.bus_kwargs))
         bus_context = bus  # a python-can bus is a context manager that shuts itself down

@@ -9,6 +9,11 @@ Robustness: malformed input is dropped and counted, never answered with a text e
 client is in raw mode (python-can's parser would fail); lines are capped; a client that
 stops reading is disconnected after ``drain_timeout_s`` rather than stall the bus; a client
 that disconnects mid-run leaves the rig to its heartbeat watchdog, which stops excitation.
+A connection that has not reached raw mode within ``idle_timeout_s`` is closed; at
+``max_connections`` (lowered to what the process's file limit allows) a new connection is
+told so in one ``< error ... >`` line and closed, so the server never runs out of file
+descriptors; a message that repeats (a flood of refusals, an error of the event loop) is
+logged once, and then once per :data:`REPEAT_SUMMARY_S` with the count of its repeats.
 
 Back-pressure: while a client's send buffer is full, the rig holds its sample stream (its
 status and its watchdog go on), so with FAST pacing it streams as fast as the slowest client
@@ -18,8 +23,13 @@ client, so that a stuck monitor never delays another host's heartbeat into the w
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import asyncio
+import errno
 import ipaddress
+import os
+import resource
 import socket
 import sys
 import time
@@ -27,13 +37,19 @@ import time
 import can
 
 from rig.can import socketcand as wire
-from rig.can.node import RigNode
+from rig.can.errors import TransportError
+
+if TYPE_CHECKING:  # the server runs a node it is given; a bus-only server loads no twin
+    from rig.can.node import RigNode
 
 WRITE_BUFFER_HIGH = 256 * 1024
 RAW_PAUSE_S = 0.1  # python-can reads the rawmode < ok > with one recv: no frame may share its segment
 RELAY_WAIT_S = 0.05
 HOUSEKEEPING_S = 0.1
 LOGGED_MALFORMED = 5
+REPEAT_SUMMARY_S = 5.0  # a repeated log line: once, then its count at most this often
+FD_MARGIN = 8  # file descriptors kept free beyond those open at start: the listening socket, a refusal, a log
+ACCEPT_RETRY_S = 0.1
 
 
 def is_loopback(host: str) -> bool:
@@ -46,9 +62,26 @@ def is_loopback(host: str) -> bool:
         return False
 
 
+def _file_limit() -> int | None:
+    """The process's soft limit on open files (None: unlimited)."""
+    soft, _ = resource.getrlimit(resource.RLIMIT_NOFILE)
+    return None if soft == resource.RLIM_INFINITY else int(soft)
+
+
+def _open_files() -> int:
+    """Files this process has open now (Linux and macOS list them; elsewhere a generous guess)."""
+    for folder in ("/proc/self/fd", "/dev/fd"):
+        try:
+            return len(os.listdir(folder))
+        except OSError:
+            continue
+    return 32
+
+
 class _Client:
-    def __init__(self, writer: asyncio.StreamWriter):
+    def __init__(self, writer: asyncio.StreamWriter, connected_at: float):
         self.writer = writer
+        self.connected_at = connected_at
         peer = writer.get_extra_info("peername") or ("?", 0)
         self.peer = f"{peer[0]}:{peer[1]}"
         self.mode = "new"  # -> "bcm" after open -> "raw" after rawmode
@@ -86,57 +119,157 @@ class SocketcandServer:
     Parameters
     ----------
     channel : str
-        The CAN channel name clients open.
+        The CAN channel name clients open: one word of printable ASCII (no spaces, ``<`` or ``>``).
     node : RigNode, optional
         The rig on this bus; None serves a bus without one (a rig can join as a client).
     log : callable
         Takes one line of text (default: stderr).
+    max_line_bytes : int
+        Longest input element accepted.
+    drain_timeout_s : float
+        A raw-mode client whose send buffer stays full this long is disconnected [s].
+    idle_timeout_s : float
+        A connection not in raw mode after this long is closed [s].
+    max_connections : int
+        Connections served at once; more are refused in one line (lowered to the file limit).
     """
 
     def __init__(self, *, channel: str = wire.DEFAULT_CHANNEL, node: RigNode | None = None, log=None,
-                 max_line_bytes: int = wire.MAX_LINE_BYTES, drain_timeout_s: float = 5.0, clock=time.monotonic):
+                 max_line_bytes: int = wire.MAX_LINE_BYTES, drain_timeout_s: float = 5.0, idle_timeout_s: float = 10.0,
+                 max_connections: int = 64, clock=time.monotonic):
+        wire.check_channel(channel)
+        if int(max_connections) != max_connections or max_connections < 1:
+            raise TransportError(f"max_connections {max_connections}: at least 1")
+        if not idle_timeout_s > 0:
+            raise TransportError(f"idle_timeout_s {idle_timeout_s}: more than 0 s")
         self.channel, self.node, self.clock = channel, node, clock
         self.log = log or (lambda line: print(f"isu rig serve: {line}", file=sys.stderr, flush=True))
-        self.max_line_bytes, self.drain_timeout_s = max_line_bytes, drain_timeout_s
+        self.max_line_bytes, self.drain_timeout_s, self.idle_timeout_s = max_line_bytes, drain_timeout_s, idle_timeout_s
+        self.max_connections = int(max_connections)
         self.clients: set[_Client] = set()
         self.stats = {"clients": 0, "frames_from_clients": 0, "frames_from_rig": 0, "malformed_dropped": 0,
-                      "slow_clients_dropped": 0}
+                      "slow_clients_dropped": 0, "idle_closed": 0, "refused": 0}
+        self._repeats: dict[str, list] = {}  # key -> [line, repeats not yet logged, when last logged]
         self._wake = asyncio.Event()
-        self._server: asyncio.base_events.Server | None = None
+        self._listener: socket.socket | None = None
+        self._tasks: list[asyncio.Task] = []
+        self._handlers: set[asyncio.Task] = set()
+
+    def say(self, key: str, line: str) -> None:
+        """Log ``line``; a line of the same ``key`` again within :data:`REPEAT_SUMMARY_S` is only counted."""
+        now = self.clock()
+        entry = self._repeats.get(key)
+        if entry is None or now - entry[2] >= REPEAT_SUMMARY_S and entry[1] == 0:
+            self._repeats[key] = [line, 0, now]
+            self.log(line)
+        else:
+            entry[0] = line
+            entry[1] += 1
+
+    def _summarise_repeats(self, *, final: bool = False) -> None:
+        now = self.clock()
+        for key, entry in self._repeats.items():
+            line, repeats, last = entry
+            if repeats and (final or now - last >= REPEAT_SUMMARY_S):
+                self.log(f"{line} (and {repeats} more like it in {now - last:.0f} s)")
+                entry[1], entry[2] = 0, now
 
     async def start(self, host: str = wire.DEFAULT_HOST, port: int = wire.DEFAULT_PORT) -> tuple[str, int]:
         """Listen on TCP ``host:port`` (0 picks a free port); returns the address bound."""
-        self._server = await asyncio.start_server(self._on_client, host, port, reuse_address=True)
-        bound = self._server.sockets[0].getsockname()
-        self._tasks = [asyncio.create_task(self._housekeeping())]
+        loop = asyncio.get_running_loop()
+        loop.set_exception_handler(self._loop_error)
+        limit = _file_limit()
+        spare = None if limit is None else limit - _open_files() - FD_MARGIN
+        if spare is not None and self.max_connections > spare:
+            lowered = max(1, spare)
+            self.log(f"serving at most {lowered} connections, not {self.max_connections}: this process may open "
+                     f"{limit} files (ulimit -n)")
+            self.max_connections = lowered
+        family = socket.AF_INET6 if ":" in host else socket.AF_INET
+        try:
+            self._listener = socket.create_server((host, port), family=family, backlog=128)
+        except (OSError, OverflowError) as exc:
+            raise TransportError(f"cannot listen on {host}:{port}: {getattr(exc, 'strerror', None) or exc}; "
+                                 f"pick another --port (0 picks a free one)") from None
+        self._listener.setblocking(False)
+        bound = self._listener.getsockname()
+        self._tasks = [asyncio.create_task(self._accept_loop()), asyncio.create_task(self._housekeeping())]
         if self.node is not None:
             self._tasks.append(asyncio.create_task(self._rig_loop()))
         return bound[0], bound[1]
 
     async def close(self) -> None:
-        if self._server is not None:
-            self._server.close()
-        for client in list(self.clients):
-            client.stop_draining()
-            client.writer.close()
-        for task in getattr(self, "_tasks", []):
+        for task in self._tasks:
             task.cancel()
             try:
                 await task
             except asyncio.CancelledError:
                 pass
+        if self._listener is not None:
+            self._listener.close()
+        for client in list(self.clients):
+            client.stop_draining()
+            client.writer.close()
+        for task in list(self._handlers):
+            task.cancel()
+        if self._handlers:
+            await asyncio.gather(*self._handlers, return_exceptions=True)
+        self._summarise_repeats(final=True)
+
+    def _loop_error(self, loop, context: dict) -> None:
+        """The event loop's own errors, one line each (no traceback), repeats counted."""
+        exc = context.get("exception")
+        text = context.get("message", "error")
+        detail = f": {type(exc).__name__}: {exc}" if exc is not None else ""
+        self.say(f"loop {text} {type(exc).__name__ if exc else ''}", f"event loop: {text}{detail}")
 
     # --- clients ------------------------------------------------------------------------------
+    async def _accept_loop(self) -> None:
+        """Accept one connection at a time: serve it, or refuse it in one line when the server is full."""
+        loop = asyncio.get_running_loop()
+        while True:
+            try:
+                sock, peer = await loop.sock_accept(self._listener)
+            except OSError as exc:  # out of file descriptors after all (other users of the process's limit)
+                if exc.errno in (errno.EMFILE, errno.ENFILE, errno.ENOBUFS, errno.ENOMEM):
+                    self.say("accept", f"cannot accept a connection: {exc.strerror}; retrying every {ACCEPT_RETRY_S:g} s")
+                    await asyncio.sleep(ACCEPT_RETRY_S)
+                    continue
+                raise
+            if len(self._handlers) >= self.max_connections:  # handlers: clients, and those not yet started
+                self.stats["refused"] += 1
+                self.say("refused", f"refused a connection from {peer[0]}:{peer[1]}: already serving "
+                                    f"{self.max_connections} connections (--max-connections)")
+                try:
+                    sock.setblocking(False)
+                    sock.send(wire.error(f"too many connections: this server serves {self.max_connections} at once; "
+                                         f"try again when one has closed"))
+                except OSError:
+                    pass
+                sock.close()
+                continue
+            task = asyncio.create_task(self._serve(sock))
+            self._handlers.add(task)
+            task.add_done_callback(self._handlers.discard)
+
+    async def _serve(self, sock: socket.socket) -> None:
+        try:
+            reader, writer = await asyncio.open_connection(sock=sock, limit=65536)
+        except OSError:
+            sock.close()
+            return
+        await self._on_client(reader, writer)
+
     async def _on_client(self, reader: asyncio.StreamReader, writer: asyncio.StreamWriter) -> None:
         sock = writer.get_extra_info("socket")
         if sock is not None:
             sock.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
         writer.transport.set_write_buffer_limits(high=WRITE_BUFFER_HIGH)
-        client = _Client(writer)
+        client = _Client(writer, self.clock())
         client.tokens.max_bytes = self.max_line_bytes
         self.clients.add(client)
         self.stats["clients"] += 1
-        self.log(f"client {client.peer} connected")
+        self.say("connect", f"client {client.peer} connected")
         try:
             writer.write(wire.HI)
             await writer.drain()
@@ -161,8 +294,8 @@ class SocketcandServer:
             client.stop_draining()
             self.stats["malformed_dropped"] += client.malformed
             writer.close()
-            self.log(f"client {client.peer} disconnected ({client.frames_in} frames in, {client.frames_out} out, "
-                     f"{client.malformed} malformed input(s) dropped)")
+            self.say("disconnect", f"client {client.peer} disconnected ({client.frames_in} frames in, "
+                                   f"{client.frames_out} out, {client.malformed} malformed input(s) dropped)")
 
     def _on_token(self, client: _Client, token: bytes) -> can.Message | None:
         command = wire.parse_command(token)
@@ -194,7 +327,7 @@ class SocketcandServer:
     def _malformed(self, client: _Client, token: bytes, valid: str) -> None:
         client.other_dropped += 1
         if client.malformed <= LOGGED_MALFORMED:
-            self.log(f"dropped malformed input from {client.peer}: {token[:80]!r} ({valid})")
+            self.say("malformed", f"dropped malformed input from {client.peer}: {token[:80]!r} ({valid})")
 
     def _release(self, client: _Client) -> None:
         client.ready = True
@@ -235,19 +368,29 @@ class SocketcandServer:
             await asyncio.wait([c.drained() for c in congested], timeout=bound_s)
 
     async def _housekeeping(self) -> None:
-        """Disconnect clients whose send buffer has stayed full for ``drain_timeout_s``."""
+        """Disconnect clients whose send buffer has stayed full for ``drain_timeout_s``, close connections
+        still not in raw mode after ``idle_timeout_s``, and log the counts of repeated lines."""
         while True:
             now = self.clock()
             congested = self._congested()
-            for client in self.clients:
-                if client not in congested:
+            for client in list(self.clients):
+                if client.mode != "raw" and now - client.connected_at > self.idle_timeout_s:
+                    self.stats["idle_closed"] += 1
+                    self.say("idle", f"client {client.peer} closed: no channel opened in raw mode within "
+                                     f"{self.idle_timeout_s:g} s (--idle-timeout-s)")
+                    if not client.writer.is_closing():
+                        client.writer.write(wire.error(f"idle for {self.idle_timeout_s:g} s without opening a channel"))
+                    client.writer.close()
+                    self.clients.discard(client)
+                elif client not in congested:
                     client.congested_since = None
                 elif client.congested_since is None:
                     client.congested_since = now
                 elif now - client.congested_since > self.drain_timeout_s:
                     self.stats["slow_clients_dropped"] += 1
-                    self.log(f"client {client.peer} stopped reading for {self.drain_timeout_s:g} s: disconnected")
+                    self.say("slow", f"client {client.peer} stopped reading for {self.drain_timeout_s:g} s: disconnected")
                     client.writer.transport.abort()
+            self._summarise_repeats()
             await asyncio.sleep(HOUSEKEEPING_S)
 
     async def _rig_loop(self) -> None:

@@ -5,22 +5,34 @@ Server to client: ``< hi >`` on connect; ``< ok >`` to ``< open CHANNEL >`` and 
 digits standard or 8 extended; DATA contiguous hex bytes). Client to server:
 ``< send ID DLC B0 B1 ... >`` (DLC and bytes in hex) and ``< echo >`` (answered with
 ``< echo >`` in every mode). Classic CAN only: socketcand carries neither CAN FD nor RTR.
-See ``/work/shared/CAN-NOTES.md`` for the facts checked against python-can 4.6.1.
+The facts this relies on, checked against python-can's client, are in ``docs/can-notes.md``.
 """
 
 from __future__ import annotations
 
+import re
 from dataclasses import dataclass
 
 import can
+
+from rig.can.errors import TransportError
 
 # defined once in rig.layout (the CLI reads them at start-up, without importing python-can)
 from rig.layout import SOCKETCAND_CHANNEL as DEFAULT_CHANNEL, SOCKETCAND_HOST as DEFAULT_HOST  # noqa: F401
 from rig.layout import SOCKETCAND_MAX_LINE_BYTES as MAX_LINE_BYTES, SOCKETCAND_PORT as DEFAULT_PORT  # noqa: F401
 
+CHANNEL_NAME = re.compile(r"[!-;=?-~]+")  # printable ASCII without space, '<' or '>': one token of '< open NAME >'
+
 HI = b"< hi >"
 OK = b"< ok >"
 ECHO = b"< echo >"
+
+
+def check_channel(name: str) -> None:
+    """Refuse a channel name no client can open: ``< open NAME >`` carries one word of printable ASCII."""
+    if not isinstance(name, str) or not CHANNEL_NAME.fullmatch(name):
+        raise TransportError(f"channel {name!r}: no socketcand client can open it; a channel is one word of "
+                             f"printable ASCII without spaces, '<' or '>' (e.g. {DEFAULT_CHANNEL})")
 
 
 def error(text: str) -> bytes:

@@ -35,13 +35,16 @@ def probe_socketcand(host: str, port: int, *, timeout_s: float = 2.0) -> None:
     hint = f"start one with `isu rig serve --port {port}`"
     try:
         with socket.create_connection((host, port), timeout=timeout_s) as sock:
-            greeting = sock.recv(64)
+            greeting = sock.recv(256)
     except socket.timeout:
         raise TransportError(f"{host}:{port} accepted a connection but said nothing in {timeout_s:g} s; "
                              f"is it a socketcand server? ({hint})") from None
     except OSError as exc:
         raise TransportError(f"cannot connect to a socketcand server at {host}:{port} "
                              f"({exc.strerror or exc}); {hint}") from None
+    if greeting.startswith(b"< error "):
+        said = greeting[len(b"< error "):].split(b" >")[0].decode("ascii", "replace")
+        raise TransportError(f"the socketcand server at {host}:{port} refused the connection: {said}")
     if not greeting.startswith(wire.HI):
         raise TransportError(f"{host}:{port} answered {greeting[:40]!r}, not a socketcand '< hi >'")
 
@@ -51,6 +54,9 @@ def open_bus(interface: str, *, channel: str, host: str = wire.DEFAULT_HOST, por
     """A python-can bus to an external rig (see the module notes)."""
     kwargs = dict(bus_kwargs or {})
     if interface == "socketcand":
+        if port == 0:
+            raise TransportError("port 0: a client connects to the port its server listens on; only `isu rig serve "
+                                 "--port 0` picks a free one (and prints it)")
         quiet_python_can()
         probe_socketcand(host, port)
         kwargs.update(host=host, port=port)

@@ -49,9 +49,9 @@ def read_line(proc: subprocess.Popen, timeout: float) -> str:
 class ServerProcess:
     """``isu rig serve --port 0 ARGS`` in a subprocess; :attr:`port` is the port it bound."""
 
-    def __init__(self, *args: str):
+    def __init__(self, *args: str, **popen):
         self.proc = subprocess.Popen([*ISU, "rig", "serve", "--port", "0", *args], stdout=subprocess.PIPE,
-                                     stderr=subprocess.PIPE, text=True)
+                                     stderr=subprocess.PIPE, text=True, **popen)
         line = read_line(self.proc, 30)
         assert "socketcand on 127.0.0.1:" in line, line + self.proc.stderr.read()
         self.port = int(line.split("127.0.0.1:")[1].split(",")[0])
@@ -78,8 +78,8 @@ def serve():
     """Start servers with ``serve(*args)``; every one is stopped at the end of the test."""
     started: list[ServerProcess] = []
 
-    def start(*args: str) -> ServerProcess:
-        server = ServerProcess(*args)
+    def start(*args: str, **popen) -> ServerProcess:
+        server = ServerProcess(*args, **popen)
         started.append(server)
         return server
 

@@ -7,6 +7,7 @@ import time
 from pathlib import Path
 
 import can
+import pytest
 
 from rig.can.transport import quiet_python_can
 
@@ -201,3 +202,96 @@ def test_a_client_that_stops_reading_costs_one_drain_task_and_no_unretrieved_err
         loop.call_soon_threadsafe(loop.stop)
         thread.join(5)
         loop.close()
+
+
+def test_idle_connections_are_closed_and_connections_are_capped_with_a_clear_refusal(serve):
+    from rig.can.errors import TransportError
+    from rig.can.transport import open_bus
+
+    server = serve("--no-rig", "--idle-timeout-s", "0.5", "--max-connections", "3")
+    idle = [socket.create_connection(("127.0.0.1", server.port), timeout=3) for _ in range(3)]
+    assert all(s.recv(64) == b"< hi >" for s in idle)
+    refused = Raw(server.port)  # the fourth
+    assert refused.sock.recv(256).startswith(b"< error too many connections: this server serves 3 at once")
+    assert refused.sock.recv(256) == b""  # and closed
+    for s in idle:  # never opened a channel: told so, and closed
+        s.settimeout(3)
+        said = b""
+        while chunk := s.recv(256):
+            said += chunk
+        assert said == b"< error idle for 0.5 s without opening a channel >"
+        s.close()
+    with connect(server.port) as bus:  # the server is free again; a raw-mode client is never idle-closed
+        time.sleep(0.8)
+        bus.send(can.Message(arbitration_id=0x7F0, data=b"\x01", is_extended_id=False))
+        others = [connect(server.port), connect(server.port)]
+        with pytest.raises(TransportError, match="refused the connection: too many connections: this server serves 3"):
+            open_bus("socketcand", channel="isu0", port=server.port)
+        for other in others:
+            other.shutdown()
+    out, err = server.stop()
+    assert "3 connection(s) closed idle, 2 refused" in out
+    refusals = [line for line in err.splitlines() if "refused a connection from" in line]
+    assert len(refusals) == 2 and "(and 1 more like it in " in refusals[1], err  # logged once, then counted
+
+
+def test_a_flood_of_connections_never_runs_the_server_out_of_files_and_is_logged_in_a_few_lines(serve):
+    """200 connections at a process allowed 64 open files: no 'Too many open files' flood, still serving after."""
+    import resource
+
+    def small_file_limit():
+        resource.setrlimit(resource.RLIMIT_NOFILE, (64, 64))
+
+    server = serve("--no-rig", "--idle-timeout-s", "5", preexec_fn=small_file_limit)
+    flood = []
+    for _ in range(200):
+        s = socket.socket()
+        s.settimeout(3)
+        s.connect(("127.0.0.1", server.port))
+        flood.append(s)
+    answers = [s.recv(256) for s in flood]
+    served = sum(a == b"< hi >" for a in answers)
+    assert 20 < served < 64 and all(a.startswith(b"< error too many connections") for a in answers if a != b"< hi >")
+    for s in flood:
+        s.close()
+    time.sleep(0.3)
+    with connect(server.port) as bus:
+        bus.send(can.Message(arbitration_id=0x7F0, data=b"\x01", is_extended_id=False))
+    out, err = server.stop()
+    assert "Too many open files" not in err and "Traceback" not in err
+    assert f"serving at most {served} connections, not 64: this process may open 64 files" in err
+    assert len(err.splitlines()) < 20, err  # one line per kind of event, with its count
+    assert re.search(r"refused a connection from .*\(and \d+ more like it", err), err
+
+
+@pytest.mark.parametrize("channel", ["a b", "", "<x>", "isu0\t"])
+def test_the_server_refuses_a_channel_no_client_can_open(channel):
+    from rig.can.errors import TransportError
+    from rig.can.server import SocketcandServer
+
+    with pytest.raises(TransportError, match=re.escape(f"channel {channel!r}: no socketcand client can open it")):
+        SocketcandServer(channel=channel)
+
+
+def test_serve_refuses_a_channel_with_a_space_in_one_line(isu_cmd):
+    import subprocess
+
+    done = subprocess.run([*isu_cmd, "rig", "serve", "--no-rig", "--port", "0", "--channel", "a b"],
+                          capture_output=True, text=True, timeout=30)  # before: it served a channel nobody can open
+    assert done.returncode == 2 and done.stdout == ""
+    assert done.stderr.count("\n") == 1 and "isu: error: channel 'a b': no socketcand client can open it" in done.stderr
+
+
+def test_port_0_is_refused_for_clients_and_serve_prints_the_port_it_bound(capsys, serve, tmp_path):
+    from isu.cli import main
+
+    for args in (["rig", "session", "--plan", "damping", "--transport", "socketcand", "--out", str(tmp_path / "x")],
+                 ["rig", "node", "--interface", "socketcand"]):
+        assert main([*args, "--port", "0"]) == 2
+        err = capsys.readouterr().err
+        assert err.count("\n") == 1 and "port 0: a client connects to the port its server listens on" in err
+    assert not (tmp_path / "x").exists()
+    server = serve("--no-rig")  # `--port 0`: the line it prints names the port it got
+    assert server.port not in (0, 29536)
+    with connect(server.port) as bus:
+        bus.send(can.Message(arbitration_id=0x7F0, data=b"\x01", is_extended_id=False))
