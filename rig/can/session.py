@@ -59,7 +59,8 @@ class SessionResult:
     set_aside: list = field(default_factory=list)
 
     def totals(self) -> dict:
-        keys = ("samples_written", "frames_received", "frames_lost", "frames_duplicated", "frames_crc_failed")
+        keys = ("samples_written", "frames_received", "frames_lost", "frames_duplicated", "frames_crc_failed",
+                "frames_out_of_sequence", "frames_malformed")
         out = {k: sum(r[k] or 0 for r in self.runs) for k in keys}
         out["wall_s"] = round(sum(r["wall_s"] for r in self.runs), 3)
         out["frames_per_s"] = round(out["frames_received"] / out["wall_s"]) if out["wall_s"] > 0 else None
@@ -162,6 +163,7 @@ def _record_run(client: RigClient, spec: RunSpec, directory: Path, campaign: dic
     log_path = directory / f"{spec.stem}.{log_format}"
     raw_log = SampleTimeLog(open_writer(log_path), info.rate_hz)
     client.listener = raw_log
+    malformed_before = client.frames_malformed
     try:
         run_counter = client.start(spec, fast=fast)
     except BaseException:
@@ -176,7 +178,6 @@ def _record_run(client: RigClient, spec: RunSpec, directory: Path, campaign: dic
     bar = tqdm(total=n_expected, desc=spec.stem, unit="sample", leave=False, disable=None if progress else True,
                file=sys.stderr, position=1)
     started = time.perf_counter()
-    malformed_before = client.frames_malformed
     outcome, error = None, None
     try:
         outcome = client.acquire(spec, run_counter, recorder, progress=lambda n: bar.update(n - bar.n))

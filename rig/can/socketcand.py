@@ -135,9 +135,10 @@ class TokenBuffer:
                 self.dropped += 1
             end = buf.find(b">", start)
             if end < 0:
-                if n - start > self.max_bytes:
+                if n - start > self.max_bytes:  # too long to be an element: drop it, but keep a '<' opened since
                     self.dropped += 1
-                    pos = n
+                    last = buf.rfind(b"<", start + 1)
+                    pos = last if last >= 0 and n - last <= self.max_bytes else n
                 else:
                     pos = start
                 break

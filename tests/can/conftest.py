@@ -233,9 +233,13 @@ class InProcessServer:
                     sock.setsockopt(socket.SOL_SOCKET, socket.SO_LINGER, struct.pack("ii", 1, 0))
                 client.writer.transport.abort()
 
-        self.loop.call_soon_threadsafe(reset)
+        if not self.loop.is_closed():
+            self.loop.call_soon_threadsafe(reset)
 
     def close(self) -> None:
+        """Stop serving (idempotent)."""
+        if self.loop.is_closed():
+            return
         try:
             self.wait(self.server.close())
         finally:

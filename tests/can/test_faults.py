@@ -58,3 +58,119 @@ def test_a_killed_server_is_one_line_in_words_and_so_is_the_sidecars_interrupted
     assert "the server stopped or was killed" in message and "run the same command again to resume" in message
     interrupted = json.loads((tmp_path / f"{spec.stem}.json").read_text())["can"]["interrupted"]
     assert "\n" not in interrupted and "Traceback" not in interrupted and "the server stopped or was killed" in interrupted
+
+
+class Hostile(can.BusABC):
+    """A host's bus on which other clients misbehave (seeded): after each sample frame the rig sends, with
+    probability ``stray`` a frame of a sample message with a valid CRC and a random counter; each sample
+    frame is lost with probability ``drop`` while ``dropping`` is true."""
+
+    def __init__(self, inner, codec, *, seed: int, stray: float, drop: float = 0.0):
+        self.inner, self.codec, self.rng = inner, codec, random.Random(seed)
+        self.stray, self.drop, self.dropping = stray, drop, False
+        self.samples = self.strays = self.drops = 0
+        self._queue: list = []
+        super().__init__(channel="hostile")
+        self.channel_info = f"hostile({inner.channel_info})"
+
+    def _recv_internal(self, timeout):
+        if self._queue:
+            return self._queue.pop(0), True
+        msg = self.inner.recv(timeout)
+        if msg is None or msg.arbitration_id not in self.codec.by_id:
+            return msg, True
+        self.samples += 1
+        if self.rng.random() < self.stray:
+            frame = self.codec.by_id[self.rng.choice(sorted(self.codec.by_id))]
+            data = bytearray(self.rng.randbytes(frame.length))
+            data[0] = e2e.frame_crc(bytes(data), frame.data_id)
+            self.strays += 1
+            self._queue.append(can.Message(arbitration_id=frame.frame_id, data=bytes(data), is_extended_id=False,
+                                           timestamp=msg.timestamp))
+        if self.dropping and self.rng.random() < self.drop:
+            self.drops += 1
+            return None, True
+        return msg, True
+
+    def send(self, msg, timeout=None):
+        self.inner.send(msg, timeout)
+
+    def shutdown(self):
+        super().shutdown()
+        self.inner.shutdown()
+
+
+def test_strays_drops_and_a_server_restart_then_resume_give_the_clean_campaign_byte_for_byte(
+        isu, codec, tmp_path, in_process_server):
+    """1 % stray frames with valid CRCs all along, drops in the second run, the server restarted in the third;
+    the session resumed (again, as a user would, while a run ends incomplete): the clean campaign's files."""
+    from rig.can.transport import in_process_rig
+
+    runs = plan(currents=(0.0, 0.5, 1.0))
+    with in_process_rig(RigNode(isu)) as bus:  # the clean campaign
+        run_session(RigClient(bus), isu.unit, runs, tmp_path / "clean", fast=True, progress=False)
+
+    out = tmp_path / "hostile"
+    first = in_process_server(RigNode(isu))
+    raw = socket_client(first.port)  # another client on the bus, sending a malformed RigFault mid-session
+    with Hostile(open_bus("socketcand", channel="isu0", port=first.port), codec, seed=12, stray=0.01, drop=0.002) as bus:
+        client = RigClient(bus)
+
+        def restart_in_run_3(n):
+            bus.dropping = client.status["RunCounter"] == 2
+            if client.status["RunCounter"] == 3 and n > 600 and not first.loop.is_closed():
+                first.reset_clients()
+                first.close()  # the server goes away mid-run
+
+        with pytest.raises(RigLost, match="run the same command again to resume"):
+            _run_with_progress(client, isu, runs, out, restart_in_run_3, raw)
+        assert bus.strays > 20 and bus.drops > 0
+    after_first = {r["stem"]: r["complete"] for r in read_campaign(out)["runs"]}
+    assert after_first == {runs[0].stem: True, runs[1].stem: False, runs[2].stem: False}
+
+    second = in_process_server(RigNode(isu))  # the restarted server: a fresh rig
+    for attempt in range(3):  # strays go on; a run they leave incomplete is redone by the next attempt
+        with Hostile(open_bus("socketcand", channel="isu0", port=second.port), codec, seed=100 + attempt,
+                     stray=0.01) as bus:
+            run_session(RigClient(bus), isu.unit, runs, out, fast=True, progress=False, transport="socketcand")
+        if all(r["complete"] for r in read_campaign(out)["runs"]):
+            break
+    for spec in runs:
+        assert (out / f"{spec.stem}.csv").read_bytes() == (tmp_path / "clean" / f"{spec.stem}.csv").read_bytes()
+        got, want = (json.loads((d / f"{spec.stem}.json").read_text()) for d in (out, tmp_path / "clean"))
+        assert got["complete"] and got["csv_sha256"] == want["csv_sha256"] and got["samples"] == want["samples"]
+    sidecars = [json.loads(p.read_text())["can"] for p in out.glob("damping_*.json")]
+    assert sum(c["frames_out_of_sequence"] for c in sidecars) > 0  # they were there, and were dropped
+    assert sum(c["frames_malformed"] for c in sidecars) == 1  # the 2-byte RigFault: counted, not fatal
+
+
+def socket_client(port: int):
+    import socket
+
+    sock = socket.create_connection(("127.0.0.1", port), timeout=2)
+    for line in (None, b"< open isu0 >", b"< rawmode >"):
+        if line:
+            sock.sendall(line)
+        sock.recv(64)
+    return sock
+
+
+def _run_with_progress(client, isu, runs, out, hook, raw):
+    """run_session, with ``hook(samples)`` called on each RigStatus and the malformed frame sent once."""
+    sent = {"fault": False}
+    track = client._track_status
+
+    def watched(msg):
+        status = track(msg)
+        if status is not None and status["RigState"] == client.codec.states["RUNNING"]:
+            if not sent["fault"] and status["SampleIndex"] > 300:
+                raw.sendall(b"< send 080 2 01 02 >")  # 2 bytes where the DBC says 8
+                sent["fault"] = True
+            hook(status["SampleIndex"])
+        return status
+
+    client._track_status = watched
+    try:
+        run_session(client, isu.unit, runs, out, fast=True, progress=False, transport="socketcand")
+    finally:
+        raw.close()

@@ -7,7 +7,10 @@ import time
 from pathlib import Path
 
 import can
+import numpy as np
 import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
 
 from rig.can.transport import quiet_python_can
 
@@ -295,3 +298,101 @@ def test_port_0_is_refused_for_clients_and_serve_prints_the_port_it_bound(capsys
     assert server.port not in (0, 29536)
     with connect(server.port) as bus:
         bus.send(can.Message(arbitration_id=0x7F0, data=b"\x01", is_extended_id=False))
+
+
+class GapClock(can.BusABC):
+    """Pass a bus through, noting the longest wait between two frames from the rig once it streams."""
+
+    def __init__(self, inner):
+        self.inner, self.longest, self._last = inner, 0.0, None
+        super().__init__(channel="gaps")
+        self.channel_info = inner.channel_info
+
+    def _recv_internal(self, timeout):
+        msg = self.inner.recv(timeout)
+        now = time.monotonic()
+        if msg is not None and msg.arbitration_id in (0x200, 0x201):
+            if self._last is not None:
+                self.longest = max(self.longest, now - self._last)
+            self._last = now
+        return msg, True
+
+    def send(self, msg, timeout=None):
+        self.inner.send(msg, timeout)
+
+    def shutdown(self):
+        super().shutdown()
+        self.inner.shutdown()
+
+
+FUZZ_IDS = st.one_of(st.integers(0x300, 0x7FF).map(lambda i: f"{i:03X}"), st.integers(0, 0x1FFFFFFF).map(lambda i: f"{i:08X}"),
+                     st.sampled_from(["zz", "800", "1", "123456789", ""]))
+FUZZ_ELEMENTS = st.one_of(
+    st.binary(max_size=200),
+    st.sampled_from([b"< open isu0 >", b"< rawmode >", b"< echo >", b"< open can9 >", b"< bcmmode >", b"<", b">",
+                     b"< send 7F0 9 0 0 0 0 0 0 0 0 0 >", b"<" + b"x" * 300]),
+    st.builds(lambda ident, dlc, data: f"< send {ident} {dlc} {' '.join(f'{b:x}' for b in data)} >".encode(),
+              FUZZ_IDS, st.sampled_from(["0", "1", "8", "9", "F", "10"]), st.binary(max_size=9)))
+
+
+def test_generated_byte_streams_never_crash_the_server_stall_or_change_a_concurrent_session(serve, isu, tmp_path):
+    """While a session records in real time, clients send generated streams (junk, half elements, frames of
+    other IDs, handshakes out of order): the server keeps serving, the session's frames keep coming (no gap
+    near the slow-client timeout) and every sample it records is the twin's.
+
+    The generated frames carry IDs outside the protocol's: what a stray frame of the protocol's own IDs
+    does to a session is the E2E receiver's property (test_e2e.py)."""
+    import threading
+
+    from rig.can.client import RigClient
+    from rig.can.session import run_session
+    from rig.can.transport import open_bus
+    from rig.programs import simulate
+    from rig.runfiles import read_run
+    from rig.runspec import damping_plan
+
+    server = serve("--slow-client-timeout-s", "2")
+    spec = damping_plan(temperatures=[50], currents=[1.0], frequencies=[2.0], cycles=3)[0]  # 1.5 s in real time
+    done: dict = {}
+
+    def record():
+        try:
+            with GapClock(open_bus("socketcand", channel="isu0", port=server.port)) as bus:
+                done["result"] = run_session(RigClient(bus), isu.unit, [spec], tmp_path, progress=False)
+                done["gap"] = bus.longest
+        except BaseException as exc:  # reported below
+            done["error"] = exc
+
+    session = threading.Thread(target=record)
+    session.start()
+
+    @settings(max_examples=60, deadline=None, suppress_health_check=list(HealthCheck), database=None)
+    @given(stream=st.lists(FUZZ_ELEMENTS, max_size=30), chunk=st.integers(1, 512), read=st.booleans())
+    def fuzz(stream, chunk, read):
+        data = b"".join(stream)
+        with socket.create_connection(("127.0.0.1", server.port), timeout=2) as sock:
+            sock.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
+            for k in range(0, len(data), chunk):
+                sock.sendall(data[k:k + chunk])
+            if read:
+                sock.settimeout(0.05)
+                try:
+                    sock.recv(65536)
+                except OSError:
+                    pass
+        time.sleep(0.02)  # spread the examples over the session
+
+    while session.is_alive():
+        fuzz()
+    session.join()
+    assert "error" not in done, done.get("error")
+    run = done["result"].runs[0]
+    assert run["complete"] and run["frames_lost"] == 0 and run["frames_out_of_sequence"] == 0
+    data, expected = read_run(tmp_path / f"{spec.stem}.csv").data, simulate(isu, spec).columns
+    for name, values in expected.items():
+        assert np.array_equal(data[name].to_numpy(), values), name
+    assert done["gap"] < 2.0  # never stalled by as much as the slow-client timeout
+    with connect(server.port) as bus:  # still serving
+        assert frames_by_id(bus, 0x120, 1)
+    out, err = server.stop()
+    assert server.proc.returncode == 0 and "Traceback" not in err and "event loop:" not in err

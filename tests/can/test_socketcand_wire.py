@@ -1,6 +1,8 @@
 """The socketcand text protocol: our lines parse with python-can's own parser; input is split safely."""
 
 import can
+from hypothesis import given, settings
+from hypothesis import strategies as st
 from can.interfaces.socketcand.socketcand import convert_ascii_message_to_can_message, convert_can_message_to_ascii_message
 
 from rig.can import socketcand as wire
@@ -54,3 +56,46 @@ def test_token_buffer_splits_caps_and_counts():
 
 def test_error_lines_cannot_close_early():
     assert wire.error("bad > thing") == b"< error bad ) thing >"
+
+
+# --- properties: whatever a client sends ----------------------------------------------------------
+VALID = st.one_of(
+    st.builds(lambda i, d: wire_send(i, d), st.integers(0, 0x7FF), st.binary(max_size=8)),
+    st.just(b"< echo >"), st.just(b"< open isu0 >"), st.just(b"< rawmode >"))
+
+
+def wire_send(ident: int, data: bytes) -> bytes:
+    msg = can.Message(arbitration_id=ident, data=data, is_extended_id=False)
+    return convert_can_message_to_ascii_message(msg).encode()
+
+
+JUNK = st.one_of(st.binary(max_size=300),  # and junk that looks like the protocol: open elements, stray brackets
+                 st.lists(st.sampled_from([b"<", b">", b" ", b"x" * 50, b"x" * 260, b"send", b"< send 1", b"\xff", b"\n"]),
+                          max_size=12).map(b"".join))
+
+
+@settings(max_examples=400, deadline=None)
+@given(parts=st.lists(st.tuples(JUNK, VALID), max_size=12), tail=JUNK,
+       cuts=st.lists(st.integers(0, 5000), max_size=20))
+def test_junk_around_elements_never_raises_and_never_costs_an_element(parts, tail, cuts):
+    """Arbitrary bytes between well-formed elements, the stream cut anywhere: every element comes out, in order."""
+    stream = b"".join(junk + token for junk, token in parts) + tail
+    buf = wire.TokenBuffer(max_bytes=256)
+    tokens, last = [], 0
+    for cut in sorted({c % (len(stream) + 1) for c in cuts}) + [len(stream)]:
+        tokens += buf.feed(stream[last:cut])
+        last = cut
+    for token in tokens:  # every output is one element, never longer than the cap
+        assert token[:1] == b"<" and token[-1:] == b">" and b"<" not in token[1:] and len(token) <= 256
+        command = wire.parse_command(token)  # and the parsers never raise
+        if command is not None and command.verb == "send":
+            frame = wire.parse_send(command.args)
+            assert frame is None or (len(frame.data) <= 8 and frame.arbitration_id <= 0x1FFFFFFF)
+    wanted = iter(tokens)
+    assert all(any(t == token for t in wanted) for _, token in parts)  # a subsequence: none lost
+
+
+def test_an_over_long_open_element_does_not_swallow_the_next_one_cut_in_two():
+    buf = wire.TokenBuffer(max_bytes=64)
+    assert buf.feed(b"<" + b"x" * 100 + b"< se") == [] and buf.dropped == 1
+    assert buf.feed(b"nd 100 0 >") == [b"< send 100 0 >"]
