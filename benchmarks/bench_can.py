@@ -6,12 +6,14 @@
 (a) the paper's damping campaign (24 runs, 10 cycles at 1 kHz) in FAST mode on the virtual
 bus, rig and client in this process; (b) the same over socketcand, ``isu rig serve`` in its
 own process; (c) one run streamed in real time at 1 kHz over socketcand, with each sample
-frame's arrival measured against its due time (its index over the rate).
+frame's arrival measured against its due time (its index over the rate); (d) one 30-cycle
+run in FAST mode on the virtual bus with each raw log format (blf, asc, mf4): frames/s and
+bytes per frame, against blf.
 
 Peers measured in the same process, for the ratios: python-can's virtual bus alone (two
 threads, a sender and a receiver of 8-byte frames, no encoding), and the worst-case capacity
 of a 500 kbit/s classic CAN bus, 3,703 frames/s (135 bits per 8-byte frame with stuffing).
-Goals (issue 3): zero lost frames everywhere; (a) >= 20,000 frames/s; (b) >= 5 x 3,703
+Goals: zero lost frames everywhere; (a) >= 20,000 frames/s; (b) >= 5 x 3,703
 frames/s; the whole campaign in FAST mode in under 30 s.
 """
 
@@ -119,6 +121,21 @@ def jitter(arrivals, rate_hz: float) -> dict:
             "window_s": float(t[-1] - t[0])}
 
 
+def log_formats(isu, tmp: Path) -> list[dict]:
+    """(d): the same FAST run recorded with each raw log format."""
+    spec = damping_plan(temperatures=[50], currents=[1.0], frequencies=[2.0], cycles=30)[0]
+    rows = []
+    for fmt in ("blf", "asc", "mf4"):
+        out = tmp / f"d-{fmt}"
+        with in_process_rig(RigNode(isu)) as bus:
+            result = run_session(RigClient(bus), isu.unit, [spec], out, fast=True, progress=False, log_format=fmt)
+        run = result.runs[0]
+        size = (out / f"{spec.stem}.{fmt}").stat().st_size
+        rows.append({"format": fmt, "frames": run["frames_received"], "fps": run["frames_per_s"],
+                     "bytes_per_frame": size / run["frames_received"]})
+    return rows
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="stream (c) for 5 s instead of 60 s")
@@ -150,6 +167,7 @@ def main() -> int:
         finally:
             proc.terminate()
             proc.wait(10)
+        formats = log_formats(isu, tmp)
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
 
@@ -167,6 +185,11 @@ def main() -> int:
           f"({fps / BUS_CAPACITY * 100:.0f} % of the bus's worst-case capacity)")
     print(f"    arrival after due time: median {j['p50_ms']:.2f} ms, 99th percentile {j['p99_ms']:.2f} ms, "
           f"max {j['max_ms']:.2f} ms; longest gap between frames {j['max_gap_ms']:.2f} ms")
+    print("\n(d) raw log formats, one 30-cycle run in FAST mode on the virtual bus (python-can's writers)")
+    blf = formats[0]
+    for f in formats:
+        print(f"  {f['format']}: {f['frames']:,} frames at {f['fps']:>8,.0f} frames/s ({f['fps'] / blf['fps']:.2f} x blf), "
+              f"{f['bytes_per_frame']:.1f} bytes per frame ({f['bytes_per_frame'] / blf['bytes_per_frame']:.2f} x blf)")
     a, b = rows
     goals = [("zero lost frames", all(r["lost"] == 0 for r in (*rows, rt))),
              ("virtual >= 20,000 frames/s", a["stream_fps"] >= 20_000),

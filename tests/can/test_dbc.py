@@ -189,3 +189,42 @@ def test_cantools_sym_output_loads_back_with_every_signal(tmp_path):
     db = database()
     (tmp_path / "bench.sym").write_text(db.as_sym_string())
     assert_same_signals(db, cantools.database.load_file(tmp_path / "bench.sym", strict=True), "sym")
+
+
+# --- PROTOCOL.md's worked examples are what the code sends ----------------------------------------
+def bitwise_crc8_sae_j1850(data: bytes) -> int:
+    """CRC-8 SAE J1850 bit by bit, independent of rig.can.e2e's table."""
+    crc = 0xFF
+    for byte in data:
+        crc ^= byte
+        for _ in range(8):
+            crc = ((crc << 1) ^ 0x1D) & 0xFF if crc & 0x80 else (crc << 1) & 0xFF
+    return crc ^ 0xFF
+
+
+def test_protocol_md_worked_example_is_what_the_client_sends(codec):
+    from rig.runspec import damping_plan
+
+    text = (DBC_PATH.parent / "PROTOCOL.md").read_text()
+    shown = {int(m.group(1), 16): bytes.fromhex(m.group(2)) for m in re.finditer(
+        r"^    (0x10[0-2])  ((?:[0-9A-F]{2} )+)", text, re.M)}
+    spec = damping_plan(temperatures=[50], currents=[1.0], frequencies=[2.0], cycles=3)[0]
+    assert (spec.amplitude_mm, spec.precharge_main_MPa, spec.precharge_sub_MPa) == (80.0, 7.1, 11.0)
+    frames = dict(codec.encode_setup(spec))
+    assert shown[0x101] == frames[0x101] and shown[0x102] == frames[0x102]
+    crc = bitwise_crc8_sae_j1850(frames[0x101] + frames[0x102])
+    assert crc == 0x6E and bitwise_crc8_sae_j1850(b"123456789") == 0x4B
+    assert shown[0x100] == codec.encode(codec.command, Action="START", Pacing="FAST", SetupCrc=crc)
+    value = 1 | 3 << 4 | 900 << 12 | 1000 << 24 | 800 << 36 | 2000 << 48  # the packing the text spells out
+    assert value.to_bytes(8, "little") == frames[0x101]
+
+
+def test_protocol_md_e2e_example_checks():
+    text = (DBC_PATH.parent / "PROTOCOL.md").read_text()
+    frame = bytes.fromhex(re.search(r"velocity -672.6 mm/s\): `([0-9A-F ]+)`", text).group(1))
+    data_id = 0x1200
+    assert frame[0] == bitwise_crc8_sae_j1850(bytes([data_id & 0xFF, data_id >> 8]) + frame[1:]) == 0x0C
+    assert frame[1] == 300 % 256
+    decoded = database().get_message_by_name("MotionA").decode(frame)
+    assert (round(decoded["MotionA_Stroke"], 2), round(decoded["MotionA_Force"], 2),
+            round(decoded["MotionA_Velocity"], 1)) == (-30.83, -7.3, -672.6)
