@@ -100,6 +100,9 @@ def test_a_killed_server_leaves_an_incomplete_run_and_the_next_session_resumes(s
     assert err.count("\n") == 1 and err.startswith("isu: error: ") and "run the same command again to resume" in err
     cut = read_run(out / f"{STEMS[1]}.csv")
     assert not cut.complete and cut.meta["samples"] == len(cut.data) > 200
+    interrupted = cut.meta["can"]["interrupted"]
+    assert "\n" not in interrupted and "Traceback" not in interrupted  # one line, in words:
+    assert "the server stopped or was killed" in interrupted or "no frame from the rig for" in interrupted
     assert_equals_simulate(isu, out / f"{STEMS[1]}.csv", plan()[1], n=len(cut.data))
     first_sha = json.loads((out / f"{STEMS[0]}.json").read_text())["csv_sha256"]
 

@@ -369,9 +369,9 @@ def test_keyboard_interrupt_closes_the_run_incomplete_and_stops_the_rig(isu, tmp
 
 
 def test_a_gap_longer_than_the_counter_tells_is_counted_exactly(isu, tmp_path, faulty_bus, codec):
-    """250 samples lost in a row (the counter alone would take the next frames for repeats): RigStatus resyncs."""
+    """250 samples lost in a row, more than a counter alone could tell apart: RigStatus places every frame."""
     spec = small_damping()[0]
-    lost = set(range(600, 1100))  # samples 300 to 549, both frames: 250 > e2e.LONGEST_GAP per message
+    lost = set(range(600, 1100))  # samples 300 to 549, both frames
     session(isu, [spec], tmp_path, wrap=lambda bus: faulty_bus(bus, codec.by_id, drop=lost))
     c = json.loads((tmp_path / f"{spec.stem}.json").read_text())["can"]
     assert c["frames_lost"] == 500 and c["frames_duplicated"] == 0 and c["samples_incomplete"] == 0
