@@ -7,6 +7,7 @@ port it bound) and is always stopped, killed if it must be, when the test ends.
 from __future__ import annotations
 
 import selectors
+import socket
 import signal
 import subprocess
 import sys
@@ -48,9 +49,9 @@ def read_line(proc: subprocess.Popen, timeout: float) -> str:
 class ServerProcess:
     """``isu rig serve --port 0 ARGS`` in a subprocess; :attr:`port` is the port it bound."""
 
-    def __init__(self, *args: str):
+    def __init__(self, *args: str, **popen):
         self.proc = subprocess.Popen([*ISU, "rig", "serve", "--port", "0", *args], stdout=subprocess.PIPE,
-                                     stderr=subprocess.PIPE, text=True)
+                                     stderr=subprocess.PIPE, text=True, **popen)
         line = read_line(self.proc, 30)
         assert "socketcand on 127.0.0.1:" in line, line + self.proc.stderr.read()
         self.port = int(line.split("127.0.0.1:")[1].split(",")[0])
@@ -77,8 +78,8 @@ def serve():
     """Start servers with ``serve(*args)``; every one is stopped at the end of the test."""
     started: list[ServerProcess] = []
 
-    def start(*args: str) -> ServerProcess:
-        server = ServerProcess(*args)
+    def start(*args: str, **popen) -> ServerProcess:
+        server = ServerProcess(*args, **popen)
         started.append(server)
         return server
 
@@ -133,13 +134,17 @@ class FaultyBus(can.BusABC):
     """Wrap a host's bus and damage the rig's sample frames on their way in.
 
     The k-th sample frame received (0-based, over the bus's life) is dropped if k is in
-    ``drop``, has a data bit flipped if in ``corrupt``, is delivered twice if in ``duplicate``;
-    after ``cut_after`` sample frames the bus fails as a closed connection does.
+    ``drop``, has a data bit flipped if in ``corrupt``, is delivered twice if in ``duplicate``,
+    and is followed by the frames ``inject[k]`` (a list of ``can.Message``, as another client
+    on the bus would send them); after ``cut_after`` sample frames the bus fails as a closed
+    connection does.
     """
 
-    def __init__(self, inner: can.BusABC, sample_ids, *, drop=(), corrupt=(), duplicate=(), cut_after=None):
+    def __init__(self, inner: can.BusABC, sample_ids, *, drop=(), corrupt=(), duplicate=(), inject=None,
+                 cut_after=None):
         self.inner, self.sample_ids = inner, set(sample_ids)
         self.drop, self.corrupt, self.duplicate = set(drop), set(corrupt), set(duplicate)
+        self.inject = dict(inject or {})
         self.cut_after = cut_after
         self.samples_seen = 0
         self._queue: deque = deque()
@@ -148,7 +153,9 @@ class FaultyBus(can.BusABC):
 
     def _recv_internal(self, timeout):
         if self._queue:
-            return self._queue.popleft(), True
+            queued = self._queue.popleft()
+            queued.timestamp = queued.timestamp or time.time()
+            return queued, True
         msg = self.inner.recv(timeout)
         if msg is None or msg.arbitration_id not in self.sample_ids:
             return msg, True
@@ -157,6 +164,8 @@ class FaultyBus(can.BusABC):
         if self.cut_after is not None and k >= self.cut_after:
             raise can.CanOperationError("connection reset by peer (injected)")
         if k in self.drop:
+            if k in self.inject:
+                self._queue.extend(self.inject[k])
             return None, True
         if k in self.corrupt:
             data = bytearray(msg.data)
@@ -165,6 +174,7 @@ class FaultyBus(can.BusABC):
         if k in self.duplicate:
             self._queue.append(can.Message(arbitration_id=msg.arbitration_id, data=msg.data, is_extended_id=False,
                                            timestamp=msg.timestamp))
+        self._queue.extend(self.inject.get(k, ()))
         return msg, True
 
     def send(self, msg, timeout=None):
@@ -172,8 +182,82 @@ class FaultyBus(can.BusABC):
 
     def shutdown(self):
         super().shutdown()
+        self.inner.shutdown()  # idempotent: a bus its owner also shuts down is fine
 
 
 @pytest.fixture
 def faulty_bus():
     return FaultyBus
+
+
+class InProcessServer:
+    """A :class:`rig.can.server.SocketcandServer` on 127.0.0.1 (a free port) in its own thread and event loop.
+
+    Lines it logs are kept in :attr:`lines`; exceptions its loop would report in :attr:`loop_errors`.
+    """
+
+    def __init__(self, node=None, **kwargs):
+        import asyncio
+        import threading
+
+        from rig.can.server import SocketcandServer
+
+        self.loop = asyncio.new_event_loop()
+        self.lines: list[str] = []
+        self.loop_errors: list[str] = []
+        self.loop.set_exception_handler(lambda _, context: self.loop_errors.append(context["message"]))
+        self.thread = threading.Thread(target=self.loop.run_forever, name="socketcand-test-server", daemon=True)
+        self.thread.start()
+        self.server = self.call(lambda: SocketcandServer(node=node, log=self.lines.append, **kwargs))
+        _, self.port = self.wait(self.server.start("127.0.0.1", 0))
+
+    def wait(self, coroutine, timeout: float = 10):
+        import asyncio
+
+        return asyncio.run_coroutine_threadsafe(coroutine, self.loop).result(timeout)
+
+    def call(self, fn, timeout: float = 10):
+        async def run():
+            return fn()
+
+        return self.wait(run(), timeout)
+
+    def reset_clients(self) -> None:
+        """Reset every client's connection (RST), as a server that is killed with data in flight does."""
+        import struct
+
+        def reset():
+            for client in list(self.server.clients):
+                sock = client.writer.get_extra_info("socket")
+                if sock is not None:
+                    sock.setsockopt(socket.SOL_SOCKET, socket.SO_LINGER, struct.pack("ii", 1, 0))
+                client.writer.transport.abort()
+
+        if not self.loop.is_closed():
+            self.loop.call_soon_threadsafe(reset)
+
+    def close(self) -> None:
+        """Stop serving (idempotent)."""
+        if self.loop.is_closed():
+            return
+        try:
+            self.wait(self.server.close())
+        finally:
+            self.loop.call_soon_threadsafe(self.loop.stop)
+            self.thread.join(10)
+            self.loop.close()
+
+
+@pytest.fixture
+def in_process_server():
+    """Start servers with ``in_process_server(node, **kwargs)``; each is closed at the end of the test."""
+    started: list[InProcessServer] = []
+
+    def start(node=None, **kwargs) -> InProcessServer:
+        server = InProcessServer(node, **kwargs)
+        started.append(server)
+        return server
+
+    yield start
+    for server in started:
+        server.close()
