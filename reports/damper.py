@@ -23,7 +23,8 @@ from rig.errors import IsuError
 def signals(fit: dict) -> tuple[list[dict], list[str]]:
     """The stroke over time of each conditioned run, read as the fit read it, and why any is not drawn."""
     reading = fit.get("reading") or {}
-    mapping = ColumnMapping(tuple(tuple(p) for p in reading.get("columns", [])))
+    mapping = ColumnMapping(tuple(tuple(p) for p in reading.get("columns", [])), sep=reading.get("sep", ","),
+                            decimal=reading.get("decimal", "."))
     flags = {f["path"]: f for f in reading.get("flags", [])}
     kind = (fit.get("context") or {}).get("kind")
     out, missing = [], []

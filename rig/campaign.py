@@ -28,7 +28,7 @@ from rig.runfiles import (SUFFIXES, REQUIRED_COLUMNS, campaign_path, check_data_
                           record_run, sha256_of, sidecar_for, write_bytes, write_json, write_run, run_schema)
 
 # a run's files: data, sidecar, partial data (CSV lines, or an Arrow IPC stream on its way to Parquet), CAN logs
-RUN_SUFFIXES = (".csv", ".parquet", ".json", ".csv.part", ".parquet.part", ".blf", ".asc")
+RUN_SUFFIXES = (".csv", ".parquet", ".json", ".csv.part", ".parquet.part", ".blf", ".asc", ".mf4")
 LOCK_FILE = ".isu.lock"
 
 if TYPE_CHECKING:  # the CAN host side resumes with this module and must not load the twin

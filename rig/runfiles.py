@@ -514,7 +514,7 @@ def _count_rows(path: Path, data: bytes, fmt: str) -> int:
     return max(0, lines - 1)
 
 
-def read_table(path: str | Path, *, data: bytes | None = None) -> pd.DataFrame:
+def read_table(path: str | Path, *, data: bytes | None = None, sep: str = ",", decimal: str = ".") -> pd.DataFrame:
     """Read a run's data file, CSV or Parquet, into a DataFrame, with errors that name the file and place.
 
     A CSV's frame is indexed by each row's line in the file (:func:`read_csv_table`); a
@@ -526,7 +526,7 @@ def read_table(path: str | Path, *, data: bytes | None = None) -> pd.DataFrame:
     data = _read_bytes(path) if data is None else data
     if is_parquet(path, data):
         return read_parquet_table(path, data=data)
-    return read_csv_table(path, data=data)
+    return read_csv_table(path, data=data, sep=sep, decimal=decimal)
 
 
 def _one_line(exc: BaseException) -> str:
@@ -568,21 +568,27 @@ def parquet_units(path: str | Path) -> dict:
     return {f.name: (f.metadata or {}).get(b"unit", b"").decode() for f in schema}
 
 
-def read_csv_table(path: Path, *, data: bytes | None = None) -> pd.DataFrame:
+def read_csv_table(path: Path, *, data: bytes | None = None, sep: str = ",", decimal: str = ".") -> pd.DataFrame:
     """Read a CSV file into a DataFrame, with errors that name the file and line.
 
     The frame's index is each row's line number in the file (the header is line 1), so that
-    an error found later names the right line even when the file has blank lines.
+    an error found later names the right line even when the file has blank lines. ``sep`` and
+    ``decimal`` read a spreadsheet's export in a locale with a decimal comma (``;`` and ``,``);
+    a semicolon file read with the default separator is refused, saying so.
     """
     path = Path(path)
     data = _read_bytes(path) if data is None else data
     if not data.strip():
         raise RunFileError(f"{path}: the file is empty (expected a header line and data rows)")
+    first = data.lstrip(b"\r\n").split(b"\n", 1)[0].decode("utf-8", errors="replace")
+    if sep == "," and "," not in first and ";" in first:
+        raise RunFileError(f"{path}: line 1 is separated by ';', not ',' (a spreadsheet's export in a locale with a "
+                           f"decimal comma): give --sep ';' (and --decimal ',' where the numbers use a decimal comma)")
     try:
         with warnings.catch_warnings():
             # a row longer than the header would silently become an index column: make it an error
             warnings.simplefilter("error", pd.errors.ParserWarning)
-            df = pd.read_csv(io.BytesIO(data), skipinitialspace=True, index_col=False)
+            df = pd.read_csv(io.BytesIO(data), skipinitialspace=True, index_col=False, sep=sep, decimal=decimal)
     except pd.errors.EmptyDataError:
         raise RunFileError(f"{path}: the file is empty (expected a header line and data rows)") from None
     except (pd.errors.ParserError, pd.errors.ParserWarning) as exc:
@@ -591,8 +597,7 @@ def read_csv_table(path: Path, *, data: bytes | None = None) -> pd.DataFrame:
         raise RunFileError(f"{path}: not a text CSV file ({exc.reason} at byte {exc.start})") from None
     if df.empty:
         raise RunFileError(f"{path}: no data rows after the header line")
-    header = next(csv.reader(io.StringIO(data.lstrip(b"\r\n").split(b"\n", 1)[0].decode("utf-8", errors="replace")),
-                             skipinitialspace=True), [])
+    header = next(csv.reader(io.StringIO(first), delimiter=sep, skipinitialspace=True), [])
     twice = [name for i, name in enumerate(header) if name in header[:i]]
     if twice:
         fields = [str(i + 1) for i, name in enumerate(header) if name == twice[0]]

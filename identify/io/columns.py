@@ -117,12 +117,23 @@ def bracketed_unit(header: str) -> str | None:
 
 @dataclass(frozen=True)
 class ColumnMapping:
-    """``TARGET=SOURCE[@UNIT]`` pairs from ``--column``; unmapped canonical columns map to themselves."""
+    """How a bench's CSV is read: ``TARGET=SOURCE[@UNIT]`` pairs (``--column``; unmapped canonical
+    columns map to themselves), and the field separator and decimal mark (``--sep``, ``--decimal``:
+    ``;`` and ``,`` for a spreadsheet's export in a locale with a decimal comma)."""
 
     pairs: tuple[tuple[str, str, str | None], ...] = field(default=())
+    sep: str = ","
+    decimal: str = "."
+
+    def __post_init__(self):
+        for flag, value in (("--sep", self.sep), ("--decimal", self.decimal)):
+            if len(value) != 1 or value in "\r\n\"":
+                raise InputError(f"{flag} {value!r}: one character, e.g. --sep ';' --decimal ','")
+        if self.sep == self.decimal:
+            raise InputError(f"--sep and --decimal are both {self.sep!r}: a field separator cannot be the decimal mark")
 
     @classmethod
-    def parse(cls, items) -> "ColumnMapping":
+    def parse(cls, items, *, sep: str = ",", decimal: str = ".") -> "ColumnMapping":
         pairs, seen = [], set()
         for item in items or ():
             if "=" not in item:
@@ -146,7 +157,7 @@ class ColumnMapping:
                         f"--column {item!r}: {unit!r} is not a {dimension} unit; valid: {', '.join(UNITS[dimension])}"
                     )
             pairs.append((target, source, unit))
-        return cls(tuple(pairs))
+        return cls(tuple(pairs), sep=sep, decimal=decimal)
 
     def sources(self, header: list[str], path) -> dict[str, Source]:
         """The canonical columns this file provides, with their source column and unit."""

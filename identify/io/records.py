@@ -236,8 +236,9 @@ def read_record(path: Path, *, meta: dict, program: str | None, unit: Unit | Non
     path = Path(path)
     if meta:
         check_recorded(path, meta)  # a cut or edited run is not what its sidecar recorded
-    return record_from_frame(read_table(path), path=path, sha256=sha256_of(path), meta=meta, program=program,
-                             unit=unit, mapping=mapping, flags=flags)
+    table = read_table(path, sep=mapping.sep, decimal=mapping.decimal)
+    return record_from_frame(table, path=path, sha256=sha256_of(path), meta=meta, program=program, unit=unit,
+                             mapping=mapping, flags=flags)
 
 
 def record_from_frame(df: pd.DataFrame, *, path: Path, sha256: str, meta: dict, program: str | None, unit: Unit | None,

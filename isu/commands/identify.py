@@ -79,6 +79,9 @@ def add_reading_arguments(p) -> None:
     p.add_argument("--column", dest="columns", action="append", default=[], metavar="TARGET=SOURCE",
                    help="map a CSV column onto a run-format column, e.g. 'force_kN=Force (N)'; repeat for several")
     add_deprecated(p, "--columns", "--column", dest="columns", append=True)
+    p.add_argument("--sep", default=",", metavar="CHAR",
+                   help="the CSV's field separator (default ','; ';' for a spreadsheet's export with a decimal comma)")
+    p.add_argument("--decimal", default=".", metavar="CHAR", help="the CSV's decimal mark (default '.'; ',' with --sep ';')")
     p.add_argument("--program", choices=("damping", "valve", "stiffness"), help="the files' program when no sidecar says it")
     g = p.add_argument_group("conditions the files do not state: give a flag once for every file, or once per file in "
                              "the order the files are listed")
@@ -116,7 +119,7 @@ def reading_of(args):
     from identify.io.records import flags_per_file, unit_for_runs
 
     unit = unit_for_runs(args.paths, args.unit)
-    mapping = ColumnMapping.parse(args.columns)
+    mapping = ColumnMapping.parse(args.columns, sep=args.sep, decimal=args.decimal)
     flags = flags_per_file(args.paths, program=args.program, current_A=args.current, temperature_C=args.temperature,
                            frequency_Hz=args.frequency_hz, amplitude_mm=args.amplitude_mm,
                            precharge_main_MPa=args.precharge_main_mpa, precharge_sub_MPa=args.precharge_sub_mpa,

@@ -35,7 +35,7 @@ from rig.can.codec import CSV_COLUMNS, PROTOCOL_VERSION, Codec, setup_crc
 from rig.can.errors import ProtocolError
 from rig.errors import ProgramError
 from rig.model import Isu
-from rig.runspec import RunSpec, check_spec
+from rig.runspec import RunSpec, check_noise, check_spec
 from rig.programs import simulate
 
 # refused condition (ProgramError.condition, a RunSpec field) -> fault code; the offending value is the field's
@@ -132,8 +132,10 @@ class RigNode:
         c = self.codec
         if int(rate_hz) != rate_hz or not 1 <= rate_hz <= 100_000:
             raise ProgramError(f"rate {rate_hz:g} Hz: the rig node samples at a whole number of Hz from 1 to 100000")
-        if not 0 <= noise <= 65.535 or round(noise, 3) != noise:
-            raise ProgramError(f"noise {noise:g}: the rig node takes 0 to 65.535 in steps of 0.001 (RigUnit.Noise)")
+        check_noise(noise)  # the twin's one limit, offline and over CAN
+        if round(noise, 3) != noise:
+            raise ProgramError(f"noise {noise:g}: the rig node sends it in steps of 0.001 (RigUnit.Noise)",
+                               condition="noise")
         if not 0 <= seed < 2**32 or int(seed) != seed:
             raise ProgramError(f"seed {seed}: the rig node takes a whole number from 0 to 4294967295 (RigInfo.Seed)")
         if int(fast_block) != fast_block or not 1 <= fast_block <= e2e.STATUS_EVERY:

@@ -22,7 +22,6 @@ hash), never the twin: against a real bench nothing here computes physics.
 
 from __future__ import annotations
 
-import os
 import sys
 import time
 from dataclasses import dataclass, field
@@ -35,7 +34,7 @@ from rig.campaign import SETTINGS, campaign_lock, keep_complete, set_aside
 from rig.can.client import RigClient, RigInfo
 from rig.can.codec import CSV_COLUMNS, PROTOCOL_VERSION
 from rig.can.errors import ProtocolError, RigLost
-from rig.can.rawlog import LOG_FORMATS, SampleTimeLog, check_format, open_writer
+from rig.can.rawlog import SampleTimeLog, check_format, open_writer
 from rig.can.recorder import RunRecorder
 from rig.errors import IsuError
 from rig.runspec import RunSpec, check_plan, sample_times
@@ -133,7 +132,6 @@ def _run_session(client, info, unit, plan, directory, *, fast, log_format, overw
                 meta = sidecar_for(spec.conditions(), **rig_settings)
                 aside = set_aside(directory, spec.stem, campaign, sidecar=meta)
                 if aside:
-                    _set_logs_aside(directory, spec.stem, aside)
                     result.set_aside.append(aside)
                 result.runs.append(_record_run(client, spec, directory, campaign, meta, info=info, fast=fast,
                                                log_format=log_format, transport=transport, progress=progress))
@@ -148,14 +146,6 @@ def _run_session(client, info, unit, plan, directory, *, fast, log_format, overw
                  "command": command, "runs": len(result.runs), "kept": len(result.kept), **result.totals()})
             write_json(campaign_path(directory), campaign)
     return result
-
-
-def _set_logs_aside(directory: Path, stem: str, aside: str) -> None:
-    """Move an earlier attempt's raw log that :func:`rig.campaign.set_aside` does not know by its suffix."""
-    for fmt in LOG_FORMATS:
-        left = directory / f"{stem}.{fmt}"
-        if left.exists():
-            os.replace(left, directory / f"{aside}.{fmt}")
 
 
 def _pacing(fast: bool) -> str:

@@ -30,8 +30,8 @@ assert not loaded, loaded
 
 no_twin.refused.discard("rig.physics")
 from isu.cli import main
-code = main(["rig", "session", "--plan", "damping", "--temperatures", "50", "--currents", "1", "--frequencies", "2",
-             "--transport", "socketcand", "--port", str(__PORT__), "--out", __OUT__])
+code = main(["rig", "session", "--plan", "damping", "--temperature-c", "50", "--current-a", "1", "--frequency-hz", "2",
+             "--interface", "socketcand", "--port", str(__PORT__), "--out", __OUT__])
 assert code == 2, code
 assert "rig.model" not in sys.modules and "rig.programs" not in sys.modules
 print("no twin")

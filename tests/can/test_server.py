@@ -74,7 +74,11 @@ def udp_inodes() -> set[str]:
 def socket_inodes(pid: int) -> set[str]:
     out = set()
     for fd in Path(f"/proc/{pid}/fd").iterdir():
-        m = re.match(r"socket:\[(\d+)\]", os.readlink(fd))
+        try:
+            target = os.readlink(fd)
+        except FileNotFoundError:  # closed between the listing and the read
+            continue
+        m = re.match(r"socket:\[(\d+)\]", target)
         if m:
             out.add(m.group(1))
     return out
@@ -288,7 +292,7 @@ def test_serve_refuses_a_channel_with_a_space_in_one_line(isu_cmd):
 def test_port_0_is_refused_for_clients_and_serve_prints_the_port_it_bound(capsys, serve, tmp_path):
     from isu.cli import main
 
-    for args in (["rig", "session", "--plan", "damping", "--transport", "socketcand", "--out", str(tmp_path / "x")],
+    for args in (["rig", "session", "--plan", "damping", "--interface", "socketcand", "--out", str(tmp_path / "x")],
                  ["rig", "node", "--interface", "socketcand"]):
         assert main([*args, "--port", "0"]) == 2
         err = capsys.readouterr().err
