@@ -834,7 +834,7 @@ def run_paths(paths) -> list[Path]:
 
 # --- schemas ------------------------------------------------------------------------------
 def load_schema(name: str) -> dict:
-    """A shipped JSON Schema (``rig/data/schemas/NAME.schema.json``): ``"run-sidecar"``, ``"campaign"``."""
+    """A shipped JSON Schema (``rig/data/schemas/NAME.schema.json``): ``"run-sidecar"``, ``"campaign"``, ``"fit"``."""
     from rig.layout import SCHEMAS
 
     names = sorted(p.name.removesuffix(".schema.json") for p in SCHEMAS.iterdir() if p.name.endswith(".schema.json"))

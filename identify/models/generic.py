@@ -39,6 +39,7 @@ from identify.models.registry import ParameterInfo
 SMOOTHING_SPEED = 0.005  # m/s: the Coulomb friction's tanh reaches 76 % at 5 mm/s
 K_SIGNIFICANCE = 2.0  # standard errors from zero for the stiffness to be kept
 HAC_MIN_LAGS = 20  # Newey-West lags at the least; twice the speed filter's window when longer
+START_SAMPLES = 20_000  # samples of a group the start values' linear least squares uses at most
 DIRECTIONS = (("c", "compression"), ("r", "rebound"))
 COMMON = (
     ParameterInfo("F_0", "N", "constant force: gas force and load-cell zero, compression positive", -1e5, 1e5,
@@ -281,6 +282,8 @@ class GenericDamperEstimator:
         x = np.concatenate([p.record.data["stroke"][p.mask] for p in grp.pieces])
         phi = np.concatenate([friction[p.record.path][p.mask] for p in grp.pieces])
         F = np.concatenate([p.record.data["force"][p.mask] for p in grp.pieces])
+        step = max(1, v.size // START_SAMPLES)  # a start needs no more samples than this
+        v, x, phi, F = v[::step], x[::step], phi[::step], F[::step]
         up = v > 0
         u_max = float(np.max(np.abs(v))) or 1.0
         best = None

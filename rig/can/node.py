@@ -134,7 +134,7 @@ class RigNode:
             raise ProgramError(f"rate {rate_hz:g} Hz: the rig node samples at a whole number of Hz from 1 to 100000")
         check_noise(noise)  # the twin's one limit, offline and over CAN
         if round(noise, 3) != noise:
-            raise ProgramError(f"noise {noise:g}: the rig node sends it in steps of 0.001 (RigUnit.Noise)",
+            raise ProgramError(f"noise {noise:g}: the rig node takes 0 to 65.535 in steps of 0.001 (RigUnit.Noise)",
                                condition="noise")
         if not 0 <= seed < 2**32 or int(seed) != seed:
             raise ProgramError(f"seed {seed}: the rig node takes a whole number from 0 to 4294967295 (RigInfo.Seed)")

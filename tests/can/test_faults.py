@@ -17,8 +17,8 @@ from rig.runfiles import read_campaign
 from rig.runspec import damping_plan
 
 
-def plan(currents=(0.0, 1.0)):
-    return damping_plan(temperatures=[50], currents=list(currents), frequencies=[2.0], cycles=3)
+def plan(currents=(0.0, 1.0), cycles=3):
+    return damping_plan(temperatures=[50], currents=list(currents), frequencies=[2.0], cycles=cycles)
 
 
 def test_python_cans_traceback_becomes_one_line_in_words():
@@ -106,7 +106,9 @@ def test_strays_drops_and_a_server_restart_then_resume_give_the_clean_campaign_b
     the session resumed (again, as a user would, while a run ends incomplete): the clean campaign's files."""
     from rig.can.transport import in_process_rig
 
-    runs = plan(currents=(0.0, 0.5, 1.0))
+    # runs long enough (6,001 samples) that a loaded machine's client still reads the third one while the
+    # server goes away at its 600th sample: in fast mode the rig may run a window ahead of its reader
+    runs = plan(currents=(0.0, 0.5, 1.0), cycles=12)
     with in_process_rig(RigNode(isu)) as bus:  # the clean campaign
         run_session(RigClient(bus), isu.unit, runs, tmp_path / "clean", fast=True, progress=False)
 

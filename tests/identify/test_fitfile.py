@@ -51,3 +51,17 @@ def test_provenance_names_inputs_with_their_hashes(bench_fit, bench_runs):
         assert item["sha256"] == hashlib.sha256(Path(item["path"]).read_bytes()).hexdigest()
     assert bench_fit["method"]["damper"]["scale"].startswith("c_v per control current from c_v against opening fitted to 4 valve run")
     json.dumps(bench_fit, allow_nan=False)  # strict JSON, no NaN
+
+
+def test_every_fit_json_validates_against_its_shipped_schema(bench_fit, ideal_fit):
+    import jsonschema
+
+    from rig.runfiles import load_schema
+
+    validator = jsonschema.Draft202012Validator(load_schema("fit"))
+    for fit in (bench_fit, ideal_fit):
+        errors = [f"{list(e.path)}: {e.message}" for e in validator.iter_errors(fit)]
+        assert errors == []
+    broken = dict(bench_fit, unit=dict(bench_fit["unit"], file="/home/someone/unit.toml"))
+    assert not validator.is_valid(broken)  # never a machine's absolute path
+    assert not validator.is_valid(dict(bench_fit, schema_version=1))

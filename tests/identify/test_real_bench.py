@@ -81,6 +81,15 @@ def test_auto_keeps_a_generic_model_whose_curve_is_the_truth_within_3_percent(au
         assert _law_force(auto_fit, kept, group["label"], v) == pytest.approx(truth, rel=0.03), v
 
 
+def test_the_fit_json_of_a_dyno_validates_against_the_shipped_schema(auto_fit):
+    import jsonschema
+
+    from rig.runfiles import load_schema
+
+    errors = [f"{list(e.path)}: {e.message}" for e in jsonschema.Draft202012Validator(load_schema("fit")).iter_errors(auto_fit)]
+    assert errors == []
+
+
 def test_the_gas_force_and_the_stiffness_are_found(auto_fit):
     params = auto_fit["parameters"]
     group = max(auto_fit["damper"]["groups"], key=lambda g: len(g["runs"]))

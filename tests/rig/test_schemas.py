@@ -142,5 +142,5 @@ def test_every_key_is_described_in_the_schema_and_in_docs_formats(schema):
 
 
 def test_an_unknown_schema_is_named():
-    with pytest.raises(RunFileError, match="shipped: campaign, run-sidecar"):
-        load_schema("fit")
+    with pytest.raises(RunFileError, match="shipped: campaign, fit, run-sidecar"):
+        load_schema("calibration")
