@@ -236,3 +236,24 @@ def test_the_tables_of_a_generic_fit_are_its_own(auto_fit, bench, cli, capsys):
     assert "table9: not written (the damper was fitted with the" in said
     model = pd.read_csv(root / "tables" / "model.csv")
     assert len(model) == len(auto_fit["damper"]["groups"]) and "F_0" in model.columns and "F_0_stderr" in model.columns
+
+
+def test_every_reader_takes_parquet_runs_as_it_takes_csv(cli, tmp_path):
+    """The twin's runs in Parquet through fit, characterize, report and readoff give what CSV runs give."""
+    fits = {}
+    for fmt in ("csv", "parquet"):
+        runs = tmp_path / fmt
+        assert cli("rig", "simulate", "--program", "damping", "--temperature-c", "50", "--current-a", "0", "--current-a",
+                   "1.2", "--cycles", "3", "--rate-hz", "500", "--format", fmt, "--out", runs) == 0
+        assert cli("identify", "fit", runs, "--out", tmp_path / f"{fmt}.json", "--quiet") == 0
+        assert cli("identify", "characterize", runs, "--out", tmp_path / f"{fmt}-sheet") == 0
+        assert cli("report", tmp_path / f"{fmt}.json", "--run", runs, "--out", tmp_path / f"{fmt}-report", "--quiet") == 0
+        assert cli("rig", "readoff", runs, "--out", tmp_path / f"{fmt}-readoff.csv") == 0
+        fits[fmt] = read_fit(tmp_path / f"{fmt}.json")
+    for name, p in fits["csv"]["parameters"].items():
+        assert fits["parquet"]["parameters"][name]["value"] == pytest.approx(p["value"], rel=1e-9), name
+    for table in ("peak_force", "loop_energy"):
+        a, b = (pd.read_csv(tmp_path / f"{fmt}-sheet" / f"{table}.csv") for fmt in ("csv", "parquet"))
+        pd.testing.assert_frame_equal(a.drop(columns="file"), b.drop(columns="file"))
+    a, b = (pd.read_csv(tmp_path / f"{fmt}-readoff.csv") for fmt in ("csv", "parquet"))
+    assert np.allclose(a.force_kN, b.force_kN)
