@@ -160,21 +160,27 @@ def models_report(models: list) -> list[str]:
     return lines
 
 
+def _damper_head(fit: dict, unit: str, second: str) -> list[str]:
+    """The damper fit's first lines: its size and statistics, ``second``, the standard errors, the adequacy."""
+    damper = fit["damper"]
+    st, solver = damper["statistics"], fit["method"]["damper"]["solver"]
+    return [
+        f"[[Damper]] {damper['model']}: {st['observations']} samples, {st['parameters']} estimated, RMSE "
+        f"{st['rmse']:.4g} {unit}, NRMSE {st['nrmse_pct']:.3g} %, R^2 {st['r2']:.6f}, {solver['iterations']} "
+        f"iterations ({solver['message']})",
+        f"    {second}",
+        f"    standard errors: {st['covariance']}",
+        *_adequacy_line(damper),
+    ]
+
+
 def vane_report(fit: dict) -> list[str]:
     damper, params = fit["damper"], fit["parameters"]
-    st = damper["statistics"]
-    solver = fit["method"]["damper"]["solver"]
-    lines = [
-        f"[[Damper]] isu-vane: {st['observations']} samples, {st['parameters']} estimated, RMSE {st['rmse']:.4g} kN, "
-        f"NRMSE {st['nrmse_pct']:.3g} %, R^2 {st['r2']:.6f}, {solver['iterations']} iterations ({solver['message']})",
-        f"    scale: {fit['method']['damper']['scale']}",
-        f"    standard errors: {st['covariance']}",
-    ]
-    lines += _adequacy_line(damper)
+    lines = _damper_head(fit, "kN", f"scale: {fit['method']['damper']['scale']}")
     for b in damper["temperatures"]:
         for name in b["parameters"]:
             lines.append(parameter_line(name, params[name]))
-    lines.append(parameter_line("F_c", params["F_c"]))
+    lines += [parameter_line("F_c", params["F_c"]), parameter_line("F_0", params["F_0"])]
     for c in damper["currents"]:
         lines.append(parameter_line(c["parameter"], params[c["parameter"]]) + f"  (opening {c['opening_mm']:.4g} mm)")
     return lines
@@ -182,16 +188,7 @@ def vane_report(fit: dict) -> list[str]:
 
 def generic_report(fit: dict) -> list[str]:
     damper, params = fit["damper"], fit["parameters"]
-    st = damper["statistics"]
-    solver = fit["method"]["damper"]["solver"]
-    lines = [
-        f"[[Damper]] {damper['model']}: {st['observations']} samples, {st['parameters']} estimated, RMSE "
-        f"{st['rmse']:.4g} N, NRMSE {st['nrmse_pct']:.3g} %, R^2 {st['r2']:.6f}, {solver['iterations']} iterations "
-        f"({solver['message']})",
-        f"    {fit['method']['damper']['equation']}",
-        f"    standard errors: {st['covariance']}",
-    ]
-    lines += _adequacy_line(damper)
+    lines = _damper_head(fit, "N", fit["method"]["damper"]["equation"])
     for g in damper["groups"]:
         where = ", ".join(x for x in (g["setting"], None if g["temperature_C"] is None else
                                       f"{g['temperature_measured_C']:.4g} C measured") if x)

@@ -384,19 +384,16 @@ def _check_ranges(path: Path, frame: pd.DataFrame, data: dict, columns: dict, un
                            f"is outside {what} (a column in another unit? declare it, e.g. "
                            f"--column 'stroke_mm={s_src.header}@um')")
     _check_motion(path, data, s_src, program)
-    if "velocity" in data:
-        i = _first_outside(data["velocity"], -VELOCITY_LIMIT, VELOCITY_LIMIT)
+    for name, column, limit, text in (
+        ("velocity", "velocity_mm_s", VELOCITY_LIMIT, f"is beyond +-{VELOCITY_LIMIT:g} m/s, no stroke velocity of a bench "
+                                                      "(another unit? declare it: --column 'velocity_mm_s={header}@m/s')"),
+        ("force", "force_kN", FORCE_LIMIT, f"is beyond +-{FORCE_LIMIT / 1e3:g} kN, no bench's force (newtons in a kN "
+                                           "column? declare the unit: --column 'force_kN={header}@N')"),
+    ):
+        i = _first_outside(data[name], -limit, limit) if name in data else None
         if i is not None:
-            v_src = columns["velocity_mm_s"]
-            raise _range_error(path, place_of(frame, i), v_src, data["velocity"][i],
-                               f"is beyond +-{VELOCITY_LIMIT:g} m/s, no stroke velocity of a bench (another unit? declare "
-                               f"it: --column 'velocity_mm_s={v_src.header}@m/s')")
-    i = _first_outside(data["force"], -FORCE_LIMIT, FORCE_LIMIT)
-    if i is not None:
-        f_src = columns["force_kN"]
-        raise _range_error(path, place_of(frame, i), f_src, data["force"][i],
-                           f"is beyond +-{FORCE_LIMIT / 1e3:g} kN, no ISU force (newtons in a kN column? declare the unit: "
-                           f"--column 'force_kN={f_src.header}@N')")
+            src = columns[column]
+            raise _range_error(path, place_of(frame, i), src, data[name][i], text.format(header=src.header))
     if "current" in data:
         top = unit.valve.max_current if unit is not None else CURRENT_LIMIT
         i = _first_outside(data["current"], -0.05, top + 0.05)
