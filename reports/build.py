@@ -147,11 +147,12 @@ def _summary(fit: dict, tables, runs, quality) -> dict:
     damper = fit.get("damper")
     if damper:
         s = damper["statistics"]
+        poor = (damper.get("adequacy") or {}).get("warnings")
         out["tiles"].append({
-            "label": "Damper fit",
+            "label": "Damper fit" + (": poor" if poor else ""),
             "value": f"NRMSE {s['nrmse_pct']:.2f} %",
             "detail": f"R^2 {s['r2']:.6f}, RMSE {s['rmse'] * 1e3:.1f} N over {s['observations']:,} samples",
-            "class": "ok" if s["nrmse_pct"] < 1.0 else "warn",
+            "class": "bad" if poor else ("ok" if s["nrmse_pct"] < 1.0 else "warn"),
         })
     n = len(runs)
     out["tiles"].append({

@@ -39,7 +39,7 @@ import pandas as pd
 from identify.io.columns import ColumnMapping, Source, is_label, quantity
 from identify.errors import ConditionError, InputError
 from rig.runfiles import check_numeric, check_recorded, check_time, place_of, read_sidecar, read_table, run_paths, sha256_of
-from rig.unit import Unit, load_unit
+from rig.unit import Unit, load_unit, shipped_units
 
 PROGRAMS_FITTED = ("damping", "stiffness", "valve")
 REQUIRED = {
@@ -173,8 +173,9 @@ class Skipped:
 
 
 def unit_for_runs(paths, asked: str | None):
-    """The unit a fit reads the runs with: the one asked for (``none``: no unit), else the default unit when
-    the runs are isu-bench's own (the twin's or a CAN session's: their sidecars name a unit), else none.
+    """The unit a fit reads the runs with: the one asked for (``none``: no unit), else, when the runs are
+    isu-bench's own (the twin's or a CAN session's: their sidecars name a unit), the shipped unit their
+    sidecar names (the default one when it names a user's file: :func:`check_unit_match` warns), else none.
 
     A conventional damper dyno's files carry no sidecar of ours, so they are read without a unit:
     no gas spring, no valve, generic ranges.
@@ -186,7 +187,8 @@ def unit_for_runs(paths, asked: str | None):
     for path in run_paths(paths):
         meta = read_sidecar(path)
         if meta.get("format") == "isu-bench-run" or meta.get("unit_sha256"):
-            return load_unit()
+            named = meta.get("unit_name")
+            return load_unit(named if named in shipped_units() else None)
     return None
 
 
