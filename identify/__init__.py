@@ -3,15 +3,21 @@
 Rooms, in the order the data flow through them:
 
 - :mod:`identify.io`: run files and a bench's own CSVs in, checked, in SI (column mapping and
-  units, conditions and where each came from, temperature bins, the wheel speed); fit.json;
+  units, conditions and where each came from), conditioned (signs, zero, steady window,
+  frequency, speed, temperature per cycle), temperature bins; fit.json;
 - :mod:`identify.models`: one module per model of the force, each an entry of the registry
   (:mod:`identify.models.registry`): the ISU's vane damper (``isu-vane``, Eq. (43)), the valve
-  (``valve``, Eq. (38)), the gas spring (``gas-spring``, Eq. (10)-(19));
+  (``valve``, Eq. (38)), the gas spring (``gas-spring``, Eq. (10)-(19)), and generic damper
+  laws for any damper (``piecewise``, ``digressive``);
 - :mod:`identify.core`: the least-squares machinery, which knows no damper (casadi residuals
   and normal equations, the bounded Levenberg-Marquardt, covariance and statistics);
-- :mod:`identify.fit`: the fit of a set of runs (``isu identify fit``), and
-  :mod:`identify.result`: its frozen result with ``fit_report()``;
-- :mod:`identify.tables`: Tables 3, 4 and 9 beside the paper's, the stiffness table;
+- :mod:`identify.fit`: the fit of a set of runs (``isu identify fit``), its model comparison,
+  and :mod:`identify.result`: its frozen result with ``fit_report()``;
+- :mod:`identify.adequacy`: whether a fit can be vouched for (worse than a constant, parameters
+  run away, poor fits named);
+- :mod:`identify.characterize`: the dyno sheet without a model (``isu identify characterize``);
+- :mod:`identify.tables`: Tables 3, 4 and 9 beside the paper's, the stiffness table, the dyno
+  sheet and a generic model's parameters;
 - :mod:`identify.choices`, :mod:`identify.errors`: the settings' choices (light enough for the
   command line's ``--help``) and the errors a user can cause.
 
@@ -32,6 +38,7 @@ _EXPORTS = {
     "SpringEstimator": "identify.models.spring", "SpringFit": "identify.models.spring",
     "ValveCharacteristic": "identify.models.valve", "ValveEstimator": "identify.models.valve",
     "ValveFit": "identify.models.valve", "build_tables": "identify.tables.build",
+    "ConditioningSettings": "identify.io.conditioning", "characterisation": "identify.characterize",
 }
 
 __all__ = sorted(_EXPORTS)

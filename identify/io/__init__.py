@@ -5,6 +5,9 @@
   their conditions and where each came from;
 - :mod:`identify.io.binning`: temperature bins (a drifting run cut into pieces);
 - :mod:`identify.io.signals`: the wheel speed from stroke or a velocity column, its noise;
+- :mod:`identify.io.conditioning`: the one stage between reading and any model: signs and the
+  dissipation check, the stroke's zero, the steady window, frequency and amplitude, the speed,
+  one temperature per cycle, uniform time;
 - :mod:`identify.io.fitfile`: fit.json's schema version, reading and checking.
 
 May import: :mod:`rig` (run files, units, quantities), :mod:`identify.errors`, numpy, scipy,

@@ -6,7 +6,12 @@
 - :mod:`identify.models.valve`: the proportional valve's c_v against opening, Eq. (38)
   (``valve``);
 - :mod:`identify.models.spring`: the two-chamber gas spring, Eq. (10)-(19) (``gas-spring``),
-  with :mod:`identify.models.spring_summary`.
+  with :mod:`identify.models.spring_model` (its residual and the twin's reference state) and
+  :mod:`identify.models.spring_summary`;
+- :mod:`identify.models.piecewise`, :mod:`identify.models.digressive`: generic damper laws for
+  any damper (``piecewise``, ``digressive``), around :mod:`identify.models.generic` (the offset,
+  stiffness and friction every generic model adds, the estimator per setting and temperature)
+  and :mod:`identify.models.generic_summary`.
 
 A model states its residual once (:class:`identify.core.problem.Structure`), its parameters
 with units and bounds, its start values and its summary; the core fits it. A new model is a new
