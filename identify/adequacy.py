@@ -7,6 +7,12 @@
   a red tile in the report, naming a better model where one was fitted.
 - **A parameter beyond 10^6 times its start value**: a failed fit (the solver ran off along a
   direction the data do not hold), refused, naming the parameter.
+- **The peak force of each file**, the number a dyno sheet quotes: the model's force at each
+  file's peak velocity in compression and rebound (:func:`identify.characterize.cycle_peaks`,
+  the same reading of the model's force as of the load cell's) more than
+  :data:`PEAK_TOLERANCE` from the measured one is a warning naming the file. The check holds
+  only where a file has data: beyond the fastest file's peak velocity the model extrapolates
+  and nothing checks it.
 - A solver that did not converge, parameters at a bound, a rank-deficient Jacobian, correlations
   above 0.9: warnings (:func:`solver_warnings`, :func:`identifiability_warnings`).
 """
@@ -15,12 +21,16 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
+
+from identify.characterize import DIRECTIONS, cycle_peaks
 from identify.errors import IdentifyError
 
 R2_REFUSED = 0.0
 R2_WARNING = 0.9
 NRMSE_WARNING = 10.0  # %
 RUNAWAY = 1e6  # an estimate this many times its start value is a failed fit
+PEAK_TOLERANCE = 0.05  # the model's peak force within 5 % of the measured one, per file and direction
 
 
 class AdequacyError(IdentifyError):
@@ -66,6 +76,40 @@ def adequacy_warnings(model: str, adequacy: dict, better: dict | None = None) ->
         text += (f"; the {better['name']} model does better (R^2 = {better['r2']:.4g}, NRMSE = {better['nrmse_pct']:.3g} %): "
                  f"--model {better['name']}")
     return [text]
+
+
+def peak_check(series) -> list[dict]:
+    """The model's force against the measured one at each file's peak velocities (see the module notes).
+
+    ``series``: per record, ``(record, measured, modelled)``, the force the model was fitted to
+    and the model's (NaN where the record's samples were not fitted), per sample.
+    """
+    rows = []
+    for record, measured, modelled in series:
+        t, v = record.data["time"], record.speed.values
+        seen = cycle_peaks(t, v, measured, record.cycles)
+        model = cycle_peaks(t, v, modelled, record.cycles)
+        for direction in DIRECTIONS:
+            if not seen[direction][1] or not model[direction][1]:
+                continue
+            F_seen, F_model = float(np.mean(seen[direction][1])), float(np.mean(model[direction][1]))
+            sign = 1.0 if direction == "compression" else -1.0
+            rows.append({"file": record.path.name, "direction": direction,
+                         "velocity_m_s": round(sign * float(np.mean(seen[direction][0])), 6),
+                         "measured_N": round(F_seen, 3), "model_N": round(F_model, 3),
+                         "deviation_pct": round(100 * (F_model - F_seen) / abs(F_seen), 3) if F_seen else None})
+    return rows
+
+
+def peak_warnings(model: str, rows) -> list[str]:
+    far = [r for r in rows if r["deviation_pct"] is not None and abs(r["deviation_pct"]) > 100 * PEAK_TOLERANCE]
+    if not far:
+        return []
+    worst = max(far, key=lambda r: abs(r["deviation_pct"]))
+    return [f"the {model} model misses the peak force of {len(far)} file and direction pair(s) by more than "
+            f"{PEAK_TOLERANCE:.0%}: worst {worst['file']} in {worst['direction']} at {worst['velocity_m_s']:.3g} m/s, "
+            f"model {worst['model_N']:.5g} N against {worst['measured_N']:.5g} N measured "
+            f"({worst['deviation_pct']:+.1f} %): " + _listed(f"{r['file']} {r['direction']}" for r in far)]
 
 
 SHOWN = 6  # names listed in one warning before "and N more"

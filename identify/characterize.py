@@ -5,12 +5,16 @@ the tool's convention, compression positive) with no model at all, the character
 damper engineer expects (``isu identify characterize``, and in fit.json and the report):
 
 - **peak_force**: per file and direction, the peak velocity of the steady cycles and the force
-  at it: in each cycle's compression (rebound) half, the samples whose speed is within
-  :data:`PEAK_BAND` of that half's peak; their mean force, averaged over the cycles, with the
-  spread over the cycles. At peak velocity the stroke passes its centre, so a linear stiffness
-  adds nothing there; the gas force is in it, as a dyno's load cell reads it;
+  at it: in each cycle's compression (rebound) half, a parabola through the samples whose speed
+  is within :data:`PEAK_BAND` of that half's largest puts the peak at its vertex (noise does not
+  lift it, as it lifts the largest sample), and a parabola through the same samples' force gives
+  the force at that instant; averaged over the cycles, with the spread over the cycles. At peak
+  velocity the stroke passes its centre, so a linear stiffness adds nothing there; the gas force
+  is in it, as a dyno's load cell reads it;
 - **force_velocity**: per setting and direction, the force averaged in velocity bins over every
   steady sample of the setting's files (several speeds make one curve);
+- the **temperature** of a file is its cycles' median measured temperature, or the stated one
+  (sidecar or ``--temperature-c``) when it has no temperature column;
 - **loop_energy**: per cycle and file, the energy dissipated, the loop area of force against
   stroke, and the mean power; the cycle's start and end in the file's time.
 """
@@ -21,6 +25,7 @@ import numpy as np
 import pandas as pd
 
 from identify.io.conditioning import cycle_energy
+from identify.io.records import setting_label
 
 PEAK_BAND = 0.02  # samples within 2 % of a half-cycle's peak speed make its peak force
 VELOCITY_BINS = 24  # per direction and setting
@@ -28,36 +33,61 @@ DIRECTIONS = ("compression", "rebound")
 
 
 def _setting(record) -> str:
-    s = record.conditions.get("setting")
-    if s is None and record.conditions.get("current_A") is not None:
-        return f"{record.conditions['current_A']:.2f} A"
-    return "" if s is None else str(s)
+    return setting_label(record) or ""
+
+
+def _temperature(record) -> float:
+    T = record.data.get("temperature")
+    if T is not None:
+        return float(np.median(T))
+    stated = record.conditions.get("temperature_C")
+    return float(stated) if stated is not None else np.nan
+
+
+def cycle_peaks(t, v, F, cycles) -> dict:
+    """Per direction, each cycle's peak speed and the force at it: ``{direction: (speeds, forces)}`` (module notes).
+
+    Cycles whose force is not known (NaN) near the peak are left out.
+    """
+    per = {d: ([], []) for d in DIRECTIONS}
+    for a, b in zip(cycles[:-1], cycles[1:]):
+        for direction, sign in (("compression", 1.0), ("rebound", -1.0)):
+            u = sign * v[a:b]
+            top = float(np.max(u)) if u.size else 0.0
+            if top <= 0:
+                continue
+            near = np.flatnonzero(u >= (1 - PEAK_BAND) * top)
+            speed, force = _vertex(t[a:b][near], u[near], F[a:b][near])
+            if np.isfinite(force):
+                per[direction][0].append(speed)
+                per[direction][1].append(force)
+    return per
+
+
+def _vertex(t, u, F) -> tuple[float, float]:
+    """The peak of ``u`` at a parabola's vertex through the samples, and ``F``'s parabola there."""
+    k = int(np.argmax(u))
+    if t.size >= 5:
+        tt = t - t[k]
+        cu = np.polyfit(tt, u, 2)
+        if cu[0] < 0:
+            tv = float(np.clip(-cu[1] / (2 * cu[0]), tt.min(), tt.max()))
+            return float(np.polyval(cu, tv)), float(np.polyval(np.polyfit(tt, F, 2), tv))
+    return float(u[k]), float(np.mean(F))
 
 
 def peak_forces(records) -> pd.DataFrame:
     """One row per file and direction (see the module notes)."""
     rows = []
     for rec in records:
-        v, F = rec.speed.values, rec.data["force"]
-        per = {d: ([], []) for d in DIRECTIONS}
-        for a, b in zip(rec.cycles[:-1], rec.cycles[1:]):
-            cv, cF = v[a:b], F[a:b]
-            for direction, sign in (("compression", 1.0), ("rebound", -1.0)):
-                u = sign * cv
-                peak = float(np.max(u))
-                if peak <= 0:
-                    continue
-                near = u >= (1 - PEAK_BAND) * peak
-                per[direction][0].append(peak)
-                per[direction][1].append(float(np.mean(cF[near])))
-        T = rec.data.get("temperature")
+        per = cycle_peaks(rec.data["time"], rec.speed.values, rec.data["force"], rec.cycles)
         for direction in DIRECTIONS:
             speeds, forces = per[direction]
             if not speeds:
                 continue
             rows.append({
                 "file": rec.path.name, "setting": _setting(rec),
-                "temperature_C": float(np.median(T)) if T is not None else np.nan,
+                "temperature_C": _temperature(rec),
                 "frequency_hz": float(rec.conditions["frequency_Hz"]), "direction": direction,
                 "peak_velocity_m_s": float(np.mean(speeds)) * (1 if direction == "compression" else -1),
                 "peak_force_n": float(np.mean(forces)),

@@ -27,6 +27,7 @@ for is not there.
 from __future__ import annotations
 
 import dataclasses
+import os
 import platform
 import sys
 from dataclasses import dataclass, field
@@ -39,7 +40,7 @@ from identify import adequacy as gates
 from identify import characterize
 from identify.choices import CV_SOURCES, FRICTION_MODES, MODEL_CHOICES, SPRING_SOURCES
 from identify.core.stats import fit_statistics
-from identify.errors import IdentifiabilityError, IdentifyError
+from identify.errors import IdentifiabilityError
 from identify.io.columns import ColumnMapping
 from identify.io.conditioning import ConditioningSettings, condition_records
 from identify.io.fitfile import SCHEMA, SCHEMA_VERSION
@@ -154,6 +155,8 @@ def fit_runs(paths, *, unit: Unit | None, mapping: ColumnMapping | None = None,
     if not (valve_records or damping_raw or stiffness_raw):
         raise IdentifiabilityError("nothing to fit: no damping, stiffness or valve runs among the inputs")
     spring_source = _spring_source(settings.spring, unit)
+    if unit is None:
+        _refuse_unit_choices(settings)
     if spring_source == "stiffness-runs" and damping_raw and not stiffness_raw:
         damper_spring(spring_source, None, None, unit)  # refuses before any fitting
     smoothing = unit.friction.smoothing_speed if unit is not None else SMOOTHING_SPEED
@@ -163,6 +166,8 @@ def fit_runs(paths, *, unit: Unit | None, mapping: ColumnMapping | None = None,
     warnings = check_unit_match(records, unit)
     notes = [f"{s.path.name}: not fitted ({s.reason})" for s in skipped]
     notes += [f"{r.path.name}: {n}" for r in records for n in r.notes]
+    notes += [f"{c['file']}: {n}" for c in conditioning for n in c["notes"]]
+    warnings += [w for c in conditioning for w in c["warnings"]]
     parameters, method = {}, {}
     valve_fit, valve_model = None, registry.get("valve")
     if valve_records:
@@ -242,6 +247,16 @@ def _spring_source(asked: str, unit: Unit | None) -> str:
     return asked
 
 
+def _refuse_unit_choices(settings: FitSettings) -> None:
+    """Choices that name a unit's part refused when there is no unit (they would be silently ignored)."""
+    if settings.friction == "unit":
+        raise IdentifiabilityError("--friction unit: there is no unit, so no unit's seal friction to hold; give --unit "
+                                   "for an ISU's runs, or --friction fit (the default) or none")
+    if settings.cv_source != "auto":
+        raise IdentifiabilityError(f"--cv-source {settings.cv_source}: c_v pins the scale of an ISU's vane damper, and "
+                                   f"there is no unit; give --unit for an ISU's runs, or leave --cv-source out")
+
+
 def default_model(unit: Unit | None) -> str:
     """``isu-vane`` for an ISU's runs, ``auto`` (the generic models) for any other damper's."""
     return "isu-vane" if unit is not None else "auto"
@@ -270,7 +285,7 @@ def _fit_damper(records, unit, settings: FitSettings, spring_source, valve_fit, 
     for name in names:
         try:
             fits[name] = _fit_one(name, records, unit, settings, spring, valve_fit)
-        except IdentifyError as exc:
+        except (IdentifiabilityError, gates.AdequacyError) as exc:  # a model the data cannot fit; the next may
             if len(names) == 1:
                 raise
             failed[name] = str(exc)
@@ -286,12 +301,15 @@ def _fit_damper(records, unit, settings: FitSettings, spring_source, valve_fit, 
         for name in others:
             try:
                 fits[name] = _fit_one(name, records, unit, settings, spring, valve_fit)
-            except IdentifyError as exc:
+            except (IdentifiabilityError, gates.AdequacyError) as exc:
                 failed[name] = str(exc)
         rivals = [fits[n]["compare"] | {"name": n} for n in others if n in fits]
         rivals = [r for r in rivals if r["r2"] > chosen["compare"]["r2"]]
         better = max(rivals, key=lambda r: r["r2"]) if rivals else None
     poor = gates.adequacy_warnings(best, chosen["section"]["adequacy"], better)
+    peaks = gates.peak_check(_fitted_series(chosen))
+    poor += gates.peak_warnings(best, peaks)
+    chosen["section"]["adequacy"]["peaks"] = peaks
     chosen["section"]["adequacy"]["warnings"] = poor
     chosen["warnings"] = chosen["warnings"] + poor
     comparison = [{"name": n, **fits[n]["compare"], "chosen": n == best, "failed": None,
@@ -300,6 +318,24 @@ def _fit_damper(records, unit, settings: FitSettings, spring_source, valve_fit, 
                    "parameters": {e.name: e.to_dict() for e in fits[n]["fit"].solution.estimates}} for n in fits]
     comparison += [{"name": n, "chosen": False, "failed": why} for n, why in failed.items()]
     return chosen, comparison, spring
+
+
+def _fitted_series(entry) -> list:
+    """Per damping record: (record, the force fitted, the model's force; NaN where not fitted)."""
+    fit = entry["fit"]
+    residuals = np.concatenate(fit.solution.residuals)
+    vane = entry["model"].name == "isu-vane"
+    out, k = {}, 0
+    for p in fit.setup.pieces:
+        rec = p.record
+        if rec.path not in out:
+            measured = fit.setup.separated[rec.path].target if vane else rec.data["force"]
+            out[rec.path] = (rec, np.asarray(measured, dtype=float), np.full(rec.samples, np.nan))
+        _, measured, modelled = out[rec.path]
+        n = int(np.count_nonzero(p.mask))
+        modelled[p.mask] = measured[p.mask] - residuals[k : k + n]
+        k += n
+    return list(out.values())
 
 
 def _fit_one(name: str, records, unit, settings: FitSettings, spring, valve_fit) -> dict:
@@ -315,8 +351,8 @@ def _fit_one(name: str, records, unit, settings: FitSettings, spring, valve_fit)
         friction = settings.friction if settings.friction in ("fit", "none") else "fit"
         smoothing = unit.friction.smoothing_speed if unit is not None else SMOOTHING_SPEED
         data = records if unit is None else _separated(records, unit, spring)
-        fit = model.estimator(friction=friction, smoothing_speed=smoothing,
-                              temperature_bin=settings.temperature_bin).fit(data)
+        fit = model.estimator(friction=friction, smoothing_speed=smoothing, temperature_bin=settings.temperature_bin,
+                              separated=unit is not None).fit(data)
         section = model.summary(fit, residual_points=settings.residual_points)
         y = np.concatenate([p.record.data["force"][p.mask] for p in fit.setup.pieces])
         out = {}
@@ -416,6 +452,14 @@ def _unit_section(unit: Unit, relative_to: Path) -> dict:
     }
 
 
+def _from(path: Path, folder: Path) -> str | None:
+    """``path`` relative to fit.json's folder (POSIX separators), or None on another drive."""
+    try:
+        return Path(os.path.relpath(Path(path).resolve(), Path(folder).resolve())).as_posix()
+    except ValueError:
+        return None
+
+
 def _provenance(records, skipped, unit: Unit | None, command, relative_to: Path) -> dict:
     versions = {}
     for name in PACKAGES:
@@ -424,11 +468,11 @@ def _provenance(records, skipped, unit: Unit | None, command, relative_to: Path)
         except metadata.PackageNotFoundError:
             versions[name] = None
     inputs = [
-        {"path": str(r.path), "sha256": r.sha256, "program": r.program, "samples": r.samples, "fitted": True,
-         "columns": {k: s.described for k, s in r.columns.items()}}
+        {"path": str(r.path), "from_fit": _from(r.path, relative_to), "sha256": r.sha256, "program": r.program,
+         "samples": r.samples, "fitted": True, "columns": {k: s.described for k, s in r.columns.items()}}
         for r in records
-    ] + [{"path": str(s.path), "sha256": s.sha256, "program": s.program, "fitted": False, "reason": s.reason}
-         for s in skipped]
+    ] + [{"path": str(s.path), "from_fit": _from(s.path, relative_to), "sha256": s.sha256, "program": s.program,
+          "fitted": False, "reason": s.reason} for s in skipped]
     return {
         "command": command,
         "inputs": inputs,

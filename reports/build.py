@@ -14,7 +14,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 
-from identify.io.fitfile import read_fit
+from identify.io.fitfile import input_file, read_fit
 from identify.tables import build_tables
 from reports import consistency, damper, figures
 from reports.render import render_html, render_markdown
@@ -35,7 +35,7 @@ class Report:
     warnings: list = field(default_factory=list)
 
 
-def _runs_from(paths, fit: dict):
+def _runs_from(paths, fit: dict, fit_path: Path):
     """The runs to draw (the folders given, else the fit's inputs where they still exist) and why any were left out.
 
     A run that is not in the run format (a bench's own CSV fitted through ``--columns``)
@@ -44,7 +44,7 @@ def _runs_from(paths, fit: dict):
     if paths:
         files = run_paths(paths)
     else:
-        files = [Path(i["path"]) for i in fit.get("provenance", {}).get("inputs", []) if Path(i["path"]).exists()]
+        files = [f for f in (input_file(i, fit_path) for i in fit.get("provenance", {}).get("inputs", [])) if f]
     runs, skipped = [], []
     for f in files:
         try:
@@ -216,7 +216,7 @@ def build_report(fit_path: Path, out_dir: Path, *, runs=None, progress=None) -> 
 
     if (fit.get("damper") or {}).get("model", "isu-vane") != "isu-vane":
         return _damper_report(fit, fit_path, out_dir, tables, figs, add)
-    run_list, not_drawn = _runs_from(runs, fit)
+    run_list, not_drawn = _runs_from(runs, fit, fit_path)
     quality = data_quality(run_list)
 
     damping_runs = [r for r in run_list if r.program == "damping"]
@@ -289,7 +289,7 @@ def _damper_report(fit: dict, fit_path: Path, out_dir: Path, tables, figs: dict,
     """The report of a damper fitted with a generic model (:mod:`reports.damper`)."""
     inputs = fit["provenance"]["inputs"]
     quality = {"incomplete": [Path(i["path"]).name for i in inputs if i.get("complete") is False], "runs": inputs}
-    not_drawn = damper.figures(fit, add)
+    not_drawn = damper.figures(fit, add, fit_path)
     warnings = list(fit.get("warnings", [])) + not_drawn
     context = {
         "title": f"Identification report: {fit['context']['name']}",

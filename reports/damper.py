@@ -15,25 +15,33 @@ from pathlib import Path
 import numpy as np
 
 from identify.io.columns import ColumnMapping
+from identify.io.conditioning import base_path
+from identify.io.fitfile import input_file
 from identify.io.records import ConditionFlags, load_records, unit_for_runs
 from reports import figures_damper
 from rig.errors import IsuError
 
 
-def signals(fit: dict) -> tuple[list[dict], list[str]]:
-    """The stroke over time of each conditioned run, read as the fit read it, and why any is not drawn."""
+def signals(fit: dict, fit_path) -> tuple[list[dict], list[str]]:
+    """The stroke over time of each conditioned run, read as the fit read it, and why any is not drawn.
+
+    A part of a file (between gaps, or one steady stretch of several) is drawn from its whole
+    file, with the part's window.
+    """
     reading = fit.get("reading") or {}
     mapping = ColumnMapping(tuple(tuple(p) for p in reading.get("columns", [])), sep=reading.get("sep", ","),
                             decimal=reading.get("decimal", "."))
     flags = {f["path"]: f for f in reading.get("flags", [])}
     kind = (fit.get("context") or {}).get("kind")
     out, missing = [], []
+    inputs = {i["path"]: i for i in (fit.get("provenance") or {}).get("inputs", [])}
     for c in (fit.get("conditioning") or {}).get("runs", []):
-        path = Path(c["path"])
-        if "[part " in path.name or not path.exists():
+        given_path = str(base_path(Path(c["path"])))
+        path = input_file(inputs[given_path], fit_path) if given_path in inputs else None
+        if path is None:
             missing.append(f"{c['file']}: not drawn from its file (the file is not where the fit read it)")
             continue
-        given = {k: v for k, v in flags.get(c["path"], {}).items() if k != "path"}
+        given = {k: v for k, v in flags.get(given_path, {}).items() if k != "path"}
         try:
             unit = unit_for_runs([path], None if kind == "isu" else "none")
             (record,), _ = load_records([path], unit=unit, mapping=mapping, flags=ConditionFlags(**given))
@@ -82,7 +90,7 @@ def tiles(fit: dict, quality: dict) -> list[dict]:
     return out
 
 
-def figures(fit: dict, add) -> list[str]:
+def figures(fit: dict, add, fit_path) -> list[str]:
     """Draw the damper report's figures with ``add(name, caption, make)``; returns the notes of what was not drawn."""
     add("force_velocity", "Force against velocity per setting and temperature: the model (line, 95 % band) and the "
         "measured force minus the fitted F_0 and k x, averaged in velocity bins (dots, +-1 standard deviation).",
@@ -92,7 +100,7 @@ def figures(fit: dict, add) -> list[str]:
     if fit.get("characterisation"):
         add("peak_forces", "Peak force against peak velocity per file, compression and rebound (the dyno sheet, no "
             "model), +-1 standard deviation over the steady cycles.", lambda: figures_damper.peak_forces(fit))
-    drawn, missing = signals(fit)
+    drawn, missing = signals(fit, fit_path)
     if drawn:
         add("conditioning", "Each run's stroke as recorded, read through the column mapping fit.json records, and the "
             "steady window the fit kept (shaded): the ramp-up and the coast-down are left out.",

@@ -9,11 +9,15 @@ from __future__ import annotations
 
 import tomllib
 from functools import lru_cache
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from rig.errors import RunFileError
 from rig.layout import PAPER_DATA as PAPER
+
+if TYPE_CHECKING:
+    import pandas as pd
 
 TABLE3_DP = 7e6  # Pa: "when the valve pressure difference is 7 MPa" (Table 3)
 

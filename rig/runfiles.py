@@ -674,21 +674,36 @@ def check_numeric(df: pd.DataFrame, columns, path: Path) -> pd.DataFrame:
     return pd.DataFrame(out, index=df.index)
 
 
-def check_time(time, path: Path, column="time_s") -> None:
+def check_time(time, path: Path, column="time_s", *, rounded_ok: bool = False) -> None:
     """Time must increase strictly: names the first line (CSV) or row (Parquet) where it does not.
 
     ``time`` is a column of a frame read by :func:`read_table` (whose index is the file's
-    line or row) or an array (its rows then count from line 2).
+    line or row) or an array (its rows then count from line 2). ``rounded_ok`` accepts a stamp
+    that repeats the one before when the stamps are rounded to at least half the sample period
+    (a 1 kHz logger's millisecond stamps); time running backwards is refused either way.
     """
     values = np.asarray(time, dtype=float)
     d = np.diff(values)
-    if np.any(d <= 0):
-        i = int(np.flatnonzero(d <= 0)[0]) + 1
+    bad = d < 0
+    if not rounded_ok or not np.any(d == 0) or stamp_resolution(values) < 0.5 * float(np.median(d)):
+        bad |= d == 0
+    if np.any(bad):
+        i = int(np.flatnonzero(bad)[0]) + 1
         what = "repeats" if d[i - 1] == 0 else "runs backwards"
+        rule = ("it must increase (a repeated stamp is accepted only when the stamps are rounded to half the sample "
+                "period or more)" if rounded_ok else "it must increase strictly")
         raise RunFileError(
-            f"{path}: {place_of(time, i)}, column {column}: time {what} ({values[i - 1]:g} then {values[i]:g} s); "
-            "it must increase strictly"
+            f"{path}: {place_of(time, i)}, column {column}: time {what} ({values[i - 1]:g} then {values[i]:g} s); {rule}"
         )
+
+
+def stamp_resolution(t) -> float:
+    """The coarsest decimal step (10 ms to 1 ns) every stamp is a multiple of [s]; 0 for stamps finer still."""
+    t = np.asarray(t, dtype=float)
+    for r in (1e-2, 1e-3, 1e-4, 1e-5, 1e-6, 1e-7, 1e-8, 1e-9):
+        if np.allclose(np.round(t / r) * r, t, atol=r * 1e-3, rtol=0):
+            return r
+    return 0.0
 
 
 def read_run(data_path: str | Path) -> Run:

@@ -8,7 +8,6 @@ the cycle without removing it.
 from __future__ import annotations
 
 import ast
-from collections import defaultdict
 from pathlib import Path
 
 import pytest

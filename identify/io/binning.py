@@ -3,15 +3,21 @@
 The damper's coefficients change with oil temperature (c_h by several % per kelvin at
 30 C), so the fit estimates them per temperature *bin*:
 
-- a run with a temperature column has its samples binned by the measured temperature, in
-  bins of ``width`` kelvin centred on the run's stated set point (sidecar or
-  ``--temperature``), or on multiples of ``width`` when none is stated. A run held at its
-  set point (the bench's control keeps it within a fraction of a kelvin) is one piece; a
-  run whose oil drifts through several bins is cut into pieces, one per bin;
+- a run with a temperature column has its samples binned by the measured temperature (after
+  conditioning, one value per cycle), in bins of ``width`` kelvin centred on the run's stated
+  set point (sidecar or ``--temperature-c``). A run held at its set point (the bench's control
+  keeps it within a fraction of a kelvin) is one piece; a run whose oil drifts through several
+  bins is cut into pieces, one per bin;
+- the runs whose temperature no one states join the bin of another run's set point when their
+  temperature is within ``width / 2`` of it; the rest share bins drawn from their data: from
+  the coldest measured temperature up, each bin takes every temperature within ``width`` of
+  its coldest, so a file held at 27.5 C is one bin wherever 27.5 falls on a grid of multiples
+  of 5, and the bin is named by its mean temperature (to 0.1 C);
 - a run without a temperature column is one piece at its stated temperature, or at an unknown
   temperature (``None``) when nothing states one: the models whose coefficients are per
   temperature refuse it, the others fit it as one bin;
-- pieces of fewer than ``min_samples`` samples are dropped (and said so).
+- pieces of fewer than ``min_samples`` samples, or of fewer than :data:`MIN_CYCLES` whole
+  cycles of a conditioned run, are dropped (and said so).
 
 A bin's coefficients are the ones at the mean measured temperature of its samples; that
 is the temperature reported beside them (``temperature_measured_C``), the nominal value
@@ -26,6 +32,8 @@ import numpy as np
 
 from identify.io.records import Record
 from identify.errors import ConditionError
+
+MIN_CYCLES = 2  # whole cycles of a conditioned run in one temperature bin
 
 
 @dataclass(frozen=True, eq=False)
@@ -46,8 +54,14 @@ class Piece:
         return bool(self.mask.all())
 
 
-def temperature_pieces(record: Record, *, width: float, min_samples: int) -> tuple[list[Piece], list[str]]:
-    """Cut a record into temperature pieces (see the module notes)."""
+def temperature_pieces(record: Record, *, width: float, min_samples: int,
+                       unstated_bins: "UnstatedBins | None" = None) -> tuple[list[Piece], list[str]]:
+    """Cut a record into temperature pieces (see the module notes).
+
+    ``unstated_bins`` are the bins shared by the runs that state no temperature
+    (:func:`pieces_of` draws them from every such run); without them a run stating none is
+    binned on its own data.
+    """
     stated = record.conditions.get("temperature_C")
     n = record.samples
     if "temperature" not in record.data:
@@ -61,18 +75,25 @@ def temperature_pieces(record: Record, *, width: float, min_samples: int) -> tup
             f"{header} reads {T.min():.4g} to {T.max():.4g} C, never within {width / 2:g} K of it "
             f"(bin width --temperature-bin-k {width:g})"
         )
-    anchor = 0.0 if stated is None else float(stated)
-    centre = anchor + width * np.round((T - anchor) / width)
+    if stated is not None:
+        centre = float(stated) + width * np.round((T - float(stated)) / width)
+    else:
+        centre = (unstated_bins or UnstatedBins.of([T], width)).nominal(T)
+    cycle_starts = None if record.cycles is None else np.asarray(record.cycles[:-1])
     pieces, notes = [], []
     for c in np.unique(centre):
         mask = centre == c
         count = int(mask.sum())
-        if count < min_samples:
-            notes.append(f"{record.path.name}: {count} sample(s) near {c:g} C dropped (fewer than {min_samples} in the bin)")
+        cycles = None if cycle_starts is None else int(np.count_nonzero(mask[cycle_starts]))
+        if count < min_samples or (cycles is not None and cycles < MIN_CYCLES):
+            why = (f"fewer than {min_samples} samples" if count < min_samples else
+                   f"{cycles} whole cycle(s), fewer than {MIN_CYCLES}")
+            notes.append(f"{record.path.name}: {count} sample(s) near {c:g} C dropped ({why} in the bin)")
             continue
         pieces.append(Piece(record, mask, float(c), float(np.mean(T[mask]))))
     if not pieces:
-        raise ConditionError(f"{record.path}: no temperature bin holds {min_samples} samples or more")
+        raise ConditionError(f"{record.path}: no temperature bin holds {min_samples} samples and {MIN_CYCLES} whole "
+                             f"cycles or more (bins of --temperature-bin-k {width:g})")
     if len(pieces) > 1:
         notes.append(
             f"{record.path.name}: the oil temperature drifts over {T.min():.4g} to {T.max():.4g} C; the run is cut into "
@@ -81,11 +102,57 @@ def temperature_pieces(record: Record, *, width: float, min_samples: int) -> tup
     return pieces, notes
 
 
+@dataclass(frozen=True)
+class UnstatedBins:
+    """The bins of the runs that state no temperature: the other runs' set points, and bins drawn from their data."""
+
+    set_points: np.ndarray  # the stated temperatures of the other runs
+    width: float
+    starts: np.ndarray  # each data bin's coldest temperature, ascending
+    names: np.ndarray  # each data bin's mean temperature, to 0.1 C
+
+    @classmethod
+    def of(cls, temperatures, width: float, set_points=()) -> "UnstatedBins":
+        set_points = np.unique(np.asarray(list(set_points), dtype=float))
+        values = np.sort(np.concatenate([np.asarray(t, dtype=float) for t in temperatures])) if temperatures else np.array([])
+        values = values[_nearest(values, set_points, width) < 0]
+        starts, names, k = [], [], 0
+        while k < values.size:
+            j = int(np.searchsorted(values, values[k] + width, side="right"))
+            starts.append(values[k])
+            names.append(round(float(np.mean(values[k:j])), 1))
+            k = j
+        return cls(set_points, width, np.asarray(starts), np.asarray(names))
+
+    def nominal(self, T) -> np.ndarray:
+        """Each temperature's bin name."""
+        T = np.asarray(T, dtype=float)
+        near = _nearest(T, self.set_points, self.width)
+        out = np.where(near >= 0, self.set_points[np.maximum(near, 0)] if self.set_points.size else 0.0, np.nan)
+        if self.starts.size:
+            k = np.clip(np.searchsorted(self.starts, T, side="right") - 1, 0, self.starts.size - 1)
+            out = np.where(near >= 0, out, self.names[k])
+        return out
+
+
+def _nearest(T, set_points, width) -> np.ndarray:
+    """Index of the set point within ``width / 2`` of each temperature, or -1."""
+    if not set_points.size:
+        return np.full(np.shape(T), -1)
+    k = np.argmin(np.abs(np.asarray(T)[:, None] - set_points[None, :]), axis=1)
+    return np.where(np.abs(T - set_points[k]) <= width / 2, k, -1)
+
+
 def pieces_of(records, *, width: float, min_samples: int) -> tuple[list[Piece], list[str]]:
     """Every record's temperature pieces, and the notes on what was cut or dropped."""
+    records = list(records)
+    unstated = [r.data["temperature"] for r in records
+                if r.conditions.get("temperature_C") is None and "temperature" in r.data]
+    set_points = [r.conditions["temperature_C"] for r in records if r.conditions.get("temperature_C") is not None]
+    bins = UnstatedBins.of(unstated, width, set_points) if unstated else None
     pieces, notes = [], []
     for r in records:
-        p, n = temperature_pieces(r, width=width, min_samples=min_samples)
+        p, n = temperature_pieces(r, width=width, min_samples=min_samples, unstated_bins=bins)
         pieces += p
         notes += n
     return pieces, notes

@@ -7,29 +7,41 @@ millisecond date-time stamps, a noisy infrared thermometer. :func:`condition` tu
 and table reads, and says what it did, with the numbers (:attr:`Conditioned.report`, fit.json's
 ``conditioning``):
 
-1. **Time.** Stamps must increase (checked on reading). Stamps that lie on a uniform grid to
-   within their resolution (a 300 Hz logger's millisecond stamps step 3 and 4 ms) are that grid;
-   a gap longer than :data:`GAP_PERIODS` sample periods, or stamps off any uniform grid by more
-   than half a period, are an error naming the line, unless ``allow_gaps`` splits the file there
-   into parts that are conditioned apart.
-2. **Signs.** The tool's convention is compression positive for stroke and force. A flip
-   (``--flip stroke``, ``--flip force``, for every file or ``=PATH`` for the files under a path)
-   reverses a quantity recorded the other way. Then the check: a damper dissipates, so the loop
-   area of force against stroke over the steady cycles, the energy dissipated per cycle, must be
-   positive. When it is negative the run is refused, naming the flag that makes it dissipate
-   (the force's, when the force at rest is negative: a gas force pushes the rod out, so it is
-   compression positive).
-3. **Steady window.** Cycles run from one upward crossing of the stroke's centre to the next
-   (with a hysteresis of :data:`HYSTERESIS` of the half range, so that noise adds none). Each
-   cycle's amplitude and period are compared with the run's median; the ramp-up and coast-down
-   cycles, off by more than :data:`AMPLITUDE_TOLERANCE` or :data:`PERIOD_TOLERANCE`, are
-   dropped, and the longest stretch of steady cycles is kept, whole cycles only. ``window``
-   (``--window-s START:END``, seconds from the file's first sample) overrides the detection;
-   the whole cycles inside it are kept. Fewer than two steady cycles is an error naming the file.
+1. **Time.** Stamps must increase (checked on reading; a stamp may repeat the one before when
+   the stamps are rounded to half the sample period or more). Stamps that lie on a uniform grid
+   to within half a period or their resolution, if coarser (a 300 Hz logger's millisecond stamps
+   step 3 and 4 ms), are that grid; a gap longer than :data:`GAP_PERIODS` sample periods, or
+   stamps off any uniform grid by more, are an error naming the line, unless ``allow_gaps``
+   splits the file there into parts that are conditioned apart (a part without steady cycles is
+   left out, with a note).
+2. **Signs.** The tool's convention is compression positive for stroke and force, and the
+   velocity is the stroke's rate. A flip (``--flip stroke``, ``--flip force``, ``--flip
+   velocity``, for every file or ``=PATH`` for the files under a path) reverses a quantity
+   recorded the other way; a velocity column turns with the stroke unless flipped on its own as
+   well. Then the checks: a velocity column must correlate positively with the stroke's rate of
+   change; and a damper dissipates, so the loop area of force against stroke over the steady
+   cycles, the energy dissipated per cycle, must be positive. When it is negative the run is
+   refused, naming the flag that makes it dissipate (the force's, when the force at rest is
+   negative: a gas force pushes the rod out, so it is compression positive). When it is not
+   measurable (below :data:`MEASURABLE` of the loop's bounding box, or within
+   :data:`SIGNIFICANCE` standard errors of zero, the error the force's sample-to-sample noise
+   alone gives it) the force does not follow the motion and the run is refused. Both signs reversed still dissipate: a force at rest below
+   :data:`AT_REST_SHARE` of the peak, negative, is flagged instead.
+3. **Steady stretches.** Cycles run from one upward crossing of the stroke's centre (the middle
+   of its 1st and 99th percentiles) to the next, or from one downward crossing to the next when
+   those make more steady cycles (a short run ends its cycles where it ends), with a hysteresis of :data:`HYSTERESIS` of the
+   half range so that noise adds none. A stretch of steady cycles grows while each next cycle's
+   period is within :data:`PERIOD_TOLERANCE` and its top and bottom within
+   :data:`AMPLITUDE_TOLERANCE` of the amplitude of the stretch's medians; the ramp-up and
+   coast-down cycles make none. Every stretch of at least :data:`MIN_CYCLES` cycles is kept,
+   whole cycles only: one stretch is the file, several (a program that holds several speeds)
+   are parts named ``file[steady k]``, each conditioned apart. ``window`` (``--window-s
+   START:END``, seconds from the file's first sample) overrides the detection; the whole cycles
+   inside it are kept. No stretch is an error naming the file.
 4. **Stroke zero.** ``mean`` (default): the mean of the steady window, i.e. the excitation's
    centre, so an absolute potentiometer needs no centring; ``first``: the first sample's stroke;
    ``none``: as recorded.
-5. **Frequency and amplitude** per file, from the steady cycles (the mean period, the mean half
+5. **Frequency and amplitude** per stretch, from its cycles (the mean period, the mean half
    range). A sidecar or flag that states them and disagrees by more than 2 % is refused, naming
    both values.
 6. **Velocity**: the velocity column when there is one (smoothed when noisy), else the stroke
@@ -52,15 +64,19 @@ from identify.choices import STROKE_ZERO
 from identify.errors import ConditionError, InputError
 from identify.io.records import Record
 from identify.io.signals import SpeedEstimate, estimate_speed
+from rig.runfiles import stamp_resolution
 
 GAP_PERIODS = 3.0  # a step between stamps longer than this many sample periods is a gap
-GRID_TOLERANCE = 0.5  # of a sample period: stamps off a uniform grid by more are not uniformly sampled
+GRID_TOLERANCE = 0.5  # of a sample period (or the stamps' resolution, if coarser): stamps off a uniform grid by more are not uniform
 HYSTERESIS = 0.3  # of the stroke's half range, around its centre, for counting crossings
-AMPLITUDE_TOLERANCE = 0.015  # a steady cycle's amplitude within 1.5 % of the run's median
+AMPLITUDE_TOLERANCE = 0.025  # a steady cycle's top and bottom within 2.5 % of the amplitude of its stretch's
 PERIOD_TOLERANCE = 0.01  # and its period within 1 %
 STATED_TOLERANCE = 0.02  # a stated frequency or amplitude within 2 % of the estimate
 MIN_CYCLES = 2
-FLIPPABLE = ("stroke", "force")
+MEASURABLE = 1e-3  # of the loop's bounding box (force range times stroke range): less dissipated per cycle is not measured
+SIGNIFICANCE = 3.0  # standard errors the force's noise gives the energy: a mean energy nearer zero is not measured
+AT_REST_SHARE = 0.03  # of the peak force: a force where the stroke turns more negative than this is a sign to check
+FLIPPABLE = ("stroke", "force", "velocity")
 
 
 @dataclass(frozen=True)
@@ -72,7 +88,7 @@ class Flip:
 
     @classmethod
     def parse(cls, text: str) -> "Flip":
-        """``stroke``, ``force``, ``stroke=PATH`` or ``force=PATH`` (a file or folder among the inputs)."""
+        """``stroke``, ``force`` or ``velocity``, optionally ``=PATH`` (a file or folder among the inputs)."""
         quantity, sep, scope = str(text).partition("=")
         quantity = quantity.strip()
         if quantity not in FLIPPABLE:
@@ -83,14 +99,24 @@ class Flip:
         return cls(quantity, Path(scope.strip()) if sep else None)
 
     def applies(self, path: Path) -> bool:
+        """Whether the flip reaches the file at ``path`` (a part of a file, ``run.csv[part 2]``, is its file's)."""
         if self.scope is None:
             return True
-        path, scope = Path(path).resolve(), self.scope.resolve()
+        path, scope = base_path(path).resolve(), self.scope.resolve()
         return path == scope or scope in path.parents
 
     @property
     def text(self) -> str:
         return self.quantity if self.scope is None else f"{self.quantity}={self.scope}"
+
+
+def base_path(path: Path) -> Path:
+    """The file a part of a file (``run.csv[part 2]``, ``run.csv[steady 1]``) was cut from."""
+    path = Path(path)
+    name = path.name
+    while name.endswith("]") and "[" in name:
+        name = name[: name.rindex("[")]
+    return path.with_name(name)
 
 
 @dataclass(frozen=True)
@@ -105,8 +131,12 @@ class ConditioningSettings:
     def __post_init__(self):
         if self.stroke_zero not in STROKE_ZERO:
             raise ValueError(f"stroke_zero must be one of {', '.join(STROKE_ZERO)}")
-        if self.window is not None and not (0 <= self.window[0] < self.window[1]):
-            raise InputError(f"--window-s {self.window[0]:g}:{self.window[1]:g}: START must be at least 0 and below END")
+        if self.window is not None:
+            start, end = self.window
+            if not (np.isfinite(start) and np.isfinite(end)):
+                raise InputError(f"--window-s {start:g}:{end:g}: START and END must be finite numbers of seconds")
+            if not 0 <= start < end:
+                raise InputError(f"--window-s {start:g}:{end:g}: START must be at least 0 and below END")
 
     def to_dict(self) -> dict:
         return {"flips": [f.text for f in self.flips], "stroke_zero": self.stroke_zero,
@@ -114,95 +144,79 @@ class ConditioningSettings:
 
 
 def parse_window(text: str) -> tuple[float, float]:
-    """``START:END`` in seconds from a file's first sample."""
+    """``START:END`` in seconds from a file's first sample (checked by :class:`ConditioningSettings`)."""
     start, sep, end = str(text).partition(":")
     try:
         if not sep:
             raise ValueError
-        window = (float(start), float(end))
+        return float(start), float(end)
     except ValueError:
         raise InputError(f"--window-s {text!r}: expected START:END in seconds from the file's first sample, "
                          f"e.g. 5:65") from None
-    if not all(np.isfinite(window)) or not 0 <= window[0] < window[1]:
-        raise InputError(f"--window-s {text!r}: START must be at least 0 and below END")
-    return window
 
 
 @dataclass(frozen=True, eq=False)
 class Conditioned:
-    """A run after conditioning.
+    """A run (or a part of a run) after conditioning.
 
     Attributes
     ----------
     record : Record
         The steady window only, in the tool's convention: stroke from the chosen zero, signs as
         flipped, the temperature one value per cycle (the samples' own in ``temperature_raw``),
-        the velocity estimate attached, frequency and amplitude in its conditions.
-    raw : Record
-        As read.
-    window : slice
-        The samples of ``raw`` that ``record`` holds.
-    cycle_starts : numpy.ndarray
-        Sample index (in ``record``) where each steady cycle starts, and the end of the last.
+        the velocity estimate attached, frequency and amplitude in its conditions, the cycles'
+        first samples in ``cycles``.
     report : dict
-        fit.json's ``conditioning`` entry for the run.
+        fit.json's ``conditioning`` entry for the run, with its ``warnings`` and ``notes``.
     """
 
     record: Record
-    raw: Record
-    window: slice
-    cycle_starts: np.ndarray
     report: dict = field(repr=False)
 
     @property
     def cycles(self) -> int:
-        return int(self.cycle_starts.size - 1)
-
-    def cycle_slices(self):
-        return [slice(int(a), int(b)) for a, b in zip(self.cycle_starts[:-1], self.cycle_starts[1:])]
+        return int(self.record.cycles.size - 1)
 
 
 # --- time ------------------------------------------------------------------------------------
-def _uniform_time(record: Record):
-    """(times on a uniform grid, sample period, what was done) or the gaps/jitter found."""
+@dataclass(frozen=True)
+class _Grid:
+    time: np.ndarray | None  # the uniform grid's times, None when the stamps are not uniform
+    step: float
+    note: str | None
+    gaps: np.ndarray
+
+
+def _uniform_time(record: Record) -> _Grid:
+    """The stamps on a uniform grid, with the sample period and what was done, or the gaps found."""
     t = record.data["time"]
     n = t.size
     if n < 3:
         raise InputError(f"{record.path}: {n} sample(s): a run needs cycles of samples")
     dt = np.diff(t)
     step = float(np.median(dt))
-    gaps = np.flatnonzero(dt > GAP_PERIODS * step)
+    gaps = np.flatnonzero(dt > GAP_PERIODS * max(step, 0.0))
     if gaps.size:
-        return None, step, None, gaps
+        return _Grid(None, step, None, gaps)
     i = np.arange(n)
     slope, intercept = np.polyfit(i, t, 1)
     off = np.abs(t - (intercept + slope * i))
-    if np.max(off) <= GRID_TOLERANCE * slope:
-        resolution = _stamp_resolution(t)
+    resolution = stamp_resolution(t)
+    if np.max(off) <= max(GRID_TOLERANCE * slope, resolution):
         note = (f"stamps at {resolution * 1e3:.3g} ms resolution lie on a uniform {1 / slope:.6g} Hz grid; "
-                f"the grid's times are used") if np.max(off) > 1e-9 * max(1.0, abs(t[-1])) else "uniform"
-        return intercept + slope * i, float(slope), note, gaps
-    return None, step, None, gaps
+                f"the grid's times are used") if np.max(off) > 1e-6 * slope else "uniform"
+        return _Grid(intercept + slope * i, float(slope), note, gaps)
+    return _Grid(None, step, None, gaps)
 
 
-def _stamp_resolution(t) -> float:
-    """The coarsest decimal step (10 ms to 1 us) every stamp is a multiple of, or the smallest step between them."""
-    t = np.asarray(t, dtype=float)
-    for r in (1e-2, 1e-3, 1e-4, 1e-5, 1e-6):
-        if np.allclose(np.round(t / r) * r, t, atol=r * 1e-3, rtol=0):
-            return r
-    d = np.diff(t)
-    return float(np.min(d[d > 0])) if np.any(d > 0) else 0.0
-
-
-def _time_error(record: Record, t, step, gaps) -> InputError:
-    header = record.columns["time_s"].header
-    if gaps.size:
-        k = int(gaps[0])
+def _time_error(record: Record, grid: _Grid) -> InputError:
+    t, header = record.data["time"], record.columns["time_s"].header
+    if grid.gaps.size:
+        k = int(grid.gaps[0])
         return InputError(
             f"{record.path}: {record.place(k + 1)}, column {header}: a gap of {t[k + 1] - t[k]:.4g} s "
-            f"({(t[k + 1] - t[k]) / step:.0f} sample periods of {step * 1e3:.4g} ms) in the time stamps; cut the file "
-            f"there, or give --allow-gaps to fit the parts on either side apart"
+            f"({(t[k + 1] - t[k]) / grid.step:.0f} sample periods of {grid.step * 1e3:.4g} ms) in the time stamps; cut the "
+            f"file there, or give --allow-gaps to fit the parts on either side apart"
         )
     i = np.arange(t.size)
     slope, intercept = np.polyfit(i, t, 1)
@@ -210,7 +224,7 @@ def _time_error(record: Record, t, step, gaps) -> InputError:
     return InputError(
         f"{record.path}: {record.place(k)}, column {header}: the time stamps are not uniform (this one is "
         f"{abs(t[k] - intercept - slope * k) * 1e3:.3g} ms off a uniform {1 / slope:.6g} Hz grid, more than half a "
-        f"sample period); the fit needs uniformly sampled runs (give --allow-gaps to split the file at its gaps)"
+        f"sample period and more than the stamps' resolution); the fit needs uniformly sampled runs"
     )
 
 
@@ -220,20 +234,24 @@ def split_at_gaps(record: Record) -> list[Record]:
     dt = np.diff(t)
     step = float(np.median(dt))
     cuts = [0, *(np.flatnonzero(dt > GAP_PERIODS * step) + 1).tolist(), t.size]
-    parts = []
-    for k, (a, b) in enumerate(zip(cuts[:-1], cuts[1:]), start=1):
-        data = {name: values[a:b] for name, values in record.data.items()}
-        lines = None if record.lines is None else record.lines[a:b]
-        parts.append(dataclasses.replace(record, data=data, lines=lines,
-                                         path=record.path.with_name(f"{record.path.name}[part {k}]")))
-    return parts
+    return [_cut(record, a, b, f"{record.path.name}[part {k}]") for k, (a, b) in enumerate(zip(cuts[:-1], cuts[1:]), 1)]
+
+
+def _cut(record: Record, a: int, b: int, name: str) -> Record:
+    data = {key: values[a:b] for key, values in record.data.items()}
+    lines = None if record.lines is None else record.lines[a:b]
+    return dataclasses.replace(record, data=data, lines=lines, path=record.path.with_name(name))
 
 
 # --- cycles ----------------------------------------------------------------------------------
 def crossings(t, x, *, hysteresis: float = HYSTERESIS) -> np.ndarray:
-    """Times at which ``x`` crosses its centre upwards (interpolated), with a hysteresis band."""
-    centre = float(np.median(x))
+    """Times at which ``x`` crosses its centre upwards (interpolated), with a hysteresis band.
+
+    The centre is the middle of the 1st and 99th percentiles, the middle of the excitation
+    whatever the share of time spent at either end.
+    """
     lo, hi = np.percentile(x, [1, 99])
+    centre = 0.5 * (lo + hi)
     h = hysteresis * 0.5 * (hi - lo)
     y = x - centre
     if h <= 0:
@@ -254,41 +272,54 @@ def crossings(t, x, *, hysteresis: float = HYSTERESIS) -> np.ndarray:
 
 
 def cycle_table(t, x) -> dict:
-    """Every cycle between upward crossings: start and end time, period, amplitude (half range)."""
+    """Every cycle between upward crossings: start and end time, period, top, bottom and amplitude (half range)."""
     cross = crossings(t, x)
     if cross.size >= 2:
-        periods = np.diff(cross)
-        median = float(np.median(periods))
+        last = cross[-1] - cross[-2]
         # a run that ends on a crossing (the twin's do) holds one more whole cycle
-        if t[-1] - cross[-1] >= (1 - PERIOD_TOLERANCE / 2) * median and t[-1] - cross[-1] <= (1 + PERIOD_TOLERANCE) * median:
+        if (1 - PERIOD_TOLERANCE / 2) * last <= t[-1] - cross[-1] <= (1 + PERIOD_TOLERANCE) * last:
             cross = np.append(cross, t[-1])
     starts, ends = cross[:-1], cross[1:]
-    amplitude = np.array([0.5 * np.ptp(x[(t >= a) & (t < b)]) if np.any((t >= a) & (t < b)) else 0.0
-                          for a, b in zip(starts, ends)])
-    return {"start": starts, "end": ends, "period": ends - starts, "amplitude": amplitude}
+    first = np.searchsorted(t, starts, side="left")
+    stop = np.maximum(np.searchsorted(t, ends, side="left"), first + 1)
+    top = np.array([np.max(x[a:b]) for a, b in zip(first, stop)]) if starts.size else np.array([])
+    bottom = np.array([np.min(x[a:b]) for a, b in zip(first, stop)]) if starts.size else np.array([])
+    return {"start": starts, "end": ends, "period": ends - starts, "top": top, "bottom": bottom,
+            "amplitude": 0.5 * (top - bottom)}
+
+
+def steady_stretches(table: dict) -> list[tuple[int, int]]:
+    """Every stretch of at least :data:`MIN_CYCLES` steady cycles: (first, one past the last) cycle index.
+
+    A stretch grows while the next cycle's period, top and bottom agree with the medians of the
+    stretch so far (:data:`PERIOD_TOLERANCE`, :data:`AMPLITUDE_TOLERANCE` of its amplitude); a
+    ramp's cycles, each unlike the one before, make no stretch, and a program that holds
+    several speeds in one file makes one stretch per speed.
+    """
+    period, top, bottom = table["period"], table["top"], table["bottom"]
+    n, out, k = period.size, [], 0
+    while k < n:
+        j = k + 1
+        while j < n:
+            P, hi, lo = np.median(period[k:j]), np.median(top[k:j]), np.median(bottom[k:j])
+            band = AMPLITUDE_TOLERANCE * 0.5 * (hi - lo)
+            if not (abs(period[j] / P - 1) <= PERIOD_TOLERANCE and abs(top[j] - hi) <= band and abs(bottom[j] - lo) <= band):
+                break
+            j += 1
+        if j - k >= MIN_CYCLES:
+            out.append((k, j))
+        k = j
+    return out
 
 
 def steady_cycles(table: dict) -> tuple[int, int]:
-    """First and one-past-last index of the longest stretch of steady cycles (see the module notes)."""
-    n = table["period"].size
-    if n == 0:
-        return 0, 0
-    P, A = np.median(table["period"]), np.median(table["amplitude"])
-    ok = (np.abs(table["period"] / P - 1) <= PERIOD_TOLERANCE) & (np.abs(table["amplitude"] / A - 1) <= AMPLITUDE_TOLERANCE)
-    best, start = (0, 0), None
-    for k in range(n + 1):
-        if k < n and ok[k]:
-            start = k if start is None else start
-        elif start is not None:
-            if k - start > best[1] - best[0]:
-                best = (start, k)
-            start = None
-    return best
+    """The longest stretch of steady cycles (see :func:`steady_stretches`); (0, 0) when there is none."""
+    return max(steady_stretches(table), key=lambda s: s[1] - s[0], default=(0, 0))
 
 
 # --- the stage -------------------------------------------------------------------------------
 def condition(record: Record, settings: ConditioningSettings | None = None, *, smoothing_speed: float) -> list[Conditioned]:
-    """Condition one run (see the module notes); a run split at its gaps gives one entry per part.
+    """Condition one run (see the module notes): one entry per part (between gaps) and steady stretch.
 
     Parameters
     ----------
@@ -299,51 +330,108 @@ def condition(record: Record, settings: ConditioningSettings | None = None, *, s
         The friction's smoothing speed [m/s]: velocity noise far below it is left unfiltered.
     """
     settings = settings or ConditioningSettings()
-    t_uniform, step, note, gaps = _uniform_time(record)
-    if t_uniform is None:
-        if not settings.allow_gaps or gaps.size == 0:
-            raise _time_error(record, record.data["time"], step, gaps)
-        return [c for part in split_at_gaps(record) for c in condition(part, dataclasses.replace(settings, allow_gaps=False),
-                                                                        smoothing_speed=smoothing_speed)]
-    data = dict(record.data)
-    data["time"] = t_uniform
     flips = [f for f in settings.flips if f.applies(record.path)]
-    flipped = sorted({f.quantity for f in flips})
-    for q in flipped:
+    signed = _flipped(record, flips)
+    _check_force_varies(signed)
+    grid = _uniform_time(signed)
+    pieces = [(signed, grid)]
+    if grid.time is None:
+        if not settings.allow_gaps or grid.gaps.size == 0:
+            raise _time_error(signed, grid)
+        pieces = [(part, _uniform_time(part)) for part in split_at_gaps(signed)]
+    origin = float(record.data["time"][0])
+    out, dropped = [], []
+    for piece, piece_grid in pieces:
+        if piece_grid.time is None:
+            raise _time_error(piece, piece_grid)
+        table, stretches, how = _stretches(piece, piece_grid, settings.window, origin)
+        if not stretches:
+            if len(pieces) > 1:
+                dropped.append(f"{piece.path.name} ({table['period'].size} cycle(s), fewer than {MIN_CYCLES} steady)")
+                continue
+            raise _too_few_cycles(piece, table, settings.window)
+        for k, (k0, k1) in enumerate(stretches, 1):
+            part = piece if len(stretches) == 1 else dataclasses.replace(
+                piece, path=piece.path.with_name(f"{piece.path.name}[steady {k}]"))
+            out.append(_condition_stretch(part, piece_grid, table, k0, k1, how, settings, flips, origin, smoothing_speed))
+        if len(stretches) > 1:
+            held = ", ".join(f"{c.report['frequency_Hz']['value']:.4g} Hz and {c.report['amplitude_mm']['value']:.4g} mm"
+                             for c in out[-len(stretches):])
+            out[-len(stretches)].report["notes"].append(
+                f"{len(stretches)} steady stretches in one file ({held}), fitted as the parts {piece.path.name}[steady k]")
+    if not out:
+        raise ConditionError(f"{record.path}: none of its {len(pieces)} parts between gaps holds {MIN_CYCLES} whole cycles "
+                             f"of steady motion")
+    if dropped:
+        out[0].report["notes"].append(f"parts without steady cycles left out: {', '.join(dropped)}")
+    return out
+
+
+def _flipped(record: Record, flips) -> Record:
+    data = dict(record.data)
+    quantities = {f.quantity for f in flips}
+    for q in quantities & {"stroke", "force"}:
         data[q] = -data[q]
-        if q == "stroke" and "velocity" in data:
-            data["velocity"] = -data["velocity"]
-    signed = dataclasses.replace(record, data=data)
-    t, x = t_uniform, data["stroke"]
-    # the steady window
-    first = 0
-    if settings.window is not None:
-        t0 = t[0]
-        inside = np.flatnonzero((t - t0 >= settings.window[0]) & (t - t0 <= settings.window[1]))
-        if inside.size < 3:
-            raise ConditionError(f"{record.path}: --window-s {settings.window[0]:g}:{settings.window[1]:g} holds no "
-                                 f"samples (the file spans 0 to {t[-1] - t0:.4g} s)")
-        first, last = int(inside[0]), int(inside[-1]) + 1
-        table = cycle_table(t[first:last], x[first:last])
-        k0, k1 = 0, table["period"].size
-        how = "given (--window-s)"
-    else:
-        last = t.size
-        table = cycle_table(t, x)
-        k0, k1 = steady_cycles(table)
-        how = "detected"
-    if k1 - k0 < MIN_CYCLES:
-        found = table["period"].size
-        raise ConditionError(
-            f"{record.path}: {k1 - k0} steady cycle(s) ({found} cycle(s) found in the stroke, column "
-            f"{record.columns['stroke_mm'].header}); a fit needs at least {MIN_CYCLES} whole cycles of steady "
-            f"motion (amplitude within {AMPLITUDE_TOLERANCE:.0%} and period within {PERIOD_TOLERANCE:.0%} of the "
-            f"run's median); give --window-s START:END if the detection is wrong"
-        )
+    # a velocity column is the stroke's rate: it turns with the stroke unless flipped on its own as well
+    if "velocity" in data and (("stroke" in quantities) != ("velocity" in quantities)):
+        data["velocity"] = -data["velocity"]
+    return dataclasses.replace(record, data=data)
+
+
+def _check_force_varies(record: Record) -> None:
+    F = record.data["force"]
+    if np.ptp(F) == 0:
+        src = record.columns["force_kN"]
+        raise ConditionError(f"{record.path}: column {src.header}: the force is {src.from_si(F[0]):g} {src.unit} in every "
+                             f"sample; a damping or stiffness run needs the load cell's signal")
+
+
+def _stretches(record: Record, grid: _Grid, window, origin: float):
+    """The cycle table and the stretches to condition: the steady ones, or every whole cycle inside ``window``."""
+    t, x = grid.time, record.data["stroke"]
+    if window is None:
+        # cycles from upward crossings; from downward ones when those hold more steady cycles (a short run
+        # recorded the other way round starts and ends its cycles half a period off)
+        best = None
+        for sign in (1.0, -1.0):
+            table = cycle_table(t, sign * x)
+            if sign < 0:
+                table = table | {"top": -table["bottom"], "bottom": -table["top"]}
+            stretches = steady_stretches(table)
+            count = sum(b - a for a, b in stretches)
+            if best is None or count > best[0]:
+                best = (count, table, stretches)
+        return best[1], best[2], "detected"
+    inside = np.flatnonzero((t - origin >= window[0]) & (t - origin <= window[1]))
+    if inside.size < 3:
+        return cycle_table(t[:0], x[:0]), [], "given (--window-s)"
+    table = cycle_table(t[inside[0] : inside[-1] + 1], x[inside[0] : inside[-1] + 1])
+    n = table["period"].size
+    return table, ([(0, n)] if n >= MIN_CYCLES else []), "given (--window-s)"
+
+
+def _too_few_cycles(record: Record, table: dict, window) -> ConditionError:
+    found, header = table["period"].size, record.columns["stroke_mm"].header
+    if window is not None:
+        return ConditionError(f"{record.path}: --window-s {window[0]:g}:{window[1]:g} holds {found} whole cycle(s) of the "
+                              f"stroke (column {header}); a fit needs at least {MIN_CYCLES}: widen the window")
+    return ConditionError(
+        f"{record.path}: no {MIN_CYCLES} steady cycles in a row ({found} cycle(s) found in the stroke, column {header}); a "
+        f"fit needs at least {MIN_CYCLES} whole cycles of steady motion (each cycle's period within "
+        f"{PERIOD_TOLERANCE:.1%} and its top and bottom within {AMPLITUDE_TOLERANCE:.1%} of the amplitude of the "
+        f"cycles before it); give --window-s START:END if the detection is wrong"
+    )
+
+
+def _condition_stretch(record: Record, grid: _Grid, table: dict, k0: int, k1: int, how: str,
+                       settings: ConditioningSettings, flips, origin: float, smoothing_speed: float) -> Conditioned:
+    t, step = grid.time, grid.step
+    data = dict(record.data)
+    data["time"] = t
+    x = data["stroke"]
     t_start, t_end = float(table["start"][k0]), float(table["end"][k1 - 1])
     i0 = int(np.searchsorted(t, t_start - 1e-9 * step, side="left"))
-    i1 = int(np.searchsorted(t, t_end - 0.5 * step, side="right"))
-    i1 = max(i1, i0 + 3)
+    i1 = max(int(np.searchsorted(t, t_end - 0.5 * step, side="right")), i0 + 3)
     window = slice(i0, i1)
     bounds = np.searchsorted(t[window], np.r_[table["start"][k0:k1], t_end] - 0.5 * step, side="left")
     bounds[-1] = i1 - i0
@@ -353,10 +441,12 @@ def condition(record: Record, settings: ConditioningSettings | None = None, *, s
     conditions, sources = dict(record.conditions), dict(record.sources)
     _check_stated(record, "frequency_Hz", frequency, "Hz", conditions, sources)
     _check_stated(record, "amplitude_mm", amplitude_mm, "mm", conditions, sources)
-    # zero, speed and temperature on the signed record, then the window
+    if "velocity" in data:
+        _check_velocity_sign(record, t[window], x[window], data["velocity"][window], flips)
+    # zero, speed and temperature on the whole piece (the filter's full support at the window's edges), then the window
     zero = {"mean": float(np.mean(x[window])), "first": float(x[0]), "none": 0.0}[settings.stroke_zero]
     data["stroke"] = x - zero
-    speed = estimate_speed(dataclasses.replace(signed, data=data, conditions=conditions), smoothing_speed=smoothing_speed)
+    speed = estimate_speed(dataclasses.replace(record, data=data, conditions=conditions), smoothing_speed=smoothing_speed)
     cut = {name: np.asarray(values)[window] for name, values in data.items()}
     report_T = None
     if "temperature" in cut:
@@ -371,18 +461,18 @@ def condition(record: Record, settings: ConditioningSettings | None = None, *, s
                     "range_C": [round(float(per_cycle.min()), 3), round(float(per_cycle.max()), 3)]}
     cut_speed = speed.window(window)
     lines = None if record.lines is None else record.lines[window]
-    conditioned = dataclasses.replace(signed, data=cut, conditions=conditions, sources=sources, speed=cut_speed,
+    conditioned = dataclasses.replace(record, data=cut, conditions=conditions, sources=sources, speed=cut_speed,
                                       lines=lines, cycles=np.asarray(bounds, dtype=np.int64))
     energy = cycle_energy(cut["stroke"], cut["force"], bounds)
-    static = static_force(cut["stroke"], cut_speed.values, cut["force"], bounds)
+    at_rest = turning_force(cut["stroke"], cut_speed.values, cut["force"], bounds)
     report = {
         "file": record.path.name,
         "path": str(record.path),
         "program": record.program,
-        "time": {"rate_hz": round(1.0 / step, 6), "note": note, "samples": int(record.samples)},
-        "flips": flipped,
+        "time": {"rate_hz": round(1.0 / step, 6), "note": grid.note, "samples": int(record.samples)},
+        "flips": sorted({f.quantity for f in flips}),
         "stroke_zero": {"mode": settings.stroke_zero, "offset_mm": round(zero * 1e3, 6)},
-        "window": {"how": how, "start_s": round(t_start - t[0], 6), "end_s": round(t_end - t[0], 6),
+        "window": {"how": how, "start_s": round(t_start - origin, 6), "end_s": round(t_end - origin, 6),
                    "cycles": int(k1 - k0), "cycles_found": int(table["period"].size),
                    "dropped_before_s": round(t_start - t[0], 6), "dropped_after_s": round(float(t[-1] - t_end), 6),
                    "samples": int(i1 - i0)},
@@ -392,10 +482,28 @@ def condition(record: Record, settings: ConditioningSettings | None = None, *, s
                      "filter_samples": cut_speed.window_samples},
         "temperature": report_T,
         "energy_J_per_cycle": round(float(np.mean(energy)), 6),
-        "static_force_N": None if static is None else round(static, 4),
+        "turning_force_N": None if at_rest is None else round(at_rest, 4),
+        "warnings": [],
+        "notes": [],
     }
-    _check_dissipation(record, energy, static, flips, report)
-    return [Conditioned(record=conditioned, raw=record, window=window, cycle_starts=bounds, report=report)]
+    _check_dissipation(record, energy, cut["stroke"], cut["force"], at_rest, flips, report)
+    return Conditioned(record=conditioned, report=report)
+
+
+def _check_velocity_sign(record: Record, t, x, v, flips) -> None:
+    """A velocity column must rise where the stroke does: its correlation with the stroke's rate is positive."""
+    rate = np.gradient(x, t)
+    scale = float(np.sqrt(np.sum(rate * rate) * np.sum(v * v)))
+    r = float(np.sum(rate * v) / scale) if scale > 0 else 0.0
+    if r >= 0:
+        return
+    header = record.columns["velocity_mm_s"].header
+    given = [f.text for f in flips if f.quantity in ("stroke", "velocity")]
+    how = (f"with {', '.join('--flip ' + g for g in given)} they still disagree: flip the velocity alone "
+           f"(--flip velocity={record.path})" if given else "give --flip velocity (or --flip velocity=PATH for the files "
+           "at or under PATH)")
+    raise ConditionError(f"{record.path}: column {header}: the velocity runs against the stroke's rate of change "
+                         f"(correlation {r:.2f}); it is recorded with the other sign: {how}")
 
 
 def _check_stated(record: Record, key: str, estimate: float, unit: str, conditions: dict, sources: dict) -> None:
@@ -424,12 +532,12 @@ def cycle_energy(x, F, bounds) -> np.ndarray:
     return np.asarray(out)
 
 
-def static_force(x, v, F, bounds) -> float | None:
-    """The force at rest: the mean force where the stroke turns (speed through zero), both ends [N].
+def turning_force(x, v, F, bounds) -> float | None:
+    """The force where the stroke turns (speed through zero), the mean of both ends [N].
 
     At the turning points the damping force and the friction vanish; averaging the top and the
     bottom cancels a linear stiffness about the centre. What is left is the gas force and the load
-    cell's zero.
+    cell's zero: the force at rest.
     """
     turns = np.flatnonzero(np.sign(v[:-1]) != np.sign(v[1:]))
     if turns.size < 2:
@@ -441,30 +549,62 @@ def static_force(x, v, F, bounds) -> float | None:
     return float(0.5 * (np.mean(F[top]) + np.mean(F[bottom])))
 
 
-def _check_dissipation(record: Record, energy, static, flips, report) -> None:
+def _check_dissipation(record: Record, energy, x, F, at_rest, flips, report) -> None:
+    """A damper dissipates: the loop's energy must be positive and measurable; a negative force at rest is flagged."""
     mean = float(np.mean(energy))
-    if mean > 0:
-        return
-    scale = float(np.mean(np.abs(energy))) or 1.0
-    if mean >= -1e-9 * scale:
-        return
-    given = ", ".join(f"--flip {f.text}" for f in flips)
+    box = float(np.ptp(x) * np.ptp(F))
+    error = _energy_noise(x, F, report["window"]["cycles"])
+    cycles = report["window"]["cycles"]
+    if abs(mean) < MEASURABLE * box or abs(mean) < SIGNIFICANCE * error:
+        raise ConditionError(
+            f"{record.path}: no measurable dissipation: the loop of force against stroke over the {cycles} steady cycles "
+            f"encloses {mean:+.3g} J per cycle, within what the force's noise alone gives (+-{error:.2g} J) or below "
+            f"{MEASURABLE:.1%} of the loop's bounding box ({box:.3g} J); the force column "
+            f"({record.columns['force_kN'].header}) does not follow the motion"
+        )
+    if mean < 0:
+        raise ConditionError(
+            f"{record.path}: the loop of force against stroke over the {cycles} steady cycles returns {-mean:.4g} J per "
+            f"cycle instead of dissipating it; {_flip_hint(record, at_rest, flips)}"
+        )
+    peak = float(np.max(np.abs(F)))
+    if at_rest is not None and at_rest < -AT_REST_SHARE * peak:
+        report["warnings"].append(
+            f"{record.path.name}: the force where the stroke turns is {at_rest:+.4g} N ({at_rest / peak:+.1%} of the peak "
+            f"force): a gas force pushes the rod out and reads positive with compression positive; if the stroke and "
+            f"the force are both recorded the other way (the loop dissipates either way), give --flip stroke --flip force"
+        )
+
+
+def _energy_noise(x, F, cycles: int) -> float:
+    """The standard error the force's sample-to-sample noise alone gives the mean energy per cycle [J].
+
+    The noise is read from the force's differences (a driven force changes little from one sample
+    to the next; white noise by its whole size), robustly (median absolute deviation); each
+    cycle's energy is a sum of force times stroke step, so its noise is that noise times the
+    root of the summed squared steps.
+    """
+    d = np.diff(F)
+    noise = float(1.4826 * np.median(np.abs(d - np.median(d))) / np.sqrt(2.0))
+    steps = float(np.sqrt(np.sum(np.diff(x) ** 2) / max(cycles, 1)))
+    return noise * steps / np.sqrt(max(cycles, 1))
+
+
+def _flip_hint(record: Record, at_rest, flips) -> str:
+    given = ", ".join(f"--flip {f.text}" for f in flips if f.quantity != "velocity")
+    done = {f.quantity for f in flips} & {"stroke", "force"}
     if given:
-        other = next(q for q in FLIPPABLE if q not in {f.quantity for f in flips}) if len(flips) == 1 else None
-        hint = (f"with {given} it still returns energy: remove that flip for this file, or flip its "
-                f"{other} too (--flip {other}={record.path}, or =FOLDER for every file of its folder)"
-                if other else f"with {given} it still returns energy: remove one of the flips for this file")
-    else:
-        likely_force = static is not None and static < 0
-        first, second = ("force", "stroke") if likely_force else ("stroke", "force")
-        why = (f" (the force at rest is {static:+.4g} N: a gas force pushes the rod out, so it reads positive when "
-               f"compression is positive)") if likely_force else ""
-        hint = (f"a damper dissipates, so the force or the stroke is recorded with the other sign: give --flip {first}"
-                f"{why}, or --flip {second}; --flip QUANTITY=PATH flips only the files at or under PATH")
-    raise ConditionError(
-        f"{record.path}: the loop of force against stroke over the {report['window']['cycles']} steady cycles returns "
-        f"{-mean:.4g} J per cycle instead of dissipating it; {hint}"
-    )
+        if len(done) == 1:
+            other = "force" if "stroke" in done else "stroke"
+            return (f"with {given} it still returns energy: remove that flip for this file, or flip its {other} too "
+                    f"(--flip {other}={record.path}, or =FOLDER for every file of its folder)")
+        return f"with {given} it still returns energy: remove one of the flips for this file"
+    likely_force = at_rest is not None and at_rest < 0
+    first, second = ("force", "stroke") if likely_force else ("stroke", "force")
+    why = (f" (the force at rest is {at_rest:+.4g} N: a gas force pushes the rod out, so it reads positive when "
+           f"compression is positive)") if likely_force else ""
+    return (f"a damper dissipates, so the force or the stroke is recorded with the other sign: give --flip {first}"
+            f"{why}, or --flip {second}; --flip QUANTITY=PATH flips only the files at or under PATH")
 
 
 def mean_cycle(record: Record, series: dict, *, points: int = 200) -> dict:
@@ -500,8 +640,17 @@ def estimate_frequency(time, stroke) -> float | None:
 
 
 def condition_records(records, settings: ConditioningSettings | None = None, *, smoothing_speed: float):
-    """Every damping and stiffness record conditioned (valve runs pass as they are): (conditioned, reports)."""
+    """Every damping and stiffness record conditioned (valve runs pass as they are): (conditioned, reports).
+
+    A part of a file (between gaps, or one of several steady stretches) is a record of its own.
+    A ``--flip QUANTITY=PATH`` that reaches none of the records is refused: its PATH is mistyped.
+    """
     settings = settings or ConditioningSettings()
+    records = list(records)
+    for f in settings.flips:
+        if f.scope is not None and not any(f.applies(r.path) for r in records):
+            raise InputError(f"--flip {f.text}: {f.scope} is none of the input files and holds none of them; give a "
+                             f"file or folder among the inputs")
     out, reports = [], []
     for r in records:
         if r.program == "valve":
@@ -513,6 +662,6 @@ def condition_records(records, settings: ConditioningSettings | None = None, *, 
     return out, reports
 
 
-__all__ = ["Conditioned", "ConditioningSettings", "Flip", "SpeedEstimate", "condition", "condition_records",
-           "crossings", "cycle_energy", "cycle_table", "estimate_frequency", "mean_cycle", "parse_window",
-           "static_force", "steady_cycles"]
+__all__ = ["Conditioned", "ConditioningSettings", "Flip", "SpeedEstimate", "base_path", "condition",
+           "condition_records", "crossings", "cycle_energy", "cycle_table", "estimate_frequency", "mean_cycle",
+           "parse_window", "steady_cycles", "steady_stretches", "turning_force"]

@@ -66,3 +66,16 @@ def read_fit(path) -> dict:
             if not isinstance(rec, dict) or key not in rec:
                 raise FitFileError(f"{path}: parameter {name!r} lacks {key!r} (every parameter is {{value, stderr, ci95, unit, at_bound}})")
     return data
+
+
+def input_file(entry: dict, fit_path) -> Path | None:
+    """Where one of a fit's inputs (``provenance.inputs``) is now, or None if it is gone.
+
+    Beside fit.json as it was (``from_fit``, so that a folder moved whole still finds its runs),
+    else at its path as given.
+    """
+    relative = entry.get("from_fit")
+    for candidate in ((Path(fit_path).parent / relative) if relative else None, Path(entry["path"])):
+        if candidate is not None and candidate.exists():
+            return candidate
+    return None

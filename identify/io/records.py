@@ -49,7 +49,9 @@ REQUIRED = {
 }
 FORCE_LIMIT = 1e6  # N: far above any ISU's force, far below a force written in newtons in a kN column
 TRAVEL_MARGIN = 0.02  # m beyond the unit's travel before a stroke is refused
-MIN_AMPLITUDE = 0.002  # m: a damping or stiffness run must sweep more than this each way
+MIN_AMPLITUDE = 0.25e-3  # m: a damping or stiffness run must sweep more than this each way (0.5 mm peak to peak)
+MIN_FORCE = 2.0  # N: a damper on a bench pushes back harder than this at its peak
+MIN_RATE = {"damping": 10.0, "stiffness": 1.0}  # Hz: no bench samples a run of the program more slowly
 PRESSURE_LIMIT = 200e6  # Pa: far above any gas pressure of the unit, far below pascals in an MPa column
 STROKE_LIMIT = 1.0  # m: without a unit, no damper dyno strokes further
 VELOCITY_LIMIT = 100.0  # m/s: far beyond any bench's stroke velocity
@@ -267,7 +269,8 @@ def record_from_frame(df: pd.DataFrame, *, path: Path, sha256: str, meta: dict, 
         columns["setting"] = sources["setting"]
         data_setting = _label_column(df, sources["setting"].header, path)
     if "time" in data:
-        check_time(frame["time"], path, column=columns["time_s"].header)
+        check_time(frame["time"], path, column=columns["time_s"].header, rounded_ok=True)
+        _check_rate(path, data["time"], columns["time_s"], program)
     _check_ranges(path, frame, data, columns, unit, program)
     if program == "damping":
         conditions, how, notes = _damping_conditions(path, data, columns, meta, flags, unit, data_setting)
@@ -285,6 +288,14 @@ def record_from_frame(df: pd.DataFrame, *, path: Path, sha256: str, meta: dict, 
     )
 
 
+
+def setting_label(record: Record) -> str | None:
+    """The test setting a damping run names: its setting label, else its control current (``0.50 A``), else None."""
+    s = record.conditions.get("setting")
+    if s is None and record.conditions.get("current_A") is not None:
+        return f"{record.conditions['current_A']:.2f} A"
+    return None if s is None else str(s)
+
 _USED = {
     "damping": ("time_s", "stroke_mm", "force_kN", "velocity_mm_s", "temperature_C", "current_A", "setting"),
     "stiffness": ("time_s", "stroke_mm", "force_kN", "velocity_mm_s", "temperature_C", "p_main_MPa", "p_sub_MPa"),
@@ -301,6 +312,9 @@ def _columns_si(df: pd.DataFrame, used: list[Source], path: Path) -> pd.DataFram
         out[quantity(s.target)] = s.to_si(checked[s.header].to_numpy(float))
     for s in used:
         if s not in numeric:
+            if s.unit_from == "explicit":
+                raise InputError(f"{path}: column {s.header} holds dates and times, which carry their own unit: drop "
+                                 f"the @{s.unit} from --column time_s={s.header}@{s.unit}")
             out["time"] = _datetime_seconds(df[s.header], s.header, path)
     return pd.DataFrame(out, index=df.index)
 
@@ -386,6 +400,7 @@ def _check_ranges(path: Path, frame: pd.DataFrame, data: dict, columns: dict, un
                            f"is outside {what} (a column in another unit? declare it, e.g. "
                            f"--column 'stroke_mm={s_src.header}@um')")
     _check_motion(path, data, s_src, program)
+    _check_force_size(path, data, columns["force_kN"], program)
     for name, column, limit, text in (
         ("velocity", "velocity_mm_s", VELOCITY_LIMIT, f"is beyond +-{VELOCITY_LIMIT:g} m/s, no stroke velocity of a bench "
                                                       "(another unit? declare it: --column 'velocity_mm_s={header}@m/s')"),
@@ -409,6 +424,29 @@ def _check_ranges(path: Path, frame: pd.DataFrame, data: dict, columns: dict, un
                 raise _range_error(path, place_of(frame, i), columns[column], data[name][i],
                                    f"is outside 0 to {PRESSURE_LIMIT / 1e6:g} MPa, no gas pressure of the unit (pascals "
                                    f"in an MPa column? declare the unit: --column '{column}={columns[column].header}@Pa')")
+
+
+def _check_rate(path: Path, time, source: Source, program: str) -> None:
+    """A sample rate no bench logs a run at: the stamps are most likely milliseconds read as seconds."""
+    limit = MIN_RATE.get(program)
+    step = float(np.median(np.diff(time))) if time.size > 1 else 0.0
+    if limit is None or step <= 0 or 1.0 / step >= limit:
+        return
+    hint = ("" if source.unit_from == "explicit" or source.unit != "s" else
+            f"; if the stamps are milliseconds declare the unit: --column 'time_s={source.header}@ms'")
+    raise InputError(f"{path}: column {source.header}: the stamps step {source.from_si(step):.4g} {source.unit}, a sample "
+                     f"rate of {1.0 / step:.3g} Hz; a {program} run is logged at {limit:g} Hz or more{hint}")
+
+
+def _check_force_size(path: Path, data: dict, source: Source, program: str) -> None:
+    peak = float(np.max(np.abs(data["force"])))
+    if peak >= MIN_FORCE:
+        return
+    raise InputError(
+        f"{path}: column {source.header}: the force peaks at {source.from_si(peak):.4g} {source.unit} ({peak:.3g} N); a "
+        f"damper on a {program} run pushes back with more than {MIN_FORCE:g} N. A column in another unit? declare it, "
+        f"e.g. --column 'force_kN={source.header}@kN'"
+    )
 
 
 def _check_motion(path: Path, data: dict, source: Source, program: str) -> None:

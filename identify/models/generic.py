@@ -15,6 +15,11 @@ the F-v loop, kept only where the data identify it (its estimate at least
 ``F_c`` a Coulomb friction smoothed over :data:`SMOOTHING_SPEED`, seen through the velocity's
 noise (:func:`identify.io.signals.friction_basis`).
 
+On an ISU's runs with its gas spring taken out (``separated``), what is left of ``F_0`` is the
+load cell's zero and of ``k`` a residual of the spring: each is bounded to
+:data:`SEPARATED_SHARE` of the group's largest force (``k`` at the stroke's largest excursion),
+as the vane model bounds its F_0, so that neither can stand in for the spring.
+
 Parameters are estimated per test setting and temperature bin (a *group*); runs of a group
 share them. Start values: for each candidate of the law's nonlinear parameters (a knee
 velocity, an exponent) the force is linear in the rest, so linear least squares over a grid
@@ -33,12 +38,14 @@ from identify.core.least_squares import ParameterSpec, Segment, Solution, least_
 from identify.core.problem import CHUNK, Structure
 from identify.errors import IdentifiabilityError
 from identify.io.binning import group, measured_temperature, pieces_of
+from identify.io.records import setting_label
 from identify.io.signals import friction_basis, wheel_speed
 from identify.models.registry import ParameterInfo
 
 SMOOTHING_SPEED = 0.005  # m/s: the Coulomb friction's tanh reaches 76 % at 5 mm/s
 K_SIGNIFICANCE = 2.0  # standard errors from zero for the stiffness to be kept
 HAC_MIN_LAGS = 20  # Newey-West lags at the least; twice the speed filter's window when longer
+SEPARATED_SHARE = 0.05  # of the largest force: F_0 and k x at most this on runs with the spring taken out
 START_SAMPLES = 20_000  # samples of a group the start values' linear least squares uses at most
 DIRECTIONS = (("c", "compression"), ("r", "rebound"))
 COMMON = (
@@ -175,11 +182,13 @@ class GenericDamperEstimator:
         v_s [m/s].
     temperature_bin : float
         Width of a temperature bin [K].
+    separated : bool
+        The runs are an ISU's with its gas spring taken out: F_0 and k are bounded (see the module notes).
     """
 
     def __init__(self, name: str, law: DamperLaw, residual: Callable, *, friction: str = "fit",
                  smoothing_speed: float = SMOOTHING_SPEED, temperature_bin: float = 5.0, min_samples: int = 200,
-                 max_iterations: int = 200, chunk: int = CHUNK):
+                 max_iterations: int = 200, chunk: int = CHUNK, separated: bool = False):
         if friction not in ("fit", "none"):
             raise IdentifiabilityError(f"--friction {friction}: a generic damper model fits its friction or leaves it "
                                        f"out (fit, none); 'unit' needs a unit's friction")
@@ -190,6 +199,7 @@ class GenericDamperEstimator:
         self.min_samples = int(min_samples)
         self.max_iterations = int(max_iterations)
         self.chunk = int(chunk)
+        self.separated = bool(separated)
 
     def setup(self, records) -> GenericSetup:
         records = [r for r in records if r.program == "damping"]
@@ -203,7 +213,8 @@ class GenericDamperEstimator:
         specs, segments, seg_pieces = [], [], []
         n_local = len(local_symbols(self.law))
         for g, grp in enumerate(groups):
-            start, scale = self._start(grp, speed, friction)
+            bounds = self._bounds(grp)
+            start, scale = self._start(grp, speed, friction, bounds)
             labels = []
             if grp.setting is not None:
                 labels.append(("setting", grp.setting))
@@ -214,8 +225,9 @@ class GenericDamperEstimator:
             for info in all_parameters(self.law):
                 vary = not (info.symbol == "F_c" and self.friction == "none")
                 value = start[info.symbol] if vary else 0.0
-                specs.append(ParameterSpec(f"{info.symbol}{suffix}", info.symbol, info.unit, float(value), info.lower,
-                                           info.upper, vary, float(scale[info.symbol]), tuple(labels),
+                lo, hi = bounds[info.symbol]
+                specs.append(ParameterSpec(f"{info.symbol}{suffix}", info.symbol, info.unit, float(value), lo, hi, vary,
+                                           float(scale[info.symbol]), tuple(labels),
                                            "fit" if vary else "friction left out (--friction none)"))
             for p in grp.pieces:
                 m = p.mask
@@ -263,10 +275,7 @@ class GenericDamperEstimator:
     def _groups(self, pieces) -> list[Group]:
         keys = {}
         for p in pieces:
-            setting = p.record.conditions.get("setting")
-            if setting is None and p.record.conditions.get("current_A") is not None:
-                setting = f"{p.record.conditions['current_A']:.2f} A"
-            keys.setdefault(setting, []).append(p)
+            keys.setdefault(setting_label(p.record), []).append(p)
         settings = sorted(keys, key=lambda s: (s is None, str(s)))
         out = []
         n_temps = len({p.nominal for p in pieces if p.nominal is not None})
@@ -276,7 +285,18 @@ class GenericDamperEstimator:
                                                                           temperatures=n_temps)))
         return out
 
-    def _start(self, grp: Group, speed: dict, friction: dict):
+    def _bounds(self, grp: Group) -> dict:
+        """Each parameter's bounds in the group: the registry's, F_0 and k narrowed on separated runs."""
+        out = {info.symbol: (info.lower, info.upper) for info in all_parameters(self.law)}
+        if self.separated:
+            force = max(float(np.max(np.abs(p.record.data["force"][p.mask]))) for p in grp.pieces)
+            reach = max(float(np.max(np.abs(p.record.data["stroke"][p.mask]))) for p in grp.pieces)
+            zero = max(SEPARATED_SHARE * force, 1.0)
+            out["F_0"] = (-zero, zero)
+            out["k"] = (-zero / max(reach, 1e-6), zero / max(reach, 1e-6))
+        return out
+
+    def _start(self, grp: Group, speed: dict, friction: dict, bounds: dict):
         """Start values of one group: linear least squares over the law's candidates (see the module notes)."""
         v = np.concatenate([speed[p.record.path][0][p.mask] for p in grp.pieces])
         x = np.concatenate([p.record.data["stroke"][p.mask] for p in grp.pieces])
@@ -310,7 +330,7 @@ class GenericDamperEstimator:
         f_scale = max(float(np.std(F)), 1.0)
         scale = {"F_0": f_scale, "k": f_scale / max(float(np.ptp(x)), 1e-6), "F_c": f_scale}
         for info in all_parameters(self.law):
-            lo, hi = info.lower, info.upper
+            lo, hi = bounds[info.symbol]
             value = float(np.clip(start[info.symbol], lo, hi))
             if info.symbol not in scale:  # the law's: a coefficient's typical size, or a nonlinear one's own
                 typical = abs(value) if info.symbol.rsplit("_", 1)[0] in nonlinear else f_scale / u_max ** 1

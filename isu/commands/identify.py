@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import sys
 import time
 from pathlib import Path
 
@@ -131,7 +132,6 @@ def reading_of(args):
 
 
 def cmd_fit(args) -> int:
-    import sys
 
     from identify.fit import FitSettings, fit_runs
     from rig.runfiles import write_json
@@ -147,7 +147,8 @@ def cmd_fit(args) -> int:
     if not args.quiet:
         print(result.fit_report(out=args.out))
     damper = result["damper"] or {}
-    for w in damper.get("adequacy", {}).get("warnings", ()):
+    runs = (result["conditioning"] or {}).get("runs", [])
+    for w in [*damper.get("adequacy", {}).get("warnings", ()), *(w for r in runs for w in r["warnings"])]:
         print(f"isu: warning: {w}", file=sys.stderr)
     print(f"written {args.out} in {time.perf_counter() - started:.2f} s")
     return 0
@@ -223,5 +224,7 @@ def cmd_characterize(args) -> int:
     write_json(args.out / "conditioning.json", {"settings": conditioning.to_dict(), "runs": reports})
     for path in [*written, args.out / "conditioning.json"]:
         print(f"written {path}")
+    for w in (w for r in reports for w in r["warnings"]):
+        print(f"isu: warning: {w}", file=sys.stderr)
     print(f"{len(conditioned)} run(s) characterised in {time.perf_counter() - started:.2f} s")
     return 0

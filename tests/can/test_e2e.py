@@ -8,7 +8,6 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from rig.can import e2e
-from rig.can.codec import Codec
 from rig.can.recorder import RunRecorder
 
 

@@ -4,7 +4,6 @@ import json
 import random
 
 import can
-import numpy as np
 import pytest
 
 from rig.can import e2e

@@ -110,12 +110,29 @@ def test_time_must_increase(cli, capsys, runs, kind, what):
     folder, out = runs
 
     def change(df):
+        df["time_s"] = df["time_s"] + 3.7e-6  # stamps to the microsecond: a repeat is no rounding of them
         df.loc[500, "time_s"] = df.loc[499, "time_s"] - (0.01 if kind == "backwards" else 0.0)
         return df
 
     spoil(folder, change)
     err = refused(cli, capsys, out, "identify", "fit", folder, "--out", out)
-    assert f"line 502, column time_s: {what}" in err and "must increase strictly" in err
+    assert f"line 502, column time_s: {what}" in err and "it must increase" in err
+
+
+def test_a_stamp_repeated_by_millisecond_rounding_is_put_on_the_grid(cli, capsys, runs):
+    """A 1 kHz logger's millisecond stamps may repeat where its clock rounds; the samples are still uniform."""
+    folder, out = runs
+
+    def change(df):
+        df.loc[500, "time_s"] = df.loc[499, "time_s"]  # 0.499, 0.499, 0.501: rounded, not lost
+        return df
+
+    spoil(folder, change)
+    assert cli("identify", "fit", folder, "--out", out) == 0, capsys.readouterr().err
+    fit = json.loads(out.read_text())
+    run = next(r for r in fit["conditioning"]["runs"] if r["file"] == f"{RUN}.csv")
+    assert run["time"]["rate_hz"] == pytest.approx(1000.0, rel=1e-4)
+    assert "uniform 1000" in run["time"]["note"]
 
 
 def with_blank_lines(path, after=(1, 50, 50)):

@@ -214,16 +214,18 @@ def test_any_corruption_is_read_or_refused_in_one_line(pristine, tmp_path_factor
     unit = load_unit()
     try:
         records, _ = load_records([folder], unit=unit)
-        condition_records(records, smoothing_speed=unit.friction.smoothing_speed)
+        conditioned, _ = condition_records(records, smoothing_speed=unit.friction.smoothing_speed)
     except IsuError as exc:
         text = str(exc)
         assert "\n" not in text and text.strip(), c
         assert "Traceback" not in text, c
         assert str(folder) in text or RUN in text or "campaign" in text or "--" in text, (c, text)
-    else:  # a corruption the reader accepts must have left finite, increasing data
+    else:  # a corruption the reader accepts must have left finite data, stamps that never run back, a uniform grid
         for r in records:
             for name, values in r.data.items():
                 assert np.all(np.isfinite(values)), (c, name)
+            assert np.all(np.diff(r.data["time"]) >= 0), c
+        for r in conditioned:
             assert np.all(np.diff(r.data["time"]) > 0), c
 
 

@@ -70,9 +70,10 @@ def test_auto_keeps_a_generic_model_whose_curve_is_the_truth_within_3_percent(au
     assert set(names) == {"piecewise", "digressive"}
     kept = auto_fit["damper"]["model"]
     assert names[kept]["chosen"] and names[kept]["bic"] == min(m["bic"] for m in names.values())
-    # the group of the five files held near 27 C spans every table speed from 0.04 to 0.41 m/s
+    # the group of the five files held near 27 C (with the heated file's first cycles) spans every table speed
+    # from 0.04 to 0.41 m/s
     group = max(auto_fit["damper"]["groups"], key=lambda g: len(g["runs"]))
-    assert len(group["runs"]) == 5
+    assert {f.path.name for f in files if f.run.heated_to_c is None} <= set(group["runs"])
     top = max(min(f.peak_velocity.values()) for f in files if f.run.heated_to_c is None)  # the fastest file's
     inside = [v for v in TABLE_SPEEDS if abs(v) <= top]
     assert len(inside) == 8  # 0.04, 0.104, 0.208 and 0.312 m/s both ways; 0.416 lies beyond the 0.41 reached
@@ -128,7 +129,7 @@ def test_conditioning_found_the_steady_cycles_signs_zero_and_temperatures(auto_f
     assert len(bins) >= 7  # cut into 5 K bins by its cycles' temperatures
 
 
-def test_peak_forces_of_the_dyno_sheet_are_the_truth_within_2_percent(bench, cli):
+def test_peak_forces_of_the_dyno_sheet_are_the_truth_within_1_percent(bench, cli):
     root, files = bench
     assert cli("identify", "characterize", root / "a", root / "b", *dyno.COLUMNS, *flips(root), "--out",
                root / "sheet") == 0
@@ -143,7 +144,7 @@ def test_peak_forces_of_the_dyno_sheet_are_the_truth_within_2_percent(bench, cli
             assert row.peak_velocity_m_s == pytest.approx(v, rel=0.01)
             # at peak velocity the stroke is at its centre: the damper's force and the gas force
             truth = float(dyno.truth_force(v)) + f.run.gas_force_n
-            assert row.peak_force_n == pytest.approx(truth, rel=0.02), (f.path.name, direction)
+            assert row.peak_force_n == pytest.approx(truth, rel=0.01), (f.path.name, direction)
     for name in ("force_velocity", "loop_energy"):
         assert (root / "sheet" / f"{name}.csv").stat().st_size and (root / "sheet" / f"{name}.md").exists()
     energy = pd.read_csv(root / "sheet" / "loop_energy.csv")
@@ -190,8 +191,28 @@ def test_a_poor_model_is_flagged_naming_the_better_one(bench, cli, capsys):
     err = capsys.readouterr().err
     fit = read_fit(root / "digressive.json")
     poor = fit["damper"]["adequacy"]["warnings"]
-    assert len(poor) == 1 and "NRMSE" in poor[0] and "--model piecewise" in poor[0]
+    assert len(poor) == 2 and "NRMSE" in poor[0] and "--model piecewise" in poor[0]
     assert f"isu: warning: {poor[0]}" in err and poor[0] in fit["warnings"]
+    # and the dyno sheet's number: the digressive curve misses some files' peak force by more than 5 %,
+    # checked against an independent reading of the table the files were made from
+    assert "misses the peak force" in poor[1]
+    far = [p for p in fit["damper"]["adequacy"]["peaks"] if abs(p["deviation_pct"]) > 5]
+    assert far and all(f"{p['file']} {p['direction']}" in poor[1] for p in far[:6])
+
+
+def test_the_chosen_model_meets_every_files_peak_force(auto_fit, bench):
+    """At each file's peak velocity the piecewise fit's force is within 5 % of the load cell's, and the load cell's
+    reading there is the production table's force plus the gas force (the fixture's truth)."""
+    _, files = bench
+    peaks = auto_fit["damper"]["adequacy"]["peaks"]
+    assert len(peaks) == 2 * len(files)
+    assert all(abs(p["deviation_pct"]) <= 5 for p in peaks)
+    assert not any("misses the peak force" in w for w in auto_fit["warnings"])
+    for p in peaks:
+        if p["file"].startswith("dyno_1Hz"):
+            continue  # heated: its force falls as it warms
+        truth = float(dyno.truth_force(p["velocity_m_s"])) + dyno.DynoRun("x", 1.0).gas_force_n
+        assert p["measured_N"] == pytest.approx(truth, rel=0.05), p
 
 
 def test_settings_are_the_condition_axis_and_swapping_labels_swaps_nothing_else(bench, cli):

@@ -7,7 +7,6 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from identify.io.fitfile import read_fit
 
 from .test_bad_input import refused, small_runs, spoilable  # noqa: F401 (small_runs: a fixture)
 
@@ -134,7 +133,7 @@ def test_an_incomplete_stiffness_run_with_one_steady_cycle_is_refused_naming_it(
     spoil(folder, lambda df: df.iloc[: len(df) * 3 // 4])  # cut short in its third cycle: the fade-in and one more
     side(folder, lambda meta: meta.update(complete=False))
     err = refused(cli, capsys, out, "identify", "fit", folder, "--out", out)
-    assert f"{RUN}.csv: 1 steady cycle(s)" in err and "at least 2 whole cycles" in err and "--window-s" in err
+    assert f"{RUN}.csv: no 2 steady cycles in a row" in err and "at least 2 whole cycles" in err and "--window-s" in err
 
 
 def test_nothing_to_fit(cli, capsys, tmp_path):

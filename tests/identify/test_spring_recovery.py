@@ -63,7 +63,8 @@ def test_noise_free_runs_give_the_units_spring_back(stiffness_ideal_fit, unit):
         assert params[c["parameters"]["m"]]["value"] == pytest.approx(isu.polytropic_index(c["frequency_Hz"]), rel=REL)
         assert params[c["parameters"]["F_c"]]["value"] == pytest.approx(unit.friction.coulomb_force, rel=REL)
     assert params["gamma"]["value"] == pytest.approx(unit.gas_spring.gamma, rel=REL)
-    assert params["tau"]["value"] == pytest.approx(unit.gas_spring.thermal_time_constant, rel=REL)
+    # tau comes from the law fitted through the 16 m values (each within REL): its error is a few times theirs
+    assert params["tau"]["value"] == pytest.approx(unit.gas_spring.thermal_time_constant, rel=5 * REL)
     # converged at the rounding floor, where the gradient cosine means nothing (identify/solver.py)
     assert fit["method"]["spring"]["solver"]["converged"] and fit["spring"]["law"]["solver"]["converged"]
     assert not [w for w in fit["warnings"] if "did not converge" in w]

@@ -46,9 +46,14 @@ def test_a_third_party_csv_fits_through_columns(bench_runs, tmp_path, cli, unit)
     assert cli("identify", "fit", *files, "--out", out, "--unit", "yang2016", *MAPPING, *currents, "--quiet") == 0
     fit = read_fit(out)
     (b,) = fit["damper"]["temperatures"]
-    assert b["temperature_C"] == 50.0 and b["currents_A"] == [float(i) for i in CURRENTS]
+    # no file states its temperature: the bin is named by the mean of its cycles' temperatures (the twin's 50 C
+    # set point, the oil a little warmer by the run's own heat)
+    assert b["temperature_C"] == pytest.approx(50.0, abs=0.5) and b["currents_A"] == [float(i) for i in CURRENTS]
+    assert b["temperature_C"] == pytest.approx(b["temperature_measured_C"], abs=0.05)
     truth = dict(zip(("c_w", "K_w", "c_h"), damper_coefficients(unit, b["temperature_measured_C"])))
-    for symbol, p in coefficients(fit, 50.0).items():
+    found = coefficients(fit, b["temperature_C"])
+    assert set(found) == {"c_w", "K_w", "c_h"}
+    for symbol, p in found.items():
         assert p["value"] == pytest.approx(float(truth[symbol]), rel=0.02), symbol
     run = fit["damper"]["runs"][0]
     assert run["columns"]["force_kN"] == "'Force (N)' in N"
@@ -77,11 +82,13 @@ def test_a_run_whose_oil_drifts_is_cut_into_temperature_bins(bench_runs, tmp_pat
     out = tmp_path / "fit.json"
     assert cli("identify", "fit", *files, "--out", out, "--unit", "yang2016", "--quiet") == 0
     fit = read_fit(out)
-    assert [b["temperature_C"] for b in fit["damper"]["temperatures"]] == [50.0, 80.0]
+    assert [b["temperature_C"] for b in fit["damper"]["temperatures"]] == pytest.approx([50.0, 80.0], abs=0.5)
     assert any("cut into 2 temperature bins" in n for n in fit["notes"])
     for b in fit["damper"]["temperatures"]:
         truth = dict(zip(("c_w", "K_w", "c_h"), damper_coefficients(unit, b["temperature_measured_C"])))
-        for symbol, p in coefficients(fit, b["temperature_C"]).items():
+        found = coefficients(fit, b["temperature_C"])
+        assert set(found) == {"c_w", "K_w", "c_h"}
+        for symbol, p in found.items():
             assert p["value"] == pytest.approx(float(truth[symbol]), rel=0.02), (b["temperature_C"], symbol)
     # a run cut in two has no single card to read
     assert all(c["force_kN_measured"] is None for c in fit["damper"]["cells"])

@@ -1,0 +1,319 @@
+"""Defects of a real bench's files that a twin's file never has, each in a file made the way such a bench writes it.
+
+The dyno files come from tests/fixtures/dyno.py (a production damper's table behind a series
+compliance: no model of the tool's); the ISU files are the twin's, spoiled as a bench spoils them.
+Each case is read right, with what was done said in fit.json, or refused in one line naming the
+fix, exit 2, nothing written.
+"""
+
+from __future__ import annotations
+
+import json
+import shutil
+import sys
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from identify.io.fitfile import read_fit
+
+from .test_bad_input import RUN, refused, small_runs, spoil, spoilable  # noqa: F401 (small_runs: a fixture)
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "fixtures"))
+import dyno  # noqa: E402  (tests/fixtures/dyno.py)
+
+OTHER = "damping_T080C_I1.20A_F0.955Hz"
+READ = (*dyno.COLUMNS, "--flip", "stroke")  # the dyno's columns, its stroke recorded extension positive
+
+
+def dyno_file(folder: Path, name="run", **changes) -> dyno.DynoFile:
+    settings = {"frequency_hz": 2.0, "steady_cycles": 8, "seed": 3} | changes
+    return dyno.make_file(dyno.DynoRun(name=name, **settings), folder)
+
+
+def seconds(frame: pd.DataFrame) -> np.ndarray:
+    stamps = pd.to_datetime(frame["Time"])
+    return (stamps - stamps.iloc[0]).dt.total_seconds().to_numpy()
+
+
+@pytest.fixture
+def out(tmp_path):
+    path = tmp_path / "out" / "fit.json"
+    path.parent.mkdir()
+    path.write_text("previous fit\n")  # what was there must survive a refusal
+    return path
+
+
+def fitted(cli, capsys, out, *argv) -> dict:
+    assert cli("identify", "fit", *argv, "--out", out, "--quiet") == 0, capsys.readouterr().err
+    return read_fit(out)
+
+
+# --- time ----------------------------------------------------------------------------------------------------------
+def test_millisecond_numbers_in_a_seconds_column_are_refused_naming_the_unit(cli, capsys, tmp_path, out):
+    f = dyno_file(tmp_path / "bench")
+    frame = f.frame.copy()
+    frame["Time"] = np.round(seconds(frame) * 1e3).astype(int)  # a logger's counter of milliseconds
+    frame.to_csv(f.path, index=False)
+    err = refused(cli, capsys, out, "identify", "fit", f.path, *READ, "--out", out)
+    assert "column Time: the stamps step 3 s, a sample rate of 0.333 Hz; a damping run is logged at 10 Hz or more" in err
+    assert "--column 'time_s=Time@ms'" in err
+    columns = [a if a != "time_s=Time" else "time_s=Time@ms" for a in READ]
+    fit = fitted(cli, capsys, out, f.path, *columns)
+    (run,) = fit["conditioning"]["runs"]
+    assert run["frequency_Hz"]["value"] == pytest.approx(2.0, rel=1e-3)
+    assert run["time"]["rate_hz"] == pytest.approx(300.0, rel=1e-3)
+
+
+def test_a_unit_given_to_a_date_time_column_is_refused(cli, capsys, tmp_path, out):
+    f = dyno_file(tmp_path / "bench")
+    columns = [a if a != "time_s=Time" else "time_s=Time@s" for a in READ]
+    err = refused(cli, capsys, out, "identify", "fit", f.path, *columns, "--out", out)
+    assert "column Time holds dates and times, which carry their own unit: drop the @s" in err
+
+
+def test_parts_between_gaps_are_fitted_apart_a_fragment_without_cycles_left_out_and_a_flip_by_file_reaches_them(
+        cli, capsys, tmp_path, out):
+    f = dyno_file(tmp_path / "bench", steady_cycles=16)
+    t = seconds(f.frame)
+    # 0-3.5 s (the ramp-up and 4.5 steady cycles), a 1 s gap, 0.33 s (less than a cycle), a 1 s gap, the rest
+    keep = (t < 3.5) | ((t >= 4.5) & (t < 4.83)) | (t >= 5.83)
+    f.frame[keep].to_csv(f.path, index=False)
+    err = refused(cli, capsys, out, "identify", "fit", f.path, *dyno.COLUMNS, "--flip", "stroke", "--model", "piecewise",
+                  "--out", out)
+    assert "a gap of 1.0" in err and "--allow-gaps" in err
+    fit = fitted(cli, capsys, out, f.path, *dyno.COLUMNS, "--flip", f"stroke={f.path}", "--allow-gaps",
+                 "--model", "piecewise")
+    runs = fit["conditioning"]["runs"]
+    assert [r["file"] for r in runs] == ["run.csv[part 1]", "run.csv[part 3]"]
+    assert all(r["flips"] == ["stroke"] for r in runs)
+    assert all(r["frequency_Hz"]["value"] == pytest.approx(2.0, rel=2e-3) for r in runs)
+    # part 3 starts 5.83 s after the file's first sample: the window is in the file's time
+    assert runs[1]["window"]["start_s"] >= 5.83
+    assert any("parts without steady cycles left out: run.csv[part 2]" in n for n in fit["notes"])
+
+
+# --- signs ---------------------------------------------------------------------------------------------------------
+@pytest.fixture
+def twin(small_runs, tmp_path):
+    return spoilable(small_runs, tmp_path)
+
+
+def both(folder, change):
+    for stem in (RUN, OTHER):
+        path = folder / f"{stem}.csv"
+        df = pd.read_csv(path)
+        change(df)
+        df.to_csv(path, index=False)
+
+
+def test_a_velocity_column_of_the_other_sign_is_refused_and_flipped_on_its_own(cli, capsys, twin):
+    folder, out = twin
+    both(folder, lambda df: df.__setitem__("velocity_mm_s", -df["velocity_mm_s"]))
+    err = refused(cli, capsys, out, "identify", "fit", folder, "--out", out)
+    assert "column velocity_mm_s: the velocity runs against the stroke's rate of change (correlation -" in err
+    assert "--flip velocity" in err
+    fit = fitted(cli, capsys, out, folder, "--flip", "velocity")
+    assert all(r["flips"] == ["velocity"] for r in fit["conditioning"]["runs"])
+
+
+def test_a_stroke_recorded_the_other_way_turns_its_velocity_column_with_it(cli, capsys, twin):
+    folder, out = twin
+
+    def reverse(df):
+        df["stroke_mm"], df["velocity_mm_s"] = -df["stroke_mm"], -df["velocity_mm_s"]
+
+    both(folder, reverse)
+    err = refused(cli, capsys, out, "identify", "fit", folder, "--out", out)
+    assert "returns" in err and "instead of dissipating it" in err and "--flip stroke" in err
+    fit = fitted(cli, capsys, out, folder, "--flip", "stroke")
+    assert fit["damper"]["adequacy"]["r2"] > 0.99
+
+
+def test_stroke_and_force_both_reversed_dissipate_but_the_force_at_rest_is_flagged(cli, capsys, twin, tmp_path):
+    folder, _ = twin
+
+    def reverse(df):
+        for c in ("stroke_mm", "velocity_mm_s", "force_kN"):
+            df[c] = -df[c]
+
+    both(folder, reverse)
+    sheet = tmp_path / "sheet"
+    assert cli("identify", "characterize", folder, "--out", sheet) == 0
+    err = capsys.readouterr().err
+    # the ISU's gas force (some 23 kN) pushes the rod out: read the other way it is the force at rest, negative
+    assert f"isu: warning: {RUN}.csv: the force where the stroke turns is -2" in err
+    assert "give --flip stroke --flip force" in err
+    runs = json.loads((sheet / "conditioning.json").read_text())["runs"]
+    assert all(r["turning_force_N"] < -20e3 and r["warnings"] for r in runs)
+
+
+# --- a force that does not follow the motion -------------------------------------------------------------------------
+@pytest.mark.parametrize("kind, what", [
+    ("noise", "no measurable dissipation"),
+    ("constant", "column Force (N): the force is 12 N in every sample"),
+    ("kilonewtons", "column Force (N): the force peaks at 1."),
+])
+def test_a_force_that_is_no_damper_s_is_refused(cli, capsys, tmp_path, out, kind, what):
+    f = dyno_file(tmp_path / "bench")
+    frame = f.frame.copy()
+    if kind == "noise":  # a load cell unplugged: its amplifier's noise
+        frame["Force (N)"] = np.round(np.random.default_rng(1).normal(scale=50.0, size=len(frame)), 2)
+    elif kind == "constant":
+        frame["Force (N)"] = 12.0
+    else:  # kilonewtons under a header that says newtons
+        frame["Force (N)"] = np.round(frame["Force (N)"] / 1e3, 5)
+    frame.to_csv(f.path, index=False)
+    err = refused(cli, capsys, out, "identify", "fit", f.path, *READ, "--out", out)
+    assert what in err
+    if kind == "kilonewtons":
+        assert "--column 'force_kN=Force (N)@kN'" in err
+
+
+# --- steady stretches ----------------------------------------------------------------------------------------------
+def test_a_program_of_two_speeds_in_one_file_is_fitted_as_two_steady_stretches(cli, capsys, tmp_path, out):
+    slow = dyno_file(tmp_path / "parts", name="slow", frequency_hz=1.0, steady_cycles=8, seed=4)
+    fast = dyno_file(tmp_path / "parts", name="fast", frequency_hz=2.6, steady_cycles=12, seed=5)
+    t_fast = pd.to_datetime(fast.frame["Time"])
+    shift = pd.to_datetime(slow.frame["Time"]).iloc[-1] + pd.Timedelta(milliseconds=3) - t_fast.iloc[0]
+    second = fast.frame.assign(Time=(t_fast + shift).dt.strftime("%Y-%m-%d %H:%M:%S.%f").str[:-3])
+    path = tmp_path / "bench" / "program.csv"
+    path.parent.mkdir()
+    pd.concat([slow.frame, second]).to_csv(path, index=False)
+    fit = fitted(cli, capsys, out, path, *READ, "--model", "piecewise")
+    runs = fit["conditioning"]["runs"]
+    assert [r["file"] for r in runs] == ["program.csv[steady 1]", "program.csv[steady 2]"]
+    assert [r["window"]["cycles"] for r in runs] == [8, 12]
+    assert [r["frequency_Hz"]["value"] for r in runs] == pytest.approx([1.0, 2.6], rel=2e-3)
+    assert any("2 steady stretches in one file" in n for n in fit["notes"])
+    # each stretch's peak force is the production table's at its own peak velocity
+    for p in fit["damper"]["adequacy"]["peaks"]:
+        truth = float(dyno.truth_force(p["velocity_m_s"])) + slow.run.gas_force_n
+        assert p["measured_N"] == pytest.approx(truth, rel=0.02), p
+
+
+def test_a_stroke_whose_centre_steps_makes_two_stretches(cli, capsys, tmp_path, out):
+    """The same amplitude about a centre 1 mm (5 % of it) higher: the tops and bottoms say it, the amplitude does not."""
+    f = dyno_file(tmp_path / "bench", steady_cycles=12)
+    t = seconds(f.frame)
+    middle = f.steady[0] + 6 / 2.0 + 0.125  # the stroke's top, half-way through the steady cycles
+    f.frame.loc[t >= middle, "Travel (mm)"] += 1.0
+    f.frame.to_csv(f.path, index=False)
+    fit = fitted(cli, capsys, out, f.path, *READ, "--model", "piecewise")
+    runs = fit["conditioning"]["runs"]
+    assert len(runs) == 2 and all(r["window"]["cycles"] >= 5 for r in runs)
+    offsets = [r["stroke_zero"]["offset_mm"] for r in runs]
+    assert offsets[1] - offsets[0] == pytest.approx(-1.0, abs=0.05)  # extension positive, flipped: 1 mm lower
+
+
+def test_a_stroke_of_a_millimetre_is_a_run_and_one_in_metres_is_refused(cli, capsys, tmp_path, out):
+    f = dyno_file(tmp_path / "bench", amplitude_mm=0.5, frequency_hz=10.0, steady_cycles=20, stroke_noise_mm=0.002)
+    sheet = tmp_path / "sheet"
+    assert cli("identify", "characterize", f.path, *READ, "--out", sheet) == 0, capsys.readouterr().err
+    (run,) = json.loads((sheet / "conditioning.json").read_text())["runs"]
+    assert run["amplitude_mm"]["value"] == pytest.approx(0.5, rel=0.02)
+    frame = f.frame.copy()
+    frame["Travel (mm)"] = frame["Travel (mm)"] / 1e3
+    frame.to_csv(f.path, index=False)
+    err = refused(cli, capsys, out, "identify", "fit", f.path, *READ, "--out", out)
+    assert "Are the values in metres?" in err and "stroke_mm=Travel (mm)@m" in err
+
+
+# --- temperature -----------------------------------------------------------------------------------------------------
+def test_a_file_held_at_27_5_C_is_one_temperature_bin(cli, capsys, tmp_path, out):
+    """27.5 C lies on the edge between bins centred on multiples of 5: no stated temperature, so the bins are the data's."""
+    f = dyno_file(tmp_path / "bench", temperature_c=27.5, temperature_noise_k=0.8, steady_cycles=16)
+    fit = fitted(cli, capsys, out, f.path, *READ, "--model", "piecewise")
+    (group,) = fit["damper"]["groups"]
+    assert group["temperature_C"] == pytest.approx(27.5, abs=0.1)
+    assert not any("temperature bins" in n for n in fit["notes"])
+
+
+@pytest.fixture(scope="module")
+def five_cycles(tmp_path_factory):
+    """The twin's two 80 C runs (0 and 1.2 A), five cycles each."""
+    from isu.cli import main
+
+    folder = tmp_path_factory.mktemp("five") / "runs"
+    assert main(["rig", "simulate", "--program", "damping", "--out", str(folder), "--temperature-c", "80",
+                 "--current-a", "0", "--current-a", "1.2", "--cycles", "5"]) == 0
+    return folder
+
+
+def test_a_temperature_bin_of_one_cycle_is_left_out_with_a_note(cli, capsys, five_cycles, tmp_path):
+    folder, out = spoilable(five_cycles, tmp_path)
+
+    def last_cycle_hot(df):
+        df.loc[df.time_s > df.time_s.iloc[-1] - 1 / 0.955, "temperature_C"] += 15.0
+
+    spoil(folder, lambda df: last_cycle_hot(df) or df)
+    fit = fitted(cli, capsys, out, folder)
+    assert [b["temperature_C"] for b in fit["damper"]["temperatures"]] == [80.0]
+    assert any(f"{RUN}.csv:" in n and "near 95 C dropped (1 whole cycle(s), fewer than 2 in the bin)" in n
+               for n in fit["notes"])
+
+
+def test_characterize_gives_a_file_without_a_temperature_column_its_stated_temperature(cli, capsys, tmp_path):
+    f = dyno_file(tmp_path / "bench")
+    f.frame.drop(columns=["Temp IR (degC)"]).to_csv(f.path, index=False)
+    sheet = tmp_path / "sheet"
+    columns = ("--column", "time_s=Time", "--column", "force_kN=Force (N)", "--column", "stroke_mm=Travel (mm)",
+               "--flip", "stroke")
+    assert cli("identify", "characterize", f.path, *columns, "--temperature-c", "40", "--out", sheet) == 0, \
+        capsys.readouterr().err
+    table = pd.read_csv(sheet / "peak_force.csv")
+    assert (table.temperature_C == 40.0).all()
+
+
+# --- choices that need a unit, a unit's spring left in ---------------------------------------------------------------
+@pytest.mark.parametrize("flag, value, what", [
+    ("--friction", "unit", "--friction unit: there is no unit"),
+    ("--cv-source", "unit", "--cv-source unit: c_v pins the scale of an ISU's vane damper, and there is no unit"),
+])
+def test_choices_that_name_a_units_part_are_refused_without_a_unit(cli, capsys, tmp_path, out, flag, value, what):
+    f = dyno_file(tmp_path / "bench")
+    err = refused(cli, capsys, out, "identify", "fit", f.path, *READ, flag, value, "--out", out)
+    assert what in err
+
+
+def test_a_generic_model_on_an_isu_cannot_stand_in_for_the_spring_left_in(cli, capsys, twin):
+    """With --spring none the gas force (some 23 kN) stays in the force: F_0 may not take it (5 % of the largest force),
+    so the fit is flagged as poor instead of passing the spring off as a load cell's zero."""
+    folder, out = twin
+    fit = fitted(cli, capsys, out, folder, "--model", "piecewise", "--spring", "none")
+    largest = max(abs(p["measured_N"]) for p in fit["damper"]["adequacy"]["peaks"])
+    F_0 = next(p for p in fit["parameters"].values() if p["symbol"] == "F_0")
+    assert abs(F_0["value"]) <= 0.05 * largest * 1.001 and F_0["at_bound"]
+    poor = fit["damper"]["adequacy"]["warnings"]
+    assert "the piecewise model describes these data poorly" in poor[0] and "misses the peak force" in poor[1]
+
+
+# --- messages ------------------------------------------------------------------------------------------------------
+@pytest.mark.parametrize("argv, what", [
+    (("--window-s", "inf:5"), "--window-s inf:5: START and END must be finite numbers of seconds"),
+    (("--window-s", "2.1:3.1"), "--window-s 2.1:3.1 holds 1 whole cycle(s) of the stroke (column Travel (mm)); a fit needs at "
+                            "least 2: widen the window"),
+    (("--flip", "force=elsewhere"), "--flip force=elsewhere: elsewhere is none of the input files"),
+])
+def test_flags_that_reach_nothing_are_refused(cli, capsys, tmp_path, out, argv, what):
+    f = dyno_file(tmp_path / "bench")
+    err = refused(cli, capsys, out, "identify", "fit", f.path, *READ, *argv, "--out", out)
+    assert what in err
+
+
+# --- the report finds its runs in a folder moved whole ------------------------------------------------------------------
+def test_a_report_finds_the_runs_of_a_folder_moved_whole(cli, capsys, tmp_path):
+    root = tmp_path / "campaign"
+    f = dyno_file(root / "runs")
+    fit = root / "fit.json"
+    assert cli("identify", "fit", f.path.resolve(), *READ, "--model", "piecewise", "--out", fit, "--quiet") == 0
+    moved = tmp_path / "elsewhere"
+    shutil.move(root, moved)
+    assert not f.path.exists()
+    entry = json.loads((moved / "fit.json").read_text())["provenance"]["inputs"][0]
+    assert entry["from_fit"] == "runs/run.csv"
+    assert cli("report", moved / "fit.json", "--out", moved / "report") == 0, capsys.readouterr().err
+    html = (moved / "report" / "index.html").read_text()
+    assert "not where the fit read it" not in html and (moved / "report" / "figures" / "conditioning.png").exists()
