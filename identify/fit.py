@@ -439,9 +439,6 @@ def _law_warnings(law: dict) -> list[str]:
     return out
 
 
-
-
-
 def _unit_section(unit: Unit, relative_to: Path) -> dict:
     isu = Isu(unit)
     ref = unit_reference(unit, relative_to)

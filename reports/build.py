@@ -23,7 +23,6 @@ from rig.errors import DataError, RunFileError
 from rig.runfiles import read_run, run_paths, write_text
 
 
-
 @dataclass
 class Report:
     """What :func:`build_report` wrote."""

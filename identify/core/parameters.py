@@ -107,7 +107,6 @@ class Estimate:
         )
 
 
-
 def at_bounds(specs, x) -> np.ndarray:
     """Which parameters sit on a bound (within :data:`AT_BOUND` = 1e-9 of their scale)."""
     out = np.zeros(len(specs), dtype=bool)

@@ -94,11 +94,13 @@ def flags_per_file(paths, *, program: str | None = None, **given) -> ConditionFl
         raise ValueError(f"not a condition: {', '.join(unknown)}")
     if all(len(v) <= 1 for v in lists.values()):
         return ConditionFlags(program=program, **{k: (v[0] if v else None) for k, v in lists.items()})
-    n = len(run_paths(paths))
+    files = run_paths(paths)
+    n = len(files)
     for key, values in lists.items():
         if len(values) not in (0, 1, n):
+            order = ", ".join(p.name for p in files[:6]) + (f" and {n - 6} more" if n > 6 else "")
             raise ConditionError(f"{FLAGS[key]} given {len(values)} times for {n} run file(s): give it once for all "
-                                 f"files, or once per file in the order they are listed")
+                                 f"files, or once per file ({n} times) in the order the inputs list them: {order}")
     return [ConditionFlags(program=program, **{k: (v[i] if len(v) == n else (v[0] if v else None))
                                                for k, v in lists.items()}) for i in range(n)]
 
@@ -286,7 +288,6 @@ def record_from_frame(df: pd.DataFrame, *, path: Path, sha256: str, meta: dict, 
         lines=np.asarray(frame.index, dtype=np.int64) if frame.index.name in ("line", "row") else None,
         place_word="row" if frame.index.name == "row" else "line",
     )
-
 
 
 def setting_label(record: Record) -> str | None:

@@ -42,7 +42,6 @@ from identify.io.signals import friction_basis, wheel_speed
 from rig.model import Isu
 
 
-
 class UnitSpring:
     """The gas spring of the unit file, at each run's pre-charges and excitation frequency."""
 

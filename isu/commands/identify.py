@@ -132,7 +132,6 @@ def reading_of(args):
 
 
 def cmd_fit(args) -> int:
-
     from identify.fit import FitSettings, fit_runs
     from rig.runfiles import write_json
 

@@ -317,3 +317,13 @@ def test_a_report_finds_the_runs_of_a_folder_moved_whole(cli, capsys, tmp_path):
     assert cli("report", moved / "fit.json", "--out", moved / "report") == 0, capsys.readouterr().err
     html = (moved / "report" / "index.html").read_text()
     assert "not where the fit read it" not in html and (moved / "report" / "figures" / "conditioning.png").exists()
+
+
+def test_a_flag_given_neither_once_nor_once_per_file_names_the_files_in_order(cli, capsys, tmp_path, out):
+    folder = tmp_path / "bench"
+    for k, f in enumerate((1.0, 2.0, 3.0)):
+        dyno_file(folder, name=f"r{k}", frequency_hz=f)
+    err = refused(cli, capsys, out, "identify", "fit", folder, *READ, "--setting", "soft", "--setting", "hard",
+                  "--out", out)
+    assert ("--setting given 2 times for 3 run file(s): give it once for all files, or once per file (3 times) in the "
+            "order the inputs list them: r0.csv, r1.csv, r2.csv") in err
