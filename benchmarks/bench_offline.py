@@ -50,13 +50,16 @@ def per_sample_loop(isu, spec, rate_hz, n):
     decay = np.exp(-th.conductance / rate_hz / th.heat_capacity)
     out = np.empty(n)
     m = isu.polytropic_index(spec.frequency_Hz)
+    charges = dict(precharge_main=spec.precharge_main_MPa * 1e6, precharge_sub=spec.precharge_sub_MPa * 1e6)
     for k in range(n):
         f, v = float(f_all[k]), float(v_all[k])
-        spring = isu.spring(f, precharge_main=spec.precharge_main_MPa * 1e6, precharge_sub=spec.precharge_sub_MPa * 1e6, m=m)
+        spring = isu.spring(f, **charges, m=m)
+        loss = isu.spring_loss(f, v, **charges, frequency=spec.frequency_Hz, state=spring)
         dp = isu.damper_pressure(f, v, T, spec.current_A)
         damper = isu.damper_wheel_force(f, dp)
-        out[k] = spring.wheel_force + damper + isu.friction(v) + isu.stops(f, v)
-        power = (damper + isu.friction(v)) * v
+        friction = isu.friction(v, f=f, pressure=spring.p_main + loss.pressure)
+        out[k] = spring.wheel_force + loss.wheel_force + damper + friction + isu.stops(f, v)
+        power = damper * v
         T = spec.temperature_C + decay * (T - spec.temperature_C) + (1 - decay) / th.conductance * power
     return out
 

@@ -3,16 +3,24 @@
 The bench drives the wheel through its travel ``f`` (from the static position, compression
 positive) and measures the force at the wheel::
 
-    F = F_spring(f) + F_damper(f, df/dt, T, i) + F_friction(df/dt) + F_stops(f, df/dt)
+    F = F_spring(f) + F_loss(f, df/dt) + F_damper(f, df/dt, T, i) + F_friction(f, df/dt, p) + F_stops(f, df/dt)
 
 - the spring: gas pressure (Eq. (12)/(17)) on the main piston, through the linkage to the
-  wheel (Eq. (22)-(27));
+  wheel (Eq. (22)-(27)), with the storage part of the complex polytropic index at the run's
+  excitation frequency (:meth:`Isu.spring`);
+- the spring's loss: the loss part of that index, the gas pressure's lag behind the elastic
+  polytrope from its heat exchange with the wall (:meth:`Isu.spring_loss`);
 - the damper: the vane damper is coaxial with the balance elbow, so its arm end moves at
   ``ds/dt = r_b d(alpha)/dt`` and its torque ``F_D r_b`` acts on the wheel through the
   elbow, ``F = F_D r_b / (r1 cos(alpha))`` (Eq. (1), (42));
-- seal friction and the stops (:mod:`rig.physics.friction`).
+- seal friction, part of it pressed on by the gas pressure p and the piston's side load
+  (:meth:`Isu.friction`, :meth:`Isu.friction_parts`), and the stops
+  (:mod:`rig.physics.friction`).
 
-Each method is vectorised; nothing here is written twice.
+Each method is vectorised; nothing here is written twice. The parts a bench's force holds
+besides the damper's are public methods of their own, taking what a bench records (stroke,
+wheel speed, excitation frequency, pre-charges, the main chamber's pressure), so that an
+identification can take them out, or fit their coefficients, with the twin's own code.
 """
 
 from __future__ import annotations
@@ -38,6 +46,16 @@ class SpringState:
     reference: gas_spring.ReferenceState
     h_zf0: float  # main chamber gas height at s = 0, Eq. (12) [m]
     h_zf: float  # combined gas height at s = 0, Eq. (16) [m]
+
+
+@dataclass(frozen=True)
+class SpringLoss:
+    """The gas spring's loss part along a motion history (arrays in SI)."""
+
+    pressure: np.ndarray  # added to the elastic gas pressure [Pa]
+    cylinder_force: np.ndarray  # on the main piston [N]
+    wheel_force: np.ndarray  # at the wheel [N]
+    loss_time: float  # eta at the excitation frequency [s]
 
 
 class Isu:
@@ -79,9 +97,14 @@ class Isu:
 
     # --- gas spring -----------------------------------------------------------------
     def polytropic_index(self, frequency):
-        """m at an excitation frequency (0 for quasi-static) [-]."""
+        """Elastic index m, the storage part of the complex index, at an excitation frequency (0: quasi-static) [-]."""
         g = self.unit.gas_spring
         return float(gas_spring.polytropic_index(frequency, gamma=g.gamma, thermal_time_constant=g.thermal_time_constant))
+
+    def spring_loss_time(self, frequency):
+        """Loss time eta of the gas at an excitation frequency, :func:`rig.physics.gas_spring.loss_time` [s]."""
+        g = self.unit.gas_spring
+        return float(gas_spring.loss_time(frequency, gamma=g.gamma, thermal_time_constant=g.thermal_time_constant))
 
     def gas_volumes(self):
         """Gas volumes at pre-charge, main and sub chamber [m^3]."""
@@ -138,6 +161,48 @@ class Isu:
             h_zf=float(h_zf),
         )
 
+    def spring_loss(self, f, wheel_speed, *, precharge_main, precharge_sub, frequency, centre=0.0, state=None) -> SpringLoss:
+        """The gas spring's loss part along a motion history: ``eta dp_e/dt`` (:func:`rig.physics.gas_spring.loss_pressure`).
+
+        It is what the elastic spring of :meth:`spring` (at ``m = polytropic_index(frequency)``)
+        leaves out: the pressure's lag from the gas's heat exchange with its wall, odd in the
+        wheel speed, so that the spring's loop opens (most at ``2 pi f tau`` near 1).
+
+        Parameters
+        ----------
+        f, wheel_speed : array_like
+            Wheel travel [m] and speed [m/s].
+        precharge_main, precharge_sub : float
+            Pre-charge pressures [Pa].
+        frequency : float
+            The run's excitation frequency [Hz].
+        centre : float, keyword-only
+            Wheel travel at the centre of the excitation [m].
+        state : SpringState, optional
+            :meth:`spring` at the same f, pre-charges, centre and ``m = polytropic_index(frequency)``,
+            when already computed.
+        """
+        g = self.unit.gas_spring
+        m = self.polytropic_index(frequency)
+        if state is None:
+            state = self.spring(f, precharge_main=precharge_main, precharge_sub=precharge_sub, m=m, centre=centre)
+        eta = self.spring_loss_time(frequency)
+        area_qz = np.pi * g.d_qz**2 / 4
+        s_rate = self.piston_area / area_qz * self.motion_ratio(f) * np.asarray(wheel_speed, dtype=float)
+        pressure = gas_spring.loss_pressure(state.s, s_rate, p_f0=state.reference.p_f0, h_zf0=state.h_zf0, h_zf=state.h_zf,
+                                            m=state.m, loss_time=eta)
+        cylinder_force = pressure * self.piston_area
+        wheel = kinematics.wheel_force(cylinder_force, self.elbow_angle(f), r1=self.unit.kinematics.r1, **self._geometry)
+        return SpringLoss(pressure=pressure, cylinder_force=cylinder_force, wheel_force=wheel, loss_time=eta)
+
+    def gas_pressure(self, f, wheel_speed, *, precharge_main, precharge_sub, frequency, centre=0.0):
+        """The main chamber's gas pressure along a motion history, elastic plus loss part (what p_main records) [Pa]."""
+        state = self.spring(f, precharge_main=precharge_main, precharge_sub=precharge_sub,
+                            m=self.polytropic_index(frequency), centre=centre)
+        loss = self.spring_loss(f, wheel_speed, precharge_main=precharge_main, precharge_sub=precharge_sub,
+                                frequency=frequency, centre=centre, state=state)
+        return state.p_main + loss.pressure
+
     def spring_stiffness(self, f, *, precharge_main, precharge_sub, m, centre=0.0):
         """Wheel stiffness of the gas spring, Eq. (30) [N/m]."""
         g = self.unit.gas_spring
@@ -175,10 +240,52 @@ class Isu:
         return vane_damper.damper_force(dp, area=self.damper_area) * lever
 
     # --- friction and stops -----------------------------------------------------------
-    def friction(self, wheel_speed):
-        """Seal friction at the wheel [N]."""
+    def side_load(self, f, pressure):
+        """Side load of the main piston on the cylinder wall at a gas pressure, Eq. (24) [N]."""
+        return kinematics.lateral_force(np.asarray(pressure, dtype=float) * self.piston_area, self.elbow_angle(f),
+                                        **self._geometry)
+
+    def friction_parts(self, wheel_speed, *, f, pressure) -> dict:
+        """Seal friction at the wheel per unit of each of its coefficients (:mod:`rig.physics.friction`).
+
+        ``friction = sum(coefficient * part)`` over the unit's ``coulomb_force`` [N],
+        ``pressure_coefficient`` and ``side_load_coefficient`` [-], so that a fit can take
+        the coefficients as unknowns with the twin's own load law.
+
+        Parameters
+        ----------
+        wheel_speed : array_like
+            Wheel speed [m/s].
+        f : array_like, keyword-only
+            Wheel travel [m].
+        pressure : array_like, keyword-only
+            The main chamber's gas pressure (the p_main column, or :meth:`gas_pressure`) [Pa].
+
+        Returns
+        -------
+        dict
+            ``"coulomb_force"``: tanh(v / v_s) [-]; ``"pressure_coefficient"``: dL/df p A_seal
+            tanh(v / v_s) [N]; ``"side_load_coefficient"``: dL/df |F_lat| tanh(v / v_s) [N].
+        """
         fr = self.unit.friction
-        return friction.seal_friction(wheel_speed, coulomb_force=fr.coulomb_force, smoothing_speed=fr.smoothing_speed)
+        shape = friction.seal_friction(wheel_speed, coulomb_force=1.0, smoothing_speed=fr.smoothing_speed)
+        ratio = self.motion_ratio(f)
+        seal = friction.load_friction(pressure, 0.0, seal_area=fr.seal_area, pressure_coefficient=1.0, side_load_coefficient=0.0)
+        guide = friction.load_friction(0.0, self.side_load(f, pressure), seal_area=0.0, pressure_coefficient=0.0,
+                                       side_load_coefficient=1.0)
+        return {"coulomb_force": shape, "pressure_coefficient": ratio * seal * shape, "side_load_coefficient": ratio * guide * shape}
+
+    def friction(self, wheel_speed, *, f, pressure):
+        """Seal friction at the wheel, ``[F_c + dL/df (mu_p p A_seal + mu_g |F_lat|)] tanh(v / v_s)`` [N].
+
+        Parameters as for :meth:`friction_parts`.
+        """
+        fr = self.unit.friction
+        load = friction.load_friction(pressure, self.side_load(f, pressure), seal_area=fr.seal_area,
+                                      pressure_coefficient=fr.pressure_coefficient,
+                                      side_load_coefficient=fr.side_load_coefficient)
+        return friction.seal_friction(wheel_speed, coulomb_force=fr.coulomb_force + self.motion_ratio(f) * load,
+                                      smoothing_speed=fr.smoothing_speed)
 
     def stops(self, f, wheel_speed):
         """Bump and rebound stop force at the wheel [N]."""

@@ -12,12 +12,19 @@ envelope w rises smoothly from 0 to 1 over the first cycle (a fade-in, as a benc
 that the run starts at rest) and stays 1; the run ends after ``cycles`` cycles at the static
 position. Table 9's read-off skips that first cycle.
 
-- damping runs: spring + damper + friction + stops at the wheel; the oil heats with the
-  dissipated power, held by the bench's temperature control (``thermal="controlled"``) or
-  held exactly at the set point (``thermal="ideal"``);
+- damping runs: spring (elastic and loss part) + damper + friction + stops at the wheel;
+  the damper's oil heats with the power the damper dissipates, held by the bench's
+  temperature control (``thermal="controlled"``) or held exactly at the set point
+  (``thermal="ideal"``). The seal friction's heat goes into the actuating cylinder, whose
+  oil is the gas spring's, not the damper's: the two share no oil, so it is kept out of the
+  damper's temperature;
 - stiffness runs: the vane damper is decoupled from the elbow, as for the paper's stiffness
-  test ("the dynamic characteristic without damping"), so the force is spring + friction +
-  stops; the gas's polytropic index follows the excitation frequency.
+  test ("the dynamic characteristic without damping"), so the force is spring (elastic and
+  loss part) + friction + stops; the gas's complex polytropic index follows the excitation
+  frequency.
+
+The seal friction follows the main chamber's gas pressure (elastic plus loss part, the
+``p_main_MPa`` column) and the piston's side load at that pressure.
 
 Valve runs
 ----------
@@ -34,7 +41,7 @@ import numpy as np
 
 from rig.errors import ProgramError
 from rig.model import Isu
-from rig.physics import thermal
+from rig.physics import gas_spring, thermal
 from rig.runspec import RunSpec, check_spec, run_seed, sample_times, wheel_motion
 from rig.sensors import measure
 from rig.unit import valve_coefficient
@@ -98,7 +105,9 @@ def damping_signals(isu: Isu, f, v, temperature, current, dt, *, thermal_model="
     (:func:`rig.physics.thermal.oil_temperature`); the coupling (the coefficients depend on
     the temperature the power sets) is solved by fixed-point passes, the first at the set
     point; two more are enough for the fraction of a kelvin the bench's control lets the
-    oil drift. ``lever`` is :meth:`Isu.damper_lever` at f, when already known.
+    oil drift. The power is the damper's alone, ``F_damper v`` (the seal friction heats the
+    actuating cylinder, not the damper). ``lever`` is :meth:`Isu.damper_lever` at f, when
+    already known.
     """
     th = isu.unit.thermal
     lever = isu.damper_lever(f) if lever is None else lever
@@ -109,7 +118,7 @@ def damping_signals(isu: Isu, f, v, temperature, current, dt, *, thermal_model="
         dp = isu.vane_pressure(arm_speed, T, current)
         force = isu.damper_wheel_force(f, dp, lever=lever)
         if k < passes - 1:
-            power = (force + isu.friction(v)) * v
+            power = force * v
             T = thermal.oil_temperature(
                 power, dt=dt, set_point=temperature, heat_capacity=th.heat_capacity, conductance=th.conductance
             )
@@ -122,10 +131,13 @@ def _motion(isu: Isu, amplitude_mm, frequency_Hz, cycles, rate_hz, precharge_mai
     spec = RunSpec("damping", 0.0, amplitude_mm=amplitude_mm, frequency_Hz=frequency_Hz, cycles=cycles)
     t = sample_times(spec, rate_hz)
     f, v = wheel_motion(spec, t)
-    spring = isu.spring(f, precharge_main=precharge_main_MPa * 1e6, precharge_sub=precharge_sub_MPa * 1e6,
-                        m=isu.polytropic_index(frequency_Hz), centre=0.0)
-    passive = spring.wheel_force + isu.friction(v) + isu.stops(f, v)
-    out = (t, f, v, passive, spring.p_main, spring.p_sub, isu.damper_lever(f))
+    charges = dict(precharge_main=precharge_main_MPa * 1e6, precharge_sub=precharge_sub_MPa * 1e6)
+    spring = isu.spring(f, **charges, m=isu.polytropic_index(frequency_Hz), centre=0.0)
+    loss = isu.spring_loss(f, v, **charges, frequency=frequency_Hz, centre=0.0, state=spring)
+    p_main = spring.p_main + loss.pressure
+    p_sub = gas_spring.sub_chamber_pressure(spring.s, p_main, p_f0=spring.reference.p_f0)
+    passive = spring.wheel_force + loss.wheel_force + isu.friction(v, f=f, pressure=p_main) + isu.stops(f, v)
+    out = (t, f, v, passive, p_main, p_sub, isu.damper_lever(f))
     for a in out:
         a.setflags(write=False)
     return out

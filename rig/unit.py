@@ -238,8 +238,13 @@ class Valve(_Section):
 
 
 class Friction(_Section):
+    """Seal friction (see :mod:`rig.physics.friction`); the load-dependent part is optional (0 when absent)."""
+
     coulomb_force: _quantity("force", 0.0, 50e3)
     smoothing_speed: _quantity("speed", 1e-5, 0.5)
+    pressure_coefficient: _quantity("dimensionless", 0.0, 1.0) = 0.0
+    seal_area: _quantity("area", 0.0, 0.1) = 0.0
+    side_load_coefficient: _quantity("dimensionless", 0.0, 1.0) = 0.0
 
 
 class Stops(_Section):

@@ -18,6 +18,12 @@ Departures from the paper
   with m = 1 (quasi-static) the model is the paper's, and an index rising toward adiabatic
   with excitation frequency (:func:`polytropic_index`) is what stiffens the spring at higher
   frequency, as Fig. 22 shows.
+- The paper's spring is elastic. A gas that exchanges heat with its wall is not: over a
+  cycle it gives back less work than it took, most at ``2 pi f tau`` near 1. We keep that
+  loss (:func:`loss_time`, :func:`loss_pressure`): the pressure is the polytrope's plus
+  ``eta dp/dt``, which for a small sinusoidal stroke is exactly the linear response of the
+  complex index (:func:`complex_polytropic_index`), its real part the stiffness and its
+  imaginary part the loss.
 - Eq. (11) takes the state at s = 0 as the reference (p_f0, v_zf0) without saying how it
   follows from the pre-charges. :func:`reference_state` derives it: the gas is isothermal
   (at the wall temperature) at the centre of the excitation and polytropic about it, so the
@@ -34,14 +40,14 @@ from dataclasses import dataclass
 import numpy as np
 
 
-def polytropic_index(frequency, *, gamma, thermal_time_constant):
-    """Effective polytropic index of the gas against excitation frequency.
+def complex_polytropic_index(frequency, *, gamma, thermal_time_constant):
+    """Complex polytropic index of a gas exchanging heat with its wall, ``(1 + i x gamma) / (1 + i x)``.
 
-    A gas that exchanges heat with its wall with a time constant tau, compressed
-    sinusoidally at frequency f, behaves with the magnitude of the complex index
-    ``(1 + i w tau gamma) / (1 + i w tau)``, w = 2 pi f: 1 (isothermal) when slow,
-    gamma (adiabatic) when fast. The paper states only the two limits (Section 2.1 and
-    Fig. 22); this law is ours.
+    The gas's energy balance with Newton cooling to a wall at fixed temperature,
+    ``m c_v dT/dt = -p dV/dt - m c_v (T - T_w) / tau``, linearised about a mean state and
+    driven sinusoidally at ``w = 2 pi f``, gives ``p'/p = -n* V'/V`` with this n*, x = w tau:
+    1 (isothermal) when slow, gamma (adiabatic) when fast. The paper states only the two
+    limits (Section 2.1 and Fig. 22); the law is ours.
 
     Parameters
     ----------
@@ -55,10 +61,88 @@ def polytropic_index(frequency, *, gamma, thermal_time_constant):
     Returns
     -------
     numpy.ndarray
-        Polytropic index m [-], from 1 to gamma.
+        n* [-], complex: real part from 1 to gamma, imaginary part the loss.
     """
     x = 2.0 * np.pi * np.asarray(frequency, dtype=float) * thermal_time_constant
-    return np.sqrt((1.0 + (gamma * x) ** 2) / (1.0 + x**2))
+    return (1.0 + 1j * gamma * x) / (1.0 + 1j * x)
+
+
+def polytropic_index(frequency, *, gamma, thermal_time_constant):
+    """Storage part of the complex polytropic index, Re n* = (1 + gamma x^2) / (1 + x^2), x = 2 pi f tau.
+
+    The index of the elastic polytrope (Eq. (12)/(17)) at an excitation frequency: what
+    sets the spring's stiffness. The loss part, Im n*, enters through :func:`loss_time`.
+
+    Parameters
+    ----------
+    frequency : array_like
+        Excitation frequency [Hz].
+    gamma : float
+        Ratio of specific heats [-].
+    thermal_time_constant : float
+        Gas-to-wall heat-transfer time constant tau [s].
+
+    Returns
+    -------
+    numpy.ndarray
+        Polytropic index m [-], from 1 (quasi-static) to gamma.
+    """
+    x = 2.0 * np.pi * np.asarray(frequency, dtype=float) * thermal_time_constant
+    return (1.0 + gamma * x**2) / (1.0 + x**2)
+
+
+def loss_time(frequency, *, gamma, thermal_time_constant):
+    """Loss time eta = Im n* / (w Re n*) = (gamma - 1) tau / (1 + gamma x^2), x = 2 pi f tau [s].
+
+    The loss part of the complex index as a time: the gas pressure lags the elastic
+    polytrope by ``p = p_e + eta dp_e/dt`` (:func:`loss_pressure`), whose loss tangent
+    ``w eta`` is ``Im n* / Re n*`` (about 0.16 at x = 0.63). eta is finite at f = 0,
+    where ``(gamma - 1) tau`` times a vanishing rate of pressure change leaves no loss.
+
+    Parameters
+    ----------
+    frequency : array_like
+        Excitation frequency [Hz].
+    gamma : float
+        Ratio of specific heats [-].
+    thermal_time_constant : float
+        Gas-to-wall heat-transfer time constant tau [s].
+
+    Returns
+    -------
+    numpy.ndarray
+        eta [s].
+    """
+    x = 2.0 * np.pi * np.asarray(frequency, dtype=float) * thermal_time_constant
+    return (gamma - 1.0) * thermal_time_constant / (1.0 + gamma * x**2)
+
+
+def loss_pressure(s, s_rate, *, p_f0, h_zf0, h_zf, m, loss_time):
+    """Pressure the gas's heat exchange adds to the elastic polytrope, eta dp_e/ds ds/dt [Pa].
+
+    For ``s = S sin(w t)`` small, the elastic pressure (:func:`gas_pressure` at m = Re n*)
+    plus this term is ``p_f0 S / h Im(n* e^{i w t})``: the linear response of the complex
+    index (:func:`complex_polytropic_index`). It is odd in ds/dt, so it opens the spring's
+    loop and dissipates ``pi Im(n*) p_f0 S^2 / h`` per cycle and unit area; for larger
+    strokes it follows the polytrope's local stiffness.
+
+    Parameters
+    ----------
+    s : array_like
+        Gas-column displacement from the transition point [m].
+    s_rate : array_like
+        Its rate ds/dt [m/s].
+    p_f0, h_zf0, h_zf, m : float
+        As for :func:`gas_pressure`.
+    loss_time : float
+        eta of :func:`loss_time` at the excitation frequency [s].
+
+    Returns
+    -------
+    numpy.ndarray
+        Loss pressure [Pa], with the sign of ds/dt.
+    """
+    return loss_time * gas_stiffness(s, p_f0=p_f0, h_zf0=h_zf0, h_zf=h_zf, m=m) * s_rate
 
 
 def _as_array(s):

@@ -45,6 +45,38 @@ def effective_area(*, vane_height, outer_diameter, inner_diameter, arm_radius):
     return vane_height * (outer_diameter**2 - inner_diameter**2) / (4.0 * arm_radius)
 
 
+def couette_coefficient(gap, *, vane_height, outer_diameter, inner_diameter, arm_radius):
+    """K_w of the Couette drag in the damper's moving gaps, for a gap height h [m^2].
+
+    Eq. (39)'s ``K_w ds/dt`` is the flow the moving walls drag through the gaps (Table 2 of
+    [1]: gaps 2, 4, 6 and 7 move). A wall sliding at speed U past a gap of height h and
+    width w drags ``U h w / 2`` with it, whatever the oil's viscosity. Per vane, turning at
+    ``w = (ds/dt) / r_b``: the tip gap against the case (U = w D_w/2 over the vane height
+    b), the shaft gap under the separator (U = w D_n/2 over b) and the two side gaps (U = w r
+    from D_n/2 to D_w/2); for the two vanes::
+
+        K_w = h [b (D_w + D_n) / 2 + (D_w^2 - D_n^2) / 4] / r_b
+
+    Relative to the walls' boundaries each of these flows leaves the chamber the vane
+    compresses (in the vane's frame the case moves away from it; the shaft carries oil from
+    the compressed chamber under the separator into the next), so Couette drag makes K_w
+    positive. The paper's Eq. (39) gives no law for K_w; this is ours.
+
+    Parameters
+    ----------
+    gap : array_like
+        Height of the moving gaps [m].
+    vane_height : float
+        Vane height b [m].
+    outer_diameter, inner_diameter : float
+        Vane diameters D_w, D_n [m].
+    arm_radius : float
+        Damper arm length r_b [m].
+    """
+    walls = vane_height * (outer_diameter + inner_diameter) / 2.0 + (outer_diameter**2 - inner_diameter**2) / 4.0
+    return np.asarray(gap, dtype=float) * walls / arm_radius
+
+
 def displaced_flow(arm_speed, *, area):
     """Flow swept by the vanes, Q = A_e ds/dt, Eq. (31) [m^3/s]."""
     return area * arm_speed

@@ -1,4 +1,10 @@
-"""The bench programs against the paper: Table 9 and Table 3 from the CSV files, Fig. 22's trends."""
+"""The bench programs against the paper: Table 9 and Table 3 from the CSV files, Fig. 22's trends.
+
+The default unit (yang2016) is calibrated to Table 9 by the same card read-off, so every test
+here that compares its damping runs with Table 9 is a calibration regression (named so): it
+checks that the committed unit still reproduces what it was fitted to, not that the twin
+predicts anything. What it predicts out of sample is in test_validation.py.
+"""
 
 import json
 
@@ -8,7 +14,9 @@ import pytest
 
 from isu.commands.rig import readoff_table
 from rig import paper
+from rig.model import Isu
 from rig.runfiles import read_campaign, read_run
+from rig.unit import load_unit
 
 
 def test_damping_campaign_is_the_papers_24_runs(damping_dir):
@@ -19,13 +27,13 @@ def test_damping_campaign_is_the_papers_24_runs(damping_dir):
     assert conditions == {(t, i) for t in (30.0, 50.0, 80.0, 140.0) for i in (0.0, 0.5, 0.8, 1.0, 1.2, 1.5)}
 
 
-def test_table9_from_the_csv_files_within_2_percent_in_every_cell(damping_dir):
+def test_calibration_regression_table9_from_the_csv_files_within_2_percent_in_every_cell(damping_dir):
     table = readoff_table([damping_dir]).dropna(subset=["paper_force_kN"])
     assert len(table) == 20
     assert np.max(np.abs(table.deviation_pct)) < 2.0
 
 
-def test_table9_read_off_by_an_independent_crossing_interpolation(damping_dir):
+def test_calibration_regression_table9_read_off_by_an_independent_crossing_interpolation(damping_dir):
     # a second, simpler read-off: linear interpolation of the force where the stroke crosses zero
     t9 = paper.table9()
     worst = 0.0
@@ -42,7 +50,7 @@ def test_table9_read_off_by_an_independent_crossing_interpolation(damping_dir):
     assert worst < 0.02
 
 
-def test_adjustment_range_and_attenuation_follow_table9(damping_dir):
+def test_calibration_regression_adjustment_range_and_attenuation_follow_table9(damping_dir):
     table = readoff_table([damping_dir])
     grid = table.pivot(index="temperature_C", columns="current_A", values="force_kN")
     ours = paper.adjustment_range(grid.to_numpy(), grid.columns.to_numpy())
@@ -92,16 +100,31 @@ def _secant_stiffness(run):
 
 
 def test_fig22_stiffness_rises_with_frequency_and_precharge_and_friction_opens_the_loop(stiffness_dir):
+    isu = Isu(load_unit())
+    fr = isu.unit.friction
     rows = []
     for run_file in sorted(stiffness_dir.glob("stiffness_*.csv")):
         run = read_run(run_file)
         k, gap = _secant_stiffness(run)
-        rows.append((run.meta["precharge_main_MPa"], run.meta["frequency_Hz"], k, gap))
-    df = pd.DataFrame(rows, columns=["p", "f", "k", "gap"]).pivot(index="p", columns="f", values="k")
-    assert df.shape == (4, 4)
-    assert np.all(np.diff(df.to_numpy(), axis=1) > 0)  # with frequency
-    assert np.all(np.diff(df.to_numpy(), axis=0) > 0)  # with pre-charge
-    # half the loop's opening is the seal friction, F_c tanh(v / v_s), at the loop's mid-stroke speed
-    for p, f, k, gap in rows:
-        speed = 2 * np.pi * f * 90.0  # mm/s at mid-stroke
-        assert gap == pytest.approx(np.tanh(speed / 5.0), rel=0.03)
+        rows.append((run.meta["precharge_main_MPa"], run.meta["frequency_Hz"], k, gap, run))
+    df = pd.DataFrame([r[:4] for r in rows], columns=["p", "f", "k", "gap"])
+    stiffness = df.pivot(index="p", columns="f", values="k")
+    assert stiffness.shape == (4, 4)
+    assert np.all(np.diff(stiffness.to_numpy(), axis=1) > 0)  # with frequency
+    assert np.all(np.diff(stiffness.to_numpy(), axis=0) > 0)  # with pre-charge
+    # the friction's pressure part opens the loop wider at a higher pre-charge, at every frequency
+    assert np.all(np.diff(df.pivot(index="p", columns="f", values="gap").to_numpy(), axis=0) > 0)
+    # half the loop's opening at mid-stroke: the seal friction at the recorded pressure, written out,
+    # plus the gas's loss, eta dF/dt with eta = (gamma - 1) tau / (1 + gamma x^2) and dF/dt = k v (k at the centre)
+    g = isu.unit.gas_spring
+    for p, f, k, gap, run in rows:
+        d = run.data
+        centre = d[(d.time_s > 1 / f) & (d.stroke_mm.abs() < 2.0)]
+        pressure = float(centre.p_main_MPa.mean()) * 1e6  # the loss's part cancels between the two passes
+        speed = 2 * np.pi * f * 0.090  # m/s at mid-stroke
+        load = fr.pressure_coefficient * fr.seal_area * pressure + fr.side_load_coefficient * float(isu.side_load(0.0, pressure))
+        friction = (fr.coulomb_force + float(isu.motion_ratio(0.0)) * load) * np.tanh(speed / fr.smoothing_speed)
+        x = 2 * np.pi * f * g.thermal_time_constant
+        eta = (g.gamma - 1) * g.thermal_time_constant / (1 + g.gamma * x * x)
+        loss = eta * k * 1e6 * speed  # k in kN/mm -> N/m
+        assert gap * 1e3 == pytest.approx(friction + loss, rel=0.03), (p, f)

@@ -48,10 +48,36 @@ def test_polytropic_index_limits_and_monotone():
     m = G.polytropic_index(f, gamma=1.4, thermal_time_constant=2.5)
     assert m[0] == pytest.approx(1.0, abs=1e-4) and m[-1] == pytest.approx(1.4, rel=1e-5)
     assert np.all(np.diff(m) > 0)
-    # the magnitude of (1 + i x gamma) / (1 + i x) at x = 1
-    assert G.polytropic_index(1 / (2 * math.pi * 2.5), gamma=1.4, thermal_time_constant=2.5) == pytest.approx(
-        abs((1 + 1.4j) / (1 + 1j)), rel=1e-12
-    )
+    # the storage (real) part of (1 + i x gamma) / (1 + i x) at x = 1: (1 + gamma) / 2
+    assert G.polytropic_index(1 / (2 * math.pi * 2.5), gamma=1.4, thermal_time_constant=2.5) == pytest.approx(1.2, rel=1e-12)
+
+
+def test_complex_index_and_loss_time_by_hand():
+    # x = 1: n* = (1 + 1.4i)/(1 + i) = (2.4 + 0.4i)/2; eta = Im / (w Re) = 0.2 / (w 1.2)
+    tau = 2.5
+    f = 1 / (2 * math.pi * tau)
+    n = G.complex_polytropic_index(f, gamma=1.4, thermal_time_constant=tau)
+    assert n == pytest.approx(1.2 + 0.2j, rel=1e-12)
+    assert G.loss_time(f, gamma=1.4, thermal_time_constant=tau) == pytest.approx(0.2 / (2 * math.pi * f * 1.2), rel=1e-12)
+    # quasi-static: (gamma - 1) tau; the loss tangent w eta at x = 2 pi 0.1 (tau = 1): 0.4 x / (1 + 1.4 x^2)
+    assert G.loss_time(0.0, gamma=1.4, thermal_time_constant=tau) == pytest.approx(0.4 * tau)
+    x = 2 * math.pi * 0.1
+    assert 2 * math.pi * 0.1 * G.loss_time(0.1, gamma=1.4, thermal_time_constant=1.0) == pytest.approx(
+        0.4 * x / (1 + 1.4 * x * x), rel=1e-12)
+
+
+def test_loss_pressure_is_the_complex_index_linear_response():
+    # s = S sin(w t), small: p_e + eta dp_e/dt = p0 + p0 S / h Im(n* e^{i w t}) to first order in S
+    tau, gamma, freq, p0, h, S = 1.0, 1.4, 0.3, 8e6, 0.1, 1e-6
+    w = 2 * math.pi * freq
+    t = np.linspace(0, 1 / freq, 101)
+    s, s_rate = S * np.sin(w * t), S * w * np.cos(w * t)
+    m = float(G.polytropic_index(freq, gamma=gamma, thermal_time_constant=tau))
+    eta = float(G.loss_time(freq, gamma=gamma, thermal_time_constant=tau))
+    kw = dict(p_f0=p0, h_zf0=h, h_zf=h, m=m)
+    p = G.gas_pressure(s, **kw) + G.loss_pressure(s, s_rate, **kw, loss_time=eta)
+    n = (1 + 1j * w * tau * gamma) / (1 + 1j * w * tau)
+    assert p - p0 == pytest.approx(p0 * S / h * np.imag(n * np.exp(1j * w * t)), rel=1e-4, abs=1e-3 * p0 * S / h)
 
 
 @settings(max_examples=60)
