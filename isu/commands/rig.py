@@ -206,29 +206,38 @@ def _register_calibrate(sub) -> None:
     p.add_argument("--starts", type=positive_int, default=None, metavar="N",
                    help="how many of the calibration's deterministic starts to search from (default: all)")
     p.add_argument("--check", action="store_true", help="do not write: exit 1 if --out differs from the calibration's output")
+    p.add_argument("--law", choices=("calibrated", "physical"), default="calibrated",
+                   help="the coefficients' temperature law: calibrated (yang2016, default) or physical, bounded by flow "
+                        "regime (yang2016-physical); the default --out is that unit's committed file")
+    p.add_argument("--leave-out-temperature-c", type=float, default=None, metavar="T",
+                   help="leave Table 9's row at T C out of the fit (validation; needs --out)")
+    p.add_argument("--leave-out-current-a", type=float, default=None, metavar="I",
+                   help="leave Table 9's column at I A out of the fit (validation; needs --out)")
     p.set_defaults(func=cmd_calibrate)
 
 
 def cmd_calibrate(args) -> int:
-    import numpy as np
-
     from rig import paper
-    from rig.calibrate import calibrate, differences
+    from rig.calibrate import UNIT_OF_LAW, calibrate, differences
     from rig.runfiles import write_text
 
-    if args.out is None and (args.starts is not None or args.base != BASE_UNIT):
-        raise IsuError("--out: a calibration with other --starts or --base is not the default unit's; name the file "
-                       "to write (the committed datasets/units/yang2016.toml is the output of the defaults)")
-    args.out = DEFAULT_UNIT if args.out is None else args.out
+    held_out = args.leave_out_temperature_c is not None or args.leave_out_current_a is not None
+    if args.out is None and (args.starts is not None or args.base != BASE_UNIT or held_out):
+        raise IsuError("--out: a calibration with other --starts, --base or a --leave-out-* is not a committed unit's; "
+                       "name the file to write (the committed units are the output of the defaults)")
+    args.out = UNIT_OF_LAW[args.law] if args.out is None else args.out
     options = {} if args.starts is None else {"starts": args.starts}
-    result, text = calibrate(args.base, progress=lambda m: print(m, file=sys.stderr), **options)
+    result, text = calibrate(args.base, law=args.law, leave_out_temperature=args.leave_out_temperature_c,
+                             leave_out_current=args.leave_out_current_a, progress=lambda m: print(m, file=sys.stderr),
+                             **options)
     temps, currents, _ = paper.table9_grid()
     dev = result.deviation * 100
     print("deviation from Table 9 [%] (rows: temperature C, columns: current A)")
     print("        " + "".join(f"{i:>8.1f}" for i in currents))
     for T, row in zip(temps, dev):
         print(f"{T:>6.0f}  " + "".join(f"{d:>+8.2f}" for d in row))
-    print(f"largest |deviation|: {np.max(np.abs(dev)):.3f} %")
+    print(f"largest |deviation|: {result.in_sample * 100:.3f} % over the {int(result.used.sum())} cells fitted"
+          + ("" if result.held_out is None else f", {result.held_out * 100:.3f} % over the cells left out"))
     if args.check:
         if not args.out.exists():
             raise IsuError(f"{args.out}: no such unit file to check")
