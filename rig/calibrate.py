@@ -322,7 +322,7 @@ class _Problem:
         The coefficients carry the shares at the middle cell of that row; the openings are
         those at which the valve passes the rest of the flow at each current of the row.
         """
-        rows = np.flatnonzero(np.all(self.used, axis=1) | np.any(self.used, axis=1))
+        rows = np.flatnonzero(np.any(self.used, axis=1))
         cols = np.flatnonzero(np.any(self.used, axis=0))
         row = int(rows[np.argmin(np.abs(rows - len(self.temperatures) // 2))]) if row is None else row
         column = int(cols[np.argmin(np.abs(cols - len(self.currents) // 2))]) if column is None else column

@@ -1,17 +1,27 @@
-"""The committed default unit is the calibration's output (reproducible, not hand-tuned)."""
+"""Calibration regressions: the committed units are the calibration's output and reproduce what they were fitted to.
+
+Both units are fitted to Table 9 by the card read-off, so their in-sample deviation checks the
+calibration, not the twin: what the twin predicts out of sample is in test_validation.py.
+"""
 
 import pytest
 
-from rig.calibrate import calibrate, differences
+from rig.calibrate import PHYSICAL_UNIT, calibrate, differences
 from rig.unit import DEFAULT_UNIT
 
 
 @pytest.mark.slow
-def test_default_unit_is_the_output_of_isu_rig_calibrate():
+def test_calibration_regression_yang2016_is_the_output_of_isu_rig_calibrate_and_within_1_78_percent():
     result, text = calibrate()
     assert differences(DEFAULT_UNIT.read_text(), text) == []
-    # and what it reports is what the paper printed, within 2 % in every cell of Table 9
-    assert abs(result.deviation).max() < 0.02
+    # measured 1.765 %; no model with one current map shared by all rows does better than 1.46 % (docs/twin-validation.md)
+    assert result.in_sample <= 0.0178
+
+
+def test_calibration_regression_yang2016_physical_is_the_output_of_isu_rig_calibrate_and_within_5_percent():
+    result, text = calibrate(law="physical")
+    assert differences(PHYSICAL_UNIT.read_text(), text) == []
+    assert result.in_sample <= 0.050  # measured 4.92 %
 
 
 def test_differences_sees_a_changed_table_value():
