@@ -9,7 +9,8 @@ Two parameter sets come out of it, from one base unit, named for what they are:
   the twin's structure allows, and says nothing about flow regimes: its c_w hardly moves
   with viscosity and its c_h carries the temperature dependence.
 - ``law="physical"`` (``yang2016-physical``): each coefficient follows the law of its flow
-  regime (:data:`PHYSICAL_LAW`), bounded by physics, with no share floors:
+  regime, bounded by physics (:data:`LAMINAR_EXPONENT`, :data:`COUETTE_GAP_M`,
+  :data:`ORIFICE_EXPONENT`), with no share floors:
 
   - c_w, laminar gap flow: ``c_w ~ nu^-a`` with a in [0.9, 1.1]. Poiseuille flow in a gap
     gives ``c_w = w h^3 / (12 rho nu l)``, a = 1; the oil's density falls about 8 % from 30

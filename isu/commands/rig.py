@@ -202,7 +202,7 @@ def _register_calibrate(sub) -> None:
     )
     p.add_argument("--base", type=Path, default=BASE_UNIT, metavar="FILE", help="base unit (everything but the fitted tables)")
     p.add_argument("--out", type=Path, default=None, metavar="FILE",
-                   help="unit file to write (default: the committed default unit, which is this command's output)")
+                   help="unit file to write (default: the committed unit of --law, which is this command's output)")
     p.add_argument("--starts", type=positive_int, default=None, metavar="N",
                    help="how many of the calibration's deterministic starts to search from (default: all)")
     p.add_argument("--check", action="store_true", help="do not write: exit 1 if --out differs from the calibration's output")
