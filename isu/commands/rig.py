@@ -118,39 +118,50 @@ def _register_calibrate(sub) -> None:
     )
     p.add_argument("--base", default=None, metavar="NAME|FILE",
                    help="base unit: everything but the fitted tables (default: the shipped yang2016-base)")
+    p.add_argument("--law", choices=("calibrated", "physical"), default="calibrated",
+                   help="the coefficients' temperature law: calibrated (to Table 9: the shipped yang2016, default) or "
+                        "physical (each coefficient on its flow regime's law: the shipped yang2016-physical)")
     p.add_argument("--out", type=Path, default=None, metavar="FILE", help="unit file to write (required unless --check)")
     p.add_argument("--starts", type=positive_int, default=None, metavar="N",
                    help="how many of the calibration's deterministic starts to search from (default: all)")
+    p.add_argument("--leave-out-temperature-c", type=float, default=None, metavar="T",
+                   help="leave Table 9's row at T C out of the fit (validation)")
+    p.add_argument("--leave-out-current-a", type=float, default=None, metavar="I",
+                   help="leave Table 9's column at I A out of the fit (validation)")
     p.add_argument("--check", action="store_true",
-                   help="write nothing: exit 1 if --unit (default: the shipped yang2016) is not the calibration's output")
+                   help="write nothing: exit 1 if --unit (default: the shipped unit of --law) is not the calibration's "
+                        "output")
     add_unit_argument(p)
     p.set_defaults(func=cmd_calibrate)
 
 
 def cmd_calibrate(args) -> int:
-    import numpy as np
-
     from rig import paper
-    from rig.calibrate import calibrate, differences
+    from rig.calibrate import UNIT_OF_LAW, calibrate, differences
     from rig.layout import BASE_UNIT
     from rig.runfiles import write_text
     from rig.unit import load_unit, unit_file
 
+    held_out = args.leave_out_temperature_c is not None or args.leave_out_current_a is not None
     if args.check == (args.out is not None):
         raise IsuError("isu rig calibrate: give --out FILE (the unit file to write) or --check (write nothing)")
-    if args.check and (args.starts is not None or args.base is not None):
-        raise IsuError("--check verifies the output of the default calibration; it takes no --starts or --base")
-    checked = load_unit(args.unit) if args.check else None
+    if args.check and (args.starts is not None or args.base is not None or held_out):
+        raise IsuError("--check verifies the output of a shipped unit's calibration; it takes no --starts, --base or "
+                       "--leave-out-*")
+    checked = load_unit(args.unit if args.unit is not None else UNIT_OF_LAW[args.law]) if args.check else None
     options = {} if args.starts is None else {"starts": args.starts}
     base = BASE_UNIT if args.base is None else unit_file(args.base)
-    result, text = calibrate(base, progress=lambda m: print(m, file=sys.stderr), **options)
+    result, text = calibrate(base, law=args.law, leave_out_temperature=args.leave_out_temperature_c,
+                             leave_out_current=args.leave_out_current_a, progress=lambda m: print(m, file=sys.stderr),
+                             **options)
     temps, currents, _ = paper.table9_grid()
     dev = result.deviation * 100
     print("deviation from Table 9 [%] (rows: temperature C, columns: current A)")
     print("        " + "".join(f"{i:>8.1f}" for i in currents))
     for T, row in zip(temps, dev):
         print(f"{T:>6.0f}  " + "".join(f"{d:>+8.2f}" for d in row))
-    print(f"largest |deviation|: {np.max(np.abs(dev)):.3f} %")
+    print(f"largest |deviation|: {result.in_sample * 100:.3f} % over the {int(result.used.sum())} cells fitted"
+          + ("" if result.held_out is None else f", {result.held_out * 100:.3f} % over the cells left out"))
     if args.check:
         diff = differences(checked.path.read_text(encoding="utf-8"), text)
         if diff:

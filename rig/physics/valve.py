@@ -9,7 +9,7 @@ Departure from the paper
 Table 3's printed c_v column is the flow divided by dp (a linear law: 0.12e-9 m^3/(s Pa) x
 7e6 Pa = 50.4 l/min), not the coefficient of Eq. (38). We keep Eq. (38) and derive its
 coefficient from the printed flows, ``c_v = Q / sqrt(7 MPa)``; :func:`printed_coefficient`
-gives the printed column's meaning (Q/dp) for comparison. See NOTES.md of the paper.
+gives the printed column's meaning (Q/dp) for comparison (docs/paper-notes.md).
 
 The opening is set by the control current; current closes the valve (Table 9's damping
 force rises with current). :func:`opening_from_current` is a monotone map from a table

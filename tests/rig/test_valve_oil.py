@@ -9,7 +9,7 @@ from rig.unit import damper_coefficients, load_unit, valve_coefficient, valve_op
 
 
 def test_table3_printed_column_is_flow_over_dp_not_eq38():
-    # NOTES.md: for 1-4 mm the printed c_v equals Q/dp at 7 MPa (420 l/min per 1e-9)
+    # docs/paper-notes.md: for 1-4 mm the printed c_v equals Q/dp at 7 MPa (420 l/min per 1e-9)
     t3 = paper.table3()
     big = t3[t3.opening_mm >= 1.0]
     q = big.flow_l_min.to_numpy() / 60e3
