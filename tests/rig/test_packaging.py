@@ -43,7 +43,8 @@ def test_rig_and_the_cli_name_no_top_level_datasets_folder():
 
 
 def test_shipped_units_load_by_name():
-    assert layout.shipped_units() == ("yang2016", "yang2016-base")
+    assert layout.shipped_units() == ("yang2016", "yang2016-base", "yang2016-physical")
+    assert load_unit("yang2016-physical").shipped == "yang2016-physical"
     unit = load_unit("yang2016")
     assert unit.shipped == "yang2016" and unit.sha256 == load_unit().sha256
     assert unit.sha256 == __import__("hashlib").sha256((REPO / "rig/data/units/yang2016.toml").read_bytes()).hexdigest()
@@ -54,10 +55,11 @@ def test_shipped_units_load_by_name():
 
 
 @pytest.mark.parametrize("given, message", [
-    ("yang2017", "unit 'yang2017': no shipped unit of that name; shipped: yang2016, yang2016-base (or give the path "
+    ("yang2017", "unit 'yang2017': no shipped unit of that name; shipped: yang2016, yang2016-base, "
+                 "yang2016-physical (or give the path "
                  "of a unit file, e.g. ./my-unit.toml)"),
     ("nope.toml", "nope.toml: cannot read the unit file (No such file or directory); shipped units, by name: "
-                  "yang2016, yang2016-base"),
+                  "yang2016, yang2016-base, yang2016-physical"),
 ])
 def test_a_bad_unit_is_one_line_listing_the_shipped_names(tmp_path, isu_at, given, message):
     code, _, err = isu_at(tmp_path, "rig", "simulate", "--program", "valve", "--temperature-c", "30", "--unit", given,

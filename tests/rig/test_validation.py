@@ -113,7 +113,9 @@ def test_a_left_out_current_is_interpolated_and_named(tmp_path, cli, capsys):
     [
         (["--leave-out-temperature-c", "60", "--out", "u.toml"], "60 C is not a row of Table 9; valid: 30, 50, 80, 140"),
         (["--leave-out-current-a", "1.5", "--out", "u.toml"], "1.5 A is not a column of Table 9; valid: 0, 0.5, 0.8, 1, 1.2"),
-        (["--leave-out-temperature-c", "80"], "--out: a calibration with other --starts, --base or a --leave-out-*"),
+        (["--leave-out-temperature-c", "80"], "isu rig calibrate: give --out FILE (the unit file to write) or --check"),
+        (["--leave-out-temperature-c", "80", "--check"], "--check verifies the output of a shipped unit's calibration; it takes "
+                                                         "no --starts, --base or --leave-out-*"),
     ],
 )
 def test_bad_calibration_values_are_one_line_and_exit_2(tmp_path, monkeypatch, cli, capsys, args, message):
