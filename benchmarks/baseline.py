@@ -8,7 +8,7 @@ Jacobian from the implicit derivative of the flow balance of Eq. (43), written b
     (A_e - K_w) ds/dt = c_w dp + C u,   u = sgn(dp) sqrt|dp|,   dp = u |u|,   C = c_h + c_v
     d dp / d theta = -(d balance / d theta) * 2|u| / (2 c_w |u| + C)
 
-with d balance / d(c_w, K_w, c_h) = (dp, ds/dt, u). The force is ``lever A_e dp + F_c phi + F_0``.
+with d balance / d(c_w, K_w, c_h) = (dp, ds/dt, u). The force is ``lever A_e dp + F_c phi + mu_p L + F_0``.
 """
 
 from __future__ import annotations
@@ -31,7 +31,7 @@ class NumpyDamperProblem:
         self.setup = setup
         segs = setup.segments
         self.data = {k: np.concatenate([np.asarray(s.data[k], float) for s in segs]) for k in setup.structure.data}
-        self.index = np.concatenate([np.tile(np.asarray(s.index), (s.samples, 1)) for s in segs])  # (N, 5)
+        self.index = np.concatenate([np.tile(np.asarray(s.index), (s.samples, 1)) for s in segs])  # (N, parameters per sample)
         self.area = dict(setup.structure.constants)["area"]
         self.vary = np.array([s.vary for s in setup.specs])
         self.free = np.flatnonzero(self.vary)
@@ -61,6 +61,7 @@ class NumpyDamperProblem:
             "K_w": force_per_dp * (-ds * gain),
             "c_h": force_per_dp * (-u * gain),
             "F_c": -d["friction"],
+            "mu_p": -d["load"],
             "F_0": -np.ones_like(ds),
             "c_v": force_per_dp * (-u * gain),
         }

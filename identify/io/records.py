@@ -298,7 +298,7 @@ def setting_label(record: Record) -> str | None:
     return None if s is None else str(s)
 
 _USED = {
-    "damping": ("time_s", "stroke_mm", "force_kN", "velocity_mm_s", "temperature_C", "current_A", "setting"),
+    "damping": ("time_s", "stroke_mm", "force_kN", "velocity_mm_s", "temperature_C", "current_A", "setting", "p_main_MPa"),
     "stiffness": ("time_s", "stroke_mm", "force_kN", "velocity_mm_s", "temperature_C", "p_main_MPa", "p_sub_MPa"),
     "valve": ("time_s", "opening_mm", "dp_MPa", "flow_l_min", "temperature_C"),
 }

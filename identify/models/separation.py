@@ -2,7 +2,7 @@
 
 The bench measures the force at the wheel (compression positive)::
 
-    F = F_spring(f) + F_damper(f, df/dt) + F_friction(df/dt) + F_stops(f, df/dt)
+    F = F_spring(f) + F_loss(f, df/dt) + F_damper(f, df/dt) + F_friction(df/dt, f, p) + F_stops(f, df/dt)
 
 and the damper fit needs ``F_damper``. How we take the others out, as a bench engineer
 would with the unit's data sheet and the run's settings:
@@ -10,23 +10,31 @@ would with the unit's data sheet and the run's settings:
 - **Spring.** The gas spring's wheel force is computed from the unit's model
   (:meth:`rig.model.Isu.spring`) at the run's pre-charges (sidecar, flags, or the unit's
   default) and the polytropic index of the run's excitation frequency
-  (:meth:`rig.model.Isu.polytropic_index`), and subtracted. Assumptions: the unit's spring
-  geometry is right, the stroke is measured from the static position, and the excitation
-  is centred there. The spring force depends on the stroke alone, so it is the same in
-  compression and rebound; the fit checks this afterwards (the *card symmetry check* in
-  fit.json: the part of the residual that is even in velocity at the same stroke is what a
-  wrong spring model leaves behind, the odd part is the damper's). A spring identified from
-  stiffness runs plugs in here (:class:`IdentifiedSpring`): any object with
-  ``wheel_force(record)`` and ``describe()`` can replace :class:`UnitSpring`.
+  (:meth:`rig.model.Isu.polytropic_index`, the storage part of the gas's complex index),
+  and subtracted, with its **loss** part (:meth:`rig.model.Isu.spring_loss`: the pressure's
+  lag behind the elastic polytrope, ``eta dp_e/dt``, from the same thermal law, odd in the
+  wheel speed). Assumptions: the unit's spring geometry is right, the stroke is measured from
+  the static position, and the excitation is centred there. The elastic spring force depends
+  on the stroke alone, so it is the same in compression and rebound; the fit checks this
+  afterwards (the *card symmetry check* in fit.json: the part of the residual that is even in
+  velocity at the same stroke is what a wrong spring model leaves behind, the odd part is the
+  damper's). A spring identified from stiffness runs plugs in here (:class:`IdentifiedSpring`):
+  any object with ``wheel_force(record, wheel_speed)``, ``gas_pressure(record, wheel_speed)``,
+  ``centre_loss(conditions)`` and ``describe()`` can replace :class:`UnitSpring`.
 - **Stops.** The unit's bump and rebound stop model (:meth:`rig.model.Isu.stops`) is
   subtracted; it is zero inside the travel, where the paper's damping test (+-80 mm of
   +-100 mm) stays. Samples that touch a stop are counted in the fit's notes.
-- **Seal friction.** Not subtracted: it is fitted with the damper, as a Coulomb force
-  ``F_c tanh(v / v_s)`` at the wheel (:func:`rig.physics.friction.seal_friction`) with the
-  unit's smoothing speed v_s, one F_c for all runs. It is odd in velocity like the damping
-  force, and told apart from it by its shape: it is already full at a few mm/s where the
-  damper's force is still small. ``friction="unit"`` takes the unit's F_c instead and
-  ``"none"`` leaves it out (then it is counted into the damper, as Table 9's read-off does).
+- **Seal friction.** Not subtracted: it is fitted with the damper, with the twin's load law
+  (:meth:`rig.model.Isu.friction_parts`): ``[F_c + dL/df (mu_p p A_seal + mu_g |F_lat|)]
+  tanh(v / v_s)``, a preload F_c and a part pressed on by the main chamber's gas pressure p
+  and the piston's side load. The two load coefficients act almost alike (both follow the
+  pressure), so one is fitted, ``mu_p``, with ``mu_g`` held at the unit's ratio to it
+  (:func:`load_ratio`). The pressure is the run's ``p_main`` column where it has one, else
+  the spring model's (elastic plus loss). Friction is odd in velocity like the damping force,
+  and told apart from it by its shape: it is already full at a few mm/s where the damper's
+  force is still small. ``friction="unit"`` takes the unit's coefficients instead and
+  ``"none"`` leaves friction out (then it is counted into the damper, as Table 9's read-off
+  does).
 
 The wheel speed and the friction's basis come from :mod:`identify.io.signals`.
 """
@@ -48,22 +56,42 @@ class UnitSpring:
     def __init__(self, isu: Isu):
         self.isu = isu
 
-    def wheel_force(self, record: Record) -> np.ndarray:
+    def _parts(self, record: Record, wheel_speed):
         c = record.conditions
-        m = self.isu.polytropic_index(c["frequency_Hz"])
-        state = self.isu.spring(
-            record.data["stroke"], precharge_main=c["precharge_main_MPa"] * 1e6, precharge_sub=c["precharge_sub_MPa"] * 1e6,
-            m=m, centre=0.0,
-        )
-        return np.asarray(state.wheel_force, dtype=float)
+        charges = {"precharge_main": c["precharge_main_MPa"] * 1e6, "precharge_sub": c["precharge_sub_MPa"] * 1e6}
+        f, frequency = record.data["stroke"], c["frequency_Hz"]
+        state = self.isu.spring(f, m=self.isu.polytropic_index(frequency), centre=0.0, **charges)
+        loss = self.isu.spring_loss(f, wheel_speed, frequency=frequency, centre=0.0, state=state, **charges)
+        return state, loss
+
+    def wheel_force(self, record: Record, wheel_speed) -> np.ndarray:
+        """The spring's force at the wheel, elastic and loss part [N]."""
+        state, loss = self._parts(record, wheel_speed)
+        return np.asarray(state.wheel_force + loss.wheel_force, dtype=float)
+
+    def gas_pressure(self, record: Record, wheel_speed) -> np.ndarray:
+        """The main chamber's gas pressure along the run, elastic and loss part [Pa]."""
+        state, loss = self._parts(record, wheel_speed)
+        return np.asarray(state.p_main + loss.pressure, dtype=float)
+
+    def centre_loss(self, conditions: dict) -> float:
+        """The loss part's wheel force at mid-stroke per unit of wheel speed, at a run's conditions [N/(m/s)].
+
+        It is odd in the speed and there where a card is read (Table 9), so a card the model
+        predicts holds it.
+        """
+        loss = self.isu.spring_loss(np.zeros(1), np.ones(1), precharge_main=conditions["precharge_main_MPa"] * 1e6,
+                                    precharge_sub=conditions["precharge_sub_MPa"] * 1e6,
+                                    frequency=conditions["frequency_Hz"], centre=0.0)
+        return float(loss.wheel_force[0])
 
     def describe(self) -> dict:
         return {
             "spring": "unit",
             "text": (
-                "gas spring of the unit file (rig.model.Isu.spring) at each run's pre-charges and the polytropic index of "
-                "its excitation frequency, subtracted from the measured force; stroke from the static position, "
-                "excitation centred there"
+                "gas spring of the unit file (rig.model.Isu.spring, with its loss part rig.model.Isu.spring_loss) at "
+                "each run's pre-charges and the polytropic index of its excitation frequency, subtracted from the "
+                "measured force; stroke from the static position, excitation centred there"
             ),
             "unit": self.isu.unit.shipped or self.isu.unit.path.name,
         }
@@ -72,8 +100,14 @@ class UnitSpring:
 class NoSpring:
     """No spring taken out (``--spring none``): the bench's force is the damper's and what the model holds."""
 
-    def wheel_force(self, record) -> np.ndarray:
+    def wheel_force(self, record, wheel_speed) -> np.ndarray:
         return np.zeros(record.samples)
+
+    def gas_pressure(self, record, wheel_speed) -> None:
+        return None  # no spring model: the friction's load takes the unit's
+
+    def centre_loss(self, conditions: dict) -> float:
+        return 0.0
 
     def describe(self) -> dict:
         return {"spring": "none", "text": "no spring taken out of the measured force (--spring none)"}
@@ -102,9 +136,9 @@ class IdentifiedSpring(UnitSpring):
             "spring": "stiffness runs",
             "text": (
                 f"gas spring identified from {len(self.files)} stiffness run(s): gas volumes {self.volumes[0] * 1e3:.5g} l "
-                f"(main) and {self.volumes[1] * 1e3:.5g} l (sub), m at each run's frequency from the law fitted to them "
-                f"(gamma {self.gamma:.4g}, tau {self.tau:.4g} s), at the run's pre-charges; subtracted from the measured "
-                f"force as exact (its uncertainty is not passed on to the damper's)"
+                f"(main) and {self.volumes[1] * 1e3:.5g} l (sub), m and the loss at each run's frequency from the law "
+                f"fitted to them (gamma {self.gamma:.4g}, tau {self.tau:.4g} s), at the run's pre-charges; subtracted from "
+                f"the measured force as exact (its uncertainty is not passed on to the damper's)"
             ),
             "runs": self.files,
         }
@@ -127,6 +161,11 @@ class Separated:
         Measured force minus spring and stops: the damper's and the friction's force [N].
     friction_basis : numpy.ndarray
         Friction per newton of Coulomb force, tanh(v / v_s) [-].
+    pressure : numpy.ndarray
+        The main chamber's gas pressure the friction's load reads [Pa].
+    load_basis : numpy.ndarray
+        Friction per unit of the pressure coefficient ``mu_p`` (with ``mu_g`` at
+        :func:`load_ratio` times it) [N].
     velocity_source : str
     velocity_noise : float
         Estimated noise left on the wheel speed [m/s].
@@ -144,6 +183,8 @@ class Separated:
     stops: np.ndarray
     target: np.ndarray
     friction_basis: np.ndarray
+    pressure: np.ndarray
+    load_basis: np.ndarray
     velocity_source: str
     velocity_noise: float
     filter_window: int
@@ -154,13 +195,33 @@ class Separated:
         return self.lever * self.wheel_speed
 
 
+def load_ratio(unit) -> float:
+    """mu_g / mu_p of the unit, held in the fit (0 when the unit's mu_p is 0: the pressure part alone)."""
+    fr = unit.friction
+    return float(fr.side_load_coefficient / fr.pressure_coefficient) if fr.pressure_coefficient > 0 else 0.0
+
+
+def load_basis(isu: Isu, f, pressure, shape) -> np.ndarray:
+    """Friction per unit of mu_p [N]: the twin's load law at ``pressure``, times the friction's shape ``shape``."""
+    parts = isu.friction_parts(np.ones_like(np.asarray(f, dtype=float)), f=f, pressure=pressure)
+    tanh_one = float(np.tanh(1.0 / isu.unit.friction.smoothing_speed))  # the parts' own shape at 1 m/s
+    load = (parts["pressure_coefficient"] + load_ratio(isu.unit) * parts["side_load_coefficient"]) / tanh_one
+    return np.asarray(load * shape, dtype=float)
+
+
 def separate(record: Record, isu: Isu, spring) -> Separated:
     """Take the spring and stop forces out of a damping record (see the module notes)."""
     f = record.data["stroke"]
     fr = isu.unit.friction
     v, how, sigma, window = wheel_speed(record, smoothing_speed=fr.smoothing_speed)
-    spring_force = spring.wheel_force(record)
+    spring_force = spring.wheel_force(record, v)
     stop_force = np.asarray(isu.stops(f, v), dtype=float)
+    if "p_main" in record.data:
+        pressure = np.asarray(record.data["p_main"], dtype=float)
+    else:
+        pressure = spring.gas_pressure(record, v)
+        pressure = UnitSpring(isu).gas_pressure(record, v) if pressure is None else pressure
+    shape = friction_basis(v, smoothing_speed=fr.smoothing_speed, velocity_noise=sigma)
     return Separated(
         record=record,
         wheel_speed=v,
@@ -168,7 +229,9 @@ def separate(record: Record, isu: Isu, spring) -> Separated:
         spring=spring_force,
         stops=stop_force,
         target=record.data["force"] - spring_force - stop_force,
-        friction_basis=friction_basis(v, smoothing_speed=fr.smoothing_speed, velocity_noise=sigma),
+        friction_basis=shape,
+        pressure=pressure,
+        load_basis=load_basis(isu, f, pressure, shape),
         velocity_source=how,
         velocity_noise=sigma,
         filter_window=window,

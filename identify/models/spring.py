@@ -3,13 +3,19 @@
 Model of one sample (wheel travel f, wheel speed v; the vane damper is decoupled, as in the
 paper's stiffness test)::
 
-    F - F_stops(f, v) = p(l(f)) A_m dL/df + F_c[k] tanh(v / v_s)
+    F - F_stops(f, v) = (p_e(l(f)) + eta dp_e/dt) A_m dL/df + (F_c[k] + mu_p L(f, p)) tanh(v / v_s)
 
 with l(f) the piston travel from full rebound (:meth:`rig.model.Isu.piston_travel`), dL/df
 the motion ratio (the wheel force of Eq. (27) is F_s dL/df, virtual work), and p Eq. (12)
 below and Eq. (17) above the transition point of Eq. (10)::
 
-    s = (l - l_f) A_m / A_qz,   p = p_f0 (1 - s / h)^-m,   h = h_zf0 (s < 0), h_zf (s >= 0, Eq. (16))
+    s = (l - l_f) A_m / A_qz,   p_e = p_f0 (1 - s / h)^-m,   h = h_zf0 (s < 0), h_zf (s >= 0, Eq. (16))
+
+``eta dp_e/dt`` is the gas's loss part, with eta the one m gives through the one-time-constant
+law (:func:`identify.models.spring_model.loss_time_of_index`, the unit's gamma), and
+``L(f, p)`` the seal friction's load per unit of its pressure coefficient (the twin's load
+law, :func:`identify.models.separation.load_basis`, at the ``p_main`` column or, without one,
+the unit's spring model).
 
 Parameters, and why so
 ----------------------
@@ -17,9 +23,11 @@ Parameters, and why so
   They are the unit's geometry, the same in every run; the paper's heights follow as
   h_main = V_main / A_qz and h_f0 = V_sub / A_qf.
 - **Per main pre-charge and frequency** (runs with the same conditions share them): the
-  polytropic index m, which is what the excitation frequency changes, and the seal
-  friction's Coulomb force F_c, the half gap between the compression and rebound curves
-  (it may change with pressure and with running time, Section 4.2).
+  polytropic index m, which is what the excitation frequency changes (and with it the loss),
+  and the seal friction's preload F_c, with the load part the half gap between the
+  compression and rebound curves (it may change with running time, Section 4.2).
+- **Shared**: the seal friction's pressure coefficient mu_p (the side load's held at the
+  unit's ratio to it), what the pressure's change along the stroke tells.
 - **Derived per run, not fitted**: Eq. (11)'s reference state (p_f0, v_zf0, l_f) from the
   run's pre-charges, the gas volumes and m by the twin's own
   :func:`rig.physics.gas_spring.reference_state` (the gas isothermal at the centre of the
@@ -36,7 +44,7 @@ says, per run, whether the transition lies inside the stroke; where it does not,
 holds no information on it and none is reported.
 
 The residual is a :class:`~identify.core.problem.Structure` in Eq. (11)'s local parameters
-(p_f0, v_zf0, v_f0, l_f, m, F_c), one block per run; the shared parameters reach it through
+(p_f0, v_zf0, v_f0, l_f, m, F_c, mu_p), one block per run; the shared parameters reach it through
 the reference state (:class:`~identify.core.problem.MappedProblem`, the chain rule through the
 twin's function). Friction's speed and its noise are handled as in the damper fit
 (:mod:`identify.io.signals`); the first cycle (the fade-in, while the gas settles into its
@@ -57,6 +65,7 @@ from identify.errors import IdentifiabilityError
 from identify.io.records import Record
 from identify.io.signals import friction_basis, wheel_speed
 from identify.models.registry import Model, ParameterInfo
+from identify.models.separation import UnitSpring, load_basis, load_ratio
 from identify.models.spring_model import LOCAL, reference_locals, spring_structure, spring_unit
 from identify.models.spring_summary import spring_section
 from rig.model import Isu
@@ -82,6 +91,10 @@ class SpringRun:
         Piston travel from full rebound [m] and motion ratio dL/df [-] at each sample.
     wheel_speed, friction : numpy.ndarray
         df/dt [m/s] and the friction per newton of Coulomb force [-].
+    load, load_unit : numpy.ndarray
+        The friction per unit of mu_p [N], and its load alone (without the speed's shape) [N].
+    omega : float
+        2 pi f of the run [rad/s].
     stops, target : numpy.ndarray
         Stop force taken out [N]; measured force minus it [N].
     velocity_source : str
@@ -97,6 +110,9 @@ class SpringRun:
     ratio: np.ndarray
     wheel_speed: np.ndarray
     friction: np.ndarray
+    load: np.ndarray
+    load_unit: np.ndarray
+    omega: float
     stops: np.ndarray
     target: np.ndarray
     velocity_source: str
@@ -147,6 +163,24 @@ class SpringSetup:
     def friction_name(self, group: int) -> str:
         return f"F_c[{self.conditions[group].label}]"
 
+    def static_load(self, group: int) -> float:
+        """The friction's load per unit of mu_p at the static position in a condition's runs [N].
+
+        A parabola in stroke through the load of the samples within 5 % of the stroke around the
+        static position, at 0: the compression and rebound passes together, so that the loss's
+        rise and fall of the pressure between them cancel.
+        """
+        f, load = [], []
+        for r in self.runs:
+            if r.group == group:
+                near = np.abs(r.stroke) <= 0.05 * max(float(np.max(np.abs(r.stroke))), 1e-9)
+                f.append(r.stroke[near])
+                load.append(r.load_unit[near])
+        f, load = np.concatenate(f), np.concatenate(load)
+        if f.size < 3:
+            return float(np.median(load)) if load.size else 0.0
+        return float(np.polyval(np.polyfit(f, load, 2), 0.0))
+
 
 @dataclass(frozen=True, eq=False)
 class SpringFit:
@@ -173,7 +207,7 @@ class SpringFit:
 
 
 class SpringEstimator:
-    """Fit the gas volumes (shared), m and F_c per pre-charge and frequency to stiffness runs.
+    """Fit the gas volumes and mu_p (shared), m and F_c per pre-charge and frequency to stiffness runs.
 
     Parameters
     ----------
@@ -206,23 +240,22 @@ class SpringEstimator:
         centre = float(isu.piston_travel(0.0))
         structure = spring_structure(self.unit)
         starts = self._starts(runs, conditions, isu, centre, structure)
-        v_main0, v_sub0, m0, friction0, sub_seen = starts
+        v_main0, v_sub0, m0, friction0, load0, sub_seen = starts
         if not sub_seen:
             notes.append(
                 "no run reaches the transition point (s = 0 of Eq. (10)) inside its stroke at the start values: the sub "
                 "chamber's gas volume is not identifiable from these runs and is held at the unit's "
                 f"({v_sub0 * 1e3:.4g} l)"
             )
-        specs = self._specs(conditions, v_main0, v_sub0, m0, friction0, sub_seen)
+        specs = self._specs(conditions, v_main0, v_sub0, m0, friction0, load0, sub_seen, runs)
         n_groups = len(conditions)
         segments, maps, lags = [], [], []
         n_local = len(LOCAL)
         for k, run in enumerate(runs):
             segments.append(Segment(index=tuple(range(n_local * k, n_local * (k + 1))),
-                                    data={"travel": run.travel, "ratio": run.ratio, "friction": run.friction,
-                                          "target": run.target}))
+                                    data=_data(run)))
             cond = conditions[run.group]
-            outer = (0, 1, 2 + run.group, 2 + n_groups + run.group)
+            outer = (0, 1, 2 + run.group, 2 + n_groups + run.group, 2 + 2 * n_groups)
             maps.append((outer, _run_map(cond, self.unit.piston_area, centre)))
             lags.append(max(HAC_MIN_LAGS, 2 * run.filter_window))
         inner = Problem(structure, segments, n_local * len(runs), chunk=self.chunk)
@@ -255,9 +288,12 @@ class SpringEstimator:
         if n_stop:
             notes.append(f"{record.path.name}: {n_stop} sample(s) touch a stop; the unit's stop model was subtracted there")
         phi = friction_basis(v, smoothing_speed=fr.smoothing_speed, velocity_noise=sigma)
+        pressure = record.data["p_main"] if "p_main" in record.data else UnitSpring(isu).gas_pressure(record, v)
+        load_unit = load_basis(isu, f, pressure, 1.0)
         return SpringRun(
             record=record, group=group, mask=mask, travel=np.asarray(isu.piston_travel(f[mask]), dtype=float),
             ratio=np.asarray(isu.motion_ratio(f[mask]), dtype=float), wheel_speed=v[mask], friction=phi[mask],
+            load=(load_unit * phi)[mask], load_unit=load_unit[mask], omega=2 * np.pi * record.conditions["frequency_Hz"],
             stops=stops[mask], target=(record.data["force"] - stops)[mask], velocity_source=how, velocity_noise=sigma,
             filter_window=window, stop_samples=n_stop,
         )
@@ -266,7 +302,7 @@ class SpringEstimator:
     def _starts(self, runs, conditions, isu: Isu, centre: float, structure: Structure):
         """Gas volumes, m and F_c to start from, from the data (see the module notes)."""
         n_groups = len(conditions)
-        level, slope, friction = _linear_reading(runs, n_groups)
+        level, slope, friction, load = _linear_reading(runs, n_groups)
         area, ratio0 = self.unit.piston_area, float(isu.motion_ratio(0.0))
         v_unit_main, v_unit_sub = isu.gas_volumes()
         lowest = area * max(float(np.max(r.travel)) for r in runs)
@@ -294,7 +330,7 @@ class SpringEstimator:
         def reaches(v_sub):
             for r in runs:
                 cond = conditions[r.group]
-                loc = reference_locals((v_main, v_sub, m0[r.group], 0.0), precharge_main=cond.precharge_main,
+                loc = reference_locals((v_main, v_sub, m0[r.group], 0.0, 0.0), precharge_main=cond.precharge_main,
                                        precharge_sub=cond.precharge_sub, piston_area=area, centre_travel=centre)
                 if r.travel.min() < loc[3] < r.travel.max():
                     return True
@@ -303,26 +339,25 @@ class SpringEstimator:
         grid = v_main * np.logspace(-1.3, 0.7, 41)
         seen = [v for v in grid if reaches(v)]
         if not seen:
-            return v_main, float(v_unit_sub), m0, friction, False
-        costs = [self._cost(runs, conditions, structure, (v_main, v, m0, friction), centre) for v in seen]
-        return v_main, float(seen[int(np.argmin(costs))]), m0, friction, True
+            return v_main, float(v_unit_sub), m0, friction, load, False
+        costs = [self._cost(runs, conditions, structure, (v_main, v, m0, friction, load), centre) for v in seen]
+        return v_main, float(seen[int(np.argmin(costs))]), m0, friction, load, True
 
     def _cost(self, runs, conditions, structure, start, centre) -> float:
-        v_main, v_sub, m0, friction = start
+        v_main, v_sub, m0, friction, load = start
         total = 0.0
         for r in runs:
             cond = conditions[r.group]
-            loc = reference_locals((v_main, v_sub, m0[r.group], friction[r.group]), precharge_main=cond.precharge_main,
+            loc = reference_locals((v_main, v_sub, m0[r.group], friction[r.group], load), precharge_main=cond.precharge_main,
                                    precharge_sub=cond.precharge_sub, piston_area=self.unit.piston_area,
                                    centre_travel=centre)
             step = max(1, r.travel.size // 2000)
-            data = {"travel": r.travel[::step], "ratio": r.ratio[::step], "friction": r.friction[::step],
-                    "target": r.target[::step]}
+            data = {k: v[::step] for k, v in _data(r).items()}
             res = np.asarray(structure.evaluate(dict(zip(LOCAL, loc)), data), dtype=float)
             total += float(np.nansum(res**2)) * step if np.all(np.isfinite(res)) else np.inf
         return total
 
-    def _specs(self, conditions, v_main0, v_sub0, m0, friction0, sub_seen) -> list[ParameterSpec]:
+    def _specs(self, conditions, v_main0, v_sub0, m0, friction0, load0, sub_seen, runs) -> list[ParameterSpec]:
         fr = self.unit.friction
         specs = [
             ParameterSpec("V_gas_main", "V_main", "m^3", v_main0, 1e-3 * v_main0, np.inf, True, v_main0,
@@ -337,7 +372,20 @@ class SpringEstimator:
             specs.append(ParameterSpec(f"F_c[{cond.label}]", "F_c", "N", float(friction0[g]), 0.0, np.inf, True,
                                        max(float(friction0[g]), fr.coulomb_force, 100.0),
                                        (*cond.labels(), ("smoothing_speed_m_s", fr.smoothing_speed))))
+        typical = max(float(np.mean([np.mean(np.abs(r.load_unit)) for r in runs])), 1e-300)
+        specs.append(ParameterSpec("mu_p", "mu_p", "1", float(load0), 0.0, np.inf, True,
+                                   max(float(load0), fr.pressure_coefficient, 0.1 * max(fr.coulomb_force, 100.0) / typical),
+                                   (("side_load_ratio", load_ratio(self.unit)),),
+                                   "fit: the seal friction's pressure coefficient, the side load's held at the unit's "
+                                   "ratio to it"))
         return specs
+
+
+def _data(run: SpringRun) -> dict:
+    """A run's data columns for the residual (:data:`identify.models.spring_model.DATA`)."""
+    return {"travel": run.travel, "ratio": run.ratio, "speed": run.wheel_speed,
+            "omega": np.full(run.travel.size, run.omega), "friction": run.friction, "load": run.load,
+            "target": run.target}
 
 
 def _run_map(cond: Condition, piston_area: float, centre: float):
@@ -369,13 +417,16 @@ def _conditions(records) -> tuple[list[Condition], dict]:
 
 
 def _linear_reading(runs, n_groups):
-    """Per condition: spring force and its slope at the static position [N, N/m], and F_c [N].
+    """Per condition: spring force and its slope at the static position [N, N/m], and F_c [N]; and mu_p.
 
     Linear least squares of the target on a Chebyshev polynomial in stroke and the friction
     basis; good to a few percent (the kink at the transition is smoothed over), which is
-    what a start needs.
+    what a start needs. The Coulomb force it reads is preload and load together; the start
+    gives each half of it (mu_p from the median load of the runs), and the fit tells them
+    apart.
     """
     level, slope, friction = np.full(n_groups, np.nan), np.full(n_groups, np.nan), np.zeros(n_groups)
+    loads = []
     for g in range(n_groups):
         mine = [r for r in runs if r.group == g]
         f = np.concatenate([r.stroke for r in mine])
@@ -388,7 +439,10 @@ def _linear_reading(runs, n_groups):
         level[g] = float(chebyshev.chebval(0.0, coef[:-1]))
         slope[g] = float(chebyshev.chebval(0.0, chebyshev.chebder(coef[:-1]))) / half
         friction[g] = max(float(coef[-1]), 0.0)
-    return level, slope, friction
+        loads.append(float(np.median(np.concatenate([r.load_unit for r in mine]))))
+    load = float(np.median(loads))
+    mu_p = 0.5 * float(np.median(friction)) / load if load > 0 else 0.0
+    return level, slope, np.clip(friction - mu_p * np.asarray(loads), 0.0, None), mu_p
 
 
 MODEL = Model(

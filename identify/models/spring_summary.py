@@ -4,23 +4,25 @@ Everything is computed from the fit (parameters, covariance, residuals), the run
 and the twin's own functions at the identified values (:func:`identify.models.spring_model.spring_unit`:
 the unit with the fitted gas volumes); the tables and the report only format it.
 
-- **Per condition** (main pre-charge and frequency): m and F_c; Eq. (11)'s reference state
+- **Per condition** (main pre-charge and frequency): m and F_c (with mu_p shared, the seal
+  friction's pressure coefficient); Eq. (11)'s reference state
   (p_f0, h_zf0 of Eq. (12), h_zf of Eq. (16)) and the transition point of Eq. (10), as
   piston travel l_f and as wheel travel, with delta-method standard errors, where the
   transition lies inside the run's stroke; where it does not, no value and the reason.
 - **Stiffness table**: the gas spring's wheel force and its wheel stiffness of Eq. (30)
   (:meth:`rig.model.Isu.spring_stiffness`) at the ends of the stroke and at the static
-  position, with standard errors; the friction there; the measured read-off at the static
+  position, with standard errors; the friction there (preload and load); the measured read-off at the static
   position (:func:`rig.readoff.mid_stroke_force`: the mean of the compression and rebound
   passes is the spring, half their difference the friction).
-- **The law m(f)**: :func:`rig.physics.gas_spring.polytropic_index` (|(1 + i w tau gamma) /
-  (1 + i w tau)|, 1 when quasi-static, gamma when fast) fitted to the m per condition by
+- **The law m(f)**: :func:`rig.physics.gas_spring.polytropic_index` (Re n* = (1 + gamma x^2) /
+  (1 + x^2), x = 2 pi f tau: 1 when quasi-static, gamma when fast) fitted to the m per condition by
   generalised least squares with their covariance from the spring fit (they are correlated
   through the shared gas volume), so gamma and tau carry standard errors and a chi-square
   test of the law.
 - Loops (the last cycle of each run, measured and model, decimated), force and stiffness
-  curves, fit statistics per run, and a check on data the fit did not use: the gas pressures
-  p_main and p_sub, where the runs have those columns, against the identified model's.
+  curves, fit statistics per run, and a check of the gas pressures p_main and p_sub, where the
+  runs have those columns (the fit reads p_main only as the friction's load), against the
+  identified model's (elastic and loss part).
 """
 
 from __future__ import annotations
@@ -33,7 +35,7 @@ from identify.core.numbers import rounded, rounded_list
 from identify.core.parameters import Estimate
 from identify.core.solver import SolverReport, gradient_cosine
 from identify.core.stats import RANK_RATIO, rounded_statistics
-from identify.models.spring_model import reference_locals, spring_unit
+from identify.models.spring_model import loss_time_of_index, reference_locals, spring_unit
 from rig.errors import DataError
 from rig.model import Isu
 from rig.physics import gas_spring
@@ -164,7 +166,7 @@ class SpringSummary:
         idx = self.run_index(group)
 
         def state(x):
-            loc = reference_locals((x[0], x[1], x[2 + group], 0.0), precharge_main=cond.precharge_main,
+            loc = reference_locals((x[0], x[1], x[2 + group], 0.0, 0.0), precharge_main=cond.precharge_main,
                                    precharge_sub=cond.precharge_sub, piston_area=self.unit.piston_area,
                                    centre_travel=self.setup.centre_travel)
             p_f0, v_zf0, v_f0, l_t = loc[:4]
@@ -228,7 +230,8 @@ class SpringSummary:
             F_c = float(self.x[i_fc])
             F_c_se = float(np.sqrt(self.cov[i_fc, i_fc])) if np.isfinite(self.cov[i_fc, i_fc]) else np.nan
             peak = 2 * np.pi * cond.frequency * A
-            static_friction = F_c * float(np.tanh(peak / v_s))
+            mu_p = float(self.x[self.names.index("mu_p")])
+            static_friction = (F_c + mu_p * self.setup.static_load(g)) * float(np.tanh(peak / v_s))
             measured = self.static_readoff(g)
             row = {
                 "precharge_main_MPa": rounded(cond.precharge_main / 1e6), "frequency_Hz": rounded(cond.frequency),
@@ -317,9 +320,17 @@ class SpringSummary:
         cond = self.setup.conditions[run.group]
         state = Isu(self.model_unit(self.x)).spring(run.stroke, precharge_main=cond.precharge_main,
                                                     precharge_sub=cond.precharge_sub, m=float(self.x[2 + run.group]))
-        out = {"text": "gas pressures measured by the bench, not used by the fit, against the identified model"}
+        m = float(self.x[2 + run.group])
+        eta = float(loss_time_of_index(m, run.omega, gamma=self.unit.gas_spring.gamma))
+        rate = run.ratio * run.wheel_speed * self.unit.piston_area / self.area_main
+        loss = gas_spring.loss_pressure(state.s, rate, p_f0=state.reference.p_f0, h_zf0=state.h_zf0, h_zf=state.h_zf,
+                                        m=m, loss_time=eta)
+        model = {"p_main": np.asarray(state.p_main, dtype=float) + loss,
+                 "p_sub": np.asarray(state.p_sub, dtype=float) + np.where(state.s >= 0, loss, 0.0)}
+        out = {"text": "gas pressures measured by the bench (the fit reads p_main only as the seal friction's load) "
+                       "against the identified model's, elastic and loss part"}
         for q in have:
-            diff = rec.data[q][run.mask] - np.asarray(getattr(state, q), dtype=float)
+            diff = rec.data[q][run.mask] - model[q]
             out[q] = {"rmse_MPa": rounded(float(np.sqrt(np.mean(diff**2))) / 1e6), "bias_MPa": rounded(float(np.mean(diff)) / 1e6)}
         return out
 

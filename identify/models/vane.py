@@ -2,12 +2,15 @@
 
 Model of one sample (wheel travel f, wheel speed v, arm-end speed ds/dt = lever(f) v)::
 
-    F_target = lever(f) A_e dp(ds/dt; c_w[T], K_w[T], c_h[T], c_v[i]) + F_c tanh(v / v_s) + F_0
+    F_target = lever(f) A_e dp(ds/dt; c_w[T], K_w[T], c_h[T], c_v[i]) + (F_c + mu_p L(f, p)) tanh(v / v_s) + F_0
 
 with ``dp`` from :func:`rig.physics.vane_damper.pressure_drop` (the twin's own closed form
 of Eq. (43), called here with casadi symbols) and ``F_target`` the measured force minus the
-spring and the stops (:mod:`identify.models.separation`). Per temperature bin T: c_w, K_w, c_h;
-shared: the seal friction's F_c and a constant offset F_0; fixed: c_v per control current i, from the valve
+spring and the stops (:mod:`identify.models.separation`), ``L(f, p)`` the seal friction's load
+per unit of its pressure coefficient (the twin's load law at the gas pressure p,
+:func:`identify.models.separation.load_basis`). Per temperature bin T: c_w, K_w, c_h; shared:
+the seal friction's preload F_c and pressure coefficient mu_p, and a constant offset F_0;
+fixed: c_v per control current i, from the valve
 characteristic (valve runs, or the unit's valve table) through the unit's current-to-
 opening map, its uncertainty passed on to the estimates.
 
@@ -22,8 +25,8 @@ force at rest is its gas spring's, which the separation models, so an offset fre
 value would hide a wrong spring (a conventional damper's force with an ISU's 24 kN spring taken
 out); bounded, such a fit is left worse than a constant, and the adequacy gate refuses it.
 
-Start values: the seal friction from a linear fit at low wheel speed (``F = F_c tanh(v/v_s)
-+ a v + b v|v|``), then, per temperature, the flow balance of Eq. (43), which is linear in
+Start values: the seal friction from a linear fit at low wheel speed (``F = (F_c + mu_p L)
+tanh(v/v_s) + a v + b v|v|``), then, per temperature, the flow balance of Eq. (43), which is linear in
 (c_w, K_w, c_h) once dp = F / (lever A_e), ds/dt and c_v are known (samples above a fifth
 of the peak speed, where dp is well above the noise).
 """
@@ -40,7 +43,7 @@ from identify.core.problem import CHUNK, Structure
 from identify.errors import IdentifiabilityError
 from identify.io.binning import Piece, group, measured_temperature, pieces_of
 from identify.models.registry import Model, ParameterInfo
-from identify.models.separation import Separated, UnitSpring, separate
+from identify.models.separation import Separated, UnitSpring, load_basis, load_ratio, separate
 from identify.models.valve import C_V_UNIT, ValveCharacteristic
 from identify.models.vane_summary import damper_section
 from rig.model import Isu
@@ -48,19 +51,21 @@ from rig.physics import vane_damper
 from rig.unit import Unit
 
 HAC_MIN_LAGS = 20  # Newey-West lags at the least; twice the speed filter's window when longer
-LOCAL = ("c_w", "K_w", "c_h", "F_c", "F_0", "c_v")
-UNITS = {"c_w": "m^3/(s Pa)", "K_w": "m^2", "c_h": C_V_UNIT, "F_c": "N", "F_0": "N", "c_v": C_V_UNIT}
+LOCAL = ("c_w", "K_w", "c_h", "F_c", "mu_p", "F_0", "c_v")
+UNITS = {"c_w": "m^3/(s Pa)", "K_w": "m^2", "c_h": C_V_UNIT, "F_c": "N", "mu_p": "1", "F_0": "N", "c_v": C_V_UNIT}
 LOAD_CELL_ZERO = 0.05  # |F_0| at most this share of the largest force: a load cell's zero, never a spring
 
 
 def damper_residual(p, d, c):
     """Measured damping-plus-friction force minus the model's [N] (numpy or casadi)."""
     dp = vane_damper.pressure_drop(d["arm_speed"], area=c["area"], c_w=p["c_w"], K_w=p["K_w"], c_h=p["c_h"], c_v=p["c_v"])
-    return d["target"] - (vane_damper.damper_force(dp, area=c["area"]) * d["lever"] + p["F_c"] * d["friction"] + p["F_0"])
+    friction = p["F_c"] * d["friction"] + p["mu_p"] * d["load"]
+    return d["target"] - (vane_damper.damper_force(dp, area=c["area"]) * d["lever"] + friction + p["F_0"])
 
 
 def damper_structure(area: float) -> Structure:
-    return Structure("damper", LOCAL, ("arm_speed", "lever", "target", "friction"), (("area", float(area)),), damper_residual)
+    return Structure("damper", LOCAL, ("arm_speed", "lever", "target", "friction", "load"), (("area", float(area)),),
+                     damper_residual)
 
 
 @dataclass(frozen=True, eq=False)
@@ -83,6 +88,8 @@ class DamperProblemData:
     friction: str
     notes: tuple
     temperature_bin: float
+    mid_load: float  # the friction's load per unit of mu_p at mid-stroke, at the runs' gas pressure there [N]
+    mid_loss: float  # the spring's loss at mid-stroke per unit of wheel speed, taken out with the spring [N/(m/s)]
 
 
 @dataclass(frozen=True, eq=False)
@@ -112,7 +119,8 @@ class DamperEstimator:
         Spring force source (``wheel_force(record)``, ``describe()``); the unit's gas spring
         when omitted (:class:`identify.separation.UnitSpring`).
     friction : {"fit", "unit", "none"}
-        Fit the seal friction's Coulomb force, take the unit's, or leave friction out.
+        Fit the seal friction (its preload F_c and pressure coefficient mu_p), take the unit's, or
+        leave friction out.
     temperature_bin : float
         Width of a temperature bin [K].
     min_samples : int
@@ -161,6 +169,8 @@ class DamperEstimator:
         if stops:
             notes.append(f"{stops} sample(s) touch a stop; the unit's stop model was subtracted there")
         specs, segments, seg_pieces = self._parameters(bins, separated, currents, c_v, openings, characteristic)
+        mid_load = _mid_load(isu, separated)
+        mid_loss = float(np.median([spring.centre_loss(r.conditions) for r in records]))
         n = len(specs)
         fixed = np.full((n, n), np.nan)
         if np.any(c_v_cov):  # the unit's table carries no uncertainty: the c_v are then exact
@@ -171,6 +181,7 @@ class DamperEstimator:
             segments=tuple(segments), pieces=tuple(seg_pieces), separated=separated, bins=tuple(bins.items()),
             currents=currents, openings=openings, c_v=c_v, c_v_covariance=c_v_cov, characteristic=characteristic,
             fixed_covariance=fixed, friction=self.friction, notes=tuple(notes), temperature_bin=self.temperature_bin,
+            mid_load=mid_load, mid_loss=mid_loss,
         )
 
     def structure(self) -> Structure:
@@ -188,14 +199,14 @@ class DamperEstimator:
     def _parameters(self, bins, separated, currents, c_v, openings, characteristic):
         area = self.unit.damper_area
         n_bins = len(bins)
-        i_friction, i_offset = 3 * n_bins, 3 * n_bins + 1
-        i_cv = {i: i_friction + 2 + k for k, i in enumerate(currents)}
+        i_friction, i_load, i_offset = 3 * n_bins, 3 * n_bins + 1, 3 * n_bins + 2
+        i_cv = {i: i_friction + 3 + k for k, i in enumerate(currents)}
         cv_of = dict(zip(currents, c_v))
-        F_c0 = self._friction_start(separated)
+        F_c0, mu0 = self._friction_start(separated)
         specs: list[ParameterSpec] = []
         segments, seg_pieces = [], []
         for b, (nominal, members) in enumerate(bins.items()):
-            start, typical = _flow_balance_start(members, separated, cv_of, area, F_c0)
+            start, typical = _flow_balance_start(members, separated, cv_of, area, F_c0, mu0)
             labels = (("temperature_C", float(nominal)), ("temperature_measured_C", measured_temperature(members)))
             for k, symbol in enumerate(("c_w", "K_w", "c_h")):
                 upper = area * (1 - 1e-9) if symbol == "K_w" else np.inf
@@ -206,16 +217,25 @@ class DamperEstimator:
                 current = round(float(p.record.conditions["current_A"]), 3)
                 m = p.mask
                 segments.append(Segment(
-                    index=(3 * b, 3 * b + 1, 3 * b + 2, i_friction, i_offset, i_cv[current]),
+                    index=(3 * b, 3 * b + 1, 3 * b + 2, i_friction, i_load, i_offset, i_cv[current]),
                     data={"arm_speed": s.arm_speed[m], "lever": s.lever[m], "target": s.target[m],
-                          "friction": s.friction_basis[m]},
+                          "friction": s.friction_basis[m], "load": s.load_basis[m]},
                 ))
                 seg_pieces.append(p)
         fr = self.unit.friction
         specs.append(ParameterSpec(
             "F_c", "F_c", "N", F_c0, 0.0, np.inf, self.friction == "fit", max(F_c0, fr.coulomb_force, 100.0),
             (("smoothing_speed_m_s", fr.smoothing_speed),),
-            {"fit": "fit", "unit": f"the unit's friction.coulomb_force ({self.unit.path.name})",
+            {"fit": "fit: the seal friction's preload", "unit": f"the unit's friction.coulomb_force ({self.unit.path.name})",
+             "none": "friction left out (counted into the damper)"}[self.friction],
+        ))
+        typical_load = max(float(np.mean([np.mean(np.abs(s.load_basis)) for s in separated.values()])), 1e-300)
+        specs.append(ParameterSpec(
+            "mu_p", "mu_p", "1", mu0, 0.0, np.inf, self.friction == "fit",
+            max(mu0, fr.pressure_coefficient, 0.1 * max(F_c0, 100.0) / typical_load),
+            (("side_load_ratio", load_ratio(self.unit)),),
+            {"fit": "fit: the seal friction's pressure coefficient, the side load's held at the unit's ratio to it",
+             "unit": f"the unit's friction.pressure_coefficient ({self.unit.path.name})",
              "none": "friction left out (counted into the damper)"}[self.friction],
         ))
         target = np.concatenate([s.target for s in separated.values()])
@@ -229,23 +249,25 @@ class DamperEstimator:
                                        f"{characteristic.source} through the unit's current-to-opening map"))
         return specs, segments, seg_pieces
 
-    def _friction_start(self, separated) -> float:
+    def _friction_start(self, separated) -> tuple[float, float]:
+        """(F_c, mu_p) to start from: the unit's, none, or a linear fit at low wheel speed."""
+        fr = self.unit.friction
         if self.friction == "unit":
-            return float(self.unit.friction.coulomb_force)
+            return float(fr.coulomb_force), float(fr.pressure_coefficient)
         if self.friction == "none":
-            return 0.0
+            return 0.0, 0.0
         rows, ys = [], []
         for s in separated.values():
             v = s.wheel_speed
             slow = np.abs(v) < 0.05 * np.max(np.abs(v))
-            rows.append(np.column_stack([s.friction_basis[slow], v[slow], v[slow] * np.abs(v[slow])]))
+            rows.append(np.column_stack([s.friction_basis[slow], s.load_basis[slow], v[slow], v[slow] * np.abs(v[slow])]))
             ys.append(s.target[slow])
         X, y = np.vstack(rows), np.concatenate(ys)
-        if len(y) < 3:
-            return 0.0
+        if len(y) < 4:
+            return 0.0, float(fr.pressure_coefficient)
         norm = np.maximum(np.max(np.abs(X), axis=0), 1e-300)
         coef = np.linalg.lstsq(X / norm, y, rcond=None)[0] / norm
-        return max(float(coef[0]), 0.0)
+        return max(float(coef[0]), 0.0), max(float(coef[1]), 0.0)
 
 
 def _check_currents(bins, currents, c_v) -> None:
@@ -263,14 +285,22 @@ def _check_currents(bins, currents, c_v) -> None:
             )
 
 
-def _flow_balance_start(members: list[Piece], separated: dict, cv_of: dict, area: float, F_c0: float):
+def _mid_load(isu: Isu, separated: dict) -> float:
+    """The friction's load per unit of mu_p at mid-stroke, at the gas pressure the runs have there [N]."""
+    near = [s.pressure[np.abs(s.record.data["stroke"]) <= 0.05 * max(float(np.max(np.abs(s.record.data["stroke"]))), 1e-9)]
+            for s in separated.values()]
+    pressure = float(np.median(np.concatenate(near))) if any(n.size for n in near) else 0.0
+    return float(load_basis(isu, np.array([0.0]), np.array([pressure]), 1.0)[0])
+
+
+def _flow_balance_start(members: list[Piece], separated: dict, cv_of: dict, area: float, F_c0: float, mu0: float = 0.0):
     """Linear least squares on Eq. (43) for (c_w, K_w, c_h) of one temperature bin."""
     rows, rhs = [], []
     q_max, dp_max = 0.0, 0.0
     for p in members:
         s: Separated = separated[p.record.path]
         m = p.mask & (np.abs(s.wheel_speed) > 0.2 * np.max(np.abs(s.wheel_speed)))
-        dp = (s.target[m] - F_c0 * s.friction_basis[m]) / (s.lever[m] * area)
+        dp = (s.target[m] - F_c0 * s.friction_basis[m] - mu0 * s.load_basis[m]) / (s.lever[m] * area)
         ds = s.arm_speed[m]
         u = np.sign(dp) * np.sqrt(np.abs(dp))
         c_v = cv_of[round(float(p.record.conditions["current_A"]), 3)]
@@ -296,13 +326,16 @@ MODEL = Model(
     kind="damper",
     title="ISU vane damper: laminar gaps, shear flow and throttle orifices in parallel with the valve",
     equation="Eq. (43) in its total-flow form, A_e ds/dt = c_w dp + K_w ds/dt + (c_h + c_v) sgn(dp) sqrt|dp| "
-             "(rig/physics/vane_damper.py), plus seal friction F_c tanh(v/v_s)",
+             "(rig/physics/vane_damper.py), plus seal friction (F_c + mu_p L(f, p)) tanh(v/v_s)",
     parameters=(
         ParameterInfo("c_w", UNITS["c_w"], "laminar gap coefficient, Eq. (39)", 0.0, np.inf, ("temperature",)),
         ParameterInfo("K_w", UNITS["K_w"], "shear (Couette) flow coefficient, Eq. (39); below A_e", 0.0, np.inf,
                       ("temperature",)),
         ParameterInfo("c_h", UNITS["c_h"], "throttle orifice coefficient, Eq. (40)", 0.0, np.inf, ("temperature",)),
-        ParameterInfo("F_c", UNITS["F_c"], "seal friction's Coulomb force at the wheel", 0.0, np.inf),
+        ParameterInfo("F_c", UNITS["F_c"], "seal friction's preload (its Coulomb force at zero load) at the wheel", 0.0,
+                      np.inf),
+        ParameterInfo("mu_p", UNITS["mu_p"], "seal friction's pressure coefficient (the side load's held at the unit's "
+                      "ratio to it)", 0.0, np.inf),
         ParameterInfo("F_0", UNITS["F_0"], "constant offset: the load cell's zero, within 5 % of the largest force"),
         ParameterInfo("c_v", UNITS["c_v"], "valve coefficient of Eq. (38) per control current (held fixed)", 0.0,
                       np.inf, ("current",)),

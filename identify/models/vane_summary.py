@@ -24,6 +24,7 @@ from rig import paper
 from rig.errors import DataError
 from rig.model import Isu
 from rig.physics import oil
+from identify.models.separation import load_ratio
 from rig.physics.friction import seal_friction
 from rig.readoff import mid_stroke_force
 
@@ -57,7 +58,7 @@ class DamperSummary:
 
     def local(self, nominal: float, current: float) -> list[int]:
         return ([self.index(f"{s}[{nominal:g}C]") for s in COEFFICIENTS]
-                + [self.index("F_c"), self.index("F_0"), self.index(f"c_v[{current:.2f}A]")])
+                + [self.index("F_c"), self.index("mu_p"), self.index("F_0"), self.index(f"c_v[{current:.2f}A]")])
 
     def local_covariance(self, idx) -> np.ndarray | None:
         C = self.cov[np.ix_(idx, idx)].copy()
@@ -75,13 +76,17 @@ class DamperSummary:
         return p
 
     def mid_stroke_force(self, nominal: float, current: float, speed: float) -> tuple[float, float | None]:
-        """Model force at mid-stroke and wheel speed ``speed`` (damper and friction, no offset) [N], and its stderr [N]."""
+        """Model force at mid-stroke and wheel speed ``speed`` [N], and its stderr [N].
+
+        The card a bench reads there (Table 9): the damper, the seal friction and the gas
+        spring's loss part (odd in the speed, taken out with the spring as known), no offset.
+        """
         lever = float(self.isu.damper_lever(0.0))
         friction = float(seal_friction(speed, coulomb_force=1.0, smoothing_speed=self.unit.friction.smoothing_speed))
-        d = np.array([lever * speed, lever, 0.0, friction])
+        d = np.array([lever * speed, lever, 0.0, friction, self.setup.mid_load * friction])
         idx = self.local(nominal, current)
         r, J = point_function(self.setup.structure)(self._damping_only(idx), d)
-        force = -float(r)
+        force = -float(r) + self.setup.mid_loss * speed
         g = np.asarray(J, dtype=float).ravel()
         g[self.setup.structure.parameters.index("F_0")] = 0.0
         C = self.local_covariance(idx)
@@ -89,13 +94,14 @@ class DamperSummary:
         return force, se
 
     def mid_stroke_curve(self, nominal: float, current: float, speeds) -> np.ndarray:
-        """Model force at mid-stroke over an array of wheel speeds [N] (numpy, the same residual)."""
+        """Model force at mid-stroke over an array of wheel speeds [N] (numpy, the same residual), as :meth:`mid_stroke_force`."""
         v = np.asarray(speeds, dtype=float)
         lever = float(self.isu.damper_lever(0.0))
         params = dict(zip(self.setup.structure.parameters, self._damping_only(self.local(nominal, current))))
-        data = {"arm_speed": lever * v, "lever": np.full_like(v, lever), "target": np.zeros_like(v),
-                "friction": seal_friction(v, coulomb_force=1.0, smoothing_speed=self.unit.friction.smoothing_speed)}
-        return -np.asarray(self.setup.structure.evaluate(params, data), dtype=float)
+        shape = seal_friction(v, coulomb_force=1.0, smoothing_speed=self.unit.friction.smoothing_speed)
+        data = {"arm_speed": lever * v, "lever": np.full_like(v, lever), "target": np.zeros_like(v), "friction": shape,
+                "load": self.setup.mid_load * shape}
+        return -np.asarray(self.setup.structure.evaluate(params, data), dtype=float) + self.setup.mid_loss * v
 
     # --- sections ----------------------------------------------------------------------------
     def temperatures(self) -> list[dict]:
@@ -394,8 +400,9 @@ def damper_section(fit, *, residual_points: int = 400) -> dict:
         "adequacy": adequacy(y / 1e3, r / 1e3, v > 0, [res / 1e3 for res in fit.solution.residuals]) | {"unit": "kN"},
         "temperatures": summary.temperatures(),
         "currents": summary.currents(),
-        "friction": {"parameter": "F_c", "smoothing_speed_m_s": fit.setup.unit.friction.smoothing_speed,
-                     "mode": fit.setup.friction},
+        "friction": {"parameter": "F_c", "load_parameter": "mu_p", "side_load_ratio": load_ratio(fit.setup.unit),
+                     "mid_stroke_load_N": fit.setup.mid_load,
+                     "smoothing_speed_m_s": fit.setup.unit.friction.smoothing_speed, "mode": fit.setup.friction},
         "statistics": summary.statistics(),
         "correlation": fit.solution.correlation_dict(),
         "identifiability": fit.solution.identifiability_dict(),

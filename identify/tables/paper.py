@@ -150,8 +150,8 @@ def table9(fit: dict, tables: Tables) -> None:
         "# Table 9: ISU damping force against control current and oil temperature (kN)",
         "",
         "force_kN: the identified model's force at mid-stroke at the test condition (peak speed 2 pi f A, the bin's "
-        "fitted coefficients at its measured oil temperature, damper plus seal friction, as a card read at mid-stroke "
-        "counts them); force_kN_measured: half the compression-rebound difference at mid-stroke read off the measured "
+        "fitted coefficients at its measured oil temperature, damper plus seal friction plus the gas spring's loss part, "
+        "as a card read at mid-stroke counts them); force_kN_measured: half the compression-rebound difference at mid-stroke read off the measured "
         "cards (cycles after the first); paper_force_kN: as printed.",
         "",
         markdown_table(frame, {"force_kN": "{:.3f}", "force_stderr_kN": "{:.2g}", "force_kN_measured": "{:.3f}",
@@ -261,6 +261,7 @@ def _table4markdown_table(fit: dict, frame: pd.DataFrame, printed: pd.DataFrame)
                          "temperature).")
     for ours, theirs in MAPPING.items():
         sub = frame.dropna(subset=[ours, f"paper_{theirs}"])
+        sub = sub[(sub[ours] != 0) & (sub[f"paper_{theirs}"] != 0)]  # a coefficient at its bound of 0 has no ratio
         ratio = (sub[f"paper_{theirs}"] / sub[ours]).to_numpy(float)
         if ratio.size >= 2:
             mag = np.log10(np.abs(ratio))

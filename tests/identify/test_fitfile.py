@@ -12,7 +12,7 @@ from identify.io.fitfile import SCHEMA_VERSION
 def test_every_parameter_is_a_full_record(bench_fit):
     assert bench_fit["schema"] == "isu-bench-fit" and bench_fit["schema_version"] == SCHEMA_VERSION
     params = bench_fit["parameters"]
-    assert len(params) == 12 + 1 + 1 + 6 + 10 + 40  # damper, friction, offset, c_v per current, valve per opening and per T
+    assert len(params) == 12 + 2 + 1 + 6 + 10 + 40  # damper, friction (F_c, mu_p), offset, c_v per current, valve per opening and per T
     for name, p in params.items():
         assert {"value", "stderr", "ci95", "unit", "at_bound"} <= set(p), name
         if p["stderr"] is not None:

@@ -30,7 +30,10 @@ def test_noise_free_runs_give_the_units_parameters_back(ideal_fit, unit):
         assert p["value"] == pytest.approx(truth(unit, p["symbol"], T), rel=1e-6), name
         count += 1
     assert count == 12  # c_w, K_w, c_h at 30, 50, 80, 140 C
-    assert ideal_fit["parameters"]["F_c"]["value"] == pytest.approx(unit.friction.coulomb_force, rel=1e-6)
+    # the seal friction's preload and pressure coefficient, the side load's at the unit's ratio (0.02 / 0.06)
+    assert ideal_fit["parameters"]["F_c"]["value"] == pytest.approx(unit.friction.coulomb_force, rel=1e-4)
+    assert ideal_fit["parameters"]["mu_p"]["value"] == pytest.approx(unit.friction.pressure_coefficient, rel=1e-4)
+    assert ideal_fit["damper"]["friction"]["side_load_ratio"] == pytest.approx(0.02 / 0.06, rel=1e-12)
     assert abs(ideal_fit["parameters"]["F_0"]["value"]) < 0.01  # no offset: 1e-6 of the 12 kN forces [N]
 
 
@@ -51,7 +54,11 @@ def test_with_the_benchs_noise_every_parameter_is_within_2_percent(bench_fit, un
     for name, p, T in damper_parameters(bench_fit):
         assert p["value"] == pytest.approx(truth(unit, p["symbol"], T), rel=0.02), name
         assert p["stderr"] > 0 and p["ci95"][0] < p["value"] < p["ci95"][1]
-    assert bench_fit["parameters"]["F_c"]["value"] == pytest.approx(unit.friction.coulomb_force, rel=0.02)
+    # the friction at mid-stroke (preload and load together) is what the runs hold best
+    mid = bench_fit["damper"]["friction"]["mid_stroke_load_N"]
+    fitted = bench_fit["parameters"]["F_c"]["value"] + bench_fit["parameters"]["mu_p"]["value"] * mid
+    true = unit.friction.coulomb_force + unit.friction.pressure_coefficient * mid
+    assert fitted == pytest.approx(true, rel=0.02)
 
 
 @pytest.mark.calibration_regression
@@ -79,9 +86,9 @@ def test_calibration_regression_table3_from_the_fit_within_1_percent_for_opening
 def test_truth_inside_the_95_percent_interval_for_90_percent_of_20_seeds(unit):
     """20 noisy campaigns (the bench's sensors, the oil held at its set point, 5 cycles a run).
 
-    The truth must lie inside the 95 % interval in at least 90 % of the 13 x 20 intervals.
+    The truth must lie inside the 95 % interval in at least 90 % of the 15 x 20 intervals.
     Per parameter we ask 16 of 20: with exactly calibrated intervals, 18 of 20 for each of
-    13 parameters at once would hold only about a third of the time (0.925^13), so a
+    15 parameters at once would hold only about a third of the time (0.925^15), so a
     per-parameter 90 % would test luck; 16 of 20 still catches any parameter whose interval
     is off.
     """
@@ -101,7 +108,8 @@ def test_truth_inside_the_95_percent_interval_for_90_percent_of_20_seeds(unit):
                 inside.setdefault(e.name, []).append(e.ci95[0] <= 0.0 <= e.ci95[1])
                 errors.append(abs(e.value) / 1e3)
                 continue
-            true = unit.friction.coulomb_force if e.symbol == "F_c" else truth(unit, e.symbol, labels["temperature_C"])
+            friction = {"F_c": unit.friction.coulomb_force, "mu_p": unit.friction.pressure_coefficient}
+            true = friction[e.symbol] if e.symbol in friction else truth(unit, e.symbol, labels["temperature_C"])
             inside.setdefault(e.name, []).append(e.ci95[0] <= true <= e.ci95[1])
             errors.append(abs(e.value / true - 1))
-    assert_coverage(inside, errors, intervals=14, per_interval=16)
+    assert_coverage(inside, errors, intervals=15, per_interval=16)

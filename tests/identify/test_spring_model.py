@@ -5,7 +5,8 @@ import numpy as np
 import pytest
 
 from identify.core.problem import MappedProblem, Problem, Segment, Structure, point_function
-from identify.models.spring_model import LOCAL, reference_locals, spring_structure, spring_unit
+from identify.models.separation import load_basis
+from identify.models.spring_model import LOCAL, loss_time_of_index, reference_locals, spring_structure, spring_unit
 from identify.core.stats import long_run_scores
 from rig.model import Isu
 from rig.physics import gas_spring
@@ -26,21 +27,38 @@ def test_eq12_and_17_take_casadi_symbols_and_give_the_arrays_values():
 
 @pytest.mark.parametrize("precharge, frequency", [(7.1, 0.1), (9.5, 1.952)])
 def test_the_residual_at_the_units_values_is_the_twins_wheel_force(unit, precharge, frequency):
+    """The twin's force (elastic spring, its loss from the thermal law, load-dependent friction) leaves no residual."""
     isu = Isu(unit)
-    f = np.linspace(-0.09, 0.09, 181)
-    v = np.linspace(-0.3, 0.3, 181)
+    t = np.linspace(0.0, 1.0 / frequency, 181)
+    w = 2 * np.pi * frequency
+    f, v = 0.09 * np.sin(w * t), 0.09 * w * np.cos(w * t)
+    charges = dict(precharge_main=precharge * 1e6, precharge_sub=11e6)
     m = isu.polytropic_index(frequency)
-    spring = isu.spring(f, precharge_main=precharge * 1e6, precharge_sub=11e6, m=m).wheel_force
-    force = spring + isu.friction(v)
+    state = isu.spring(f, m=m, **charges)
+    loss = isu.spring_loss(f, v, frequency=frequency, state=state, **charges)
+    pressure = state.p_main + loss.pressure
+    force = state.wheel_force + loss.wheel_force + isu.friction(v, f=f, pressure=pressure)
+    assert np.max(np.abs(loss.wheel_force)) > 1e-3 * np.max(force)  # the loss is there to be matched
     v_main, v_sub = isu.gas_volumes()
-    local = reference_locals((v_main, v_sub, m, unit.friction.coulomb_force), precharge_main=precharge * 1e6,
-                             precharge_sub=11e6, piston_area=unit.piston_area, centre_travel=float(isu.piston_travel(0.0)))
-    data = {"travel": isu.piston_travel(f), "ratio": isu.motion_ratio(f),
-            "friction": np.tanh(v / unit.friction.smoothing_speed), "target": force}
+    fr = unit.friction
+    local = reference_locals((v_main, v_sub, m, fr.coulomb_force, fr.pressure_coefficient), **charges,
+                             piston_area=unit.piston_area, centre_travel=float(isu.piston_travel(0.0)))
+    shape = np.tanh(v / fr.smoothing_speed)
+    data = {"travel": isu.piston_travel(f), "ratio": isu.motion_ratio(f), "speed": v, "omega": np.full(f.size, w),
+            "friction": shape, "load": load_basis(isu, f, pressure, shape), "target": force}
     residual = spring_structure(unit).evaluate(dict(zip(LOCAL, local)), data)
     assert np.max(np.abs(residual)) < 1e-9 * np.max(force)
     # and the sub chamber joins inside this stroke at 9.5 MPa only
     assert (data["travel"].min() < local[3] < data["travel"].max()) == (precharge == 9.5)
+
+
+def test_the_loss_time_of_an_index_inverts_the_thermal_law():
+    for frequency in (0.02, 0.1, 0.5, 1.952, 10.0):
+        kw = dict(gamma=1.4, thermal_time_constant=0.6)
+        m = float(gas_spring.polytropic_index(frequency, **kw))
+        eta = float(gas_spring.loss_time(frequency, **kw))
+        assert loss_time_of_index(m, 2 * np.pi * frequency, gamma=1.4) == pytest.approx(eta, rel=1e-9)
+    assert loss_time_of_index(1.0, 1.0, gamma=1.4) < 1e-8  # isothermal: no loss
 
 
 def test_the_identified_unit_gives_its_gas_volumes_back(unit):
@@ -95,8 +113,8 @@ def test_newey_west_lags_per_segment_are_each_segments_own():
 
 def test_the_point_function_holds_the_same_residual(unit):
     structure = spring_structure(unit)
-    p = np.array([11e6, 1.8e-3, 0.9e-3, 0.09, 1.2, 900.0])
-    d = np.array([0.1, 0.56, 0.3, 30e3])
+    p = np.array([11e6, 1.8e-3, 0.9e-3, 0.09, 1.2, 900.0, 0.05])
+    d = np.array([0.1, 0.56, 0.2, 2 * np.pi, 0.3, 4e3, 30e3])  # travel, ratio, speed, omega, friction, load, target
     r, _ = point_function(structure)(p, d)
     numpy = structure.evaluate(dict(zip(LOCAL, p)), {k: np.array([v]) for k, v in zip(structure.data, d)})
     assert float(r) == pytest.approx(float(numpy[0]), rel=1e-12)

@@ -61,7 +61,10 @@ def test_noise_free_runs_give_the_units_spring_back(stiffness_ideal_fit, unit):
     assert len(conditions) == 16
     for c in conditions:
         assert params[c["parameters"]["m"]]["value"] == pytest.approx(isu.polytropic_index(c["frequency_Hz"]), rel=REL)
-        assert params[c["parameters"]["F_c"]]["value"] == pytest.approx(unit.friction.coulomb_force, rel=REL)
+        # the seal friction's preload per condition and its pressure coefficient, shared; the load is read at the
+        # runs' p_main column, as recorded
+        assert params[c["parameters"]["F_c"]]["value"] == pytest.approx(unit.friction.coulomb_force, rel=10 * REL)
+    assert params["mu_p"]["value"] == pytest.approx(unit.friction.pressure_coefficient, rel=10 * REL)
     assert params["gamma"]["value"] == pytest.approx(unit.gas_spring.gamma, rel=REL)
     # tau comes from the law fitted through the 16 m values (each within REL): its error is a few times theirs
     assert params["tau"]["value"] == pytest.approx(unit.gas_spring.thermal_time_constant, rel=5 * REL)
@@ -112,8 +115,18 @@ def test_noise_free_stiffness_table_is_eq30_of_the_unit(stiffness_ideal_fit, uni
             assert row[f"force_{where}_kN"] == pytest.approx(force[k], rel=REL)
             assert row[f"stiffness_{where}_N_mm"] == pytest.approx(stiffness[k], rel=REL)
         speed = 2 * np.pi * row["frequency_Hz"] * row["stroke_bump_mm"] * 1e-3
-        assert row["friction_static_kN"] == pytest.approx(float(isu.friction(speed)) / 1e3, rel=REL)
-        assert row["force_static_kN_measured"] == pytest.approx(force[1], rel=1e-4)  # read off the loop
+        # the friction at the static position: preload and the load at the gas pressure there (the runs' pressure
+        # within 5 % of the stroke around it, whose median is the elastic pressure at 0 to well within 0.1 %)
+        p_static = float(isu.spring(np.zeros(1), **kw).p_main[0])
+        true_friction = float(isu.friction(speed, f=0.0, pressure=p_static)) / 1e3
+        assert row["friction_static_kN"] == pytest.approx(true_friction, rel=1e-3)
+        # read off the loop: the mean of the two passes, where the load-dependent friction differs a little between
+        # the compression pass (the gas's loss raises the pressure by dp) and the rebound pass (lowers it)
+        dp = float(isu.spring_loss(np.zeros(1), np.full(1, speed), precharge_main=kw["precharge_main"],
+                                   precharge_sub=11e6, frequency=row["frequency_Hz"]).pressure[0])
+        lopsided = 0.5 * float(isu.friction(speed, f=0.0, pressure=p_static + dp) - isu.friction(speed, f=0.0,
+                                                                                             pressure=p_static - dp))
+        assert row["force_static_kN_measured"] == pytest.approx(force[1] + lopsided / 1e3, rel=1e-4)
 
 
 def test_every_run_has_its_model_loop(stiffness_ideal_fit, stiffness_ideal_runs):
@@ -143,27 +156,31 @@ def test_the_damper_fit_takes_the_identified_spring_out(ideal_runs, stiffness_id
 def test_truth_inside_the_95_percent_interval_for_90_percent_of_20_seeds(unit):
     """20 noisy stiffness campaigns (the bench's sensors; 7.1 and 9.5 MPa x the four frequencies, 3 cycles at 200 Hz).
 
-    Intervals checked: the gas volumes, m and F_c per condition, the transition's wheel travel
-    where it lies inside the stroke (9.5 MPa) and the law's gamma and tau: 24 per seed. Pooled,
+    Intervals checked: the gas volumes, m and F_c per condition, mu_p, the transition's wheel
+    travel where it lies inside the stroke (9.5 MPa) and the law's gamma and tau: 25 per seed. Pooled,
     the truth must lie inside at least 90 % of them, and every estimate within 2 % of it; per
-    interval 15 of 20 (with 24 intervals at once, 16 of 20 each would often fail by chance).
+    interval 15 of 20 (with 25 intervals at once, 16 of 20 each would often fail by chance).
+    The friction's preloads and its pressure coefficient trade off (rho about -0.99, their
+    standard errors 1-2 %): for them the intervals are checked, and 5 % for the estimates.
     """
     isu = Isu(unit)
     v_main, v_sub = isu.gas_volumes()
     plan = stiffness_plan(precharges=[7.1, 9.5], cycles=3)
     inside, errors = {}, []
 
-    def check(name, value, ci, true):
+    def check(name, value, ci, true, share=1.0):
         inside.setdefault(name, []).append(ci[0] <= true <= ci[1])
-        errors.append(abs(value / true - 1))
+        errors.append(abs(value / true - 1) * share)
 
     for seed in range(20):
         fit = SpringEstimator(unit).fit(simulated_records(unit, plan, seed=seed, rate_hz=200.0))
         assert fit.solution.report.converged, (seed, fit.solution.report.message)
         for e in fit.solution.estimates:
             labels = dict(e.labels)
-            true = {"V_main": v_main, "V_sub": v_sub, "F_c": unit.friction.coulomb_force}.get(e.symbol)
-            check(e.name, e.value, e.ci95, isu.polytropic_index(labels["frequency_Hz"]) if true is None else true)
+            true = {"V_main": v_main, "V_sub": v_sub, "F_c": unit.friction.coulomb_force,
+                    "mu_p": unit.friction.pressure_coefficient}.get(e.symbol)
+            check(e.name, e.value, e.ci95, isu.polytropic_index(labels["frequency_Hz"]) if true is None else true,
+                  share=0.4 if e.symbol in ("F_c", "mu_p") else 1.0)  # friction: 5 % against the 2 % bound
         law = polytropic_law(fit)
         assert law["solver"]["converged"], (seed, law["solver"]["message"])
         for e in law["estimates"]:
@@ -177,4 +194,4 @@ def test_truth_inside_the_95_percent_interval_for_90_percent_of_20_seeds(unit):
             true = wheel_travel_at(isu, ref.transition_travel) * 1e3
             half = 1.96 * t["wheel_travel_stderr_mm"]
             check(f"transition[{cond.label}]", t["wheel_travel_mm"], (t["wheel_travel_mm"] - half, t["wheel_travel_mm"] + half), true)
-    assert_coverage(inside, errors, intervals=24, per_interval=15)
+    assert_coverage(inside, errors, intervals=25, per_interval=15)
