@@ -17,7 +17,11 @@ positive) and measures the force at the wheel::
   (:meth:`Isu.friction`, :meth:`Isu.friction_parts`), and the stops
   (:mod:`rig.physics.friction`).
 
-Each method is vectorised; nothing here is written twice. The parts a bench's force holds
+Each method is vectorised; nothing here is written twice. The linkage's quantities at a wheel
+travel history are computed once (:func:`rig.physics.kinematics.state`) and kept for the
+next call with the same read-only array (a run's motion is made read-only before its forces
+are computed), so that the spring, its loss, the friction and the lever of one run share one
+evaluation of Eq. (1)-(9). The parts a bench's force holds
 besides the damper's are public methods of their own, taking what a bench records (stroke,
 wheel speed, excitation frequency, pre-charges, the main chamber's pressure), so that an
 identification can take them out, or fit their coefficients, with the twin's own code.
@@ -75,6 +79,18 @@ class Isu:
         self._L0 = float(kinematics.piston_position(self.elbow_angle(self._rebound_end), **self._geometry))
         self.damper_area = unit.damper_area
         self.piston_area = unit.piston_area
+        self._kept = (None, None)  # (read-only wheel travel array, its linkage state): one assignment, thread-safe
+
+    def linkage(self, f) -> kinematics.State:
+        """The linkage at wheel travels f (:func:`rig.physics.kinematics.state`); kept for a read-only array."""
+        kept_f, kept = self._kept
+        if kept_f is f:
+            return kept
+        k = self.unit.kinematics
+        out = kinematics.state(self.elbow_angle(f), r1=k.r1, **self._geometry)
+        if isinstance(f, np.ndarray) and not f.flags.writeable:
+            self._kept = (f, out)  # the array is held, so its id is not reused; read-only, so not changed
+        return out
 
     # --- kinematics -----------------------------------------------------------------
     def elbow_angle(self, f):
@@ -84,16 +100,15 @@ class Isu:
 
     def piston_travel(self, f):
         """Piston travel into the cylinder from full rebound [m]."""
-        return kinematics.piston_position(self.elbow_angle(f), **self._geometry) - self._L0
+        return self.linkage(f).piston_position - self._L0
 
     def motion_ratio(self, f):
         """Piston travel per wheel travel, d(L_ED)/df [-]."""
-        return kinematics.piston_position_derivative(self.elbow_angle(f), r1=self.unit.kinematics.r1, **self._geometry)
+        return self.linkage(f).motion_ratio
 
     def damper_lever(self, f):
         """Damper arm-end speed per wheel speed, r_b d(alpha)/df; also wheel force per arm-end force [-]."""
-        k = self.unit.kinematics
-        return self.unit.damper.arm_radius * kinematics.elbow_angle_rate(self.elbow_angle(f), r1=k.r1)
+        return self.unit.damper.arm_radius * self.linkage(f).angle_rate
 
     # --- gas spring -----------------------------------------------------------------
     def polytropic_index(self, frequency):
@@ -146,9 +161,7 @@ class Isu:
         s = (self.piston_travel(f) - ref.transition_travel) * self.piston_area / area_qz
         p = gas_spring.gas_pressure(s, p_f0=ref.p_f0, h_zf0=h_zf0, h_zf=h_zf, m=m)
         cylinder_force = p * self.piston_area  # Eq. (14)/(18)
-        wheel = kinematics.wheel_force(
-            cylinder_force, self.elbow_angle(f), r1=self.unit.kinematics.r1, **self._geometry
-        )
+        wheel = self.linkage(f).wheel_force(cylinder_force)
         return SpringState(
             p_main=p,
             p_sub=gas_spring.sub_chamber_pressure(s, p, p_f0=ref.p_f0),
@@ -192,7 +205,7 @@ class Isu:
         pressure = gas_spring.loss_pressure(state.s, s_rate, p_f0=state.reference.p_f0, h_zf0=state.h_zf0, h_zf=state.h_zf,
                                             m=state.m, loss_time=eta)
         cylinder_force = pressure * self.piston_area
-        wheel = kinematics.wheel_force(cylinder_force, self.elbow_angle(f), r1=self.unit.kinematics.r1, **self._geometry)
+        wheel = self.linkage(f).wheel_force(cylinder_force)
         return SpringLoss(pressure=pressure, cylinder_force=cylinder_force, wheel_force=wheel, loss_time=eta)
 
     def gas_pressure(self, f, wheel_speed, *, precharge_main, precharge_sub, frequency, centre=0.0):
@@ -242,8 +255,7 @@ class Isu:
     # --- friction and stops -----------------------------------------------------------
     def side_load(self, f, pressure):
         """Side load of the main piston on the cylinder wall at a gas pressure, Eq. (24) [N]."""
-        return kinematics.lateral_force(np.asarray(pressure, dtype=float) * self.piston_area, self.elbow_angle(f),
-                                        **self._geometry)
+        return self.linkage(f).lateral_force(np.asarray(pressure, dtype=float) * self.piston_area)
 
     def friction_parts(self, wheel_speed, *, f, pressure) -> dict:
         """Seal friction at the wheel per unit of each of its coefficients (:mod:`rig.physics.friction`).

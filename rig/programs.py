@@ -129,6 +129,7 @@ def _motion(isu: Isu, amplitude_mm, frequency_Hz, cycles, rate_hz, precharge_mai
     spec = RunSpec("damping", 0.0, amplitude_mm=amplitude_mm, frequency_Hz=frequency_Hz, cycles=cycles)
     t = sample_times(spec, rate_hz)
     f, v = wheel_motion(spec, t)
+    f.setflags(write=False)  # read-only: the unit's linkage at f is computed once for every force below
     charges = dict(precharge_main=precharge_main_MPa * 1e6, precharge_sub=precharge_sub_MPa * 1e6)
     spring = isu.spring(f, **charges, m=isu.polytropic_index(frequency_Hz), centre=0.0)
     loss = isu.spring_loss(f, v, **charges, frequency=frequency_Hz, centre=0.0, state=spring)

@@ -31,6 +31,8 @@ Reference: see :mod:`rig.physics`.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
 
@@ -253,3 +255,69 @@ def wheel_stiffness(cylinder_force, cylinder_stiffness, alpha, *, r1, l_E, theta
     return F * np.tan(alpha) * rate + (
         (y_A * x_D - x_A * y_D) * dF_g + F_g * (y_A * dxD - x_A * dyD)
     ) / (r1 * l_AD * np.cos(alpha))
+
+
+@dataclass(frozen=True)
+class State:
+    """The linkage at a set of elbow angles, every quantity the ISU's force needs, computed once (arrays).
+
+    Attributes
+    ----------
+    alpha : numpy.ndarray
+        Elbow angle [rad].
+    angle_rate : numpy.ndarray
+        d(alpha)/df [rad/m].
+    piston_position : numpy.ndarray
+        L_ED [m] (:func:`piston_position`).
+    motion_ratio : numpy.ndarray
+        d(L_ED)/df [-] (:func:`piston_position_derivative`).
+    rod_factor : numpy.ndarray
+        Rod force per cylinder force, F_g / F_s (:func:`rod_force`) [-].
+    wheel_factor : numpy.ndarray
+        Wheel force per cylinder force (:func:`wheel_force`) [-].
+    """
+
+    alpha: np.ndarray
+    angle_rate: np.ndarray
+    piston_position: np.ndarray
+    motion_ratio: np.ndarray
+    rod_factor: np.ndarray
+    wheel_factor: np.ndarray
+
+    def wheel_force(self, cylinder_force):
+        """:func:`wheel_force` at these angles [N]."""
+        return np.asarray(cylinder_force) * self.wheel_factor
+
+    def lateral_force(self, cylinder_force):
+        """:func:`lateral_force` at these angles [N]."""
+        F_s = np.asarray(cylinder_force)
+        F_g = F_s * self.rod_factor
+        return np.sqrt(np.maximum(F_g**2 - F_s**2, 0.0))
+
+
+def state(alpha, *, r1, l_E, theta_EO, l_OA, theta_A, l_AD) -> State:
+    """The linkage at ``alpha``: the formulas of :func:`piston_point`, :func:`piston_point_derivative`,
+    :func:`piston_position_derivative`, :func:`rod_force` and :func:`wheel_force`, sharing their
+    pieces instead of computing Eq. (6)'s quadratic once per function."""
+    alpha = np.asarray(alpha, dtype=float)
+    a, b, c, cot, k, x_A, y_A, x_E, y_E = _quadratic(alpha, l_E, theta_EO, l_OA, theta_A, l_AD)
+    root = np.sqrt(b * b - 4.0 * a * c)
+    x_D = (-b + root) / (2.0 * a)
+    y_D = -x_D * cot + k
+    dk = -cot * k
+    da = -2.0 * a * cot
+    db = -2.0 * (-a * (k - y_A) + cot * dk)
+    dc = 2.0 * (k - y_A) * dk
+    dxD_da = ((b / root - 1.0) * db - 2.0 * a / root * dc) / (2.0 * a) + (-c / (a * root) - x_D / a) * da
+    dyD_da = a * (x_D - x_E) - cot * (dxD_da + y_E) + x_E
+    rate = elbow_angle_rate(alpha, r1=r1)
+    dxD, dyD = dxD_da * rate, dyD_da * rate
+    dxE, dyE = -y_E * rate, x_E * rate
+    ux, uy = x_D - x_E, y_D - y_E
+    L_ED = np.hypot(ux, uy)
+    ratio = (ux * (dxD - dxE) + uy * (dyD - dyE)) / L_ED
+    dot = ux * (x_D - x_A) + uy * (y_D - y_A)
+    rod = l_AD * L_ED / dot
+    wheel = -rod * (x_A * y_D - y_A * x_D) / (r1 * l_AD * np.cos(alpha))
+    return State(alpha=alpha, angle_rate=rate, piston_position=L_ED, motion_ratio=ratio, rod_factor=rod,
+                 wheel_factor=wheel)

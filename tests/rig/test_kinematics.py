@@ -119,3 +119,32 @@ def test_wheel_stiffness_eq30_against_the_derivative_of_the_force():
     k_s = p0A / H / (1 - L / H) ** 2
     k = K.wheel_stiffness(F_s, k_s, K.elbow_angle(F, r1=R1, alpha_i=ALPHA_I), r1=R1, **GEOMETRY)
     assert k == pytest.approx(_numeric(force, h=1e-6), rel=1e-5)
+
+
+def test_the_linkage_state_is_the_separate_functions_at_once():
+    """kinematics.state shares the pieces of piston_position, its derivative, rod_force and wheel_force: same numbers."""
+    alpha = K.elbow_angle(np.linspace(-0.12, 0.1, 301), r1=R1, alpha_i=ALPHA_I)
+    st = K.state(alpha, r1=R1, **GEOMETRY)
+    F_s = np.linspace(5e4, 3e5, alpha.size)
+    np.testing.assert_allclose(st.piston_position, K.piston_position(alpha, **GEOMETRY), rtol=1e-13)
+    np.testing.assert_allclose(st.motion_ratio, K.piston_position_derivative(alpha, r1=R1, **GEOMETRY), rtol=1e-12)
+    np.testing.assert_allclose(st.wheel_force(F_s), K.wheel_force(F_s, alpha, r1=R1, **GEOMETRY), rtol=1e-13)
+    np.testing.assert_allclose(st.lateral_force(F_s), K.lateral_force(F_s, alpha, **GEOMETRY), rtol=1e-12)
+    np.testing.assert_allclose(st.angle_rate, K.elbow_angle_rate(alpha, r1=R1), rtol=1e-15)
+
+
+def test_a_read_only_travel_is_kept_and_a_writable_one_never():
+    from rig.model import Isu
+    from rig.unit import load_unit
+
+    isu = Isu(load_unit())
+    f = np.linspace(-0.08, 0.08, 101)
+    first = isu.motion_ratio(f)
+    f *= 0.5  # a writable array changed in place: computed again, never a stale state
+    np.testing.assert_allclose(isu.motion_ratio(f), isu.motion_ratio(f.copy()), rtol=0)
+    assert not np.allclose(isu.motion_ratio(f), first)
+    f.setflags(write=False)
+    assert isu.linkage(f) is isu.linkage(f)  # kept for the same read-only array
+    g = f.copy()
+    g.setflags(write=False)
+    assert isu.linkage(g) is not isu.linkage(f)  # equal values, another array: not taken for it
