@@ -145,7 +145,9 @@ def run_campaign(isu: "Isu", plan: list[RunSpec], directory: Path, *, rate_hz=10
     progress : callable, optional
         Called with each run's stem when its files are written.
     workers : int, keyword-only
-        Threads that write the data files while the next run is simulated (pyarrow releases the GIL).
+        Threads that simulate and write the runs, each run whole in one of them (numpy and pyarrow
+        release the GIL); each run's noise is seeded by the run, so the order they finish in
+        changes nothing, and campaign.json lists them in the plan's order.
     data_format : {"csv", "parquet"}, keyword-only
         The runs' data files (a campaign holds one format).
     """
@@ -189,6 +191,10 @@ def _run_campaign(isu, plan, directory, *, rate_hz, noise, seed, thermal_model, 
                 written.append(path.stem)
         return sidecar_path
 
+    def simulate_and_write(index, spec, meta):
+        run = simulate(isu, spec, rate_hz=rate_hz, noise=noise, seed=seed, thermal_model=thermal_model)
+        return write(index, run, meta), len(run.columns["time_s"]) / rate_hz
+
     with ThreadPoolExecutor(max_workers=max(1, workers)) as pool:
         futures = []
         for spec in plan:
@@ -197,16 +203,15 @@ def _run_campaign(isu, plan, directory, *, rate_hz, noise, seed, thermal_model, 
                 if progress:
                     progress(spec.stem)
                 continue
-            run = simulate(isu, spec, rate_hz=rate_hz, noise=noise, seed=seed, thermal_model=thermal_model)
-            simulated += len(run.columns["time_s"]) / rate_hz
             meta = sidecar(spec)
             with lock:
                 moved = set_aside(directory, spec.stem, campaign, sidecar=meta)
             if moved:
                 aside.append(moved)
-            futures.append(pool.submit(write, len(futures), run, meta))
+            futures.append(pool.submit(simulate_and_write, len(futures), spec, meta))
         for future in futures:
-            sidecar_path = future.result()
+            sidecar_path, seconds = future.result()
+            simulated += seconds
             if progress:
                 progress(sidecar_path.stem)
     for stem in kept:  # a folder written before campaign.json existed still gets listed

@@ -29,6 +29,7 @@ identification can take them out, or fit their coefficients, with the twin's own
 
 from __future__ import annotations
 
+import threading
 from dataclasses import dataclass
 
 import numpy as np
@@ -79,17 +80,24 @@ class Isu:
         self._L0 = float(kinematics.piston_position(self.elbow_angle(self._rebound_end), **self._geometry))
         self.damper_area = unit.damper_area
         self.piston_area = unit.piston_area
-        self._kept = (None, None)  # (read-only wheel travel array, its linkage state): one assignment, thread-safe
+        self._kept: dict = {}  # thread -> (read-only wheel travel array, its linkage state)
 
     def linkage(self, f) -> kinematics.State:
-        """The linkage at wheel travels f (:func:`rig.physics.kinematics.state`); kept for a read-only array."""
-        kept_f, kept = self._kept
+        """The linkage at wheel travels f (:func:`rig.physics.kinematics.state`); kept for a read-only array.
+
+        One array is kept per thread (threads simulate runs side by side), held so that its id is
+        not reused, read-only so that it does not change.
+        """
+        thread = threading.get_ident()
+        kept_f, kept = self._kept.get(thread, (None, None))
         if kept_f is f:
             return kept
         k = self.unit.kinematics
         out = kinematics.state(self.elbow_angle(f), r1=k.r1, **self._geometry)
         if isinstance(f, np.ndarray) and not f.flags.writeable:
-            self._kept = (f, out)  # the array is held, so its id is not reused; read-only, so not changed
+            if len(self._kept) >= 16:  # threads come and go: keep no more than a few runs' arrays
+                self._kept = {}
+            self._kept[thread] = (f, out)
         return out
 
     # --- kinematics -----------------------------------------------------------------
