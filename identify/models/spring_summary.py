@@ -156,6 +156,8 @@ class SpringSummary:
                 "amplitude_mm": rounded(self.amplitude(g) * 1e3),
                 "runs": [r.record.path.name for r in runs],
                 "parameters": {"m": self.setup.m_name(g), "F_c": self.setup.friction_name(g)},
+                "loss_time_s": rounded(float(loss_time_of_index(float(self.x[2 + g]), 2 * np.pi * cond.frequency,
+                                                                gamma=self.unit.gas_spring.gamma))),
                 "transition": self.transition(g),
             })
         return out
