@@ -14,7 +14,9 @@
   only where a file has data: beyond the fastest file's peak velocity the model extrapolates
   and nothing checks it.
 - A solver that did not converge, parameters at a bound, a rank-deficient Jacobian, correlations
-  above 0.9: warnings (:func:`solver_warnings`, :func:`identifiability_warnings`).
+  above 0.9: warnings (:func:`solver_warnings`, :func:`identifiability_warnings`), but for the
+  pairs the model makes correlated by its nature (the seal friction's preload and pressure
+  coefficient), which are a note.
 """
 
 from __future__ import annotations
@@ -135,7 +137,16 @@ def solver_warnings(what: str, solution) -> list[str]:
     return out
 
 
+EXPECTED_PAIRS = (frozenset({"F_c", "mu_p"}),)  # the seal friction's preload and load: both follow the pressure
+
+
+def _expected(solution, pair) -> bool:
+    symbol = {e.name: e.symbol for e in solution.estimates}
+    return frozenset({symbol.get(pair["a"]), symbol.get(pair["b"])}) in EXPECTED_PAIRS
+
+
 def identifiability_warnings(what: str, solution) -> list[str]:
+    """A rank-deficient Jacobian, and correlations above 0.9 but the :data:`EXPECTED_PAIRS` (:func:`correlation_notes`)."""
     out = []
     ident = solution.identifiability_dict()
     if ident["rank_deficient"]:
@@ -143,7 +154,7 @@ def identifiability_warnings(what: str, solution) -> list[str]:
             f"{what} fit: the Jacobian is rank deficient (singular-value ratio {ident['singular_value_ratio']:.2e}); "
             f"not identifiable from these data: {', '.join(ident['unidentifiable'])}"
         )
-    flagged = solution.correlation_dict()["flagged"]
+    flagged = [p for p in solution.correlation_dict()["flagged"] if not _expected(solution, p)]
     if len(flagged) <= 3:
         for pair in flagged:
             out.append(f"{what} fit: {pair['a']} and {pair['b']} are correlated (rho = {pair['rho']:+.3f}, |rho| > 0.9)")
@@ -151,3 +162,13 @@ def identifiability_warnings(what: str, solution) -> list[str]:
         out.append(f"{what} fit: {len(flagged)} pairs of parameters are correlated with |rho| > 0.9 (fit.json's "
                    f"correlation lists them): " + _listed(f"{p['a']} and {p['b']} ({p['rho']:+.3f})" for p in flagged))
     return out
+
+
+def correlation_notes(what: str, solution) -> list[str]:
+    """The correlations the model makes by its nature (:data:`EXPECTED_PAIRS`): a note, their standard errors hold them."""
+    pairs = [p for p in solution.correlation_dict()["flagged"] if _expected(solution, p)]
+    if not pairs:
+        return []
+    return [f"{what} fit: the seal friction's preload and pressure coefficient trade off ("
+            + _listed(f"{p['a']} and {p['b']}, rho = {p['rho']:+.3f}" for p in pairs)
+            + "): both follow the gas pressure; their standard errors and intervals account for it"]

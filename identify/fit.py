@@ -189,6 +189,7 @@ def fit_runs(paths, *, unit: Unit | None, mapping: ColumnMapping | None = None,
         notes += list(spring_fit.notes)
         warnings += (gates.solver_warnings("spring", spring_fit.solution)
                      + gates.identifiability_warnings("spring", spring_fit.solution) + _law_warnings(law))
+        notes += gates.correlation_notes("spring", spring_fit.solution)
         warnings += [f"{r.path.name}: the sidecar marks the run as incomplete" for r in stiffness_records if not r.complete]
         method["spring"] = {"model": spring_model.notes, "solver": spring_fit.solution.report.to_dict()}
     damper_section, comparison, characterisation = None, None, None
@@ -198,7 +199,8 @@ def fit_runs(paths, *, unit: Unit | None, mapping: ColumnMapping | None = None,
         damper_section = chosen["section"]
         for e in chosen["fit"].solution.estimates:
             parameters[e.name] = e.to_dict()
-        notes += list(chosen["fit"].notes)
+        notes += list(chosen["fit"].notes) + gates.correlation_notes(f"damper ({chosen['model'].name})",
+                                                                      chosen["fit"].solution)
         warnings += chosen["warnings"]
         warnings += [f"{r.path.name}: the sidecar marks the run as incomplete" for r in damping_records if not r.complete]
         method["damper"] = {"model": chosen["model"].name, "equation": chosen["model"].equation,

@@ -180,7 +180,7 @@ def vane_report(fit: dict) -> list[str]:
     for b in damper["temperatures"]:
         for name in b["parameters"]:
             lines.append(parameter_line(name, params[name]))
-    lines += [parameter_line("F_c", params["F_c"]), parameter_line("F_0", params["F_0"])]
+    lines += [parameter_line(name, params[name]) for name in ("F_c", "mu_p", "F_0") if name in params]
     for c in damper["currents"]:
         lines.append(parameter_line(c["parameter"], params[c["parameter"]]) + f"  (opening {c['opening_mm']:.4g} mm)")
     return lines
@@ -210,7 +210,7 @@ def _adequacy_line(damper: dict) -> list[str]:
 
 
 def spring_report(fit: dict) -> list[str]:
-    """The spring's part of the terminal report: gas volumes, m and F_c per condition, transitions, the law."""
+    """The spring's part of the terminal report: gas volumes and mu_p, m and F_c per condition, transitions, the law."""
     spring, params = fit["spring"], fit["parameters"]
     st, solver = spring["statistics"], spring["solver"]
     lines = [
@@ -220,6 +220,8 @@ def spring_report(fit: dict) -> list[str]:
     ]
     for name in spring["unit"]["parameters"]:
         lines.append(parameter_line(name, params[name]))
+    shared = {c["parameters"].get("mu_p") for c in spring["conditions"]} - {None}
+    lines += [parameter_line(name, params[name]) for name in sorted(shared)]
     unit = spring["unit"]
     lines.append(f"    heights: h_main = {_fmt(unit['h_main_mm']['value'])} mm, h_f0 = {_fmt(unit['h_f0_mm']['value'])} mm"
                  + ("" if unit["sub_identifiable"] else f" ({unit['note']})"))

@@ -266,7 +266,7 @@ def build_report(fit_path: Path, out_dir: Path, *, runs=None, progress=None) -> 
                     for name, (c, f, png) in figs.items()},
         "consistency": [f.to_dict() for f in consistency.findings()] if fit["context"].get("paper") else [],
         "quality": quality,
-        "damper_parameters": _parameters(fit, {"c_w", "K_w", "c_h", "F_c"}, exclude=_spring_names(fit)),
+        "damper_parameters": _parameters(fit, {"c_w", "K_w", "c_h", "F_c", "mu_p"}, exclude=_spring_names(fit)),
         "spring_parameters": _parameters(fit, (), names=_spring_names(fit, per_condition=False)),
         "valve_parameters": _parameters(fit, {"c_v"}),
         "table9_has_rows": t9 is not None and len(t9) > 0,

@@ -66,7 +66,7 @@ from identify.io.records import Record
 from identify.io.signals import friction_basis, wheel_speed
 from identify.models.registry import Model, ParameterInfo
 from identify.models.separation import UnitSpring, load_basis, load_ratio
-from identify.models.spring_model import LOCAL, reference_locals, spring_structure, spring_unit
+from identify.models.spring_model import LOAD_NAME, LOCAL, reference_locals, spring_structure, spring_unit
 from identify.models.spring_summary import spring_section
 from rig.model import Isu
 from rig.unit import Unit
@@ -373,7 +373,7 @@ class SpringEstimator:
                                        max(float(friction0[g]), fr.coulomb_force, 100.0),
                                        (*cond.labels(), ("smoothing_speed_m_s", fr.smoothing_speed))))
         typical = max(float(np.mean([np.mean(np.abs(r.load_unit)) for r in runs])), 1e-300)
-        specs.append(ParameterSpec("mu_p", "mu_p", "1", float(load0), 0.0, np.inf, True,
+        specs.append(ParameterSpec(LOAD_NAME, "mu_p", "1", float(load0), 0.0, np.inf, True,
                                    max(float(load0), fr.pressure_coefficient, 0.1 * max(fr.coulomb_force, 100.0) / typical),
                                    (("side_load_ratio", load_ratio(self.unit)),),
                                    "fit: the seal friction's pressure coefficient, the side load's held at the unit's "

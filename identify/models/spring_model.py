@@ -30,6 +30,7 @@ from rig.physics import gas_spring
 from rig.unit import Unit
 
 LOCAL = ("p_f0", "v_zf0", "v_f0", "l_t", "m", "F_c", "mu_p")
+LOAD_NAME = "mu_p[spring]"  # the spring fit's pressure coefficient (the damper fit has a mu_p of its own)
 DATA = ("travel", "ratio", "speed", "omega", "friction", "load", "target")
 
 

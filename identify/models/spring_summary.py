@@ -35,7 +35,7 @@ from identify.core.numbers import rounded, rounded_list
 from identify.core.parameters import Estimate
 from identify.core.solver import SolverReport, gradient_cosine
 from identify.core.stats import RANK_RATIO, rounded_statistics
-from identify.models.spring_model import loss_time_of_index, reference_locals, spring_unit
+from identify.models.spring_model import LOAD_NAME, loss_time_of_index, reference_locals, spring_unit
 from rig.errors import DataError
 from rig.model import Isu
 from rig.physics import gas_spring
@@ -155,7 +155,7 @@ class SpringSummary:
                 "frequency_Hz": rounded(cond.frequency),
                 "amplitude_mm": rounded(self.amplitude(g) * 1e3),
                 "runs": [r.record.path.name for r in runs],
-                "parameters": {"m": self.setup.m_name(g), "F_c": self.setup.friction_name(g)},
+                "parameters": {"m": self.setup.m_name(g), "F_c": self.setup.friction_name(g), "mu_p": LOAD_NAME},
                 "loss_time_s": rounded(float(loss_time_of_index(float(self.x[2 + g]), 2 * np.pi * cond.frequency,
                                                                 gamma=self.unit.gas_spring.gamma))),
                 "transition": self.transition(g),
@@ -232,7 +232,7 @@ class SpringSummary:
             F_c = float(self.x[i_fc])
             F_c_se = float(np.sqrt(self.cov[i_fc, i_fc])) if np.isfinite(self.cov[i_fc, i_fc]) else np.nan
             peak = 2 * np.pi * cond.frequency * A
-            mu_p = float(self.x[self.names.index("mu_p")])
+            mu_p = float(self.x[self.names.index(LOAD_NAME)])
             static_friction = (F_c + mu_p * self.setup.static_load(g)) * float(np.tanh(peak / v_s))
             measured = self.static_readoff(g)
             row = {

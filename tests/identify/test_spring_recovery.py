@@ -64,7 +64,7 @@ def test_noise_free_runs_give_the_units_spring_back(stiffness_ideal_fit, unit):
         # the seal friction's preload per condition and its pressure coefficient, shared; the load is read at the
         # runs' p_main column, as recorded
         assert params[c["parameters"]["F_c"]]["value"] == pytest.approx(unit.friction.coulomb_force, rel=10 * REL)
-    assert params["mu_p"]["value"] == pytest.approx(unit.friction.pressure_coefficient, rel=10 * REL)
+    assert params["mu_p[spring]"]["value"] == pytest.approx(unit.friction.pressure_coefficient, rel=10 * REL)
     assert params["gamma"]["value"] == pytest.approx(unit.gas_spring.gamma, rel=REL)
     # tau comes from the law fitted through the 16 m values (each within REL): its error is a few times theirs
     assert params["tau"]["value"] == pytest.approx(unit.gas_spring.thermal_time_constant, rel=5 * REL)
