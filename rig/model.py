@@ -18,10 +18,11 @@ positive) and measures the force at the wheel::
   (:mod:`rig.physics.friction`).
 
 Each method is vectorised; nothing here is written twice. The linkage's quantities at a wheel
-travel history are computed once (:func:`rig.physics.kinematics.state`) and kept for the
-next call with the same read-only array (a run's motion is made read-only before its forces
-are computed), so that the spring, its loss, the friction and the lever of one run share one
-evaluation of Eq. (1)-(9). The parts a bench's force holds
+travel history are computed once (:func:`rig.physics.kinematics.state`; a long history inside
+the travel is read from its table, :class:`rig.physics.kinematics.Table`, within 1e-10) and
+kept for the next call with the same read-only array (a run's motion is made read-only before
+its forces are computed), so that the spring, its loss, the friction and the lever of one run
+share one evaluation of Eq. (1)-(9). The parts a bench's force holds
 besides the damper's are public methods of their own, taking what a bench records (stroke,
 wheel speed, excitation frequency, pre-charges, the main chamber's pressure), so that an
 identification can take them out, or fit their coefficients, with the twin's own code.
@@ -31,11 +32,22 @@ from __future__ import annotations
 
 import threading
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 
 from rig.physics import friction, gas_spring, kinematics, vane_damper
 from rig.unit import Unit, damper_coefficients, valve_coefficient, valve_opening
+
+
+TABLE_FROM = 2048  # samples: a longer travel history is read from the linkage's table
+TABLE_MARGIN = 0.05  # m beyond the unit's travel that the table covers
+
+
+@lru_cache(maxsize=8)
+def _table(r1, alpha_i, l_E, theta_EO, l_OA, theta_A, l_AD, lo, hi) -> kinematics.Table:
+    return kinematics.Table.build(lo - TABLE_MARGIN, hi + TABLE_MARGIN, alpha_i=alpha_i, r1=r1, l_E=l_E,
+                                  theta_EO=theta_EO, l_OA=l_OA, theta_A=theta_A, l_AD=l_AD)
 
 
 @dataclass(frozen=True)
@@ -85,15 +97,23 @@ class Isu:
     def linkage(self, f) -> kinematics.State:
         """The linkage at wheel travels f (:func:`rig.physics.kinematics.state`); kept for a read-only array.
 
-        One array is kept per thread (threads simulate runs side by side), held so that its id is
-        not reused, read-only so that it does not change.
+        A history of more than :data:`TABLE_FROM` samples inside the unit's travel (and its
+        margin) is read from the linkage's table (:class:`rig.physics.kinematics.Table`, within
+        1e-10 of the formulas); shorter ones and travels beyond it are computed. One array is
+        kept per thread (threads simulate runs side by side), held so that its id is not reused,
+        read-only so that it does not change.
         """
         thread = threading.get_ident()
         kept_f, kept = self._kept.get(thread, (None, None))
         if kept_f is f:
             return kept
         k = self.unit.kinematics
-        out = kinematics.state(self.elbow_angle(f), r1=k.r1, **self._geometry)
+        arr = np.asarray(f, dtype=float)
+        table = _table(k.r1, k.alpha_i, *self._geometry.values(), *self.unit.travel_range) if arr.size > TABLE_FROM else None
+        if table is not None and table.covers(arr):
+            out = table.at(arr)
+        else:
+            out = kinematics.state(self.elbow_angle(f), r1=k.r1, **self._geometry)
         if isinstance(f, np.ndarray) and not f.flags.writeable:
             if len(self._kept) >= 16:  # threads come and go: keep no more than a few runs' arrays
                 self._kept = {}

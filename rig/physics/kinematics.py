@@ -321,3 +321,40 @@ def state(alpha, *, r1, l_E, theta_EO, l_OA, theta_A, l_AD) -> State:
     wheel = -rod * (x_A * y_D - y_A * x_D) / (r1 * l_AD * np.cos(alpha))
     return State(alpha=alpha, angle_rate=rate, piston_position=L_ED, motion_ratio=ratio, rod_factor=rod,
                  wheel_factor=wheel)
+
+
+@dataclass(frozen=True)
+class Table:
+    """:func:`state` on a fine uniform grid of wheel travel, read back by linear interpolation.
+
+    With ``points`` nodes over the travel the interpolation's error is ``h^2 / 8`` times the
+    quantities' curvature: below 1e-10 of their values for 65,537 nodes over a 0.3 m travel,
+    far below any sensor's resolution, at a tenth of the trigonometry's cost.
+    """
+
+    start: float
+    step: float
+    grid: State
+
+    @classmethod
+    def build(cls, lo, hi, *, alpha_i, points=65537, **linkage) -> "Table":
+        f = np.linspace(lo, hi, points)
+        return cls(float(lo), float(f[1] - f[0]), state(elbow_angle(f, r1=linkage["r1"], alpha_i=alpha_i), **linkage))
+
+    def covers(self, f) -> bool:
+        n = self.grid.alpha.size
+        return bool(f.size) and float(np.min(f)) >= self.start and float(np.max(f)) <= self.start + (n - 1) * self.step
+
+    def at(self, f) -> State:
+        """The state at travels ``f`` inside the table (:meth:`covers`)."""
+        x = (np.asarray(f, dtype=float) - self.start) / self.step
+        i = np.minimum(x.astype(np.intp), self.grid.alpha.size - 2)
+        w = x - i
+
+        def read(a):
+            lo = a[i]
+            return lo + w * (a[i + 1] - lo)
+
+        g = self.grid
+        return State(alpha=read(g.alpha), angle_rate=read(g.angle_rate), piston_position=read(g.piston_position),
+                     motion_ratio=read(g.motion_ratio), rod_factor=read(g.rod_factor), wheel_factor=read(g.wheel_factor))

@@ -148,3 +148,14 @@ def test_a_read_only_travel_is_kept_and_a_writable_one_never():
     g = f.copy()
     g.setflags(write=False)
     assert isu.linkage(g) is not isu.linkage(f)  # equal values, another array: not taken for it
+
+
+def test_the_linkage_table_reads_the_formulas_back_within_1e_10():
+    """A run's travel history is read from the table (linear interpolation on 65,537 nodes): the formulas' values."""
+    f = np.random.default_rng(4).uniform(-0.1, 0.1, 20_000)
+    table = K.Table.build(-0.15, 0.15, alpha_i=ALPHA_I, r1=R1, **GEOMETRY)
+    exact = K.state(K.elbow_angle(f, r1=R1, alpha_i=ALPHA_I), r1=R1, **GEOMETRY)
+    read = table.at(f)
+    for name in ("alpha", "angle_rate", "piston_position", "motion_ratio", "rod_factor", "wheel_factor"):
+        np.testing.assert_allclose(getattr(read, name), getattr(exact, name), rtol=1e-10, err_msg=name)
+    assert table.covers(f) and not table.covers(np.array([0.0, 0.2]))
