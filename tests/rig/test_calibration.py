@@ -26,8 +26,9 @@ def test_calibration_regression_yang2016_physical_is_the_output_of_isu_rig_calib
 
 def test_differences_sees_a_changed_table_value():
     text = DEFAULT_UNIT.read_text()
-    changed = text.replace("[damper.coefficients]", "[damper.coefficients]", 1)
-    assert differences(text, changed) == []
+    # a comment and blank lines change the text, not a value: no difference
+    changed = text.replace("[damper.coefficients]", "# checked by hand\n\n[damper.coefficients]", 1)
+    assert changed != text and differences(text, changed) == []
     line = next(l for l in text.splitlines() if l.startswith("c_h = "))
     first = line.split("[")[1].split(",")[0]
     bumped = text.replace(line, line.replace(first, repr(float(first) * 1.001), 1))
