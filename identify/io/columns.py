@@ -13,7 +13,11 @@ source's unit is read from the header, in that order:
    that hold no spelling of the column's kind (``Travel (in)``) are refused, naming the
    valid spellings, rather than read in the canonical unit;
 3. a unit after the last ``_`` or space, if it is a unit of the right kind (``stroke_m``);
-4. otherwise the canonical column's own unit (``stroke_mm`` is millimetres).
+4. otherwise, for a column mapped from another header, none: it is refused, naming the
+   ``@UNIT`` to state (a ``Load`` or ``Force_lbf`` column read silently in kN would be a
+   confident wrong answer), but for time, taken in seconds (a sample rate no bench logs at
+   is refused as milliseconds read as seconds); a column under its canonical name is in its
+   own unit (``stroke_mm`` is millimetres).
 
 The spellings and their conversion to SI are :data:`rig.quantities.UNITS`, the project's
 one table (a ``_`` stands for the ``/`` of a unit in a run-format name: ``velocity_mm_s``).
@@ -172,6 +176,7 @@ class ColumnMapping:
             if source in mapped_sources:
                 raise InputError(f"--column: column {source!r} is mapped to both {mapped_sources[source]} and {target}")
             mapped_sources[source] = target
+        for target, source, unit in self.pairs:
             out[target] = _source(target, source, unit, path)
         for target in CANONICAL:
             if target not in out and target in header and target not in mapped_sources:
@@ -195,4 +200,11 @@ def _source(target: str, header: str, explicit: str | None, path) -> Source:
     found = header_unit(header, dimension)
     if found is not None:
         return Source(target, header, found, "header")
-    return Source(target, header, unit, "canonical")
+    if dimension == "time" or header == target:
+        return Source(target, header, unit, "canonical")  # seconds: the sample-rate check catches milliseconds
+    tail = next((header.rsplit(sep, 1)[1] for sep in ("_", " ") if sep in header), None)
+    odd = f"; its {tail!r} is not one" if tail and len(tail) <= 5 else ""
+    raise InputError(
+        f"{path}: column {header!r} (mapped to {target} by --column) names no {dimension} unit{odd}: say which, e.g. "
+        f"--column '{target}={header}@{unit}' (valid: {', '.join(UNITS[dimension])})"
+    )

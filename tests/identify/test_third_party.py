@@ -1,5 +1,7 @@
 """A bench's own CSV files: other column names and units, date-time stamps, no sidecar; drifting oil."""
 
+import re
+
 import numpy as np
 import pandas as pd
 import pytest
@@ -144,3 +146,19 @@ def test_mapping_errors_name_the_flag():
         ColumnMapping.parse(["force_kN=a", "force_kN=b"])
     with pytest.raises(InputError, match="mapped to both"):
         ColumnMapping.parse(["force_kN=a", "stroke_mm=a"]).sources(["a"], "x.csv")
+
+
+@pytest.mark.parametrize("header, target, said", [
+    ("Load", "force_kN", "names no force unit: say which, e.g. --column 'force_kN=Load@kN'"),
+    ("Force_lbf", "force_kN", "names no force unit; its 'lbf' is not one"),
+    ("Disp_in", "stroke_mm", "names no length unit; its 'in' is not one"),
+    ("Oil_Temp_F", "temperature_C", "names no temperature unit; its 'F' is not one"),
+])
+def test_a_mapped_column_whose_header_names_no_unit_is_refused_not_read_in_the_targets_unit(header, target, said):
+    """Read silently in the target's unit, a 700 N damper became 630 kN: the unit is asked for instead."""
+    with pytest.raises(InputError, match=re.escape(said)):
+        ColumnMapping.parse([f"{target}={header}"]).sources([header], "x.csv")
+    source = ColumnMapping.parse([f"{target}={header}@{CANONICAL[target][1]}"]).sources([header], "x.csv")[target]
+    assert source.unit_from == "explicit"
+    # time alone defaults to seconds: the sample-rate check refuses milliseconds read as seconds
+    assert ColumnMapping.parse(["time_s=Timestamp"]).sources(["Timestamp"], "x.csv")["time_s"].unit == "s"
