@@ -18,8 +18,10 @@ and table reads, and says what it did, with the numbers (:attr:`Conditioned.repo
    velocity is the stroke's rate. A flip (``--flip stroke``, ``--flip force``, ``--flip
    velocity``, for every file or ``=PATH`` for the files under a path) reverses a quantity
    recorded the other way; a velocity column turns with the stroke unless flipped on its own as
-   well. Then the checks: a velocity column must correlate positively with the stroke's rate of
-   change; and a damper dissipates, so the loop area of force against stroke over the steady
+   well. Then the checks: a velocity column, integrated, must follow the stroke, positively (else
+   ``--flip velocity``), closely (:data:`VELOCITY_CORRELATION`, else it is not this stroke's
+   velocity) and with a gain within :data:`VELOCITY_GAIN` of 1 (else it is in another unit);
+   and a damper dissipates, so the loop area of force against stroke over the steady
    cycles, the energy dissipated per cycle, must be positive. When it is negative the run is
    refused, naming the flag that makes it dissipate (the force's, when the force at rest is
    negative: a gas force pushes the rod out, so it is compression positive). When it is not
@@ -76,6 +78,8 @@ MIN_CYCLES = 2
 MEASURABLE = 1e-3  # of the loop's bounding box (force range times stroke range): less dissipated per cycle is not measured
 SIGNIFICANCE = 3.0  # standard errors the force's noise gives the energy: a mean energy nearer zero is not measured
 AT_REST_SHARE = 0.03  # of the peak force: a force where the stroke turns more negative than this is a sign to check
+VELOCITY_CORRELATION = 0.95  # a velocity column's integral against the stroke: at least this correlated
+VELOCITY_GAIN = 0.05  # and its gain within 5 % of 1 (the column is the stroke's rate)
 FLIPPABLE = ("stroke", "force", "velocity")
 
 
@@ -442,7 +446,7 @@ def _condition_stretch(record: Record, grid: _Grid, table: dict, k0: int, k1: in
     _check_stated(record, "frequency_Hz", frequency, "Hz", conditions, sources)
     _check_stated(record, "amplitude_mm", amplitude_mm, "mm", conditions, sources)
     if "velocity" in data:
-        _check_velocity_sign(record, t[window], x[window], data["velocity"][window], flips)
+        _check_velocity(record, t[window], x[window], data["velocity"][window], flips)
     # zero, speed and temperature on the whole piece (the filter's full support at the window's edges), then the window
     zero = {"mean": float(np.mean(x[window])), "first": float(x[0]), "none": 0.0}[settings.stroke_zero]
     data["stroke"] = x - zero
@@ -490,20 +494,46 @@ def _condition_stretch(record: Record, grid: _Grid, table: dict, k0: int, k1: in
     return Conditioned(record=conditioned, report=report)
 
 
-def _check_velocity_sign(record: Record, t, x, v, flips) -> None:
-    """A velocity column must rise where the stroke does: its correlation with the stroke's rate is positive."""
-    rate = np.gradient(x, t)
-    scale = float(np.sqrt(np.sum(rate * rate) * np.sum(v * v)))
-    r = float(np.sum(rate * v) / scale) if scale > 0 else 0.0
-    if r >= 0:
-        return
-    header = record.columns["velocity_mm_s"].header
-    given = [f.text for f in flips if f.quantity in ("stroke", "velocity")]
-    how = (f"with {', '.join('--flip ' + g for g in given)} they still disagree: flip the velocity alone "
-           f"(--flip velocity={record.path})" if given else "give --flip velocity (or --flip velocity=PATH for the files "
-           "at or under PATH)")
-    raise ConditionError(f"{record.path}: column {header}: the velocity runs against the stroke's rate of change "
-                         f"(correlation {r:.2f}); it is recorded with the other sign: {how}")
+def _check_velocity(record: Record, t, x, v, flips) -> None:
+    """A velocity column must be the stroke's rate: its integral follows the stroke, with a gain of 1.
+
+    The column integrated over the window (trapezoids; the drift an offset of the column makes
+    taken out, since over whole cycles the stroke ends where it started) against the
+    stroke about its mean: their correlation must be positive (else the sign is the other,
+    ``--flip velocity``) and at least :data:`VELOCITY_CORRELATION` (else it is not this
+    stroke's velocity), the gain within :data:`VELOCITY_GAIN` of 1 (else another unit).
+    Integration averages the column's noise away, where the stroke's derivative would amplify
+    the stroke's.
+    """
+    y = np.concatenate([[0.0], np.cumsum(0.5 * (v[1:] + v[:-1]) * np.diff(t))])
+    # over whole cycles the stroke ends where it started: what the integral gained is the column's offset
+    y = y - (y[-1] - y[0]) * (t - t[0]) / max(float(t[-1] - t[0]), 1e-300)
+    y = y - np.mean(y)
+    X = x - np.mean(x)
+    scale = float(np.sqrt(np.sum(X * X) * np.sum(y * y)))
+    r = float(np.sum(X * y) / scale) if scale > 0 else 0.0
+    gain = float(np.sum(X * y) / np.sum(X * X)) if np.any(X) else 0.0
+    src = record.columns["velocity_mm_s"]
+    header = src.header
+    if r < 0:
+        given = [f.text for f in flips if f.quantity in ("stroke", "velocity")]
+        how = (f"with {', '.join('--flip ' + g for g in given)} they still disagree: flip the velocity alone "
+               f"(--flip velocity={record.path})" if given else "give --flip velocity (or --flip velocity=PATH for the "
+               "files at or under PATH)")
+        raise ConditionError(f"{record.path}: column {header}: the velocity runs against the stroke's rate of change "
+                             f"(correlation {r:.2f}); it is recorded with the other sign: {how}")
+    if r < VELOCITY_CORRELATION:
+        raise ConditionError(
+            f"{record.path}: column {header}: does not follow the stroke's rate of change (correlation {r:.2f} of its "
+            f"integral with the stroke, below {VELOCITY_CORRELATION:g}): not this stroke's velocity; map the velocity "
+            f"column (--column velocity_mm_s=NAME@UNIT), or leave it out and the stroke is differentiated"
+        )
+    if abs(gain - 1.0) > VELOCITY_GAIN:
+        raise ConditionError(
+            f"{record.path}: column {header} (read in {src.unit}): the velocity is {gain:.4g} times the stroke's rate of "
+            f"change, not 1: a column in another unit? declare it, e.g. --column 'velocity_mm_s={header}@m/s', or "
+            f"leave the column out and the stroke is differentiated"
+        )
 
 
 def _check_stated(record: Record, key: str, estimate: float, unit: str, conditions: dict, sources: dict) -> None:

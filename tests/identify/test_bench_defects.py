@@ -119,6 +119,25 @@ def test_a_velocity_column_of_the_other_sign_is_refused_and_flipped_on_its_own(c
     assert all(r["flips"] == ["velocity"] for r in fit["conditioning"]["runs"])
 
 
+@pytest.mark.parametrize("kind, said", [
+    ("metres", "column velocity_mm_s (read in mm/s): the velocity is 0.000997"),
+    ("acceleration", "column velocity_mm_s: does not follow the stroke's rate of change"),
+])
+def test_a_velocity_column_in_another_unit_or_of_another_quantity_is_refused(cli, capsys, twin, kind, said):
+    """Only the sign was checked: m/s read as mm/s (or an acceleration mapped as velocity) fitted with R^2 0.9998."""
+    folder, out = twin
+
+    def spoil_velocity(df):
+        if kind == "metres":
+            df["velocity_mm_s"] = df["velocity_mm_s"] / 1e3
+        else:  # the wheel's acceleration, in mm/s^2, under the velocity's header
+            df["velocity_mm_s"] = np.gradient(df["velocity_mm_s"].to_numpy(), df["time_s"].to_numpy())
+
+    both(folder, spoil_velocity)
+    err = refused(cli, capsys, out, "identify", "fit", folder, "--out", out)
+    assert said in err and ("@m/s" in err if kind == "metres" else "the stroke is differentiated" in err), err
+
+
 def test_a_stroke_recorded_the_other_way_turns_its_velocity_column_with_it(cli, capsys, twin):
     folder, out = twin
 
