@@ -88,9 +88,9 @@ def peak_check(series) -> list[dict]:
     """
     rows = []
     for record, measured, modelled in series:
-        t, v = record.data["time"], record.speed.values
-        seen = cycle_peaks(t, v, measured, record.cycles)
-        model = cycle_peaks(t, v, modelled, record.cycles)
+        t, x, v = record.data["time"], record.data["stroke"], record.speed.values
+        seen = cycle_peaks(t, x, v, measured, record.cycles)
+        model = cycle_peaks(t, x, v, modelled, record.cycles)
         for direction in DIRECTIONS:
             if not seen[direction][1] or not model[direction][1]:
                 continue

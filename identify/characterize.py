@@ -5,10 +5,11 @@ the tool's convention, compression positive) with no model at all, the character
 damper engineer expects (``isu identify characterize``, and in fit.json and the report):
 
 - **peak_force**: per file and direction, the peak velocity of the steady cycles and the force
-  at it: in each cycle's compression (rebound) half, a parabola through the samples whose speed
-  is within :data:`PEAK_BAND` of that half's largest puts the peak at its vertex (noise does not
-  lift it, as it lifts the largest sample), and a parabola through the same samples' force gives
-  the force at that instant; averaged over the cycles, with the spread over the cycles. At peak
+  at it (:func:`cycle_peaks`): where the stroke passes its centre upwards (downwards), a
+  parabola through the speed over :data:`PEAK_SPAN` of the period around the crossing puts the
+  peak at its vertex (noise averaged over the span does
+  not lift it, as it lifts the largest sample), and a parabola through the same samples' force
+  gives the force at that instant; averaged over the half-cycles, with their spread. At peak
   velocity the stroke passes its centre, so a linear stiffness adds nothing there; the gas force
   is in it, as a dyno's load cell reads it;
 - **force_velocity**: per setting and direction, the force averaged in velocity bins over every
@@ -24,10 +25,10 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 
-from identify.io.conditioning import cycle_energy
+from identify.io.conditioning import crossings, cycle_energy
 from identify.io.records import setting_label
 
-PEAK_BAND = 0.02  # samples within 2 % of a half-cycle's peak speed make its peak force
+PEAK_SPAN = 0.2  # of the period: the samples around a half-cycle's middle its peak is read from
 VELOCITY_BINS = 24  # per direction and setting
 DIRECTIONS = ("compression", "rebound")
 
@@ -44,43 +45,45 @@ def _temperature(record) -> float:
     return float(stated) if stated is not None else np.nan
 
 
-def cycle_peaks(t, v, F, cycles) -> dict:
-    """Per direction, each cycle's peak speed and the force at it: ``{direction: (speeds, forces)}`` (module notes).
+def cycle_peaks(t, x, v, F, cycles) -> dict:
+    """Per direction, each steady half-cycle's peak speed and the force at it: ``{direction: (speeds, forces)}``.
 
-    Cycles whose force is not known (NaN) near the peak are left out.
+    The speed peaks where the stroke passes its centre, upwards in compression, downwards in
+    rebound: those crossings are found on the stroke (:func:`identify.io.conditioning.crossings`,
+    with its hysteresis), which noise moves far less than it moves the speed's zero crossings.
+    Around each crossing inside the steady window, a parabola in time through the speed over
+    :data:`PEAK_SPAN` of the period puts the peak at its vertex (noise averaged over the span,
+    not picked by a band of the largest samples), and a parabola through the force over the same
+    samples gives the force at that instant. A crossing too near the window's edge for the span,
+    or whose force is not known (NaN) there, is left out.
     """
     per = {d: ([], []) for d in DIRECTIONS}
-    for a, b in zip(cycles[:-1], cycles[1:]):
-        for direction, sign in (("compression", 1.0), ("rebound", -1.0)):
-            u = sign * v[a:b]
-            top = float(np.max(u)) if u.size else 0.0
-            if top <= 0:
+    a, b = int(cycles[0]), int(cycles[-1])
+    t, x = np.asarray(t, float)[a:b], np.asarray(x, float)[a:b]
+    v, F = np.asarray(v, float)[a:b], np.asarray(F, float)[a:b]
+    if t.size < 8 or len(cycles) < 2:
+        return per
+    half = 0.5 * PEAK_SPAN * (t[-1] - t[0]) / (len(cycles) - 1)
+    for direction, sign in (("compression", 1.0), ("rebound", -1.0)):
+        for tc in crossings(t, sign * x):
+            if tc - half < t[0] or tc + half > t[-1]:
                 continue
-            near = np.flatnonzero(u >= (1 - PEAK_BAND) * top)
-            speed, force = _vertex(t[a:b][near], u[near], F[a:b][near])
-            if np.isfinite(force):
-                per[direction][0].append(speed)
-                per[direction][1].append(force)
+            near = np.flatnonzero(np.abs(t - tc) <= half)
+            if near.size < 5 or not np.all(np.isfinite(F[near])):
+                continue
+            tt = t[near] - tc
+            cu = np.polyfit(tt, sign * v[near], 2)
+            tv = float(np.clip(-cu[1] / (2 * cu[0]), tt.min(), tt.max())) if cu[0] < 0 else 0.0
+            per[direction][0].append(float(np.polyval(cu, tv)))
+            per[direction][1].append(float(np.polyval(np.polyfit(tt, F[near], 2), tv)))
     return per
-
-
-def _vertex(t, u, F) -> tuple[float, float]:
-    """The peak of ``u`` at a parabola's vertex through the samples, and ``F``'s parabola there."""
-    k = int(np.argmax(u))
-    if t.size >= 5:
-        tt = t - t[k]
-        cu = np.polyfit(tt, u, 2)
-        if cu[0] < 0:
-            tv = float(np.clip(-cu[1] / (2 * cu[0]), tt.min(), tt.max()))
-            return float(np.polyval(cu, tv)), float(np.polyval(np.polyfit(tt, F, 2), tv))
-    return float(u[k]), float(np.mean(F))
 
 
 def peak_forces(records) -> pd.DataFrame:
     """One row per file and direction (see the module notes)."""
     rows = []
     for rec in records:
-        per = cycle_peaks(rec.data["time"], rec.speed.values, rec.data["force"], rec.cycles)
+        per = cycle_peaks(rec.data["time"], rec.data["stroke"], rec.speed.values, rec.data["force"], rec.cycles)
         for direction in DIRECTIONS:
             speeds, forces = per[direction]
             if not speeds:

@@ -240,6 +240,26 @@ def test_a_stroke_of_a_millimetre_is_a_run_and_one_in_metres_is_refused(cli, cap
     assert "Are the values in metres?" in err and "stroke_mm=Travel (mm)@m" in err
 
 
+@pytest.mark.parametrize("changes", [
+    {"frequency_hz": 10.0, "amplitude_mm": 2.0, "rate_hz": 1000.0, "steady_cycles": 30, "stroke_noise_mm": 0.0},
+    {"frequency_hz": 10.0, "amplitude_mm": 1.0, "rate_hz": 1000.0, "steady_cycles": 30, "stroke_noise_mm": 0.01},
+], ids=["encoder-resolution", "noisy-small-stroke"])
+def test_peaks_of_fast_small_strokes_are_read_right_in_both_directions(cli, capsys, tmp_path, changes):
+    """Peaks read in half-cycles: the one at the cycles' boundary was misread by 10 %, noise lifted another by 22 %."""
+    f = dyno_file(tmp_path / "bench", **changes)
+    if changes["stroke_noise_mm"] == 0.0:  # an encoder's 0.01 mm steps
+        f.frame["Travel (mm)"] = np.round(f.frame["Travel (mm)"], 2)
+        f.frame.to_csv(f.path, index=False)
+    sheet = tmp_path / "sheet"
+    assert cli("identify", "characterize", f.path, *READ, "--out", sheet) == 0, capsys.readouterr().err
+    table = pd.read_csv(sheet / "peak_force.csv")
+    for direction, sign in (("compression", 1), ("rebound", -1)):
+        row = table[table.direction == direction].iloc[0]
+        v = sign * f.peak_velocity[direction]
+        assert row.peak_velocity_m_s == pytest.approx(v, rel=0.02), direction
+        assert row.peak_force_n == pytest.approx(float(dyno.truth_force(v)) + f.run.gas_force_n, rel=0.02), direction
+
+
 # --- temperature -----------------------------------------------------------------------------------------------------
 def test_a_file_held_at_27_5_C_is_one_temperature_bin(cli, capsys, tmp_path, out):
     """27.5 C lies on the edge between bins centred on multiples of 5: no stated temperature, so the bins are the data's."""

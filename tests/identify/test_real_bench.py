@@ -129,7 +129,7 @@ def test_conditioning_found_the_steady_cycles_signs_zero_and_temperatures(auto_f
     assert len(bins) >= 7  # cut into 5 K bins by its cycles' temperatures
 
 
-def test_peak_forces_of_the_dyno_sheet_are_the_truth_within_1_percent(bench, cli):
+def test_peak_forces_of_the_dyno_sheet_are_the_truth_within_half_a_percent(bench, cli):
     root, files = bench
     assert cli("identify", "characterize", root / "a", root / "b", *dyno.COLUMNS, *flips(root), "--out",
                root / "sheet") == 0
@@ -141,10 +141,10 @@ def test_peak_forces_of_the_dyno_sheet_are_the_truth_within_1_percent(bench, cli
         for direction, sign in (("compression", 1), ("rebound", -1)):
             row = table[(table.file == f.path.name) & (table.direction == direction)].iloc[0]
             v = sign * f.peak_velocity[direction]
-            assert row.peak_velocity_m_s == pytest.approx(v, rel=0.01)
+            assert row.peak_velocity_m_s == pytest.approx(v, rel=0.002)
             # at peak velocity the stroke is at its centre: the damper's force and the gas force
             truth = float(dyno.truth_force(v)) + f.run.gas_force_n
-            assert row.peak_force_n == pytest.approx(truth, rel=0.01), (f.path.name, direction)
+            assert row.peak_force_n == pytest.approx(truth, rel=0.005), (f.path.name, direction)
     for name in ("force_velocity", "loop_energy"):
         assert (root / "sheet" / f"{name}.csv").stat().st_size and (root / "sheet" / f"{name}.md").exists()
     energy = pd.read_csv(root / "sheet" / "loop_energy.csv")
