@@ -28,7 +28,9 @@ and table reads, and says what it did, with the numbers (:attr:`Conditioned.repo
    measurable (below :data:`MEASURABLE` of the loop's bounding box, or within
    :data:`SIGNIFICANCE` standard errors of zero, the error the force's sample-to-sample noise
    alone gives it) the force does not follow the motion and the run is refused. Both signs reversed still dissipate: a force at rest below
-   :data:`AT_REST_SHARE` of the peak, negative, is flagged instead.
+   :data:`AT_REST_SHARE` of the peak, negative, is flagged instead. A force that sits at exactly
+   its largest or smallest value in flat runs (:data:`CLIP_RUN` samples or more, twice) is a
+   saturated load cell: flagged, since the force beyond it was not measured.
 3. **Steady stretches.** Cycles run from one upward crossing of the stroke's centre (the middle
    of its 1st and 99th percentiles) to the next, or from one downward crossing to the next when
    those make more steady cycles (a short run ends its cycles where it ends), with a hysteresis of :data:`HYSTERESIS` of the
@@ -77,6 +79,8 @@ STATED_TOLERANCE = 0.02  # a stated frequency or amplitude within 2 % of the est
 MIN_CYCLES = 2
 MEASURABLE = 1e-3  # of the loop's bounding box (force range times stroke range): less dissipated per cycle is not measured
 SIGNIFICANCE = 3.0  # standard errors the force's noise gives the energy: a mean energy nearer zero is not measured
+CLIP_RUN = 3  # samples in a row at exactly the column's extreme value make a flat run
+CLIP_SAMPLES = 10  # and this many at it, in two runs or more, a clipped force
 AT_REST_SHARE = 0.03  # of the peak force: a force where the stroke turns more negative than this is a sign to check
 VELOCITY_CORRELATION = 0.95  # a velocity column's integral against the stroke: at least this correlated
 VELOCITY_GAIN = 0.05  # and its gain within 5 % of 1 (the column is the stroke's rate)
@@ -198,14 +202,15 @@ def _uniform_time(record: Record) -> _Grid:
     if n < 3:
         raise InputError(f"{record.path}: {n} sample(s): a run needs cycles of samples")
     dt = np.diff(t)
-    step = float(np.median(dt))
-    gaps = np.flatnonzero(dt > GAP_PERIODS * max(step, 0.0))
+    resolution = stamp_resolution(t)
+    # stamps rounded coarser than the sample period (5 kHz in milliseconds) step by 0 or the resolution
+    step = max(float(np.median(dt)), resolution)
+    gaps = np.flatnonzero(dt > GAP_PERIODS * step)
     if gaps.size:
         return _Grid(None, step, None, gaps)
     i = np.arange(n)
     slope, intercept = np.polyfit(i, t, 1)
     off = np.abs(t - (intercept + slope * i))
-    resolution = stamp_resolution(t)
     if np.max(off) <= max(GRID_TOLERANCE * slope, resolution):
         note = (f"stamps at {resolution * 1e3:.3g} ms resolution lie on a uniform {1 / slope:.6g} Hz grid; "
                 f"the grid's times are used") if np.max(off) > 1e-6 * slope else "uniform"
@@ -236,7 +241,7 @@ def split_at_gaps(record: Record) -> list[Record]:
     """The parts of a record between its gaps (``--allow-gaps``), each named ``file.csv[part k]``."""
     t = record.data["time"]
     dt = np.diff(t)
-    step = float(np.median(dt))
+    step = max(float(np.median(dt)), stamp_resolution(t))
     cuts = [0, *(np.flatnonzero(dt > GAP_PERIODS * step) + 1).tolist(), t.size]
     return [_cut(record, a, b, f"{record.path.name}[part {k}]") for k, (a, b) in enumerate(zip(cuts[:-1], cuts[1:]), 1)]
 
@@ -254,6 +259,8 @@ def crossings(t, x, *, hysteresis: float = HYSTERESIS) -> np.ndarray:
     The centre is the middle of the 1st and 99th percentiles, the middle of the excitation
     whatever the share of time spent at either end.
     """
+    if np.size(x) < 3:
+        return np.array([])
     lo, hi = np.percentile(x, [1, 99])
     centre = 0.5 * (lo + hi)
     h = hysteresis * 0.5 * (hi - lo)
@@ -348,7 +355,13 @@ def condition(record: Record, settings: ConditioningSettings | None = None, *, s
     for piece, piece_grid in pieces:
         if piece_grid.time is None:
             raise _time_error(piece, piece_grid)
-        table, stretches, how = _stretches(piece, piece_grid, settings.window, origin)
+        try:
+            table, stretches, how = _stretches(piece, piece_grid, settings.window, origin)
+        except ConditionError:
+            if len(pieces) == 1:
+                raise
+            dropped.append(f"{piece.path.name} (outside --window-s)")
+            continue
         if not stretches:
             if len(pieces) > 1:
                 dropped.append(f"{piece.path.name} ({table['period'].size} cycle(s), fewer than {MIN_CYCLES} steady)")
@@ -366,6 +379,8 @@ def condition(record: Record, settings: ConditioningSettings | None = None, *, s
     if not out:
         raise ConditionError(f"{record.path}: none of its {len(pieces)} parts between gaps holds {MIN_CYCLES} whole cycles "
                              f"of steady motion")
+    for c in out:
+        c.report["warnings"].extend(_clipping(signed))
     if dropped:
         out[0].report["notes"].append(f"parts without steady cycles left out: {', '.join(dropped)}")
     return out
@@ -380,6 +395,23 @@ def _flipped(record: Record, flips) -> Record:
     if "velocity" in data and (("stroke" in quantities) != ("velocity" in quantities)):
         data["velocity"] = -data["velocity"]
     return dataclasses.replace(record, data=data)
+
+
+def _clipping(record: Record) -> list[str]:
+    """A force column that sits at exactly its largest (or smallest) value in flat runs: a saturated load cell."""
+    F, src = record.data["force"], record.columns["force_kN"]
+    out = []
+    for value, word in ((float(np.max(F)), "largest"), (float(np.min(F)), "smallest")):
+        at = np.abs(F - value) <= 1e-9 * max(abs(value), 1.0)
+        edges = np.diff(np.r_[0, at.astype(np.int8), 0])
+        lengths = np.flatnonzero(edges == -1) - np.flatnonzero(edges == 1)
+        flat = int(np.sum(lengths >= CLIP_RUN))
+        if flat >= 2 and int(at.sum()) >= CLIP_SAMPLES:
+            out.append(f"{record.path.name}: column {src.header}: {int(at.sum())} samples sit at exactly "
+                       f"{src.from_si(value):.6g} {src.unit}, the column's {word} value, in {flat} flat runs: a saturated "
+                       f"load cell or a clipped channel; the force beyond it was not measured, and the peak forces and "
+                       f"the fit in that direction are not the damper's")
+    return out
 
 
 def _check_force_varies(record: Record) -> None:
@@ -408,7 +440,8 @@ def _stretches(record: Record, grid: _Grid, window, origin: float):
         return best[1], best[2], "detected"
     inside = np.flatnonzero((t - origin >= window[0]) & (t - origin <= window[1]))
     if inside.size < 3:
-        return cycle_table(t[:0], x[:0]), [], "given (--window-s)"
+        raise ConditionError(f"{record.path}: --window-s {window[0]:g}:{window[1]:g} holds no samples of this file, which "
+                             f"spans {max(t[0] - origin, 0.0):.4g} to {t[-1] - origin:.4g} s from its first sample")
     table = cycle_table(t[inside[0] : inside[-1] + 1], x[inside[0] : inside[-1] + 1])
     n = table["period"].size
     return table, ([(0, n)] if n >= MIN_CYCLES else []), "given (--window-s)"

@@ -348,7 +348,7 @@ def _is_datetime(raw: pd.Series) -> bool:
 
 
 def _datetime_seconds(raw: pd.Series, header: str, path: Path) -> np.ndarray:
-    stamps = pd.to_datetime(raw, errors="coerce", format="mixed")
+    stamps = pd.to_datetime(raw, errors="coerce", format="mixed", utc=True)  # offsets (a DST change) to one clock
     bad = stamps.isna()
     if bad.any():
         i = int(np.flatnonzero(bad.to_numpy())[0])
@@ -356,8 +356,6 @@ def _datetime_seconds(raw: pd.Series, header: str, path: Path) -> np.ndarray:
             f"{path}: {place_of(raw, i)}, column {header}: {raw.iloc[i]!r} is neither a number of seconds nor a date and time "
             f"(e.g. 2024-05-01 10:00:00.001)"
         )
-    if getattr(stamps.dt, "tz", None) is not None:
-        stamps = stamps.dt.tz_convert("UTC")
     ns = stamps.to_numpy(dtype="datetime64[ns]").astype(np.int64)
     return (ns - ns[0]) * 1e-9
 

@@ -366,3 +366,47 @@ def test_a_flag_given_neither_once_nor_once_per_file_names_the_files_in_order(cl
                   "--out", out)
     assert ("--setting given 2 times for 3 run file(s): give it once for all files, or once per file (3 times) in the "
             "order the inputs list them: r0.csv, r1.csv, r2.csv") in err
+
+
+def test_a_window_past_the_files_end_is_one_line(cli, capsys, tmp_path, out):
+    f = dyno_file(tmp_path / "bench")
+    err = refused(cli, capsys, out, "identify", "fit", f.path, *READ, "--window-s", "100:200", "--out", out)
+    assert "--window-s 100:200 holds no samples of this file, which spans 0 to" in err
+
+
+def test_date_time_stamps_across_a_change_of_utc_offset_are_one_clock(cli, capsys, tmp_path, out):
+    """ISO stamps with their offset, the clock going back an hour mid-run (a DST change): one uniform time line."""
+    f = dyno_file(tmp_path / "bench")
+    start = pd.Timestamp("2024-10-27 00:59:58", tz="UTC")  # 02:59:58 summer time, a second before the change
+    stamps = (start + pd.to_timedelta(np.round(seconds(f.frame) * 1e3), unit="ms")).tz_convert("Europe/Berlin")
+    f.frame["Time"] = [s.isoformat(timespec="milliseconds") for s in stamps]
+    f.frame.to_csv(f.path, index=False)
+    assert f.frame["Time"].str.endswith("+02:00").any() and f.frame["Time"].str.endswith("+01:00").any()
+    fit = fitted(cli, capsys, out, f.path, *READ, "--model", "piecewise")
+    assert fit["conditioning"]["runs"][0]["time"]["rate_hz"] == pytest.approx(300.0, rel=1e-3)
+
+
+@pytest.mark.parametrize("rate, resolution", [(5000.0, 1e-3), (300.0, 1e-2)])
+def test_stamps_rounded_coarser_than_the_sample_period_are_put_on_the_grid(cli, capsys, tmp_path, out, rate, resolution):
+    """5 kHz in milliseconds (or 300 Hz in 10 ms): most steps are 0; it was refused as 'a gap of 0.001 s (inf periods)'."""
+    f = dyno_file(tmp_path / "bench", rate_hz=rate, steady_cycles=6)
+    f.frame["Time"] = np.round(seconds(f.frame) / resolution) * resolution
+    f.frame.to_csv(f.path, index=False)
+    fit = fitted(cli, capsys, out, f.path, *READ, "--model", "piecewise")
+    run = fit["conditioning"]["runs"][0]
+    assert run["time"]["rate_hz"] == pytest.approx(rate, rel=2e-3)
+    assert run["frequency_Hz"]["value"] == pytest.approx(2.0, rel=2e-3)
+
+
+def test_a_saturated_load_cell_is_flagged(cli, capsys, tmp_path, out):
+    """Clipped at 1 kN, the compression peak read 1000.000 N against 1163 N, with R^2 0.99997 and no word."""
+    f = dyno_file(tmp_path / "bench", frequency_hz=2.6, steady_cycles=12)
+    f.frame["Force (N)"] = np.minimum(f.frame["Force (N)"], 1000.0)
+    f.frame.to_csv(f.path, index=False)
+    assert cli("identify", "fit", f.path, *READ, "--model", "piecewise", "--out", out) == 0
+    err = capsys.readouterr().err
+    assert "isu: warning: run.csv: column Force (N):" in err and "sit at exactly 1000 N, the column's largest value" in err
+    assert any("saturated load cell" in w for w in read_fit(out)["warnings"])
+    f2 = dyno_file(tmp_path / "clean", frequency_hz=2.6, steady_cycles=12)  # the same run unclipped: no such word
+    assert cli("identify", "fit", f2.path, *READ, "--model", "piecewise", "--out", out) == 0
+    assert not any("saturated" in w for w in read_fit(out)["warnings"])
