@@ -160,7 +160,8 @@ def fit_runs(paths, *, unit: Unit | None, mapping: ColumnMapping | None = None,
     if spring_source == "stiffness-runs" and damping_raw and not stiffness_raw:
         damper_spring(spring_source, None, None, unit)  # refuses before any fitting
     smoothing = unit.friction.smoothing_speed if unit is not None else SMOOTHING_SPEED
-    conditioned, conditioning = condition_records(records, settings.conditioning, smoothing_speed=smoothing)
+    conditioned, conditioning = condition_records(records, settings.conditioning, smoothing_speed=smoothing,
+                                                  travel=None if unit is None else unit.travel_range)
     damping_records = [r for r in conditioned if r.program == "damping"]
     stiffness_records = [r for r in conditioned if r.program == "stiffness"]
     warnings = check_unit_match(records, unit)

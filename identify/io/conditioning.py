@@ -44,7 +44,8 @@ and table reads, and says what it did, with the numbers (:attr:`Conditioned.repo
    inside it are kept. No stretch is an error naming the file.
 4. **Stroke zero.** ``mean`` (default): the mean of the steady window, i.e. the excitation's
    centre, so an absolute potentiometer needs no centring; ``first``: the first sample's stroke;
-   ``none``: as recorded.
+   ``none``: as recorded. For a unit's runs (``travel``) the zeroed stroke must lie within the
+   unit's travel and :data:`TRAVEL_MARGIN`; the reading checks only the span.
 5. **Frequency and amplitude** per stretch, from its cycles (the mean period, the mean half
    range). A sidecar or flag that states them and disagrees by more than 2 % is refused, naming
    both values.
@@ -79,6 +80,7 @@ STATED_TOLERANCE = 0.02  # a stated frequency or amplitude within 2 % of the est
 MIN_CYCLES = 2
 MEASURABLE = 1e-3  # of the loop's bounding box (force range times stroke range): less dissipated per cycle is not measured
 SIGNIFICANCE = 3.0  # standard errors the force's noise gives the energy: a mean energy nearer zero is not measured
+TRAVEL_MARGIN = 0.02  # m beyond a unit's travel that a zeroed stroke may reach
 CLIP_RUN = 3  # samples in a row at exactly the column's extreme value make a flat run
 CLIP_SAMPLES = 10  # and this many at it, in two runs or more, a clipped force
 AT_REST_SHARE = 0.03  # of the peak force: a force where the stroke turns more negative than this is a sign to check
@@ -329,7 +331,8 @@ def steady_cycles(table: dict) -> tuple[int, int]:
 
 
 # --- the stage -------------------------------------------------------------------------------
-def condition(record: Record, settings: ConditioningSettings | None = None, *, smoothing_speed: float) -> list[Conditioned]:
+def condition(record: Record, settings: ConditioningSettings | None = None, *, smoothing_speed: float,
+              travel: tuple | None = None) -> list[Conditioned]:
     """Condition one run (see the module notes): one entry per part (between gaps) and steady stretch.
 
     Parameters
@@ -339,6 +342,8 @@ def condition(record: Record, settings: ConditioningSettings | None = None, *, s
     settings : ConditioningSettings
     smoothing_speed : float
         The friction's smoothing speed [m/s]: velocity noise far below it is left unfiltered.
+    travel : (float, float), optional
+        A unit's wheel travel [m]: the stroke, once zeroed, must lie within it (and a margin).
     """
     settings = settings or ConditioningSettings()
     flips = [f for f in settings.flips if f.applies(record.path)]
@@ -371,6 +376,8 @@ def condition(record: Record, settings: ConditioningSettings | None = None, *, s
             part = piece if len(stretches) == 1 else dataclasses.replace(
                 piece, path=piece.path.with_name(f"{piece.path.name}[steady {k}]"))
             out.append(_condition_stretch(part, piece_grid, table, k0, k1, how, settings, flips, origin, smoothing_speed))
+            if travel is not None:
+                _check_travel(out[-1], travel, settings)
         if len(stretches) > 1:
             held = ", ".join(f"{c.report['frequency_Hz']['value']:.4g} Hz and {c.report['amplitude_mm']['value']:.4g} mm"
                              for c in out[-len(stretches):])
@@ -395,6 +402,23 @@ def _flipped(record: Record, flips) -> Record:
     if "velocity" in data and (("stroke" in quantities) != ("velocity" in quantities)):
         data["velocity"] = -data["velocity"]
     return dataclasses.replace(record, data=data)
+
+
+def _check_travel(conditioned: Conditioned, travel, settings: ConditioningSettings) -> None:
+    """The zeroed stroke within the unit's travel and its margin (the raw one may be an absolute pot's)."""
+    rec = conditioned.record
+    x, src = rec.data["stroke"], rec.columns["stroke_mm"]
+    lo, hi = travel
+    if float(np.min(x)) >= lo - TRAVEL_MARGIN and float(np.max(x)) <= hi + TRAVEL_MARGIN:
+        return
+    zero = conditioned.report["stroke_zero"]
+    fix = ("give --stroke-zero mean (the steady window's centre is the static position) or first"
+           if settings.stroke_zero == "none" else "the excitation is not centred on the static position, or the column "
+           "is in another unit")
+    raise ConditionError(
+        f"{rec.path}: column {src.header}: zeroed ({zero['mode']}, offset {zero['offset_mm']:g} mm) the stroke runs from "
+        f"{np.min(x) * 1e3:.4g} to {np.max(x) * 1e3:.4g} mm, beyond the unit's travel {lo * 1e3:g} to {hi * 1e3:g} mm: {fix}"
+    )
 
 
 def _clipping(record: Record) -> list[str]:
@@ -702,7 +726,8 @@ def estimate_frequency(time, stroke) -> float | None:
     return float(1.0 / np.mean(table["period"][k0:k1]))
 
 
-def condition_records(records, settings: ConditioningSettings | None = None, *, smoothing_speed: float):
+def condition_records(records, settings: ConditioningSettings | None = None, *, smoothing_speed: float,
+                      travel: tuple | None = None):
     """Every damping and stiffness record conditioned (valve runs pass as they are): (conditioned, reports).
 
     A part of a file (between gaps, or one of several steady stretches) is a record of its own.
@@ -719,7 +744,7 @@ def condition_records(records, settings: ConditioningSettings | None = None, *, 
         if r.program == "valve":
             out.append(r)
             continue
-        for c in condition(r, settings, smoothing_speed=smoothing_speed):
+        for c in condition(r, settings, smoothing_speed=smoothing_speed, travel=travel):
             out.append(c.record)
             reports.append(c.report)
     return out, reports

@@ -387,17 +387,21 @@ def _check_ranges(path: Path, frame: pd.DataFrame, data: dict, columns: dict, un
             raise _range_error(path, place_of(frame, i), columns["time_s"], data["time"][i],
                                f"is {span:.3g} s after the first sample; a run lasts at most {TIME_LIMIT:g} s "
                                f"(milliseconds? declare the unit: --column 'time_s={columns['time_s'].header}@ms')")
-    if unit is not None:
-        lo, hi = unit.travel_range
-        limits, what = (lo - TRAVEL_MARGIN, hi + TRAVEL_MARGIN), f"the unit's travel {lo * 1e3:g} to {hi * 1e3:g} mm"
-    else:
-        limits, what = (-STROKE_LIMIT, STROKE_LIMIT), f"any damper's stroke, +-{STROKE_LIMIT * 1e3:g} mm"
     stroke, s_src = data["stroke"], columns["stroke_mm"]
-    i = _first_outside(stroke, *limits)
+    i = _first_outside(stroke, -STROKE_LIMIT, STROKE_LIMIT)
     if i is not None:
         raise _range_error(path, place_of(frame, i), s_src, stroke[i],
-                           f"is outside {what} (a column in another unit? declare it, e.g. "
-                           f"--column 'stroke_mm={s_src.header}@um')")
+                           f"is outside any damper's stroke, +-{STROKE_LIMIT * 1e3:g} mm (a column in another unit? "
+                           f"declare it, e.g. --column 'stroke_mm={s_src.header}@um')")
+    if unit is not None:  # the span here; where it lies once zeroed, in the conditioning (an absolute pot is offset)
+        lo, hi = unit.travel_range
+        span = float(np.ptp(stroke))
+        if span > hi - lo + 2 * TRAVEL_MARGIN:
+            i = int(np.argmax(np.abs(stroke - np.median(stroke))))
+            raise _range_error(path, place_of(frame, i), s_src, stroke[i],
+                               f"makes the stroke sweep {s_src.from_si(span):.4g} {s_src.unit} peak to peak, more than "
+                               f"the unit's travel of {(hi - lo) * 1e3:g} mm ({lo * 1e3:g} to {hi * 1e3:g} mm; a column "
+                               f"in another unit? declare it, e.g. --column 'stroke_mm={s_src.header}@um')")
     _check_motion(path, data, s_src, program)
     _check_force_size(path, data, columns["force_kN"], program)
     for name, column, limit, text in (

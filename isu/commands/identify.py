@@ -216,7 +216,8 @@ def cmd_characterize(args) -> int:
     if not damping:
         raise IdentifiabilityError("nothing to characterise: no damping runs among the inputs")
     smoothing = unit.friction.smoothing_speed if unit is not None else SMOOTHING_SPEED
-    conditioned, reports = condition_records(damping, conditioning, smoothing_speed=smoothing)
+    conditioned, reports = condition_records(damping, conditioning, smoothing_speed=smoothing,
+                                             travel=None if unit is None else unit.travel_range)
     tables = Tables()
     dyno_tables({"characterisation": to_json(characterisation(conditioned))}, tables)
     written = write_tables(tables, args.out)

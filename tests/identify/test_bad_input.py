@@ -154,7 +154,7 @@ def _datetime_stamps(df):
     (lambda df: df.assign(time_s=df.time_s.where(df.index != 500, df.time_s[499] - 0.01)),
      "line 505, column time_s: time runs backwards"),
     (lambda df: df.assign(stroke_mm=df.stroke_mm.where(df.index != 300, 250.0)),
-     "line 305, column stroke_mm: 250 mm is outside the unit's travel"),
+     "line 305, column stroke_mm: 250 mm makes the stroke sweep 330 mm peak to peak, more than the unit's travel"),
     (lambda df: df.assign(current_A=df.current_A.where(df.index != 200, 1e3)),
      "line 205, column current_A: 1000 A is outside the valve's"),
     (lambda df: df.assign(force_kN=df.force_kN.astype(object).where(df.index != 99, "abc")),
@@ -190,7 +190,7 @@ def _no_motion(df):
 
 @pytest.mark.parametrize("change, messages", [
     (_scaled("stroke_mm", 1e-3), ("column stroke_mm", "in metres", "stroke_mm=stroke_mm@m")),
-    (_set("stroke_mm", 300, 250.0), ("line 302, column stroke_mm: 250 mm is outside the unit's travel -100 to 100 mm",)),
+    (_set("stroke_mm", 300, 250.0), ("line 302, column stroke_mm: 250 mm makes the stroke sweep", "more than the unit's travel of 200 mm (-100 to 100 mm",)),
     (_scaled("force_kN", 1e3), ("column force_kN", "newtons in a kN column")),
     (_no_motion, ("column stroke_mm: the run has no motion",)),
     (_scaled("temperature_C", 1.0, -50.0), ("conflicting conditions", "gives 80 C but column temperature_C reads")),

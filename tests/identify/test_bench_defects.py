@@ -410,3 +410,14 @@ def test_a_saturated_load_cell_is_flagged(cli, capsys, tmp_path, out):
     f2 = dyno_file(tmp_path / "clean", frequency_hz=2.6, steady_cycles=12)  # the same run unclipped: no such word
     assert cli("identify", "fit", f2.path, *READ, "--model", "piecewise", "--out", out) == 0
     assert not any("saturated" in w for w in read_fit(out)["warnings"])
+
+
+def test_an_isus_absolute_potentiometer_is_zeroed_before_its_travel_is_checked(cli, capsys, twin):
+    """An ISU bench's stroke read 250 mm off its static position was refused as 'another unit? declare @um'."""
+    folder, out = twin
+    both(folder, lambda df: df.__setitem__("stroke_mm", df["stroke_mm"] + 250.0))
+    err = refused(cli, capsys, out, "identify", "fit", folder, "--stroke-zero", "none", "--out", out)
+    assert "zeroed (none, offset 0 mm) the stroke runs from" in err and "beyond the unit's travel -100 to 100 mm" in err
+    assert "give --stroke-zero mean" in err
+    fit = fitted(cli, capsys, out, folder)
+    assert all(r["stroke_zero"]["offset_mm"] == pytest.approx(250.0, abs=0.5) for r in fit["conditioning"]["runs"])
