@@ -350,10 +350,11 @@ def _fit_one(name: str, records, unit, settings: FitSettings, spring, valve_fit)
         section = model.summary(fit, residual_points=settings.residual_points)
         y = np.concatenate([fit.setup.separated[p.record.path].target[p.mask] for p in fit.setup.pieces])
         out = {"scale": scale_text}
+        pressure = separation.pressure_warnings(fit.setup.separated.values())
     else:
         friction = settings.friction if settings.friction in ("fit", "none") else "fit"
         smoothing = unit.friction.smoothing_speed if unit is not None else SMOOTHING_SPEED
-        data = records if unit is None else _separated(records, unit, spring)
+        data, pressure = (records, []) if unit is None else _separated(records, unit, spring)
         fit = model.estimator(friction=friction, smoothing_speed=smoothing, temperature_bin=settings.temperature_bin,
                               separated=unit is not None).fit(data)
         section = model.summary(fit, residual_points=settings.residual_points)
@@ -363,18 +364,20 @@ def _fit_one(name: str, records, unit, settings: FitSettings, spring, valve_fit)
     s = fit_statistics(y, r, fit.solution.n_estimated)
     compare = {k: s[k] for k in ("r2", "nrmse_pct", "aic", "bic", "observations")}
     warnings = (gates.solver_warnings(f"damper ({name})", fit.solution)
-                + gates.identifiability_warnings(f"damper ({name})", fit.solution))
+                + gates.identifiability_warnings(f"damper ({name})", fit.solution) + pressure)
     return {"model": model, "fit": fit, "section": section, "compare": compare, "warnings": warnings, **out}
 
 
 def _separated(records, unit: Unit, spring):
-    """Damping records with the spring and stops taken out of the force (a generic model fitted to an ISU)."""
+    """Damping records with the spring and stops taken out of the force (a generic model fitted to an ISU), and the
+    warnings of the runs whose p_main disagrees with the spring taken out."""
     isu = Isu(unit)
-    out = []
+    out, parts = [], []
     for r in records:
-        target = separation.separate(r, isu, spring).target
-        out.append(dataclasses.replace(r, data={**r.data, "force": target}))
-    return out
+        part = separation.separate(r, isu, spring)
+        parts.append(part)
+        out.append(dataclasses.replace(r, data={**r.data, "force": part.target}))
+    return out, separation.pressure_warnings(parts)
 
 
 def _context(unit, damping_raw, damper_section, settings: FitSettings) -> dict:

@@ -30,7 +30,9 @@ would with the unit's data sheet and the run's settings:
   and the piston's side load. The two load coefficients act almost alike (both follow the
   pressure), so one is fitted, ``mu_p``, with ``mu_g`` held at the unit's ratio to it
   (:func:`load_ratio`). The pressure is the run's ``p_main`` column where it has one, else
-  the spring model's (elastic plus loss). Friction is odd in velocity like the damping force,
+  the spring model's (elastic plus loss); a ``p_main`` column more than :data:`PRESSURE_GAP`
+  from the spring model's pressure is a warning (:func:`pressure_warnings`): the pre-charge or
+  the stroke's zero is then not the bench's. Friction is odd in velocity like the damping force,
   and told apart from it by its shape: it is already full at a few mm/s where the damper's
   force is still small. ``friction="unit"`` takes the unit's coefficients instead and
   ``"none"`` leaves friction out (then it is counted into the damper, as Table 9's read-off
@@ -163,6 +165,9 @@ class Separated:
         Friction per newton of Coulomb force, tanh(v / v_s) [-].
     pressure : numpy.ndarray
         The main chamber's gas pressure the friction's load reads [Pa].
+    pressure_gap : float or None
+        The run's ``p_main`` column against the spring model's pressure, the median of their
+        ratio less 1 (None without the column or without a spring model).
     load_basis : numpy.ndarray
         Friction per unit of the pressure coefficient ``mu_p`` (with ``mu_g`` at
         :func:`load_ratio` times it) [N].
@@ -184,6 +189,7 @@ class Separated:
     target: np.ndarray
     friction_basis: np.ndarray
     pressure: np.ndarray
+    pressure_gap: float | None
     load_basis: np.ndarray
     velocity_source: str
     velocity_noise: float
@@ -193,6 +199,21 @@ class Separated:
     @property
     def arm_speed(self) -> np.ndarray:
         return self.lever * self.wheel_speed
+
+
+PRESSURE_GAP = 0.02  # a p_main column this far from the spring model's pressure: the spring taken out is not the bench's
+
+
+def pressure_warnings(separated) -> list[str]:
+    """Runs whose ``p_main`` column disagrees with the spring taken out: the pre-charge or the stroke's zero is off."""
+    far = [s for s in separated if s.pressure_gap is not None and abs(s.pressure_gap) > PRESSURE_GAP]
+    if not far:
+        return []
+    worst = max(far, key=lambda s: abs(s.pressure_gap))
+    return [f"{len(far)} run(s) whose p_main column is more than {PRESSURE_GAP * 100:g} % from the spring model's pressure "
+            f"(worst {worst.record.path.name}: {worst.pressure_gap:+.1%}): the pre-charge (--precharge-main-mpa, the "
+            f"sidecar's) or the stroke's zero is not the bench's, and the spring taken out of the force is off by as "
+            f"much"]
 
 
 def load_ratio(unit) -> float:
@@ -216,11 +237,14 @@ def separate(record: Record, isu: Isu, spring) -> Separated:
     v, how, sigma, window = wheel_speed(record, smoothing_speed=fr.smoothing_speed)
     spring_force = spring.wheel_force(record, v)
     stop_force = np.asarray(isu.stops(f, v), dtype=float)
+    model = spring.gas_pressure(record, v)
+    gap = None
     if "p_main" in record.data:
         pressure = np.asarray(record.data["p_main"], dtype=float)
+        if model is not None:
+            gap = float(np.median(pressure / np.maximum(model, 1.0)) - 1.0)
     else:
-        pressure = spring.gas_pressure(record, v)
-        pressure = UnitSpring(isu).gas_pressure(record, v) if pressure is None else pressure
+        pressure = UnitSpring(isu).gas_pressure(record, v) if model is None else model
     shape = friction_basis(v, smoothing_speed=fr.smoothing_speed, velocity_noise=sigma)
     return Separated(
         record=record,
@@ -231,6 +255,7 @@ def separate(record: Record, isu: Isu, spring) -> Separated:
         target=record.data["force"] - spring_force - stop_force,
         friction_basis=shape,
         pressure=pressure,
+        pressure_gap=gap,
         load_basis=load_basis(isu, f, pressure, shape),
         velocity_source=how,
         velocity_noise=sigma,

@@ -145,9 +145,7 @@ def cmd_fit(args) -> int:
     write_json(args.out, result.to_dict())
     if not args.quiet:
         print(result.fit_report(out=args.out))
-    damper = result["damper"] or {}
-    runs = (result["conditioning"] or {}).get("runs", [])
-    for w in [*damper.get("adequacy", {}).get("warnings", ()), *(w for r in runs for w in r["warnings"])]:
+    for w in result["warnings"]:  # every warning on stderr as well, so that --quiet hides none
         print(f"isu: warning: {w}", file=sys.stderr)
     print(f"written {args.out} in {time.perf_counter() - started:.2f} s")
     return 0

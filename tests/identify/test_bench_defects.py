@@ -421,3 +421,16 @@ def test_an_isus_absolute_potentiometer_is_zeroed_before_its_travel_is_checked(c
     assert "give --stroke-zero mean" in err
     fit = fitted(cli, capsys, out, folder)
     assert all(r["stroke_zero"]["offset_mm"] == pytest.approx(250.0, abs=0.5) for r in fit["conditioning"]["runs"])
+
+
+def test_a_wrong_pre_charge_is_named_by_the_pressure_column(cli, capsys, twin):
+    """The sidecar says 6 MPa, the runs were made at 7.1: the warning named a better model instead of the spring."""
+    folder, out = twin
+    for stem in (RUN, OTHER):
+        path = folder / f"{stem}.json"
+        meta = json.loads(path.read_text())
+        meta["precharge_main_MPa"] = 6.0
+        path.write_text(json.dumps(meta))
+    fit = fitted(cli, capsys, out, folder)
+    said = [w for w in fit["warnings"] if "p_main column is more than 2 % from the spring model's pressure" in w]
+    assert said and "the pre-charge (--precharge-main-mpa, the sidecar's)" in said[0]
