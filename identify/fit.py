@@ -44,7 +44,7 @@ from identify.errors import IdentifiabilityError
 from identify.io.columns import ColumnMapping
 from identify.io.conditioning import ConditioningSettings, condition_records
 from identify.io.fitfile import SCHEMA, SCHEMA_VERSION
-from identify.io.records import ConditionFlags, check_unit_match, load_records
+from identify.io.records import FLAGS, ConditionFlags, check_unit_match, load_records
 from identify.models import registry, separation
 from identify.models.generic import SMOOTHING_SPEED
 from identify.models.separation import NoSpring, UnitSpring, identified_spring
@@ -168,6 +168,10 @@ def fit_runs(paths, *, unit: Unit | None, mapping: ColumnMapping | None = None,
     notes = [f"{s.path.name}: not fitted ({s.reason})" for s in skipped]
     notes += [f"{r.path.name}: {n}" for r in records for n in r.notes]
     notes += [f"{c['file']}: {n}" for c in conditioning for n in c["notes"]]
+    if isinstance(flags, list):  # say which file took which value
+        notes += [f"{r.path.name}: given " + ", ".join(f"{FLAGS[k]} {v:g}" if isinstance(v, float) else f"{FLAGS[k]} {v}"
+                                                   for k, v in dataclasses.asdict(f).items() if v is not None and k in FLAGS)
+                  for r, f in zip(records, flags) if any(v is not None for k, v in dataclasses.asdict(f).items() if k in FLAGS)]
     warnings += [w for c in conditioning for w in c["warnings"]]
     parameters, method = {}, {}
     valve_fit, valve_model = None, registry.get("valve")

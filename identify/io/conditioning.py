@@ -658,8 +658,10 @@ def _check_dissipation(record: Record, energy, x, F, at_rest, flips, report) -> 
     if at_rest is not None and at_rest < -AT_REST_SHARE * peak:
         report["warnings"].append(
             f"{record.path.name}: the force where the stroke turns is {at_rest:+.4g} N ({at_rest / peak:+.1%} of the peak "
-            f"force): a gas force pushes the rod out and reads positive with compression positive; if the stroke and "
-            f"the force are both recorded the other way (the loop dissipates either way), give --flip stroke --flip force"
+            f"force): either a load cell's zero, or the stroke and the force both recorded the other way (the loop "
+            f"dissipates either way, so the data cannot tell): a gas force pushes the rod out and reads positive with "
+            f"compression positive; if both are reversed, give --flip stroke --flip force (compression and rebound "
+            f"swap), else nothing"
         )
 
 

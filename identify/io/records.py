@@ -86,7 +86,9 @@ def flags_per_file(paths, *, program: str | None = None, **given) -> ConditionFl
 
     ``given`` maps a :class:`ConditionFlags` field to the list of values given for it (empty:
     not given). A list of one value holds for every file; a list as long as the inputs' run
-    files holds one value per file; any other length is refused, naming the flag.
+    files holds one value per file; any other length is refused, naming the flag, and so is a
+    list per file when an input is a folder (its files come in sorted order, ``click_10``
+    before ``click_2``: name the files one by one).
     """
     lists = {k: list(v or ()) for k, v in given.items()}
     unknown = sorted(set(lists) - set(FLAGS))
@@ -96,11 +98,19 @@ def flags_per_file(paths, *, program: str | None = None, **given) -> ConditionFl
         return ConditionFlags(program=program, **{k: (v[0] if v else None) for k, v in lists.items()})
     files = run_paths(paths)
     n = len(files)
+    order = ", ".join(p.name for p in files[:6]) + (f" and {n - 6} more" if n > 6 else "")
     for key, values in lists.items():
         if len(values) not in (0, 1, n):
-            order = ", ".join(p.name for p in files[:6]) + (f" and {n - 6} more" if n > 6 else "")
             raise ConditionError(f"{FLAGS[key]} given {len(values)} times for {n} run file(s): give it once for all "
                                  f"files, or once per file ({n} times) in the order the inputs list them: {order}")
+    folders = [str(p) for p in paths if Path(p).is_dir() or Path(p).suffix == ".json"]
+    if folders:
+        key = next(k for k, v in lists.items() if len(v) > 1)
+        raise ConditionError(
+            f"{FLAGS[key]} given once per file, but {folders[0]} is a folder (or campaign.json) whose files would take "
+            f"the values in their sorted order ({order}), which is easily not the one meant: name the files one by "
+            f"one, or give each its value in its sidecar"
+        )
     return [ConditionFlags(program=program, **{k: (v[i] if len(v) == n else (v[0] if v else None))
                                                for k, v in lists.items()}) for i in range(n)]
 

@@ -434,3 +434,17 @@ def test_a_wrong_pre_charge_is_named_by_the_pressure_column(cli, capsys, twin):
     fit = fitted(cli, capsys, out, folder)
     said = [w for w in fit["warnings"] if "p_main column is more than 2 % from the spring model's pressure" in w]
     assert said and "the pre-charge (--precharge-main-mpa, the sidecar's)" in said[0]
+
+
+def test_values_per_file_with_a_folder_are_refused_and_with_files_said_file_by_file(cli, capsys, tmp_path, out):
+    """A folder's files come sorted (click_10 before click_2): '2 clicks' went to click_10.csv without a word."""
+    folder = tmp_path / "bench"
+    for clicks, f in ((1, 1.0), (2, 2.0), (10, 3.0)):
+        dyno_file(folder, name=f"click_{clicks}", frequency_hz=f)
+    settings = ("--setting", "1 click", "--setting", "2 clicks", "--setting", "10 clicks")
+    err = refused(cli, capsys, out, "identify", "fit", folder, *READ, *settings, "--out", out)
+    assert "--setting given once per file, but" in err and "(click_1.csv, click_10.csv, click_2.csv)" in err
+    files = [folder / f"click_{k}.csv" for k in (1, 2, 10)]
+    fit = fitted(cli, capsys, out, *files, *READ, *settings, "--model", "piecewise")
+    assert "click_10.csv: given --setting 10 clicks" in fit["notes"]
+    assert {g["setting"]: g["runs"] for g in fit["damper"]["groups"]}["10 clicks"] == ["click_10.csv"]

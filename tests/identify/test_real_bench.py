@@ -175,8 +175,9 @@ def test_a_wrong_sign_exits_2_naming_the_flip(bench, cli, capsys):
 def test_an_isu_model_with_invented_currents_on_a_dyno_is_worse_than_a_constant_and_refused(bench, cli, capsys):
     """The ISU's 24 kN gas spring taken out of a dyno's 1 kN forces: R^2 below 0, exit 2, nothing written."""
     root, files = bench
-    currents = [a for k in range(len(files)) for a in ("--current-a", "0" if k % 2 else "1.2")]
-    assert cli("identify", "fit", root / "a", root / "b", *dyno.COLUMNS, *flips(root), "--unit", "yang2016", "--model",
+    paths = sorted(f.path for f in files)  # named one by one: values per file go with the files as listed
+    currents = [a for k in range(len(paths)) for a in ("--current-a", "0" if k % 2 else "1.2")]
+    assert cli("identify", "fit", *paths, *dyno.COLUMNS, *flips(root), "--unit", "yang2016", "--model",
                "isu-vane", *currents, "--temperature-c", "30", "--temperature-bin-k", "100", "--out",
                root / "never.json") == 2
     err = capsys.readouterr().err
