@@ -12,8 +12,10 @@ damper engineer expects (``isu identify characterize``, and in fit.json and the 
   gives the force at that instant; averaged over the half-cycles, with their spread. At peak
   velocity the stroke passes its centre, so a linear stiffness adds nothing there; the gas force
   is in it, as a dyno's load cell reads it;
-- **force_velocity**: per setting and direction, the force averaged in velocity bins over every
-  steady sample of the setting's files (several speeds make one curve);
+- **force_velocity**: per setting, temperature bin (:mod:`identify.io.binning`, 5 K, the fit's
+  bins; a heated file's cycles go to their own bins) and direction, the force averaged in
+  velocity bins over every steady sample of the setting's files there (several speeds make one
+  curve; a warm file and a cold one make two, not one blend);
 - the **temperature** of a file is its cycles' median measured temperature, or the stated one
   (sidecar or ``--temperature-c``) when it has no temperature column;
 - **loop_energy**: per cycle and file, the energy dissipated, the loop area of force against
@@ -26,10 +28,12 @@ import numpy as np
 import pandas as pd
 
 from identify.io.conditioning import crossings, cycle_energy
+from identify.io.binning import pieces_of
 from identify.io.records import setting_label
 
 PEAK_SPAN = 0.2  # of the period: the samples around a half-cycle's middle its peak is read from
-VELOCITY_BINS = 24  # per direction and setting
+VELOCITY_BINS = 24  # per direction, setting and temperature bin
+TEMPERATURE_BIN = 5.0  # K: the force-velocity curve's temperature bins, the fit's default
 DIRECTIONS = ("compression", "rebound")
 
 
@@ -101,15 +105,16 @@ def peak_forces(records) -> pd.DataFrame:
                                        "peak_velocity_m_s", "peak_force_n", "peak_force_std_n", "cycles"])
 
 
-def force_velocity(records, *, bins: int = VELOCITY_BINS) -> pd.DataFrame:
-    """The force averaged in velocity bins per setting and direction (see the module notes)."""
-    by_setting = {}
-    for rec in records:
-        v, F = by_setting.setdefault(_setting(rec), ([], []))
-        v.append(rec.speed.values)
-        F.append(rec.data["force"])
+def force_velocity(records, *, bins: int = VELOCITY_BINS, temperature_bin: float = TEMPERATURE_BIN) -> pd.DataFrame:
+    """The force averaged in velocity bins per setting, temperature bin and direction (see the module notes)."""
+    pieces, _ = pieces_of(records, width=temperature_bin, min_samples=1)
+    groups = {}
+    for p in pieces:
+        v, F = groups.setdefault((_setting(p.record), p.nominal), ([], []))
+        v.append(p.record.speed.values[p.mask])
+        F.append(p.record.data["force"][p.mask])
     rows = []
-    for setting, (vs, Fs) in sorted(by_setting.items()):
+    for (setting, nominal), (vs, Fs) in sorted(groups.items(), key=lambda kv: (kv[0][0], kv[0][1] is None, kv[0][1] or 0.0)):
         v, F = np.concatenate(vs), np.concatenate(Fs)
         for direction, sign in (("compression", 1.0), ("rebound", -1.0)):
             u = sign * v
@@ -122,10 +127,12 @@ def force_velocity(records, *, bins: int = VELOCITY_BINS) -> pd.DataFrame:
                 sel = (k == b) & (u > 0)
                 if sel.sum() < 3:
                     continue
-                rows.append({"setting": setting, "direction": direction, "velocity_m_s": sign * float(np.mean(u[sel])),
+                rows.append({"setting": setting, "temperature_C": np.nan if nominal is None else float(nominal),
+                             "direction": direction, "velocity_m_s": sign * float(np.mean(u[sel])),
                              "force_n": float(np.mean(F[sel])), "force_std_n": float(np.std(F[sel])),
                              "samples": int(sel.sum())})
-    return pd.DataFrame(rows, columns=["setting", "direction", "velocity_m_s", "force_n", "force_std_n", "samples"])
+    return pd.DataFrame(rows, columns=["setting", "temperature_C", "direction", "velocity_m_s", "force_n", "force_std_n",
+                                       "samples"])
 
 
 def loop_energy(records) -> pd.DataFrame:
@@ -147,10 +154,10 @@ def loop_energy(records) -> pd.DataFrame:
     return frame
 
 
-def characterisation(records) -> dict:
+def characterisation(records, *, temperature_bin: float = TEMPERATURE_BIN) -> dict:
     """The three tables of the conditioned damping runs among ``records`` as DataFrames."""
     damping = [r for r in records if r.program == "damping" and r.cycles is not None]
-    return {"peak_force": peak_forces(damping), "force_velocity": force_velocity(damping),
+    return {"peak_force": peak_forces(damping), "force_velocity": force_velocity(damping, temperature_bin=temperature_bin),
             "loop_energy": loop_energy(damping)}
 
 

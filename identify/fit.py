@@ -212,7 +212,8 @@ def fit_runs(paths, *, unit: Unit | None, mapping: ColumnMapping | None = None,
                             "notes": chosen["model"].notes, "scale": chosen.get("scale"),
                             "separation": _separation_text(spring, settings.friction, unit, chosen["model"].name),
                             "solver": chosen["fit"].solution.report.to_dict()}
-        characterisation = characterize.to_json(characterize.characterisation(damping_records))
+        characterisation = characterize.to_json(characterize.characterisation(damping_records,
+                                                                              temperature_bin=settings.temperature_bin))
     return FitResult.from_dict({
         "schema": SCHEMA,
         "schema_version": SCHEMA_VERSION,

@@ -17,7 +17,7 @@ TITLES = {
                    "(compression positive; the gas force is in it, as the load cell reads it), with its spread over "
                    "the cycles."),
     "force_velocity": ("Force against velocity", "The force averaged in velocity bins over every steady sample of a "
-                       "setting's files, per direction."),
+                       "setting's files in a temperature bin, per direction."),
     "loop_energy": ("Energy per cycle", "The energy each steady cycle dissipates (the loop area of force against "
                     "stroke) and its mean power."),
 }

@@ -187,13 +187,15 @@ def _register_characterize(sub) -> None:
         description=(
             "Condition damping runs as the fit does (signs, stroke zero, steady window, velocity, temperature per cycle) "
             "and write, with no model, peak_force.csv (per file and direction: the force at peak velocity averaged over "
-            "the steady cycles, compression positive), force_velocity.csv (the force in velocity bins per setting and "
-            "direction), loop_energy.csv (the energy dissipated per cycle), a Markdown version of each, and "
+            "the steady cycles, compression positive), force_velocity.csv (the force in velocity bins per setting, "
+            "temperature bin and direction), loop_energy.csv (the energy dissipated per cycle), a Markdown version of each, and "
             "conditioning.json (what was done to each file)."
         ),
     )
     add_reading_arguments(p)
     p.add_argument("--out", type=Path, required=True, metavar="DIR", help="folder for the tables")
+    p.add_argument("--temperature-bin-k", dest="temperature_bin", type=positive_float, default=5.0, metavar="K",
+                   help="width of the force-velocity curve's temperature bins (default 5 K, as the fit's)")
     p.set_defaults(func=cmd_characterize)
 
 
@@ -217,7 +219,8 @@ def cmd_characterize(args) -> int:
     conditioned, reports = condition_records(damping, conditioning, smoothing_speed=smoothing,
                                              travel=None if unit is None else unit.travel_range)
     tables = Tables()
-    dyno_tables({"characterisation": to_json(characterisation(conditioned))}, tables)
+    dyno_tables({"characterisation": to_json(characterisation(conditioned, temperature_bin=args.temperature_bin))},
+                tables)
     written = write_tables(tables, args.out)
     write_json(args.out / "conditioning.json", {"settings": conditioning.to_dict(), "runs": reports})
     for path in [*written, args.out / "conditioning.json"]:

@@ -448,3 +448,18 @@ def test_values_per_file_with_a_folder_are_refused_and_with_files_said_file_by_f
     fit = fitted(cli, capsys, out, *files, *READ, *settings, "--model", "piecewise")
     assert "click_10.csv: given --setting 10 clicks" in fit["notes"]
     assert {g["setting"]: g["runs"] for g in fit["damper"]["groups"]}["10 clicks"] == ["click_10.csv"]
+
+
+def test_the_force_velocity_table_keeps_a_warm_file_and_a_cold_one_apart(cli, capsys, tmp_path):
+    """One setting at 25 and at 70 C: the curve blended them (943 N where the files hold 1112 and 748 N)."""
+    folder = tmp_path / "bench"
+    dyno_file(folder, name="cold", temperature_c=25.0, steady_cycles=10)
+    dyno_file(folder, name="warm", temperature_c=70.0, steady_cycles=10, seed=5)
+    sheet = tmp_path / "sheet"
+    assert cli("identify", "characterize", folder, *READ, "--out", sheet) == 0, capsys.readouterr().err
+    table = pd.read_csv(sheet / "force_velocity.csv")
+    assert list(table.columns) == ["setting", "temperature_C", "direction", "velocity_m_s", "force_n", "force_std_n",
+                                   "samples"]
+    assert sorted(table.temperature_C.round().unique()) == [25.0, 70.0]
+    for _, curve in table.groupby("temperature_C"):
+        assert (curve.samples > 0).all() and set(curve.direction) == {"compression", "rebound"}
