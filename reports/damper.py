@@ -39,7 +39,8 @@ def signals(fit: dict, fit_path) -> tuple[list[dict], list[str]]:
         given_path = str(base_path(Path(c["path"])))
         path = input_file(inputs[given_path], fit_path) if given_path in inputs else None
         if path is None:
-            missing.append(f"{c['file']}: not drawn from its file (the file is not where the fit read it)")
+            missing.append(f"{c['file']}: not drawn from its file (it is not where the fit read it, or it has changed "
+                           f"since: its SHA-256 is not the fit's)")
             continue
         given = {k: v for k, v in flags.get(given_path, {}).items() if k != "path"}
         try:

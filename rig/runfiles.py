@@ -580,19 +580,26 @@ def read_csv_table(path: Path, *, data: bytes | None = None, sep: str = ",", dec
     data = _read_bytes(path) if data is None else data
     if not data.strip():
         raise RunFileError(f"{path}: the file is empty (expected a header line and data rows)")
-    first = data.lstrip(b"\r\n").split(b"\n", 1)[0].decode("utf-8", errors="replace")
+    encoding = _encoding(data)
+    first = data.lstrip(b"\r\n").split(b"\n", 1)[0].decode(encoding, errors="replace")
     if sep == "," and "," not in first and ";" in first:
         raise RunFileError(f"{path}: line 1 is separated by ';', not ',' (a spreadsheet's export in a locale with a "
                            f"decimal comma): give --sep ';' (and --decimal ',' where the numbers use a decimal comma)")
+    if sep == "," and "," not in first and "\t" in first:
+        raise RunFileError(f"{path}: line 1 is separated by tabs, not ',': give --sep $'\\t' (a tab)")
     try:
         with warnings.catch_warnings():
             # a row longer than the header would silently become an index column: make it an error
             warnings.simplefilter("error", pd.errors.ParserWarning)
-            df = pd.read_csv(io.BytesIO(data), skipinitialspace=True, index_col=False, sep=sep, decimal=decimal)
+            df = pd.read_csv(io.BytesIO(data), skipinitialspace=True, index_col=False, sep=sep, decimal=decimal,
+                             encoding=encoding)
     except pd.errors.EmptyDataError:
         raise RunFileError(f"{path}: the file is empty (expected a header line and data rows)") from None
     except (pd.errors.ParserError, pd.errors.ParserWarning) as exc:
-        raise RunFileError(f"{path}: malformed CSV ({_first_ragged_line(data) or str(exc).strip()})") from None
+        ragged = _first_ragged_line(data, sep=sep)
+        preamble = (" (lines above the header, a logger's preamble? delete them, so that the header is line 1)"
+                    if ragged and ragged.endswith(", the header 1") else "")
+        raise RunFileError(f"{path}: malformed CSV ({ragged or str(exc).strip()}){preamble}") from None
     except UnicodeDecodeError as exc:
         raise RunFileError(f"{path}: not a text CSV file ({exc.reason} at byte {exc.start})") from None
     if df.empty:
@@ -606,6 +613,15 @@ def read_csv_table(path: Path, *, data: bytes | None = None, sep: str = ",", dec
     df.index = _line_numbers(data, len(df))
     df.index.name = "line"
     return df
+
+
+def _encoding(data: bytes) -> str:
+    """UTF-8 when the bytes are; else Windows-1252, what a European bench's export with 'degC' in it most often is."""
+    try:
+        data.decode("utf-8")
+        return "utf-8"
+    except UnicodeDecodeError:
+        return "cp1252"
 
 
 def _line_numbers(data: bytes, rows: int) -> np.ndarray:
@@ -632,9 +648,9 @@ def place_of(frame, i: int) -> str:
     return f"line {line_of(frame, i)}"
 
 
-def _first_ragged_line(data: bytes) -> str | None:
+def _first_ragged_line(data: bytes, *, sep: str = ",") -> str | None:
     """'line N has K fields, the header M' for the first row whose length differs from the header's."""
-    rows = csv.reader(io.StringIO(data.decode("utf-8", errors="replace"), newline=""))
+    rows = csv.reader(io.StringIO(data.decode(_encoding(data), errors="replace"), newline=""), delimiter=sep)
     header = next(rows, [])
     for number, row in enumerate(rows, start=2):
         if row and len(row) != len(header):
@@ -663,13 +679,19 @@ def check_numeric(df: pd.DataFrame, columns, path: Path) -> pd.DataFrame:
         bad = values.isna() & raw.notna()
         if bad.any():
             i = int(np.flatnonzero(bad.to_numpy())[0])
-            raise RunFileError(f"{path}: {place_of(df, i)}, column {c}: {raw.iloc[i]!r} is not a number")
+            units_row = i == 0 and bad.sum() == 1 and len(df) > 1
+            hint = (" (a row of units under the header? delete it: the unit goes in the header, 'Force (N)', or after "
+                    "@ in --column)") if units_row else ""
+            raise RunFileError(f"{path}: {place_of(df, i)}, column {c}: {raw.iloc[i]!r} is not a number{hint}")
         arr = values.to_numpy(float)
         finite = np.isfinite(arr)
         if not finite.all():
             i = int(np.flatnonzero(~finite)[0])
             what = "empty or NaN" if np.isnan(arr[i]) else "infinite"
-            raise RunFileError(f"{path}: {place_of(df, i)}, column {c}: value is {what} (expected a finite number)")
+            share = float(np.mean(np.isnan(arr)))
+            hint = (f"; {share:.0%} of the column is empty: a channel logged at a lower rate than the others? fill it "
+                    f"or leave the column out") if np.isnan(arr[i]) and share > 0.2 else ""
+            raise RunFileError(f"{path}: {place_of(df, i)}, column {c}: value is {what} (expected a finite number){hint}")
         out[c] = arr
     return pd.DataFrame(out, index=df.index)
 

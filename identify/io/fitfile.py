@@ -31,6 +31,7 @@ import json
 from pathlib import Path
 
 from identify.errors import FitFileError
+from rig.runfiles import sha256_of
 
 SCHEMA = "isu-bench-fit"
 SCHEMA_VERSION = 2
@@ -69,13 +70,15 @@ def read_fit(path) -> dict:
 
 
 def input_file(entry: dict, fit_path) -> Path | None:
-    """Where one of a fit's inputs (``provenance.inputs``) is now, or None if it is gone.
+    """Where one of a fit's inputs (``provenance.inputs``) is now, or None if it is gone or has changed.
 
     Beside fit.json as it was (``from_fit``, so that a folder moved whole still finds its runs),
-    else at its path as given.
+    else at its path as given; a file whose SHA-256 is no longer the one the fit read is not it.
     """
     relative = entry.get("from_fit")
     for candidate in ((Path(fit_path).parent / relative) if relative else None, Path(entry["path"])):
-        if candidate is not None and candidate.exists():
+        if candidate is not None and candidate.is_file():
+            if entry.get("sha256") and sha256_of(candidate) != entry["sha256"]:
+                continue
             return candidate
     return None

@@ -281,6 +281,7 @@ def record_from_frame(df: pd.DataFrame, *, path: Path, sha256: str, meta: dict, 
         columns["setting"] = sources["setting"]
         data_setting = _label_column(df, sources["setting"].header, path)
     if "time" in data:
+        _check_duplicate_rows(path, frame)
         check_time(frame["time"], path, column=columns["time_s"].header, rounded_ok=True)
         _check_rate(path, data["time"], columns["time_s"], program)
     _check_ranges(path, frame, data, columns, unit, program)
@@ -437,6 +438,16 @@ def _check_ranges(path: Path, frame: pd.DataFrame, data: dict, columns: dict, un
                 raise _range_error(path, place_of(frame, i), columns[column], data[name][i],
                                    f"is outside 0 to {PRESSURE_LIMIT / 1e6:g} MPa, no gas pressure of the unit (pascals "
                                    f"in an MPa column? declare the unit: --column '{column}={columns[column].header}@Pa')")
+
+
+def _check_duplicate_rows(path: Path, frame: pd.DataFrame) -> None:
+    """A row that repeats the one before in every column, its stamp too: a logger's duplicated write."""
+    values = frame.to_numpy(float)
+    same = np.all(values[1:] == values[:-1], axis=1)
+    if same.any():
+        i = int(np.flatnonzero(same)[0]) + 1
+        raise InputError(f"{path}: {place_of(frame, i)} repeats the row before it in every column, its time stamp too "
+                         f"({int(same.sum())} such row(s)): a logger's duplicated write; delete the repeated rows")
 
 
 def _check_rate(path: Path, time, source: Source, program: str) -> None:

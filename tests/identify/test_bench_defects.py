@@ -463,3 +463,56 @@ def test_the_force_velocity_table_keeps_a_warm_file_and_a_cold_one_apart(cli, ca
     assert sorted(table.temperature_C.round().unique()) == [25.0, 70.0]
     for _, curve in table.groupby("temperature_C"):
         assert (curve.samples > 0).all() and set(curve.direction) == {"compression", "rebound"}
+
+
+def test_a_report_does_not_draw_a_file_changed_since_the_fit(cli, capsys, tmp_path):
+    root = tmp_path / "campaign"
+    f = dyno_file(root / "runs")
+    fit = root / "fit.json"
+    assert cli("identify", "fit", f.path, *READ, "--model", "piecewise", "--out", fit, "--quiet") == 0
+    f.frame.iloc[: len(f.frame) // 2].to_csv(f.path, index=False)  # another run under the same name
+    assert cli("report", fit, "--out", root / "report") == 0
+    html = (root / "report" / "index.html").read_text()
+    assert "run.csv: not drawn from its file (it is not where the fit read it, or it has changed since" in html
+    assert not (root / "report" / "figures" / "conditioning.png").exists()
+
+
+@pytest.mark.parametrize("kind, said", [
+    ("tabs", "line 1 is separated by tabs, not ',': give --sep $'\\t'"),
+    ("preamble", "(lines above the header, a logger's preamble? delete them, so that the header is line 1)"),
+    ("units row", "line 2, column Force (N): 'N' is not a number (a row of units under the header? delete it"),
+    ("low-rate channel", "empty or NaN (expected a finite number); 90% of the column is empty: a channel logged at a "
+                         "lower rate"),
+])
+def test_a_loggers_export_gets_the_fix_named(cli, capsys, tmp_path, out, kind, said):
+    f = dyno_file(tmp_path / "bench")
+    frame = f.frame.copy()
+    if kind == "tabs":
+        frame.to_csv(f.path, index=False, sep="\t")
+    elif kind == "preamble":
+        f.path.write_text("Bench 3 export\nOperator: A. N. Other\n\n" + frame.to_csv(index=False))
+    elif kind == "units row":
+        units = pd.DataFrame([{"Time": "", "Force (N)": "N", "Travel (mm)": "mm", "Temp IR (degC)": "degC"}])
+        pd.concat([units, frame.astype(str)]).to_csv(f.path, index=False)
+    else:
+        frame["Temp IR (degC)"] = frame["Temp IR (degC)"].where(frame.index % 10 == 0)
+        frame.to_csv(f.path, index=False)
+    err = refused(cli, capsys, out, "identify", "fit", f.path, *READ, "--out", out)
+    assert said in err
+
+
+def test_a_windows_1252_header_is_read(cli, capsys, tmp_path, out):
+    """'Temp (°C)' saved by a European spreadsheet in Windows-1252 was 'not a text CSV file'."""
+    f = dyno_file(tmp_path / "bench")
+    f.frame.rename(columns={"Temp IR (degC)": "Temp (°C)"}).to_csv(f.path, index=False, encoding="cp1252")
+    columns = [a if a != "temperature_C=Temp IR (degC)" else "temperature_C=Temp (°C)" for a in READ]
+    fit = fitted(cli, capsys, out, f.path, *columns, "--model", "piecewise")
+    assert fit["damper"]["groups"][0]["temperature_C"] == pytest.approx(27.0, abs=0.5)
+
+
+def test_duplicated_rows_are_named_as_such(cli, capsys, tmp_path, out):
+    f = dyno_file(tmp_path / "bench")
+    frame = pd.concat([f.frame.iloc[:700], f.frame.iloc[699:700], f.frame.iloc[700:]])
+    frame.to_csv(f.path, index=False)
+    err = refused(cli, capsys, out, "identify", "fit", f.path, *READ, "--out", out)
+    assert "line 702 repeats the row before it in every column, its time stamp too (1 such row(s))" in err
