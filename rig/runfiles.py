@@ -428,7 +428,8 @@ def read_sidecar(data_path: Path) -> dict:
     return meta
 
 
-def _read_bytes(path: Path) -> bytes:
+def read_bytes(path: Path) -> bytes:
+    """A data file's bytes, with a one-line error when there is no such file."""
     try:
         return Path(path).read_bytes()
     except FileNotFoundError:
@@ -490,7 +491,7 @@ def check_recorded(data_path: str | Path, meta: dict, *, data: bytes | None = No
         raise RunFileError(f"{sidecar}: [samples] is {samples!r}; expected the number of sample rows (a whole number >= 0)")
     if recorded_hash is None and samples is None:
         return
-    data = _read_bytes(path) if data is None else data
+    data = read_bytes(path) if data is None else data
     if samples is not None:
         rows = _count_rows(path, data, fmt)
         if rows != samples:
@@ -523,7 +524,7 @@ def read_table(path: str | Path, *, data: bytes | None = None, sep: str = ",", d
     metadata; a unit there that contradicts the one the column's name spells is an error.
     """
     path = Path(path)
-    data = _read_bytes(path) if data is None else data
+    data = read_bytes(path) if data is None else data
     if is_parquet(path, data):
         return read_parquet_table(path, data=data)
     return read_csv_table(path, data=data, sep=sep, decimal=decimal)
@@ -536,7 +537,7 @@ def _one_line(exc: BaseException) -> str:
 def read_parquet_table(path: str | Path, *, data: bytes | None = None) -> pd.DataFrame:
     """Read a Parquet file into a DataFrame indexed by row number (from 1), checking its columns and units."""
     path = Path(path)
-    data = _read_bytes(path) if data is None else data
+    data = read_bytes(path) if data is None else data
     try:
         table = pq.ParquetFile(io.BytesIO(data)).read()
     except (pa.ArrowException, OSError) as exc:
@@ -577,7 +578,7 @@ def read_csv_table(path: Path, *, data: bytes | None = None, sep: str = ",", dec
     a semicolon file read with the default separator is refused, saying so.
     """
     path = Path(path)
-    data = _read_bytes(path) if data is None else data
+    data = read_bytes(path) if data is None else data
     if not data.strip():
         raise RunFileError(f"{path}: the file is empty (expected a header line and data rows)")
     encoding = _encoding(data)
@@ -741,7 +742,7 @@ def read_run(data_path: str | Path) -> Run:
     """
     path = Path(data_path)
     meta = read_sidecar(path)
-    data = _read_bytes(path)
+    data = read_bytes(path)
     check_recorded(path, meta, data=data)
     df = read_table(path, data=data)
     program = meta.get("program") or infer_program(df.columns)

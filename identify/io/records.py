@@ -30,6 +30,7 @@ needs it refuses, naming the files.
 
 from __future__ import annotations
 
+import hashlib
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -38,7 +39,8 @@ import pandas as pd
 
 from identify.io.columns import ColumnMapping, Source, is_label, quantity
 from identify.errors import ConditionError, InputError
-from rig.runfiles import check_numeric, check_recorded, check_time, place_of, read_sidecar, read_table, run_paths, sha256_of
+from rig.runfiles import (check_numeric, check_recorded, check_time, place_of, read_bytes, read_sidecar, read_table,
+                          run_paths)
 from rig.unit import Unit, load_unit, shipped_units
 
 PROGRAMS_FITTED = ("damping", "stiffness", "valve")
@@ -250,11 +252,11 @@ def read_record(path: Path, *, meta: dict, program: str | None, unit: Unit | Non
                 flags: ConditionFlags) -> Record:
     """Read one CSV with its sidecar into a checked :class:`Record` (see the module notes)."""
     path = Path(path)
-    if meta:
-        check_recorded(path, meta)  # a cut or edited run is not what its sidecar recorded
-    table = read_table(path, sep=mapping.sep, decimal=mapping.decimal)
-    return record_from_frame(table, path=path, sha256=sha256_of(path), meta=meta, program=program, unit=unit,
-                             mapping=mapping, flags=flags)
+    data = read_bytes(path)  # read once: checked against the sidecar, parsed and hashed
+    check_recorded(path, meta, data=data)  # a cut or edited run is not what its sidecar recorded
+    table = read_table(path, data=data, sep=mapping.sep, decimal=mapping.decimal)
+    return record_from_frame(table, path=path, sha256=hashlib.sha256(data).hexdigest(), meta=meta, program=program,
+                             unit=unit, mapping=mapping, flags=flags)
 
 
 def record_from_frame(df: pd.DataFrame, *, path: Path, sha256: str, meta: dict, program: str | None, unit: Unit | None,
