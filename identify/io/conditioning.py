@@ -67,8 +67,8 @@ import numpy as np
 
 from identify.choices import STROKE_ZERO
 from identify.errors import ConditionError, InputError
-from identify.io.records import Record
-from identify.io.signals import SpeedEstimate, estimate_speed
+from identify.io.records import TRAVEL_MARGIN, Record
+from identify.io.signals import estimate_speed, noise_level
 from rig.runfiles import stamp_resolution
 
 GAP_PERIODS = 3.0  # a step between stamps longer than this many sample periods is a gap
@@ -80,7 +80,6 @@ STATED_TOLERANCE = 0.02  # a stated frequency or amplitude within 2 % of the est
 MIN_CYCLES = 2
 MEASURABLE = 1e-3  # of the loop's bounding box (force range times stroke range): less dissipated per cycle is not measured
 SIGNIFICANCE = 3.0  # standard errors the force's noise gives the energy: a mean energy nearer zero is not measured
-TRAVEL_MARGIN = 0.02  # m beyond a unit's travel that a zeroed stroke may reach
 CLIP_RUN = 3  # samples in a row at exactly the column's extreme value make a flat run
 CLIP_SAMPLES = 10  # and this many at it, in two runs or more, a clipped force
 AT_REST_SHARE = 0.03  # of the peak force: a force where the stroke turns more negative than this is a sign to check
@@ -239,12 +238,10 @@ def _time_error(record: Record, grid: _Grid) -> InputError:
     )
 
 
-def split_at_gaps(record: Record) -> list[Record]:
-    """The parts of a record between its gaps (``--allow-gaps``), each named ``file.csv[part k]``."""
-    t = record.data["time"]
-    dt = np.diff(t)
-    step = max(float(np.median(dt)), stamp_resolution(t))
-    cuts = [0, *(np.flatnonzero(dt > GAP_PERIODS * step) + 1).tolist(), t.size]
+def split_at_gaps(record: Record, gaps) -> list[Record]:
+    """The parts of a record between its gaps (``--allow-gaps``; ``gaps`` from :func:`_uniform_time`), named
+    ``file.csv[part k]``."""
+    cuts = [0, *(np.asarray(gaps) + 1).tolist(), record.data["time"].size]
     return [_cut(record, a, b, f"{record.path.name}[part {k}]") for k, (a, b) in enumerate(zip(cuts[:-1], cuts[1:]), 1)]
 
 
@@ -325,11 +322,6 @@ def steady_stretches(table: dict) -> list[tuple[int, int]]:
     return out
 
 
-def steady_cycles(table: dict) -> tuple[int, int]:
-    """The longest stretch of steady cycles (see :func:`steady_stretches`); (0, 0) when there is none."""
-    return max(steady_stretches(table), key=lambda s: s[1] - s[0], default=(0, 0))
-
-
 # --- the stage -------------------------------------------------------------------------------
 def condition(record: Record, settings: ConditioningSettings | None = None, *, smoothing_speed: float,
               travel: tuple | None = None) -> list[Conditioned]:
@@ -354,7 +346,7 @@ def condition(record: Record, settings: ConditioningSettings | None = None, *, s
     if grid.time is None:
         if not settings.allow_gaps or grid.gaps.size == 0:
             raise _time_error(signed, grid)
-        pieces = [(part, _uniform_time(part)) for part in split_at_gaps(signed)]
+        pieces = [(part, _uniform_time(part)) for part in split_at_gaps(signed, grid.gaps)]
     origin = float(record.data["time"][0])
     out, dropped = [], []
     for piece, piece_grid in pieces:
@@ -386,8 +378,9 @@ def condition(record: Record, settings: ConditioningSettings | None = None, *, s
     if not out:
         raise ConditionError(f"{record.path}: none of its {len(pieces)} parts between gaps holds {MIN_CYCLES} whole cycles "
                              f"of steady motion")
+    clipped = _clipping(signed)  # the file's force, once for all its parts
     for c in out:
-        c.report["warnings"].extend(_clipping(signed))
+        c.report["warnings"].extend(clipped)
     if dropped:
         out[0].report["notes"].append(f"parts without steady cycles left out: {', '.join(dropped)}")
     return out
@@ -719,15 +712,6 @@ def mean_cycle(record: Record, series: dict, *, points: int = 200) -> dict:
     return out
 
 
-def estimate_frequency(time, stroke) -> float | None:
-    """The excitation frequency of a stroke signal's steady cycles [Hz], or None (fewer than two)."""
-    table = cycle_table(np.asarray(time, dtype=float), np.asarray(stroke, dtype=float))
-    k0, k1 = steady_cycles(table)
-    if k1 - k0 < MIN_CYCLES:
-        return None
-    return float(1.0 / np.mean(table["period"][k0:k1]))
-
-
 def condition_records(records, settings: ConditioningSettings | None = None, *, smoothing_speed: float,
                       travel: tuple | None = None):
     """Every damping and stiffness record conditioned (valve runs pass as they are): (conditioned, reports).
@@ -752,6 +736,5 @@ def condition_records(records, settings: ConditioningSettings | None = None, *, 
     return out, reports
 
 
-__all__ = ["Conditioned", "ConditioningSettings", "Flip", "SpeedEstimate", "base_path", "condition",
-           "condition_records", "crossings", "cycle_energy", "cycle_table", "estimate_frequency", "mean_cycle",
-           "parse_window", "steady_cycles", "steady_stretches", "turning_force"]
+__all__ = ["Conditioned", "ConditioningSettings", "Flip", "base_path", "condition", "condition_records", "crossings",
+           "cycle_energy", "cycle_table", "mean_cycle", "parse_window", "steady_stretches", "turning_force"]

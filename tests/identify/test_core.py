@@ -13,7 +13,7 @@ from identify.core.problem import Problem
 from identify.core.solver import levenberg_marquardt
 from identify.core.stats import fit_statistics, long_run_scores, uncertainty
 from identify.adequacy import solver_warnings
-from identify.io.conditioning import estimate_frequency
+from identify.io.conditioning import cycle_table, steady_stretches
 from identify.io.records import load_records
 from identify.io.signals import friction_basis, noise_level
 from identify.models.valve import ValveCharacteristic
@@ -197,7 +197,11 @@ def test_frequency_and_noise_estimates():
     rng = np.random.default_rng(11)
     t = np.arange(0, 8, 1e-3)
     x = 0.08 * np.sin(2 * np.pi * 0.955 * t) + rng.normal(scale=2e-5, size=t.size)
-    assert estimate_frequency(t, x) == pytest.approx(0.955, rel=1e-4)
+    table = cycle_table(t, x)
+    # one steady stretch: the 6 whole cycles between upward crossings (the run starts on one, unseen, and holds 7.6)
+    ((k0, k1),) = steady_stretches(table)
+    assert k1 - k0 == 6
+    assert 1.0 / np.mean(table["period"][k0:k1]) == pytest.approx(0.955, rel=1e-4)
     assert noise_level(x) == pytest.approx(2e-5, rel=0.05)
 
 
