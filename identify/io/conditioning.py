@@ -661,15 +661,13 @@ def _check_dissipation(record: Record, energy, x, F, at_rest, flips, report) -> 
 def _energy_noise(x, F, cycles: int) -> float:
     """The standard error the force's sample-to-sample noise alone gives the mean energy per cycle [J].
 
-    The noise is read from the force's differences (a driven force changes little from one sample
-    to the next; white noise by its whole size), robustly (median absolute deviation); each
-    cycle's energy is a sum of force times stroke step, so its noise is that noise times the
-    root of the summed squared steps.
+    The noise is the force's white noise (:func:`identify.io.signals.noise_level`, from its third
+    differences, which a driven force changes far less than noise does); each cycle's energy is
+    a sum of force times stroke step, so its noise is that noise times the root of the summed
+    squared steps.
     """
-    d = np.diff(F)
-    noise = float(1.4826 * np.median(np.abs(d - np.median(d))) / np.sqrt(2.0))
     steps = float(np.sqrt(np.sum(np.diff(x) ** 2) / max(cycles, 1)))
-    return noise * steps / np.sqrt(max(cycles, 1))
+    return noise_level(F) * steps / np.sqrt(max(cycles, 1))
 
 
 def _flip_hint(record: Record, at_rest, flips) -> str:
