@@ -88,16 +88,16 @@ def peak_check(series) -> list[dict]:
     """
     rows = []
     for record, measured, modelled in series:
-        t, x, v = record.data["time"], record.data["stroke"], record.speed.values
-        seen = cycle_peaks(t, x, v, measured, record.cycles)
-        model = cycle_peaks(t, x, v, modelled, record.cycles)
+        per = cycle_peaks(record.data["time"], record.data["stroke"], record.speed.values,
+                          np.vstack([measured, modelled]), record.cycles)  # both at the same half-cycles
         for direction in DIRECTIONS:
-            if not seen[direction][1] or not model[direction][1]:
+            speeds, forces = per[direction]
+            if not speeds:
                 continue
-            F_seen, F_model = float(np.mean(seen[direction][1])), float(np.mean(model[direction][1]))
+            F_seen, F_model = (float(f) for f in np.mean(forces, axis=0))
             sign = 1.0 if direction == "compression" else -1.0
             rows.append({"file": record.path.name, "direction": direction,
-                         "velocity_m_s": round(sign * float(np.mean(seen[direction][0])), 6),
+                         "velocity_m_s": round(sign * float(np.mean(speeds)), 6),
                          "measured_N": round(F_seen, 3), "model_N": round(F_model, 3),
                          "deviation_pct": round(100 * (F_model - F_seen) / abs(F_seen), 3) if F_seen else None})
     return rows

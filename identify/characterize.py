@@ -52,6 +52,10 @@ def _temperature(record) -> float:
 def cycle_peaks(t, x, v, F, cycles) -> dict:
     """Per direction, each steady half-cycle's peak speed and the force at it: ``{direction: (speeds, forces)}``.
 
+    ``F`` is one force series, or several stacked (series x samples), read at the same
+    instants: then each entry of ``forces`` holds one value per series, and only the crossings
+    where every series is known count, so that the series compare over the same half-cycles.
+
     The speed peaks where the stroke passes its centre, upwards in compression, downwards in
     rebound: those crossings are found on the stroke (:func:`identify.io.conditioning.crossings`,
     with its hysteresis), which noise moves far less than it moves the speed's zero crossings.
@@ -64,7 +68,8 @@ def cycle_peaks(t, x, v, F, cycles) -> dict:
     per = {d: ([], []) for d in DIRECTIONS}
     a, b = int(cycles[0]), int(cycles[-1])
     t, x = np.asarray(t, float)[a:b], np.asarray(x, float)[a:b]
-    v, F = np.asarray(v, float)[a:b], np.asarray(F, float)[a:b]
+    several = np.ndim(F) == 2
+    v, F = np.asarray(v, float)[a:b], np.atleast_2d(np.asarray(F, float))[:, a:b]
     if t.size < 8 or len(cycles) < 2:
         return per
     half = 0.5 * PEAK_SPAN * (t[-1] - t[0]) / (len(cycles) - 1)
@@ -73,13 +78,14 @@ def cycle_peaks(t, x, v, F, cycles) -> dict:
             if tc - half < t[0] or tc + half > t[-1]:
                 continue
             near = np.flatnonzero(np.abs(t - tc) <= half)
-            if near.size < 5 or not np.all(np.isfinite(F[near])):
+            if near.size < 5 or not np.all(np.isfinite(F[:, near])):
                 continue
             tt = t[near] - tc
             cu = np.polyfit(tt, sign * v[near], 2)
             tv = float(np.clip(-cu[1] / (2 * cu[0]), tt.min(), tt.max())) if cu[0] < 0 else 0.0
+            at = tuple(float(np.polyval(np.polyfit(tt, f[near], 2), tv)) for f in F)
             per[direction][0].append(float(np.polyval(cu, tv)))
-            per[direction][1].append(float(np.polyval(np.polyfit(tt, F[near], 2), tv)))
+            per[direction][1].append(at if several else at[0])
     return per
 
 
