@@ -28,12 +28,12 @@ import numpy as np
 import pandas as pd
 
 from identify.io.conditioning import crossings, cycle_energy
+from identify.choices import TEMPERATURE_BIN_K
 from identify.io.binning import pieces_of
 from identify.io.records import setting_label
 
 PEAK_SPAN = 0.2  # of the period: the samples around a half-cycle's middle its peak is read from
 VELOCITY_BINS = 24  # per direction, setting and temperature bin
-TEMPERATURE_BIN = 5.0  # K: the force-velocity curve's temperature bins, the fit's default
 DIRECTIONS = ("compression", "rebound")
 
 
@@ -111,7 +111,7 @@ def peak_forces(records) -> pd.DataFrame:
                                        "peak_velocity_m_s", "peak_force_n", "peak_force_std_n", "cycles"])
 
 
-def force_velocity(records, *, bins: int = VELOCITY_BINS, temperature_bin: float = TEMPERATURE_BIN) -> pd.DataFrame:
+def force_velocity(records, *, bins: int = VELOCITY_BINS, temperature_bin: float = TEMPERATURE_BIN_K) -> pd.DataFrame:
     """The force averaged in velocity bins per setting, temperature bin and direction (see the module notes)."""
     pieces, _ = pieces_of(records, width=temperature_bin, min_samples=1)
     groups = {}
@@ -160,7 +160,7 @@ def loop_energy(records) -> pd.DataFrame:
     return frame
 
 
-def characterisation(records, *, temperature_bin: float = TEMPERATURE_BIN) -> dict:
+def characterisation(records, *, temperature_bin: float = TEMPERATURE_BIN_K) -> dict:
     """The three tables of the conditioned damping runs among ``records`` as DataFrames."""
     damping = [r for r in records if r.program == "damping" and r.cycles is not None]
     return {"peak_force": peak_forces(damping), "force_velocity": force_velocity(damping, temperature_bin=temperature_bin),

@@ -38,7 +38,7 @@ import numpy as np
 
 from identify import adequacy as gates
 from identify import characterize
-from identify.choices import CV_SOURCES, FRICTION_MODES, MODEL_CHOICES, SPRING_SOURCES
+from identify.choices import CV_SOURCES, FRICTION_MODES, GENERIC_MODELS, MODEL_CHOICES, SPRING_SOURCES, TEMPERATURE_BIN_K
 from identify.core.stats import fit_statistics
 from identify.errors import IdentifiabilityError
 from identify.io.columns import ColumnMapping
@@ -57,7 +57,6 @@ from rig.paper import test_conditions
 from rig.unit import Unit, unit_reference
 
 PACKAGES = ("isu-bench", "numpy", "scipy", "casadi", "pandas", "pyarrow", "pydantic")
-GENERIC = ("piecewise", "digressive")
 
 
 @dataclass(frozen=True)
@@ -68,7 +67,7 @@ class FitSettings:
     cv_source: str = "auto"
     spring: str = "auto"
     friction: str = "fit"
-    temperature_bin: float = 5.0
+    temperature_bin: float = TEMPERATURE_BIN_K
     residual_points: int = 400
     conditioning: ConditioningSettings = field(default_factory=ConditioningSettings)
     name: str | None = None
@@ -273,7 +272,7 @@ def default_model(unit: Unit | None) -> str:
 def _candidates(asked: str | None, unit: Unit | None) -> list[str]:
     asked = asked or default_model(unit)
     if asked == "auto":
-        return (["isu-vane"] if unit is not None else []) + list(GENERIC)
+        return (["isu-vane"] if unit is not None else []) + list(GENERIC_MODELS)
     if asked == "isu-vane" and unit is None:
         raise IdentifiabilityError("--model isu-vane is the ISU's vane damper (Eq. (43)): it needs the unit (--unit), "
                                    "the runs' control currents and the valve; for another damper use --model piecewise, "

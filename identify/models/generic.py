@@ -34,6 +34,7 @@ from typing import Callable
 
 import numpy as np
 
+from identify.choices import TEMPERATURE_BIN_K
 from identify.core.least_squares import ParameterSpec, Segment, Solution, least_squares
 from identify.core.problem import CHUNK, Structure
 from identify.errors import IdentifiabilityError
@@ -187,8 +188,8 @@ class GenericDamperEstimator:
     """
 
     def __init__(self, name: str, law: DamperLaw, residual: Callable, *, friction: str = "fit",
-                 smoothing_speed: float = SMOOTHING_SPEED, temperature_bin: float = 5.0, min_samples: int = 200,
-                 max_iterations: int = 200, chunk: int = CHUNK, separated: bool = False):
+                 smoothing_speed: float = SMOOTHING_SPEED, temperature_bin: float = TEMPERATURE_BIN_K,
+                 min_samples: int = 200, max_iterations: int = 200, chunk: int = CHUNK, separated: bool = False):
         if friction not in ("fit", "none"):
             raise IdentifiabilityError(f"--friction {friction}: a generic damper model fits its friction or leaves it "
                                        f"out (fit, none); 'unit' needs a unit's friction")

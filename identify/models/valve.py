@@ -23,6 +23,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy import special as _special
 
+from identify.choices import TEMPERATURE_BIN_K
 from identify.core.least_squares import ParameterSpec, Segment, Solution, least_squares
 from identify.core.problem import Structure
 from identify.core.stats import fit_statistics
@@ -174,7 +175,7 @@ class ValveEstimator:
         Smallest number of samples a temperature bin or opening must hold.
     """
 
-    def __init__(self, *, temperature_bin: float = 5.0, min_samples: int = 20):
+    def __init__(self, *, temperature_bin: float = TEMPERATURE_BIN_K, min_samples: int = 20):
         self.temperature_bin = float(temperature_bin)
         self.min_samples = int(min_samples)
 

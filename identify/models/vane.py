@@ -37,7 +37,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from identify.choices import FRICTION_MODES
+from identify.choices import FRICTION_MODES, TEMPERATURE_BIN_K
 from identify.core.least_squares import ParameterSpec, Segment, Solution, least_squares
 from identify.core.problem import CHUNK, Structure
 from identify.errors import IdentifiabilityError
@@ -130,7 +130,7 @@ class DamperEstimator:
         Samples per casadi chunk.
     """
 
-    def __init__(self, unit: Unit, *, spring=None, friction: str = "fit", temperature_bin: float = 5.0,
+    def __init__(self, unit: Unit, *, spring=None, friction: str = "fit", temperature_bin: float = TEMPERATURE_BIN_K,
                  min_samples: int = 200, max_iterations: int = 200, chunk: int = CHUNK):
         if friction not in FRICTION_MODES:
             raise ValueError(f"friction must be one of {', '.join(FRICTION_MODES)}")

@@ -7,7 +7,7 @@ import sys
 import time
 from pathlib import Path
 
-from identify.choices import CV_SOURCES, FRICTION_MODES, MODEL_CHOICES, SPRING_SOURCES, STROKE_ZERO  # no numpy: --help
+from identify.choices import CV_SOURCES, FRICTION_MODES, MODEL_CHOICES, SPRING_SOURCES, STROKE_ZERO, TEMPERATURE_BIN_K  # no numpy: --help
 from isu.commands.common import command_line, finite_float, nonnegative_float, positive_float, positive_int
 from isu.commands.options import add_deprecated
 
@@ -53,7 +53,7 @@ def _register_fit(sub) -> None:
                    help="the damper model: isu-vane (Eq. (43), the default for an ISU's runs), piecewise, digressive, or "
                         "auto (every applicable model, the best by BIC; the default for other dampers)")
     p.add_argument("--name", default=None, help="what was tested, for the report's title (default: the unit's name)")
-    p.add_argument("--temperature-bin-k", dest="temperature_bin", type=positive_float, default=5.0, metavar="K",
+    p.add_argument("--temperature-bin-k", dest="temperature_bin", type=positive_float, default=TEMPERATURE_BIN_K, metavar="K",
                    help="width of the temperature bins a drifting run is cut into (default 5 K)")
     add_deprecated(p, "--temperature-bin", "--temperature-bin-k", dest="temperature_bin", convert=positive_float)
     p.add_argument("--cv-source", choices=CV_SOURCES, default="auto",
@@ -194,7 +194,7 @@ def _register_characterize(sub) -> None:
     )
     add_reading_arguments(p)
     p.add_argument("--out", type=Path, required=True, metavar="DIR", help="folder for the tables")
-    p.add_argument("--temperature-bin-k", dest="temperature_bin", type=positive_float, default=5.0, metavar="K",
+    p.add_argument("--temperature-bin-k", dest="temperature_bin", type=positive_float, default=TEMPERATURE_BIN_K, metavar="K",
                    help="width of the force-velocity curve's temperature bins (default 5 K, as the fit's)")
     p.set_defaults(func=cmd_characterize)
 

@@ -47,3 +47,12 @@ def test_help_loads_neither_numpy_nor_casadi():
     *help_lines, loaded = result.stdout.strip().splitlines()
     assert loaded == "[]"
     assert "{auto,valve-runs,unit,none}" in "\n".join(help_lines) and "{fit,unit,none}" in "\n".join(help_lines)
+
+
+def test_the_model_choices_are_the_registrys_damper_models():
+    """One list of names: the command line's choices are the registry's damper entries, and auto."""
+    from identify.choices import GENERIC_MODELS, MODEL_CHOICES
+    from identify.models import registry
+
+    dampers = tuple(name for name in registry.MODULES if registry.get(name).kind == "damper")
+    assert set(MODEL_CHOICES) == {"auto", *dampers} and set(GENERIC_MODELS) == set(dampers) - {"isu-vane"}
