@@ -203,13 +203,17 @@ def fit_runs(paths, *, unit: Unit | None, mapping: ColumnMapping | None = None,
         damper_section = chosen["section"]
         for e in chosen["fit"].solution.estimates:
             parameters[e.name] = e.to_dict()
+        if friction_used(chosen["model"].name, settings.friction) != settings.friction:
+            notes.append(f"--friction {settings.friction} holds the unit's seal friction in the isu-vane model; the "
+                         f"{chosen['model'].name} model fits its own F_c")
         notes += list(chosen["fit"].notes) + gates.correlation_notes(f"damper ({chosen['model'].name})",
                                                                       chosen["fit"].solution)
         warnings += chosen["warnings"]
         warnings += [f"{r.path.name}: the sidecar marks the run as incomplete" for r in damping_records if not r.complete]
         method["damper"] = {"model": chosen["model"].name, "equation": chosen["model"].equation,
                             "notes": chosen["model"].notes, "scale": chosen.get("scale"),
-                            "separation": _separation_text(spring, settings.friction, unit, chosen["model"].name),
+                            "separation": _separation_text(spring, friction_used(chosen["model"].name, settings.friction),
+                                                           unit, chosen["model"].name),
                             "solver": chosen["fit"].solution.report.to_dict()}
         characterisation = characterize.to_json(characterize.characterisation(damping_records,
                                                                               temperature_bin=settings.temperature_bin))
@@ -356,7 +360,7 @@ def _fit_one(name: str, records, unit, settings: FitSettings, spring, valve_fit)
         out = {"scale": scale_text}
         pressure = separation.pressure_warnings(fit.setup.separated.values())
     else:
-        friction = settings.friction if settings.friction in ("fit", "none") else "fit"
+        friction = friction_used(name, settings.friction)
         smoothing = unit.friction.smoothing_speed if unit is not None else SMOOTHING_SPEED
         data, pressure = (records, []) if unit is None else _separated(records, unit, spring)
         fit = model.estimator(friction=friction, smoothing_speed=smoothing, temperature_bin=settings.temperature_bin,
@@ -413,6 +417,11 @@ def _valve_section(valve_fit, unit: Unit | None) -> dict | None:
             "c_v": [float(c) for c in ch.c_v], "c_v_unit": "m^3/(s Pa^0.5)"}
 
 
+def friction_used(model: str, asked: str) -> str:
+    """The friction mode a model fits with: a generic model fits its own (``unit`` has no meaning for its F_c)."""
+    return asked if model == "isu-vane" or asked in ("fit", "none") else "fit"
+
+
 def _separation_text(spring, friction: str, unit: Unit | None, model: str) -> dict:
     velocity = ("the velocity column, smoothed (Savitzky-Golay, cubic, 5 % of the period) when noisy; else the stroke "
                 "differentiated by the same filter; the friction's tanh averaged over the remaining noise")
@@ -426,10 +435,12 @@ def _separation_text(spring, friction: str, unit: Unit | None, model: str) -> di
         "spring": spring.describe(),
         "stops": "the unit's bump and rebound stop model (rig.model.Isu.stops) subtracted; zero inside the travel",
         "friction": {
-            "fit": f"fitted with the damper: F_c tanh(v/v_s) at the wheel, v_s = "
-                   f"{unit.friction.smoothing_speed * 1e3:g} mm/s from the unit"
-                   + (", one F_c for all runs" if model == "isu-vane" else ", per setting and temperature"),
-            "unit": f"the unit's F_c = {unit.friction.coulomb_force:g} N, v_s = {unit.friction.smoothing_speed * 1e3:g} mm/s",
+            "fit": (f"fitted with the damper: (F_c + mu_p L(f, p)) tanh(v/v_s) at the wheel, the twin's load law at the "
+                    f"gas pressure, one F_c and mu_p for all runs" if model == "isu-vane" else
+                    "fitted with the model: F_c tanh(v/v_s) at the wheel, per setting and temperature")
+                   + f", v_s = {unit.friction.smoothing_speed * 1e3:g} mm/s from the unit",
+            "unit": f"the unit's F_c = {unit.friction.coulomb_force:g} N and mu_p = {unit.friction.pressure_coefficient:g}, "
+                    f"v_s = {unit.friction.smoothing_speed * 1e3:g} mm/s",
             "none": "not modelled: the seal friction is counted into the damper's force",
         }[friction],
         "velocity": velocity,

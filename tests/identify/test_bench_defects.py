@@ -516,3 +516,12 @@ def test_duplicated_rows_are_named_as_such(cli, capsys, tmp_path, out):
     frame.to_csv(f.path, index=False)
     err = refused(cli, capsys, out, "identify", "fit", f.path, *READ, "--out", out)
     assert "line 702 repeats the row before it in every column, its time stamp too (1 such row(s))" in err
+
+
+def test_friction_unit_with_a_generic_model_on_an_isu_says_what_was_fitted(cli, capsys, twin):
+    """--friction unit was silently turned into a fit for a generic model, and the record said 'the unit's F_c'."""
+    folder, out = twin
+    fit = fitted(cli, capsys, out, folder, "--model", "piecewise", "--friction", "unit")
+    assert fit["method"]["damper"]["separation"]["friction"].startswith("fitted with the model: F_c tanh(v/v_s)")
+    assert "--friction unit holds the unit's seal friction in the isu-vane model; the piecewise model fits its own F_c" \
+        in fit["notes"]
