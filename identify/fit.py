@@ -292,10 +292,12 @@ def _fit_damper(records, unit, settings: FitSettings, spring_source, valve_fit, 
         if spring_note:
             warnings.append(spring_note)
     names = _candidates(settings.model, unit)
+    # the spring and stops taken out once, for every model fitted to the runs
+    separated = None if unit is None else {r.path: separation.separate(r, Isu(unit), spring) for r in records}
     fits, failed = {}, {}
     for name in names:
         try:
-            fits[name] = _fit_one(name, records, unit, settings, spring, valve_fit)
+            fits[name] = _fit_one(name, records, unit, settings, spring, valve_fit, separated)
         except (IdentifiabilityError, gates.AdequacyError) as exc:  # a model the data cannot fit; the next may
             if len(names) == 1:
                 raise
@@ -311,7 +313,7 @@ def _fit_damper(records, unit, settings: FitSettings, spring_source, valve_fit, 
         others = [n for n in _candidates("auto", unit) if n != best]
         for name in others:
             try:
-                fits[name] = _fit_one(name, records, unit, settings, spring, valve_fit)
+                fits[name] = _fit_one(name, records, unit, settings, spring, valve_fit, separated)
             except (IdentifiabilityError, gates.AdequacyError) as exc:
                 failed[name] = str(exc)
         rivals = [fits[n]["compare"] | {"name": n} for n in others if n in fits]
@@ -349,12 +351,13 @@ def _fitted_series(entry) -> list:
     return list(out.values())
 
 
-def _fit_one(name: str, records, unit, settings: FitSettings, spring, valve_fit) -> dict:
+def _fit_one(name: str, records, unit, settings: FitSettings, spring, valve_fit, separated) -> dict:
     model = registry.get(name)
     if name == "isu-vane":
         characteristic, scale_text = resolve_scale(settings.cv_source, valve_fit, unit)
         fit = model.estimator(unit, spring=spring, friction=settings.friction,
-                              temperature_bin=settings.temperature_bin).fit(records, characteristic)
+                              temperature_bin=settings.temperature_bin).fit(records, characteristic,
+                                                                            separated=separated)
         section = model.summary(fit, residual_points=settings.residual_points)
         y = np.concatenate([fit.setup.separated[p.record.path].target[p.mask] for p in fit.setup.pieces])
         out = {"scale": scale_text}
@@ -362,7 +365,7 @@ def _fit_one(name: str, records, unit, settings: FitSettings, spring, valve_fit)
     else:
         friction = friction_used(name, settings.friction)
         smoothing = unit.friction.smoothing_speed if unit is not None else SMOOTHING_SPEED
-        data, pressure = (records, []) if unit is None else _separated(records, unit, spring)
+        data, pressure = (records, []) if unit is None else _separated(records, separated)
         fit = model.estimator(friction=friction, smoothing_speed=smoothing, temperature_bin=settings.temperature_bin,
                               separated=unit is not None).fit(data)
         section = model.summary(fit, residual_points=settings.residual_points)
@@ -376,16 +379,11 @@ def _fit_one(name: str, records, unit, settings: FitSettings, spring, valve_fit)
     return {"model": model, "fit": fit, "section": section, "compare": compare, "warnings": warnings, **out}
 
 
-def _separated(records, unit: Unit, spring):
+def _separated(records, separated: dict):
     """Damping records with the spring and stops taken out of the force (a generic model fitted to an ISU), and the
     warnings of the runs whose p_main disagrees with the spring taken out."""
-    isu = Isu(unit)
-    out, parts = [], []
-    for r in records:
-        part = separation.separate(r, isu, spring)
-        parts.append(part)
-        out.append(dataclasses.replace(r, data={**r.data, "force": part.target}))
-    return out, separation.pressure_warnings(parts)
+    out = [dataclasses.replace(r, data={**r.data, "force": separated[r.path].target}) for r in records]
+    return out, separation.pressure_warnings(separated[r.path] for r in records)
 
 
 def _context(unit, damping_raw, damper_section, settings: FitSettings) -> dict:
@@ -435,8 +433,8 @@ def _separation_text(spring, friction: str, unit: Unit | None, model: str) -> di
         "spring": spring.describe(),
         "stops": "the unit's bump and rebound stop model (rig.model.Isu.stops) subtracted; zero inside the travel",
         "friction": {
-            "fit": (f"fitted with the damper: (F_c + mu_p L(f, p)) tanh(v/v_s) at the wheel, the twin's load law at the "
-                    f"gas pressure, one F_c and mu_p for all runs" if model == "isu-vane" else
+            "fit": ("fitted with the damper: (F_c + mu_p L(f, p)) tanh(v/v_s) at the wheel, the twin's load law at the "
+                    "gas pressure, one F_c and mu_p for all runs" if model == "isu-vane" else
                     "fitted with the model: F_c tanh(v/v_s) at the wheel, per setting and temperature")
                    + f", v_s = {unit.friction.smoothing_speed * 1e3:g} mm/s from the unit",
             "unit": f"the unit's F_c = {unit.friction.coulomb_force:g} N and mu_p = {unit.friction.pressure_coefficient:g}, "

@@ -19,8 +19,9 @@ would with the unit's data sheet and the run's settings:
   afterwards (the *card symmetry check* in fit.json: the part of the residual that is even in
   velocity at the same stroke is what a wrong spring model leaves behind, the odd part is the
   damper's). A spring identified from stiffness runs plugs in here (:class:`IdentifiedSpring`):
-  any object with ``wheel_force(record, wheel_speed)``, ``gas_pressure(record, wheel_speed)``,
-  ``centre_loss(conditions)`` and ``describe()`` can replace :class:`UnitSpring`.
+  any object with ``forces(record, wheel_speed)`` (its wheel force and the gas pressure, or
+  None without a spring model), ``centre_loss(conditions)`` and ``describe()`` can replace
+  :class:`UnitSpring`.
 - **Stops.** The unit's bump and rebound stop model (:meth:`rig.model.Isu.stops`) is
   subtracted; it is zero inside the travel, where the paper's damping test (+-80 mm of
   +-100 mm) stays. Samples that touch a stop are counted in the fit's notes.
@@ -44,6 +45,7 @@ The wheel speed and the friction's basis come from :mod:`identify.io.signals`.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 
@@ -58,23 +60,18 @@ class UnitSpring:
     def __init__(self, isu: Isu):
         self.isu = isu
 
-    def _parts(self, record: Record, wheel_speed):
+    def forces(self, record: Record, wheel_speed, f=None) -> tuple[np.ndarray, np.ndarray]:
+        """The spring's force at the wheel [N] and the main chamber's gas pressure [Pa], elastic and loss part.
+
+        ``f``: the record's stroke, when the caller holds it read-only (the linkage is then kept).
+        """
         c = record.conditions
         charges = {"precharge_main": c["precharge_main_MPa"] * 1e6, "precharge_sub": c["precharge_sub_MPa"] * 1e6}
-        f, frequency = record.data["stroke"], c["frequency_Hz"]
+        f, frequency = record.data["stroke"] if f is None else f, c["frequency_Hz"]
         state = self.isu.spring(f, m=self.isu.polytropic_index(frequency), centre=0.0, **charges)
         loss = self.isu.spring_loss(f, wheel_speed, frequency=frequency, centre=0.0, state=state, **charges)
-        return state, loss
-
-    def wheel_force(self, record: Record, wheel_speed) -> np.ndarray:
-        """The spring's force at the wheel, elastic and loss part [N]."""
-        state, loss = self._parts(record, wheel_speed)
-        return np.asarray(state.wheel_force + loss.wheel_force, dtype=float)
-
-    def gas_pressure(self, record: Record, wheel_speed) -> np.ndarray:
-        """The main chamber's gas pressure along the run, elastic and loss part [Pa]."""
-        state, loss = self._parts(record, wheel_speed)
-        return np.asarray(state.p_main + loss.pressure, dtype=float)
+        return (np.asarray(state.wheel_force + loss.wheel_force, dtype=float),
+                np.asarray(state.p_main + loss.pressure, dtype=float))
 
     def centre_loss(self, conditions: dict) -> float:
         """The loss part's wheel force at mid-stroke per unit of wheel speed, at a run's conditions [N/(m/s)].
@@ -102,11 +99,8 @@ class UnitSpring:
 class NoSpring:
     """No spring taken out (``--spring none``): the bench's force is the damper's and what the model holds."""
 
-    def wheel_force(self, record, wheel_speed) -> np.ndarray:
-        return np.zeros(record.samples)
-
-    def gas_pressure(self, record, wheel_speed) -> None:
-        return None  # no spring model: the friction's load takes the unit's
+    def forces(self, record, wheel_speed, f=None) -> tuple[np.ndarray, None]:
+        return np.zeros(record.samples), None  # no spring model: the friction's load takes the unit's
 
     def centre_loss(self, conditions: dict) -> float:
         return 0.0
@@ -168,9 +162,9 @@ class Separated:
     pressure_gap : float or None
         The run's ``p_main`` column against the spring model's pressure, the median of their
         ratio less 1 (None without the column or without a spring model).
-    load_basis : numpy.ndarray
-        Friction per unit of the pressure coefficient ``mu_p`` (with ``mu_g`` at
-        :func:`load_ratio` times it) [N].
+    load : numpy.ndarray
+        The friction's load per unit of the pressure coefficient ``mu_p`` (with ``mu_g`` at
+        :func:`load_ratio` times it), without the speed's shape [N]; :attr:`load_basis` with it.
     velocity_source : str
     velocity_noise : float
         Estimated noise left on the wheel speed [m/s].
@@ -190,7 +184,7 @@ class Separated:
     friction_basis: np.ndarray
     pressure: np.ndarray
     pressure_gap: float | None
-    load_basis: np.ndarray
+    load: np.ndarray
     velocity_source: str
     velocity_noise: float
     filter_window: int
@@ -199,6 +193,11 @@ class Separated:
     @property
     def arm_speed(self) -> np.ndarray:
         return self.lever * self.wheel_speed
+
+    @cached_property
+    def load_basis(self) -> np.ndarray:
+        """Friction per unit of mu_p [N]: the load times the friction's shape."""
+        return self.load * self.friction_basis
 
 
 PRESSURE_GAP = 0.02  # a p_main column this far from the spring model's pressure: the spring taken out is not the bench's
@@ -231,21 +230,20 @@ def load_basis(isu: Isu, f, pressure, shape) -> np.ndarray:
 
 
 def separate(record: Record, isu: Isu, spring) -> Separated:
-    """Take the spring and stop forces out of a damping record (see the module notes)."""
-    f = record.data["stroke"]
+    """Take the spring and stop forces out of a damping or stiffness record (see the module notes)."""
+    f = record.data["stroke"].view()
+    f.setflags(write=False)  # read-only: the unit's linkage at f is computed once for the spring, friction and lever
     fr = isu.unit.friction
     v, how, sigma, window = wheel_speed(record, smoothing_speed=fr.smoothing_speed)
-    spring_force = spring.wheel_force(record, v)
+    spring_force, model = spring.forces(record, v, f)
     stop_force = np.asarray(isu.stops(f, v), dtype=float)
-    model = spring.gas_pressure(record, v)
     gap = None
     if "p_main" in record.data:
         pressure = np.asarray(record.data["p_main"], dtype=float)
         if model is not None:
             gap = float(np.median(pressure / np.maximum(model, 1.0)) - 1.0)
     else:
-        pressure = UnitSpring(isu).gas_pressure(record, v) if model is None else model
-    shape = friction_basis(v, smoothing_speed=fr.smoothing_speed, velocity_noise=sigma)
+        pressure = UnitSpring(isu).forces(record, v, f)[1] if model is None else model
     return Separated(
         record=record,
         wheel_speed=v,
@@ -253,10 +251,10 @@ def separate(record: Record, isu: Isu, spring) -> Separated:
         spring=spring_force,
         stops=stop_force,
         target=record.data["force"] - spring_force - stop_force,
-        friction_basis=shape,
+        friction_basis=friction_basis(v, smoothing_speed=fr.smoothing_speed, velocity_noise=sigma),
         pressure=pressure,
         pressure_gap=gap,
-        load_basis=load_basis(isu, f, pressure, shape),
+        load=load_basis(isu, f, pressure, 1.0),
         velocity_source=how,
         velocity_noise=sigma,
         filter_window=window,

@@ -63,9 +63,8 @@ from identify.core.least_squares import ParameterSpec, Segment, Solution, least_
 from identify.core.problem import CHUNK, MappedProblem, Problem, Structure
 from identify.errors import IdentifiabilityError
 from identify.io.records import Record
-from identify.io.signals import friction_basis, wheel_speed
 from identify.models.registry import Model, ParameterInfo
-from identify.models.separation import UnitSpring, load_basis, load_ratio
+from identify.models.separation import NoSpring, load_ratio, separate
 from identify.models.spring_model import LOAD_NAME, LOCAL, reference_locals, spring_structure, spring_unit
 from identify.models.spring_summary import spring_section
 from rig.model import Isu
@@ -281,21 +280,17 @@ class SpringEstimator:
             if self.skip_cycles:
                 notes.append(f"{record.path.name}: less than {self.skip_cycles + 1} cycles; every sample fitted, the "
                              f"first cycle included")
-        fr = self.unit.friction
-        v, how, sigma, window = wheel_speed(record, smoothing_speed=fr.smoothing_speed)
-        stops = np.asarray(isu.stops(f, v), dtype=float)
-        n_stop = int(np.count_nonzero(stops[mask]))
+        sep = separate(record, isu, NoSpring())  # speed, stops, friction and its load as the damper fit has them
+        n_stop = int(np.count_nonzero(sep.stops[mask]))
         if n_stop:
             notes.append(f"{record.path.name}: {n_stop} sample(s) touch a stop; the unit's stop model was subtracted there")
-        phi = friction_basis(v, smoothing_speed=fr.smoothing_speed, velocity_noise=sigma)
-        pressure = record.data["p_main"] if "p_main" in record.data else UnitSpring(isu).gas_pressure(record, v)
-        load_unit = load_basis(isu, f, pressure, 1.0)
         return SpringRun(
             record=record, group=group, mask=mask, travel=np.asarray(isu.piston_travel(f[mask]), dtype=float),
-            ratio=np.asarray(isu.motion_ratio(f[mask]), dtype=float), wheel_speed=v[mask], friction=phi[mask],
-            load=(load_unit * phi)[mask], load_unit=load_unit[mask], omega=2 * np.pi * record.conditions["frequency_Hz"],
-            stops=stops[mask], target=(record.data["force"] - stops)[mask], velocity_source=how, velocity_noise=sigma,
-            filter_window=window, stop_samples=n_stop,
+            ratio=np.asarray(isu.motion_ratio(f[mask]), dtype=float), wheel_speed=sep.wheel_speed[mask],
+            friction=sep.friction_basis[mask], load=sep.load_basis[mask], load_unit=sep.load[mask],
+            omega=2 * np.pi * record.conditions["frequency_Hz"], stops=sep.stops[mask], target=sep.target[mask],
+            velocity_source=sep.velocity_source, velocity_noise=sep.velocity_noise, filter_window=sep.filter_window,
+            stop_samples=n_stop,
         )
 
     # --- start values --------------------------------------------------------------------------

@@ -143,8 +143,12 @@ class DamperEstimator:
         self.chunk = int(chunk)
 
     # --- set-up -----------------------------------------------------------------------------
-    def setup(self, records, characteristic: ValveCharacteristic) -> DamperProblemData:
-        """Separate, bin, check identifiability and build the parameters and segments."""
+    def setup(self, records, characteristic: ValveCharacteristic, *, separated: dict | None = None) -> DamperProblemData:
+        """Separate, bin, check identifiability and build the parameters and segments.
+
+        ``separated``: the records already separated with this estimator's spring (by path), when
+        the caller fits other models to them too.
+        """
         records = [r for r in records if r.program == "damping"]
         if not records:
             raise IdentifiabilityError("no damping runs to fit")
@@ -159,7 +163,8 @@ class DamperEstimator:
                     f"give {flag}, or fit a generic damper model (--model piecewise, digressive or auto)")
         isu = Isu(self.unit)
         spring = self.spring or UnitSpring(isu)
-        separated = {r.path: separate(r, isu, spring) for r in records}
+        if separated is None:
+            separated = {r.path: separate(r, isu, spring) for r in records}
         pieces, notes = pieces_of(records, width=self.temperature_bin, min_samples=self.min_samples)
         bins = group(pieces)
         currents = tuple(sorted({round(float(r.conditions["current_A"]), 3) + 0.0 for r in records}))
@@ -187,9 +192,9 @@ class DamperEstimator:
     def structure(self) -> Structure:
         return damper_structure(self.unit.damper_area)
 
-    def fit(self, records, characteristic: ValveCharacteristic) -> DamperFit:
-        """Fit the damping runs among ``records`` with c_v per current from ``characteristic``."""
-        setup = self.setup(records, characteristic)
+    def fit(self, records, characteristic: ValveCharacteristic, *, separated: dict | None = None) -> DamperFit:
+        """Fit the damping runs among ``records`` with c_v per current from ``characteristic`` (``separated``: :meth:`setup`)."""
+        setup = self.setup(records, characteristic, separated=separated)
         window = max((s.filter_window for s in setup.separated.values()), default=0)
         solution = least_squares(setup.structure, setup.segments, setup.specs, fixed_covariance=setup.fixed_covariance,
                                  chunk=self.chunk, max_iterations=self.max_iterations,
