@@ -1,8 +1,8 @@
 """The damper fit in plain numpy with an analytic Jacobian, for scipy.optimize.least_squares.
 
 The benchmark's reference path (``benchmarks/bench_identify.py``) and an independent check
-of casadi's derivatives (tests): the same residuals as :mod:`identify.models.vane` (the same
-function, :func:`identify.damper.damper_residual`, evaluated on arrays), and their
+of casadi's derivatives (tests): the same residuals as :mod:`isu_bench.identify.models.vane` (the same
+function, :func:`isu_bench.identify.damper.damper_residual`, evaluated on arrays), and their
 Jacobian from the implicit derivative of the flow balance of Eq. (43), written by hand:
 
     (A_e - K_w) ds/dt = c_w dp + C u,   u = sgn(dp) sqrt|dp|,   dp = u |u|,   C = c_h + c_v
@@ -16,7 +16,7 @@ from __future__ import annotations
 import numpy as np
 from scipy.optimize import least_squares
 
-from identify.models.vane import LOCAL, DamperProblemData
+from isu_bench.identify.models.vane import LOCAL, DamperProblemData
 
 
 class NumpyDamperProblem:

@@ -31,16 +31,16 @@ from pathlib import Path
 import can
 import numpy as np
 
-from rig.can.client import RigClient
-from rig.can.node import RigNode
-from rig.can.session import run_session
-from rig.can.transport import in_process_rig, open_bus
-from rig.model import Isu
-from rig.runspec import damping_plan
-from rig.unit import load_unit
+from isu_bench.rig.can.client import RigClient
+from isu_bench.rig.can.node import RigNode
+from isu_bench.rig.can.session import run_session
+from isu_bench.rig.can.transport import in_process_rig, open_bus
+from isu_bench.rig.model import Isu
+from isu_bench.rig.runspec import damping_plan
+from isu_bench.rig.unit import load_unit
 
 BUS_CAPACITY = 3703  # frames/s, 500 kbit/s, 8 data bytes, worst-case stuffing
-ISU = [sys.executable, "-m", "isu"]
+ISU = [sys.executable, "-m", "isu_bench"]
 
 
 def python_can_virtual_peer(n: int = 200_000) -> float:

@@ -33,12 +33,12 @@ from scipy.optimize import least_squares
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests" / "fixtures"))
 import dyno  # noqa: E402
 
-from identify.io.columns import ColumnMapping  # noqa: E402
-from identify.io.conditioning import ConditioningSettings, Flip, condition_records  # noqa: E402
-from identify.io.records import load_records  # noqa: E402
-from identify.models import piecewise  # noqa: E402
-from identify.models.generic import SMOOTHING_SPEED  # noqa: E402
-from isu.cli import main  # noqa: E402
+from isu_bench.identify.io.columns import ColumnMapping  # noqa: E402
+from isu_bench.identify.io.conditioning import ConditioningSettings, Flip, condition_records  # noqa: E402
+from isu_bench.identify.io.records import load_records  # noqa: E402
+from isu_bench.identify.models import piecewise  # noqa: E402
+from isu_bench.identify.models.generic import SMOOTHING_SPEED  # noqa: E402
+from isu_bench.cli import main  # noqa: E402
 
 FILES, SECONDS, RATE = 10, 60.0, 300.0
 

@@ -30,17 +30,17 @@ from pathlib import Path
 import numpy as np
 
 from baseline import NumpyDamperProblem  # benchmarks/baseline.py, beside this script
-from identify.core.problem import Problem, block_functions, chunk_functions
-from identify.core.solver import levenberg_marquardt
-from identify.io.records import load_records
-from identify.models.valve import ValveCharacteristic
-from identify.models.vane import DamperEstimator
-from rig.campaign import run_campaign
-from rig.model import Isu
-from rig.runspec import damping_plan
-from rig.unit import load_unit
+from isu_bench.identify.core.problem import Problem, block_functions, chunk_functions
+from isu_bench.identify.core.solver import levenberg_marquardt
+from isu_bench.identify.io.records import load_records
+from isu_bench.identify.models.valve import ValveCharacteristic
+from isu_bench.identify.models.vane import DamperEstimator
+from isu_bench.rig.campaign import run_campaign
+from isu_bench.rig.model import Isu
+from isu_bench.rig.runspec import damping_plan
+from isu_bench.rig.unit import load_unit
 
-ISU = [sys.executable, "-m", "isu"]
+ISU = [sys.executable, "-m", "isu_bench"]
 
 
 def best(fn, repeat):

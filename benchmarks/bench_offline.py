@@ -24,12 +24,12 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from rig.campaign import run_campaign
-from rig.model import Isu
-from rig.runspec import damping_plan, sample_times, wheel_motion
-from rig.programs import _motion, simulate
-from rig.physics import thermal
-from rig.unit import load_unit
+from isu_bench.rig.campaign import run_campaign
+from isu_bench.rig.model import Isu
+from isu_bench.rig.runspec import damping_plan, sample_times, wheel_motion
+from isu_bench.rig.programs import _motion, simulate
+from isu_bench.rig.physics import thermal
+from isu_bench.rig.unit import load_unit
 
 
 def best_of(fn, repeat):

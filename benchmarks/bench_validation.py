@@ -7,7 +7,7 @@ yang2016-physical) this script
 2. calibrates again with each temperature row left out (30, 50, 80, 140 C) and, unless
    ``--quick``, each current column, simulates the left-out runs as the bench records them
    (sensor noise, the oil under the bench's control, 10 cycles) into CSV files, reads them
-   with the card read-off (:mod:`rig.readoff`) and reports the left-out cells' worst
+   with the card read-off (:mod:`isu_bench.rig.readoff`) and reports the left-out cells' worst
    deviation from Table 9, beside the fitted cells' (read the same way);
 3. simulates the 110 C row each committed set predicts (Table 9 prints none);
 4. for yang2016-physical, shows what the laminar-turbulent orifice law says of its fitted c_h
@@ -32,14 +32,14 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from rig import paper
-from rig.calibrate import UNIT_OF_LAW, calibrate, differences
-from rig.campaign import run_campaign
-from rig.model import Isu
-from rig.readoff import mid_stroke_force
-from rig.runfiles import read_run
-from rig.runspec import damping_plan
-from rig.unit import load_unit, unit_from_bytes
+from isu_bench.rig import paper
+from isu_bench.rig.calibrate import UNIT_OF_LAW, calibrate, differences
+from isu_bench.rig.campaign import run_campaign
+from isu_bench.rig.model import Isu
+from isu_bench.rig.readoff import mid_stroke_force
+from isu_bench.rig.runfiles import read_run
+from isu_bench.rig.runspec import damping_plan
+from isu_bench.rig.unit import load_unit, unit_from_bytes
 
 LAWS = ("calibrated", "physical")
 
@@ -105,7 +105,7 @@ def affine_floor(starts: int = 200, seed: int = 0) -> tuple[float, np.ndarray]:
 
 def identified_ratio(unit_path: Path, root: Path) -> dict:
     """c_w(140 C) / c_w(30 C) in ``isu identify tables`` of an identification on the unit's own campaigns."""
-    from isu.cli import main
+    from isu_bench.cli import main
 
     d, v, fit, tables = root / "damping", root / "valve", root / "fit.json", root / "tables"
     for program, out in (("damping", d), ("valve", v)):
@@ -128,8 +128,8 @@ def orifice_check(unit_path: Path, *, density=870.0, discharge=0.8, holes=2) -> 
     number ``d sqrt(2 dp / rho) / nu``; the hole diameter follows from c_h = C_d A sqrt(2 / rho)
     for ``holes`` holes. Density and C_d are representative (the unit file states neither).
     """
-    from rig.physics import oil
-    from rig.unit import damper_coefficients
+    from isu_bench.rig.physics import oil
+    from isu_bench.rig.unit import damper_coefficients
 
     unit = load_unit(unit_path)
     isu = Isu(unit)
@@ -206,7 +206,7 @@ def main(argv=None) -> int:
             say(f"| {load_unit(UNIT_OF_LAW[law]).name} | " + " | ".join(f"{x:.2f}" for x in forces) + " |")
         # a reference, not a measurement: Table 9 interpolated in log-viscosity between its 80 and 140 C rows
         u = load_unit(UNIT_OF_LAW["calibrated"])
-        from rig.physics import oil
+        from isu_bench.rig.physics import oil
 
         L = oil.log_fluidity(np.array([80.0, 110.0, 140.0]), nu40=u.oil.nu40, nu100=u.oil.nu100, reference_temperature=80.0)
         w = (L[1] - L[0]) / (L[2] - L[0])

@@ -8,7 +8,7 @@
 - **A parameter beyond 10^6 times its start value**: a failed fit (the solver ran off along a
   direction the data do not hold), refused, naming the parameter.
 - **The peak force of each file**, the number a dyno sheet quotes: the model's force at each
-  file's peak velocity in compression and rebound (:func:`identify.characterize.cycle_peaks`,
+  file's peak velocity in compression and rebound (:func:`isu_bench.identify.characterize.cycle_peaks`,
   the same reading of the model's force as of the load cell's) more than
   :data:`PEAK_TOLERANCE` from the measured one is a warning naming the file. The check holds
   only where a file has data: beyond the fastest file's peak velocity the model extrapolates
@@ -25,8 +25,8 @@ import math
 
 import numpy as np
 
-from identify.characterize import DIRECTIONS, cycle_peaks
-from identify.errors import IdentifyError
+from isu_bench.identify.characterize import DIRECTIONS, cycle_peaks
+from isu_bench.identify.errors import IdentifyError
 
 R2_REFUSED = 0.0
 R2_WARNING = 0.9

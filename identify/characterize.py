@@ -1,6 +1,6 @@
 """The dyno sheet without a model: peak forces, the binned force-velocity curve, the energy per cycle.
 
-Computed from conditioned damping runs (:mod:`identify.io.conditioning`: the steady cycles, in
+Computed from conditioned damping runs (:mod:`isu_bench.identify.io.conditioning`: the steady cycles, in
 the tool's convention, compression positive) with no model at all, the characterisation every
 damper engineer expects (``isu identify characterize``, and in fit.json and the report):
 
@@ -12,7 +12,7 @@ damper engineer expects (``isu identify characterize``, and in fit.json and the 
   gives the force at that instant; averaged over the half-cycles, with their spread. At peak
   velocity the stroke passes its centre, so a linear stiffness adds nothing there; the gas force
   is in it, as a dyno's load cell reads it;
-- **force_velocity**: per setting, temperature bin (:mod:`identify.io.binning`, 5 K, the fit's
+- **force_velocity**: per setting, temperature bin (:mod:`isu_bench.identify.io.binning`, 5 K, the fit's
   bins; a heated file's cycles go to their own bins) and direction, the force averaged in
   velocity bins over every steady sample of the setting's files there (several speeds make one
   curve; a warm file and a cold one make two, not one blend);
@@ -27,10 +27,10 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 
-from identify.io.conditioning import crossings, cycle_energy
-from identify.choices import TEMPERATURE_BIN_K
-from identify.io.binning import pieces_of
-from identify.io.records import setting_label
+from isu_bench.identify.io.conditioning import crossings, cycle_energy
+from isu_bench.identify.choices import TEMPERATURE_BIN_K
+from isu_bench.identify.io.binning import pieces_of
+from isu_bench.identify.io.records import setting_label
 
 PEAK_SPAN = 0.2  # of the period: the samples around a half-cycle's middle its peak is read from
 VELOCITY_BINS = 24  # per direction, setting and temperature bin
@@ -57,7 +57,7 @@ def cycle_peaks(t, x, v, F, cycles) -> dict:
     where every series is known count, so that the series compare over the same half-cycles.
 
     The speed peaks where the stroke passes its centre, upwards in compression, downwards in
-    rebound: those crossings are found on the stroke (:func:`identify.io.conditioning.crossings`,
+    rebound: those crossings are found on the stroke (:func:`isu_bench.identify.io.conditioning.crossings`,
     with its hysteresis), which noise moves far less than it moves the speed's zero crossings.
     Around each crossing inside the steady window, a parabola in time through the speed over
     :data:`PEAK_SPAN` of the period puts the peak at its vertex (noise averaged over the span,

@@ -1,10 +1,10 @@
-"""Errors of the identification, all :class:`rig.errors.IsuError` (one line on stderr, exit 2).
+"""Errors of the identification, all :class:`isu_bench.rig.errors.IsuError` (one line on stderr, exit 2).
 
 Each message names the place (file, line, column, flag, temperature or current) and says
 what would be valid.
 """
 
-from rig.errors import IsuError
+from isu_bench.rig.errors import IsuError
 
 
 class IdentifyError(IsuError):

@@ -1,11 +1,11 @@
-"""The fit of a set of runs, as ``isu identify fit`` does it: runs in, a :class:`~identify.result.FitResult` out.
+"""The fit of a set of runs, as ``isu identify fit`` does it: runs in, a :class:`~isu_bench.identify.result.FitResult` out.
 
 :func:`fit_runs` reads the runs and conditions the damping and stiffness runs
-(:mod:`identify.io.conditioning`: signs, zero, steady window, frequency, velocity, temperature
+(:mod:`isu_bench.identify.io.conditioning`: signs, zero, steady window, frequency, velocity, temperature
 per cycle). Then, where the runs are an ISU's (a unit is given, or the files are the twin's or a
 CAN session's), it fits the valve (c_v per opening, and per temperature when the runs cover
 several) and the gas spring from stiffness runs, as before; and the damper with the model asked
-for (``--model``), each through its entry of :mod:`identify.models.registry`:
+for (``--model``), each through its entry of :mod:`isu_bench.identify.models.registry`:
 
 - ``isu-vane`` (Eq. (43)), the default for an ISU's runs: c_w, K_w, c_h per temperature with c_v
   per current from the valve characteristic, after the spring (the one identified from stiffness
@@ -16,9 +16,9 @@ for (``--model``), each through its entry of :mod:`identify.models.registry`:
 - ``auto`` fits every applicable model, compares them (parameters, R^2, NRMSE, AIC, BIC from
   the residuals in newtons, so that they compare), keeps the best by BIC and records all.
 
-The chosen fit passes the adequacy gates (:mod:`identify.adequacy`); a fit worse than a constant
+The chosen fit passes the adequacy gates (:mod:`isu_bench.identify.adequacy`); a fit worse than a constant
 or with parameters run away is refused. The model-free characterisation
-(:mod:`identify.characterize`) comes with every fit of damping runs. Which data pinned the
+(:mod:`isu_bench.identify.characterize`) comes with every fit of damping runs. Which data pinned the
 ISU damper's scale and which spring was taken out are stated, and the fit is refused when nothing
 pins the scale (``--cv-source none``, or ``valve-runs`` without valve runs) or the spring asked
 for is not there.
@@ -36,25 +36,25 @@ from pathlib import Path
 
 import numpy as np
 
-from identify import adequacy as gates
-from identify import characterize
-from identify.choices import CV_SOURCES, FRICTION_MODES, GENERIC_MODELS, MODEL_CHOICES, SPRING_SOURCES, TEMPERATURE_BIN_K
-from identify.core.stats import fit_statistics
-from identify.errors import IdentifiabilityError
-from identify.io.columns import ColumnMapping
-from identify.io.conditioning import ConditioningSettings, condition_records
-from identify.io.fitfile import SCHEMA, SCHEMA_VERSION
-from identify.io.records import FLAGS, ConditionFlags, check_unit_match, load_records
-from identify.models import registry, separation
-from identify.models.generic import SMOOTHING_SPEED
-from identify.models.separation import NoSpring, UnitSpring, identified_spring
-from identify.models.spring_summary import polytropic_law
-from identify.models.valve import ValveCharacteristic
-from identify.result import FitResult
-from rig.model import Isu
-from rig.runfiles import now_iso
-from rig.paper import test_conditions
-from rig.unit import Unit, unit_reference
+from isu_bench.identify import adequacy as gates
+from isu_bench.identify import characterize
+from isu_bench.identify.choices import CV_SOURCES, FRICTION_MODES, GENERIC_MODELS, MODEL_CHOICES, SPRING_SOURCES, TEMPERATURE_BIN_K
+from isu_bench.identify.core.stats import fit_statistics
+from isu_bench.identify.errors import IdentifiabilityError
+from isu_bench.identify.io.columns import ColumnMapping
+from isu_bench.identify.io.conditioning import ConditioningSettings, condition_records
+from isu_bench.identify.io.fitfile import SCHEMA, SCHEMA_VERSION
+from isu_bench.identify.io.records import FLAGS, ConditionFlags, check_unit_match, load_records
+from isu_bench.identify.models import registry, separation
+from isu_bench.identify.models.generic import SMOOTHING_SPEED
+from isu_bench.identify.models.separation import NoSpring, UnitSpring, identified_spring
+from isu_bench.identify.models.spring_summary import polytropic_law
+from isu_bench.identify.models.valve import ValveCharacteristic
+from isu_bench.identify.result import FitResult
+from isu_bench.rig.model import Isu
+from isu_bench.rig.runfiles import now_iso
+from isu_bench.rig.paper import test_conditions
+from isu_bench.rig.unit import Unit, unit_reference
 
 PACKAGES = ("isu-bench", "numpy", "scipy", "casadi", "pandas", "pyarrow", "pydantic")
 
@@ -124,7 +124,7 @@ def damper_spring(source: str, spring_fit, law, unit: Unit):
 def fit_runs(paths, *, unit: Unit | None, mapping: ColumnMapping | None = None,
              flags: ConditionFlags | list | None = None, settings: FitSettings | None = None,
              command: str | None = None, relative_to=None) -> FitResult:
-    """Fit the runs in ``paths``; the result's :meth:`~identify.result.FitResult.to_dict` is fit.json's content.
+    """Fit the runs in ``paths``; the result's :meth:`~isu_bench.identify.result.FitResult.to_dict` is fit.json's content.
 
     Parameters
     ----------
@@ -431,7 +431,7 @@ def _separation_text(spring, friction: str, unit: Unit | None, model: str) -> di
                              "none": "not modelled"}.get(friction, friction)}
     return {
         "spring": spring.describe(),
-        "stops": "the unit's bump and rebound stop model (rig.model.Isu.stops) subtracted; zero inside the travel",
+        "stops": "the unit's bump and rebound stop model (isu_bench.rig.model.Isu.stops) subtracted; zero inside the travel",
         "friction": {
             "fit": ("fitted with the damper: (F_c + mu_p L(f, p)) tanh(v/v_s) at the wheel, the twin's load law at the "
                     "gas pressure, one F_c and mu_p for all runs" if model == "isu-vane" else

@@ -1,9 +1,9 @@
 """The result of a fit, in lmfit's manner: one frozen record with parameters, statistics, warnings and a report.
 
-:class:`FitResult` is what :func:`identify.fit.fit_runs` returns and what a fit.json holds:
+:class:`FitResult` is what :func:`isu_bench.identify.fit.fit_runs` returns and what a fit.json holds:
 
 - :attr:`FitResult.parameters`: every parameter by id as an
-  :class:`~identify.core.parameters.Estimate` (value, standard error, 95 % interval, unit,
+  :class:`~isu_bench.identify.core.parameters.Estimate` (value, standard error, 95 % interval, unit,
   whether it sits at a bound, its start, and a note where an uncertainty is missing);
 - :attr:`FitResult.statistics`: the goodness of fit of each part (valve, damper, spring);
 - :attr:`FitResult.warnings`: what the fit cannot vouch for;
@@ -13,8 +13,8 @@
 
 A Python user needs neither the command line nor fit.json::
 
-    from identify.fit import fit_runs
-    from rig.unit import load_unit
+    from isu_bench.identify.fit import fit_runs
+    from isu_bench.rig.unit import load_unit
 
     result = fit_runs(["runs/"], unit=load_unit())
     print(result.fit_report())
@@ -28,7 +28,7 @@ import json
 from dataclasses import dataclass, field
 from types import MappingProxyType
 
-from identify.core.parameters import Estimate
+from isu_bench.identify.core.parameters import Estimate
 
 
 @dataclass(frozen=True, eq=False)

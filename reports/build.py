@@ -1,8 +1,8 @@
 """Build the identification report: figures, context, HTML and Markdown (``isu report``).
 
 The report reads fit.json, the run files and the paper's tables; it never refits. Every
-number it shows comes from those: the tables through :func:`identify.tables.build_tables`,
-the paper's consistency through :mod:`reports.consistency`, the data quality from the runs'
+number it shows comes from those: the tables through :func:`isu_bench.identify.tables.build_tables`,
+the paper's consistency through :mod:`isu_bench.reports.consistency`, the data quality from the runs'
 sidecars.
 """
 
@@ -14,13 +14,13 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 
-from identify.io.fitfile import input_file, read_fit
-from identify.tables import build_tables
-from reports import consistency, damper, figures
-from reports.render import render_html, render_markdown
-from rig import paper
-from rig.errors import DataError, RunFileError
-from rig.runfiles import read_run, run_paths, write_text
+from isu_bench.identify.io.fitfile import input_file, read_fit
+from isu_bench.identify.tables import build_tables
+from isu_bench.reports import consistency, damper, figures
+from isu_bench.reports.render import render_html, render_markdown
+from isu_bench.rig import paper
+from isu_bench.rig.errors import DataError, RunFileError
+from isu_bench.rig.runfiles import read_run, run_paths, write_text
 
 
 @dataclass
@@ -285,7 +285,7 @@ def _write(out_dir: Path, context: dict, figs: dict, template: str) -> Report:
 
 
 def _damper_report(fit: dict, fit_path: Path, out_dir: Path, tables, figs: dict, add) -> Report:
-    """The report of a damper fitted with a generic model (:mod:`reports.damper`)."""
+    """The report of a damper fitted with a generic model (:mod:`isu_bench.reports.damper`)."""
     inputs = fit["provenance"]["inputs"]
     quality = {"incomplete": [Path(i["path"]).name for i in inputs if i.get("complete") is False], "runs": inputs}
     not_drawn = damper.figures(fit, add, fit_path)

@@ -11,8 +11,8 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
-from rig import paper
-from rig.physics import valve
+from isu_bench.rig import paper
+from isu_bench.rig.physics import valve
 
 
 @dataclass(frozen=True)

@@ -14,12 +14,12 @@ from pathlib import Path
 
 import numpy as np
 
-from identify.io.columns import ColumnMapping
-from identify.io.conditioning import base_path
-from identify.io.fitfile import input_file
-from identify.io.records import ConditionFlags, load_records, unit_for_runs
-from reports import figures_damper
-from rig.errors import IsuError
+from isu_bench.identify.io.columns import ColumnMapping
+from isu_bench.identify.io.conditioning import base_path
+from isu_bench.identify.io.fitfile import input_file
+from isu_bench.identify.io.records import ConditionFlags, load_records, unit_for_runs
+from isu_bench.reports import figures_damper
+from isu_bench.rig.errors import IsuError
 
 
 def signals(fit: dict, fit_path) -> tuple[list[dict], list[str]]:

@@ -1,14 +1,14 @@
 """Figures of a damper report (a generic damper model's fit, the dyno sheet, the conditioning).
 
 Each function takes fit.json's dicts (or runs read through the fit's recorded mapping) and
-returns a :class:`matplotlib.figure.Figure`; :func:`reports.figures.save` writes it.
+returns a :class:`matplotlib.figure.Figure`; :func:`isu_bench.reports.figures.save` writes it.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from reports.figures import _colours, _panels, plt
+from isu_bench.reports.figures import _colours, _panels, plt
 
 VELOCITY = "stroke velocity [m/s] (compression +)"
 FORCE = "force [N] (compression +)"

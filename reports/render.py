@@ -25,7 +25,7 @@ def _md(text) -> str:
 
 def _environment(autoescape: bool) -> Environment:
     env = Environment(
-        loader=PackageLoader("reports", "templates"),
+        loader=PackageLoader("isu_bench.reports", "templates"),
         autoescape=autoescape,
         undefined=StrictUndefined,
         trim_blocks=True,

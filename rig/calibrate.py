@@ -17,7 +17,7 @@ Two parameter sets come out of it, from one base unit, named for what they are:
     to 140 C while nu falls 18.5x, which adds 0.03, and a developing entrance flow and the
     gap's shear heating take some off;
   - K_w, Couette drag of the moving gaps: independent of viscosity, positive, and no larger
-    than the drag of gaps 5 to 200 um high (:func:`rig.physics.vane_damper.couette_coefficient`);
+    than the drag of gaps 5 to 200 um high (:func:`isu_bench.rig.physics.vane_damper.couette_coefficient`);
   - c_h, the throttle orifices: ``c_h ~ nu^-b`` with b in [0, 0.08]. An orifice's flow is
     inertial (b = 0) at high Reynolds numbers; a long hole adds a laminar loss in series, so
     ``dp = a Q^2 + k nu Q`` and its discharge coefficient rises with Reynolds number, which
@@ -32,13 +32,13 @@ What is fitted
 - The valve table: c_v of Eq. (38) at Table 3's openings from its printed flows,
   ``c_v = Q / sqrt(7 MPa)``. Nothing is fitted; the flows at 7 MPa are then Table 3's.
 - The temperature law of c_w, K_w, c_h, ``ln c = a0 + a1 L + a2 L^2`` in log-viscosity
-  (:mod:`rig.physics.oil`): 9 numbers under ``calibrated``; under ``physical`` a2 = 0
+  (:mod:`isu_bench.rig.physics.oil`): 9 numbers under ``calibrated``; under ``physical`` a2 = 0
   everywhere and K_w's a1 = 0 (5 numbers, a1 being the exponents above).
 - The valve openings at Table 9's currents (0, 0.5, 0.8, 1.0, 1.2 A): 5 numbers. The 1.5 A
   point, which Table 9 does not print, continues the 1.0-1.2 A slope (floored at half the
   1.2 A opening).
 
-Against Table 9's cells, read off simulated dynamometer cards exactly as :mod:`rig.readoff`
+Against Table 9's cells, read off simulated dynamometer cards exactly as :mod:`isu_bench.rig.readoff`
 reads a bench's (noise-free runs at the paper's conditions, 10 cycles at 1 kHz, the oil
 heating under the bench's temperature control), the calibration minimises the largest
 relative deviation (minimax, by SLSQP on the epigraph form, with a small least-squares term
@@ -77,14 +77,14 @@ from pathlib import Path
 import numpy as np
 from scipy.optimize import minimize
 
-from rig import paper
-from rig.errors import IsuError, UnitFileError
-from rig.model import Isu
-from rig.physics import oil, valve, vane_damper
-from rig.programs import simulate
-from rig.readoff import mid_stroke_force
-from rig.runspec import damping_plan
-from rig.unit import BASE_UNIT, DEFAULT_UNIT, unit_from_bytes
+from isu_bench.rig import paper
+from isu_bench.rig.errors import IsuError, UnitFileError
+from isu_bench.rig.model import Isu
+from isu_bench.rig.physics import oil, valve, vane_damper
+from isu_bench.rig.programs import simulate
+from isu_bench.rig.readoff import mid_stroke_force
+from isu_bench.rig.runspec import damping_plan
+from isu_bench.rig.unit import BASE_UNIT, DEFAULT_UNIT, unit_from_bytes
 
 LAWS = ("calibrated", "physical")
 PHYSICAL_UNIT = DEFAULT_UNIT.with_name("yang2016-physical.toml")

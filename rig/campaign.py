@@ -21,9 +21,9 @@ from pathlib import Path
 
 from typing import TYPE_CHECKING
 
-from rig.errors import RunFileError
-from rig.runspec import RunSpec, check_noise, check_plan, check_rate
-from rig.runfiles import (SUFFIXES, REQUIRED_COLUMNS, campaign_path, check_data_format, check_recorded, data_file_of,
+from isu_bench.rig.errors import RunFileError
+from isu_bench.rig.runspec import RunSpec, check_noise, check_plan, check_rate
+from isu_bench.rig.runfiles import (SUFFIXES, REQUIRED_COLUMNS, campaign_path, check_data_format, check_recorded, data_file_of,
                           data_format_of, encode_table, make_folder, now_iso, open_campaign, read_ipc_stream, read_sidecar,
                           record_run, sha256_of, sidecar_for, write_bytes, write_json, write_run, run_schema)
 
@@ -32,7 +32,7 @@ RUN_SUFFIXES = (".csv", ".parquet", ".json", ".csv.part", ".parquet.part", ".blf
 LOCK_FILE = ".isu.lock"
 
 if TYPE_CHECKING:  # the CAN host side resumes with this module and must not load the twin
-    from rig.model import Isu
+    from isu_bench.rig.model import Isu
 
 
 @dataclass(frozen=True)
@@ -53,7 +53,7 @@ def run_state(directory: Path, stem: str) -> tuple[str | None, str | None]:
     """What the folder holds of run ``stem``: ``(state, why)``.
 
     ``state`` is None (no sidecar), ``"complete"`` (the sidecar says complete and its data
-    file is what it recorded: :func:`rig.runfiles.check_recorded`), ``"damaged"`` (the
+    file is what it recorded: :func:`isu_bench.rig.runfiles.check_recorded`), ``"damaged"`` (the
     sidecar says complete but the data file is missing or not what it recorded; ``why``
     says how) or ``"incomplete"``.
     """
@@ -165,7 +165,7 @@ def run_campaign(isu: "Isu", plan: list[RunSpec], directory: Path, *, rate_hz=10
 
 def _run_campaign(isu, plan, directory, *, rate_hz, noise, seed, thermal_model, overwrite, command, progress, workers,
                   data_format):
-    from rig.programs import simulate
+    from isu_bench.rig.programs import simulate
 
     campaign = open_campaign(directory, unit=isu.unit, seed=seed, source="simulate", command=command, data_format=data_format)
     settings = {"seed": int(seed), "noise": float(noise), "rate_hz": float(rate_hz), "thermal_model": thermal_model,

@@ -22,7 +22,7 @@ class RunFileError(IsuError):
 class ProgramError(IsuError):
     """A test program was asked for conditions it cannot run.
 
-    ``condition`` names the refused condition by its :class:`rig.runspec.RunSpec` field
+    ``condition`` names the refused condition by its :class:`isu_bench.rig.runspec.RunSpec` field
     (``"current_A"``, ``"openings_mm"``, ...), so that code (the rig node's fault codes)
     can tell the causes apart without reading the message.
     """

@@ -12,7 +12,7 @@ from __future__ import annotations
 
 from importlib.resources import files
 
-DATA = files("rig") / "data"
+DATA = files("isu_bench.rig") / "data"
 PAPER_DATA = DATA / "paper"
 UNITS_DATA = DATA / "units"
 SCHEMAS = DATA / "schemas"
@@ -24,7 +24,7 @@ PROGRAMS = ("damping", "stiffness", "valve")
 PLANS = (*PROGRAMS, "paper")  # the programs, and every test of Section 4.1 together
 DATA_FORMATS = ("csv", "parquet")  # run files: the data table of a run (the sidecar is JSON in both)
 
-# the bench's bus over socketcand (rig.can.socketcand and the CLI's defaults; loopback only by default)
+# the bench's bus over socketcand (isu_bench.rig.can.socketcand and the CLI's defaults; loopback only by default)
 SOCKETCAND_HOST = "127.0.0.1"
 SOCKETCAND_PORT = 29536
 SOCKETCAND_CHANNEL = "isu0"

@@ -1,4 +1,4 @@
-"""The ISU on the bench: the physics of :mod:`rig.physics` composed for one unit.
+"""The ISU on the bench: the physics of :mod:`isu_bench.rig.physics` composed for one unit.
 
 The bench drives the wheel through its travel ``f`` (from the static position, compression
 positive) and measures the force at the wheel::
@@ -15,11 +15,11 @@ positive) and measures the force at the wheel::
   elbow, ``F = F_D r_b / (r1 cos(alpha))`` (Eq. (1), (42));
 - seal friction, part of it pressed on by the gas pressure p and the piston's side load
   (:meth:`Isu.friction`, :meth:`Isu.friction_parts`), and the stops
-  (:mod:`rig.physics.friction`).
+  (:mod:`isu_bench.rig.physics.friction`).
 
 Each method is vectorised; nothing here is written twice. The linkage's quantities at a wheel
-travel history are computed once (:func:`rig.physics.kinematics.state`; a long history inside
-the travel is read from its table, :class:`rig.physics.kinematics.Table`, within 1e-10) and
+travel history are computed once (:func:`isu_bench.rig.physics.kinematics.state`; a long history inside
+the travel is read from its table, :class:`isu_bench.rig.physics.kinematics.Table`, within 1e-10) and
 kept for the next call with the same read-only array (a run's motion is made read-only before
 its forces are computed), so that the spring, its loss, the friction and the lever of one run
 share one evaluation of Eq. (1)-(9). The parts a bench's force holds
@@ -36,8 +36,8 @@ from functools import lru_cache
 
 import numpy as np
 
-from rig.physics import friction, gas_spring, kinematics, vane_damper
-from rig.unit import Unit, damper_coefficients, valve_coefficient, valve_opening
+from isu_bench.rig.physics import friction, gas_spring, kinematics, vane_damper
+from isu_bench.rig.unit import Unit, damper_coefficients, valve_coefficient, valve_opening
 
 
 TABLE_FROM = 2048  # samples: a longer travel history is read from the linkage's table
@@ -81,7 +81,7 @@ class Isu:
     Parameters
     ----------
     unit : Unit
-        A validated unit description (:func:`rig.unit.load_unit`).
+        A validated unit description (:func:`isu_bench.rig.unit.load_unit`).
     """
 
     def __init__(self, unit: Unit):
@@ -95,10 +95,10 @@ class Isu:
         self._kept: dict = {}  # thread -> (read-only wheel travel array, its linkage state)
 
     def linkage(self, f) -> kinematics.State:
-        """The linkage at wheel travels f (:func:`rig.physics.kinematics.state`); kept for a read-only array.
+        """The linkage at wheel travels f (:func:`isu_bench.rig.physics.kinematics.state`); kept for a read-only array.
 
         A history of more than :data:`TABLE_FROM` samples inside the unit's travel (and its
-        margin) is read from the linkage's table (:class:`rig.physics.kinematics.Table`, within
+        margin) is read from the linkage's table (:class:`isu_bench.rig.physics.kinematics.Table`, within
         1e-10 of the formulas); shorter ones and travels beyond it are computed. One array is
         kept per thread (threads simulate runs side by side), held so that its id is not reused,
         read-only so that it does not change.
@@ -145,7 +145,7 @@ class Isu:
         return float(gas_spring.polytropic_index(frequency, gamma=g.gamma, thermal_time_constant=g.thermal_time_constant))
 
     def spring_loss_time(self, frequency):
-        """Loss time eta of the gas at an excitation frequency, :func:`rig.physics.gas_spring.loss_time` [s]."""
+        """Loss time eta of the gas at an excitation frequency, :func:`isu_bench.rig.physics.gas_spring.loss_time` [s]."""
         g = self.unit.gas_spring
         return float(gas_spring.loss_time(frequency, gamma=g.gamma, thermal_time_constant=g.thermal_time_constant))
 
@@ -203,7 +203,7 @@ class Isu:
         )
 
     def spring_loss(self, f, wheel_speed, *, precharge_main, precharge_sub, frequency, centre=0.0, state=None) -> SpringLoss:
-        """The gas spring's loss part along a motion history: ``eta dp_e/dt`` (:func:`rig.physics.gas_spring.loss_pressure`).
+        """The gas spring's loss part along a motion history: ``eta dp_e/dt`` (:func:`isu_bench.rig.physics.gas_spring.loss_pressure`).
 
         It is what the elastic spring of :meth:`spring` (at ``m = polytropic_index(frequency)``)
         leaves out: the pressure's lag from the gas's heat exchange with its wall, odd in the
@@ -286,7 +286,7 @@ class Isu:
         return self.linkage(f).lateral_force(np.asarray(pressure, dtype=float) * self.piston_area)
 
     def friction_parts(self, wheel_speed, *, f, pressure) -> dict:
-        """Seal friction at the wheel per unit of each of its coefficients (:mod:`rig.physics.friction`).
+        """Seal friction at the wheel per unit of each of its coefficients (:mod:`isu_bench.rig.physics.friction`).
 
         ``friction = sum(coefficient * part)`` over the unit's ``coulomb_force`` [N],
         ``pressure_coefficient`` and ``side_load_coefficient`` [-], so that a fit can take

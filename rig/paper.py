@@ -13,8 +13,8 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from rig.errors import RunFileError
-from rig.layout import PAPER_DATA as PAPER
+from isu_bench.rig.errors import RunFileError
+from isu_bench.rig.layout import PAPER_DATA as PAPER
 
 if TYPE_CHECKING:
     import pandas as pd

@@ -1,7 +1,7 @@
 """The bench's test programs: damping, stiffness and valve flow tests (Section 4.1 of [1]).
 
-A program is a list of :class:`rig.runspec.RunSpec` (one run's conditions, in the units the
-bench and the run files state them; :mod:`rig.runspec` builds the paper's plans).
+A program is a list of :class:`isu_bench.rig.runspec.RunSpec` (one run's conditions, in the units the
+bench and the run files state them; :mod:`isu_bench.rig.runspec` builds the paper's plans).
 :func:`simulate` runs one on the twin and returns what the bench's sensors record. Every run is computed in one vectorised pass: a whole damping
 campaign takes a fraction of a second.
 
@@ -39,12 +39,12 @@ from functools import lru_cache
 
 import numpy as np
 
-from rig.errors import ProgramError
-from rig.model import Isu
-from rig.physics import gas_spring, thermal
-from rig.runspec import RunSpec, check_noise, check_rate, check_spec, run_seed, sample_times, wheel_motion
-from rig.sensors import measure
-from rig.unit import valve_coefficient
+from isu_bench.rig.errors import ProgramError
+from isu_bench.rig.model import Isu
+from isu_bench.rig.physics import gas_spring, thermal
+from isu_bench.rig.runspec import RunSpec, check_noise, check_rate, check_spec, run_seed, sample_times, wheel_motion
+from isu_bench.rig.sensors import measure
+from isu_bench.rig.unit import valve_coefficient
 
 
 @dataclass(frozen=True)
@@ -71,7 +71,7 @@ def simulate(isu: Isu, spec: RunSpec, *, rate_hz=1000.0, noise=1.0, seed=0, ther
     rate_hz : float, keyword-only
         Sample rate [Hz].
     noise : float, keyword-only
-        Sensor noise scale, 0 (ideal sensors) to :data:`rig.runspec.NOISE_MAX`.
+        Sensor noise scale, 0 (ideal sensors) to :data:`isu_bench.rig.runspec.NOISE_MAX`.
     seed : int, keyword-only
         Campaign seed (see :func:`run_seed`).
     thermal_model : {"controlled", "ideal"}, keyword-only
@@ -100,7 +100,7 @@ def damping_signals(isu: Isu, f, v, temperature, current, dt, *, thermal_model="
     """Damper pressure, damper wheel force and oil temperature along a motion history.
 
     With ``thermal_model="controlled"`` the oil temperature follows the dissipated power
-    (:func:`rig.physics.thermal.oil_temperature`); the coupling (the coefficients depend on
+    (:func:`isu_bench.rig.physics.thermal.oil_temperature`); the coupling (the coefficients depend on
     the temperature the power sets) is solved by fixed-point passes, the first at the set
     point; two more are enough for the fraction of a kelvin the bench's control lets the
     oil drift. The power is the damper's alone, ``F_damper v`` (the seal friction heats the

@@ -2,7 +2,7 @@
 
 Inside the code everything is SI (temperatures in degrees Celsius, as the paper and the
 bench state them). Files, headers and flags spell their unit; this table converts once, at
-the edge: the unit file (:mod:`rig.unit`) and a bench's CSV columns (:mod:`identify.io.columns`)
+the edge: the unit file (:mod:`isu_bench.rig.unit`) and a bench's CSV columns (:mod:`isu_bench.identify.io.columns`)
 read through it. The first spelling of each dimension is its SI unit.
 """
 

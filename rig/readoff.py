@@ -20,9 +20,9 @@ from dataclasses import dataclass
 import numpy as np
 import pandas as pd
 
-from rig import paper
-from rig.errors import DataError, RunFileError
-from rig.runfiles import read_run, run_paths
+from isu_bench.rig import paper
+from isu_bench.rig.errors import DataError, RunFileError
+from isu_bench.rig.runfiles import read_run, run_paths
 
 
 @dataclass(frozen=True)

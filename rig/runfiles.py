@@ -40,10 +40,10 @@ import pyarrow.csv as pacsv
 import pyarrow.ipc as paipc
 import pyarrow.parquet as pq
 
-import rig
-from rig.errors import RunFileError
-from rig.layout import DATA_FORMATS
-from rig.sensors import CHANNELS, MOTION_COLUMNS, VALVE_COLUMNS
+from isu_bench import __version__
+from isu_bench.rig.errors import RunFileError
+from isu_bench.rig.layout import DATA_FORMATS
+from isu_bench.rig.sensors import CHANNELS, MOTION_COLUMNS, VALVE_COLUMNS
 
 FORMAT = "isu-bench-run"
 CAMPAIGN_FORMAT = "isu-bench-campaign"
@@ -62,7 +62,7 @@ _SHA256 = re.compile(r"[0-9a-f]{64}")
 
 
 def check_data_format(data_format: str) -> str:
-    """``data_format`` if it is one of :data:`rig.layout.DATA_FORMATS`, else a one-line error."""
+    """``data_format`` if it is one of :data:`isu_bench.rig.layout.DATA_FORMATS`, else a one-line error."""
     if data_format not in DATA_FORMATS:
         raise RunFileError(f"data format {data_format!r} is not one of {', '.join(DATA_FORMATS)}")
     return data_format
@@ -314,12 +314,12 @@ def sidecar_for(spec_conditions: dict, *, unit, seed, rate_hz, noise, source, ex
     """The sidecar's common keys for a run.
 
     ``directory`` is the campaign folder, to which a user's own unit file is named relatively
-    (:func:`rig.unit.unit_reference`); the current folder when omitted.
+    (:func:`isu_bench.rig.unit.unit_reference`); the current folder when omitted.
     """
     meta = {
         "format": FORMAT,
         "format_version": FORMAT_VERSION,
-        "version": rig.__version__,
+        "version": __version__,
         "data_format": check_data_format(data_format),
         **spec_conditions,
         "seed": int(seed),
@@ -334,8 +334,8 @@ def sidecar_for(spec_conditions: dict, *, unit, seed, rate_hz, noise, source, ex
 
 
 def unit_keys(unit, directory=None) -> dict:
-    """``unit_name``, ``unit_sha256`` and ``unit_file`` of a sidecar or campaign.json (see :func:`rig.unit.unit_reference`)."""
-    from rig.unit import unit_reference
+    """``unit_name``, ``unit_sha256`` and ``unit_file`` of a sidecar or campaign.json (see :func:`isu_bench.rig.unit.unit_reference`)."""
+    from isu_bench.rig.unit import unit_reference
 
     ref = unit_reference(unit, Path.cwd() if directory is None else directory)
     return {"unit_name": ref["name"], "unit_sha256": ref["sha256"], "unit_file": ref["file"]}
@@ -345,7 +345,7 @@ def write_run(directory: Path, stem: str, columns: dict, sidecar: dict, *, data_
     """Write a whole, complete run at once (data file, then sidecar, each atomically); returns the sidecar's path.
 
     A process killed between the two leaves a data file without its sidecar, which the next
-    attempt sets aside (:func:`rig.campaign.set_aside`): the run is redone, nothing is lost.
+    attempt sets aside (:func:`isu_bench.rig.campaign.set_aside`): the run is redone, nothing is lost.
     """
     directory = make_folder(directory)
     fmt = check_data_format(data_format or sidecar.get("data_format") or "csv")
@@ -423,7 +423,7 @@ def read_sidecar(data_path: Path) -> dict:
         raise RunFileError(f"{path}: the sidecar must be a JSON object")
     version = meta.get("format_version")
     if version is not None and (isinstance(version, bool) or not isinstance(version, int) or version > FORMAT_VERSION):
-        raise RunFileError(f"{path}: [format_version] is {version!r}; this isu-bench {rig.__version__} reads run files of "
+        raise RunFileError(f"{path}: [format_version] is {version!r}; this isu-bench {__version__} reads run files of "
                            f"format version 1 to {FORMAT_VERSION} (a newer isu-bench wrote it?)")
     return meta
 
@@ -792,7 +792,7 @@ def new_campaign(*, unit, seed, source, command=None, extra=None, directory=None
     camp = {
         "format": CAMPAIGN_FORMAT,
         "format_version": FORMAT_VERSION,
-        "version": rig.__version__,
+        "version": __version__,
         "created": now_iso(),
         "source": source,
         "data_format": check_data_format(data_format),
@@ -873,7 +873,7 @@ def run_paths(paths) -> list[Path]:
 # --- schemas ------------------------------------------------------------------------------
 def load_schema(name: str) -> dict:
     """A shipped JSON Schema (``rig/data/schemas/NAME.schema.json``): ``"run-sidecar"``, ``"campaign"``, ``"fit"``."""
-    from rig.layout import SCHEMAS
+    from isu_bench.rig.layout import SCHEMAS
 
     names = sorted(p.name.removesuffix(".schema.json") for p in SCHEMAS.iterdir() if p.name.endswith(".schema.json"))
     if name not in names:

@@ -16,9 +16,9 @@ from functools import lru_cache
 
 import numpy as np
 
-from rig.errors import ProgramError
-from rig.layout import PLANS, PROGRAMS
-from rig.paper import test_conditions
+from isu_bench.rig.errors import ProgramError
+from isu_bench.rig.layout import PLANS, PROGRAMS
+from isu_bench.rig.paper import test_conditions
 
 DAMPING_PRECHARGE_MAIN_MPA = 7.1  # the paper does not state it for the damping test
 STIFFNESS_TEMPERATURE_C = 20.0  # ambient; the paper does not state it
@@ -183,7 +183,7 @@ def plan_for(program: str, *, temperatures=None, currents=None, precharges=None,
              cycles=None) -> list[RunSpec]:
     """The runs a program takes with the conditions given (None: the paper's, Section 4.1).
 
-    ``program`` is one of :data:`rig.layout.PLANS`; ``"paper"`` is every test of Section 4.1 at the
+    ``program`` is one of :data:`isu_bench.rig.layout.PLANS`; ``"paper"`` is every test of Section 4.1 at the
     paper's conditions and takes none. A condition a program has no use for is refused,
     naming it, so that a plan is never silently other than asked.
     """
@@ -297,7 +297,7 @@ def check_spec(unit, spec: RunSpec, *, rate_hz: float | None = None) -> None:
 
     Parameters
     ----------
-    unit : rig.unit.Unit
+    unit : isu_bench.rig.unit.Unit
         The unit the runs are for.
     spec : RunSpec
     rate_hz : float, optional

@@ -8,7 +8,7 @@ map) are columns ``{ unit = "...", values = [...] }`` with one ``source`` per ta
 a user can edit them.
 
 :func:`load_unit` validates the file with pydantic and reports every problem with the key,
-what was found and the valid range, as a :class:`~rig.errors.UnitFileError`.
+what was found and the valid range, as a :class:`~isu_bench.rig.errors.UnitFileError`.
 """
 
 from __future__ import annotations
@@ -24,10 +24,10 @@ from typing import Annotated, Any
 import numpy as np
 from pydantic import BaseModel, BeforeValidator, ConfigDict, ValidationError, model_validator
 
-from rig.errors import UnitFileError
-from rig.layout import BASE_UNIT, DEFAULT_UNIT, DEFAULT_UNIT_NAME, UNITS_DATA, shipped_units  # noqa: F401 (re-exported)
-from rig.physics import kinematics, oil, valve, vane_damper
-from rig.quantities import UNITS, from_si, to_si
+from isu_bench.rig.errors import UnitFileError
+from isu_bench.rig.layout import BASE_UNIT, DEFAULT_UNIT, DEFAULT_UNIT_NAME, UNITS_DATA, shipped_units  # noqa: F401 (re-exported)
+from isu_bench.rig.physics import kinematics, oil, valve, vane_damper
+from isu_bench.rig.quantities import UNITS, from_si, to_si
 
 SCHEMA_VERSION = 1
 
@@ -108,7 +108,7 @@ class _Section(BaseModel):
 
 
 class Kinematics(_Section):
-    """Geometry of Table 1 and Fig. 2 of [1] (see :mod:`rig.physics.kinematics`)."""
+    """Geometry of Table 1 and Fig. 2 of [1] (see :mod:`isu_bench.rig.physics.kinematics`)."""
 
     r1: _quantity("length", 0.1, 2.0)
     alpha_i: _quantity("angle", -math.radians(60), math.radians(60))
@@ -122,7 +122,7 @@ class Kinematics(_Section):
 
 
 class GasSpring(_Section):
-    """The two-chamber hydropneumatic spring (see :mod:`rig.physics.gas_spring`)."""
+    """The two-chamber hydropneumatic spring (see :mod:`isu_bench.rig.physics.gas_spring`)."""
 
     d_m: _quantity("length", 0.01, 0.3)
     d_qz: _quantity("length", 0.01, 0.5)
@@ -141,7 +141,7 @@ class GasSpring(_Section):
 
 
 class Oil(_Section):
-    """The damper oil's viscosity (see :mod:`rig.physics.oil`)."""
+    """The damper oil's viscosity (see :mod:`isu_bench.rig.physics.oil`)."""
 
     nu40: _quantity("kinematic_viscosity", 1e-6, 1e-3)
     nu100: _quantity("kinematic_viscosity", 0.5e-6, 1e-4)
@@ -239,7 +239,7 @@ class Valve(_Section):
 
 
 class Friction(_Section):
-    """Seal friction (see :mod:`rig.physics.friction`); the load-dependent part is optional (0 when absent)."""
+    """Seal friction (see :mod:`isu_bench.rig.physics.friction`); the load-dependent part is optional (0 when absent)."""
 
     coulomb_force: _quantity("force", 0.0, 50e3)
     smoothing_speed: _quantity("speed", 1e-5, 0.5)
@@ -413,7 +413,7 @@ def load_unit(unit: str | Path | None = None) -> Unit:
     ----------
     unit : str or Path, optional
         A shipped unit's name (``"yang2016"``, ``"yang2016-base"``: see
-        :func:`rig.layout.shipped_units`), or the path of a TOML file. A bare word (no folder,
+        :func:`isu_bench.rig.layout.shipped_units`), or the path of a TOML file. A bare word (no folder,
         no suffix) is a name; anything else is a path. The default unit when omitted.
 
     Raises

@@ -13,14 +13,16 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
-PACKAGES = ("rig", "identify", "reports", "isu")
+# the repository's folders and the part of the one import package each holds (pyproject's package-dir)
+PACKAGES = {"isu_bench": "isu_bench", "rig": "isu_bench.rig", "identify": "isu_bench.identify",
+            "reports": "isu_bench.reports"}
 
 
 def _modules() -> dict[str, Path]:
     out = {}
-    for package in PACKAGES:
-        for path in (ROOT / package).rglob("*.py"):
-            name = ".".join(path.relative_to(ROOT).with_suffix("").parts)
+    for folder, package in PACKAGES.items():
+        for path in (ROOT / folder).rglob("*.py"):
+            name = ".".join([package, *path.relative_to(ROOT / folder).with_suffix("").parts])
             out[name.removesuffix(".__init__")] = path
     return out
 
@@ -111,17 +113,26 @@ def _reaches(start: str) -> set[str]:
     return seen
 
 
-@pytest.mark.parametrize("lower, forbidden", [
-    ("rig", ("identify", "reports", "isu")),
-    ("identify", ("reports", "isu")),
-    ("reports", ("isu",)),
+CLI = ("cli", "commands", "__main__")
+LAYERS = [
+    ("rig", ("identify", "reports", *CLI)),
+    ("identify", ("reports", *CLI)),
+    ("reports", CLI),
     ("identify.core", ("identify.models", "identify.io", "identify.tables", "identify.fit", "rig")),
     ("identify.io", ("identify.models", "identify.core", "identify.tables", "identify.fit")),
     ("identify.tables", ("identify.models", "identify.core", "identify.fit")),
     ("identify.models", ("identify.fit", "identify.tables")),
-])
+]
+
+
+def test_the_package_root_imports_nothing():
+    """isu_bench/__init__ holds the version only: every part of the package imports it first."""
+    assert GRAPH["isu_bench"] == set()
+
+
+@pytest.mark.parametrize("lower, forbidden", [(f"isu_bench.{a}", tuple(f"isu_bench.{f}" for f in b)) for a, b in LAYERS])
 def test_dependencies_point_one_way(lower, forbidden):
-    """No module outside isu/ imports the CLI; rig imports nothing of ours; identify's rooms keep their layers."""
+    """No module outside the command line imports it; rig imports nothing of ours; identify's rooms keep their layers."""
     for module in (m for m in MODULES if m == lower or m.startswith(lower + ".")):
         bad = sorted(t for t in _reaches(module) if any(t == f or t.startswith(f + ".") for f in forbidden))
         assert bad == [], f"{module} reaches {bad}"

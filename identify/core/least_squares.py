@@ -1,8 +1,8 @@
 """The generic least-squares run every estimator shares: problem, solver, uncertainty.
 
 An estimator (valve, damper, gas spring, a generic damper model) supplies a
-:class:`~identify.core.problem.Structure` (its residual, written once), its data as
-:class:`~identify.core.problem.Segment` s, and :class:`~identify.core.parameters.ParameterSpec` s
+:class:`~isu_bench.identify.core.problem.Structure` (its residual, written once), its data as
+:class:`~isu_bench.identify.core.problem.Segment` s, and :class:`~isu_bench.identify.core.parameters.ParameterSpec` s
 (start values, bounds, which vary, which are fixed with a known covariance).
 :func:`least_squares` returns a :class:`Solution` with the estimates, their covariance and
 correlation, the identifiability check and the residuals.
@@ -14,10 +14,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from identify.core.parameters import Estimate, ParameterSpec, at_bounds, estimates
-from identify.core.problem import CHUNK, Problem, Segment, Structure
-from identify.core.solver import SolverReport, levenberg_marquardt
-from identify.core.stats import RANK_RATIO, Uncertainty, flagged_correlations, long_run_scores, uncertainty
+from isu_bench.identify.core.parameters import Estimate, ParameterSpec, at_bounds, estimates
+from isu_bench.identify.core.problem import CHUNK, Problem, Segment, Structure
+from isu_bench.identify.core.solver import SolverReport, levenberg_marquardt
+from isu_bench.identify.core.stats import RANK_RATIO, Uncertainty, flagged_correlations, long_run_scores, uncertainty
 
 
 @dataclass(frozen=True, eq=False)

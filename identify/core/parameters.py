@@ -13,8 +13,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from identify.core.numbers import finite_or_none
-from identify.core.stats import Uncertainty
+from isu_bench.identify.core.numbers import finite_or_none
+from isu_bench.identify.core.stats import Uncertainty
 
 AT_BOUND = 1e-9  # a parameter this close to a bound, relative to its scale, sits on it (no standard error)
 

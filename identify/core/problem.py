@@ -6,7 +6,7 @@ sees the data:
 
 - A model states its residual as a function of named parameters, named data columns and
   constants, in arithmetic and numpy ufuncs only, so the same code runs on numpy arrays and
-  on casadi symbols (the damper's is :func:`rig.physics.vane_damper.pressure_drop` itself).
+  on casadi symbols (the damper's is :func:`isu_bench.rig.physics.vane_damper.pressure_drop` itself).
 - :func:`chunk_functions` builds, once per model *structure* (names, constants, chunk
   length; cached for the process), an MX graph over a chunk of ``C`` samples. Each node is
   a vector operation over the chunk, so the graph is as small as the per-sample formula
@@ -268,7 +268,7 @@ class MappedProblem:
     twin's own, e.g. the gas spring's reference state from the unit's gas volumes); its
     Jacobian G_k is taken by central differences, and the Gauss-Newton normal equations
     follow by the chain rule, ``g = sum G_k^T g_k``, ``H = sum G_k^T H_k G_k``, exactly those
-    of the residuals as functions of theta. It offers what :func:`identify.core.least_squares.least_squares`
+    of the residuals as functions of theta. It offers what :func:`isu_bench.identify.core.least_squares.least_squares`
     asks of a problem (``normal_equations``, ``residuals_and_jacobians``, ``local_index``,
     ``n_observations``).
 

@@ -1,6 +1,6 @@
 """A bounded, scaled Levenberg-Marquardt on normal equations (casadi's J^T J and J^T r).
 
-The residuals stay inside casadi (:mod:`identify.core.problem`); the solver sees only the
+The residuals stay inside casadi (:mod:`isu_bench.identify.core.problem`); the solver sees only the
 normal equations of the parameters, a few dozen numbers. Each iteration solves
 
     (H_ff + lambda diag(H_ff)) delta_f = -g_f
@@ -36,7 +36,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from identify.core.numbers import finite_or_none
+from isu_bench.identify.core.numbers import finite_or_none
 
 CONVERGED_COSINE = 1e-6  # gradient cosine below which a stop for a vanishing step or fall is a minimum
 ROUNDING_STEP = 1e-10  # relative Gauss-Newton step below which the residual is at its rounding floor

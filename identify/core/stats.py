@@ -23,7 +23,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy import special as _special
 
-from identify.core.numbers import rounded
+from isu_bench.identify.core.numbers import rounded
 
 RANK_RATIO = 1e-7
 CORRELATION_FLAG = 0.9

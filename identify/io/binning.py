@@ -30,8 +30,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from identify.io.records import Record
-from identify.errors import ConditionError
+from isu_bench.identify.io.records import Record
+from isu_bench.identify.errors import ConditionError
 
 MIN_CYCLES = 2  # whole cycles of a conditioned run in one temperature bin
 

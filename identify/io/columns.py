@@ -1,6 +1,6 @@
 """Column mapping and units at the edge: third-party CSV headers onto the run file's columns.
 
-The run file format (:mod:`rig.runfiles`) names each column after its quantity and unit
+The run file format (:mod:`isu_bench.rig.runfiles`) names each column after its quantity and unit
 (``force_kN``). A bench's own CSV may call it ``Force (N)``; ``--column`` maps it::
 
     --column time_s=Timestamp --column "force_kN=Force (N)" --column "stroke_mm=Weg@m"
@@ -19,7 +19,7 @@ source's unit is read from the header, in that order:
    is refused as milliseconds read as seconds); a column under its canonical name is in its
    own unit (``stroke_mm`` is millimetres).
 
-The spellings and their conversion to SI are :data:`rig.quantities.UNITS`, the project's
+The spellings and their conversion to SI are :data:`isu_bench.rig.quantities.UNITS`, the project's
 one table (a ``_`` stands for the ``/`` of a unit in a run-format name: ``velocity_mm_s``).
 Values are converted once, here, to SI. Time may also be a column of
 datetime stamps (ISO 8601 and what pandas reads), turned into seconds from the first row.
@@ -31,8 +31,8 @@ from __future__ import annotations
 import re
 from dataclasses import dataclass, field
 
-from identify.errors import InputError
-from rig.quantities import UNITS, from_si, to_si
+from isu_bench.identify.errors import InputError
+from isu_bench.rig.quantities import UNITS, from_si, to_si
 
 # canonical column -> (dimension, its unit's spelling, the quantity's name inside the code)
 CANONICAL: dict[str, tuple[str, str, str]] = {

@@ -3,7 +3,7 @@
 A bench's own file is not a twin's: it may be recorded extension positive, from an absolute
 potentiometer, with a motor ramp-up and coast-down around the steady cycles, jittered or
 millisecond date-time stamps, a noisy infrared thermometer. :func:`condition` turns a checked
-:class:`~identify.io.records.Record` of a damping or stiffness run into the record every model
+:class:`~isu_bench.identify.io.records.Record` of a damping or stiffness run into the record every model
 and table reads, and says what it did, with the numbers (:attr:`Conditioned.report`, fit.json's
 ``conditioning``):
 
@@ -50,7 +50,7 @@ and table reads, and says what it did, with the numbers (:attr:`Conditioned.repo
    range). A sidecar or flag that states them and disagrees by more than 2 % is refused, naming
    both values.
 6. **Velocity**: the velocity column when there is one (smoothed when noisy), else the stroke
-   differentiated by a Savitzky-Golay filter (:mod:`identify.io.signals`), on the whole file so
+   differentiated by a Savitzky-Golay filter (:mod:`isu_bench.identify.io.signals`), on the whole file so
    that the window's edges have the filter's full support.
 7. **Temperature**: one representative temperature per steady cycle, the median of its samples
    (an infrared sensor's spikes do not move a median), so a file held at 27 C is one bin and a
@@ -65,11 +65,11 @@ from pathlib import Path
 
 import numpy as np
 
-from identify.choices import STROKE_ZERO
-from identify.errors import ConditionError, InputError
-from identify.io.records import TRAVEL_MARGIN, Record
-from identify.io.signals import estimate_speed, noise_level
-from rig.runfiles import stamp_resolution
+from isu_bench.identify.choices import STROKE_ZERO
+from isu_bench.identify.errors import ConditionError, InputError
+from isu_bench.identify.io.records import TRAVEL_MARGIN, Record
+from isu_bench.identify.io.signals import estimate_speed, noise_level
+from isu_bench.rig.runfiles import stamp_resolution
 
 GAP_PERIODS = 3.0  # a step between stamps longer than this many sample periods is a gap
 GRID_TOLERANCE = 0.5  # of a sample period (or the stamps' resolution, if coarser): stamps off a uniform grid by more are not uniform
@@ -330,7 +330,7 @@ def condition(record: Record, settings: ConditioningSettings | None = None, *, s
     Parameters
     ----------
     record : Record
-        A damping or stiffness run, checked by :mod:`identify.io.records`.
+        A damping or stiffness run, checked by :mod:`isu_bench.identify.io.records`.
     settings : ConditioningSettings
     smoothing_speed : float
         The friction's smoothing speed [m/s]: velocity noise far below it is left unfiltered.
@@ -661,7 +661,7 @@ def _check_dissipation(record: Record, energy, x, F, at_rest, flips, report) -> 
 def _energy_noise(x, F, cycles: int) -> float:
     """The standard error the force's sample-to-sample noise alone gives the mean energy per cycle [J].
 
-    The noise is the force's white noise (:func:`identify.io.signals.noise_level`, from its third
+    The noise is the force's white noise (:func:`isu_bench.identify.io.signals.noise_level`, from its third
     differences, which a driven force changes far less than noise does); each cycle's energy is
     a sum of force times stroke step, so its noise is that noise times the root of the summed
     squared steps.

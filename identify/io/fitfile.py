@@ -30,8 +30,8 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-from identify.errors import FitFileError
-from rig.runfiles import sha256_of
+from isu_bench.identify.errors import FitFileError
+from isu_bench.rig.runfiles import sha256_of
 
 SCHEMA = "isu-bench-fit"
 SCHEMA_VERSION = 2

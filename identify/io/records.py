@@ -18,7 +18,7 @@ file's SHA-256. Everything a user can get wrong is refused with a :class:`InputE
 Conditions come, in that order of authority, from the flags (``--current-a``, ...), the
 sidecar or the columns (a steady current column, a temperature column, a setting column);
 the frequency and amplitude a file does not state are estimated from its steady cycles by the
-conditioning (:mod:`identify.io.conditioning`), which also checks the stated ones against the
+conditioning (:mod:`isu_bench.identify.io.conditioning`), which also checks the stated ones against the
 stroke. The unit supplies the pre-charges when nothing else does (for a damping run; a
 stiffness run's main pre-charge is its test condition and must be stated). Each record says
 which. Without a unit (a damper dyno's files) the physical ranges are generic ones.
@@ -37,11 +37,11 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from identify.io.columns import ColumnMapping, Source, is_label, quantity
-from identify.errors import ConditionError, InputError
-from rig.runfiles import (check_numeric, check_recorded, check_time, place_of, read_bytes, read_sidecar, read_table,
+from isu_bench.identify.io.columns import ColumnMapping, Source, is_label, quantity
+from isu_bench.identify.errors import ConditionError, InputError
+from isu_bench.rig.runfiles import (check_numeric, check_recorded, check_time, place_of, read_bytes, read_sidecar, read_table,
                           run_paths)
-from rig.unit import Unit, load_unit, shipped_units
+from isu_bench.rig.unit import Unit, load_unit, shipped_units
 
 PROGRAMS_FITTED = ("damping", "stiffness", "valve")
 REQUIRED = {
@@ -145,8 +145,8 @@ class Record:
         The unit file the sidecar names.
     lines : numpy.ndarray or None
         The file's line (CSV) or row (Parquet) number of each sample, for messages (:meth:`place`).
-    speed : identify.io.signals.SpeedEstimate or None
-        The wheel speed conditioning estimated (:mod:`identify.io.conditioning`).
+    speed : isu_bench.identify.io.signals.SpeedEstimate or None
+        The wheel speed conditioning estimated (:mod:`isu_bench.identify.io.conditioning`).
     cycles : numpy.ndarray or None
         Where each steady cycle starts (sample index), and the end of the last, once conditioned.
     """
@@ -214,7 +214,7 @@ def load_records(paths, *, unit: Unit | None, mapping: ColumnMapping | None = No
     Parameters
     ----------
     flags : ConditionFlags or list of ConditionFlags, optional
-        Conditions for every file, or one per file in the order :func:`rig.runfiles.run_paths`
+        Conditions for every file, or one per file in the order :func:`isu_bench.rig.runfiles.run_paths`
         lists them.
 
     Returns
@@ -275,7 +275,7 @@ def record_from_frame(df: pd.DataFrame, *, path: Path, sha256: str, meta: dict, 
             f"(map a column of another name with --column {missing[0]}=NAME)"
         )
     used = [s for s in sources.values() if s.target in _USED[program] and not is_label(s.target)]
-    frame = _columns_si(df, used, path)  # indexed as df: errors name the file's line (rig.runfiles.line_of)
+    frame = _columns_si(df, used, path)  # indexed as df: errors name the file's line (isu_bench.rig.runfiles.line_of)
     data = {name: frame[name].to_numpy(copy=True) for name in frame.columns}
     columns = {s.target: s for s in used}
     data_setting = None

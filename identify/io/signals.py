@@ -10,7 +10,7 @@ variance twentyfold. Its noise level is estimated from the data (third differenc
 :func:`noise_level`); a column below a thousandth of the friction's smoothing speed (ideal
 sensors) is used as it is. What noise is left is averaged out of the friction's tanh
 (:func:`friction_basis`); the filter makes it correlated over its window, which the fit's
-standard errors allow for (a Newey-West covariance, :mod:`identify.core.stats`).
+standard errors allow for (a Newey-West covariance, :mod:`isu_bench.identify.core.stats`).
 """
 
 from __future__ import annotations
@@ -20,8 +20,8 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.signal import savgol_coeffs, savgol_filter
 
-from identify.io.records import Record
-from rig.physics.friction import seal_friction
+from isu_bench.identify.io.records import Record
+from isu_bench.rig.physics.friction import seal_friction
 
 SMOOTHING_WINDOW = 0.05  # of the excitation period: the Savitzky-Golay window for the wheel speed
 NOISE_FLOOR = 1e-3  # of the friction's smoothing speed: velocity noise below it is left alone

@@ -10,22 +10,22 @@ slope::
 per direction, for ``u = |v|``. The offset ``e`` (a tenth of a millimetre per second) keeps the
 law's derivative in n finite at rest (``u^n ln u`` has none at u = 0) and f(0) = 0 exactly;
 above a few mm/s it changes nothing measurable. Around the law, what every generic model adds
-(:mod:`identify.models.generic`): F_0, k x and the Coulomb friction.
+(:mod:`isu_bench.identify.models.generic`): F_0, k x and the Coulomb friction.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from identify.models.generic import (
+from isu_bench.identify.models.generic import (
     DamperLaw,
     GenericDamperEstimator,
     all_parameters,
     residual_for,
     structure_for,
 )
-from identify.models.generic_summary import generic_section
-from identify.models.registry import Model, ParameterInfo
+from isu_bench.identify.models.generic_summary import generic_section
+from isu_bench.identify.models.registry import Model, ParameterInfo
 
 OFFSET = 1e-4  # m/s
 
@@ -57,7 +57,7 @@ RESIDUAL = residual_for(LAW)
 
 
 class DigressiveEstimator(GenericDamperEstimator):
-    """:class:`~identify.models.generic.GenericDamperEstimator` of the digressive law."""
+    """:class:`~isu_bench.identify.models.generic.GenericDamperEstimator` of the digressive law."""
 
     def __init__(self, **settings):
         super().__init__("digressive", LAW, RESIDUAL, **settings)

@@ -7,13 +7,13 @@ plus what a dyno's load cell measures besides the damping force::
     F = F_0 + k x + F_c tanh(v / v_s) + f_c(v; theta_c)   (v > 0)
     F = F_0 + k x + F_c tanh(v / v_s) - f_r(-v; theta_r)  (v < 0)
 
-with x the stroke from its zero (:mod:`identify.io.conditioning`), everything compression
+with x the stroke from its zero (:mod:`isu_bench.identify.io.conditioning`), everything compression
 positive, in newtons. ``F_0`` is the constant force a mono-tube's gas and the load cell's zero
 add; ``k`` a linear stiffness (the gas spring of a mono-tube, the bench's compliance) that opens
 the F-v loop, kept only where the data identify it (its estimate at least
 :data:`K_SIGNIFICANCE` standard errors from zero; else it is held at 0 and the fit says so);
 ``F_c`` a Coulomb friction smoothed over :data:`SMOOTHING_SPEED`, seen through the velocity's
-noise (:func:`identify.io.signals.friction_basis`).
+noise (:func:`isu_bench.identify.io.signals.friction_basis`).
 
 On an ISU's runs with its gas spring taken out (``separated``), what is left of ``F_0`` is the
 load cell's zero and of ``k`` a residual of the spring: each is bounded to
@@ -34,14 +34,14 @@ from typing import Callable
 
 import numpy as np
 
-from identify.choices import TEMPERATURE_BIN_K
-from identify.core.least_squares import ParameterSpec, Segment, Solution, least_squares
-from identify.core.problem import CHUNK, Structure
-from identify.errors import IdentifiabilityError
-from identify.io.binning import group, measured_temperature, pieces_of
-from identify.io.records import setting_label
-from identify.io.signals import friction_basis, wheel_speed
-from identify.models.registry import ParameterInfo
+from isu_bench.identify.choices import TEMPERATURE_BIN_K
+from isu_bench.identify.core.least_squares import ParameterSpec, Segment, Solution, least_squares
+from isu_bench.identify.core.problem import CHUNK, Structure
+from isu_bench.identify.errors import IdentifiabilityError
+from isu_bench.identify.io.binning import group, measured_temperature, pieces_of
+from isu_bench.identify.io.records import setting_label
+from isu_bench.identify.io.signals import friction_basis, wheel_speed
+from isu_bench.identify.models.registry import ParameterInfo
 
 SMOOTHING_SPEED = 0.005  # m/s: the Coulomb friction's tanh reaches 76 % at 5 mm/s
 K_SIGNIFICANCE = 2.0  # standard errors from zero for the stiffness to be kept

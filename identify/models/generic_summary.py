@@ -8,7 +8,7 @@ Computed from the fit (parameters, covariance, residuals) and the conditioned ru
   force minus the fitted F_0 and k x averaged in velocity bins;
 - per run: statistics and its card, the mean steady cycle (stroke, measured force and model
   force averaged by phase, with the measured force's spread over the cycles);
-- the adequacy of the fit (:func:`identify.core.stats.adequacy`), the residuals' autocorrelation,
+- the adequacy of the fit (:func:`isu_bench.identify.core.stats.adequacy`), the residuals' autocorrelation,
   correlations and identifiability.
 """
 
@@ -16,10 +16,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from identify.core.numbers import rounded, rounded_list
-from identify.core.stats import adequacy, autocorrelation, rounded_statistics
-from identify.io.conditioning import mean_cycle
-from identify.models.generic import model_curve
+from isu_bench.identify.core.numbers import rounded, rounded_list
+from isu_bench.identify.core.stats import adequacy, autocorrelation, rounded_statistics
+from isu_bench.identify.io.conditioning import mean_cycle
+from isu_bench.identify.models.generic import model_curve
 
 CURVE_POINTS = 41
 SPEED_BINS = 40
@@ -32,7 +32,7 @@ def _names(fit, group) -> dict:
 
 
 def generic_section(fit, *, residual_points: int = 400) -> dict:
-    """fit.json's ``damper`` section for a generic model's fit (see :mod:`identify.io.fitfile`)."""
+    """fit.json's ``damper`` section for a generic model's fit (see :mod:`isu_bench.identify.io.fitfile`)."""
     setup, sol = fit.setup, fit.solution
     by_segment = list(zip(setup.pieces, sol.residuals))
     y = np.concatenate([p.record.data["force"][p.mask] for p, _ in by_segment])

@@ -10,7 +10,7 @@ for speed ``u = |v| >= 0`` per direction: slope C_LS below the knee velocity v_k
 the corner rounded over a fifth of a knee velocity so that the residual is differentiable in
 v_k (a sharp max would not be): sharp enough for a shim stack's knee (a wider rounding biased the
 force near the knee by several percent on a production damper's table). f(0) = 0 exactly; for u >> v_k, f = C_HS u + (C_LS - C_HS) v_k.
-Around the law, what every generic model adds (:mod:`identify.models.generic`): F_0, k x and the
+Around the law, what every generic model adds (:mod:`isu_bench.identify.models.generic`): F_0, k x and the
 Coulomb friction.
 """
 
@@ -18,15 +18,15 @@ from __future__ import annotations
 
 import numpy as np
 
-from identify.models.generic import (
+from isu_bench.identify.models.generic import (
     DamperLaw,
     GenericDamperEstimator,
     all_parameters,
     residual_for,
     structure_for,
 )
-from identify.models.generic_summary import generic_section
-from identify.models.registry import Model, ParameterInfo
+from isu_bench.identify.models.generic_summary import generic_section
+from isu_bench.identify.models.registry import Model, ParameterInfo
 
 ROUNDING = 0.1  # of the knee velocity: the width over which the corner is rounded
 
@@ -67,7 +67,7 @@ RESIDUAL = residual_for(LAW)
 
 
 class PiecewiseEstimator(GenericDamperEstimator):
-    """:class:`~identify.models.generic.GenericDamperEstimator` of the piecewise law."""
+    """:class:`~isu_bench.identify.models.generic.GenericDamperEstimator` of the piecewise law."""
 
     def __init__(self, **settings):
         super().__init__("piecewise", LAW, RESIDUAL, **settings)

@@ -3,7 +3,7 @@
 An entry (:class:`Model`) says what a model is and how the fit uses it: its name (what
 ``--model`` and fit.json call it), the kind of data it describes (``damper``, ``valve``,
 ``spring``), the equation it implements, its parameters with units and bounds
-(:class:`ParameterInfo`), its casadi residual (a :class:`~identify.core.problem.Structure`
+(:class:`ParameterInfo`), its casadi residual (a :class:`~isu_bench.identify.core.problem.Structure`
 factory), how it finds start values, its estimator and its summary for fit.json.
 
 The table :data:`MODULES` names the module that defines each entry (as ``MODEL``); the module
@@ -21,11 +21,11 @@ from importlib import import_module
 from typing import Callable
 
 MODULES: dict[str, str] = {
-    "isu-vane": "identify.models.vane",
-    "valve": "identify.models.valve",
-    "gas-spring": "identify.models.spring",
-    "piecewise": "identify.models.piecewise",
-    "digressive": "identify.models.digressive",
+    "isu-vane": "isu_bench.identify.models.vane",
+    "valve": "isu_bench.identify.models.valve",
+    "gas-spring": "isu_bench.identify.models.spring",
+    "piecewise": "isu_bench.identify.models.piecewise",
+    "digressive": "isu_bench.identify.models.digressive",
 }
 
 KINDS = ("damper", "valve", "spring")

@@ -8,10 +8,10 @@ and the damper fit needs ``F_damper``. How we take the others out, as a bench en
 would with the unit's data sheet and the run's settings:
 
 - **Spring.** The gas spring's wheel force is computed from the unit's model
-  (:meth:`rig.model.Isu.spring`) at the run's pre-charges (sidecar, flags, or the unit's
+  (:meth:`isu_bench.rig.model.Isu.spring`) at the run's pre-charges (sidecar, flags, or the unit's
   default) and the polytropic index of the run's excitation frequency
-  (:meth:`rig.model.Isu.polytropic_index`, the storage part of the gas's complex index),
-  and subtracted, with its **loss** part (:meth:`rig.model.Isu.spring_loss`: the pressure's
+  (:meth:`isu_bench.rig.model.Isu.polytropic_index`, the storage part of the gas's complex index),
+  and subtracted, with its **loss** part (:meth:`isu_bench.rig.model.Isu.spring_loss`: the pressure's
   lag behind the elastic polytrope, ``eta dp_e/dt``, from the same thermal law, odd in the
   wheel speed). Assumptions: the unit's spring geometry is right, the stroke is measured from
   the static position, and the excitation is centred there. The elastic spring force depends
@@ -22,11 +22,11 @@ would with the unit's data sheet and the run's settings:
   any object with ``forces(record, wheel_speed)`` (its wheel force and the gas pressure, or
   None without a spring model), ``centre_loss(conditions)`` and ``describe()`` can replace
   :class:`UnitSpring`.
-- **Stops.** The unit's bump and rebound stop model (:meth:`rig.model.Isu.stops`) is
+- **Stops.** The unit's bump and rebound stop model (:meth:`isu_bench.rig.model.Isu.stops`) is
   subtracted; it is zero inside the travel, where the paper's damping test (+-80 mm of
   +-100 mm) stays. Samples that touch a stop are counted in the fit's notes.
 - **Seal friction.** Not subtracted: it is fitted with the damper, with the twin's load law
-  (:meth:`rig.model.Isu.friction_parts`): ``[F_c + dL/df (mu_p p A_seal + mu_g |F_lat|)]
+  (:meth:`isu_bench.rig.model.Isu.friction_parts`): ``[F_c + dL/df (mu_p p A_seal + mu_g |F_lat|)]
   tanh(v / v_s)``, a preload F_c and a part pressed on by the main chamber's gas pressure p
   and the piston's side load. The two load coefficients act almost alike (both follow the
   pressure), so one is fitted, ``mu_p``, with ``mu_g`` held at the unit's ratio to it
@@ -39,7 +39,7 @@ would with the unit's data sheet and the run's settings:
   ``"none"`` leaves friction out (then it is counted into the damper, as Table 9's read-off
   does).
 
-The wheel speed and the friction's basis come from :mod:`identify.io.signals`.
+The wheel speed and the friction's basis come from :mod:`isu_bench.identify.io.signals`.
 """
 
 from __future__ import annotations
@@ -49,9 +49,9 @@ from functools import cached_property
 
 import numpy as np
 
-from identify.io.records import Record
-from identify.io.signals import friction_basis, wheel_speed
-from rig.model import Isu
+from isu_bench.identify.io.records import Record
+from isu_bench.identify.io.signals import friction_basis, wheel_speed
+from isu_bench.rig.model import Isu
 
 
 class UnitSpring:
@@ -88,7 +88,7 @@ class UnitSpring:
         return {
             "spring": "unit",
             "text": (
-                "gas spring of the unit file (rig.model.Isu.spring, with its loss part rig.model.Isu.spring_loss) at "
+                "gas spring of the unit file (isu_bench.rig.model.Isu.spring, with its loss part isu_bench.rig.model.Isu.spring_loss) at "
                 "each run's pre-charges and the polytropic index of its excitation frequency, subtracted from the "
                 "measured force; stroke from the static position, excitation centred there"
             ),

@@ -5,16 +5,16 @@ paper's stiffness test)::
 
     F - F_stops(f, v) = (p_e(l(f)) + eta dp_e/dt) A_m dL/df + (F_c[k] + mu_p L(f, p)) tanh(v / v_s)
 
-with l(f) the piston travel from full rebound (:meth:`rig.model.Isu.piston_travel`), dL/df
+with l(f) the piston travel from full rebound (:meth:`isu_bench.rig.model.Isu.piston_travel`), dL/df
 the motion ratio (the wheel force of Eq. (27) is F_s dL/df, virtual work), and p Eq. (12)
 below and Eq. (17) above the transition point of Eq. (10)::
 
     s = (l - l_f) A_m / A_qz,   p_e = p_f0 (1 - s / h)^-m,   h = h_zf0 (s < 0), h_zf (s >= 0, Eq. (16))
 
 ``eta dp_e/dt`` is the gas's loss part, with eta the one m gives through the one-time-constant
-law (:func:`identify.models.spring_model.loss_time_of_index`, the unit's gamma), and
+law (:func:`isu_bench.identify.models.spring_model.loss_time_of_index`, the unit's gamma), and
 ``L(f, p)`` the seal friction's load per unit of its pressure coefficient (the twin's load
-law, :func:`identify.models.separation.load_basis`, at the ``p_main`` column or, without one,
+law, :func:`isu_bench.identify.models.separation.load_basis`, at the ``p_main`` column or, without one,
 the unit's spring model).
 
 Parameters, and why so
@@ -30,9 +30,9 @@ Parameters, and why so
   unit's ratio to it), what the pressure's change along the stroke tells.
 - **Derived per run, not fitted**: Eq. (11)'s reference state (p_f0, v_zf0, l_f) from the
   run's pre-charges, the gas volumes and m by the twin's own
-  :func:`rig.physics.gas_spring.reference_state` (the gas isothermal at the centre of the
+  :func:`isu_bench.rig.physics.gas_spring.reference_state` (the gas isothermal at the centre of the
   excitation and polytropic about it); from it h_zf0, h_zf (Eq. (16)) and the wheel travel
-  of the transition, with delta-method standard errors (:mod:`identify.models.spring_summary`).
+  of the transition, with delta-method standard errors (:mod:`isu_bench.identify.models.spring_summary`).
 
 Eq. (11)'s quantities are not fitted per run because a run that never reaches the
 transition cannot tell them apart: p_f0, h_zf0 and l_f then lie on one polytrope, and any
@@ -43,11 +43,11 @@ the transition (the 8.8 and 9.5 MPa runs of the paper's test on the default unit
 says, per run, whether the transition lies inside the stroke; where it does not, the run
 holds no information on it and none is reported.
 
-The residual is a :class:`~identify.core.problem.Structure` in Eq. (11)'s local parameters
+The residual is a :class:`~isu_bench.identify.core.problem.Structure` in Eq. (11)'s local parameters
 (p_f0, v_zf0, v_f0, l_f, m, F_c, mu_p), one block per run; the shared parameters reach it through
-the reference state (:class:`~identify.core.problem.MappedProblem`, the chain rule through the
+the reference state (:class:`~isu_bench.identify.core.problem.MappedProblem`, the chain rule through the
 twin's function). Friction's speed and its noise are handled as in the damper fit
-(:mod:`identify.io.signals`); the first cycle (the fade-in, while the gas settles into its
+(:mod:`isu_bench.identify.io.signals`); the first cycle (the fade-in, while the gas settles into its
 periodic state) is left out.
 """
 
@@ -59,16 +59,16 @@ import numpy as np
 from numpy.polynomial import chebyshev
 from scipy.optimize import brentq
 
-from identify.core.least_squares import ParameterSpec, Segment, Solution, least_squares
-from identify.core.problem import CHUNK, MappedProblem, Problem, Structure
-from identify.errors import IdentifiabilityError
-from identify.io.records import Record
-from identify.models.registry import Model, ParameterInfo
-from identify.models.separation import NoSpring, load_ratio, separate
-from identify.models.spring_model import LOAD_NAME, LOCAL, reference_locals, spring_structure, spring_unit
-from identify.models.spring_summary import spring_section
-from rig.model import Isu
-from rig.unit import Unit
+from isu_bench.identify.core.least_squares import ParameterSpec, Segment, Solution, least_squares
+from isu_bench.identify.core.problem import CHUNK, MappedProblem, Problem, Structure
+from isu_bench.identify.errors import IdentifiabilityError
+from isu_bench.identify.io.records import Record
+from isu_bench.identify.models.registry import Model, ParameterInfo
+from isu_bench.identify.models.separation import NoSpring, load_ratio, separate
+from isu_bench.identify.models.spring_model import LOAD_NAME, LOCAL, reference_locals, spring_structure, spring_unit
+from isu_bench.identify.models.spring_summary import spring_section
+from isu_bench.rig.model import Isu
+from isu_bench.rig.unit import Unit
 
 HAC_MIN_LAGS = 1  # Newey-West lags at the least (white residuals need none); else twice the speed filter's window
 M_BOUNDS = (0.5, 2.5)  # wide around the physical 1..gamma, so that noise is never clipped
@@ -201,7 +201,7 @@ class SpringFit:
                            thermal_time_constant=thermal_time_constant)
 
     def to_dict(self, *, law: dict | None = None, loop_points: int = 360) -> dict:
-        """fit.json's ``spring`` section (plain types): see :mod:`identify.models.spring_summary`."""
+        """fit.json's ``spring`` section (plain types): see :mod:`isu_bench.identify.models.spring_summary`."""
         return spring_section(self, law=law, loop_points=loop_points)
 
 
@@ -377,7 +377,7 @@ class SpringEstimator:
 
 
 def _data(run: SpringRun) -> dict:
-    """A run's data columns for the residual (:data:`identify.models.spring_model.DATA`)."""
+    """A run's data columns for the residual (:data:`isu_bench.identify.models.spring_model.DATA`)."""
     return {"travel": run.travel, "ratio": run.ratio, "speed": run.wheel_speed,
             "omega": np.full(run.travel.size, run.omega), "friction": run.friction, "load": run.load,
             "target": run.target}

@@ -6,15 +6,15 @@ with its loss part, minus the seal friction; its local parameters are Eq. (11)'s
 state (p_f0, v_zf0, v_f0, l_t), m, F_c and mu_p.
 
 The loss part is the gas's heat exchange with its wall, ``p = p_e + eta dp_e/dt``
-(:func:`rig.physics.gas_spring.loss_pressure`), with ``eta`` not a parameter of its own but
+(:func:`isu_bench.rig.physics.gas_spring.loss_pressure`), with ``eta`` not a parameter of its own but
 the one the one-time-constant law gives with m: ``m = (1 + gamma x^2) / (1 + x^2)`` fixes
 ``x = 2 pi f tau`` for the unit's gamma, and then ``eta w = (gamma - 1) x / (1 + gamma x^2)``
-(:func:`loss_time_of_index`; the twin's :func:`rig.physics.gas_spring.polytropic_index` and
-:func:`~rig.physics.gas_spring.loss_time` the other way round). The seal friction is the
-twin's load law as in the damper fit (:mod:`identify.models.separation`): a preload F_c and
+(:func:`loss_time_of_index`; the twin's :func:`isu_bench.rig.physics.gas_spring.polytropic_index` and
+:func:`~isu_bench.rig.physics.gas_spring.loss_time` the other way round). The seal friction is the
+twin's load law as in the damper fit (:mod:`isu_bench.identify.models.separation`): a preload F_c and
 a pressure coefficient mu_p, its load read at the run's ``p_main`` column (or, without one,
 the unit's spring model). :func:`reference_locals` maps the shared gas volumes, m and F_c onto
-them with the twin's own :func:`rig.physics.gas_spring.reference_state`; :func:`spring_unit`
+them with the twin's own :func:`isu_bench.rig.physics.gas_spring.reference_state`; :func:`spring_unit`
 puts identified volumes (and a polytropic law) back into a unit, so that the twin's model
 functions evaluate the identified spring.
 """
@@ -25,9 +25,9 @@ import dataclasses
 
 import numpy as np
 
-from identify.core.problem import Structure
-from rig.physics import gas_spring
-from rig.unit import Unit
+from isu_bench.identify.core.problem import Structure
+from isu_bench.rig.physics import gas_spring
+from isu_bench.rig.unit import Unit
 
 LOCAL = ("p_f0", "v_zf0", "v_f0", "l_t", "m", "F_c", "mu_p")
 LOAD_NAME = "mu_p[spring]"  # the spring fit's pressure coefficient (the damper fit has a mu_p of its own)
@@ -73,7 +73,7 @@ def spring_unit(unit: Unit, *, gas_volume_main=None, gas_volume_sub=None, gamma=
     """The unit with its gas volumes (and the polytropic law) replaced: the identified spring as the twin's model.
 
     The heights of the unit file are the volumes over the chambers' areas, so that
-    :meth:`rig.model.Isu.gas_volumes` gives the volumes back.
+    :meth:`isu_bench.rig.model.Isu.gas_volumes` gives the volumes back.
     """
     g = unit.gas_spring
     update = {}

@@ -1,7 +1,7 @@
 """What a spring fit derives: fit.json's ``spring`` section, the law m(f), the spring for the damper.
 
 Everything is computed from the fit (parameters, covariance, residuals), the runs it read
-and the twin's own functions at the identified values (:func:`identify.models.spring_model.spring_unit`:
+and the twin's own functions at the identified values (:func:`isu_bench.identify.models.spring_model.spring_unit`:
 the unit with the fitted gas volumes); the tables and the report only format it.
 
 - **Per condition** (main pre-charge and frequency): m and F_c (with mu_p shared, the seal
@@ -10,11 +10,11 @@ the unit with the fitted gas volumes); the tables and the report only format it.
   piston travel l_f and as wheel travel, with delta-method standard errors, where the
   transition lies inside the run's stroke; where it does not, no value and the reason.
 - **Stiffness table**: the gas spring's wheel force and its wheel stiffness of Eq. (30)
-  (:meth:`rig.model.Isu.spring_stiffness`) at the ends of the stroke and at the static
+  (:meth:`isu_bench.rig.model.Isu.spring_stiffness`) at the ends of the stroke and at the static
   position, with standard errors; the friction there (preload and load); the measured read-off at the static
-  position (:func:`rig.readoff.mid_stroke_force`: the mean of the compression and rebound
+  position (:func:`isu_bench.rig.readoff.mid_stroke_force`: the mean of the compression and rebound
   passes is the spring, half their difference the friction).
-- **The law m(f)**: :func:`rig.physics.gas_spring.polytropic_index` (Re n* = (1 + gamma x^2) /
+- **The law m(f)**: :func:`isu_bench.rig.physics.gas_spring.polytropic_index` (Re n* = (1 + gamma x^2) /
   (1 + x^2), x = 2 pi f tau: 1 when quasi-static, gamma when fast) fitted to the m per condition by
   generalised least squares with their covariance from the spring fit (they are correlated
   through the shared gas volume), so gamma and tau carry standard errors and a chi-square
@@ -31,15 +31,15 @@ import numpy as np
 from scipy import special as _special
 from scipy.optimize import brentq, least_squares
 
-from identify.core.numbers import rounded, rounded_list
-from identify.core.parameters import Estimate
-from identify.core.solver import SolverReport, gradient_cosine
-from identify.core.stats import RANK_RATIO, rounded_statistics
-from identify.models.spring_model import LOAD_NAME, loss_time_of_index, reference_locals, spring_unit
-from rig.errors import DataError
-from rig.model import Isu
-from rig.physics import gas_spring
-from rig.readoff import mid_stroke_force
+from isu_bench.identify.core.numbers import rounded, rounded_list
+from isu_bench.identify.core.parameters import Estimate
+from isu_bench.identify.core.solver import SolverReport, gradient_cosine
+from isu_bench.identify.core.stats import RANK_RATIO, rounded_statistics
+from isu_bench.identify.models.spring_model import LOAD_NAME, loss_time_of_index, reference_locals, spring_unit
+from isu_bench.rig.errors import DataError
+from isu_bench.rig.model import Isu
+from isu_bench.rig.physics import gas_spring
+from isu_bench.rig.readoff import mid_stroke_force
 
 DIGITS = 10  # significant digits of derived values in fit.json (standard errors keep 6)
 Z95 = float(_special.ndtri(0.975))  # the law's intervals: the m's covariance is known, not estimated
@@ -69,7 +69,7 @@ def delta(fun, x, idx, covariance, scale):
 
 
 class SpringSummary:
-    """Derived quantities of a ``gas-spring`` fit (:class:`identify.models.spring.SpringFit`; see the module notes)."""
+    """Derived quantities of a ``gas-spring`` fit (:class:`isu_bench.identify.models.spring.SpringFit`; see the module notes)."""
 
     def __init__(self, fit, *, loop_points: int = 360):
         self.fit = fit
@@ -349,7 +349,7 @@ class SpringSummary:
 
 # --- the law m(f) --------------------------------------------------------------------------------
 def polytropic_law(fit) -> dict:
-    """gamma and tau of :func:`rig.physics.gas_spring.polytropic_index` fitted to the m per condition (GLS).
+    """gamma and tau of :func:`isu_bench.rig.physics.gas_spring.polytropic_index` fitted to the m per condition (GLS).
 
     Returns a dict with ``estimates`` (Estimate records of gamma and tau, or absent), the
     points, the curve with its 95 % band, the chi-square test, and ``reason`` when the law
@@ -445,7 +445,7 @@ def polytropic_law(fit) -> dict:
 
 
 def spring_section(fit, *, law: dict | None = None, loop_points: int = 360) -> dict:
-    """fit.json's ``spring`` section (see :mod:`identify.fitfile`); ``law`` from :func:`polytropic_law` when given."""
+    """fit.json's ``spring`` section (see :mod:`isu_bench.identify.fitfile`); ``law`` from :func:`polytropic_law` when given."""
     summary = SpringSummary(fit, loop_points=loop_points)
     law = polytropic_law(fit) if law is None else law
     law_dict = {k: v for k, v in law.items() if k != "estimates"}

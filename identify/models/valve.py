@@ -1,7 +1,7 @@
 """``valve``: the proportional valve's coefficient c_v against opening (Eq. (38), Table 3) from flow runs.
 
 Each sample of a valve run is a flow Q at a pressure difference dp and an opening x; the
-residual is ``Q - c_v(x) sgn(dp) sqrt(|dp|)`` (:func:`rig.physics.valve.valve_flow`, the
+residual is ``Q - c_v(x) sgn(dp) sqrt(|dp|)`` (:func:`isu_bench.rig.physics.valve.valve_flow`, the
 twin's own function). :class:`ValveEstimator` fits
 
 - c_v per opening, pooled over every temperature: the valve characteristic that pins the
@@ -11,7 +11,7 @@ twin's own function). :class:`ValveEstimator` fits
   per-temperature values against the pooled one in units of their standard errors.
 
 :class:`ValveCharacteristic` gives c_v at any opening by the same monotone interpolation
-the twin uses (:func:`rig.physics.valve.flow_coefficient`), with the covariance carried
+the twin uses (:func:`isu_bench.rig.physics.valve.flow_coefficient`), with the covariance carried
 through it (linearised), or from the unit's valve table (no uncertainty) when there are no
 valve runs.
 """
@@ -23,15 +23,15 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy import special as _special
 
-from identify.choices import TEMPERATURE_BIN_K
-from identify.core.least_squares import ParameterSpec, Segment, Solution, least_squares
-from identify.core.problem import Structure
-from identify.core.stats import fit_statistics
-from identify.errors import IdentifiabilityError
-from identify.io.binning import group, measured_temperature, pieces_of
-from identify.models.registry import Model, ParameterInfo
-from rig.physics import valve
-from rig.unit import Unit, valve_opening
+from isu_bench.identify.choices import TEMPERATURE_BIN_K
+from isu_bench.identify.core.least_squares import ParameterSpec, Segment, Solution, least_squares
+from isu_bench.identify.core.problem import Structure
+from isu_bench.identify.core.stats import fit_statistics
+from isu_bench.identify.errors import IdentifiabilityError
+from isu_bench.identify.io.binning import group, measured_temperature, pieces_of
+from isu_bench.identify.models.registry import Model, ParameterInfo
+from isu_bench.rig.physics import valve
+from isu_bench.rig.unit import Unit, valve_opening
 
 OPENING_RESOLUTION = 1e-6  # m: openings closer than this are one opening
 C_V_UNIT = "m^3/(s Pa^0.5)"
@@ -170,7 +170,7 @@ class ValveEstimator:
     Parameters
     ----------
     temperature_bin : float
-        Width of the temperature bins [K] (see :mod:`identify.io.binning`).
+        Width of the temperature bins [K] (see :mod:`isu_bench.identify.io.binning`).
     min_samples : int
         Smallest number of samples a temperature bin or opening must hold.
     """

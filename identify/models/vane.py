@@ -4,11 +4,11 @@ Model of one sample (wheel travel f, wheel speed v, arm-end speed ds/dt = lever(
 
     F_target = lever(f) A_e dp(ds/dt; c_w[T], K_w[T], c_h[T], c_v[i]) + (F_c + mu_p L(f, p)) tanh(v / v_s) + F_0
 
-with ``dp`` from :func:`rig.physics.vane_damper.pressure_drop` (the twin's own closed form
+with ``dp`` from :func:`isu_bench.rig.physics.vane_damper.pressure_drop` (the twin's own closed form
 of Eq. (43), called here with casadi symbols) and ``F_target`` the measured force minus the
-spring and the stops (:mod:`identify.models.separation`), ``L(f, p)`` the seal friction's load
+spring and the stops (:mod:`isu_bench.identify.models.separation`), ``L(f, p)`` the seal friction's load
 per unit of its pressure coefficient (the twin's load law at the gas pressure p,
-:func:`identify.models.separation.load_basis`). Per temperature bin T: c_w, K_w, c_h; shared:
+:func:`isu_bench.identify.models.separation.load_basis`). Per temperature bin T: c_w, K_w, c_h; shared:
 the seal friction's preload F_c and pressure coefficient mu_p, and a constant offset F_0;
 fixed: c_v per control current i, from the valve
 characteristic (valve runs, or the unit's valve table) through the unit's current-to-
@@ -37,18 +37,18 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from identify.choices import FRICTION_MODES, TEMPERATURE_BIN_K
-from identify.core.least_squares import ParameterSpec, Segment, Solution, least_squares
-from identify.core.problem import CHUNK, Structure
-from identify.errors import IdentifiabilityError
-from identify.io.binning import Piece, group, measured_temperature, pieces_of
-from identify.models.registry import Model, ParameterInfo
-from identify.models.separation import Separated, UnitSpring, load_basis, load_ratio, separate
-from identify.models.valve import C_V_UNIT, ValveCharacteristic
-from identify.models.vane_summary import damper_section
-from rig.model import Isu
-from rig.physics import vane_damper
-from rig.unit import Unit
+from isu_bench.identify.choices import FRICTION_MODES, TEMPERATURE_BIN_K
+from isu_bench.identify.core.least_squares import ParameterSpec, Segment, Solution, least_squares
+from isu_bench.identify.core.problem import CHUNK, Structure
+from isu_bench.identify.errors import IdentifiabilityError
+from isu_bench.identify.io.binning import Piece, group, measured_temperature, pieces_of
+from isu_bench.identify.models.registry import Model, ParameterInfo
+from isu_bench.identify.models.separation import Separated, UnitSpring, load_basis, load_ratio, separate
+from isu_bench.identify.models.valve import C_V_UNIT, ValveCharacteristic
+from isu_bench.identify.models.vane_summary import damper_section
+from isu_bench.rig.model import Isu
+from isu_bench.rig.physics import vane_damper
+from isu_bench.rig.unit import Unit
 
 HAC_MIN_LAGS = 20  # Newey-West lags at the least; twice the speed filter's window when longer
 LOCAL = ("c_w", "K_w", "c_h", "F_c", "mu_p", "F_0", "c_v")
@@ -104,7 +104,7 @@ class DamperFit:
         return self.solution.estimate(f"{symbol}[{temperature:g}C]").value
 
     def to_dict(self, *, residual_points: int = 400) -> dict:
-        """fit.json's ``damper`` section (plain types): see :mod:`identify.models.vane_summary`."""
+        """fit.json's ``damper`` section (plain types): see :mod:`isu_bench.identify.models.vane_summary`."""
         return damper_section(self, residual_points=residual_points)
 
 
@@ -117,7 +117,7 @@ class DamperEstimator:
         Geometry (A_e, the lever), current-to-opening map, spring, stops, friction's v_s.
     spring : object, optional
         Spring force source (``wheel_force(record)``, ``describe()``); the unit's gas spring
-        when omitted (:class:`identify.separation.UnitSpring`).
+        when omitted (:class:`isu_bench.identify.separation.UnitSpring`).
     friction : {"fit", "unit", "none"}
         Fit the seal friction (its preload F_c and pressure coefficient mu_p), take the unit's, or
         leave friction out.

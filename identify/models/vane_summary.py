@@ -5,8 +5,8 @@ read; the tables and the report only format it (they never refit):
 
 - Table 9's cells: the model's mid-stroke force at each (temperature, current) with its
   standard error (delta method through the same residual function, differentiated by
-  casadi), beside the force read off the measured cards (:func:`rig.readoff.mid_stroke_force`);
-- each coefficient against temperature with the viscosity law of :mod:`rig.physics.oil`
+  casadi), beside the force read off the measured cards (:func:`isu_bench.rig.readoff.mid_stroke_force`);
+- each coefficient against temperature with the viscosity law of :mod:`isu_bench.rig.physics.oil`
   fitted to it, and the coefficients at Table 4's temperatures (fitted where a bin is,
   from the law elsewhere, with the law's standard error);
 - the card symmetry check of the separation, force-velocity curves, one card per run,
@@ -17,22 +17,22 @@ from __future__ import annotations
 
 import numpy as np
 
-from identify.core.numbers import rounded, rounded_list
-from identify.core.problem import point_function
-from identify.core.stats import adequacy, autocorrelation, rounded_statistics
-from rig import paper
-from rig.errors import DataError
-from rig.model import Isu
-from rig.physics import oil
-from identify.models.separation import load_ratio
-from rig.physics.friction import seal_friction
-from rig.readoff import mid_stroke_force
+from isu_bench.identify.core.numbers import rounded, rounded_list
+from isu_bench.identify.core.problem import point_function
+from isu_bench.identify.core.stats import adequacy, autocorrelation, rounded_statistics
+from isu_bench.rig import paper
+from isu_bench.rig.errors import DataError
+from isu_bench.rig.model import Isu
+from isu_bench.rig.physics import oil
+from isu_bench.identify.models.separation import load_ratio
+from isu_bench.rig.physics.friction import seal_friction
+from isu_bench.rig.readoff import mid_stroke_force
 
 COEFFICIENTS = ("c_w", "K_w", "c_h")
 
 
 class DamperSummary:
-    """Derived quantities of an ``isu-vane`` fit (:class:`identify.models.vane.DamperFit`; see the module notes)."""
+    """Derived quantities of an ``isu-vane`` fit (:class:`isu_bench.identify.models.vane.DamperFit`; see the module notes)."""
 
     def __init__(self, fit, *, residual_points: int = 400, card_points: int = 360):
         self.fit = fit
@@ -388,7 +388,7 @@ class DamperSummary:
 
 
 def damper_section(fit, *, residual_points: int = 400) -> dict:
-    """fit.json's ``damper`` section for an ``isu-vane`` fit (see :mod:`identify.io.fitfile`)."""
+    """fit.json's ``damper`` section for an ``isu-vane`` fit (see :mod:`isu_bench.identify.io.fitfile`)."""
     summary = DamperSummary(fit, residual_points=residual_points)
     runs = summary.runs()
     cells = summary.cells(runs)

@@ -2,8 +2,8 @@
 
 from __future__ import annotations
 
-from identify.tables import dyno, paper, stiffness
-from identify.tables.writer import Tables
+from isu_bench.identify.tables import dyno, paper, stiffness
+from isu_bench.identify.tables.writer import Tables
 
 
 def build_tables(fit: dict) -> Tables:

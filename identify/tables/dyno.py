@@ -1,6 +1,6 @@
 """The dyno sheet's tables (peak forces, force-velocity, loop energy) and a generic model's parameters.
 
-From fit.json's ``characterisation`` (:mod:`identify.characterize`, no model) and, for a generic
+From fit.json's ``characterisation`` (:mod:`isu_bench.identify.characterize`, no model) and, for a generic
 damper model, its ``damper`` section: one row per setting and temperature with every parameter
 and its standard error. Nothing is refitted.
 """
@@ -10,7 +10,7 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 
-from identify.tables.writer import Tables, markdown_table
+from isu_bench.identify.tables.writer import Tables, markdown_table
 
 TITLES = {
     "peak_force": ("Peak forces", "The force at peak velocity per file and direction, averaged over the steady cycles "

@@ -1,8 +1,8 @@
 """Tables 3, 4 and 9 of the paper from a fit.json, with the printed values beside ours.
 
-The stiffness table of the spring fit is in :mod:`identify.tables.stiffness`.
+The stiffness table of the spring fit is in :mod:`isu_bench.identify.tables.stiffness`.
 
-Everything is computed from fit.json and the paper's printed tables (:mod:`rig.paper`);
+Everything is computed from fit.json and the paper's printed tables (:mod:`isu_bench.rig.paper`);
 nothing is refitted and nothing typed in.
 
 - **Table 3**: c_v of Eq. (38) per opening, its flow at 7 MPa, and the printed column's
@@ -24,8 +24,8 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 
-from rig import paper
-from identify.tables.writer import Tables, deviation_pct, markdown_table, nan_if_none
+from isu_bench.rig import paper
+from isu_bench.identify.tables.writer import Tables, deviation_pct, markdown_table, nan_if_none
 
 DP_TABLE3 = paper.TABLE3_DP
 MAPPING = {"c_w": "c_w1", "c_h": "c_w2", "K_w": "K_w"}  # ours -> printed column set beside it

@@ -15,7 +15,7 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 
-from identify.tables.writer import Tables, markdown_table
+from isu_bench.identify.tables.writer import Tables, markdown_table
 
 COLUMNS_SHOWN = {
     "precharge_main_MPa": "{:g}", "frequency_Hz": "{:g}", "m": "{:.5f}", "m_stderr": "{:.2g}", "F_c_kN": "{:.4f}",

@@ -14,8 +14,8 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from rig.errors import RunFileError
-from rig.runfiles import write_bytes
+from isu_bench.rig.errors import RunFileError
+from isu_bench.rig.runfiles import write_bytes
 
 
 @dataclass
@@ -32,7 +32,7 @@ def write_tables(tables: Tables, directory) -> list[Path]:
 
     Every file's bytes are made first; each is written (atomically) to a staging name beside
     its target, and only when all are there are they renamed into place. A file that cannot
-    be written is a one-line :class:`~rig.errors.RunFileError`, and the staged files are
+    be written is a one-line :class:`~isu_bench.rig.errors.RunFileError`, and the staged files are
     removed: the folder keeps what it held (earlier tables are not half replaced). What is
     left to fail after that is a rename inside one folder onto a file, which only a failing
     file system does; a folder standing where a file goes is refused before anything.

@@ -16,10 +16,10 @@ from dataclasses import dataclass
 
 import can
 
-from rig.can.codec import Codec, setup_crc
-from rig.can.errors import ProtocolError, RigFault, RigLost
-from rig.can.recorder import RunRecorder
-from rig.runspec import RunSpec
+from isu_bench.rig.can.codec import Codec, setup_crc
+from isu_bench.rig.can.errors import ProtocolError, RigFault, RigLost
+from isu_bench.rig.can.recorder import RunRecorder
+from isu_bench.rig.runspec import RunSpec
 
 FAULT_UNITS = {
     "TEMPERATURE_OUT_OF_RANGE": "C", "CURRENT_OUT_OF_RANGE": "A", "AMPLITUDE_OUT_OF_RANGE": "mm",

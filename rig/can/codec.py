@@ -3,16 +3,16 @@
 The DBC is the single description of the bench's CAN traffic. This module reads from it
 the message IDs, the state, action and fault names (its value tables), the sample frames'
 layout per program and their E2E data IDs, and does all encoding and decoding with
-cantools. Other modules of :mod:`rig.can` never pack a bit themselves.
+cantools. Other modules of :mod:`isu_bench.rig.can` never pack a bit themselves.
 
 Signal names follow one convention, ``Message_Quantity`` (``MotionA_Force``,
 ``HostSetupA_Temperature``), unique in the database, without units (the unit is in each
 signal's unit field). This module speaks short names to the rest of the package: a decoded
 frame is a dict keyed by the part after ``Message_`` (``RigStatus_SampleIndex`` ->
 ``SampleIndex``), and :meth:`Codec.encode` takes the same. The run files' columns and
-:class:`rig.runspec.RunSpec`'s fields are mapped to signals by two tables here,
+:class:`isu_bench.rig.runspec.RunSpec`'s fields are mapped to signals by two tables here,
 :data:`SAMPLE_COLUMNS` and :data:`SETUP_FIELDS`, so the files do not depend on the names on
-the bus. Sample signals are scaled to the resolution of :data:`rig.sensors.CHANNELS`
+the bus. Sample signals are scaled to the resolution of :data:`isu_bench.rig.sensors.CHANNELS`
 (factor ``10**-decimals``), so a decoded value rounded to ``decimals`` places is the number
 the offline twin writes.
 """
@@ -28,10 +28,10 @@ import cantools
 import numpy as np
 from cantools.database.errors import DecodeError, EncodeError
 
-from rig.can import e2e
-from rig.can.errors import ProtocolError
-from rig.runspec import RunSpec
-from rig.sensors import CHANNELS, MOTION_COLUMNS, MOTION_OPTIONAL, VALVE_COLUMNS, VALVE_OPTIONAL
+from isu_bench.rig.can import e2e
+from isu_bench.rig.can.errors import ProtocolError
+from isu_bench.rig.runspec import RunSpec
+from isu_bench.rig.sensors import CHANNELS, MOTION_COLUMNS, MOTION_OPTIONAL, VALVE_COLUMNS, VALVE_OPTIONAL
 
 DBC_PATH = Path(__file__).with_name("isu_bench.dbc")
 PROTOCOL_VERSION = 2
@@ -141,7 +141,7 @@ class Codec:
         names = tuple(s.name for s in message.signals if s.name not in e2e_names)
         for name in names:
             if SAMPLE_COLUMNS.get(name) not in CHANNELS:
-                raise ProtocolError(f"{DBC_PATH.name}: {name} fills no run-file column (rig.can.codec.SAMPLE_COLUMNS)")
+                raise ProtocolError(f"{DBC_PATH.name}: {name} fills no run-file column (isu_bench.rig.can.codec.SAMPLE_COLUMNS)")
         return SampleFrame(message=message, data_id=int(attribute.value), signals=tuple(SAMPLE_COLUMNS[n] for n in names),
                            signal_names=names)
 

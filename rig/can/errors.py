@@ -1,6 +1,6 @@
-"""Errors of the CAN layer: all :class:`rig.errors.IsuError`, so the CLI prints one line and exits 2."""
+"""Errors of the CAN layer: all :class:`isu_bench.rig.errors.IsuError`, so the CLI prints one line and exits 2."""
 
-from rig.errors import IsuError
+from isu_bench.rig.errors import IsuError
 
 
 class CanLayerError(IsuError):

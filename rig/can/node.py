@@ -1,13 +1,13 @@
 """The rig node: the bench's controller as a state machine, with no transport of its own.
 
 ``handle(message, now)`` takes each frame the rig receives; ``poll(now)`` returns the frames
-it sends at wall-clock time ``now`` [s, monotonic]. A driver does the I/O: :mod:`rig.can.runner`
-on any python-can bus, :mod:`rig.can.server` inside the socketcand server's event loop.
+it sends at wall-clock time ``now`` [s, monotonic]. A driver does the I/O: :mod:`isu_bench.rig.can.runner`
+on any python-can bus, :mod:`isu_bench.rig.can.server` inside the socketcand server's event loop.
 
 States (RigStatus.RigState): IDLE -> (START) -> CONDITIONING -> RUNNING -> DONE, and FAULT,
 latched until RESET. Safety:
 
-- a START whose conditions :func:`rig.runspec.check_spec` refuses (amplitude beyond the
+- a START whose conditions :func:`isu_bench.rig.runspec.check_spec` refuses (amplitude beyond the
   travel, current above the unit's maximum, temperature or pre-charge out of range, ...) is
   refused with a RigFault frame naming the cause; the state does not change;
 - without a host heartbeat for ``heartbeat_timeout_s`` while conditioning or running,
@@ -16,7 +16,7 @@ latched until RESET. Safety:
   carry), are checked on every sample before it is sent: the run stops at the first
   offending sample and the rig latches the fault.
 
-The node never computes physics: on START it asks :func:`rig.programs.simulate` for the
+The node never computes physics: on START it asks :func:`isu_bench.rig.programs.simulate` for the
 whole run (a few milliseconds) and then streams its samples, in real time (sample k is
 sent once ``k / rate_hz`` seconds have passed since RUNNING began) or, with FAST pacing,
 in blocks as fast as the driver takes them.
@@ -30,13 +30,13 @@ from dataclasses import dataclass
 import can
 import numpy as np
 
-from rig.can import e2e
-from rig.can.codec import CSV_COLUMNS, PROTOCOL_VERSION, Codec, setup_crc
-from rig.can.errors import ProtocolError
-from rig.errors import ProgramError
-from rig.model import Isu
-from rig.runspec import RunSpec, check_noise, check_spec
-from rig.programs import simulate
+from isu_bench.rig.can import e2e
+from isu_bench.rig.can.codec import CSV_COLUMNS, PROTOCOL_VERSION, Codec, setup_crc
+from isu_bench.rig.can.errors import ProtocolError
+from isu_bench.rig.errors import ProgramError
+from isu_bench.rig.model import Isu
+from isu_bench.rig.runspec import RunSpec, check_noise, check_spec
+from isu_bench.rig.programs import simulate
 
 # refused condition (ProgramError.condition, a RunSpec field) -> fault code; the offending value is the field's
 _REFUSALS = {
@@ -109,7 +109,7 @@ class RigNode:
     rate_hz : int, keyword-only
         Sample rate [Hz] (a whole number: RigInfo carries it in Hz).
     noise, seed, thermal_model : keyword-only
-        Passed to :func:`rig.programs.simulate` (seed below 2**32, noise to 0.001).
+        Passed to :func:`isu_bench.rig.programs.simulate` (seed below 2**32, noise to 0.001).
     interlocks : Interlocks, optional
         Default: :meth:`Interlocks.from_unit`.
     heartbeat_timeout_s : float
@@ -120,7 +120,7 @@ class RigNode:
         Time spent conditioning before a real-time run starts [s] (none with FAST pacing).
     fast_block : int
         Samples per :meth:`poll` with FAST pacing; also the most samples between two status frames
-        (at most :data:`rig.can.e2e.STATUS_EVERY`, which receivers rely on).
+        (at most :data:`isu_bench.rig.can.e2e.STATUS_EVERY`, which receivers rely on).
     """
 
     def __init__(self, isu: Isu, *, rate_hz: int = 1000, noise: float = 1.0, seed: int = 0,

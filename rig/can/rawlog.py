@@ -20,7 +20,7 @@ import math
 
 import can
 
-from rig.errors import RunFileError
+from isu_bench.rig.errors import RunFileError
 
 LOG_FORMATS = ("blf", "asc", "mf4")
 

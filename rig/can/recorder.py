@@ -2,8 +2,8 @@
 
 Frames are collected per message. When the rig's RigStatus says how many samples it has
 sent, the frames since the previous status are checked and placed as one window: the CRC
-vectorised (:func:`rig.can.e2e.check`), the sample index from the counter and the rig's
-count (:class:`rig.can.e2e.SequenceReceiver`), then cantools decodes the frames placed. A
+vectorised (:func:`isu_bench.rig.can.e2e.check`), the sample index from the counter and the rig's
+count (:class:`isu_bench.rig.can.e2e.SequenceReceiver`), then cantools decodes the frames placed. A
 sample is written once both of its frames are placed; a sample missing one is counted,
 never written half (the run files have no missing values). Each sample's time is its index
 over the rate, so arrival jitter never becomes a time error.
@@ -13,7 +13,7 @@ Counts (the sidecar's ``can`` section):
 - ``frames_received``: sample frames that arrived for this run (of the DBC's length);
 - ``frames_crc_failed``: dropped for a wrong CRC; ``frames_malformed``: frames of any of the
   protocol's IDs with another length than the DBC's (the client drops them on arrival,
-  :meth:`rig.can.client.RigClient.recv`; the session adds its count);
+  :meth:`isu_bench.rig.can.client.RigClient.recv`; the session adds its count);
 - ``frames_duplicated``: copies of a frame already placed (dropped);
 - ``frames_out_of_sequence``: a valid CRC but not the rig's (beyond the samples the rig has
   sent, or out of the order of its frames): dropped, never written;
@@ -29,10 +29,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from rig.can import e2e
-from rig.can.codec import CSV_COLUMNS, Codec
-from rig.runfiles import RunWriter
-from rig.sensors import CHANNELS
+from isu_bench.rig.can import e2e
+from isu_bench.rig.can.codec import CSV_COLUMNS, Codec
+from isu_bench.rig.runfiles import RunWriter
+from isu_bench.rig.sensors import CHANNELS
 
 
 class RunRecorder:
@@ -44,12 +44,12 @@ class RunRecorder:
     program : str
         The run's program (its sample messages).
     samples_expected : int
-        Samples in the run (:func:`rig.runspec.sample_times`).
+        Samples in the run (:func:`isu_bench.rig.runspec.sample_times`).
     rate_hz : float
         Sample rate [Hz]; sample k is at ``k / rate_hz`` s.
     writer : RunWriter
         Receives complete samples, in order, as soon as they are final.
-    log : rig.can.rawlog.SampleTimeLog, optional
+    log : isu_bench.rig.can.rawlog.SampleTimeLog, optional
         The run's raw frame log: told the index of every frame placed, so that it stamps
         each with its sample time.
     """

@@ -1,6 +1,6 @@
 """Run a rig node on a python-can bus: virtual (in-process), socketcand, socketcan or any other.
 
-The driver owns the I/O and the clock; the node (:class:`rig.can.node.RigNode`) only says
+The driver owns the I/O and the clock; the node (:class:`isu_bench.rig.can.node.RigNode`) only says
 what to send when. One loop reads every pending frame, then sends what the node has due
 and sleeps in ``bus.recv`` until the node's next deadline, so a command wakes it at once.
 """
@@ -12,8 +12,8 @@ import time
 
 import can
 
-from rig.can.errors import TransportError
-from rig.can.node import RigNode
+from isu_bench.rig.can.errors import TransportError
+from isu_bench.rig.can.node import RigNode
 
 MAX_SLEEP_S = 0.05
 

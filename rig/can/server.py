@@ -36,11 +36,11 @@ import time
 
 import can
 
-from rig.can import socketcand as wire
-from rig.can.errors import TransportError
+from isu_bench.rig.can import socketcand as wire
+from isu_bench.rig.can.errors import TransportError
 
 if TYPE_CHECKING:  # the server runs a node it is given; a bus-only server loads no twin
-    from rig.can.node import RigNode
+    from isu_bench.rig.can.node import RigNode
 
 WRITE_BUFFER_HIGH = 256 * 1024
 RAW_PAUSE_S = 0.1  # python-can reads the rawmode < ok > with one recv: no frame may share its segment

@@ -1,22 +1,22 @@
 """A campaign over CAN: command each run of a plan, record it in the run file format, resume.
 
 Each run gets the twin's files (``STEM.csv``, ``STEM.json``, campaign.json) written by
-:class:`rig.runfiles.RunWriter`, plus the raw frames in a python-can log (``STEM.blf``,
-``STEM.asc`` or ``STEM.mf4``) stamped with the rig's sample time (:mod:`rig.can.rawlog`). The sidecar's ``can`` section holds the frame counts of
-:mod:`rig.can.recorder`; ``complete`` is true only when the rig finished the run and every
+:class:`isu_bench.rig.runfiles.RunWriter`, plus the raw frames in a python-can log (``STEM.blf``,
+``STEM.asc`` or ``STEM.mf4``) stamped with the rig's sample time (:mod:`isu_bench.rig.can.rawlog`). The sidecar's ``can`` section holds the frame counts of
+:mod:`isu_bench.rig.can.recorder`; ``complete`` is true only when the rig finished the run and every
 sample arrived.
 
-Resuming follows :mod:`rig.campaign`: a complete run is kept (unless ``overwrite``) when it
+Resuming follows :mod:`isu_bench.rig.campaign`: a complete run is kept (unless ``overwrite``) when it
 was recorded with the same conditions and the rig's same settings (seed, noise, rate,
-thermal model, unit file; :func:`rig.campaign.keep_complete`), and refused, naming the key,
+thermal model, unit file; :func:`isu_bench.rig.campaign.keep_complete`), and refused, naming the key,
 when it was not; a run that is not complete gets done again, and whatever an earlier
 attempt left (an incomplete run, or the ``.csv.part`` of a session that was killed) is
 first set aside under ``STEM.incomplete-N.*`` (``STEM.replaced-N.*`` for a complete run
 redone with ``overwrite``), listed in campaign.json's ``set_aside``. Nothing recorded is
 overwritten, and one process at a time records into a folder
-(:func:`rig.campaign.campaign_lock`).
+(:func:`isu_bench.rig.campaign.campaign_lock`).
 
-The session needs the unit file (:class:`rig.unit.Unit`: the conditions it allows, its
+The session needs the unit file (:class:`isu_bench.rig.unit.Unit`: the conditions it allows, its
 hash), never the twin: against a real bench nothing here computes physics.
 """
 
@@ -30,19 +30,19 @@ from typing import TYPE_CHECKING
 
 from tqdm import tqdm
 
-from rig.campaign import SETTINGS, campaign_lock, keep_complete, set_aside
-from rig.can.client import RigClient, RigInfo
-from rig.can.codec import CSV_COLUMNS, PROTOCOL_VERSION
-from rig.can.errors import ProtocolError, RigLost
-from rig.can.rawlog import SampleTimeLog, check_format, open_writer
-from rig.can.recorder import RunRecorder
-from rig.errors import IsuError
-from rig.runspec import RunSpec, check_plan, sample_times
-from rig.runfiles import (RunWriter, campaign_path, check_data_format, make_folder, now_iso, open_campaign, record_run,
+from isu_bench.rig.campaign import SETTINGS, campaign_lock, keep_complete, set_aside
+from isu_bench.rig.can.client import RigClient, RigInfo
+from isu_bench.rig.can.codec import CSV_COLUMNS, PROTOCOL_VERSION
+from isu_bench.rig.can.errors import ProtocolError, RigLost
+from isu_bench.rig.can.rawlog import SampleTimeLog, check_format, open_writer
+from isu_bench.rig.can.recorder import RunRecorder
+from isu_bench.rig.errors import IsuError
+from isu_bench.rig.runspec import RunSpec, check_plan, sample_times
+from isu_bench.rig.runfiles import (RunWriter, campaign_path, check_data_format, make_folder, now_iso, open_campaign, record_run,
                           sidecar_for, write_json)
 
 if TYPE_CHECKING:
-    from rig.unit import Unit  # loading a unit file validates it with the physics; the session only reads it
+    from isu_bench.rig.unit import Unit  # loading a unit file validates it with the physics; the session only reads it
 
 SOURCE = "can-session"
 RIG_FLAGS = {"seed": "--seed", "noise": "--noise", "rate_hz": "--rate-hz", "thermal_model": "--thermal"}

@@ -15,11 +15,11 @@ from dataclasses import dataclass
 
 import can
 
-from rig.can.errors import TransportError
+from isu_bench.rig.can.errors import TransportError
 
-# defined once in rig.layout (the CLI reads them at start-up, without importing python-can)
-from rig.layout import SOCKETCAND_CHANNEL as DEFAULT_CHANNEL, SOCKETCAND_HOST as DEFAULT_HOST  # noqa: F401
-from rig.layout import SOCKETCAND_MAX_LINE_BYTES as MAX_LINE_BYTES, SOCKETCAND_PORT as DEFAULT_PORT  # noqa: F401
+# defined once in isu_bench.rig.layout (the CLI reads them at start-up, without importing python-can)
+from isu_bench.rig.layout import SOCKETCAND_CHANNEL as DEFAULT_CHANNEL, SOCKETCAND_HOST as DEFAULT_HOST  # noqa: F401
+from isu_bench.rig.layout import SOCKETCAND_MAX_LINE_BYTES as MAX_LINE_BYTES, SOCKETCAND_PORT as DEFAULT_PORT  # noqa: F401
 
 CHANNEL_NAME = re.compile(r"[!-;=?-~]+")  # printable ASCII without space, '<' or '>': one token of '< open NAME >'
 

@@ -17,11 +17,11 @@ from typing import TYPE_CHECKING
 
 import can
 
-from rig.can import socketcand as wire
-from rig.can.errors import TransportError
+from isu_bench.rig.can import socketcand as wire
+from isu_bench.rig.can.errors import TransportError
 
 if TYPE_CHECKING:  # the host's side of an external rig needs no twin: the node is imported where it runs
-    from rig.can.node import RigNode
+    from isu_bench.rig.can.node import RigNode
 
 
 def quiet_python_can() -> None:
@@ -79,7 +79,7 @@ def _least_behind(bus: can.BusABC) -> int:
 @contextlib.contextmanager
 def in_process_rig(node: RigNode):
     """Run ``node`` in a thread on a private virtual channel; yield the host's bus on that channel."""
-    from rig.can.runner import NodeRunner
+    from isu_bench.rig.can.runner import NodeRunner
 
     # no trailing digits: python-can's BLF writer reads a channel number from them (and a long one overflows)
     channel = f"isu-rig-{uuid.uuid4().hex[:12]}-virtual"

@@ -5,7 +5,7 @@ coefficients next as named arguments, options keyword-only. Each docstring names
 equation of Yang et al. (2016) it implements and says where it departs from the paper.
 
 The damper and valve functions use only arithmetic and numpy ufuncs (``sqrt``, ``abs``,
-``sign``, ``tanh``), so that :mod:`identify` can call the very same functions with casadi
+``sign``, ``tanh``), so that :mod:`isu_bench.identify` can call the very same functions with casadi
 symbols: the twin and the fit cannot drift apart.
 
 Reference

@@ -27,7 +27,7 @@ penetration d, so that the stop force starts from zero and never pulls.
 
 All forces act at the wheel, compression positive [N], unless a function says otherwise.
 
-Reference: see :mod:`rig.physics`.
+Reference: see :mod:`isu_bench.rig.physics`.
 """
 
 from __future__ import annotations

@@ -30,7 +30,7 @@ Departures from the paper
   loops of different frequencies turn about the static point. With m = 1 this gives the
   isothermal spring of the pre-charges exactly, whatever the centre.
 
-Reference: see :mod:`rig.physics`.
+Reference: see :mod:`isu_bench.rig.physics`.
 """
 
 from __future__ import annotations

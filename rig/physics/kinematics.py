@@ -26,7 +26,7 @@ Departures from the paper
 - Eq. (4)-(6) are written with ``1/tan(theta)``; we use ``cos/sin`` so that a centreline at
   theta_E = 90 deg is not a special case. theta_E must stay away from 0 and 180 deg.
 
-Reference: see :mod:`rig.physics`.
+Reference: see :mod:`isu_bench.rig.physics`.
 """
 
 from __future__ import annotations

@@ -15,7 +15,7 @@ The paper says that c_w, K_w and c_h grow with oil temperature because viscosity
 evaluates it at any temperature from 20 to 150 C. It is a least-squares fit, so a table of
 three points or more need not lie on it exactly; :func:`law_deviation` says how far it is.
 
-Reference: see :mod:`rig.physics`.
+Reference: see :mod:`isu_bench.rig.physics`.
 """
 
 from __future__ import annotations

@@ -10,7 +10,7 @@ The paper reports the oil temperature as a test condition (Section 4.1) and that
 cylinder wall temperature did not rise" in the stiffness test; the law is ours. Between
 runs the bench conditions the oil to the set point, so each run starts at T_set.
 
-Reference: see :mod:`rig.physics`.
+Reference: see :mod:`isu_bench.rig.physics`.
 """
 
 from __future__ import annotations

@@ -15,7 +15,7 @@ The opening is set by the control current; current closes the valve (Table 9's d
 force rises with current). :func:`opening_from_current` is a monotone map from a table
 (the valve's datasheet curve, calibrated to Table 9 for the default unit).
 
-Reference: see :mod:`rig.physics`.
+Reference: see :mod:`isu_bench.rig.physics`.
 """
 
 from __future__ import annotations

@@ -20,9 +20,9 @@ Departures from the paper
   both directions (the paper writes sqrt(dp)).
 
 Every function here uses only arithmetic and numpy ufuncs, so it accepts casadi symbols as
-well as arrays (see :mod:`rig.physics`).
+well as arrays (see :mod:`isu_bench.rig.physics`).
 
-Reference: see :mod:`rig.physics`.
+Reference: see :mod:`isu_bench.rig.physics`.
 """
 
 from __future__ import annotations

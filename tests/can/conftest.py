@@ -17,11 +17,11 @@ from collections import deque
 import can
 import pytest
 
-from rig.can.codec import Codec
-from rig.model import Isu
-from rig.unit import load_unit
+from isu_bench.rig.can.codec import Codec
+from isu_bench.rig.model import Isu
+from isu_bench.rig.unit import load_unit
 
-ISU = [sys.executable, "-m", "isu"]
+ISU = [sys.executable, "-m", "isu_bench"]
 
 
 @pytest.fixture(scope="session")
@@ -191,7 +191,7 @@ def faulty_bus():
 
 
 class InProcessServer:
-    """A :class:`rig.can.server.SocketcandServer` on 127.0.0.1 (a free port) in its own thread and event loop.
+    """A :class:`isu_bench.rig.can.server.SocketcandServer` on 127.0.0.1 (a free port) in its own thread and event loop.
 
     Lines it logs are kept in :attr:`lines`; exceptions its loop would report in :attr:`loop_errors`.
     """
@@ -200,7 +200,7 @@ class InProcessServer:
         import asyncio
         import threading
 
-        from rig.can.server import SocketcandServer
+        from isu_bench.rig.can.server import SocketcandServer
 
         self.loop = asyncio.new_event_loop()
         self.lines: list[str] = []

@@ -5,7 +5,7 @@ import socket
 
 import pytest
 
-from isu.cli import main
+from isu_bench.cli import main
 
 
 def run(capsys, *args):
@@ -123,7 +123,7 @@ def test_a_complete_run_recorded_otherwise_is_refused_and_overwrite_records_it_a
 
 
 def test_a_folder_another_process_records_into_is_refused(capsys, tmp_path):
-    from rig.campaign import campaign_lock
+    from isu_bench.rig.campaign import campaign_lock
 
     with campaign_lock(tmp_path):  # as another `isu rig session` or `isu rig simulate` holds it
         err = one_line_error(capsys, *SESSION, "--out", str(tmp_path))
@@ -166,10 +166,10 @@ def test_serve_warns_when_not_on_loopback(capsys):
 
 
 def test_the_bus_defaults_are_the_wires_own():
-    """One definition (rig.layout) for the server, the client and the CLI's defaults and help."""
-    from isu.cli import build_parser
-    from rig import layout
-    from rig.can import socketcand as wire
+    """One definition (isu_bench.rig.layout) for the server, the client and the CLI's defaults and help."""
+    from isu_bench.cli import build_parser
+    from isu_bench.rig import layout
+    from isu_bench.rig.can import socketcand as wire
 
     assert (wire.DEFAULT_HOST, wire.DEFAULT_PORT, wire.DEFAULT_CHANNEL, wire.MAX_LINE_BYTES) == (
         layout.SOCKETCAND_HOST, layout.SOCKETCAND_PORT, layout.SOCKETCAND_CHANNEL, layout.SOCKETCAND_MAX_LINE_BYTES)

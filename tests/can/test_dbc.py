@@ -1,4 +1,4 @@
-"""The DBC: loads strictly, one naming convention, documented, tool-clean, scaled as rig.sensors.CHANNELS."""
+"""The DBC: loads strictly, one naming convention, documented, tool-clean, scaled as isu_bench.rig.sensors.CHANNELS."""
 
 import math
 import re
@@ -7,9 +7,9 @@ import cantools
 import numpy as np
 import pytest
 
-from rig.can.codec import CSV_COLUMNS, DBC_PATH, PROTOCOL_VERSION, SETUP_A, SETUP_B, SETUP_FIELDS, Codec
-from rig.runspec import RunSpec
-from rig.sensors import CHANNELS
+from isu_bench.rig.can.codec import CSV_COLUMNS, DBC_PATH, PROTOCOL_VERSION, SETUP_A, SETUP_B, SETUP_FIELDS, Codec
+from isu_bench.rig.runspec import RunSpec
+from isu_bench.rig.sensors import CHANNELS
 
 # The unit each column's or condition's name spells, written out here independently of the DBC.
 UNITS = {"stroke_mm": "mm", "force_kN": "kN", "velocity_mm_s": "mm/s", "temperature_C": "C", "current_A": "A",
@@ -193,7 +193,7 @@ def test_cantools_sym_output_loads_back_with_every_signal(tmp_path):
 
 # --- PROTOCOL.md's worked examples are what the code sends ----------------------------------------
 def bitwise_crc8_sae_j1850(data: bytes) -> int:
-    """CRC-8 SAE J1850 bit by bit, independent of rig.can.e2e's table."""
+    """CRC-8 SAE J1850 bit by bit, independent of isu_bench.rig.can.e2e's table."""
     crc = 0xFF
     for byte in data:
         crc ^= byte
@@ -203,7 +203,7 @@ def bitwise_crc8_sae_j1850(data: bytes) -> int:
 
 
 def test_protocol_md_worked_example_is_what_the_client_sends(codec):
-    from rig.runspec import damping_plan
+    from isu_bench.rig.runspec import damping_plan
 
     text = (DBC_PATH.parent / "PROTOCOL.md").read_text()
     shown = {int(m.group(1), 16): bytes.fromhex(m.group(2)) for m in re.finditer(

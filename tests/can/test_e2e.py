@@ -7,8 +7,8 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from rig.can import e2e
-from rig.can.recorder import RunRecorder
+from isu_bench.rig.can import e2e
+from isu_bench.rig.can.recorder import RunRecorder
 
 
 def test_crc8_sae_j1850_check_value():
@@ -133,8 +133,8 @@ N_SAMPLES = 700
 @pytest.fixture(scope="module")
 def rig_frames(isu, codec):
     """One damping run's sample frames, as the rig sends them: (frame ID, bytes) per message, per sample."""
-    from rig.programs import simulate
-    from rig.runspec import damping_plan
+    from isu_bench.rig.programs import simulate
+    from isu_bench.rig.runspec import damping_plan
 
     spec = damping_plan(temperatures=[50], currents=[1.0], frequencies=[2.0], cycles=2)[0]
     columns = simulate(isu, spec, seed=1).columns
@@ -247,13 +247,13 @@ def test_a_stray_with_a_valid_crc_in_a_whole_session_changes_nothing(isu, tmp_pa
     """The reported case end to end: one stray MotionA (-105.30 kN, counter far ahead) in the middle of a run."""
     import can
 
-    from rig.campaign import run_campaign
-    from rig.can.client import RigClient
-    from rig.can.node import RigNode
-    from rig.can.session import run_session
-    from rig.can.transport import in_process_rig
-    from rig.runfiles import read_run
-    from rig.runspec import damping_plan
+    from isu_bench.rig.campaign import run_campaign
+    from isu_bench.rig.can.client import RigClient
+    from isu_bench.rig.can.node import RigNode
+    from isu_bench.rig.can.session import run_session
+    from isu_bench.rig.can.transport import in_process_rig
+    from isu_bench.rig.runfiles import read_run
+    from isu_bench.rig.runspec import damping_plan
 
     spec = damping_plan(temperatures=[50], currents=[1.0], frequencies=[2.0], cycles=3)[0]
     motion_a = codec.sample_frames["damping"][0]

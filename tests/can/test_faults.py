@@ -6,14 +6,14 @@ import random
 import can
 import pytest
 
-from rig.can import e2e
-from rig.can.client import RigClient, bus_failure
-from rig.can.errors import RigLost
-from rig.can.node import RigNode
-from rig.can.session import run_session
-from rig.can.transport import open_bus
-from rig.runfiles import read_campaign
-from rig.runspec import damping_plan
+from isu_bench.rig.can import e2e
+from isu_bench.rig.can.client import RigClient, bus_failure
+from isu_bench.rig.can.errors import RigLost
+from isu_bench.rig.can.node import RigNode
+from isu_bench.rig.can.session import run_session
+from isu_bench.rig.can.transport import open_bus
+from isu_bench.rig.runfiles import read_campaign
+from isu_bench.rig.runspec import damping_plan
 
 
 def plan(currents=(0.0, 1.0), cycles=3):
@@ -103,7 +103,7 @@ def test_strays_drops_and_a_server_restart_then_resume_give_the_clean_campaign_b
         isu, codec, tmp_path, in_process_server):
     """1 % stray frames with valid CRCs all along, drops in the second run, the server restarted in the third;
     the session resumed (again, as a user would, while a run ends incomplete): the clean campaign's files."""
-    from rig.can.transport import in_process_rig
+    from isu_bench.rig.can.transport import in_process_rig
 
     # runs long enough (6,001 samples) that a loaded machine's client still reads the third one while the
     # server goes away at its 600th sample: in fast mode the rig may run a window ahead of its reader

@@ -5,16 +5,16 @@ import subprocess
 import sys
 
 
-HOST_SIDE = ("rig.can.session", "rig.can.client", "rig.can.codec", "rig.can.recorder", "rig.can.transport")
+HOST_SIDE = ("isu_bench.rig.can.session", "isu_bench.rig.can.client", "isu_bench.rig.can.codec", "isu_bench.rig.can.recorder", "isu_bench.rig.can.transport")
 
 # In a fresh interpreter: refuse to import the twin (a traceback then names the importing line), import the host
 # side, then run `isu rig session` against an external rig (a closed port: it fails at the connection, exit 2).
-# Loading the unit file validates it with rig.physics, so that one is allowed for the command, never the model.
+# Loading the unit file validates it with isu_bench.rig.physics, so that one is allowed for the command, never the model.
 SCRIPT = r"""
 import sys
 
 class NoTwin:
-    refused = {"rig.model", "rig.programs", "rig.physics"}
+    refused = {"isu_bench.rig.model", "isu_bench.rig.programs", "isu_bench.rig.physics"}
 
     def find_spec(self, name, path=None, target=None):
         if name in self.refused or name.rpartition(".")[0] in self.refused:
@@ -25,15 +25,15 @@ no_twin = NoTwin()
 sys.meta_path.insert(0, no_twin)
 for name in __HOST_SIDE__:
     __import__(name)
-loaded = sorted(m for m in sys.modules if m in ("rig.model", "rig.programs") or m.startswith("rig.physics"))
+loaded = sorted(m for m in sys.modules if m in ("isu_bench.rig.model", "isu_bench.rig.programs") or m.startswith("isu_bench.rig.physics"))
 assert not loaded, loaded
 
-no_twin.refused.discard("rig.physics")
-from isu.cli import main
+no_twin.refused.discard("isu_bench.rig.physics")
+from isu_bench.cli import main
 code = main(["rig", "session", "--plan", "damping", "--temperature-c", "50", "--current-a", "1", "--frequency-hz", "2",
              "--interface", "socketcand", "--port", str(__PORT__), "--out", __OUT__])
 assert code == 2, code
-assert "rig.model" not in sys.modules and "rig.programs" not in sys.modules
+assert "isu_bench.rig.model" not in sys.modules and "isu_bench.rig.programs" not in sys.modules
 print("no twin")
 """
 

@@ -7,10 +7,10 @@ import can
 import numpy as np
 import pytest
 
-from rig.can.codec import CSV_COLUMNS, setup_crc
-from rig.can.node import Interlocks, RigNode
-from rig.runspec import RunSpec, damping_plan, valve_plan
-from rig.programs import simulate
+from isu_bench.rig.can.codec import CSV_COLUMNS, setup_crc
+from isu_bench.rig.can.node import Interlocks, RigNode
+from isu_bench.rig.runspec import RunSpec, damping_plan, valve_plan
+from isu_bench.rig.programs import simulate
 
 
 def msg(fid, data):
@@ -240,7 +240,7 @@ def test_a_value_beyond_the_sensor_range_stops_the_run_before_it(bench, isu):
 
 def test_an_interlock_and_a_sensor_range_on_one_sample(bench, isu, monkeypatch):
     """Stroke k mm at sample k: sample 164 is past both the trip (163.9) and MotionA's range (163.83)."""
-    import rig.can.node as node_module
+    import isu_bench.rig.can.node as node_module
 
     spec = short_damping()
     real = simulate(isu, spec)
@@ -264,7 +264,7 @@ def test_info_reports_the_configuration(bench, isu):
 
 
 def test_rig_settings_the_protocol_cannot_carry_are_refused(isu, codec):
-    from rig.errors import ProgramError
+    from isu_bench.rig.errors import ProgramError
 
     for kwargs in ({"rate_hz": 999.5}, {"noise": 0.0005}, {"seed": 2**32}, {"thermal_model": "hot"}):
         with pytest.raises(ProgramError):

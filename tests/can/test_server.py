@@ -12,7 +12,7 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from rig.can.transport import quiet_python_can
+from isu_bench.rig.can.transport import quiet_python_can
 
 
 def connect(port: int, channel: str = "isu0") -> can.BusABC:
@@ -152,7 +152,7 @@ def test_a_client_that_stops_reading_costs_one_drain_task_and_no_unretrieved_err
     import struct
     import threading
 
-    from rig.can import server as server_module
+    from isu_bench.rig.can import server as server_module
 
     monkeypatch.setattr(server_module, "WRITE_BUFFER_HIGH", 4096)  # full after a few hundred frames
 
@@ -212,8 +212,8 @@ def test_a_client_that_stops_reading_costs_one_drain_task_and_no_unretrieved_err
 
 
 def test_idle_connections_are_closed_and_connections_are_capped_with_a_clear_refusal(serve):
-    from rig.can.errors import TransportError
-    from rig.can.transport import open_bus
+    from isu_bench.rig.can.errors import TransportError
+    from isu_bench.rig.can.transport import open_bus
 
     server = serve("--no-rig", "--idle-timeout-s", "0.5", "--max-connections", "3")
     idle = [socket.create_connection(("127.0.0.1", server.port), timeout=3) for _ in range(3)]
@@ -273,8 +273,8 @@ def test_a_flood_of_connections_never_runs_the_server_out_of_files_and_is_logged
 
 @pytest.mark.parametrize("channel", ["a b", "", "<x>", "isu0\t"])
 def test_the_server_refuses_a_channel_no_client_can_open(channel):
-    from rig.can.errors import TransportError
-    from rig.can.server import SocketcandServer
+    from isu_bench.rig.can.errors import TransportError
+    from isu_bench.rig.can.server import SocketcandServer
 
     with pytest.raises(TransportError, match=re.escape(f"channel {channel!r}: no socketcand client can open it")):
         SocketcandServer(channel=channel)
@@ -290,7 +290,7 @@ def test_serve_refuses_a_channel_with_a_space_in_one_line(isu_cmd):
 
 
 def test_port_0_is_refused_for_clients_and_serve_prints_the_port_it_bound(capsys, serve, tmp_path):
-    from isu.cli import main
+    from isu_bench.cli import main
 
     for args in (["rig", "session", "--plan", "damping", "--interface", "socketcand", "--out", str(tmp_path / "x")],
                  ["rig", "node", "--interface", "socketcand"]):
@@ -348,12 +348,12 @@ def test_generated_byte_streams_never_crash_the_server_stall_or_change_a_concurr
     does to a session is the E2E receiver's property (test_e2e.py)."""
     import threading
 
-    from rig.can.client import RigClient
-    from rig.can.session import run_session
-    from rig.can.transport import open_bus
-    from rig.programs import simulate
-    from rig.runfiles import read_run
-    from rig.runspec import damping_plan
+    from isu_bench.rig.can.client import RigClient
+    from isu_bench.rig.can.session import run_session
+    from isu_bench.rig.can.transport import open_bus
+    from isu_bench.rig.programs import simulate
+    from isu_bench.rig.runfiles import read_run
+    from isu_bench.rig.runspec import damping_plan
 
     server = serve("--slow-client-timeout-s", "2")
     spec = damping_plan(temperatures=[50], currents=[1.0], frequencies=[2.0], cycles=3)[0]  # 1.5 s in real time

@@ -9,16 +9,16 @@ import cantools
 import numpy as np
 import pytest
 
-from rig.campaign import run_campaign
-from rig.can.client import RigClient
-from rig.can.codec import CSV_COLUMNS, DBC_PATH, setup_crc
-from rig.can.errors import ProtocolError, RigFault, RigLost
-from rig.can.node import Interlocks, RigNode
-from rig.can.session import run_session, set_aside
-from rig.can.transport import in_process_rig
-from rig.runspec import damping_plan, stiffness_plan, valve_plan
-from rig.programs import simulate
-from rig.runfiles import RunWriter, read_campaign, read_run, sidecar_for
+from isu_bench.rig.campaign import run_campaign
+from isu_bench.rig.can.client import RigClient
+from isu_bench.rig.can.codec import CSV_COLUMNS, DBC_PATH, setup_crc
+from isu_bench.rig.can.errors import ProtocolError, RigFault, RigLost
+from isu_bench.rig.can.node import Interlocks, RigNode
+from isu_bench.rig.can.session import run_session, set_aside
+from isu_bench.rig.can.transport import in_process_rig
+from isu_bench.rig.runspec import damping_plan, stiffness_plan, valve_plan
+from isu_bench.rig.programs import simulate
+from isu_bench.rig.runfiles import RunWriter, read_campaign, read_run, sidecar_for
 
 
 def session(isu, plan, out, *, node_kwargs=None, wrap=None, client_kwargs=None, **kwargs):
@@ -305,7 +305,7 @@ def test_a_second_host_does_not_take_over_a_run_in_progress(isu, tmp_path, wait)
 
 
 def test_the_in_process_rig_holds_its_stream_for_a_host_that_falls_behind(isu, codec, wait):
-    from rig.can.runner import NodeRunner
+    from isu_bench.rig.can.runner import NodeRunner
 
     backlog = {"frames": 10**6}
     spec = small_damping()[0]

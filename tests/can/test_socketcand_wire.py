@@ -5,7 +5,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from can.interfaces.socketcand.socketcand import convert_ascii_message_to_can_message, convert_can_message_to_ascii_message
 
-from rig.can import socketcand as wire
+from isu_bench.rig.can import socketcand as wire
 
 
 def test_frame_lines_parse_with_python_cans_parser():

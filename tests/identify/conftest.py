@@ -8,13 +8,13 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from identify.io.records import record_from_frame
-from identify.io.fitfile import read_fit
-from identify.tables import build_tables
-from isu.cli import main
-from rig.model import Isu
-from rig.programs import simulate
-from rig.unit import load_unit
+from isu_bench.identify.io.records import record_from_frame
+from isu_bench.identify.io.fitfile import read_fit
+from isu_bench.identify.tables import build_tables
+from isu_bench.cli import main
+from isu_bench.rig.model import Isu
+from isu_bench.rig.programs import simulate
+from isu_bench.rig.unit import load_unit
 
 
 @pytest.fixture(scope="session")

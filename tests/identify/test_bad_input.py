@@ -264,7 +264,7 @@ def test_tables_refuse_a_bad_fit_file(cli, capsys, tmp_path):
 def test_the_installed_command_prints_one_line_and_exits_2(runs):
     folder, out = runs
     (folder / f"{RUN}.csv").write_text("")
-    result = subprocess.run([sys.executable, "-m", "isu", "identify", "fit", str(folder), "--out", str(out)],
+    result = subprocess.run([sys.executable, "-m", "isu_bench", "identify", "fit", str(folder), "--out", str(out)],
                             capture_output=True, text=True, timeout=120)
     assert result.returncode == 2
     assert result.stderr.count("\n") == 1 and "the file is empty" in result.stderr

@@ -17,7 +17,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from identify.io.fitfile import read_fit
+from isu_bench.identify.io.fitfile import read_fit
 
 from .test_bad_input import RUN, refused, small_runs, spoil, spoilable  # noqa: F401 (small_runs: a fixture)
 
@@ -273,7 +273,7 @@ def test_a_file_held_at_27_5_C_is_one_temperature_bin(cli, capsys, tmp_path, out
 @pytest.fixture(scope="module")
 def five_cycles(tmp_path_factory):
     """The twin's two 80 C runs (0 and 1.2 A), five cycles each."""
-    from isu.cli import main
+    from isu_bench.cli import main
 
     folder = tmp_path_factory.mktemp("five") / "runs"
     assert main(["rig", "simulate", "--program", "damping", "--out", str(folder), "--temperature-c", "80",

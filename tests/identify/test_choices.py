@@ -5,10 +5,10 @@ import sys
 
 import pytest
 
-from identify.fit import FitSettings
-from identify.models.vane import DamperEstimator
-from isu.cli import build_parser
-from rig.unit import load_unit
+from isu_bench.identify.fit import FitSettings
+from isu_bench.identify.models.vane import DamperEstimator
+from isu_bench.cli import build_parser
+from isu_bench.rig.unit import load_unit
 
 # the documented choices (docs/identification.md), typed in
 OFFERED = {"cv_source": ("auto", "valve-runs", "unit", "none"), "spring": ("auto", "stiffness-runs", "unit"),
@@ -40,9 +40,9 @@ def test_the_damper_estimator_takes_every_friction_mode_the_command_line_offers(
 
 def test_help_loads_neither_numpy_nor_casadi():
     code = ("import sys\n"
-            "from isu.cli import main\n"
+            "from isu_bench.cli import main\n"
             "try:\n    main(['identify', 'fit', '--help'])\nexcept SystemExit:\n    pass\n"
-            "print(sorted(m for m in ('numpy', 'casadi', 'pandas', 'identify.fit') if m in sys.modules))")
+            "print(sorted(m for m in ('numpy', 'casadi', 'pandas', 'isu_bench.identify.fit') if m in sys.modules))")
     result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60, check=True)
     *help_lines, loaded = result.stdout.strip().splitlines()
     assert loaded == "[]"
@@ -51,8 +51,8 @@ def test_help_loads_neither_numpy_nor_casadi():
 
 def test_the_model_choices_are_the_registrys_damper_models():
     """One list of names: the command line's choices are the registry's damper entries, and auto."""
-    from identify.choices import GENERIC_MODELS, MODEL_CHOICES
-    from identify.models import registry
+    from isu_bench.identify.choices import GENERIC_MODELS, MODEL_CHOICES
+    from isu_bench.identify.models import registry
 
     dampers = tuple(name for name in registry.MODULES if registry.get(name).kind == "damper")
     assert set(MODEL_CHOICES) == {"auto", *dampers} and set(GENERIC_MODELS) == set(dampers) - {"isu-vane"}

@@ -7,18 +7,18 @@ import numpy as np
 import pytest
 from scipy.optimize import lsq_linear
 
-from identify.core.least_squares import least_squares
-from identify.core.parameters import AT_BOUND, ParameterSpec, at_bounds
-from identify.core.problem import Problem
-from identify.core.solver import levenberg_marquardt
-from identify.core.stats import fit_statistics, long_run_scores, uncertainty
-from identify.adequacy import solver_warnings
-from identify.io.conditioning import cycle_table, steady_stretches
-from identify.io.records import load_records
-from identify.io.signals import friction_basis, noise_level
-from identify.models.valve import ValveCharacteristic
-from identify.models.vane import DamperEstimator
-from rig.runspec import damping_plan
+from isu_bench.identify.core.least_squares import least_squares
+from isu_bench.identify.core.parameters import AT_BOUND, ParameterSpec, at_bounds
+from isu_bench.identify.core.problem import Problem
+from isu_bench.identify.core.solver import levenberg_marquardt
+from isu_bench.identify.core.stats import fit_statistics, long_run_scores, uncertainty
+from isu_bench.identify.adequacy import solver_warnings
+from isu_bench.identify.io.conditioning import cycle_table, steady_stretches
+from isu_bench.identify.io.records import load_records
+from isu_bench.identify.io.signals import friction_basis, noise_level
+from isu_bench.identify.models.valve import ValveCharacteristic
+from isu_bench.identify.models.vane import DamperEstimator
+from isu_bench.rig.runspec import damping_plan
 
 from .conftest import benchmark_module, simulated_records
 

@@ -17,10 +17,10 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from identify.io.conditioning import condition_records
-from identify.io.records import load_records
-from rig.errors import IsuError
-from rig.unit import load_unit
+from isu_bench.identify.io.conditioning import condition_records
+from isu_bench.identify.io.records import load_records
+from isu_bench.rig.errors import IsuError
+from isu_bench.rig.unit import load_unit
 
 from .test_bad_input import RUN, refused, small_runs, spoil, spoilable  # noqa: F401 (small_runs: a fixture)
 

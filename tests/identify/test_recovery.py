@@ -3,11 +3,11 @@
 import numpy as np
 import pytest
 
-from identify.models.vane import DamperEstimator
-from identify.models.valve import ValveEstimator
-from rig import paper
-from rig.runspec import damping_plan, valve_plan
-from rig.unit import damper_coefficients, valve_coefficient, valve_opening
+from isu_bench.identify.models.vane import DamperEstimator
+from isu_bench.identify.models.valve import ValveEstimator
+from isu_bench.rig import paper
+from isu_bench.rig.runspec import damping_plan, valve_plan
+from isu_bench.rig.unit import damper_coefficients, valve_coefficient, valve_opening
 
 from .conftest import assert_coverage, simulated_records
 

@@ -4,12 +4,12 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from identify.core.problem import MappedProblem, Problem, Segment, Structure, point_function
-from identify.models.separation import load_basis
-from identify.models.spring_model import LOCAL, loss_time_of_index, reference_locals, spring_structure, spring_unit
-from identify.core.stats import long_run_scores
-from rig.model import Isu
-from rig.physics import gas_spring
+from isu_bench.identify.core.problem import MappedProblem, Problem, Segment, Structure, point_function
+from isu_bench.identify.models.separation import load_basis
+from isu_bench.identify.models.spring_model import LOCAL, loss_time_of_index, reference_locals, spring_structure, spring_unit
+from isu_bench.identify.core.stats import long_run_scores
+from isu_bench.rig.model import Isu
+from isu_bench.rig.physics import gas_spring
 
 
 def test_eq12_and_17_take_casadi_symbols_and_give_the_arrays_values():

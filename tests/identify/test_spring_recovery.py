@@ -9,12 +9,12 @@ import numpy as np
 import pytest
 from scipy.optimize import brentq
 
-from identify.io.fitfile import read_fit
-from identify.models.spring import SpringEstimator
-from identify.models.spring_summary import SpringSummary, polytropic_law
-from rig.model import Isu
-from rig.physics import gas_spring
-from rig.runspec import stiffness_plan
+from isu_bench.identify.io.fitfile import read_fit
+from isu_bench.identify.models.spring import SpringEstimator
+from isu_bench.identify.models.spring_summary import SpringSummary, polytropic_law
+from isu_bench.rig.model import Isu
+from isu_bench.rig.physics import gas_spring
+from isu_bench.rig.runspec import stiffness_plan
 
 from .conftest import assert_coverage, simulated_records
 from .test_recovery import damper_parameters, truth

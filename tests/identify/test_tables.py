@@ -6,11 +6,11 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from identify.io.fitfile import read_fit
-from identify.tables import writer as tables_module
-from identify.tables.paper import MAPPING_TEXT
-from rig import paper
-from rig.errors import RunFileError
+from isu_bench.identify.io.fitfile import read_fit
+from isu_bench.identify.tables import writer as tables_module
+from isu_bench.identify.tables.paper import MAPPING_TEXT
+from isu_bench.rig import paper
+from isu_bench.rig.errors import RunFileError
 
 
 def test_tables_command_writes_csv_and_markdown(bench_fit_path, tmp_path, cli):

@@ -6,12 +6,12 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from identify.io.columns import CANONICAL, ColumnMapping, Source, header_unit
-from identify.errors import InputError
-from identify.io.fitfile import read_fit
-from rig import quantities
-from rig.quantities import UNITS
-from rig.unit import damper_coefficients
+from isu_bench.identify.io.columns import CANONICAL, ColumnMapping, Source, header_unit
+from isu_bench.identify.errors import InputError
+from isu_bench.identify.io.fitfile import read_fit
+from isu_bench.rig import quantities
+from isu_bench.rig.quantities import UNITS
+from isu_bench.rig.unit import damper_coefficients
 
 CURRENTS = ("0.00", "0.50", "0.80", "1.00", "1.20", "1.50")
 MAPPING = ["--column", "time_s=Timestamp", "--column", "force_kN=Force (N)", "--column", "stroke_mm=Travel [m]",
@@ -117,7 +117,7 @@ def test_conversions_to_si():
 
 
 def test_the_columns_read_through_the_projects_one_unit_table():
-    """rig.quantities converts for the unit file and the columns alike (kelvin with its offset)."""
+    """isu_bench.rig.quantities converts for the unit file and the columns alike (kelvin with its offset)."""
     for target, (dimension, unit, _) in CANONICAL.items():
         if dimension is None:  # a label column (the setting) has no unit
             continue

@@ -2,7 +2,7 @@ import json
 
 import pytest
 
-from isu.cli import main
+from isu_bench.cli import main
 
 
 @pytest.fixture(scope="session")

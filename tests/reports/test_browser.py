@@ -14,7 +14,7 @@ import subprocess
 import numpy as np
 import pytest
 
-from isu.cli import main
+from isu_bench.cli import main
 
 CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
 FLAGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-background-networking", "--disable-component-update",

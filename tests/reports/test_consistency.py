@@ -4,7 +4,7 @@ import re
 
 import pytest
 
-from reports.consistency import findings
+from isu_bench.reports.consistency import findings
 
 
 def by_title(start):

@@ -7,8 +7,8 @@ import shutil
 
 import pytest
 
-from isu.cli import main
-from reports.build import build_report
+from isu_bench.cli import main
+from isu_bench.reports.build import build_report
 
 
 @pytest.fixture(scope="module")

@@ -6,7 +6,7 @@ import re
 
 import pytest
 
-from isu.cli import main
+from isu_bench.cli import main
 
 
 @pytest.fixture(scope="module")

@@ -1,6 +1,6 @@
 import pytest
 
-from isu.cli import main
+from isu_bench.cli import main
 
 
 @pytest.fixture(scope="session")

@@ -12,11 +12,11 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from rig.readoff import readoff_table
-from rig import paper
-from rig.model import Isu
-from rig.runfiles import read_campaign, read_run
-from rig.unit import load_unit
+from isu_bench.rig.readoff import readoff_table
+from isu_bench.rig import paper
+from isu_bench.rig.model import Isu
+from isu_bench.rig.runfiles import read_campaign, read_run
+from isu_bench.rig.unit import load_unit
 
 
 def test_damping_campaign_is_the_papers_24_runs(damping_dir):

@@ -3,9 +3,9 @@
 import numpy as np
 import pytest
 
-from rig import runspec
-from rig.errors import ProgramError
-from rig.runspec import NOISE_MAX, RunSpec, damping_plan, max_samples, sample_count, valve_plan
+from isu_bench.rig import runspec
+from isu_bench.rig.errors import ProgramError
+from isu_bench.rig.runspec import NOISE_MAX, RunSpec, damping_plan, max_samples, sample_count, valve_plan
 
 
 @pytest.mark.parametrize("cycles", ["1000000000", "99999999999999999999", "1" + "0" * 400])
@@ -47,7 +47,7 @@ def test_a_vanishing_frequency_is_refused_not_overflowed():
 def test_the_noise_limit_is_the_one_the_rig_carries_over_can():
     import cantools
 
-    from rig.can.codec import DBC_PATH
+    from isu_bench.rig.can.codec import DBC_PATH
 
     db = cantools.database.load_file(str(DBC_PATH))
     (noise,) = [s for m in db.messages for s in m.signals if "noise" in s.name.lower()]  # the rig's noise setting
@@ -63,7 +63,7 @@ def test_simulate_refuses_noise_beyond_the_limit(tmp_path, isu_at, noise):
 
 
 def test_the_largest_noise_writes_finite_samples(tmp_path, cli):
-    from rig.runfiles import read_run
+    from isu_bench.rig.runfiles import read_run
 
     assert cli("rig", "simulate", "--program", "valve", "--temperature-c", "30", "--noise", NOISE_MAX,
                "--out", tmp_path) == 0

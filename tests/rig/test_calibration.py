@@ -6,8 +6,8 @@ calibration, not the twin: what the twin predicts out of sample is in test_valid
 
 import pytest
 
-from rig.calibrate import PHYSICAL_UNIT, calibrate, differences
-from rig.unit import DEFAULT_UNIT
+from isu_bench.rig.calibrate import PHYSICAL_UNIT, calibrate, differences
+from isu_bench.rig.unit import DEFAULT_UNIT
 
 
 @pytest.mark.slow

@@ -8,7 +8,7 @@ import pytest
 
 
 def run_isu(*args):
-    return subprocess.run([sys.executable, "-m", "isu", *map(str, args)], capture_output=True, text=True, timeout=120)
+    return subprocess.run([sys.executable, "-m", "isu_bench", *map(str, args)], capture_output=True, text=True, timeout=120)
 
 
 @pytest.mark.parametrize(
@@ -28,7 +28,7 @@ def run_isu(*args):
     ],
 )
 def test_bad_input_is_one_line_and_exit_2(tmp_path, args, message):
-    result = subprocess.run([sys.executable, "-m", "isu", *args], capture_output=True, text=True, cwd=tmp_path, timeout=60)
+    result = subprocess.run([sys.executable, "-m", "isu_bench", *args], capture_output=True, text=True, cwd=tmp_path, timeout=60)
     assert result.returncode == 2
     assert message in result.stderr
     assert "Traceback" not in result.stderr

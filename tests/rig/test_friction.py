@@ -5,12 +5,12 @@ import re
 import numpy as np
 import pytest
 
-from rig.model import Isu
-from rig.physics import friction as Fr
-from rig.physics import kinematics as K
-from rig.programs import simulate
-from rig.runspec import RunSpec
-from rig.unit import DEFAULT_UNIT, load_unit
+from isu_bench.rig.model import Isu
+from isu_bench.rig.physics import friction as Fr
+from isu_bench.rig.physics import kinematics as K
+from isu_bench.rig.programs import simulate
+from isu_bench.rig.runspec import RunSpec
+from isu_bench.rig.unit import DEFAULT_UNIT, load_unit
 
 
 @pytest.fixture(scope="module")

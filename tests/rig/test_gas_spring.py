@@ -7,9 +7,9 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from rig.model import Isu
-from rig.physics import gas_spring as G
-from rig.unit import load_unit
+from isu_bench.rig.model import Isu
+from isu_bench.rig.physics import gas_spring as G
+from isu_bench.rig.unit import load_unit
 
 
 def test_pressure_eq12_and_eq17_by_hand():

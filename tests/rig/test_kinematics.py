@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from rig.physics import kinematics as K
+from isu_bench.rig.physics import kinematics as K
 
 R1 = 0.45
 ALPHA_I = math.radians(-15.0)
@@ -134,8 +134,8 @@ def test_the_linkage_state_is_the_separate_functions_at_once():
 
 
 def test_a_read_only_travel_is_kept_and_a_writable_one_never():
-    from rig.model import Isu
-    from rig.unit import load_unit
+    from isu_bench.rig.model import Isu
+    from isu_bench.rig.unit import load_unit
 
     isu = Isu(load_unit())
     f = np.linspace(-0.08, 0.08, 101)

@@ -11,33 +11,54 @@ from pathlib import Path
 
 import pytest
 
-import rig
-from rig import layout
-from rig.errors import UnitFileError
-from rig.unit import load_unit, unit_reference
+import isu_bench
+from isu_bench.rig import layout
+from isu_bench.rig.errors import UnitFileError
+from isu_bench.rig.unit import load_unit, unit_reference
 
 REPO = Path(__file__).resolve().parents[2]
 
 
 def run_isu(*args, cwd):
-    return subprocess.run([sys.executable, "-m", "isu", *map(str, args)], capture_output=True, text=True, cwd=cwd,
+    return subprocess.run([sys.executable, "-m", "isu_bench", *map(str, args)], capture_output=True, text=True, cwd=cwd,
                           timeout=120)
 
 
+def _setuptools_config() -> dict:
+    return tomllib.loads((REPO / "pyproject.toml").read_text())["tool"]["setuptools"]
+
+
+def _folder_of(package: str, package_dir: dict) -> Path:
+    """The repository folder setuptools takes a package from (the longest package-dir prefix wins)."""
+    head = max((k for k in package_dir if package == k or package.startswith(k + ".")), key=len)
+    return REPO / package_dir[head] / Path(*package[len(head):].lstrip(".").split(".")) if package != head \
+        else REPO / package_dir[head]
+
+
+def test_one_import_package_and_every_folder_of_it_is_listed():
+    config = _setuptools_config()
+    packages, package_dir = config["packages"], config["package-dir"]
+    assert {p.split(".")[0] for p in packages} == {"isu_bench"}
+    listed = {_folder_of(p, package_dir) for p in packages}
+    roots = {REPO / d for d in package_dir.values()}
+    folders = {d for r in roots for d in [r, *r.rglob("*")] if d.is_dir() and "__pycache__" not in d.parts}
+    assert listed == folders
+
+
 def test_every_shipped_data_file_is_declared_package_data():
-    config = tomllib.loads((REPO / "pyproject.toml").read_text())["tool"]["setuptools"]
-    patterns = config["package-data"]
-    assert config["packages"]["find"]["namespaces"] is True  # rig/data/* ship as namespace packages
+    config = _setuptools_config()
+    patterns, package_dir = config["package-data"], config["package-dir"]
+    by_folder = {_folder_of(p, package_dir): p for p in config["packages"]}
     files = [p for p in (REPO / "rig" / "data").rglob("*") if p.is_file() and "__pycache__" not in p.parts]
     assert {p.parent.name for p in files} == {"paper", "units", "schemas"}
     for path in files:
-        package = ".".join(path.parent.relative_to(REPO).parts)
+        package = by_folder[path.parent]
         globs = patterns.get(package, []) + patterns.get("*", [])
         assert any(fnmatch.fnmatch(path.name, g) for g in globs), f"{path.relative_to(REPO)} would not ship"
 
 
 def test_rig_and_the_cli_name_no_top_level_datasets_folder():
-    for path in [*(REPO / "rig").rglob("*.py"), *(REPO / "isu").rglob("*.py")]:
+    for path in [*(REPO / "rig").rglob("*.py"), *(REPO / "isu_bench").rglob("*.py")]:
         text = path.read_text()
         assert "datasets/paper" not in text and "datasets/units" not in text and '"datasets"' not in text, path
 
@@ -81,7 +102,7 @@ def test_unit_reference_names_a_users_file_relative_to_the_folder(tmp_path):
 def test_version_prints_the_installed_version(tmp_path):
     result = run_isu("--version", cwd=tmp_path)
     assert result.returncode == 0 and result.stdout.strip() == f"isu-bench {metadata.version('isu-bench')}"
-    assert metadata.version("isu-bench") == rig.__version__
+    assert metadata.version("isu-bench") == isu_bench.__version__
 
 
 def test_nothing_written_holds_an_absolute_path_of_the_machine(tmp_path, isu_at):

@@ -7,11 +7,11 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 import pytest
 
-from rig.campaign import set_aside
-from rig.errors import RunFileError
-from rig.quantities import UNITS
-from rig.runfiles import (COLUMN_UNITS, RunWriter, parquet_units, read_run, read_table, run_paths, write_run)
-from rig.sensors import CHANNELS
+from isu_bench.rig.campaign import set_aside
+from isu_bench.rig.errors import RunFileError
+from isu_bench.rig.quantities import UNITS
+from isu_bench.rig.runfiles import (COLUMN_UNITS, RunWriter, parquet_units, read_run, read_table, run_paths, write_run)
+from isu_bench.rig.sensors import CHANNELS
 
 COLUMNS = ("time_s", "stroke_mm", "force_kN", "temperature_C", "current_A")
 ARGS = ("rig", "simulate", "--program", "damping", "--temperature-c", "50", "--current-a", "0", "--current-a", "1.2", "--cycles", "3")

@@ -5,8 +5,8 @@ import json
 import numpy as np
 import pytest
 
-from rig.errors import RunFileError
-from rig.runfiles import RunWriter, read_run, run_paths, write_run
+from isu_bench.rig.errors import RunFileError
+from isu_bench.rig.runfiles import RunWriter, read_run, run_paths, write_run
 
 COLUMNS = ("time_s", "stroke_mm", "force_kN", "temperature_C", "current_A")
 

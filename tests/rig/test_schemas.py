@@ -7,17 +7,17 @@ from pathlib import Path
 import jsonschema
 import pytest
 
-from rig.campaign import set_aside
-from rig.can.client import RigClient
-from rig.can.errors import RigFault
-from rig.can.node import Interlocks, RigNode
-from rig.can.session import run_session
-from rig.can.transport import in_process_rig
-from rig.errors import RunFileError
-from rig.model import Isu
-from rig.runfiles import RunWriter, load_schema, new_campaign, sidecar_for
-from rig.runspec import damping_plan
-from rig.unit import load_unit
+from isu_bench.rig.campaign import set_aside
+from isu_bench.rig.can.client import RigClient
+from isu_bench.rig.can.errors import RigFault
+from isu_bench.rig.can.node import Interlocks, RigNode
+from isu_bench.rig.can.session import run_session
+from isu_bench.rig.can.transport import in_process_rig
+from isu_bench.rig.errors import RunFileError
+from isu_bench.rig.model import Isu
+from isu_bench.rig.runfiles import RunWriter, load_schema, new_campaign, sidecar_for
+from isu_bench.rig.runspec import damping_plan
+from isu_bench.rig.unit import load_unit
 
 REPO = Path(__file__).resolve().parents[2]
 SIDECAR, CAMPAIGN = load_schema("run-sidecar"), load_schema("campaign")
@@ -41,7 +41,7 @@ def check_folder(folder: Path) -> int:
 @pytest.fixture(scope="module")
 def written(tmp_path_factory):
     """Folders of everything the tool writes: simulate (both formats, every program), CAN sessions, resumes."""
-    from isu.cli import main
+    from isu_bench.cli import main
 
     root = tmp_path_factory.mktemp("written")
     cli = lambda *a: main([str(x) for x in a])  # noqa: E731

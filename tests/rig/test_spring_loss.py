@@ -12,10 +12,10 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from rig.model import Isu
-from rig.programs import simulate
-from rig.runspec import stiffness_plan, wheel_motion
-from rig.unit import load_unit
+from isu_bench.rig.model import Isu
+from isu_bench.rig.programs import simulate
+from isu_bench.rig.runspec import stiffness_plan, wheel_motion
+from isu_bench.rig.unit import load_unit
 
 
 @pytest.fixture(scope="module")

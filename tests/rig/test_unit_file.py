@@ -4,8 +4,8 @@ import re
 
 import pytest
 
-from rig.errors import UnitFileError
-from rig.unit import DEFAULT_UNIT, load_unit
+from isu_bench.rig.errors import UnitFileError
+from isu_bench.rig.unit import DEFAULT_UNIT, load_unit
 
 
 @pytest.fixture

@@ -10,15 +10,15 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from rig import paper
-from rig.calibrate import PHYSICAL_UNIT, calibrate
-from rig.campaign import run_campaign
-from rig.model import Isu
-from rig.physics import oil
-from rig.readoff import mid_stroke_force
-from rig.runfiles import read_run
-from rig.runspec import damping_plan
-from rig.unit import load_unit, unit_from_bytes
+from isu_bench.rig import paper
+from isu_bench.rig.calibrate import PHYSICAL_UNIT, calibrate
+from isu_bench.rig.campaign import run_campaign
+from isu_bench.rig.model import Isu
+from isu_bench.rig.physics import oil
+from isu_bench.rig.readoff import mid_stroke_force
+from isu_bench.rig.runfiles import read_run
+from isu_bench.rig.runspec import damping_plan
+from isu_bench.rig.unit import load_unit, unit_from_bytes
 
 
 def read_off_row(unit, temperature, directory):

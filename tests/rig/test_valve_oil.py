@@ -3,9 +3,9 @@
 import numpy as np
 import pytest
 
-from rig import paper
-from rig.physics import oil, valve
-from rig.unit import damper_coefficients, load_unit, valve_coefficient, valve_opening
+from isu_bench.rig import paper
+from isu_bench.rig.physics import oil, valve
+from isu_bench.rig.unit import damper_coefficients, load_unit, valve_coefficient, valve_opening
 
 
 def test_table3_printed_column_is_flow_over_dp_not_eq38():

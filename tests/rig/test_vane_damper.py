@@ -6,7 +6,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy.optimize import brentq
 
-from rig.physics import vane_damper as V
+from isu_bench.rig.physics import vane_damper as V
 
 AREA = 9.333e-3
 

@@ -1,6 +1,6 @@
 """``isu``: the bench twin, the identification and the report from one entry point.
 
-Errors a user can cause (:class:`rig.errors.IsuError`) print one line on stderr and exit
+Errors a user can cause (:class:`isu_bench.rig.errors.IsuError`) print one line on stderr and exit
 with code 2, as argparse does for a bad flag; anything else is a bug and keeps its
 traceback.
 """
@@ -10,10 +10,10 @@ from __future__ import annotations
 import argparse
 import sys
 
-from rig import __version__
-from rig.errors import IsuError
-from isu.commands import demo, identify, report, rig
-from isu.commands.common import running
+from isu_bench import __version__
+from isu_bench.rig.errors import IsuError
+from isu_bench.commands import demo, identify, report, rig
+from isu_bench.commands.common import running
 
 
 def build_parser() -> argparse.ArgumentParser:

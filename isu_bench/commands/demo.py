@@ -14,8 +14,8 @@ from __future__ import annotations
 import time
 from pathlib import Path
 
-from isu.commands.common import nonnegative_int
-from rig.errors import IsuError
+from isu_bench.commands.common import nonnegative_int
+from isu_bench.rig.errors import IsuError
 
 
 def register(sub) -> None:

@@ -5,7 +5,7 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-from isu.commands.options import add_deprecated
+from isu_bench.commands.options import add_deprecated
 
 
 def register(sub) -> None:
@@ -28,7 +28,7 @@ def register(sub) -> None:
 
 
 def cmd_report(args) -> int:
-    from reports.build import build_report
+    from isu_bench.reports.build import build_report
 
     say = (lambda m: None) if args.quiet else (lambda m: print(m, file=sys.stderr))
     report = build_report(args.fit, args.out, runs=args.runs, progress=say)

@@ -19,8 +19,8 @@ from __future__ import annotations
 import argparse
 import sys
 
-from isu.commands.common import finite_float, nonnegative_float, nonnegative_int, positive_float, positive_int
-from rig.layout import DATA_FORMATS, SOCKETCAND_CHANNEL, SOCKETCAND_HOST, SOCKETCAND_PORT
+from isu_bench.commands.common import finite_float, nonnegative_float, nonnegative_int, positive_float, positive_int
+from isu_bench.rig.layout import DATA_FORMATS, SOCKETCAND_CHANNEL, SOCKETCAND_HOST, SOCKETCAND_PORT
 
 
 def _warn(old: str, new: str, how: str = "") -> None:
@@ -107,8 +107,8 @@ def add_condition_arguments(parser) -> None:
 
 
 def plan_of(args, program: str):
-    """The plan that ``program`` and the condition flags ask for (rig.runspec.plan_for)."""
-    from rig.runspec import plan_for
+    """The plan that ``program`` and the condition flags ask for (isu_bench.rig.runspec.plan_for)."""
+    from isu_bench.rig.runspec import plan_for
 
     return plan_for(program, temperatures=args.temperatures, currents=args.currents, precharges=args.precharges,
                     frequencies=args.frequencies, amplitude_mm=args.amplitude_mm, cycles=args.cycles)

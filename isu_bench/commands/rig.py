@@ -6,17 +6,17 @@ import sys
 import time
 from pathlib import Path
 
-from isu.commands import rig_can
-from isu.commands.common import command_line, positive_int
-from isu.commands.options import (
+from isu_bench.commands import rig_can
+from isu_bench.commands.common import command_line, positive_int
+from isu_bench.commands.options import (
     add_condition_arguments,
     add_format_argument,
     add_rig_arguments,
     add_unit_argument,
     plan_of,
 )
-from rig.errors import IsuError
-from rig.layout import PROGRAMS
+from isu_bench.rig.errors import IsuError
+from isu_bench.rig.layout import PROGRAMS
 
 # the commands import numpy, pandas and the twin when they run, so that `isu --help` and a bad flag answer at once
 
@@ -52,9 +52,9 @@ def _register_simulate(sub) -> None:
 def cmd_simulate(args) -> int:
     from tqdm import tqdm
 
-    from rig.campaign import run_campaign
-    from rig.model import Isu
-    from rig.unit import load_unit
+    from isu_bench.rig.campaign import run_campaign
+    from isu_bench.rig.model import Isu
+    from isu_bench.rig.unit import load_unit
 
     unit = load_unit(args.unit)
     isu = Isu(unit)
@@ -90,9 +90,9 @@ def _register_readoff(sub) -> None:
 
 
 def cmd_readoff(args) -> int:
-    from rig.paper import largest_deviation
-    from rig.readoff import readoff_table
-    from rig.runfiles import write_text
+    from isu_bench.rig.paper import largest_deviation
+    from isu_bench.rig.readoff import readoff_table
+    from isu_bench.rig.runfiles import write_text
 
     table = readoff_table(args.paths)
     print(table.drop(columns=["run"]).to_string(index=False))
@@ -136,11 +136,11 @@ def _register_calibrate(sub) -> None:
 
 
 def cmd_calibrate(args) -> int:
-    from rig import paper
-    from rig.calibrate import UNIT_OF_LAW, calibrate, differences
-    from rig.layout import BASE_UNIT
-    from rig.runfiles import write_text
-    from rig.unit import load_unit, unit_file
+    from isu_bench.rig import paper
+    from isu_bench.rig.calibrate import UNIT_OF_LAW, calibrate, differences
+    from isu_bench.rig.layout import BASE_UNIT
+    from isu_bench.rig.runfiles import write_text
+    from isu_bench.rig.unit import load_unit, unit_file
 
     held_out = args.leave_out_temperature_c is not None or args.leave_out_current_a is not None
     if args.check == (args.out is not None):

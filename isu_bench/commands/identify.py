@@ -7,9 +7,9 @@ import sys
 import time
 from pathlib import Path
 
-from identify.choices import CV_SOURCES, FRICTION_MODES, MODEL_CHOICES, SPRING_SOURCES, STROKE_ZERO, TEMPERATURE_BIN_K  # no numpy: --help
-from isu.commands.common import command_line, finite_float, nonnegative_float, positive_float, positive_int
-from isu.commands.options import add_deprecated
+from isu_bench.identify.choices import CV_SOURCES, FRICTION_MODES, MODEL_CHOICES, SPRING_SOURCES, STROKE_ZERO, TEMPERATURE_BIN_K  # no numpy: --help
+from isu_bench.commands.common import command_line, finite_float, nonnegative_float, positive_float, positive_int
+from isu_bench.commands.options import add_deprecated
 
 
 def register(sub) -> None:
@@ -115,9 +115,9 @@ def add_reading_arguments(p) -> None:
 
 def reading_of(args):
     """(unit, column mapping, per-file conditions, conditioning settings) that the reading flags ask for."""
-    from identify.io.columns import ColumnMapping
-    from identify.io.conditioning import ConditioningSettings, Flip, parse_window
-    from identify.io.records import flags_per_file, unit_for_runs
+    from isu_bench.identify.io.columns import ColumnMapping
+    from isu_bench.identify.io.conditioning import ConditioningSettings, Flip, parse_window
+    from isu_bench.identify.io.records import flags_per_file, unit_for_runs
 
     unit = unit_for_runs(args.paths, args.unit)
     mapping = ColumnMapping.parse(args.columns, sep=args.sep, decimal=args.decimal)
@@ -132,8 +132,8 @@ def reading_of(args):
 
 
 def cmd_fit(args) -> int:
-    from identify.fit import FitSettings, fit_runs
-    from rig.runfiles import write_json
+    from isu_bench.identify.fit import FitSettings, fit_runs
+    from isu_bench.rig.runfiles import write_json
 
     started = time.perf_counter()
     unit, mapping, flags, conditioning = reading_of(args)
@@ -169,8 +169,8 @@ def _register_tables(sub) -> None:
 
 
 def cmd_tables(args) -> int:
-    from identify.io.fitfile import read_fit
-    from identify.tables import build_tables, write_tables
+    from isu_bench.identify.io.fitfile import read_fit
+    from isu_bench.identify.tables import build_tables, write_tables
 
     tables = build_tables(read_fit(args.fit))
     for path in write_tables(tables, args.out):
@@ -200,14 +200,14 @@ def _register_characterize(sub) -> None:
 
 
 def cmd_characterize(args) -> int:
-    from identify.characterize import characterisation, to_json
-    from identify.errors import IdentifiabilityError
-    from identify.io.conditioning import condition_records
-    from identify.io.records import load_records
-    from identify.models.generic import SMOOTHING_SPEED
-    from identify.tables.dyno import dyno_tables
-    from identify.tables.writer import Tables, write_tables
-    from rig.runfiles import write_json
+    from isu_bench.identify.characterize import characterisation, to_json
+    from isu_bench.identify.errors import IdentifiabilityError
+    from isu_bench.identify.io.conditioning import condition_records
+    from isu_bench.identify.io.records import load_records
+    from isu_bench.identify.models.generic import SMOOTHING_SPEED
+    from isu_bench.identify.tables.dyno import dyno_tables
+    from isu_bench.identify.tables.writer import Tables, write_tables
+    from isu_bench.rig.runfiles import write_json
 
     started = time.perf_counter()
     unit, mapping, flags, conditioning = reading_of(args)

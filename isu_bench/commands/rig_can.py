@@ -8,8 +8,8 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-from isu.commands.common import command_line, positive_float, positive_int
-from isu.commands.options import (
+from isu_bench.commands.common import command_line, positive_float, positive_int
+from isu_bench.commands.options import (
     add_bus_arguments,
     add_condition_arguments,
     add_deprecated,
@@ -19,9 +19,9 @@ from isu.commands.options import (
     plan_of,
     port_number,
 )
-from rig.errors import IsuError
-from rig.layout import SOCKETCAND_CHANNEL as DEFAULT_CHANNEL, SOCKETCAND_HOST as DEFAULT_HOST
-from rig.layout import PLANS, SOCKETCAND_MAX_LINE_BYTES, SOCKETCAND_PORT as DEFAULT_PORT
+from isu_bench.rig.errors import IsuError
+from isu_bench.rig.layout import SOCKETCAND_CHANNEL as DEFAULT_CHANNEL, SOCKETCAND_HOST as DEFAULT_HOST
+from isu_bench.rig.layout import PLANS, SOCKETCAND_MAX_LINE_BYTES, SOCKETCAND_PORT as DEFAULT_PORT
 
 
 def register(sub) -> None:
@@ -32,9 +32,9 @@ def register(sub) -> None:
 
 def _make_node(args):
     """The rig node (the twin) with the rig's settings; and the unit it runs."""
-    from rig.can.node import Interlocks, RigNode
-    from rig.model import Isu
-    from rig.unit import load_unit
+    from isu_bench.rig.can.node import Interlocks, RigNode
+    from isu_bench.rig.model import Isu
+    from isu_bench.rig.unit import load_unit
 
     unit = load_unit(args.unit)
     isu = Isu(unit)
@@ -77,7 +77,7 @@ def cmd_serve(args) -> int:
     import asyncio
     import signal
 
-    from rig.can.server import SocketcandServer, is_loopback
+    from isu_bench.rig.can.server import SocketcandServer, is_loopback
 
     if args.max_line_bytes < 64:
         raise IsuError(f"--max-line-bytes {args.max_line_bytes}: at least 64 (a valid send line has up to 43 bytes)")
@@ -128,8 +128,8 @@ def _register_node(sub) -> None:
 
 
 def cmd_node(args) -> int:
-    from rig.can.runner import NodeRunner
-    from rig.can.transport import open_bus
+    from isu_bench.rig.can.runner import NodeRunner
+    from isu_bench.rig.can.transport import open_bus
 
     if args.interface == "virtual":
         raise IsuError("--interface virtual: a virtual bus lives inside one process; use `isu rig session` "
@@ -178,10 +178,10 @@ def _register_session(sub) -> None:
 
 
 def cmd_session(args) -> int:
-    from rig.can.client import RigClient
-    from rig.can.session import run_session
-    from rig.can.transport import in_process_rig, open_bus
-    from rig.unit import load_unit
+    from isu_bench.rig.can.client import RigClient
+    from isu_bench.rig.can.session import run_session
+    from isu_bench.rig.can.transport import in_process_rig, open_bus
+    from isu_bench.rig.unit import load_unit
 
     if args.out.exists() and not args.out.is_dir():
         raise IsuError(f"--out {args.out}: exists and is not a folder")

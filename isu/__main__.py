@@ -1,3 +1,0 @@
-from isu.cli import main
-
-raise SystemExit(main())

@@ -1,0 +1,3 @@
+from isu_bench.cli import main
+
+raise SystemExit(main())
