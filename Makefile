@@ -20,7 +20,7 @@ demo: setup
 	$(BIN)/isu demo --out out/demo
 
 test: setup
-	$(BIN)/python -m pytest -q
+	$(BIN)/python -m pytest -q -n auto
 
 benchmark: setup
 	$(BIN)/python benchmarks/run_all.py
