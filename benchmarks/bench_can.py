@@ -36,7 +36,7 @@ from isu_bench.rig.can.node import RigNode
 from isu_bench.rig.can.session import run_session
 from isu_bench.rig.can.transport import in_process_rig, open_bus
 from isu_bench.rig.model import Isu
-from isu_bench.rig.runspec import damping_plan
+from isu_bench.rig.programs.damping import damping_plan
 from isu_bench.rig.unit import load_unit
 
 BUS_CAPACITY = 3703  # frames/s, 500 kbit/s, 8 data bytes, worst-case stuffing

@@ -116,7 +116,7 @@ def run(repeat: int) -> int:
         t_auto, code = best(lambda: quietly(["identify", "fit", *reading, "--out", root / "fit.json", "--quiet"]), repeat)
         assert code == 0, "fit failed"
         mapping = ColumnMapping.parse([c for c in cols if c != "--column"])
-        records, _ = load_records([root / "bench"], unit=None, mapping=mapping)
+        records = load_records([root / "bench"], unit=None, mapping=mapping)
         conditioned, _ = condition_records(records, ConditioningSettings(flips=(Flip("stroke"),)),
                                            smoothing_speed=SMOOTHING_SPEED)
         t_scipy, _ = best(lambda: scipy_peer(conditioned), max(1, repeat // 2))

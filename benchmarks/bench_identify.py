@@ -37,7 +37,7 @@ from isu_bench.identify.models.valve import ValveCharacteristic
 from isu_bench.identify.models.vane import DamperEstimator
 from isu_bench.rig.campaign import run_campaign
 from isu_bench.rig.model import Isu
-from isu_bench.rig.runspec import damping_plan
+from isu_bench.rig.programs.damping import damping_plan
 from isu_bench.rig.unit import load_unit
 
 ISU = [sys.executable, "-m", "isu_bench"]
@@ -81,7 +81,7 @@ def main(argv=None) -> int:
         runs = Path(tmp) / "damping"
         result = run_campaign(Isu(unit), damping_plan(), runs, seed=0)
         print(f"campaign: {len(result.written)} damping runs, {result.simulated_seconds:.0f} s of bench time at 1 kHz")
-        t_load, (records, _) = best(lambda: load_records([runs], unit=unit), args.repeat)
+        t_load, records = best(lambda: load_records([runs], unit=unit), args.repeat)
         samples = sum(r.samples for r in records)
         estimator = DamperEstimator(unit)
         characteristic = ValveCharacteristic.from_unit(unit)

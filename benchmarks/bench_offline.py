@@ -26,8 +26,9 @@ import pandas as pd
 
 from isu_bench.rig.campaign import run_campaign
 from isu_bench.rig.model import Isu
-from isu_bench.rig.runspec import damping_plan, sample_times, wheel_motion
-from isu_bench.rig.programs import _motion, simulate
+from isu_bench.rig.programs.damping import damping_plan
+from isu_bench.rig.runspec import sample_times, wheel_motion
+from isu_bench.rig.programs.simulation import _motion, simulate
 from isu_bench.rig.physics import thermal
 from isu_bench.rig.unit import load_unit
 

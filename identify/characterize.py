@@ -20,17 +20,27 @@ damper engineer expects (``isu identify characterize``, and in fit.json and the 
   (sidecar or ``--temperature-c``) when it has no temperature column;
 - **loop_energy**: per cycle and file, the energy dissipated, the loop area of force against
   stroke, and the mean power; the cycle's start and end in the file's time.
+
+:func:`characterize_runs` is the whole of ``isu identify characterize``: the files read and
+conditioned as the fit reads them, the three tables made (it writes nothing).
 """
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 import pandas as pd
 
-from isu_bench.identify.io.conditioning import crossings, cycle_energy
 from isu_bench.identify.choices import TEMPERATURE_BIN_K
+from isu_bench.identify.errors import IdentifiabilityError
 from isu_bench.identify.io.binning import pieces_of
-from isu_bench.identify.io.records import setting_label
+from isu_bench.identify.io.conditioning import ConditioningSettings, condition_records, crossings, cycle_energy
+from isu_bench.identify.io.records import load_records, setting_label
+from isu_bench.identify.models.generic import SMOOTHING_SPEED
+from isu_bench.identify.tables.dyno import dyno_tables
+from isu_bench.identify.tables.writer import Tables
+from isu_bench.rig.programs import registry as programs
 
 PEAK_SPAN = 0.2  # of the period: the samples around a half-cycle's middle its peak is read from
 VELOCITY_BINS = 24  # per direction, setting and temperature bin
@@ -160,9 +170,14 @@ def loop_energy(records) -> pd.DataFrame:
     return frame
 
 
+def damper_records(records) -> list:
+    """The records whose program measures the damper (a damping test's runs): what a dyno sheet is made of."""
+    return [r for r in records if programs.get(r.program).measures == "damper"]
+
+
 def characterisation(records, *, temperature_bin: float = TEMPERATURE_BIN_K) -> dict:
-    """The three tables of the conditioned damping runs among ``records`` as DataFrames."""
-    damping = [r for r in records if r.program == "damping" and r.cycles is not None]
+    """The three tables of the conditioned damper runs among ``records`` as DataFrames."""
+    damping = [r for r in damper_records(records) if r.cycles is not None]
     return {"peak_force": peak_forces(damping), "force_velocity": force_velocity(damping, temperature_bin=temperature_bin),
             "loop_energy": loop_energy(damping)}
 
@@ -177,3 +192,37 @@ def to_json(tables: dict) -> dict:
             cols[c] = [None if isinstance(x, float) and not np.isfinite(x) else x for x in values]
         out[name] = cols
     return out
+
+
+@dataclass(frozen=True)
+class Characterised:
+    """What :func:`characterize_runs` made: the dyno sheet's tables and what conditioning did to each file."""
+
+    tables: Tables  # peak_force, force_velocity, loop_energy (frames and Markdown)
+    conditioning: dict  # {settings, runs}: conditioning.json's content
+    runs: int  # conditioned runs (parts of files count apart)
+
+    @property
+    def warnings(self) -> list[str]:
+        return [w for r in self.conditioning["runs"] for w in r["warnings"]]
+
+
+def characterize_runs(paths, *, unit=None, mapping=None, flags=None, conditioning=None,
+                      temperature_bin: float = TEMPERATURE_BIN_K) -> Characterised:
+    """The dyno sheet of the damper runs in ``paths`` (``isu identify characterize``), read and conditioned as the fit does.
+
+    Parameters are :func:`isu_bench.identify.fit.fit_runs`'s: the unit (None for a damper that is not
+    an ISU), the column mapping, the conditions the files do not state, the conditioning settings.
+    Nothing is written: the caller writes :attr:`Characterised.tables` and ``conditioning``.
+    """
+    conditioning = conditioning or ConditioningSettings()
+    records = damper_records(load_records(paths, unit=unit, mapping=mapping, flags=flags))
+    if not records:
+        raise IdentifiabilityError("nothing to characterise: no damping runs among the inputs")
+    smoothing = unit.friction.smoothing_speed if unit is not None else SMOOTHING_SPEED
+    conditioned, reports = condition_records(records, conditioning, smoothing_speed=smoothing,
+                                             travel=None if unit is None else unit.travel_range)
+    tables = Tables()
+    dyno_tables({"characterisation": to_json(characterisation(conditioned, temperature_bin=temperature_bin))}, tables)
+    return Characterised(tables=tables, conditioning={"settings": conditioning.to_dict(), "runs": reports},
+                         runs=len(conditioned))

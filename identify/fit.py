@@ -1,27 +1,26 @@
 """The fit of a set of runs, as ``isu identify fit`` does it: runs in, a :class:`~isu_bench.identify.result.FitResult` out.
 
-:func:`fit_runs` reads the runs and conditions the damping and stiffness runs
+:func:`fit_runs` reads the runs and conditions those of programs that drive the wheel
 (:mod:`isu_bench.identify.io.conditioning`: signs, zero, steady window, frequency, velocity, temperature
-per cycle). Then, where the runs are an ISU's (a unit is given, or the files are the twin's or a
-CAN session's), it fits the valve (c_v per opening, and per temperature when the runs cover
-several) and the gas spring from stiffness runs, as before; and the damper with the model asked
-for (``--model``), each through its entry of :mod:`isu_bench.identify.models.registry`:
+per cycle). Each model of :mod:`isu_bench.identify.models.registry` gets the runs its entry applies to:
+the valve's (c_v per opening, and per temperature when the runs cover several) and the gas
+spring's (from stiffness runs) where the runs are an ISU's (a unit is given, or the files are the
+twin's or a CAN session's), then the damper's, with the model asked for (``--model``):
 
-- ``isu-vane`` (Eq. (43)), the default for an ISU's runs: c_w, K_w, c_h per temperature with c_v
-  per current from the valve characteristic, after the spring (the one identified from stiffness
-  runs, else the unit's) and the stops are taken out;
-- a generic model (``piecewise``, ``digressive``) per test setting and temperature, for any
-  damper: a conventional dyno's files need no unit, no current and no spring (``--spring none``
-  is the default without a unit);
-- ``auto`` fits every applicable model, compares them (parameters, R^2, NRMSE, AIC, BIC from
-  the residuals in newtons, so that they compare), keeps the best by BIC and records all.
+- by default ``registry.UNIT_DEFAULT`` for an ISU's runs (the vane damper of Eq. (43)) and, for
+  any other damper, ``auto``: every damper model the runs allow (one that needs a unit only with a
+  unit), compared (parameters, R^2, NRMSE, AIC, BIC from the residuals in newtons, so that they
+  compare), the best by BIC kept and all recorded;
+- the spring (the one identified from stiffness runs, else the unit's) and the stops are taken
+  out of an ISU's damping runs once, for every damper model (:mod:`isu_bench.identify.models.separation`).
 
-The chosen fit passes the adequacy gates (:mod:`isu_bench.identify.adequacy`); a fit worse than a constant
-or with parameters run away is refused. The model-free characterisation
-(:mod:`isu_bench.identify.characterize`) comes with every fit of damping runs. Which data pinned the
-ISU damper's scale and which spring was taken out are stated, and the fit is refused when nothing
-pins the scale (``--cv-source none``, or ``valve-runs`` without valve runs) or the spring asked
-for is not there.
+Every damper model is fitted the same way, through its entry: its estimator built from the fit's
+context (:class:`~isu_bench.identify.models.registry.FitContext`), its fit record, its summary. The
+chosen fit passes the adequacy gates (:mod:`isu_bench.identify.adequacy`); a fit worse than a constant or
+with parameters run away is refused. The model-free characterisation (:mod:`isu_bench.identify.characterize`)
+comes with every fit of damper runs. Which data pinned an ISU damper's scale and which spring was
+taken out are stated, and the fit is refused when nothing pins the scale (``--cv-source none``, or
+``valve-runs`` without valve runs) or the spring asked for is not there.
 """
 
 from __future__ import annotations
@@ -38,7 +37,7 @@ import numpy as np
 
 from isu_bench.identify import adequacy as gates
 from isu_bench.identify import characterize
-from isu_bench.identify.choices import CV_SOURCES, FRICTION_MODES, GENERIC_MODELS, MODEL_CHOICES, SPRING_SOURCES, TEMPERATURE_BIN_K
+from isu_bench.identify.choices import CV_SOURCES, FRICTION_MODES, SPRING_SOURCES, TEMPERATURE_BIN_K
 from isu_bench.identify.core.stats import fit_statistics
 from isu_bench.identify.errors import IdentifiabilityError
 from isu_bench.identify.io.columns import ColumnMapping
@@ -52,8 +51,9 @@ from isu_bench.identify.models.spring_summary import polytropic_law
 from isu_bench.identify.models.valve import ValveCharacteristic
 from isu_bench.identify.result import FitResult
 from isu_bench.rig.model import Isu
-from isu_bench.rig.runfiles import now_iso
 from isu_bench.rig.paper import test_conditions
+from isu_bench.rig.programs import registry as programs
+from isu_bench.rig.runfiles import now_iso
 from isu_bench.rig.unit import Unit, unit_reference
 
 PACKAGES = ("isu-bench", "numpy", "scipy", "casadi", "pandas", "pyarrow", "pydantic")
@@ -63,7 +63,7 @@ PACKAGES = ("isu-bench", "numpy", "scipy", "casadi", "pandas", "pyarrow", "pydan
 class FitSettings:
     """Settings of ``isu identify fit`` (see its --help)."""
 
-    model: str | None = None  # None: isu-vane for an ISU's runs, auto otherwise
+    model: str | None = None  # None: registry.default_damper (the ISU's vane damper for an ISU's runs, auto otherwise)
     cv_source: str = "auto"
     spring: str = "auto"
     friction: str = "fit"
@@ -77,30 +77,8 @@ class FitSettings:
                                      ("friction", self.friction, FRICTION_MODES)):
             if value not in choices:
                 raise ValueError(f"{name} must be one of {', '.join(choices)}, not {value!r}")
-        if self.model is not None and self.model not in MODEL_CHOICES:
-            raise ValueError(f"model must be one of {', '.join(MODEL_CHOICES)}, not {self.model!r}")
-
-
-def resolve_scale(source: str, valve_fit, unit: Unit) -> tuple[ValveCharacteristic, str]:
-    """The valve characteristic that pins the damper's scale, and a sentence saying which."""
-    why = ("from damping runs alone (A_e - K_w), c_w and c_h + c_v are known only up to one common factor "
-           "(docs/identification.md); an absolute c_v pins it")
-    if source == "none":
-        raise IdentifiabilityError(
-            f"nothing pins the damper's scale (--cv-source none): {why}. Give valve runs (c_v against opening, "
-            f"Table 3) or use the unit's valve table (--cv-source unit)"
-        )
-    if source == "valve-runs" and valve_fit is None:
-        raise IdentifiabilityError(
-            f"nothing pins the damper's scale: --cv-source valve-runs but there are no valve runs among the inputs; {why}"
-        )
-    if source in ("valve-runs", "auto") and valve_fit is not None:
-        ch = valve_fit.characteristic()
-    else:
-        ch = ValveCharacteristic.from_unit(unit)
-    text = (f"c_v per control current from {ch.detail}, through the unit's current-to-opening map "
-            f"(valve.current_map of {unit.path.name}: {unit.valve.current_map.source})")
-    return ch, text
+        if self.model is not None and self.model not in registry.model_choices():
+            raise ValueError(f"model must be one of {', '.join(registry.model_choices())}, not {self.model!r}")
 
 
 def damper_spring(source: str, spring_fit, law, unit: Unit):
@@ -147,10 +125,11 @@ def fit_runs(paths, *, unit: Unit | None, mapping: ColumnMapping | None = None,
     settings = settings or FitSettings()
     mapping = mapping or ColumnMapping()
     relative_to = Path.cwd() if relative_to is None else Path(relative_to)
-    records, skipped = load_records(paths, unit=unit, mapping=mapping, flags=flags)
-    valve_records = [r for r in records if r.program == "valve"]
-    damping_raw = [r for r in records if r.program == "damping"]
-    stiffness_raw = [r for r in records if r.program == "stiffness"]
+    records = load_records(paths, unit=unit, mapping=mapping, flags=flags)
+    valve_model, spring_model = registry.sole("valve"), registry.sole("spring")
+    valve_records = valve_model.records_for(records)
+    damping_raw = _measuring(records, "damper")
+    stiffness_raw = spring_model.records_for(records)
     if not (valve_records or damping_raw or stiffness_raw):
         raise IdentifiabilityError("nothing to fit: no damping, stiffness or valve runs among the inputs")
     spring_source = _spring_source(settings.spring, unit)
@@ -161,21 +140,23 @@ def fit_runs(paths, *, unit: Unit | None, mapping: ColumnMapping | None = None,
     smoothing = unit.friction.smoothing_speed if unit is not None else SMOOTHING_SPEED
     conditioned, conditioning = condition_records(records, settings.conditioning, smoothing_speed=smoothing,
                                                   travel=None if unit is None else unit.travel_range)
-    damping_records = [r for r in conditioned if r.program == "damping"]
-    stiffness_records = [r for r in conditioned if r.program == "stiffness"]
+    damping_records = _measuring(conditioned, "damper")
+    stiffness_records = spring_model.records_for(conditioned)
     warnings = check_unit_match(records, unit)
-    notes = [f"{s.path.name}: not fitted ({s.reason})" for s in skipped]
-    notes += [f"{r.path.name}: {n}" for r in records for n in r.notes]
+    notes = [f"{r.path.name}: {n}" for r in records for n in r.notes]
     notes += [f"{c['file']}: {n}" for c in conditioning for n in c["notes"]]
     if isinstance(flags, list):  # say which file took which value
         notes += [f"{r.path.name}: given " + ", ".join(f"{FLAGS[k]} {v:g}" if isinstance(v, float) else f"{FLAGS[k]} {v}"
                                                    for k, v in dataclasses.asdict(f).items() if v is not None and k in FLAGS)
                   for r, f in zip(records, flags) if any(v is not None for k, v in dataclasses.asdict(f).items() if k in FLAGS)]
     warnings += [w for c in conditioning for w in c["warnings"]]
+    context = registry.FitContext(unit=unit, spring=None, separated=None, valve_fit=None, cv_source=settings.cv_source,
+                                  friction=settings.friction, temperature_bin=settings.temperature_bin,
+                                  smoothing_speed=smoothing)
     parameters, method = {}, {}
-    valve_fit, valve_model = None, registry.get("valve")
+    valve_fit = None
     if valve_records:
-        valve_fit = valve_model.estimator(temperature_bin=settings.temperature_bin).fit(valve_records)
+        valve_fit = valve_model.estimator.from_context(context).fit(valve_records)
         for sol in (valve_fit.pooled, valve_fit.per_temperature):
             for e in (sol.estimates if sol is not None else ()):
                 parameters[e.name] = e.to_dict()
@@ -184,8 +165,7 @@ def fit_runs(paths, *, unit: Unit | None, mapping: ColumnMapping | None = None,
         method["valve"] = f"{valve_model.name}: {valve_model.equation}"
     spring_section, spring_fit, law = None, None, None
     if stiffness_records:
-        spring_model = registry.get("gas-spring")
-        spring_fit = spring_model.estimator(unit, skip_cycles=0).fit(stiffness_records)
+        spring_fit = spring_model.estimator.from_context(context).fit(stiffness_records)
         law = polytropic_law(spring_fit)
         for e in (*spring_fit.solution.estimates, *law.get("estimates", ())):
             parameters[e.name] = e.to_dict()
@@ -195,26 +175,26 @@ def fit_runs(paths, *, unit: Unit | None, mapping: ColumnMapping | None = None,
                      + gates.identifiability_warnings("spring", spring_fit.solution) + _law_warnings(law))
         notes += gates.correlation_notes("spring", spring_fit.solution)
         warnings += [f"{r.path.name}: the sidecar marks the run as incomplete" for r in stiffness_records if not r.complete]
-        method["spring"] = {"model": spring_model.notes, "solver": spring_fit.solution.report.to_dict()}
+        method["spring"] = {**spring_model.definition(), "solver": spring_fit.solution.report.to_dict()}
     damper_section, comparison, characterisation = None, None, None
     if damping_records:
-        chosen, comparison, spring = _fit_damper(damping_records, unit, settings, spring_source, valve_fit, spring_fit,
-                                                 law, warnings)
+        context = dataclasses.replace(context, valve_fit=valve_fit)
+        chosen, comparison, spring = _fit_damper(damping_records, unit, settings, spring_source, spring_fit, law,
+                                                 context, warnings)
+        model, fit = chosen["model"], chosen["fit"]
         damper_section = chosen["section"]
-        for e in chosen["fit"].solution.estimates:
+        for e in fit.solution.estimates:
             parameters[e.name] = e.to_dict()
-        if friction_used(chosen["model"].name, settings.friction) != settings.friction:
-            notes.append(f"--friction {settings.friction} holds the unit's seal friction in the isu-vane model; the "
-                         f"{chosen['model'].name} model fits its own F_c")
-        notes += list(chosen["fit"].notes) + gates.correlation_notes(f"damper ({chosen['model'].name})",
-                                                                      chosen["fit"].solution)
+        used = model.friction_for(settings.friction)
+        if used != settings.friction:
+            notes.append(f"--friction {settings.friction} is not a mode of the {model.name} model (it takes "
+                         f"{', '.join(model.friction_modes)}): it fits its own friction ({used})")
+        notes += list(fit.notes) + gates.correlation_notes(f"damper ({model.name})", fit.solution)
         warnings += chosen["warnings"]
         warnings += [f"{r.path.name}: the sidecar marks the run as incomplete" for r in damping_records if not r.complete]
-        method["damper"] = {"model": chosen["model"].name, "equation": chosen["model"].equation,
-                            "notes": chosen["model"].notes, "scale": chosen.get("scale"),
-                            "separation": _separation_text(spring, friction_used(chosen["model"].name, settings.friction),
-                                                           unit, chosen["model"].name),
-                            "solver": chosen["fit"].solution.report.to_dict()}
+        method["damper"] = {**model.definition(), "model": model.name, **fit.method,
+                            "separation": _separation_text(spring, fit.friction_text, unit),
+                            "solver": fit.solution.report.to_dict()}
         characterisation = characterize.to_json(characterize.characterisation(damping_records,
                                                                               temperature_bin=settings.temperature_bin))
     return FitResult.from_dict({
@@ -238,15 +218,20 @@ def fit_runs(paths, *, unit: Unit | None, mapping: ColumnMapping | None = None,
                     "flags": _flags_record(flags, records)},
         "conditioning": {"settings": settings.conditioning.to_dict(), "runs": conditioning},
         "parameters": parameters,
-        "valve": _valve_section(valve_fit, unit),
+        "valve": _valve_section(valve_model, valve_fit, unit),
         "damper": damper_section,
         "models": comparison,
         "characterisation": characterisation,
         "spring": spring_section,
         "warnings": warnings,
         "notes": notes,
-        "provenance": _provenance(records, skipped, unit, command, relative_to),
+        "provenance": _provenance(records, unit, command, relative_to),
     })
+
+
+def _measuring(records, kind: str) -> list:
+    """The records of the programs that measure ``kind`` (the damper, the spring, the valve)."""
+    return programs.runs_of(records, programs.measuring(kind))
 
 
 def _spring_source(asked: str, unit: Unit | None) -> str:
@@ -268,59 +253,49 @@ def _refuse_unit_choices(settings: FitSettings) -> None:
                                    f"there is no unit; give --unit for an ISU's runs, or leave --cv-source out")
 
 
-def default_model(unit: Unit | None) -> str:
-    """``isu-vane`` for an ISU's runs, ``auto`` (the generic models) for any other damper's."""
-    return "isu-vane" if unit is not None else "auto"
-
-
-def _candidates(asked: str | None, unit: Unit | None) -> list[str]:
-    asked = asked or default_model(unit)
-    if asked == "auto":
-        return (["isu-vane"] if unit is not None else []) + list(GENERIC_MODELS)
-    if asked == "isu-vane" and unit is None:
-        raise IdentifiabilityError("--model isu-vane is the ISU's vane damper (Eq. (43)): it needs the unit (--unit), "
-                                   "the runs' control currents and the valve; for another damper use --model piecewise, "
-                                   "digressive or auto")
-    return [asked]
-
-
-def _fit_damper(records, unit, settings: FitSettings, spring_source, valve_fit, spring_fit, law, warnings):
+def _fit_damper(records, unit, settings: FitSettings, spring_source, spring_fit, law, context, warnings):
     """Fit the damping runs with the model(s) asked for; the chosen one, the comparison, the spring taken out."""
     spring = None
     if unit is not None:
         spring, spring_note = damper_spring(spring_source, spring_fit, law, unit)
         if spring_note:
             warnings.append(spring_note)
-    names = _candidates(settings.model, unit)
+    try:
+        models = registry.dampers(settings.model, unit_given=unit is not None)
+    except LookupError as exc:
+        raise IdentifiabilityError(str(exc.args[0])) from None
     # the spring and stops taken out once, for every model fitted to the runs
     separated = None if unit is None else {r.path: separation.separate(r, Isu(unit), spring) for r in records}
+    context = dataclasses.replace(context, spring=spring, separated=separated)
     fits, failed = {}, {}
-    for name in names:
+
+    def attempt(model):
         try:
-            fits[name] = _fit_one(name, records, unit, settings, spring, valve_fit, separated)
+            fits[model.name] = _fit_one(model, records, dataclasses.replace(context, fitted=dict(
+                (name, entry["fit"]) for name, entry in fits.items())), settings)
         except (IdentifiabilityError, gates.AdequacyError) as exc:  # a model the data cannot fit; the next may
-            if len(names) == 1:
+            if len(models) == 1 and model is models[0]:
                 raise
-            failed[name] = str(exc)
+            failed[model.name] = str(exc)
+
+    for model in models:
+        attempt(model)
     if not fits:
         raise IdentifiabilityError("no model could be fitted: " + "; ".join(f"{n}: {why}" for n, why in failed.items()))
     best = min(fits, key=lambda n: fits[n]["compare"]["bic"])
     chosen = fits[best]
     gates.check_refusals(best, chosen["section"]["adequacy"], chosen["fit"].solution)
     better = None
-    if gates.adequacy_warnings(best, chosen["section"]["adequacy"]) and len(names) == 1:
+    if gates.adequacy_warnings(best, chosen["section"]["adequacy"]) and len(models) == 1:
         # the model asked for describes the data poorly: would another do better?
-        others = [n for n in _candidates("auto", unit) if n != best]
-        for name in others:
-            try:
-                fits[name] = _fit_one(name, records, unit, settings, spring, valve_fit, separated)
-            except (IdentifiabilityError, gates.AdequacyError) as exc:
-                failed[name] = str(exc)
-        rivals = [fits[n]["compare"] | {"name": n} for n in others if n in fits]
+        others = [m for m in registry.dampers(registry.AUTO, unit_given=unit is not None) if m.name != best]
+        for model in others:
+            attempt(model)
+        rivals = [fits[m.name]["compare"] | {"name": m.name} for m in others if m.name in fits]
         rivals = [r for r in rivals if r["r2"] > chosen["compare"]["r2"]]
         better = max(rivals, key=lambda r: r["r2"]) if rivals else None
     poor = gates.adequacy_warnings(best, chosen["section"]["adequacy"], better)
-    peaks = gates.peak_check(_fitted_series(chosen))
+    peaks = gates.peak_check(_fitted_series(chosen["fit"]))
     poor += gates.peak_warnings(best, peaks)
     chosen["section"]["adequacy"]["peaks"] = peaks
     chosen["section"]["adequacy"]["warnings"] = poor
@@ -333,17 +308,14 @@ def _fit_damper(records, unit, settings: FitSettings, spring_source, valve_fit, 
     return chosen, comparison, spring
 
 
-def _fitted_series(entry) -> list:
+def _fitted_series(fit) -> list:
     """Per damping record: (record, the force fitted, the model's force; NaN where not fitted)."""
-    fit = entry["fit"]
     residuals = np.concatenate(fit.solution.residuals)
-    vane = entry["model"].name == "isu-vane"
     out, k = {}, 0
-    for p in fit.setup.pieces:
+    for p in fit.pieces:
         rec = p.record
         if rec.path not in out:
-            measured = fit.setup.separated[rec.path].target if vane else rec.data["force"]
-            out[rec.path] = (rec, np.asarray(measured, dtype=float), np.full(rec.samples, np.nan))
+            out[rec.path] = (rec, np.asarray(fit.measured(rec), dtype=float), np.full(rec.samples, np.nan))
         _, measured, modelled = out[rec.path]
         n = int(np.count_nonzero(p.mask))
         modelled[p.mask] = measured[p.mask] - residuals[k : k + n]
@@ -351,45 +323,24 @@ def _fitted_series(entry) -> list:
     return list(out.values())
 
 
-def _fit_one(name: str, records, unit, settings: FitSettings, spring, valve_fit, separated) -> dict:
-    model = registry.get(name)
-    if name == "isu-vane":
-        characteristic, scale_text = resolve_scale(settings.cv_source, valve_fit, unit)
-        fit = model.estimator(unit, spring=spring, friction=settings.friction,
-                              temperature_bin=settings.temperature_bin).fit(records, characteristic,
-                                                                            separated=separated)
-        section = model.summary(fit, residual_points=settings.residual_points)
-        y = np.concatenate([fit.setup.separated[p.record.path].target[p.mask] for p in fit.setup.pieces])
-        out = {"scale": scale_text}
-        pressure = separation.pressure_warnings(fit.setup.separated.values())
-    else:
-        friction = friction_used(name, settings.friction)
-        smoothing = unit.friction.smoothing_speed if unit is not None else SMOOTHING_SPEED
-        data, pressure = (records, []) if unit is None else _separated(records, separated)
-        fit = model.estimator(friction=friction, smoothing_speed=smoothing, temperature_bin=settings.temperature_bin,
-                              separated=unit is not None).fit(data)
-        section = model.summary(fit, residual_points=settings.residual_points)
-        y = np.concatenate([p.record.data["force"][p.mask] for p in fit.setup.pieces])
-        out = {}
+def _fit_one(model, records, context, settings: FitSettings) -> dict:
+    """One damper model fitted through its entry: estimator, fit record, summary, statistics in newtons, warnings."""
+    context = dataclasses.replace(context, friction=model.friction_for(settings.friction))
+    fit = model.estimator.from_context(context).fit(model.records_for(records))
+    section = model.summary(fit, residual_points=settings.residual_points)
+    y = np.concatenate([fit.measured(p.record)[p.mask] for p in fit.pieces])
     r = np.concatenate(fit.solution.residuals)
     s = fit_statistics(y, r, fit.solution.n_estimated)
     compare = {k: s[k] for k in ("r2", "nrmse_pct", "aic", "bic", "observations")}
-    warnings = (gates.solver_warnings(f"damper ({name})", fit.solution)
-                + gates.identifiability_warnings(f"damper ({name})", fit.solution) + pressure)
-    return {"model": model, "fit": fit, "section": section, "compare": compare, "warnings": warnings, **out}
-
-
-def _separated(records, separated: dict):
-    """Damping records with the spring and stops taken out of the force (a generic model fitted to an ISU), and the
-    warnings of the runs whose p_main disagrees with the spring taken out."""
-    out = [dataclasses.replace(r, data={**r.data, "force": separated[r.path].target}) for r in records]
-    return out, separation.pressure_warnings(separated[r.path] for r in records)
+    warnings = (gates.solver_warnings(f"damper ({model.name})", fit.solution)
+                + gates.identifiability_warnings(f"damper ({model.name})", fit.solution) + list(fit.warnings))
+    return {"model": model, "fit": fit, "section": section, "compare": compare, "warnings": warnings}
 
 
 def _context(unit, damping_raw, damper_section, settings: FitSettings) -> dict:
-    """What was tested: an ISU or another damper, and whether the runs are the paper's damping test."""
+    """What was tested: an ISU or another damper, and whether the runs are the paper's damping test on an ISU."""
     paper = False
-    if unit is not None and damping_raw and damper_section and damper_section.get("model") == "isu-vane":
+    if unit is not None and damping_raw and damper_section:
         d = test_conditions()["damping"]
         paper = all(abs(r.conditions["frequency_Hz"] / d["frequency_Hz"] - 1) < 0.02
                     and abs(r.conditions["amplitude_mm"] / d["amplitude_mm"] - 1) < 0.02 for r in damping_raw
@@ -405,9 +356,9 @@ def _flags_record(flags, records) -> list[dict]:
             for r, f in zip(records, per_file)]
 
 
-def _valve_section(valve_fit, unit: Unit | None) -> dict | None:
+def _valve_section(valve_model, valve_fit, unit: Unit | None) -> dict | None:
     if valve_fit is not None:
-        return {"source": "valve runs", **valve_fit.to_dict()}
+        return valve_model.summary(valve_fit)
     if unit is None:
         return None
     ch = ValveCharacteristic.from_unit(unit)
@@ -415,35 +366,19 @@ def _valve_section(valve_fit, unit: Unit | None) -> dict | None:
             "c_v": [float(c) for c in ch.c_v], "c_v_unit": "m^3/(s Pa^0.5)"}
 
 
-def friction_used(model: str, asked: str) -> str:
-    """The friction mode a model fits with: a generic model fits its own (``unit`` has no meaning for its F_c)."""
-    return asked if model == "isu-vane" or asked in ("fit", "none") else "fit"
+VELOCITY_TEXT = ("the velocity column, smoothed (Savitzky-Golay, cubic, 5 % of the period) when noisy; else the stroke "
+                 "differentiated by the same filter; the friction's shape averaged over the velocity's remaining noise")
 
 
-def _separation_text(spring, friction: str, unit: Unit | None, model: str) -> dict:
-    velocity = ("the velocity column, smoothed (Savitzky-Golay, cubic, 5 % of the period) when noisy; else the stroke "
-                "differentiated by the same filter; the friction's tanh averaged over the remaining noise")
+def _separation_text(spring, friction: str, unit: Unit | None) -> dict:
+    """What was taken out of the measured force before the damper model saw it, in words for a reader."""
     if unit is None:
-        return {"spring": {"spring": "none", "text": "nothing taken out: no unit, so no gas spring; the model's F_0 and "
-                                                      "k x take the gas force and a linear stiffness"},
-                "stops": "none (no unit)", "velocity": velocity,
-                "friction": {"fit": f"fitted with the model: F_c tanh(v/v_s), v_s = {SMOOTHING_SPEED * 1e3:g} mm/s",
-                             "none": "not modelled"}.get(friction, friction)}
-    return {
-        "spring": spring.describe(),
-        "stops": "the unit's bump and rebound stop model (isu_bench.rig.model.Isu.stops) subtracted; zero inside the travel",
-        "friction": {
-            "fit": ("fitted with the damper: (F_c + mu_p L(f, p)) tanh(v/v_s) at the wheel, the twin's load law at the "
-                    "gas pressure, one F_c and mu_p for all runs" if model == "isu-vane" else
-                    "fitted with the model: F_c tanh(v/v_s) at the wheel, per setting and temperature")
-                   + f", v_s = {unit.friction.smoothing_speed * 1e3:g} mm/s from the unit",
-            "unit": f"the unit's F_c = {unit.friction.coulomb_force:g} N and mu_p = {unit.friction.pressure_coefficient:g}, "
-                    f"v_s = {unit.friction.smoothing_speed * 1e3:g} mm/s",
-            "none": "not modelled: the seal friction is counted into the damper's force",
-        }[friction],
-        "velocity": velocity,
-        "text": " ".join((separation.__doc__ or "").split()),
-    }
+        return {"spring": {"spring": "none", "text": "nothing taken out: no unit, so no gas spring; the model's constant "
+                                                      "force and linear stiffness take the gas force"},
+                "stops": "none (no unit)", "velocity": VELOCITY_TEXT, "friction": friction,
+                "text": separation.READER_TEXT_NO_UNIT}
+    return {"spring": spring.describe(), "stops": separation.STOPS_TEXT, "friction": friction, "velocity": VELOCITY_TEXT,
+            "text": separation.READER_TEXT}
 
 
 def _law_warnings(law: dict) -> list[str]:
@@ -476,7 +411,7 @@ def _from(path: Path, folder: Path) -> str | None:
         return None
 
 
-def _provenance(records, skipped, unit: Unit | None, command, relative_to: Path) -> dict:
+def _provenance(records, unit: Unit | None, command, relative_to: Path) -> dict:
     versions = {}
     for name in PACKAGES:
         try:
@@ -485,10 +420,9 @@ def _provenance(records, skipped, unit: Unit | None, command, relative_to: Path)
             versions[name] = None
     inputs = [
         {"path": str(r.path), "from_fit": _from(r.path, relative_to), "sha256": r.sha256, "program": r.program,
-         "samples": r.samples, "fitted": True, "columns": {k: s.described for k, s in r.columns.items()}}
+         "samples": r.samples, "columns": {k: s.described for k, s in r.columns.items()}}
         for r in records
-    ] + [{"path": str(s.path), "from_fit": _from(s.path, relative_to), "sha256": s.sha256, "program": s.program,
-          "fitted": False, "reason": s.reason} for s in skipped]
+    ]
     return {
         "command": command,
         "inputs": inputs,

@@ -113,7 +113,7 @@ def fit_report(fit: dict, *, out=None) -> str:
         lines += models_report(fit["models"])
     damper = fit.get("damper")
     if damper:
-        lines += vane_report(fit) if damper.get("model") == "isu-vane" else generic_report(fit)
+        lines += LAYOUTS.get(damper.get("layout"), head_report)(fit)
         flagged = damper["correlation"]["flagged"]
         lines.append("[[Correlations]] " + ("none with |rho| > 0.9" if not flagged else ""))
         for pair in flagged:
@@ -160,13 +160,14 @@ def models_report(models: list) -> list[str]:
     return lines
 
 
-def _damper_head(fit: dict, unit: str, second: str) -> list[str]:
+def _damper_head(fit: dict, second: str) -> list[str]:
     """The damper fit's first lines: its size and statistics, ``second``, the standard errors, the adequacy."""
     damper = fit["damper"]
     st, solver = damper["statistics"], fit["method"]["damper"]["solver"]
+    title = fit["method"]["damper"].get("title")
     return [
-        f"[[Damper]] {damper['model']}: {st['observations']} samples, {st['parameters']} estimated, RMSE "
-        f"{st['rmse']:.4g} {unit}, NRMSE {st['nrmse_pct']:.3g} %, R^2 {st['r2']:.6f}, {solver['iterations']} "
+        f"[[Damper]] {damper['model']}" + (f" ({title})" if title else "") + f": {st['observations']} samples, "
+        f"{st['parameters']} estimated, RMSE {st['rmse']:.4g} {st.get('unit', 'N')}, NRMSE {st['nrmse_pct']:.3g} %, R^2 {st['r2']:.6f}, {solver['iterations']} "
         f"iterations ({solver['message']})",
         f"    {second}",
         f"    standard errors: {st['covariance']}",
@@ -176,7 +177,7 @@ def _damper_head(fit: dict, unit: str, second: str) -> list[str]:
 
 def vane_report(fit: dict) -> list[str]:
     damper, params = fit["damper"], fit["parameters"]
-    lines = _damper_head(fit, "kN", f"scale: {fit['method']['damper']['scale']}")
+    lines = _damper_head(fit, f"scale: {fit['method']['damper']['scale']}")
     for b in damper["temperatures"]:
         for name in b["parameters"]:
             lines.append(parameter_line(name, params[name]))
@@ -188,7 +189,7 @@ def vane_report(fit: dict) -> list[str]:
 
 def generic_report(fit: dict) -> list[str]:
     damper, params = fit["damper"], fit["parameters"]
-    lines = _damper_head(fit, "N", fit["method"]["damper"]["equation"])
+    lines = _damper_head(fit, fit["method"]["damper"]["equation"])
     for g in damper["groups"]:
         where = ", ".join(x for x in (g["setting"], None if g["temperature_C"] is None else
                                       f"{g['temperature_measured_C']:.4g} C measured") if x)
@@ -197,6 +198,17 @@ def generic_report(fit: dict) -> list[str]:
         for name in g["parameters"]:
             lines.append(parameter_line(name, params[name]))
     return lines
+
+
+def head_report(fit: dict) -> list[str]:
+    """A damper section of a layout without a renderer here: its statistics, and the chosen model's parameters."""
+    params = fit["parameters"]
+    chosen = next((m for m in fit.get("models") or () if m.get("chosen")), {})
+    return (_damper_head(fit, fit["method"]["damper"]["equation"])
+            + [parameter_line(name, params[name]) for name in chosen.get("parameters", {}) if name in params])
+
+
+LAYOUTS = {"vane": vane_report, "generic": generic_report}  # a damper section's layout -> its part of the report
 
 
 def _adequacy_line(damper: dict) -> list[str]:

@@ -20,6 +20,7 @@ from isu_bench.reports import consistency, damper, figures
 from isu_bench.reports.render import render_html, render_markdown
 from isu_bench.rig import paper
 from isu_bench.rig.errors import DataError, RunFileError
+from isu_bench.rig.programs import registry as programs
 from isu_bench.rig.runfiles import read_run, run_paths, write_text
 
 
@@ -150,15 +151,14 @@ def _summary(fit: dict, tables, runs, quality) -> dict:
         out["tiles"].append({
             "label": "Damper fit" + (": poor" if poor else ""),
             "value": f"NRMSE {s['nrmse_pct']:.2f} %",
-            "detail": f"R^2 {s['r2']:.6f}, RMSE {s['rmse'] * 1e3:.1f} N over {s['observations']:,} samples",
+            "detail": f"R^2 {s['r2']:.6f}, RMSE {s['rmse']:.1f} N over {s['observations']:,} samples",
             "class": "bad" if poor else ("ok" if s["nrmse_pct"] < 1.0 else "warn"),
         })
     n = len(runs)
     out["tiles"].append({
         "label": "Runs",
         "value": f"{n}",
-        "detail": ", ".join(f"{sum(1 for r in runs if r.program == p)} {p}" for p in ("damping", "valve", "stiffness")
-                            if any(r.program == p for r in runs)) or "none drawn",
+        "detail": ", ".join(f"{n} {name}" for name, n in _program_counts(runs).items()) or "none drawn",
         "class": "",
     })
     lost = quality["totals"]["frames_lost"] + quality["totals"]["frames_crc_failed"]
@@ -170,6 +170,17 @@ def _summary(fit: dict, tables, runs, quality) -> dict:
         "class": "ok" if not quality["incomplete"] and lost == 0 else "bad",
     })
     return out
+
+
+def _program_counts(runs) -> dict:
+    """Runs per program, in the program registry's order (the programs with none left out)."""
+    counts = {name: len(programs.runs_of(runs, [name])) for name in programs.names()}
+    return {name: n for name, n in counts.items() if n}
+
+
+def _measuring(runs, kind: str) -> list:
+    """The runs of the programs that measure ``kind`` (the damper, the spring)."""
+    return programs.runs_of(runs, programs.measuring(kind))
 
 
 def _warnings(fit: dict, quality: dict, not_drawn: list) -> list[str]:
@@ -213,13 +224,13 @@ def build_report(fit_path: Path, out_dir: Path, *, runs=None, progress=None) -> 
         figs[name] = (caption, f"figures/{name}.png", figures.save(fig, fig_dir / f"{name}.png"))
         say(f"figure {name}")
 
-    if (fit.get("damper") or {}).get("model", "isu-vane") != "isu-vane":
+    if (fit.get("damper") or {}).get("layout", "vane") != "vane":  # a generic model's section: the damper report
         return _damper_report(fit, fit_path, out_dir, tables, figs, add)
     run_list, not_drawn = _runs_from(runs, fit, fit_path)
     quality = data_quality(run_list)
 
-    damping_runs = [r for r in run_list if r.program == "damping"]
-    stiffness_runs = [r for r in run_list if r.program == "stiffness"]
+    damping_runs = _measuring(run_list, "damper")
+    stiffness_runs = _measuring(run_list, "spring")
     if fit.get("damper"):
         add("cards_model", "Dynamometer cards per oil temperature, one loop per control current; dashed: the identified model.",
             lambda: figures.card_overlays(fit))

@@ -45,7 +45,7 @@ def signals(fit: dict, fit_path) -> tuple[list[dict], list[str]]:
         given = {k: v for k, v in flags.get(given_path, {}).items() if k != "path"}
         try:
             unit = unit_for_runs([path], None if kind == "isu" else "none")
-            (record,), _ = load_records([path], unit=unit, mapping=mapping, flags=ConditionFlags(**given))
+            (record,) = load_records([path], unit=unit, mapping=mapping, flags=ConditionFlags(**given))
         except (IsuError, TypeError) as exc:
             missing.append(f"{c['file']}: not drawn from its file ({exc})")
             continue

@@ -122,6 +122,11 @@ def stiffness_loops(runs, *, models=None, title="Stiffness loops (cf. Fig. 22 of
 
 
 # --- figures from fit.json ------------------------------------------------------------------------
+def kN(newtons) -> np.ndarray:
+    """fit.json's forces [N] in kN, for the axes of an ISU's figures (None as NaN)."""
+    return np.asarray([np.nan if x is None else x for x in newtons], dtype=float) / 1e3
+
+
 def _card_temperature(fit: dict, card: dict) -> float:
     """A card's oil temperature: its set point, or (a run without one) the fit's bin nearest its measured oil."""
     if card.get("temperature_C") is not None:
@@ -135,8 +140,8 @@ def card_overlays(fit: dict, *, title="Dynamometer cards: measured and identifie
     """Force against stroke from fit.json's decimated cards: measured (solid) and model (dashed)."""
 
     def draw(ax, c, colour):
-        ax.plot(c["stroke_mm"], c["force_kN"], lw=0.9, color=colour, label=f"{c['current_A']:g} A")
-        ax.plot(c["stroke_mm"], c["model_kN"], lw=0.9, ls="--", color="black", alpha=0.6)
+        ax.plot(c["stroke_mm"], kN(c["force_N"]), lw=0.9, color=colour, label=f"{c['current_A']:g} A")
+        ax.plot(c["stroke_mm"], kN(c["model_N"]), lw=0.9, ls="--", color="black", alpha=0.6)
 
     return _grouped_panels(fit["damper"]["cards"], panel=lambda c: _card_temperature(fit, c),
                            series=lambda c: c["current_A"], draw=draw, panel_title=lambda T: f"{T:g} C",
@@ -148,8 +153,8 @@ def force_velocity(fit: dict, *, title="Damping force against stroke velocity: m
 
     def draw(ax, c, colour):
         b = c["binned"]
-        ax.plot(b["speed_m_s"], b["force_kN_measured"], "o", ms=2.5, color=colour, label=f"{c['current_A']:g} A")
-        ax.plot(b["speed_m_s"], b["force_kN_model"], "-", lw=1.0, color=colour)
+        ax.plot(b["speed_m_s"], kN(b["force_N_measured"]), "o", ms=2.5, color=colour, label=f"{c['current_A']:g} A")
+        ax.plot(b["speed_m_s"], kN(b["force_N_model"]), "-", lw=1.0, color=colour)
 
     return _grouped_panels(fit["damper"]["curves"], panel=lambda c: c["temperature_C"], series=lambda c: c["current_A"],
                            draw=draw, panel_title=lambda T: f"{T:g} C", legend_title="current", title=title,
@@ -217,14 +222,14 @@ def parameter_trends(fit: dict, *, title="Damper coefficients against oil temper
 def residual_plots(fit: dict, *, title="Residuals of the damper fit"):
     """Residual against stroke velocity, oil temperature and time, and its autocorrelation."""
     runs = fit["damper"]["residuals"]["runs"]
-    r = np.concatenate([np.asarray(x["residual_kN"], float) for x in runs])
+    r = np.concatenate([np.asarray(x["residual_N"], float) for x in runs])
     v = np.concatenate([np.asarray(x["velocity_mm_s"], float) for x in runs]) / 1e3
     T = np.concatenate([np.asarray(x["temperature_C"], float) for x in runs])
     t = np.concatenate([np.asarray(x["time_s"], float) for x in runs])
     fig, axes = plt.subplots(2, 2, figsize=(11, 7))
     for ax, x, label in ((axes[0, 0], v, "stroke velocity [m/s]"), (axes[0, 1], T, "oil temperature [C]"),
                          (axes[1, 0], t, "time in run [s]")):
-        ax.plot(x, r * 1e3, ".", ms=1.5, alpha=0.4, color="tab:blue")
+        ax.plot(x, r, ".", ms=1.5, alpha=0.4, color="tab:blue")
         ax.axhline(0, color="black", lw=0.8)
         ax.set_xlabel(label)
         ax.set_ylabel("residual [N]")

@@ -83,7 +83,7 @@ from isu_bench.rig.model import Isu
 from isu_bench.rig.physics import oil, valve, vane_damper
 from isu_bench.rig.programs import simulate
 from isu_bench.rig.readoff import mid_stroke_force
-from isu_bench.rig.runspec import damping_plan
+from isu_bench.rig.programs.damping import damping_plan
 from isu_bench.rig.unit import BASE_UNIT, DEFAULT_UNIT, unit_from_bytes
 
 LAWS = ("calibrated", "physical")

@@ -1,4 +1,4 @@
-"""Where the project's data live and what its programs are called (no heavy imports: the CLI reads it at start-up).
+"""Where the project's data live (no heavy imports: the CLI reads it at start-up).
 
 The data the code needs at run time ship inside the ``rig`` package (``rig/data/``) and are
 found with :mod:`importlib.resources`, wherever the package is installed: the paper's printed
@@ -20,8 +20,6 @@ DEFAULT_UNIT_NAME = "yang2016"
 BASE_UNIT_NAME = "yang2016-base"
 DEFAULT_UNIT = UNITS_DATA / f"{DEFAULT_UNIT_NAME}.toml"
 BASE_UNIT = UNITS_DATA / f"{BASE_UNIT_NAME}.toml"
-PROGRAMS = ("damping", "stiffness", "valve")
-PLANS = (*PROGRAMS, "paper")  # the programs, and every test of Section 4.1 together
 DATA_FORMATS = ("csv", "parquet")  # run files: the data table of a run (the sidecar is JSON in both)
 
 # the bench's bus over socketcand (isu_bench.rig.can.socketcand and the CLI's defaults; loopback only by default)

@@ -22,6 +22,7 @@ import pandas as pd
 
 from isu_bench.rig import paper
 from isu_bench.rig.errors import DataError, RunFileError
+from isu_bench.rig.programs import registry as programs
 from isu_bench.rig.runfiles import read_run, run_paths
 
 
@@ -122,15 +123,16 @@ def mid_stroke_force(time, stroke, force, *, frequency, skip_cycles=1, centre=0.
 
 
 def readoff_table(paths):
-    """Mid-stroke damping force of every damping run in ``paths``, with Table 9 beside it (``isu rig readoff``).
+    """Mid-stroke damping force of every run in ``paths`` whose program is read off so, with Table 9 beside it.
 
-    Returns a DataFrame with one row per damping run: temperature, current, the read-off
-    force and its spread over the cycles, the printed force and the deviation from it.
+    ``isu rig readoff``. Returns a DataFrame with one row per run of such a program (its entry's
+    ``readoff``: the damping test): temperature, current, the read-off force and its spread over
+    the cycles, the printed force and the deviation from it.
     """
     rows = []
     for path in run_paths(paths):
         run = read_run(path)
-        if run.program != "damping":
+        if not programs.get(run.program).readoff:
             continue
         freq, T, i = (_sidecar_number(run, key) for key in ("frequency_Hz", "temperature_C", "current_A"))
         d = run.data

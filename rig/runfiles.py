@@ -43,13 +43,14 @@ import pyarrow.parquet as pq
 from isu_bench import __version__
 from isu_bench.rig.errors import RunFileError
 from isu_bench.rig.layout import DATA_FORMATS
-from isu_bench.rig.sensors import CHANNELS, MOTION_COLUMNS, VALVE_COLUMNS
+from isu_bench.rig.programs import registry as programs
+from isu_bench.rig.sensors import CHANNELS
 
 FORMAT = "isu-bench-run"
 CAMPAIGN_FORMAT = "isu-bench-campaign"
 FORMAT_VERSION = 2  # 2: data_format (csv or parquet), unit_name, unit_file relative to the folder or null
 CAMPAIGN_FILE = "campaign.json"
-REQUIRED_COLUMNS = {"damping": MOTION_COLUMNS, "stiffness": MOTION_COLUMNS, "valve": VALVE_COLUMNS}
+REQUIRED_COLUMNS = {name: programs.get(name).required for name in programs.names()}
 SUFFIXES = {"csv": ".csv", "parquet": ".parquet"}
 PARQUET_METADATA_KEY = b"isu-bench"
 # the unit each channel's name spells (rig.quantities' spelling), kept in a Parquet file's schema
@@ -403,11 +404,8 @@ class Run:
 
 
 def infer_program(columns) -> str:
-    """The program a run's columns belong to: valve columns make a valve run, anything else a motion run."""
-    cols = set(columns)
-    if cols & {"opening_mm", "dp_MPa", "flow_l_min"}:
-        return "valve"
-    return "damping"
+    """The program a run's columns belong to when its sidecar does not say (:func:`isu_bench.rig.programs.registry.infer`)."""
+    return programs.infer(columns)
 
 
 def read_sidecar(data_path: Path) -> dict:

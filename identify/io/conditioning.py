@@ -69,6 +69,7 @@ from isu_bench.identify.choices import STROKE_ZERO
 from isu_bench.identify.errors import ConditionError, InputError
 from isu_bench.identify.io.records import TRAVEL_MARGIN, Record
 from isu_bench.identify.io.signals import estimate_speed, noise_level
+from isu_bench.rig.programs import registry as programs
 from isu_bench.rig.runfiles import stamp_resolution
 
 GAP_PERIODS = 3.0  # a step between stamps longer than this many sample periods is a gap
@@ -712,7 +713,7 @@ def mean_cycle(record: Record, series: dict, *, points: int = 200) -> dict:
 
 def condition_records(records, settings: ConditioningSettings | None = None, *, smoothing_speed: float,
                       travel: tuple | None = None):
-    """Every damping and stiffness record conditioned (valve runs pass as they are): (conditioned, reports).
+    """Every record of a program that drives the wheel conditioned (others, a valve run, pass as they are): (conditioned, reports).
 
     A part of a file (between gaps, or one of several steady stretches) is a record of its own.
     A ``--flip QUANTITY=PATH`` that reaches none of the records is refused: its PATH is mistyped.
@@ -725,7 +726,7 @@ def condition_records(records, settings: ConditioningSettings | None = None, *, 
                              f"file or folder among the inputs")
     out, reports = [], []
     for r in records:
-        if r.program == "valve":
+        if not programs.get(r.program).motion:
             out.append(r)
             continue
         for c in condition(r, settings, smoothing_speed=smoothing_speed, travel=travel):

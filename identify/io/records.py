@@ -39,21 +39,16 @@ import pandas as pd
 
 from isu_bench.identify.io.columns import ColumnMapping, Source, is_label, quantity
 from isu_bench.identify.errors import ConditionError, InputError
+from isu_bench.rig.errors import ProgramError
+from isu_bench.rig.programs import registry as programs
 from isu_bench.rig.runfiles import (check_numeric, check_recorded, check_time, place_of, read_bytes, read_sidecar, read_table,
                           run_paths)
 from isu_bench.rig.unit import Unit, load_unit, shipped_units
 
-PROGRAMS_FITTED = ("damping", "stiffness", "valve")
-REQUIRED = {
-    "damping": ("time_s", "stroke_mm", "force_kN"),
-    "stiffness": ("time_s", "stroke_mm", "force_kN"),
-    "valve": ("opening_mm", "dp_MPa", "flow_l_min"),
-}
 FORCE_LIMIT = 1e6  # N: far above any ISU's force, far below a force written in newtons in a kN column
 TRAVEL_MARGIN = 0.02  # m beyond the unit's travel before a stroke is refused
 MIN_AMPLITUDE = 0.25e-3  # m: a damping or stiffness run must sweep more than this each way (0.5 mm peak to peak)
 MIN_FORCE = 2.0  # N: a damper on a bench pushes back harder than this at its peak
-MIN_RATE = {"damping": 10.0, "stiffness": 1.0}  # Hz: no bench samples a run of the program more slowly
 PRESSURE_LIMIT = 200e6  # Pa: far above any gas pressure of the unit, far below pascals in an MPa column
 STROKE_LIMIT = 1.0  # m: without a unit, no damper dyno strokes further
 VELOCITY_LIMIT = 100.0  # m/s: far beyond any bench's stroke velocity
@@ -127,7 +122,7 @@ class Record:
     sha256 : str
         SHA-256 of the CSV file.
     program : str
-        ``"damping"``, ``"stiffness"`` or ``"valve"``.
+        The run's program (its entry: :func:`isu_bench.rig.programs.registry.get`).
     data : dict
         Quantity (``time``, ``stroke``, ``force``, ``velocity``, ``temperature``, ``current``,
         ``p_main``, ``p_sub``, ``opening``, ``dp``, ``flow``) -> values in SI (temperature in C).
@@ -178,16 +173,6 @@ class Record:
         return f"{self.place_word} {int(self.lines[i]) if self.lines is not None else i + 2}"
 
 
-@dataclass(frozen=True)
-class Skipped:
-    """A file among the inputs that the fit does not use, and why."""
-
-    path: Path
-    sha256: str
-    program: str
-    reason: str
-
-
 def unit_for_runs(paths, asked: str | None):
     """The unit a fit reads the runs with: the one asked for (``none``: no unit), else, when the runs are
     isu-bench's own (the twin's or a CAN session's: their sidecars name a unit), the shipped unit their
@@ -219,8 +204,7 @@ def load_records(paths, *, unit: Unit | None, mapping: ColumnMapping | None = No
 
     Returns
     -------
-    (list of Record, list of Skipped)
-        The runs, and the files that are not fitted (none at present: every program is).
+    list of Record
     """
     mapping = mapping or ColumnMapping()
     files = run_paths(paths)
@@ -230,12 +214,12 @@ def load_records(paths, *, unit: Unit | None, mapping: ColumnMapping | None = No
         per_file = list(flags)
         if len(per_file) != len(files):
             raise ConditionError(f"conditions for {len(per_file)} file(s) given, but the inputs hold {len(files)} run file(s)")
-    records, skipped = [], []
+    records = []
     for path, flags in zip(files, per_file):
         meta = read_sidecar(path)
         program = _program(path, meta, flags)
         records.append(read_record(path, meta=meta, program=program, unit=unit, mapping=mapping, flags=flags))
-    return records, skipped
+    return records
 
 
 def _program(path: Path, meta: dict, flags: ConditionFlags) -> str | None:
@@ -243,8 +227,11 @@ def _program(path: Path, meta: dict, flags: ConditionFlags) -> str | None:
     if stated is not None and flags.program is not None and stated != flags.program:
         raise ConditionError(f"{path}: conflicting conditions: --program {flags.program} but the sidecar says program = {stated}")
     program = flags.program or stated
-    if program is not None and program not in PROGRAMS_FITTED:
-        raise ConditionError(f"{path}: program {program!r} is not one of damping, valve, stiffness")
+    if program is not None:
+        try:
+            programs.get(program)
+        except ProgramError as exc:
+            raise ConditionError(f"{path}: {exc}") from None
     return program
 
 
@@ -267,32 +254,28 @@ def record_from_frame(df: pd.DataFrame, *, path: Path, sha256: str, meta: dict, 
     path = Path(path)
     sources = mapping.sources(list(df.columns), path)
     if program is None:
-        program = "valve" if all(c in sources for c in REQUIRED["valve"]) else "damping"
-    missing = [c for c in REQUIRED[program] if c not in sources]
+        program = programs.infer(sources)
+    entry = programs.get(program)
+    missing = [c for c in entry.bench_columns if c not in sources]
     if missing:
         raise InputError(
             f"{path}: missing column(s) {', '.join(missing)} for a {program} run; found {', '.join(map(str, df.columns))} "
             f"(map a column of another name with --column {missing[0]}=NAME)"
         )
-    used = [s for s in sources.values() if s.target in _USED[program] and not is_label(s.target)]
+    used = [s for s in sources.values() if s.target in entry.fit_columns and not is_label(s.target)]
     frame = _columns_si(df, used, path)  # indexed as df: errors name the file's line (isu_bench.rig.runfiles.line_of)
     data = {name: frame[name].to_numpy(copy=True) for name in frame.columns}
     columns = {s.target: s for s in used}
     data_setting = None
-    if "setting" in sources and program == "damping":
+    if "setting" in sources and "setting" in entry.fit_columns:
         columns["setting"] = sources["setting"]
         data_setting = _label_column(df, sources["setting"].header, path)
     if "time" in data:
         _check_duplicate_rows(path, frame)
         check_time(frame["time"], path, column=columns["time_s"].header, rounded_ok=True)
-        _check_rate(path, data["time"], columns["time_s"], program)
-    _check_ranges(path, frame, data, columns, unit, program)
-    if program == "damping":
-        conditions, how, notes = _damping_conditions(path, data, columns, meta, flags, unit, data_setting)
-    elif program == "stiffness":
-        conditions, how, notes = _motion_conditions(path, meta, flags, unit, precharge_required=True)
-    else:
-        conditions, how, notes = _valve_conditions(path, data, columns, meta, flags)
+        _check_rate(path, data["time"], columns["time_s"], entry)
+    _check_ranges(path, frame, data, columns, unit, entry)
+    conditions, how, notes = _conditions(path, data, columns, meta, flags, unit, data_setting, entry)
     if meta and not meta.get("complete", True):
         notes = (*notes, "the sidecar marks the run as incomplete (cut short); its samples are used")
     return Record(
@@ -310,11 +293,6 @@ def setting_label(record: Record) -> str | None:
         return f"{record.conditions['current_A']:.2f} A"
     return None if s is None else str(s)
 
-_USED = {
-    "damping": ("time_s", "stroke_mm", "force_kN", "velocity_mm_s", "temperature_C", "current_A", "setting", "p_main_MPa"),
-    "stiffness": ("time_s", "stroke_mm", "force_kN", "velocity_mm_s", "temperature_C", "p_main_MPa", "p_sub_MPa"),
-    "valve": ("time_s", "opening_mm", "dp_MPa", "flow_l_min", "temperature_C"),
-}
 
 
 def _columns_si(df: pd.DataFrame, used: list[Source], path: Path) -> pd.DataFrame:
@@ -382,7 +360,7 @@ def _range_error(path, place: str, source: Source, value_si, text):
     return InputError(f"{path}: {place}, column {source.header}: {source.from_si(value_si):.6g} {source.unit} {text}")
 
 
-def _check_ranges(path: Path, frame: pd.DataFrame, data: dict, columns: dict, unit: Unit | None, program: str) -> None:
+def _check_ranges(path: Path, frame: pd.DataFrame, data: dict, columns: dict, unit: Unit | None, entry) -> None:
     """Values outside the unit's physical range (generic ones without a unit); ``frame`` names the line."""
     lo_T, hi_T = -40.0, 250.0
     if "temperature" in data:
@@ -390,7 +368,7 @@ def _check_ranges(path: Path, frame: pd.DataFrame, data: dict, columns: dict, un
         if i is not None:
             raise _range_error(path, place_of(frame, i), columns["temperature_C"], data["temperature"][i],
                                f"is outside {lo_T:g} to {hi_T:g} C (an oil temperature; in kelvin? declare it: temperature_C=NAME@K)")
-    if program == "valve":
+    if not entry.motion:
         _check_valve_ranges(path, frame, data, columns, unit)
         return
     if "time" in data:
@@ -415,8 +393,8 @@ def _check_ranges(path: Path, frame: pd.DataFrame, data: dict, columns: dict, un
                                f"makes the stroke sweep {s_src.from_si(span):.4g} {s_src.unit} peak to peak, more than "
                                f"the unit's travel of {(hi - lo) * 1e3:g} mm ({lo * 1e3:g} to {hi * 1e3:g} mm; a column "
                                f"in another unit? declare it, e.g. --column 'stroke_mm={s_src.header}@um')")
-    _check_motion(path, data, s_src, program)
-    _check_force_size(path, data, columns["force_kN"], program)
+    _check_motion(path, data, s_src, entry.name)
+    _check_force_size(path, data, columns["force_kN"], entry.name)
     for name, column, limit, text in (
         ("velocity", "velocity_mm_s", VELOCITY_LIMIT, f"is beyond +-{VELOCITY_LIMIT:g} m/s, no stroke velocity of a bench "
                                                       "(another unit? declare it: --column 'velocity_mm_s={header}@m/s')"),
@@ -452,16 +430,16 @@ def _check_duplicate_rows(path: Path, frame: pd.DataFrame) -> None:
                          f"({int(same.sum())} such row(s)): a logger's duplicated write; delete the repeated rows")
 
 
-def _check_rate(path: Path, time, source: Source, program: str) -> None:
+def _check_rate(path: Path, time, source: Source, entry) -> None:
     """A sample rate no bench logs a run at: the stamps are most likely milliseconds read as seconds."""
-    limit = MIN_RATE.get(program)
+    limit = entry.min_rate_hz
     step = float(np.median(np.diff(time))) if time.size > 1 else 0.0
     if limit is None or step <= 0 or 1.0 / step >= limit:
         return
     hint = ("" if source.unit_from == "explicit" or source.unit != "s" else
             f"; if the stamps are milliseconds declare the unit: --column 'time_s={source.header}@ms'")
     raise InputError(f"{path}: column {source.header}: the stamps step {source.from_si(step):.4g} {source.unit}, a sample "
-                     f"rate of {1.0 / step:.3g} Hz; a {program} run is logged at {limit:g} Hz or more{hint}")
+                     f"rate of {1.0 / step:.3g} Hz; a {entry.name} run is logged at {limit:g} Hz or more{hint}")
 
 
 def _check_force_size(path: Path, data: dict, source: Source, program: str) -> None:
@@ -568,9 +546,29 @@ def _setting(path, data_setting, meta: dict, flags: ConditionFlags):
     return (found[0][0].strip(), found[0][1]) if found else (None, None)
 
 
-def _damping_conditions(path, data, columns, meta, flags: ConditionFlags, unit: Unit | None, data_setting):
+def _conditions(path, data, columns, meta, flags: ConditionFlags, unit: Unit | None, data_setting, entry):
+    """The conditions a run of ``entry``'s program states (its ``conditions``, and a motion's), and where each came from."""
     cond, how, notes = {}, {}, []
-    # current (the ISU's valve): stated, or a steady current column
+    if "current_A" in entry.conditions:
+        cond["current_A"], how["current_A"] = _current(path, data, columns, meta, flags, unit, entry.name)
+    if "temperature_C" in entry.conditions:
+        # a stated set point and/or the measured column (neither: one bin, unknown, where the program allows it)
+        temperature, src = _stated(path, "temperature_C", flags.temperature_C, meta, 1e-6)
+        if temperature is None and "temperature" not in data and "temperature_C" in entry.required_conditions:
+            raise ConditionError(f"{path}: no oil temperature: give --temperature-c C, a temperature_C column or a sidecar")
+        cond["temperature_C"] = temperature
+        how["temperature_C"] = src or ("column" if "temperature" in data else None)
+    if "setting" in entry.conditions:
+        cond["setting"], how["setting"] = _setting(path, data_setting, meta, flags)
+    if entry.motion:
+        required = "precharge_main_MPa" in entry.required_conditions
+        motion, motion_how, notes = _motion_conditions(path, meta, flags, unit, precharge_required=required)
+        cond, how = cond | motion, how | motion_how
+    return cond, how, notes
+
+
+def _current(path, data, columns, meta, flags: ConditionFlags, unit: Unit | None, program: str):
+    """The control current (the ISU's valve): stated, or a steady current column; None when neither says."""
     current, src = _stated(path, "current_A", flags.current_A, meta, 1e-6)
     if "current" in data:
         col = data["current"]
@@ -579,7 +577,7 @@ def _damping_conditions(path, data, columns, meta, flags: ConditionFlags, unit: 
         if hi - lo > STEADY_CURRENT:
             raise ConditionError(
                 f"{path}: column {header}: the current changes during the run ({lo:.3g} to {hi:.3g} A); "
-                f"a damping run is fitted at one control current"
+                f"a {program} run is fitted at one control current"
             )
         mean = float(np.mean(col))
         if current is not None and abs(mean - current) > CURRENT_TOLERANCE:
@@ -594,14 +592,7 @@ def _damping_conditions(path, data, columns, meta, flags: ConditionFlags, unit: 
             raise ConditionError(f"{path}: control current {current:g} A (from the {src}) is outside the valve's 0 to "
                                  f"{top:g} A")
         current = float(min(max(current, 0.0), top)) + 0.0
-    cond["current_A"], how["current_A"] = current, src
-    # temperature: a stated set point and/or the measured column (none at all is allowed: one bin, unknown)
-    temperature, src = _stated(path, "temperature_C", flags.temperature_C, meta, 1e-6)
-    cond["temperature_C"] = temperature
-    how["temperature_C"] = src or ("column" if "temperature" in data else None)
-    cond["setting"], how["setting"] = _setting(path, data_setting, meta, flags)
-    motion, motion_how, notes = _motion_conditions(path, meta, flags, unit, precharge_required=False)
-    return cond | motion, how | motion_how, notes
+    return current, src
 
 
 def _motion_conditions(path, meta, flags: ConditionFlags, unit: Unit | None, *, precharge_required: bool):
@@ -641,13 +632,6 @@ def _motion_conditions(path, meta, flags: ConditionFlags, unit: Unit | None, *, 
             f"charged higher (Eq. (10))"
         )
     return cond, how, notes
-
-
-def _valve_conditions(path, data, columns, meta, flags: ConditionFlags):
-    temperature, src = _stated(path, "temperature_C", flags.temperature_C, meta, 1e-6)
-    if temperature is None and "temperature" not in data:
-        raise ConditionError(f"{path}: no oil temperature: give --temperature-c C, a temperature_C column or a sidecar")
-    return {"temperature_C": temperature}, {"temperature_C": src or "column"}, []
 
 
 def check_unit_match(records, unit: Unit | None) -> list[str]:

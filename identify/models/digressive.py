@@ -22,10 +22,10 @@ from isu_bench.identify.models.generic import (
     GenericDamperEstimator,
     all_parameters,
     residual_for,
-    structure_for,
 )
 from isu_bench.identify.models.generic_summary import generic_section
 from isu_bench.identify.models.registry import Model, ParameterInfo
+from isu_bench.rig.programs import registry as programs
 
 OFFSET = 1e-4  # m/s
 
@@ -67,11 +67,17 @@ MODEL = Model(
     name="digressive",
     kind="damper",
     title="linear plus power law per direction (digressive for n < 1)",
+    description=(
+        "A damper whose force rises ever more slowly with stroke velocity, as blow-off valves open: per direction a "
+        "linear term (the high-speed slope) plus a power of the velocity with an exponent below 1 (digressive; above 1 "
+        "progressive). Compression and rebound each have their own three numbers. Around the curve, per test setting "
+        "and oil temperature: a constant force (a mono-tube's gas force and the load cell's zero), a linear stiffness "
+        "in parallel (kept only where the data show one) and a Coulomb friction smoothed over a few millimetres per "
+        "second."
+    ),
     equation="f(|v|) = c1 |v| + c2 ((|v| + e)^n - e^n), e = 1e-4 m/s, per direction; + F_0 + k x + F_c tanh(v/v_s)",
     parameters=all_parameters(LAW),
-    structure=lambda: structure_for("digressive", LAW, RESIDUAL),
-    start=candidates,
     estimator=DigressiveEstimator,
     summary=generic_section,
-    applies_to=("damping",),
+    applies_to=programs.measuring("damper"),
 )

@@ -15,7 +15,8 @@ the F-v loop, kept only where the data identify it (its estimate at least
 ``F_c`` a Coulomb friction smoothed over :data:`SMOOTHING_SPEED`, seen through the velocity's
 noise (:func:`isu_bench.identify.io.signals.friction_basis`).
 
-On an ISU's runs with its gas spring taken out (``separated``), what is left of ``F_0`` is the
+On an ISU's runs with its gas spring taken out (``separated``: the fit's context hands the
+estimator the runs separated once for every model), what is left of ``F_0`` is the
 load cell's zero and of ``k`` a residual of the spring: each is bounded to
 :data:`SEPARATED_SHARE` of the group's largest force (``k`` at the stroke's largest excursion),
 as the vane model bounds its F_0, so that neither can stand in for the spring.
@@ -42,6 +43,7 @@ from isu_bench.identify.io.binning import group, measured_temperature, pieces_of
 from isu_bench.identify.io.records import setting_label
 from isu_bench.identify.io.signals import friction_basis, wheel_speed
 from isu_bench.identify.models.registry import ParameterInfo
+from isu_bench.identify.models.separation import pressure_warnings
 
 SMOOTHING_SPEED = 0.005  # m/s: the Coulomb friction's tanh reaches 76 % at 5 mm/s
 K_SIGNIFICANCE = 2.0  # standard errors from zero for the stiffness to be kept
@@ -110,7 +112,7 @@ def all_parameters(law: DamperLaw) -> tuple:
     for d, word in DIRECTIONS:
         for s in law.parameters:
             out.append(ParameterInfo(f"{s.symbol}_{d}", s.unit, f"{s.description} ({word})", s.lower, s.upper,
-                                     ("setting", "temperature")))
+                                     ("setting", "temperature"), s.start))
     return (*out, *COMMON)
 
 
@@ -144,6 +146,8 @@ class GenericSetup:
     smoothing_speed: float
     notes: tuple
     temperature_bin: float
+    friction_mode: str = "fit"
+    warnings: tuple = ()
 
     def index(self, name: str) -> int:
         return [s.name for s in self.specs].index(name)
@@ -156,6 +160,29 @@ class GenericFit:
     solution: Solution
     setup: GenericSetup
     notes: tuple = field(default=())
+    warnings: tuple = field(default=())  # runs whose p_main disagrees with the spring taken out (separated runs)
+
+    # --- what the fit reads of every damper model's fit (the registry's contract) ---------------
+    @property
+    def pieces(self) -> tuple:
+        return self.setup.pieces
+
+    def measured(self, record) -> np.ndarray:
+        """The force the model was fitted to [N] (with the spring and the stops taken out on an ISU's runs)."""
+        return record.data["force"]
+
+    @property
+    def method(self) -> dict:
+        """fit.json's method entries of the fit (none beyond the entry's)."""
+        return {}
+
+    @property
+    def friction_text(self) -> str:
+        """How the fit treated the friction, for a reader."""
+        if self.setup.friction_mode == "none":
+            return "not modelled: the friction is counted into the damper's force"
+        return (f"fitted with the model: F_c tanh(v/v_s) at the wheel, per setting and temperature, "
+                f"v_s = {self.setup.smoothing_speed * 1e3:g} mm/s")
 
 
 def group_label(setting, temperature, *, settings: int, temperatures: int) -> str:
@@ -183,13 +210,15 @@ class GenericDamperEstimator:
         v_s [m/s].
     temperature_bin : float
         Width of a temperature bin [K].
-    separated : bool
-        The runs are an ISU's with its gas spring taken out: F_0 and k are bounded (see the module notes).
+    separated : dict, optional
+        Record path -> the record with an ISU's gas spring and stops taken out
+        (:class:`~isu_bench.identify.models.separation.Separated`): the model is fitted to that force,
+        and F_0 and k are bounded (see the module notes).
     """
 
     def __init__(self, name: str, law: DamperLaw, residual: Callable, *, friction: str = "fit",
                  smoothing_speed: float = SMOOTHING_SPEED, temperature_bin: float = TEMPERATURE_BIN_K,
-                 min_samples: int = 200, max_iterations: int = 200, chunk: int = CHUNK, separated: bool = False):
+                 min_samples: int = 200, max_iterations: int = 200, chunk: int = CHUNK, separated: dict | None = None):
         if friction not in ("fit", "none"):
             raise IdentifiabilityError(f"--friction {friction}: a generic damper model fits its friction or leaves it "
                                        f"out (fit, none); 'unit' needs a unit's friction")
@@ -200,12 +229,22 @@ class GenericDamperEstimator:
         self.min_samples = int(min_samples)
         self.max_iterations = int(max_iterations)
         self.chunk = int(chunk)
-        self.separated = bool(separated)
+        self.separated = separated
+
+    @classmethod
+    def from_context(cls, context) -> "GenericDamperEstimator":
+        """The estimator a fit's :class:`~isu_bench.identify.models.registry.FitContext` asks for (a subclass's)."""
+        return cls(friction=context.friction, smoothing_speed=context.smoothing_speed,
+                   temperature_bin=context.temperature_bin, separated=context.separated)
 
     def setup(self, records) -> GenericSetup:
-        records = [r for r in records if r.program == "damping"]
+        records = list(records)
         if not records:
             raise IdentifiabilityError("no damping runs to fit")
+        warnings = ()
+        if self.separated is not None:  # an ISU's runs: the force with the spring and the stops taken out
+            warnings = tuple(pressure_warnings(self.separated[r.path] for r in records))
+            records = [dataclasses.replace(r, data={**r.data, "force": self.separated[r.path].target}) for r in records]
         pieces, notes = pieces_of(records, width=self.temperature_bin, min_samples=self.min_samples)
         speed = {r.path: wheel_speed(r, smoothing_speed=self.smoothing_speed) for r in records}
         friction = {r.path: friction_basis(speed[r.path][0], smoothing_speed=self.smoothing_speed,
@@ -243,7 +282,7 @@ class GenericDamperEstimator:
         return GenericSetup(model=self.name, law=self.law, structure=structure, specs=tuple(specs),
                             segments=tuple(segments), pieces=tuple(seg_pieces), groups=tuple(groups), speed=speed,
                             friction=friction, smoothing_speed=self.smoothing_speed, notes=tuple(notes),
-                            temperature_bin=self.temperature_bin)
+                            temperature_bin=self.temperature_bin, friction_mode=self.friction, warnings=warnings)
 
     def fit(self, records) -> GenericFit:
         setup = self.setup(records)
@@ -270,7 +309,7 @@ class GenericDamperEstimator:
             setup = dataclasses.replace(setup, specs=tuple(specs))
             solution = least_squares(setup.structure, setup.segments, setup.specs, chunk=self.chunk,
                                      max_iterations=self.max_iterations, hac_lags=lags)
-        return GenericFit(solution=solution, setup=setup, notes=tuple(notes))
+        return GenericFit(solution=solution, setup=setup, notes=tuple(notes), warnings=setup.warnings)
 
     # --- set-up --------------------------------------------------------------------------------
     def _groups(self, pieces) -> list[Group]:
@@ -289,7 +328,7 @@ class GenericDamperEstimator:
     def _bounds(self, grp: Group) -> dict:
         """Each parameter's bounds in the group: the registry's, F_0 and k narrowed on separated runs."""
         out = {info.symbol: (info.lower, info.upper) for info in all_parameters(self.law)}
-        if self.separated:
+        if self.separated is not None:
             force = max(float(np.max(np.abs(p.record.data["force"][p.mask]))) for p in grp.pieces)
             reach = max(float(np.max(np.abs(p.record.data["stroke"][p.mask]))) for p in grp.pieces)
             zero = max(SEPARATED_SHARE * force, 1.0)
@@ -332,7 +371,8 @@ class GenericDamperEstimator:
         scale = {"F_0": f_scale, "k": f_scale / max(float(np.ptp(x)), 1e-6), "F_c": f_scale}
         for info in all_parameters(self.law):
             lo, hi = bounds[info.symbol]
-            value = float(np.clip(start[info.symbol], lo, hi))
+            declared = info.start is not None  # a start the model declares wins over the data's
+            value = float(np.clip(info.start if declared else start[info.symbol], lo, hi))
             if info.symbol not in scale:  # the law's: a coefficient's typical size, or a nonlinear one's own
                 typical = abs(value) if info.symbol.rsplit("_", 1)[0] in nonlinear else f_scale / u_max ** 1
                 scale[info.symbol] = max(abs(value), 1e-3 * typical, 1e-12)

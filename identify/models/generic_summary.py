@@ -60,6 +60,7 @@ def generic_section(fit, *, residual_points: int = 400) -> dict:
                            else "s^2 (J'J)^-1 (white residuals)")
     return {
         "model": setup.model,
+        "layout": "generic",
         "groups": groups,
         "friction": {"parameter": "F_c", "smoothing_speed_m_s": setup.smoothing_speed},
         "statistics": stats,

@@ -23,10 +23,10 @@ from isu_bench.identify.models.generic import (
     GenericDamperEstimator,
     all_parameters,
     residual_for,
-    structure_for,
 )
 from isu_bench.identify.models.generic_summary import generic_section
 from isu_bench.identify.models.registry import Model, ParameterInfo
+from isu_bench.rig.programs import registry as programs
 
 ROUNDING = 0.1  # of the knee velocity: the width over which the corner is rounded
 
@@ -77,12 +77,18 @@ MODEL = Model(
     name="piecewise",
     kind="damper",
     title="piecewise linear per direction: low-speed slope, high-speed slope, a rounded knee",
+    description=(
+        "A passive damper's force against stroke velocity read as two straight lines per direction, as a dyno sheet "
+        "is: a low-speed slope (the bleed) and a high-speed slope (the blow-off) that meet at a knee velocity, the "
+        "corner rounded over a tenth of the knee velocity so that the fit can move the knee. Compression and rebound "
+        "each have their own slopes and knee. Around the curve, per test setting and oil temperature: a constant "
+        "force (a mono-tube's gas force and the load cell's zero), a linear stiffness in parallel (kept only where "
+        "the data show one) and a Coulomb friction smoothed over a few millimetres per second."
+    ),
     equation=f"f(|v|) = C_LS |v| - (C_LS - C_HS) d (softplus((|v| - v_k)/d) - softplus(-v_k/d)), d = {ROUNDING:g} v_k, "
              "per direction; + F_0 + k x + F_c tanh(v/v_s)",
     parameters=all_parameters(LAW),
-    structure=lambda: structure_for("piecewise", LAW, RESIDUAL),
-    start=candidates,
     estimator=PiecewiseEstimator,
     summary=generic_section,
-    applies_to=("damping",),
+    applies_to=programs.measuring("damper"),
 )

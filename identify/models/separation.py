@@ -88,9 +88,9 @@ class UnitSpring:
         return {
             "spring": "unit",
             "text": (
-                "gas spring of the unit file (isu_bench.rig.model.Isu.spring, with its loss part isu_bench.rig.model.Isu.spring_loss) at "
-                "each run's pre-charges and the polytropic index of its excitation frequency, subtracted from the "
-                "measured force; stroke from the static position, excitation centred there"
+                "the gas spring of the unit file, with its loss part, at each run's pre-charges and at the polytropic "
+                "index of its excitation frequency, subtracted from the measured force; the stroke is taken from the "
+                "static position and the excitation as centred there"
             ),
             "unit": self.isu.unit.shipped or self.isu.unit.path.name,
         }
@@ -213,6 +213,26 @@ def pressure_warnings(separated) -> list[str]:
             f"(worst {worst.record.path.name}: {worst.pressure_gap:+.1%}): the pre-charge (--precharge-main-mpa, the "
             f"sidecar's) or the stroke's zero is not the bench's, and the spring taken out of the force is off by as "
             f"much"]
+
+
+STOPS_TEXT = "the unit's bump and rebound stop model subtracted; it is zero inside the travel"
+READER_TEXT = (
+    "The load cell at the wheel measures the gas spring, the damper, the seal friction and, at the ends of the travel, "
+    "the stops, all together. Before the damper is fitted, the gas spring's force is computed at each run's pre-charges "
+    "and at the polytropic index of its excitation frequency, with the small part that lags the elastic force (the "
+    "gas's loss), and subtracted; so is the stops' force, which is zero inside the travel. The spring's elastic force "
+    "depends on the stroke alone and is the same in compression and in rebound, so a wrong spring leaves behind a part "
+    "of the residual that is even in velocity at the same stroke: the fit reports it (the card symmetry check). The "
+    "seal friction is not subtracted but fitted with the damper: it is already at full strength at a few millimetres "
+    "per second, where the damper's force is still small, and that is how the two are told apart. Where a run has a "
+    "main chamber pressure column, it is compared with the spring model's pressure; a gap of more than "
+    f"{PRESSURE_GAP:.0%} is a warning, since the pre-charge or the stroke's zero is then not the bench's."
+)
+READER_TEXT_NO_UNIT = (
+    "Without a unit description there is no gas spring or stop model to take out: the model is fitted to the force as "
+    "the load cell measured it, and its constant force and linear stiffness take up a gas force and a stiffness in "
+    "parallel. The friction is fitted with the model."
+)
 
 
 def load_ratio(unit) -> float:

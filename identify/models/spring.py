@@ -68,6 +68,7 @@ from isu_bench.identify.models.separation import NoSpring, load_ratio, separate
 from isu_bench.identify.models.spring_model import LOAD_NAME, LOCAL, reference_locals, spring_structure, spring_unit
 from isu_bench.identify.models.spring_summary import spring_section
 from isu_bench.rig.model import Isu
+from isu_bench.rig.programs import registry as programs
 from isu_bench.rig.unit import Unit
 
 HAC_MIN_LAGS = 1  # Newey-West lags at the least (white residuals need none); else twice the speed filter's window
@@ -228,8 +229,14 @@ class SpringEstimator:
         self.chunk = int(chunk)
 
     # --- set-up -----------------------------------------------------------------------------
+    @classmethod
+    def from_context(cls, context) -> "SpringEstimator":
+        """The estimator a fit's :class:`~isu_bench.identify.models.registry.FitContext` asks for (every cycle of the
+        conditioned runs: conditioning has already dropped the fade-in)."""
+        return cls(context.unit, skip_cycles=0)
+
     def setup(self, records) -> SpringSetup:
-        records = [r for r in records if r.program == "stiffness"]
+        records = list(records)
         if not records:
             raise IdentifiabilityError("no stiffness runs to fit")
         isu = Isu(self.unit)
@@ -444,18 +451,26 @@ MODEL = Model(
     name="gas-spring",
     kind="spring",
     title="two-chamber gas spring: gas volumes shared, polytropic index and seal friction per pre-charge and frequency",
-    equation="Eq. (10)-(19) and (27)/(30) through the linkage (rig/physics/gas_spring.py), plus seal friction "
-             "F_c tanh(v/v_s)",
+    description=(
+        "The unit's two-chamber gas spring from stiffness runs with the damper decoupled (Eq. 10 to 19 and 27/30 "
+        "through the linkage). The gas volumes of the main and the sub chamber are the unit's geometry and shared by "
+        "every run; the polytropic index, which the excitation frequency changes, and the seal friction's preload are "
+        "fitted per main pre-charge and frequency, the friction's pressure coefficient once for all. The gas pressure "
+        "follows a polytrope from each run's pre-charge, with a loss part that lags the elastic pressure, and the sub "
+        "chamber joins where the main chamber's pressure reaches its pre-charge. A law of the polytropic index against "
+        "frequency is fitted to the indices, so that the spring can be taken out of damping runs at their frequency."
+    ),
+    equation="Eq. (10)-(19) and (27)/(30) through the linkage, plus seal friction F_c tanh(v/v_s)",
     parameters=(
         ParameterInfo("V_main", "m^3", "main chamber gas volume at pre-charge, full rebound", 0.0, np.inf),
         ParameterInfo("V_sub", "m^3", "sub chamber gas volume at pre-charge, on its stop", 0.0, np.inf),
         ParameterInfo("m", "1", "polytropic index", *M_BOUNDS, ("precharge_main", "frequency")),
         ParameterInfo("F_c", "N", "seal friction's Coulomb force at the wheel", 0.0, np.inf,
                       ("precharge_main", "frequency")),
+        ParameterInfo("mu_p", "1", "seal friction's pressure coefficient (the side load's held at the unit's ratio to it)",
+                      0.0, np.inf),
     ),
-    structure=spring_structure,
-    start=_linear_reading,
     estimator=SpringEstimator,
     summary=spring_section,
-    applies_to=("stiffness",),
+    applies_to=programs.measuring("spring"),
 )

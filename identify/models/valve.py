@@ -31,6 +31,7 @@ from isu_bench.identify.errors import IdentifiabilityError
 from isu_bench.identify.io.binning import group, measured_temperature, pieces_of
 from isu_bench.identify.models.registry import Model, ParameterInfo
 from isu_bench.rig.physics import valve
+from isu_bench.rig.programs import registry as programs
 from isu_bench.rig.unit import Unit, valve_opening
 
 OPENING_RESOLUTION = 1e-6  # m: openings closer than this are one opening
@@ -179,8 +180,13 @@ class ValveEstimator:
         self.temperature_bin = float(temperature_bin)
         self.min_samples = int(min_samples)
 
+    @classmethod
+    def from_context(cls, context) -> "ValveEstimator":
+        """The estimator a fit's :class:`~isu_bench.identify.models.registry.FitContext` asks for."""
+        return cls(temperature_bin=context.temperature_bin)
+
     def fit(self, records) -> ValveFit:
-        records = [r for r in records if r.program == "valve"]
+        records = list(records)
         if not records:
             raise IdentifiabilityError("no valve runs to fit")
         pieces, notes = pieces_of(records, width=self.temperature_bin, min_samples=self.min_samples)
@@ -279,12 +285,16 @@ MODEL = Model(
     name="valve",
     kind="valve",
     title="proportional valve: c_v against opening, pooled over oil temperatures and per temperature",
-    equation="Eq. (38), Q = c_v sgn(dp) sqrt|dp| (rig/physics/valve.py)",
+    description=(
+        "The proportional valve on a flow bench: at each opening the flow is the valve coefficient c_v times the "
+        "square root of the pressure difference (Eq. 38). One c_v per opening is fitted to every oil temperature "
+        "together, the valve characteristic that pins the damper's scale; where the runs cover several temperatures, "
+        "one per opening and temperature too, and a test of whether the flow changes with temperature."
+    ),
+    equation="Eq. (38), Q = c_v sgn(dp) sqrt|dp|",
     parameters=(ParameterInfo("c_v", C_V_UNIT, "valve coefficient of Eq. (38) per opening (and oil temperature)", 0.0,
                               np.inf, ("opening", "temperature")),),
-    structure=lambda: VALVE,
-    start=valve_start,
     estimator=ValveEstimator,
     summary=valve_section,
-    applies_to=("valve",),
+    applies_to=programs.measuring("valve"),
 )

@@ -43,17 +43,30 @@ from isu_bench.identify.core.problem import CHUNK, Structure
 from isu_bench.identify.errors import IdentifiabilityError
 from isu_bench.identify.io.binning import Piece, group, measured_temperature, pieces_of
 from isu_bench.identify.models.registry import Model, ParameterInfo
-from isu_bench.identify.models.separation import Separated, UnitSpring, load_basis, load_ratio, separate
+from isu_bench.identify.models.separation import Separated, UnitSpring, load_basis, load_ratio, pressure_warnings, separate
 from isu_bench.identify.models.valve import C_V_UNIT, ValveCharacteristic
 from isu_bench.identify.models.vane_summary import damper_section
 from isu_bench.rig.model import Isu
 from isu_bench.rig.physics import vane_damper
+from isu_bench.rig.programs import registry as programs
 from isu_bench.rig.unit import Unit
 
+NAME = "isu-vane"  # the registry's name of this module's MODEL
 HAC_MIN_LAGS = 20  # Newey-West lags at the least; twice the speed filter's window when longer
 LOCAL = ("c_w", "K_w", "c_h", "F_c", "mu_p", "F_0", "c_v")
-UNITS = {"c_w": "m^3/(s Pa)", "K_w": "m^2", "c_h": C_V_UNIT, "F_c": "N", "mu_p": "1", "F_0": "N", "c_v": C_V_UNIT}
 LOAD_CELL_ZERO = 0.05  # |F_0| at most this share of the largest force: a load cell's zero, never a spring
+PARAMETERS = (
+    ParameterInfo("c_w", "m^3/(s Pa)", "laminar gap coefficient, Eq. (39)", 0.0, np.inf, ("temperature",)),
+    ParameterInfo("K_w", "m^2", "shear (Couette) flow coefficient, Eq. (39); below A_e", 0.0, np.inf, ("temperature",)),
+    ParameterInfo("c_h", C_V_UNIT, "throttle orifice coefficient, Eq. (40)", 0.0, np.inf, ("temperature",)),
+    ParameterInfo("F_c", "N", "seal friction's preload (its Coulomb force at zero load) at the wheel", 0.0, np.inf),
+    ParameterInfo("mu_p", "1", "seal friction's pressure coefficient (the side load's held at the unit's ratio to it)",
+                  0.0, np.inf),
+    ParameterInfo("F_0", "N", f"constant offset: the load cell's zero, within {LOAD_CELL_ZERO:.0%} of the largest force"),
+    ParameterInfo("c_v", C_V_UNIT, "valve coefficient of Eq. (38) per control current (held fixed)", 0.0, np.inf,
+                  ("current",)),
+)
+INFO = {p.symbol: p for p in PARAMETERS}
 
 
 def damper_residual(p, d, c):
@@ -90,6 +103,7 @@ class DamperProblemData:
     temperature_bin: float
     mid_load: float  # the friction's load per unit of mu_p at mid-stroke, at the runs' gas pressure there [N]
     mid_loss: float  # the spring's loss at mid-stroke per unit of wheel speed, taken out with the spring [N/(m/s)]
+    model: str = NAME  # the registry's name of the model (this module's MODEL)
 
 
 @dataclass(frozen=True, eq=False)
@@ -100,8 +114,41 @@ class DamperFit:
     setup: DamperProblemData
     notes: tuple = field(default=())
 
+    scale: str = ""  # what pinned the scale of the coefficients (fit.json's method section)
+
     def value(self, symbol: str, temperature: float) -> float:
         return self.solution.estimate(f"{symbol}[{temperature:g}C]").value
+
+    # --- what the fit reads of every damper model's fit (the registry's contract) ---------------
+    @property
+    def pieces(self) -> tuple:
+        return self.setup.pieces
+
+    def measured(self, record) -> np.ndarray:
+        """The force the model was fitted to [N]: the measured force with the spring and the stops taken out."""
+        return self.setup.separated[record.path].target
+
+    @property
+    def warnings(self) -> tuple:
+        return tuple(pressure_warnings(self.setup.separated.values()))
+
+    @property
+    def method(self) -> dict:
+        """fit.json's method entries of the fit: what pinned the scale."""
+        return {"scale": self.scale}
+
+    @property
+    def friction_text(self) -> str:
+        """How the fit treated the seal friction, for a reader."""
+        fr = self.setup.unit.friction
+        return {
+            "fit": ("fitted with the damper: a preload F_c and a part that grows with the main chamber's gas pressure "
+                    "(coefficient mu_p, the piston's side load held at the unit's ratio to it), one F_c and one mu_p for "
+                    f"every run, smoothed through zero over v_s = {fr.smoothing_speed * 1e3:g} mm/s from the unit"),
+            "unit": (f"the unit's seal friction held fixed: F_c = {fr.coulomb_force:g} N and mu_p = "
+                     f"{fr.pressure_coefficient:g}, v_s = {fr.smoothing_speed * 1e3:g} mm/s"),
+            "none": "not modelled: the seal friction is counted into the damper's force",
+        }[self.setup.friction]
 
     def to_dict(self, *, residual_points: int = 400) -> dict:
         """fit.json's ``damper`` section (plain types): see :mod:`isu_bench.identify.models.vane_summary`."""
@@ -131,7 +178,8 @@ class DamperEstimator:
     """
 
     def __init__(self, unit: Unit, *, spring=None, friction: str = "fit", temperature_bin: float = TEMPERATURE_BIN_K,
-                 min_samples: int = 200, max_iterations: int = 200, chunk: int = CHUNK):
+                 min_samples: int = 200, max_iterations: int = 200, chunk: int = CHUNK,
+                 characteristic: ValveCharacteristic | None = None, scale: str = "", separated: dict | None = None):
         if friction not in FRICTION_MODES:
             raise ValueError(f"friction must be one of {', '.join(FRICTION_MODES)}")
         self.unit = unit
@@ -141,6 +189,18 @@ class DamperEstimator:
         self.min_samples = int(min_samples)
         self.max_iterations = int(max_iterations)
         self.chunk = int(chunk)
+        self.characteristic = characteristic
+        self.scale = scale
+        self.separated = separated
+
+    @classmethod
+    def from_context(cls, context) -> "DamperEstimator":
+        """The estimator a fit's :class:`~isu_bench.identify.models.registry.FitContext` asks for: the valve
+        characteristic that pins the scale (:func:`resolve_scale`), the spring and the separated runs."""
+        characteristic, scale = resolve_scale(context.cv_source, context.valve_fit, context.unit)
+        return cls(context.unit, spring=context.spring, friction=MODEL.friction_for(context.friction),
+                   temperature_bin=context.temperature_bin, characteristic=characteristic, scale=scale,
+                   separated=context.separated)
 
     # --- set-up -----------------------------------------------------------------------------
     def setup(self, records, characteristic: ValveCharacteristic, *, separated: dict | None = None) -> DamperProblemData:
@@ -149,7 +209,7 @@ class DamperEstimator:
         ``separated``: the records already separated with this estimator's spring (by path), when
         the caller fits other models to them too.
         """
-        records = [r for r in records if r.program == "damping"]
+        records = list(records)
         if not records:
             raise IdentifiabilityError("no damping runs to fit")
         for key, what, flag in (("current_A", "control current", "--current-a A"),
@@ -192,14 +252,21 @@ class DamperEstimator:
     def structure(self) -> Structure:
         return damper_structure(self.unit.damper_area)
 
-    def fit(self, records, characteristic: ValveCharacteristic, *, separated: dict | None = None) -> DamperFit:
-        """Fit the damping runs among ``records`` with c_v per current from ``characteristic`` (``separated``: :meth:`setup`)."""
-        setup = self.setup(records, characteristic, separated=separated)
+    def fit(self, records, characteristic: ValveCharacteristic | None = None, *,
+            separated: dict | None = None) -> DamperFit:
+        """Fit the damping runs ``records`` with c_v per current from ``characteristic`` (``separated``: :meth:`setup`).
+
+        Either defaults to the one the estimator was built with (:meth:`from_context`).
+        """
+        characteristic = characteristic or self.characteristic
+        if characteristic is None:
+            raise ValueError("no valve characteristic: give one, or build the estimator with from_context")
+        setup = self.setup(records, characteristic, separated=self.separated if separated is None else separated)
         window = max((s.filter_window for s in setup.separated.values()), default=0)
         solution = least_squares(setup.structure, setup.segments, setup.specs, fixed_covariance=setup.fixed_covariance,
                                  chunk=self.chunk, max_iterations=self.max_iterations,
                                  hac_lags=max(HAC_MIN_LAGS, 2 * window))
-        return DamperFit(solution=solution, setup=setup, notes=setup.notes)
+        return DamperFit(solution=solution, setup=setup, notes=setup.notes, scale=self.scale)
 
     def _parameters(self, bins, separated, currents, c_v, openings, characteristic):
         area = self.unit.damper_area
@@ -215,7 +282,8 @@ class DamperEstimator:
             labels = (("temperature_C", float(nominal)), ("temperature_measured_C", measured_temperature(members)))
             for k, symbol in enumerate(("c_w", "K_w", "c_h")):
                 upper = area * (1 - 1e-9) if symbol == "K_w" else np.inf
-                specs.append(ParameterSpec(f"{symbol}[{nominal:g}C]", symbol, UNITS[symbol], start[k], 0.0, upper, True,
+                specs.append(ParameterSpec(f"{symbol}[{nominal:g}C]", symbol, INFO[symbol].unit, start[k], INFO[symbol].lower,
+                                           min(upper, INFO[symbol].upper), True,
                                            typical[k], labels))
             for p in members:
                 s = separated[p.record.path]
@@ -229,14 +297,14 @@ class DamperEstimator:
                 seg_pieces.append(p)
         fr = self.unit.friction
         specs.append(ParameterSpec(
-            "F_c", "F_c", "N", F_c0, 0.0, np.inf, self.friction == "fit", max(F_c0, fr.coulomb_force, 100.0),
+            "F_c", "F_c", INFO["F_c"].unit, F_c0, INFO["F_c"].lower, INFO["F_c"].upper, self.friction == "fit", max(F_c0, fr.coulomb_force, 100.0),
             (("smoothing_speed_m_s", fr.smoothing_speed),),
             {"fit": "fit: the seal friction's preload", "unit": f"the unit's friction.coulomb_force ({self.unit.path.name})",
              "none": "friction left out (counted into the damper)"}[self.friction],
         ))
         typical_load = max(float(np.mean([np.mean(np.abs(s.load_basis)) for s in separated.values()])), 1e-300)
         specs.append(ParameterSpec(
-            "mu_p", "mu_p", "1", mu0, 0.0, np.inf, self.friction == "fit",
+            "mu_p", "mu_p", INFO["mu_p"].unit, mu0, INFO["mu_p"].lower, INFO["mu_p"].upper, self.friction == "fit",
             max(mu0, fr.pressure_coefficient, 0.1 * max(F_c0, 100.0) / typical_load),
             (("side_load_ratio", load_ratio(self.unit)),),
             {"fit": "fit: the seal friction's pressure coefficient, the side load's held at the unit's ratio to it",
@@ -246,10 +314,11 @@ class DamperEstimator:
         target = np.concatenate([s.target for s in separated.values()])
         bound = LOAD_CELL_ZERO * float(np.max(np.abs(target)))
         start = float(np.clip(np.mean(target), -0.5 * bound, 0.5 * bound))
-        specs.append(ParameterSpec("F_0", "F_0", "N", start, -bound, bound, True, max(bound, 1.0), (),
+        specs.append(ParameterSpec("F_0", "F_0", INFO["F_0"].unit, start, -bound, bound, True, max(bound, 1.0), (),
                                    f"fit: a load cell's zero, within {LOAD_CELL_ZERO:.0%} of the largest force"))
         for i, o in zip(currents, openings):
-            specs.append(ParameterSpec(f"c_v[{i:.2f}A]", "c_v", C_V_UNIT, float(cv_of[i]), 0.0, np.inf, False,
+            specs.append(ParameterSpec(f"c_v[{i:.2f}A]", "c_v", INFO["c_v"].unit, float(cv_of[i]), INFO["c_v"].lower,
+                                       INFO["c_v"].upper, False,
                                        max(float(cv_of[i]), 1e-12), (("current_A", i), ("opening_mm", float(o * 1e3))),
                                        f"{characteristic.source} through the unit's current-to-opening map"))
         return specs, segments, seg_pieces
@@ -326,28 +395,49 @@ def _flow_balance_start(members: list[Piece], separated: dict, cv_of: dict, area
     return start, np.maximum(np.abs(start), typical * 1e-2)
 
 
+def resolve_scale(source: str, valve_fit, unit: Unit) -> tuple[ValveCharacteristic, str]:
+    """The valve characteristic that pins the damper's scale (``--cv-source``), and a sentence saying which."""
+    why = ("from damping runs alone (A_e - K_w), c_w and c_h + c_v are known only up to one common factor "
+           "(docs/identification.md); an absolute c_v pins it")
+    if source == "none":
+        raise IdentifiabilityError(
+            f"nothing pins the damper's scale (--cv-source none): {why}. Give valve runs (c_v against opening, "
+            f"Table 3) or use the unit's valve table (--cv-source unit)"
+        )
+    if source == "valve-runs" and valve_fit is None:
+        raise IdentifiabilityError(
+            f"nothing pins the damper's scale: --cv-source valve-runs but there are no valve runs among the inputs; {why}"
+        )
+    if source in ("valve-runs", "auto") and valve_fit is not None:
+        ch = valve_fit.characteristic()
+    else:
+        ch = ValveCharacteristic.from_unit(unit)
+    text = (f"c_v per control current from {ch.detail}, through the unit's current-to-opening map "
+            f"(valve.current_map of {unit.path.name}: {unit.valve.current_map.source})")
+    return ch, text
+
+
 MODEL = Model(
-    name="isu-vane",
+    name=NAME,
     kind="damper",
     title="ISU vane damper: laminar gaps, shear flow and throttle orifices in parallel with the valve",
-    equation="Eq. (43) in its total-flow form, A_e ds/dt = c_w dp + K_w ds/dt + (c_h + c_v) sgn(dp) sqrt|dp| "
-             "(rig/physics/vane_damper.py), plus seal friction (F_c + mu_p L(f, p)) tanh(v/v_s)",
-    parameters=(
-        ParameterInfo("c_w", UNITS["c_w"], "laminar gap coefficient, Eq. (39)", 0.0, np.inf, ("temperature",)),
-        ParameterInfo("K_w", UNITS["K_w"], "shear (Couette) flow coefficient, Eq. (39); below A_e", 0.0, np.inf,
-                      ("temperature",)),
-        ParameterInfo("c_h", UNITS["c_h"], "throttle orifice coefficient, Eq. (40)", 0.0, np.inf, ("temperature",)),
-        ParameterInfo("F_c", UNITS["F_c"], "seal friction's preload (its Coulomb force at zero load) at the wheel", 0.0,
-                      np.inf),
-        ParameterInfo("mu_p", UNITS["mu_p"], "seal friction's pressure coefficient (the side load's held at the unit's "
-                      "ratio to it)", 0.0, np.inf),
-        ParameterInfo("F_0", UNITS["F_0"], "constant offset: the load cell's zero, within 5 % of the largest force"),
-        ParameterInfo("c_v", UNITS["c_v"], "valve coefficient of Eq. (38) per control current (held fixed)", 0.0,
-                      np.inf, ("current",)),
+    description=(
+        "The vane damper of the in-arm suspension unit as the paper models it (Eq. 43). The oil the vane displaces "
+        "flows through the laminar gaps around the vane (coefficient c_w), is carried along by the vane's motion (the "
+        "shear flow, K_w), and passes the throttle orifices (c_h) and the proportional valve (c_v) in parallel; the "
+        "pressure difference this takes, times the vane's effective area and the linkage's lever, is the damping force "
+        "at the wheel. c_w, K_w and c_h are fitted per oil temperature. The valve's c_v per control current comes from "
+        "the valve's characteristic through the unit's current-to-opening map and is held fixed: the damping force "
+        "alone cannot tell the common scale of the coefficients, and the valve's absolute c_v pins it. The seal "
+        "friction is fitted with the damper, and a constant offset takes the load cell's zero. The gas spring and the "
+        "stops are taken out of the measured force before the fit."
     ),
-    structure=damper_structure,
-    start=_flow_balance_start,
+    equation="Eq. (43) in its total-flow form, A_e ds/dt = c_w dp + K_w ds/dt + (c_h + c_v) sgn(dp) sqrt|dp|, plus "
+             "seal friction (F_c + mu_p L(f, p)) tanh(v/v_s) and a constant F_0",
+    parameters=PARAMETERS,
     estimator=DamperEstimator,
     summary=damper_section,
-    applies_to=("damping",),
+    applies_to=programs.measuring("damper"),
+    needs_unit=True,
+    friction_modes=FRICTION_MODES,
 )

@@ -120,7 +120,7 @@ class DamperSummary:
                 "runs": sorted(recs),
                 "samples": int(sum(p.samples for p in members)),
                 "parameters": [f"{s}[{nominal:g}C]" for s in COEFFICIENTS],
-                "statistics": rounded_statistics(y, r, 3),
+                "statistics": rounded_statistics(y, r, 3, scale=1.0, unit="N"),
             })
         return out
 
@@ -134,9 +134,9 @@ class DamperSummary:
     def statistics(self) -> dict:
         y = np.concatenate([self.setup.separated[p.record.path].target[p.mask] for p, _ in self.by_segment])
         r = np.concatenate([res for _, res in self.by_segment])
-        out = rounded_statistics(y, r, self.solution.n_estimated)
+        out = rounded_statistics(y, r, self.solution.n_estimated, scale=1.0, unit="N")
         u = self.solution.uncertainty
-        out["residual_sd_kN"] = rounded(np.sqrt(u.sigma2) / 1e3)
+        out["residual_sd_N"] = rounded(np.sqrt(u.sigma2))
         out["covariance"] = ("Newey-West, Bartlett kernel, " f"{self.solution.hac_lags} lags" if u.method == "newey-west"
                              else "s^2 (J'J)^-1 (white residuals)")
         est = [i for i, s in enumerate(self.solution.specs) if s.vary and np.isfinite(u.iid_stderr[i])]
@@ -168,7 +168,7 @@ class DamperSummary:
                 "velocity": sep.velocity_source,
                 "velocity_noise_mm_s": rounded(sep.velocity_noise * 1e3),
                 "stop_samples": sep.stop_samples,
-                "statistics": rounded_statistics(sep.target[used], r[used], 0) if used.any() else None,
+                "statistics": rounded_statistics(sep.target[used], r[used], 0, scale=1.0, unit="N") if used.any() else None,
                 "readoff": self.readoff(rec),
                 "notes": list(rec.notes),
             }
@@ -180,8 +180,8 @@ class DamperSummary:
             reading = mid_stroke_force(rec.data["time"], rec.data["stroke"], rec.data["force"],
                                        frequency=rec.conditions["frequency_Hz"])
         except DataError as exc:
-            return {"force_kN": None, "reason": str(exc)}
-        return {"force_kN": rounded(reading.damping_force / 1e3), "cycle_sd_kN": rounded(reading.spread / 1e3),
+            return {"force_N": None, "reason": str(exc)}
+        return {"force_N": rounded(reading.damping_force), "cycle_sd_N": rounded(reading.spread),
                 "cycles": reading.cycles_used}
 
     def cells(self, runs: list[dict]) -> list[dict]:
@@ -195,15 +195,15 @@ class DamperSummary:
                 speed = float(np.mean(speeds))
                 force, se = self.mid_stroke_force(nominal, current, speed)
                 whole = [by_file[p.record.path.name]["readoff"] for p in mine if p.whole]
-                measured = [w["force_kN"] for w in whole if w.get("force_kN") is not None]
+                measured = [w["force_N"] for w in whole if w.get("force_N") is not None]
                 out.append({
                     "temperature_C": float(nominal),
                     "temperature_measured_C": rounded(T_meas),
                     "current_A": float(current),
                     "peak_speed_m_s": rounded(speed),
-                    "force_kN": rounded(force / 1e3),
-                    "force_stderr_kN": rounded(None if se is None else se / 1e3),
-                    "force_kN_measured": rounded(float(np.mean(measured))) if measured else None,
+                    "force_N": rounded(force),
+                    "force_stderr_N": rounded(se),
+                    "force_N_measured": rounded(float(np.mean(measured))) if measured else None,
                     "measured_runs": len(measured),
                     "runs": sorted({p.record.path.name for p in mine}),
                     "speed_spread_pct": rounded(100 * (max(speeds) / min(speeds) - 1)),
@@ -303,9 +303,9 @@ class DamperSummary:
                 total.append(r)
             rows.append({
                 "temperature_C": float(nominal),
-                "even_rms_kN": rounded(np.sqrt(np.mean(np.square(even))) / 1e3) if even else None,
-                "odd_rms_kN": rounded(np.sqrt(np.mean(np.square(odd))) / 1e3) if odd else None,
-                "residual_rms_kN": rounded(np.sqrt(np.mean(np.concatenate(total) ** 2)) / 1e3),
+                "even_rms_N": rounded(np.sqrt(np.mean(np.square(even)))) if even else None,
+                "odd_rms_N": rounded(np.sqrt(np.mean(np.square(odd)))) if odd else None,
+                "residual_rms_N": rounded(np.sqrt(np.mean(np.concatenate(total) ** 2))),
             })
         return {
             "text": "residual averaged in 32 stroke bins, compression and rebound apart: the even part is what the spring "
@@ -318,7 +318,7 @@ class DamperSummary:
         for cell in cells:
             nominal, current, vmax = cell["temperature_C"], cell["current_A"], cell["peak_speed_m_s"]
             grid = np.linspace(0.0, 1.05 * vmax, 22)
-            model = self.mid_stroke_curve(nominal, current, grid) / 1e3
+            model = self.mid_stroke_curve(nominal, current, grid)
             v_all, y_all, r_all = [], [], []
             for piece, r in self.by_segment:
                 if piece.nominal == nominal and round(float(piece.record.conditions["current_A"]), 3) == current:
@@ -334,13 +334,13 @@ class DamperSummary:
                 sel = k == b
                 if sel.sum() >= 3:
                     centres.append(0.5 * (edges[b] + edges[b + 1]))
-                    meas.append(y[sel].mean() / 1e3)
-                    mod.append((y[sel] - r[sel]).mean() / 1e3)
+                    meas.append(y[sel].mean())
+                    mod.append((y[sel] - r[sel]).mean())
                     count.append(int(sel.sum()))
             out.append({
                 "temperature_C": nominal, "current_A": current,
-                "mid_stroke_model": {"speed_m_s": rounded_list(grid), "force_kN": rounded_list(model)},
-                "binned": {"speed_m_s": rounded_list(centres), "force_kN_measured": rounded_list(meas), "force_kN_model": rounded_list(mod),
+                "mid_stroke_model": {"speed_m_s": rounded_list(grid), "force_N": rounded_list(model)},
+                "binned": {"speed_m_s": rounded_list(centres), "force_N_measured": rounded_list(meas), "force_N_model": rounded_list(mod),
                            "samples": count,
                            "text": "damping + friction force (measured minus spring and stops) and the model's, averaged "
                                    "over all strokes in 42 speed bins"},
@@ -362,8 +362,8 @@ class DamperSummary:
                 "file": path.name, "temperature_C": rec.conditions.get("temperature_C"),
                 "current_A": float(rec.conditions["current_A"]),
                 "stroke_mm": rounded_list(rec.data["stroke"][sel] * 1e3),
-                "force_kN": rounded_list(rec.data["force"][sel] / 1e3),
-                "model_kN": rounded_list((rec.data["force"][sel] - r[sel]) / 1e3),
+                "force_N": rounded_list(rec.data["force"][sel]),
+                "model_N": rounded_list(rec.data["force"][sel] - r[sel]),
             })
         return out
 
@@ -379,7 +379,7 @@ class DamperSummary:
                 "file": path.name, "current_A": float(rec.conditions["current_A"]),
                 "time_s": rounded_list(rec.data["time"][sel]), "stroke_mm": rounded_list(rec.data["stroke"][sel] * 1e3),
                 "velocity_mm_s": rounded_list(sep.wheel_speed[sel] * 1e3), "temperature_C": rounded_list(T),
-                "residual_kN": rounded_list(r[sel] / 1e3),
+                "residual_N": rounded_list(r[sel]),
             })
         return {"points_per_run": self.residual_points, "runs": rows}
 
@@ -396,8 +396,9 @@ def damper_section(fit, *, residual_points: int = 400) -> dict:
     v = np.concatenate([fit.setup.separated[p.record.path].wheel_speed[p.mask] for p in fit.setup.pieces])
     r = np.concatenate(fit.solution.residuals)
     return {
-        "model": "isu-vane",
-        "adequacy": adequacy(y / 1e3, r / 1e3, v > 0, [res / 1e3 for res in fit.solution.residuals]) | {"unit": "kN"},
+        "model": fit.setup.model,
+        "layout": "vane",
+        "adequacy": adequacy(y, r, v > 0, fit.solution.residuals) | {"unit": "N"},
         "temperatures": summary.temperatures(),
         "currents": summary.currents(),
         "friction": {"parameter": "F_c", "load_parameter": "mu_p", "side_load_ratio": load_ratio(fit.setup.unit),

@@ -9,14 +9,15 @@ from isu_bench.identify.tables.writer import Tables
 def build_tables(fit: dict) -> Tables:
     """Every table fit.json holds the fits for, and the reason for each one it does not.
 
-    The paper's Tables 3, 4 and 9 are made for an ISU's fits (the vane damper of Eq. (43), the
-    valve); a generic damper model gets its parameter table instead; the dyno sheet's tables come
-    with every fit of damping runs.
+    The paper's Tables 3, 4 and 9 are made for an ISU's fits (a damper section of the ``vane``
+    layout: coefficients per temperature with c_v per current, as the vane damper of Eq. (43) has
+    them; the valve); a damper section of the ``generic`` layout gets its parameter table instead;
+    the dyno sheet's tables come with every fit of damping runs.
     """
     tables = Tables()
     valve = fit.get("valve") or {}
     damper = fit.get("damper") or {}
-    vane = damper.get("model", "isu-vane") == "isu-vane" and bool(damper)
+    vane = damper.get("layout") == "vane"
     if valve.get("source") == "valve runs" or vane:
         paper.table3(fit, tables)
     else:
@@ -36,7 +37,7 @@ def build_tables(fit: dict) -> Tables:
                if damper else "fit.json holds no damper fit (no damping runs were fitted)")
         for name in ("table9", "table4"):
             tables.skipped[name] = why
-    if damper and not vane:
+    if damper.get("layout") == "generic":
         dyno.model_tables(fit, tables)
     if fit.get("characterisation"):
         dyno.dyno_tables(fit, tables)

@@ -124,19 +124,25 @@ def _table3_per_temperature(fit: dict) -> pd.DataFrame:
 
 
 # --- Table 9 ---------------------------------------------------------------------------------
+def kN(newtons) -> float:
+    """A force of fit.json [N] in kN, NaN where there is none."""
+    return np.nan if newtons is None else float(newtons) / 1e3
+
+
 def table9(fit: dict, tables: Tables) -> None:
     rows = []
     for c in fit["damper"]["cells"]:
         p = paper.table9_force(c["temperature_C"], c["current_A"])
-        rows.append({
+        model, stderr, measured = (kN(c[key]) for key in ("force_N", "force_stderr_N", "force_N_measured"))
+        rows.append({  # in kN, as the paper prints Table 9 (fit.json holds newtons)
             "temperature_C": c["temperature_C"],
             "current_A": c["current_A"],
-            "force_kN": c["force_kN"],
-            "force_stderr_kN": nan_if_none(c["force_stderr_kN"]),
-            "force_kN_measured": nan_if_none(c["force_kN_measured"]),
+            "force_kN": model,
+            "force_stderr_kN": stderr,
+            "force_kN_measured": measured,
             "paper_force_kN": p,
-            "deviation_pct": deviation_pct(c["force_kN"], p),
-            "deviation_measured_pct": deviation_pct(nan_if_none(c["force_kN_measured"]), p),
+            "deviation_pct": deviation_pct(model, p),
+            "deviation_measured_pct": deviation_pct(measured, p),
             "temperature_measured_C": c["temperature_measured_C"],
         })
     frame = pd.DataFrame(rows).sort_values(["temperature_C", "current_A"]).reset_index(drop=True)
@@ -275,7 +281,7 @@ def _table4markdown_table(fit: dict, frame: pd.DataFrame, printed: pd.DataFrame)
     for _, c in cells.iterrows():
         m = t9[np.isclose(t9.temperature_C, c.temperature_C) & np.isclose(t9.current_A, c.current_A)]
         if len(m):
-            dev.append(abs(c.force_kN / float(m.force_kN.iloc[0]) - 1))
+            dev.append(abs(c.force_N / 1e3 / float(m.force_kN.iloc[0]) - 1))
     if dev:
         facts.append(f"- Our coefficients, through Eq. (43), reproduce the printed Table 9 within {100 * max(dev):.2f} % "
                      "in every printed cell (table9.md). docs/paper-notes.md records that no reading of the printed Table 4 tried "

@@ -7,7 +7,9 @@ import sys
 import time
 from pathlib import Path
 
-from isu_bench.identify.choices import CV_SOURCES, FRICTION_MODES, MODEL_CHOICES, SPRING_SOURCES, STROKE_ZERO, TEMPERATURE_BIN_K  # no numpy: --help
+from isu_bench.identify.choices import CV_SOURCES, FRICTION_MODES, SPRING_SOURCES, STROKE_ZERO, TEMPERATURE_BIN_K  # no numpy: --help
+from isu_bench.identify.models import registry as models  # no numpy: --help
+from isu_bench.rig.programs import registry as programs  # no numpy: --help
 from isu_bench.commands.common import command_line, finite_float, nonnegative_float, positive_float, positive_int
 from isu_bench.commands.options import add_deprecated
 
@@ -49,9 +51,10 @@ def _register_fit(sub) -> None:
     )
     add_reading_arguments(p)
     p.add_argument("--out", type=Path, required=True, metavar="FILE", help="fit.json to write")
-    p.add_argument("--model", choices=MODEL_CHOICES, default=None,
-                   help="the damper model: isu-vane (Eq. (43), the default for an ISU's runs), piecewise, digressive, or "
-                        "auto (every applicable model, the best by BIC; the default for other dampers)")
+    p.add_argument("--model", choices=models.model_choices(), default=None,
+                   help=f"the damper model: one of {', '.join(models.names('damper'))}, or {models.AUTO} (every model "
+                        f"the runs allow, the best by BIC); default {models.UNIT_DEFAULT} for an ISU's runs, "
+                        f"{models.AUTO} for other dampers")
     p.add_argument("--name", default=None, help="what was tested, for the report's title (default: the unit's name)")
     p.add_argument("--temperature-bin-k", dest="temperature_bin", type=positive_float, default=TEMPERATURE_BIN_K, metavar="K",
                    help="width of the temperature bins a drifting run is cut into (default 5 K)")
@@ -83,7 +86,7 @@ def add_reading_arguments(p) -> None:
     p.add_argument("--sep", default=",", metavar="CHAR",
                    help="the CSV's field separator (default ','; ';' for a spreadsheet's export with a decimal comma)")
     p.add_argument("--decimal", default=".", metavar="CHAR", help="the CSV's decimal mark (default '.'; ',' with --sep ';')")
-    p.add_argument("--program", choices=("damping", "valve", "stiffness"), help="the files' program when no sidecar says it")
+    p.add_argument("--program", choices=programs.names(), help="the files' program when no sidecar says it")
     g = p.add_argument_group("conditions the files do not state: give a flag once for every file, or once per file in "
                              "the order the files are listed")
     for flag, dest, kind, metavar, text, old in (
@@ -200,32 +203,19 @@ def _register_characterize(sub) -> None:
 
 
 def cmd_characterize(args) -> int:
-    from isu_bench.identify.characterize import characterisation, to_json
-    from isu_bench.identify.errors import IdentifiabilityError
-    from isu_bench.identify.io.conditioning import condition_records
-    from isu_bench.identify.io.records import load_records
-    from isu_bench.identify.models.generic import SMOOTHING_SPEED
-    from isu_bench.identify.tables.dyno import dyno_tables
-    from isu_bench.identify.tables.writer import Tables, write_tables
+    from isu_bench.identify.characterize import characterize_runs
+    from isu_bench.identify.tables.writer import write_tables
     from isu_bench.rig.runfiles import write_json
 
     started = time.perf_counter()
     unit, mapping, flags, conditioning = reading_of(args)
-    records, _ = load_records(args.paths, unit=unit, mapping=mapping, flags=flags)
-    damping = [r for r in records if r.program == "damping"]
-    if not damping:
-        raise IdentifiabilityError("nothing to characterise: no damping runs among the inputs")
-    smoothing = unit.friction.smoothing_speed if unit is not None else SMOOTHING_SPEED
-    conditioned, reports = condition_records(damping, conditioning, smoothing_speed=smoothing,
-                                             travel=None if unit is None else unit.travel_range)
-    tables = Tables()
-    dyno_tables({"characterisation": to_json(characterisation(conditioned, temperature_bin=args.temperature_bin))},
-                tables)
-    written = write_tables(tables, args.out)
-    write_json(args.out / "conditioning.json", {"settings": conditioning.to_dict(), "runs": reports})
+    sheet = characterize_runs(args.paths, unit=unit, mapping=mapping, flags=flags, conditioning=conditioning,
+                              temperature_bin=args.temperature_bin)
+    written = write_tables(sheet.tables, args.out)
+    write_json(args.out / "conditioning.json", sheet.conditioning)
     for path in [*written, args.out / "conditioning.json"]:
         print(f"written {path}")
-    for w in (w for r in reports for w in r["warnings"]):
+    for w in sheet.warnings:
         print(f"isu: warning: {w}", file=sys.stderr)
-    print(f"{len(conditioned)} run(s) characterised in {time.perf_counter() - started:.2f} s")
+    print(f"{sheet.runs} run(s) characterised in {time.perf_counter() - started:.2f} s")
     return 0

@@ -107,8 +107,8 @@ def add_condition_arguments(parser) -> None:
 
 
 def plan_of(args, program: str):
-    """The plan that ``program`` and the condition flags ask for (isu_bench.rig.runspec.plan_for)."""
-    from isu_bench.rig.runspec import plan_for
+    """The plan that ``program`` and the condition flags ask for (isu_bench.rig.programs.registry.plan_for)."""
+    from isu_bench.rig.programs.registry import plan_for
 
     return plan_for(program, temperatures=args.temperatures, currents=args.currents, precharges=args.precharges,
                     frequencies=args.frequencies, amplitude_mm=args.amplitude_mm, cycles=args.cycles)

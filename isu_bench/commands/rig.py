@@ -16,7 +16,7 @@ from isu_bench.commands.options import (
     plan_of,
 )
 from isu_bench.rig.errors import IsuError
-from isu_bench.rig.layout import PROGRAMS
+from isu_bench.rig.programs import registry as programs
 
 # the commands import numpy, pandas and the twin when they run, so that `isu --help` and a bad flag answer at once
 
@@ -40,7 +40,7 @@ def _register_simulate(sub) -> None:
             "are kept, so an interrupted campaign resumes."
         ),
     )
-    p.add_argument("--program", choices=PROGRAMS, required=True)
+    p.add_argument("--program", choices=programs.names(), required=True)
     p.add_argument("--out", type=Path, required=True, metavar="DIR", help="campaign folder")
     add_condition_arguments(p)
     p.add_argument("--overwrite", action="store_true", help="simulate runs again even when complete files exist")

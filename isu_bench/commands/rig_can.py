@@ -21,7 +21,8 @@ from isu_bench.commands.options import (
 )
 from isu_bench.rig.errors import IsuError
 from isu_bench.rig.layout import SOCKETCAND_CHANNEL as DEFAULT_CHANNEL, SOCKETCAND_HOST as DEFAULT_HOST
-from isu_bench.rig.layout import PLANS, SOCKETCAND_MAX_LINE_BYTES, SOCKETCAND_PORT as DEFAULT_PORT
+from isu_bench.rig.layout import SOCKETCAND_MAX_LINE_BYTES, SOCKETCAND_PORT as DEFAULT_PORT
+from isu_bench.rig.programs import registry as programs
 
 
 def register(sub) -> None:
@@ -158,7 +159,7 @@ def _register_session(sub) -> None:
             "sidecar, campaign.json) and the raw frames in a python-can log per run. Complete runs already in --out are "
             "kept, so an interrupted session resumes. --interface virtual runs the rig in this process."
         ))
-    p.add_argument("--plan", choices=PLANS, required=True, help="a test program, or paper: every condition of Section 4.1")
+    p.add_argument("--plan", choices=programs.plans(), required=True, help="a test program, or paper: every condition of Section 4.1")
     p.add_argument("--out", type=Path, required=True, metavar="DIR", help="campaign folder")
     add_condition_arguments(p)
     p.add_argument("--interface", default="virtual",

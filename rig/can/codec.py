@@ -30,17 +30,14 @@ from cantools.database.errors import DecodeError, EncodeError
 
 from isu_bench.rig.can import e2e
 from isu_bench.rig.can.errors import ProtocolError
+from isu_bench.rig.programs import registry as programs
 from isu_bench.rig.runspec import RunSpec
-from isu_bench.rig.sensors import CHANNELS, MOTION_COLUMNS, MOTION_OPTIONAL, VALVE_COLUMNS, VALVE_OPTIONAL
+from isu_bench.rig.sensors import CHANNELS
 
 DBC_PATH = Path(__file__).with_name("isu_bench.dbc")
 PROTOCOL_VERSION = 2
-SAMPLE_FRAMES = {"damping": ("MotionA", "MotionB"), "stiffness": ("MotionA", "MotionB"), "valve": ("ValveA", "ValveB")}
-CSV_COLUMNS = {  # the offline twin's column order, so the two CSVs line up column for column
-    "damping": MOTION_COLUMNS + MOTION_OPTIONAL,
-    "stiffness": MOTION_COLUMNS + MOTION_OPTIONAL,
-    "valve": VALVE_OPTIONAL + VALVE_COLUMNS,
-}
+SAMPLE_FRAMES = {name: programs.get(name).sample_frames for name in programs.names()}  # program -> its messages
+CSV_COLUMNS = {name: programs.get(name).columns for name in programs.names()}  # the offline twin's column order
 SAMPLE_COLUMNS = {  # sample signal -> the run-file column it fills
     "MotionA_Stroke": "stroke_mm", "MotionA_Force": "force_kN", "MotionA_Velocity": "velocity_mm_s",
     "MotionB_OilTemperature": "temperature_C", "MotionB_Current": "current_A",

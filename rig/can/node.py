@@ -35,8 +35,9 @@ from isu_bench.rig.can.codec import CSV_COLUMNS, PROTOCOL_VERSION, Codec, setup_
 from isu_bench.rig.can.errors import ProtocolError
 from isu_bench.rig.errors import ProgramError
 from isu_bench.rig.model import Isu
+from isu_bench.rig.programs import registry as programs
+from isu_bench.rig.programs.simulation import simulate
 from isu_bench.rig.runspec import RunSpec, check_noise, check_spec
-from isu_bench.rig.programs import simulate
 
 # refused condition (ProgramError.condition, a RunSpec field) -> fault code; the offending value is the field's
 _REFUSALS = {
@@ -256,12 +257,9 @@ class RigNode:
     def _checks(self, program: str) -> list:
         """(column, low, high, fault, sample is sent) for every sample check, interlocks first."""
         lock = self.interlocks
-        checks = []
-        if program == "valve":
-            checks.append(("dp_MPa", -math.inf, lock.pressure_max_MPa, "OVER_PRESSURE", True))
-        else:
-            checks.append(("stroke_mm", lock.travel_min_mm, lock.travel_max_mm, "OVER_TRAVEL", True))
-            checks += [(p, -math.inf, lock.pressure_max_MPa, "OVER_PRESSURE", True) for p in ("p_main_MPa", "p_sub_MPa")]
+        limits = {"travel": (lock.travel_min_mm, lock.travel_max_mm, "OVER_TRAVEL"),
+                  "pressure": (-math.inf, lock.pressure_max_MPa, "OVER_PRESSURE")}
+        checks = [(column, *limits[limit], True) for column, limit in programs.get(program).interlocks]
         checks += [(name, lo, hi, _SENSOR_FAULTS[name], False) for name, (lo, hi) in self.codec.signal_ranges(program).items()]
         return checks
 
@@ -389,7 +387,4 @@ class _Stream:
 
     def cycle_of(self, index: int, rate_hz: int) -> int:
         """The cycle (damping, stiffness) or level (valve) of a sample."""
-        t = index / rate_hz
-        if self.spec.program == "valve":
-            return int(t / self.spec.hold_s)
-        return int(t * self.spec.frequency_Hz)
+        return programs.get(self.spec.program).cycle_of(self.spec, index / rate_hz)

@@ -203,7 +203,7 @@ def bitwise_crc8_sae_j1850(data: bytes) -> int:
 
 
 def test_protocol_md_worked_example_is_what_the_client_sends(codec):
-    from isu_bench.rig.runspec import damping_plan
+    from isu_bench.rig.programs.damping import damping_plan
 
     text = (DBC_PATH.parent / "PROTOCOL.md").read_text()
     shown = {int(m.group(1), 16): bytes.fromhex(m.group(2)) for m in re.finditer(

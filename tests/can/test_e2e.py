@@ -134,7 +134,7 @@ N_SAMPLES = 700
 def rig_frames(isu, codec):
     """One damping run's sample frames, as the rig sends them: (frame ID, bytes) per message, per sample."""
     from isu_bench.rig.programs import simulate
-    from isu_bench.rig.runspec import damping_plan
+    from isu_bench.rig.programs.damping import damping_plan
 
     spec = damping_plan(temperatures=[50], currents=[1.0], frequencies=[2.0], cycles=2)[0]
     columns = simulate(isu, spec, seed=1).columns
@@ -253,7 +253,7 @@ def test_a_stray_with_a_valid_crc_in_a_whole_session_changes_nothing(isu, tmp_pa
     from isu_bench.rig.can.session import run_session
     from isu_bench.rig.can.transport import in_process_rig
     from isu_bench.rig.runfiles import read_run
-    from isu_bench.rig.runspec import damping_plan
+    from isu_bench.rig.programs.damping import damping_plan
 
     spec = damping_plan(temperatures=[50], currents=[1.0], frequencies=[2.0], cycles=3)[0]
     motion_a = codec.sample_frames["damping"][0]

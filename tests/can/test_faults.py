@@ -13,7 +13,7 @@ from isu_bench.rig.can.node import RigNode
 from isu_bench.rig.can.session import run_session
 from isu_bench.rig.can.transport import open_bus
 from isu_bench.rig.runfiles import read_campaign
-from isu_bench.rig.runspec import damping_plan
+from isu_bench.rig.programs.damping import damping_plan
 
 
 def plan(currents=(0.0, 1.0), cycles=3):

@@ -14,7 +14,7 @@ SCRIPT = r"""
 import sys
 
 class NoTwin:
-    refused = {"isu_bench.rig.model", "isu_bench.rig.programs", "isu_bench.rig.physics"}
+    refused = {"isu_bench.rig.model", "isu_bench.rig.programs.simulation", "isu_bench.rig.physics"}
 
     def find_spec(self, name, path=None, target=None):
         if name in self.refused or name.rpartition(".")[0] in self.refused:
@@ -25,7 +25,7 @@ no_twin = NoTwin()
 sys.meta_path.insert(0, no_twin)
 for name in __HOST_SIDE__:
     __import__(name)
-loaded = sorted(m for m in sys.modules if m in ("isu_bench.rig.model", "isu_bench.rig.programs") or m.startswith("isu_bench.rig.physics"))
+loaded = sorted(m for m in sys.modules if m in ("isu_bench.rig.model", "isu_bench.rig.programs.simulation") or m.startswith("isu_bench.rig.physics"))
 assert not loaded, loaded
 
 no_twin.refused.discard("isu_bench.rig.physics")
@@ -33,7 +33,7 @@ from isu_bench.cli import main
 code = main(["rig", "session", "--plan", "damping", "--temperature-c", "50", "--current-a", "1", "--frequency-hz", "2",
              "--interface", "socketcand", "--port", str(__PORT__), "--out", __OUT__])
 assert code == 2, code
-assert "isu_bench.rig.model" not in sys.modules and "isu_bench.rig.programs" not in sys.modules
+assert "isu_bench.rig.model" not in sys.modules and "isu_bench.rig.programs.simulation" not in sys.modules
 print("no twin")
 """
 

@@ -9,7 +9,9 @@ import pytest
 
 from isu_bench.rig.can.codec import CSV_COLUMNS, setup_crc
 from isu_bench.rig.can.node import Interlocks, RigNode
-from isu_bench.rig.runspec import RunSpec, damping_plan, valve_plan
+from isu_bench.rig.programs.damping import damping_plan
+from isu_bench.rig.programs.valve import valve_plan
+from isu_bench.rig.runspec import RunSpec
 from isu_bench.rig.programs import simulate
 
 

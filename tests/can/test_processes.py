@@ -13,7 +13,7 @@ import numpy as np
 
 from isu_bench.rig.can.codec import DBC_PATH, SAMPLE_COLUMNS
 from isu_bench.rig.can.transport import quiet_python_can
-from isu_bench.rig.runspec import damping_plan
+from isu_bench.rig.programs.damping import damping_plan
 from isu_bench.rig.programs import simulate
 from isu_bench.rig.runfiles import read_campaign, read_run
 

@@ -16,7 +16,9 @@ from isu_bench.rig.can.errors import ProtocolError, RigFault, RigLost
 from isu_bench.rig.can.node import Interlocks, RigNode
 from isu_bench.rig.can.session import run_session, set_aside
 from isu_bench.rig.can.transport import in_process_rig
-from isu_bench.rig.runspec import damping_plan, stiffness_plan, valve_plan
+from isu_bench.rig.programs.damping import damping_plan
+from isu_bench.rig.programs.stiffness import stiffness_plan
+from isu_bench.rig.programs.valve import valve_plan
 from isu_bench.rig.programs import simulate
 from isu_bench.rig.runfiles import RunWriter, read_campaign, read_run, sidecar_for
 

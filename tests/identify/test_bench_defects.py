@@ -523,5 +523,5 @@ def test_friction_unit_with_a_generic_model_on_an_isu_says_what_was_fitted(cli, 
     folder, out = twin
     fit = fitted(cli, capsys, out, folder, "--model", "piecewise", "--friction", "unit")
     assert fit["method"]["damper"]["separation"]["friction"].startswith("fitted with the model: F_c tanh(v/v_s)")
-    assert "--friction unit holds the unit's seal friction in the isu-vane model; the piecewise model fits its own F_c" \
+    assert "--friction unit is not a mode of the piecewise model (it takes fit, none): it fits its own friction (fit)" \
         in fit["notes"]

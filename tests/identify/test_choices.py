@@ -49,10 +49,16 @@ def test_help_loads_neither_numpy_nor_casadi():
     assert "{auto,valve-runs,unit,none}" in "\n".join(help_lines) and "{fit,unit,none}" in "\n".join(help_lines)
 
 
-def test_the_model_choices_are_the_registrys_damper_models():
-    """One list of names: the command line's choices are the registry's damper entries, and auto."""
-    from isu_bench.identify.choices import GENERIC_MODELS, MODEL_CHOICES
+def test_the_model_choices_are_the_registrys_damper_models(capsys):
+    """One list of names: --model takes the registry's damper entries and auto, and no model of another kind."""
     from isu_bench.identify.models import registry
 
-    dampers = tuple(name for name in registry.MODULES if registry.get(name).kind == "damper")
-    assert set(MODEL_CHOICES) == {"auto", *dampers} and set(GENERIC_MODELS) == set(dampers) - {"isu-vane"}
+    dampers = {name for name in registry.MODULES if registry.get(name).kind == "damper"}
+    assert dampers == {"isu-vane", "piecewise", "digressive"}
+    parser = build_parser()
+    for name in ("auto", *dampers):
+        assert parser.parse_args(["identify", "fit", "r.csv", "--out", "f.json", "--model", name]).model == name
+    for name in ("valve", "gas-spring"):
+        with pytest.raises(SystemExit) as exc:
+            parser.parse_args(["identify", "fit", "r.csv", "--out", "f.json", "--model", name])
+        assert exc.value.code == 2 and f"'{name}'" in capsys.readouterr().err

@@ -18,7 +18,7 @@ from isu_bench.identify.io.records import load_records
 from isu_bench.identify.io.signals import friction_basis, noise_level
 from isu_bench.identify.models.valve import ValveCharacteristic
 from isu_bench.identify.models.vane import DamperEstimator
-from isu_bench.rig.runspec import damping_plan
+from isu_bench.rig.programs.damping import damping_plan
 
 from .conftest import benchmark_module, simulated_records
 
@@ -228,7 +228,7 @@ def test_damping_runs_alone_cannot_pin_the_scale(small_setup):
 @pytest.mark.slow
 def test_casadi_and_scipy_on_the_hand_derived_jacobian_reach_one_optimum_on_the_paper_campaign(bench_runs, unit):
     """The paper's damping campaign with the bench's noise: the casadi fit's cost is scipy's (trf, analytic Jacobian)."""
-    records, _ = load_records([bench_runs[0]], unit=unit)
+    records = load_records([bench_runs[0]], unit=unit)
     assert len(records) == 24
     fit = DamperEstimator(unit).fit(records, ValveCharacteristic.from_unit(unit))
     x, cost, result = NumpyDamperProblem(fit.setup).solve(method="trf", xtol=1e-12, ftol=1e-12, gtol=1e-12)

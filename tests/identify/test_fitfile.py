@@ -29,17 +29,17 @@ def test_statistics_correlation_and_residuals_are_kept(bench_fit):
     st = d["statistics"]
     assert {"rmse", "nrmse_pct", "fit_pct", "r2", "aic", "bic", "observations"} <= set(st)
     assert st["observations"] == sum(r["samples_used"] for r in d["runs"])
-    # the residual RMSE is the bench's force noise (0.02 kN), its quantisation and what the drift leaves
-    assert 0.019 < st["rmse"] < 0.03
+    # the residual RMSE is the bench's force noise (20 N), its quantisation and what the drift leaves
+    assert st["unit"] == "N" and 19 < st["rmse"] < 30
     rho = np.array(d["correlation"]["matrix"], dtype=float)
     np.testing.assert_allclose(np.diag(rho), 1.0, atol=1e-9)
     np.testing.assert_allclose(rho, rho.T, atol=1e-9)
     assert len(d["residuals"]["runs"]) == 24
-    assert all(len(r["residual_kN"]) <= 400 for r in d["residuals"]["runs"])
+    assert all(len(r["residual_N"]) <= 400 for r in d["residuals"]["runs"])
     assert len(d["cards"]) == 24 and len(d["curves"]) == 24
     assert d["autocorrelation"]["acf"][0] == 1.0
     sym = d["symmetry"]["per_temperature"]
-    assert all(row["even_rms_kN"] < 0.01 for row in sym)  # the unit's spring is the twin's: nothing even is left
+    assert all(row["even_rms_N"] < 10 for row in sym)  # the unit's spring is the twin's: nothing even is left
 
 
 def test_provenance_names_inputs_with_their_hashes(bench_fit, bench_runs):

@@ -213,7 +213,7 @@ def test_any_corruption_is_read_or_refused_in_one_line(pristine, tmp_path_factor
     corrupt(folder, c)
     unit = load_unit()
     try:
-        records, _ = load_records([folder], unit=unit)
+        records = load_records([folder], unit=unit)
         conditioned, _ = condition_records(records, smoothing_speed=unit.friction.smoothing_speed)
     except IsuError as exc:
         text = str(exc)

@@ -51,7 +51,7 @@ def auto_fit(bench, cli):
 
 def _law_force(fit, model: str, group_label: str, v: float) -> float:
     """The fitted model's force-velocity curve (its law and its friction) at one velocity [N]."""
-    module = sys.modules[registry.MODULES[model]]
+    module = sys.modules[registry.MODULES[model][1]]
     params = fit["parameters"]
     suffix = f"[{group_label}]" if group_label else ""
     direction = "c" if v > 0 else "r"

@@ -6,7 +6,8 @@ import pytest
 from isu_bench.identify.models.vane import DamperEstimator
 from isu_bench.identify.models.valve import ValveEstimator
 from isu_bench.rig import paper
-from isu_bench.rig.runspec import damping_plan, valve_plan
+from isu_bench.rig.programs.damping import damping_plan
+from isu_bench.rig.programs.valve import valve_plan
 from isu_bench.rig.unit import damper_coefficients, valve_coefficient, valve_opening
 
 from .conftest import assert_coverage, simulated_records

@@ -14,7 +14,7 @@ from isu_bench.identify.models.spring import SpringEstimator
 from isu_bench.identify.models.spring_summary import SpringSummary, polytropic_law
 from isu_bench.rig.model import Isu
 from isu_bench.rig.physics import gas_spring
-from isu_bench.rig.runspec import stiffness_plan
+from isu_bench.rig.programs.stiffness import stiffness_plan
 
 from .conftest import assert_coverage, simulated_records
 from .test_recovery import damper_parameters, truth

@@ -93,7 +93,7 @@ def test_a_run_whose_oil_drifts_is_cut_into_temperature_bins(bench_runs, tmp_pat
         for symbol, p in found.items():
             assert p["value"] == pytest.approx(float(truth[symbol]), rel=0.02), (b["temperature_C"], symbol)
     # a run cut in two has no single card to read
-    assert all(c["force_kN_measured"] is None for c in fit["damper"]["cells"])
+    assert all(c["force_N_measured"] is None for c in fit["damper"]["cells"])
 
 
 @pytest.mark.parametrize("header, dimension, unit", [

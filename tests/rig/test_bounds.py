@@ -5,7 +5,9 @@ import pytest
 
 from isu_bench.rig import runspec
 from isu_bench.rig.errors import ProgramError
-from isu_bench.rig.runspec import NOISE_MAX, RunSpec, damping_plan, max_samples, sample_count, valve_plan
+from isu_bench.rig.programs.damping import damping_plan
+from isu_bench.rig.programs.valve import valve_plan
+from isu_bench.rig.runspec import NOISE_MAX, RunSpec, max_samples, sample_count
 
 
 @pytest.mark.parametrize("cycles", ["1000000000", "99999999999999999999", "1" + "0" * 400])

@@ -16,7 +16,7 @@ from isu_bench.rig.can.transport import in_process_rig
 from isu_bench.rig.errors import RunFileError
 from isu_bench.rig.model import Isu
 from isu_bench.rig.runfiles import RunWriter, load_schema, new_campaign, sidecar_for
-from isu_bench.rig.runspec import damping_plan
+from isu_bench.rig.programs.damping import damping_plan
 from isu_bench.rig.unit import load_unit
 
 REPO = Path(__file__).resolve().parents[2]

@@ -14,7 +14,8 @@ from scipy.integrate import solve_ivp
 
 from isu_bench.rig.model import Isu
 from isu_bench.rig.programs import simulate
-from isu_bench.rig.runspec import stiffness_plan, wheel_motion
+from isu_bench.rig.programs.stiffness import stiffness_plan
+from isu_bench.rig.runspec import wheel_motion
 from isu_bench.rig.unit import load_unit
 
 

@@ -1,27 +1,29 @@
-"""The bench's test programs: damping, stiffness and valve flow tests (Section 4.1 of [1]).
+"""The bench's test programs on the twin: :func:`simulate` runs one run and returns what the bench's sensors record.
 
-A program is a list of :class:`isu_bench.rig.runspec.RunSpec` (one run's conditions, in the units the
-bench and the run files state them; :mod:`isu_bench.rig.runspec` builds the paper's plans).
-:func:`simulate` runs one on the twin and returns what the bench's sensors record. Every run is computed in one vectorised pass: a whole damping
-campaign takes a fraction of a second.
+A program's run is a :class:`isu_bench.rig.runspec.RunSpec` (one run's conditions, in the units the
+bench and the run files state them); its program (:mod:`isu_bench.rig.programs.registry`) builds
+the paper's plans and says how the twin computes it (its ``signals``, which call the functions
+here). Every run is computed in one vectorised pass: a whole damping campaign takes a fraction
+of a second.
 
-Damping and stiffness runs
---------------------------
-The wheel follows ``f(t) = A w(t) sin(2 pi f0 t)`` about the static position, where the
-envelope w rises smoothly from 0 to 1 over the first cycle (a fade-in, as a bench does, so
-that the run starts at rest) and stays 1; the run ends after ``cycles`` cycles at the static
-position. Table 9's read-off skips that first cycle.
+Runs that drive the wheel (damping, stiffness)
+----------------------------------------------
+The wheel follows the program's path (:meth:`isu_bench.rig.programs.base.MotionProgram.wheel`:
+``f(t) = A w(t) sin(2 pi f0 t)`` about the static position, where the envelope w rises smoothly
+from 0 to 1 over the first cycle, a fade-in, as a bench does, so that the run starts at rest,
+and stays 1; the run ends after ``cycles`` cycles at the static position). Table 9's read-off
+skips that first cycle. :func:`motion_signals` computes the force at the wheel:
 
-- damping runs: spring (elastic and loss part) + damper + friction + stops at the wheel;
-  the damper's oil heats with the power the damper dissipates, held by the bench's
+- with the damper (a damping run): spring (elastic and loss part) + damper + friction + stops at
+  the wheel; the damper's oil heats with the power the damper dissipates, held by the bench's
   temperature control (``thermal="controlled"``) or held exactly at the set point
   (``thermal="ideal"``). The seal friction's heat goes into the actuating cylinder, whose
   oil is the gas spring's, not the damper's: the two share no oil, so it is kept out of the
   damper's temperature;
-- stiffness runs: the vane damper is decoupled from the elbow, as for the paper's stiffness
-  test ("the dynamic characteristic without damping"), so the force is spring (elastic and
-  loss part) + friction + stops; the gas's complex polytropic index follows the excitation
-  frequency.
+- without it (a stiffness run): the vane damper is decoupled from the elbow, as for the paper's
+  stiffness test ("the dynamic characteristic without damping"), so the force is spring
+  (elastic and loss part) + friction + stops; the gas's complex polytropic index follows the
+  excitation frequency.
 
 The seal friction follows the main chamber's gas pressure (elastic plus loss part, the
 ``p_main_MPa`` column) and the piston's side load at that pressure.
@@ -29,7 +31,8 @@ The seal friction follows the main chamber's gas pressure (elastic plus loss par
 Valve runs
 ----------
 The valve on a flow bench at each opening of the table, each pressure difference held for
-``hold_s`` seconds; flow from Eq. (38) (no temperature derating, as the paper says).
+``hold_s`` seconds; flow from Eq. (38) (no temperature derating, as the paper says):
+:func:`valve_signals`.
 """
 
 from __future__ import annotations
@@ -42,7 +45,8 @@ import numpy as np
 from isu_bench.rig.errors import ProgramError
 from isu_bench.rig.model import Isu
 from isu_bench.rig.physics import gas_spring, thermal
-from isu_bench.rig.runspec import RunSpec, check_noise, check_rate, check_spec, run_seed, sample_times, wheel_motion
+from isu_bench.rig.programs.registry import get as program_of
+from isu_bench.rig.runspec import RunSpec, check_noise, check_rate, check_spec, run_seed, sample_times
 from isu_bench.rig.sensors import measure
 from isu_bench.rig.unit import valve_coefficient
 
@@ -88,10 +92,7 @@ def simulate(isu: Isu, spec: RunSpec, *, rate_hz=1000.0, noise=1.0, seed=0, ther
         raise ProgramError(f"thermal model {thermal_model!r} is not 'controlled' or 'ideal'")
     rng = np.random.default_rng(run_seed(seed, spec))
     t = sample_times(spec, rate_hz)
-    if spec.program == "valve":
-        si = _valve_signals(isu, spec, t, rate_hz)
-    else:
-        si = _motion_signals(isu, spec, t, rate_hz, thermal_model)
+    si = program_of(spec.program).signals(isu, spec, t, rate_hz, thermal_model)
     return RunData(spec=spec, columns=measure(si, noise=noise, rng=rng), rate_hz=rate_hz, noise=noise,
                    seed=int(seed), thermal=thermal_model)
 
@@ -124,11 +125,11 @@ def damping_signals(isu: Isu, f, v, temperature, current, dt, *, thermal_model="
 
 
 @lru_cache(maxsize=16)
-def _motion(isu: Isu, amplitude_mm, frequency_Hz, cycles, rate_hz, precharge_main_MPa, precharge_sub_MPa):
-    """Everything of a sinusoidal run that does not depend on temperature or current (shared by a campaign's runs)."""
-    spec = RunSpec("damping", 0.0, amplitude_mm=amplitude_mm, frequency_Hz=frequency_Hz, cycles=cycles)
+def _motion(isu: Isu, program, amplitude_mm, frequency_Hz, cycles, rate_hz, precharge_main_MPa, precharge_sub_MPa):
+    """Everything of a run driving the wheel that does not depend on temperature or current (shared by a campaign's runs)."""
+    spec = RunSpec(program.name, 0.0, amplitude_mm=amplitude_mm, frequency_Hz=frequency_Hz, cycles=cycles)
     t = sample_times(spec, rate_hz)
-    f, v = wheel_motion(spec, t)
+    f, v = program.wheel(spec, t)
     f.setflags(write=False)  # read-only: the unit's linkage at f is computed once for every force below
     charges = dict(precharge_main=precharge_main_MPa * 1e6, precharge_sub=precharge_sub_MPa * 1e6)
     spring = isu.spring(f, **charges, m=isu.polytropic_index(frequency_Hz), centre=0.0)
@@ -142,11 +143,13 @@ def _motion(isu: Isu, amplitude_mm, frequency_Hz, cycles, rate_hz, precharge_mai
     return out
 
 
-def _motion_signals(isu: Isu, spec: RunSpec, t, rate_hz, thermal_model):
+def motion_signals(isu: Isu, program, spec: RunSpec, rate_hz, thermal_model, *, damper: bool) -> dict:
+    """The true signals of a run that drives the wheel along ``program``'s path, with the damper or without it."""
     t, f, v, passive, p_main, p_sub, lever = _motion(
-        isu, spec.amplitude_mm, spec.frequency_Hz, spec.cycles, rate_hz, spec.precharge_main_MPa, spec.precharge_sub_MPa
+        isu, program, spec.amplitude_mm, spec.frequency_Hz, spec.cycles, rate_hz, spec.precharge_main_MPa,
+        spec.precharge_sub_MPa
     )
-    if spec.program == "damping":
+    if damper:
         _, damper, T = damping_signals(
             isu, f, v, spec.temperature_C, spec.current_A, 1.0 / rate_hz, thermal_model=thermal_model, lever=lever
         )
@@ -166,7 +169,8 @@ def _motion_signals(isu: Isu, spec: RunSpec, t, rate_hz, thermal_model):
     }
 
 
-def _valve_signals(isu: Isu, spec: RunSpec, t, rate_hz):
+def valve_signals(isu: Isu, spec: RunSpec, t, rate_hz) -> dict:
+    """The true signals of a valve run: each opening with each pressure difference held, flow from Eq. (38)."""
     per_level = int(round(spec.hold_s * rate_hz))
     openings = np.repeat(np.asarray(spec.openings_mm) * 1e-3, per_level * len(spec.dp_MPa))
     dp = np.tile(np.repeat(np.asarray(spec.dp_MPa) * 1e6, per_level), len(spec.openings_mm))
