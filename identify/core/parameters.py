@@ -2,7 +2,7 @@
 
 A :class:`ParameterSpec` is what an estimator sets up; an :class:`Estimate` is what the fit
 returns, frozen, with :meth:`Estimate.to_dict` giving fit.json's record
-``{value, stderr, ci95, unit, at_bound, ...}``. Where a standard error is missing the record
+``{value, stderr, relative_stderr, ci95, unit, at_bound, ...}``. Where a standard error is missing the record
 says why (fixed, at a bound, not identifiable).
 """
 
@@ -76,6 +76,7 @@ class Estimate:
 
     @property
     def relative_stderr(self) -> float | None:
+        """|stderr / value|, or None without a standard error or at 0 (what the report's % column shows)."""
         if self.stderr is None or self.value == 0:
             return None
         return abs(self.stderr / self.value)
@@ -85,6 +86,7 @@ class Estimate:
             "symbol": self.symbol,
             "value": finite_or_none(self.value),
             "stderr": finite_or_none(self.stderr),
+            "relative_stderr": finite_or_none(self.relative_stderr),
             "ci95": None if self.ci95 is None else [finite_or_none(self.ci95[0]), finite_or_none(self.ci95[1])],
             "unit": self.unit,
             "at_bound": bool(self.at_bound),

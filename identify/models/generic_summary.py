@@ -6,6 +6,8 @@ Computed from the fit (parameters, covariance, residuals) and the conditioned ru
 - the force-velocity curve of the model, the law plus the friction (what a dyno sheet plots: no
   gas force, no stiffness), with its standard error by the delta method, beside the measured
   force minus the fitted F_0 and k x averaged in velocity bins;
+- per group, the equivalent damping coefficient at its peak speed and the forces at stated speeds
+  (:mod:`isu_bench.identify.models.engineering`);
 - per run: statistics and its card, the mean steady cycle (stroke, measured force and model
   force averaged by phase, with the measured force's spread over the cycles);
 - the adequacy of the fit (:func:`isu_bench.identify.core.stats.adequacy`), the residuals' autocorrelation,
@@ -19,6 +21,7 @@ import numpy as np
 from isu_bench.identify.core.numbers import rounded, rounded_list
 from isu_bench.identify.core.stats import adequacy, autocorrelation, rounded_statistics
 from isu_bench.identify.io.conditioning import mean_cycle
+from isu_bench.identify.models import engineering
 from isu_bench.identify.models.generic import model_curve
 
 CURVE_POINTS = 41
@@ -38,7 +41,7 @@ def generic_section(fit, *, residual_points: int = 400) -> dict:
     y = np.concatenate([p.record.data["force"][p.mask] for p, _ in by_segment])
     r = np.concatenate([res for _, res in by_segment])
     v = np.concatenate([setup.speed[p.record.path][0][p.mask] for p, _ in by_segment])
-    groups, curves = [], []
+    groups, curves, engineering_rows = [], [], []
     cov = sol.uncertainty.covariance
     for grp in setup.groups:
         names = _names(fit, grp)
@@ -53,6 +56,7 @@ def generic_section(fit, *, residual_points: int = 400) -> dict:
             "statistics": rounded_statistics(gy, gr, 0, scale=1.0, unit="N"),
         })
         curves.append(_curve(fit, grp, names, mine, cov))
+        engineering_rows.append(_engineering(fit, grp, names, mine, cov))
     stats = rounded_statistics(y, r, sol.n_estimated, scale=1.0, unit="N")
     u = sol.uncertainty
     stats["residual_sd_N"] = rounded(np.sqrt(u.sigma2))
@@ -68,6 +72,7 @@ def generic_section(fit, *, residual_points: int = 400) -> dict:
         "correlation": sol.correlation_dict(),
         "identifiability": sol.identifiability_dict(),
         "curves": curves,
+        "engineering": engineering.section(engineering_rows),
         "runs": _runs(fit, by_segment),
         "cards": _cards(fit, by_segment),
         "residuals": _residual_samples(fit, by_segment, residual_points),
@@ -125,6 +130,25 @@ def _curve(fit, grp, names, mine, cov) -> dict:
                    "force_std_N": rounded_list(spread), "force_N_model": rounded_list(mod), "samples": count,
                    "text": "measured force minus the fitted F_0 and k x, and the model's, averaged in speed bins"},
     }
+
+
+def _engineering(fit, grp, names, mine, cov) -> dict:
+    """The group's equivalent damping and forces at stated speeds (:mod:`isu_bench.identify.models.engineering`)."""
+    setup = fit.setup
+    v = np.concatenate([setup.speed[p.record.path][0][p.mask] for p, _ in mine])
+    idx = sorted(names.values())
+    C = cov[np.ix_(idx, idx)].copy()
+    fixed = [k for k, i in enumerate(idx) if not setup.specs[i].vary or not np.isfinite(C[k, k])]
+    C[fixed, :] = 0.0
+    C[:, fixed] = 0.0
+
+    def curve(x, speeds):
+        return model_curve(setup.law, x, speeds, smoothing_speed=setup.smoothing_speed, names=names)
+
+    return {"label": grp.label, "setting": grp.setting, "temperature_C": grp.temperature,
+            **engineering.engineering(curve, fit.solution.x, C, idx, [setup.specs[i].scale for i in idx],
+                                      peak_speed=float(np.max(np.abs(v))),
+                                      reach=(float(max(np.max(v), 0.0)), float(max(-np.min(v), 0.0))))}
 
 
 def _runs(fit, by_segment) -> list[dict]:

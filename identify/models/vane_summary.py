@@ -10,7 +10,11 @@ read; the tables and the report only format it (they never refit):
   fitted to it, and the coefficients at Table 4's temperatures (fitted where a bin is,
   from the law elsewhere, with the law's standard error);
 - the card symmetry check of the separation, force-velocity curves, one card per run,
-  residual samples for plots, and the residuals' autocorrelation.
+  residual samples for plots, and the residuals' autocorrelation;
+- per temperature bin and current, the equivalent damping coefficient at the test's peak speed
+  and the forces at stated speeds (:mod:`isu_bench.identify.models.engineering`).
+
+Forces are in newtons, speeds in m/s, as in every damper section of fit.json.
 """
 
 from __future__ import annotations
@@ -20,6 +24,7 @@ import numpy as np
 from isu_bench.identify.core.numbers import rounded, rounded_list
 from isu_bench.identify.core.problem import point_function
 from isu_bench.identify.core.stats import adequacy, autocorrelation, rounded_statistics
+from isu_bench.identify.models import engineering
 from isu_bench.rig import paper
 from isu_bench.rig.errors import DataError
 from isu_bench.rig.model import Isu
@@ -93,15 +98,39 @@ class DamperSummary:
         se = None if C is None else float(np.sqrt(max(float(g @ C @ g), 0.0)))
         return force, se
 
-    def mid_stroke_curve(self, nominal: float, current: float, speeds) -> np.ndarray:
-        """Model force at mid-stroke over an array of wheel speeds [N] (numpy, the same residual), as :meth:`mid_stroke_force`."""
+    def mid_stroke_curve(self, nominal: float, current: float, speeds, x=None) -> np.ndarray:
+        """Model force at mid-stroke over an array of wheel speeds [N] (numpy, the same residual), as :meth:`mid_stroke_force`.
+
+        ``x``: the whole parameter vector to evaluate it at (default: the fitted one).
+        """
         v = np.asarray(speeds, dtype=float)
         lever = float(self.isu.damper_lever(0.0))
-        params = dict(zip(self.setup.structure.parameters, self._damping_only(self.local(nominal, current))))
+        idx = self.local(nominal, current)
+        local = (self.solution.x if x is None else np.asarray(x, dtype=float))[idx].copy()
+        local[self.setup.structure.parameters.index("F_0")] = 0.0  # a card read at mid-stroke holds no offset
+        params = dict(zip(self.setup.structure.parameters, local))
         shape = seal_friction(v, coulomb_force=1.0, smoothing_speed=self.unit.friction.smoothing_speed)
         data = {"arm_speed": lever * v, "lever": np.full_like(v, lever), "target": np.zeros_like(v), "friction": shape,
                 "load": self.setup.mid_load * shape}
         return -np.asarray(self.setup.structure.evaluate(params, data), dtype=float) + self.setup.mid_loss * v
+
+    def engineering(self, cells) -> dict:
+        """Per cell (temperature bin and current), the equivalent damping and the forces at stated speeds."""
+        rows = []
+        for cell in cells:
+            nominal, current = cell["temperature_C"], cell["current_A"]
+            idx = self.local(nominal, current)
+            v = np.concatenate([self.setup.separated[p.record.path].wheel_speed[p.mask] for p in self.setup.pieces
+                                if p.nominal == nominal and round(float(p.record.conditions["current_A"]), 3) == current])
+            rows.append({
+                "label": f"{nominal:g}C, {current:.2f} A", "setting": f"{current:.2f} A", "temperature_C": nominal,
+                "current_A": current,
+                **engineering.engineering(lambda x, speeds: self.mid_stroke_curve(nominal, current, speeds, x),
+                                          self.solution.x, self.local_covariance(idx), idx,
+                                          [self.solution.specs[i].scale for i in idx], peak_speed=cell["peak_speed_m_s"],
+                                          reach=(float(max(np.max(v), 0.0)), float(max(-np.min(v), 0.0)))),
+            })
+        return engineering.section(rows)
 
     # --- sections ----------------------------------------------------------------------------
     def temperatures(self) -> list[dict]:
@@ -409,6 +438,7 @@ def damper_section(fit, *, residual_points: int = 400) -> dict:
         "identifiability": fit.solution.identifiability_dict(),
         "runs": runs,
         "cells": cells,
+        "engineering": summary.engineering(cells),
         "laws": summary.laws(),
         "table4": summary.at_temperatures(table4_temperatures()),
         "symmetry": summary.symmetry(),

@@ -82,6 +82,30 @@ def test_auto_keeps_a_generic_model_whose_curve_is_the_truth_within_3_percent(au
         assert _law_force(auto_fit, kept, group["label"], v) == pytest.approx(truth, rel=0.03), v
 
 
+def test_the_engineering_quantities_are_the_fitted_curves_and_near_the_truth(auto_fit):
+    """Per group: c_eq and the forces at 0.1, 0.3, 0.5 m/s from the fitted law, by an independent quadrature, and
+    against the production damper's table where the runs reached the speed."""
+    from scipy.integrate import quad
+
+    kept = auto_fit["damper"]["model"]
+    rows = {g["label"]: g for g in auto_fit["damper"]["engineering"]["groups"]}
+    assert set(rows) == {g["label"] for g in auto_fit["damper"]["groups"]}
+    group = max(auto_fit["damper"]["groups"], key=lambda g: len(g["runs"]))
+    row = rows[group["label"]]
+    V = row["peak_speed_m_s"]
+    c_eq = quad(lambda t: _law_force(auto_fit, kept, group["label"], V * math.cos(t)) * math.cos(t), 0, 2 * math.pi,
+                points=[math.pi / 2, 3 * math.pi / 2], limit=200)[0] / (math.pi * V)
+    assert row["equivalent_damping"]["value"] == pytest.approx(c_eq, rel=1e-4)
+    assert row["equivalent_damping"]["unit"] == "N s/m"
+    for f in row["forces"]:
+        v = f["speed_m_s"] if f["direction"] == "compression" else -f["speed_m_s"]
+        assert f["value"] == pytest.approx(_law_force(auto_fit, kept, group["label"], v), rel=1e-5), f
+        if f["within_data"] and f["speed_m_s"] in (0.1, 0.3):
+            assert f["value"] == pytest.approx(float(dyno.truth_force(v)), rel=0.03), f
+        assert f["relative_stderr"] is not None and f["relative_stderr"] < 0.05  # dozens of cycles pin the curve
+    assert [f["within_data"] for f in row["forces"] if f["speed_m_s"] == 0.5] == [False, False]  # 0.41 m/s reached
+
+
 def test_the_fit_json_of_a_dyno_validates_against_the_shipped_schema(auto_fit):
     import jsonschema
 
