@@ -14,12 +14,6 @@ VELOCITY = "stroke velocity [m/s] (compression +)"
 FORCE = "force [N] (compression +)"
 
 
-def _group_title(g: dict) -> str:
-    parts = [p for p in (g.get("setting"), None if g.get("temperature_C") is None else f"{g['temperature_C']:g} C bin")
-             if p]
-    return ", ".join(parts) or "all runs"
-
-
 def force_velocity(fit: dict, *, title=None):
     """Per setting: the model's force-velocity curve per temperature bin (95 % band), and the measured force binned.
 

@@ -22,6 +22,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from isu_bench.rig.errors import RunFileError
+from isu_bench.rig.programs import registry as programs
 from isu_bench.rig.runspec import RunSpec, check_noise, check_plan, check_rate
 from isu_bench.rig.runfiles import (SUFFIXES, REQUIRED_COLUMNS, campaign_path, check_data_format, check_recorded, data_file_of,
                           data_format_of, encode_table, make_folder, now_iso, open_campaign, read_ipc_stream, read_sidecar,
@@ -289,7 +290,7 @@ def _rows(path: Path, fmt: str) -> int:
 
 def _stream_to_parquet(path: Path, program: str | None) -> int:
     """Rewrite a killed Parquet run's Arrow IPC stream as a Parquet file; the rows it kept."""
-    empty = run_schema(REQUIRED_COLUMNS.get(program or "damping", REQUIRED_COLUMNS["damping"]))
+    empty = run_schema(REQUIRED_COLUMNS.get(program or programs.DEFAULT, REQUIRED_COLUMNS[programs.DEFAULT]))
     table = read_ipc_stream(path, empty)
     write_bytes(path, encode_table(table, "parquet"))
     return table.num_rows

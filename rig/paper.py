@@ -33,13 +33,6 @@ def _read(name: str):
         raise RunFileError(f"{path}: cannot read the paper's table ({exc})") from None
 
 
-def source_line(name: str) -> str:
-    """The ``# source:`` header line of a paper table."""
-    with (PAPER / name).open(encoding="utf-8") as fh:
-        first = fh.readline().strip()
-    return first.removeprefix("#").strip().removeprefix("source:").strip()
-
-
 @lru_cache(maxsize=None)
 def table9() -> "pd.DataFrame":
     """Table 9: damping force [kN] against temperature [C] and control current [A], long format."""

@@ -40,11 +40,6 @@ OFFSETS: dict[str, dict[str, float]] = {
 }
 
 
-def spellings(dimension: str) -> tuple[str, ...]:
-    """The spellings of a dimension's units, SI first."""
-    return tuple(UNITS[dimension])
-
-
 def to_si(value, unit: str, dimension: str):
     """Convert ``value`` (a number or an array) given in ``unit`` to SI; raises KeyError naming the valid spellings."""
     table = UNITS[dimension]

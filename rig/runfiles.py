@@ -41,7 +41,7 @@ import pyarrow.ipc as paipc
 import pyarrow.parquet as pq
 
 from isu_bench import __version__
-from isu_bench.rig.errors import RunFileError
+from isu_bench.rig.errors import ProgramError, RunFileError
 from isu_bench.rig.layout import DATA_FORMATS
 from isu_bench.rig.programs import registry as programs
 from isu_bench.rig.sensors import CHANNELS
@@ -744,10 +744,12 @@ def read_run(data_path: str | Path) -> Run:
     check_recorded(path, meta, data=data)
     df = read_table(path, data=data)
     program = meta.get("program") or infer_program(df.columns)
-    if program not in REQUIRED_COLUMNS:
-        raise RunFileError(f"{path}: program {program!r} is not one of {', '.join(REQUIRED_COLUMNS)}")
+    try:
+        required = programs.get(program).required
+    except ProgramError as exc:
+        raise RunFileError(f"{path}: {exc}") from None
     known = [c for c in dict.fromkeys(df.columns) if c in CHANNELS]
-    data = check_numeric(df, list(dict.fromkeys([*REQUIRED_COLUMNS[program], *known])), path)
+    data = check_numeric(df, list(dict.fromkeys([*required, *known])), path)
     if "time_s" in data:
         check_time(data["time_s"], path)
     return Run(path=path, meta=meta, data=data)

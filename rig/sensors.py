@@ -66,11 +66,6 @@ VALVE_COLUMNS = ("opening_mm", "dp_MPa", "flow_l_min", "temperature_C")
 VALVE_OPTIONAL = ("time_s",)
 
 
-def quantise(name: str, values: np.ndarray) -> np.ndarray:
-    """Round a column to its channel's resolution."""
-    return np.round(values, CHANNELS[name].decimals)
-
-
 def measure(si: dict[str, np.ndarray], *, noise: float, rng: np.random.Generator) -> dict[str, np.ndarray]:
     """What the bench's sensors record of the true SI signals.
 

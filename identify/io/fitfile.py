@@ -6,21 +6,24 @@ Top-level keys (schema version :data:`SCHEMA_VERSION`):
 - ``parameters``: every parameter by id (``c_w[30C]``, ``F_c``, ``c_v[0.50A]``,
   ``c_v[1.000mm]``, ``c_v[1.000mm,30C]``; the spring's ``V_gas_main``, ``V_gas_sub``,
   ``m[7.1MPa,0.955Hz]``, ``F_c[7.1MPa,0.955Hz]``, ``gamma``, ``tau``) as ``{symbol, value,
-  stderr, ci95, unit, at_bound, initial, vary, labels, source, note}``, SI units;
+  stderr, relative_stderr, ci95, unit, at_bound, initial, vary, labels, source, note}``, SI units;
 - ``valve``: the valve fit (or the unit's table it fell back on), derating test, statistics;
-- ``damper``: temperature bins, currents and their c_v, statistics, correlation matrix,
-  identifiability, per-run results with the card read-off, Table 9's cells, the
-  coefficients against temperature with the viscosity law, the coefficients at Table 4's
-  temperatures, the separation's symmetry check, curves, cards, residual samples and their
-  autocorrelation;
+- ``damper``: the model kept and its section's ``layout`` (``vane``: temperature bins, currents
+  and their c_v, per-run results with the card read-off, Table 9's cells, the coefficients
+  against temperature with the viscosity law, the coefficients at Table 4's temperatures, the
+  separation's symmetry check; ``generic``: groups per setting and temperature), statistics,
+  correlation matrix, identifiability, curves, cards, residual samples and their
+  autocorrelation, and per group the ``engineering`` quantities (equivalent damping in N s/m,
+  forces at stated speeds); every force in N, whatever the model;
 - ``spring`` (null without stiffness runs): the shared gas volumes and the heights of
   Eq. (16), per condition (main pre-charge and frequency) m, F_c and the transition point
   with Eq. (11)'s reference state or the reason it is not identifiable, the stiffness table,
   the law m(f) with its chi-square test, statistics, correlation, identifiability, per-run
   results with the pressure check, force and stiffness curves, and ``loops`` (one per run:
   ``{stem, stroke_mm, force_kN}``, the model over its last cycle) for the report;
-- ``method``: how the forces were separated, which data pinned the scale, which spring the
-  damper fit took out, the solver;
+- ``method``: each model's definition (name, title, description, equation, parameters), how the
+  forces were separated (in plain words), which data pinned the scale, which spring the damper
+  fit took out, the solver;
 - ``warnings``, ``notes``;
 - ``provenance``: input files with SHA-256, the unit file, package versions, the command.
 """
@@ -34,7 +37,7 @@ from isu_bench.identify.errors import FitFileError
 from isu_bench.rig.runfiles import sha256_of
 
 SCHEMA = "isu-bench-fit"
-SCHEMA_VERSION = 2
+SCHEMA_VERSION = 3  # 3: every damper section in newtons, with its layout and engineering quantities
 REQUIRED = ("schema", "schema_version", "context", "parameters", "valve", "damper", "method", "provenance", "warnings")
 
 

@@ -14,8 +14,10 @@
   and :mod:`isu_bench.identify.models.generic_summary`.
 
 A model states its residual once (:class:`isu_bench.identify.core.problem.Structure`), its parameters
-with units and bounds, its start values and its summary; the core fits it. A new model is a new
-module and one :func:`~isu_bench.identify.models.registry.register` call, and touches nothing else.
+with units and bounds, its estimator and its summary; the core fits it. A new model is a new
+module and one line of :data:`~isu_bench.identify.models.registry.MODULES`, and touches nothing else
+(the registry's notes give the contract). :mod:`isu_bench.identify.models.engineering` derives what an
+engineer compares of any damper fit: equivalent damping and forces at stated speeds.
 
 May import: :mod:`isu_bench.identify.core`, :mod:`isu_bench.identify.io`, :mod:`isu_bench.identify.errors`, :mod:`isu_bench.rig`
 (the twin's own model functions, so the fit and the twin cannot drift apart). Not

@@ -25,7 +25,6 @@ from isu_bench.identify.models.generic import (
 )
 from isu_bench.identify.models.generic_summary import generic_section
 from isu_bench.identify.models.registry import Model, ParameterInfo
-from isu_bench.rig.programs import registry as programs
 
 OFFSET = 1e-4  # m/s
 
@@ -79,5 +78,4 @@ MODEL = Model(
     parameters=all_parameters(LAW),
     estimator=DigressiveEstimator,
     summary=generic_section,
-    applies_to=programs.measuring("damper"),
 )

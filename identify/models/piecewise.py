@@ -26,7 +26,6 @@ from isu_bench.identify.models.generic import (
 )
 from isu_bench.identify.models.generic_summary import generic_section
 from isu_bench.identify.models.registry import Model, ParameterInfo
-from isu_bench.rig.programs import registry as programs
 
 ROUNDING = 0.1  # of the knee velocity: the width over which the corner is rounded
 
@@ -90,5 +89,4 @@ MODEL = Model(
     parameters=all_parameters(LAW),
     estimator=PiecewiseEstimator,
     summary=generic_section,
-    applies_to=programs.measuring("damper"),
 )

@@ -16,9 +16,10 @@ The contract of an entry (:class:`Model`)
   it), ``equation`` (plain text);
 - ``parameters``: :class:`ParameterInfo` per symbol (SI unit, meaning, bounds, what it is
   estimated per, a declared start value where the data do not give one);
-- ``applies_to``: the programs whose runs it describes (``programs.measuring(kind)``, every
-  program that measures what the model describes, unless it names fewer); the fit gives the
-  estimator exactly those runs;
+- ``applies_to``: the programs whose runs it describes; None (the default) is every program that
+  measures what the model describes (``programs.measuring(kind)``, asked when the fit runs), so
+  that a new program reaches every model of its kind unchanged; the fit gives the estimator
+  exactly those runs (:meth:`Model.records_for`);
 - ``needs_unit``: it needs the ISU's unit description (geometry, valve, spring), so it is not
   fitted to another damper's runs; ``friction_modes``: the ``--friction`` modes it honours (any
   other fits its own friction);
@@ -147,14 +148,14 @@ class Model:
     parameters: tuple
     estimator: type
     summary: Callable
-    applies_to: tuple
+    applies_to: tuple | None = None
     needs_unit: bool = False
     friction_modes: tuple = ("fit", "none")
 
     def __post_init__(self):
         if self.kind not in KINDS:
             raise ValueError(f"model {self.name!r}: kind {self.kind!r} is not one of {', '.join(KINDS)}")
-        if not self.applies_to:
+        if self.applies_to is not None and not self.applies_to:
             raise ValueError(f"model {self.name!r} applies to no program")
         if not hasattr(self.estimator, "from_context"):
             raise ValueError(f"model {self.name!r}: its estimator has no from_context(context)")
@@ -163,9 +164,13 @@ class Model:
         """The friction mode it fits with when ``asked``: the mode itself where it honours it, else its own (``fit``)."""
         return asked if asked in self.friction_modes else "fit"
 
+    def program_names(self) -> tuple[str, ...]:
+        """The programs whose runs it describes: its ``applies_to``, or (None) every program measuring its kind."""
+        return programs.measuring(self.kind) if self.applies_to is None else tuple(self.applies_to)
+
     def records_for(self, records) -> list:
-        """The records it describes: those of the programs it applies to."""
-        return programs.runs_of(records, self.applies_to)
+        """The records it describes: those of the programs it applies to (:meth:`program_names`)."""
+        return programs.runs_of(records, self.program_names())
 
     def definition(self) -> dict:
         """fit.json's record of what the model is (method section): name, title, description, equation, parameters."""

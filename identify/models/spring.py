@@ -68,7 +68,6 @@ from isu_bench.identify.models.separation import NoSpring, load_ratio, separate
 from isu_bench.identify.models.spring_model import LOAD_NAME, LOCAL, reference_locals, spring_structure, spring_unit
 from isu_bench.identify.models.spring_summary import spring_section
 from isu_bench.rig.model import Isu
-from isu_bench.rig.programs import registry as programs
 from isu_bench.rig.unit import Unit
 
 HAC_MIN_LAGS = 1  # Newey-West lags at the least (white residuals need none); else twice the speed filter's window
@@ -472,5 +471,4 @@ MODEL = Model(
     ),
     estimator=SpringEstimator,
     summary=spring_section,
-    applies_to=programs.measuring("spring"),
 )

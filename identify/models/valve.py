@@ -31,7 +31,6 @@ from isu_bench.identify.errors import IdentifiabilityError
 from isu_bench.identify.io.binning import group, measured_temperature, pieces_of
 from isu_bench.identify.models.registry import Model, ParameterInfo
 from isu_bench.rig.physics import valve
-from isu_bench.rig.programs import registry as programs
 from isu_bench.rig.unit import Unit, valve_opening
 
 OPENING_RESOLUTION = 1e-6  # m: openings closer than this are one opening
@@ -296,5 +295,4 @@ MODEL = Model(
                               np.inf, ("opening", "temperature")),),
     estimator=ValveEstimator,
     summary=valve_section,
-    applies_to=programs.measuring("valve"),
 )

@@ -48,7 +48,6 @@ from isu_bench.identify.models.valve import C_V_UNIT, ValveCharacteristic
 from isu_bench.identify.models.vane_summary import damper_section
 from isu_bench.rig.model import Isu
 from isu_bench.rig.physics import vane_damper
-from isu_bench.rig.programs import registry as programs
 from isu_bench.rig.unit import Unit
 
 NAME = "isu-vane"  # the registry's name of this module's MODEL
@@ -437,7 +436,6 @@ MODEL = Model(
     parameters=PARAMETERS,
     estimator=DamperEstimator,
     summary=damper_section,
-    applies_to=programs.measuring("damper"),
     needs_unit=True,
     friction_modes=FRICTION_MODES,
 )

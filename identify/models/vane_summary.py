@@ -31,6 +31,7 @@ from isu_bench.rig.model import Isu
 from isu_bench.rig.physics import oil
 from isu_bench.identify.models.separation import load_ratio
 from isu_bench.rig.physics.friction import seal_friction
+from isu_bench.rig.programs import registry as programs
 from isu_bench.rig.readoff import mid_stroke_force
 
 COEFFICIENTS = ("c_w", "K_w", "c_h")
@@ -220,7 +221,8 @@ class DamperSummary:
             T_meas = float(np.mean([p.measured for p in members]))
             for current in sorted({round(float(p.record.conditions["current_A"]), 3) for p in members}):
                 mine = [p for p in members if round(float(p.record.conditions["current_A"]), 3) == current]
-                speeds = [2 * np.pi * p.record.conditions["frequency_Hz"] * p.record.conditions["amplitude_mm"] * 1e-3 for p in mine]
+                speeds = [programs.get(p.record.program).centre_speed(p.record.conditions["amplitude_mm"],
+                                                                       p.record.conditions["frequency_Hz"]) for p in mine]
                 speed = float(np.mean(speeds))
                 force, se = self.mid_stroke_force(nominal, current, speed)
                 whole = [by_file[p.record.path.name]["readoff"] for p in mine if p.whole]

@@ -20,20 +20,6 @@ def finite_float(text: str) -> float:
     return value
 
 
-def float_list(text: str) -> list[float]:
-    """A comma-separated list of finite numbers, e.g. ``30,50,80``."""
-    items = [t.strip() for t in text.split(",") if t.strip()]
-    if not items:
-        raise argparse.ArgumentTypeError("expected a comma-separated list of numbers, e.g. 30,50,80")
-    out = []
-    for item in items:
-        try:
-            out.append(finite_float(item))
-        except argparse.ArgumentTypeError as exc:
-            raise argparse.ArgumentTypeError(f"{exc} (expected a list such as 30,50,80)") from None
-    return out
-
-
 def positive_float(text: str) -> float:
     try:
         value = float(text)

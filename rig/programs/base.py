@@ -149,6 +149,13 @@ class MotionProgram(Program):
 
         return wheel_motion(spec, t)
 
+    def centre_speed(self, amplitude_mm: float, frequency_Hz: float) -> float:
+        """The wheel's speed as it passes mid-stroke after the fade-in [m/s]: ``2 pi f A`` for the sinusoid.
+
+        Where Table 9's cards are read; a program of another wheel path (:meth:`wheel`) says its own.
+        """
+        return 2 * np.pi * frequency_Hz * amplitude_mm * 1e-3
+
     def exact_samples(self, spec, rate_hz: float) -> float:
         return spec.cycles * rate_hz / spec.frequency_Hz
 
