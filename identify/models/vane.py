@@ -42,6 +42,7 @@ from isu_bench.identify.core.least_squares import ParameterSpec, Segment, Soluti
 from isu_bench.identify.core.problem import CHUNK, Structure
 from isu_bench.identify.errors import IdentifiabilityError
 from isu_bench.identify.io.binning import Piece, group, measured_temperature, pieces_of
+from isu_bench.identify.models import registry
 from isu_bench.identify.models.registry import Model, ParameterInfo
 from isu_bench.identify.models.separation import Separated, UnitSpring, load_basis, load_ratio, pressure_warnings, separate
 from isu_bench.identify.models.valve import C_V_UNIT, ValveCharacteristic
@@ -217,9 +218,9 @@ class DamperEstimator:
                        and not (key == "temperature_C" and "temperature" in r.data)]
             if lacking:
                 raise IdentifiabilityError(
-                    f"the isu-vane model fits c_w, K_w, c_h per oil temperature with c_v per control current, but "
+                    f"the {NAME} model fits c_w, K_w, c_h per oil temperature with c_v per control current, but "
                     f"{len(lacking)} run(s) state no {what} ({', '.join(lacking[:3])}{', ...' if len(lacking) > 3 else ''}): "
-                    f"give {flag}, or fit a generic damper model (--model piecewise, digressive or auto)")
+                    f"give {flag}, or fit a damper model that needs neither (--model {_others()} or auto)")
         isu = Isu(self.unit)
         spring = self.spring or UnitSpring(isu)
         if separated is None:
@@ -341,6 +342,11 @@ class DamperEstimator:
         norm = np.maximum(np.max(np.abs(X), axis=0), 1e-300)
         coef = np.linalg.lstsq(X / norm, y, rcond=None)[0] / norm
         return max(float(coef[0]), 0.0), max(float(coef[1]), 0.0)
+
+
+def _others() -> str:
+    """The damper models a run without a current or an oil temperature can be fitted with (the registry's)."""
+    return ", ".join(n for n in registry.names("damper") if not registry.get(n).needs_unit)
 
 
 def _check_currents(bins, currents, c_v) -> None:
