@@ -1,6 +1,6 @@
 """Run file formats: writing and reading the paper's campaign as CSV and as Parquet, and the offline campaign in each.
 
-The paper's campaign is every test of Section 4.1 (``isu rig session --plan paper``): 24
+The paper's campaign is every test of Section 4.1 (``isu rig session --program paper``): 24
 damping, 16 stiffness and 4 valve runs, 1,090 s of bench time at 1 kHz. Measured in one
 process, CSV (pyarrow's writer, the default format) being the peer of every ratio:
 

@@ -1,23 +1,22 @@
 """``isu``: the bench twin, the identification and the report from one entry point.
 
-Errors a user can cause (:class:`isu_bench.rig.errors.IsuError`) print one line on stderr and exit
-with code 2, as argparse does for a bad flag; anything else is a bug and keeps its
-traceback.
+Errors a user can cause (:class:`isu_bench.rig.errors.IsuError`) and a bad flag print one line on
+stderr and exit with code 2; a Python warning that reaches this far is a one-line note; anything
+else is a bug and keeps its traceback.
 """
 
 from __future__ import annotations
 
-import argparse
 import sys
 
 from isu_bench import __version__
 from isu_bench.rig.errors import IsuError
 from isu_bench.commands import demo, identify, report, rig
-from isu_bench.commands.common import running
+from isu_bench.commands.common import Parser, one_line, running, warnings_as_notes
 
 
-def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
+def build_parser() -> Parser:
+    parser = Parser(
         prog="isu",
         description="Digital twin of an ISU suspension test bench, and identification of its vane damper.",
     )
@@ -34,10 +33,10 @@ def main(argv=None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     try:
-        with running(argv):
+        with running(argv), warnings_as_notes():
             return int(args.func(args) or 0)
     except IsuError as exc:
-        print(f"isu: error: {exc}", file=sys.stderr)
+        print(f"isu: error: {one_line(exc)}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print("isu: interrupted; complete runs are kept, the current one is marked incomplete", file=sys.stderr)

@@ -37,7 +37,7 @@ class Report:
 def _runs_from(paths, fit: dict, fit_path: Path):
     """The runs to draw (the folders given, else the fit's inputs where they still exist) and why any were left out.
 
-    A run that is not in the run format (a bench's own CSV fitted through ``--columns``)
+    A run that is not in the run format (a bench's own CSV fitted through ``--column``)
     cannot be drawn from its file; the report then draws it from fit.json's decimated cards.
     """
     if paths:

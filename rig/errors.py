@@ -34,3 +34,8 @@ class ProgramError(IsuError):
 
 class DataError(IsuError):
     """Measured data that cannot be used as asked (no motion, too few currents, ...)."""
+
+
+class OutputError(IsuError):
+    """An output (``--out``) that would replace an input, names nothing, or names a special file, or a file
+    where a folder belongs (or the reverse)."""

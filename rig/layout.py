@@ -23,6 +23,8 @@ BASE_UNIT = UNITS_DATA / f"{BASE_UNIT_NAME}.toml"
 PROGRAMS = ("damping", "stiffness", "valve")
 PLANS = (*PROGRAMS, "paper")  # the programs, and every test of Section 4.1 together
 DATA_FORMATS = ("csv", "parquet")  # run files: the data table of a run (the sidecar is JSON in both)
+LOG_FORMATS = ("blf", "asc", "mf4")  # a CAN session's raw frame log per run (isu_bench.rig.can.rawlog)
+THERMAL_MODELS = ("controlled", "ideal")  # the oil's temperature: held by the bench's control, or exactly
 
 # the bench's bus over socketcand (isu_bench.rig.can.socketcand and the CLI's defaults; loopback only by default)
 SOCKETCAND_HOST = "127.0.0.1"

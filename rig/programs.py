@@ -40,6 +40,7 @@ from functools import lru_cache
 import numpy as np
 
 from isu_bench.rig.errors import ProgramError
+from isu_bench.rig.layout import THERMAL_MODELS
 from isu_bench.rig.model import Isu
 from isu_bench.rig.physics import gas_spring, thermal
 from isu_bench.rig.runspec import RunSpec, check_noise, check_rate, check_spec, run_seed, sample_times, wheel_motion
@@ -84,8 +85,8 @@ def simulate(isu: Isu, spec: RunSpec, *, rate_hz=1000.0, noise=1.0, seed=0, ther
     check_rate(rate_hz)
     check_noise(noise)
     check_spec(isu.unit, spec, rate_hz=rate_hz)  # the conditions, and the sample count the machine can hold
-    if thermal_model not in ("controlled", "ideal"):
-        raise ProgramError(f"thermal model {thermal_model!r} is not 'controlled' or 'ideal'")
+    if thermal_model not in THERMAL_MODELS:
+        raise ProgramError(f"thermal model {thermal_model!r} is not one of {', '.join(THERMAL_MODELS)}")
     rng = np.random.default_rng(run_seed(seed, spec))
     t = sample_times(spec, rate_hz)
     if spec.program == "valve":

@@ -27,6 +27,12 @@ class Tables:
     skipped: dict = field(default_factory=dict)  # name -> reason
 
 
+def table_paths(tables: Tables, directory) -> list[Path]:
+    """The files :func:`write_tables` writes for ``tables`` into ``directory``: NAME.csv per frame, NAME.md per text."""
+    directory = Path(directory)
+    return [*(directory / f"{name}.csv" for name in tables.frames), *(directory / f"{name}.md" for name in tables.markdown)]
+
+
 def write_tables(tables: Tables, directory) -> list[Path]:
     """Write every table (CSV, and Markdown per table): all of the files, or none.
 
@@ -37,10 +43,9 @@ def write_tables(tables: Tables, directory) -> list[Path]:
     left to fail after that is a rename inside one folder onto a file, which only a failing
     file system does; a folder standing where a file goes is refused before anything.
     """
-    directory = Path(directory)
-    files = {directory / f"{name}.csv": frame.to_csv(index=False, float_format="%.6g").encode("utf-8")
-             for name, frame in tables.frames.items()}
-    files |= {directory / f"{name}.md": text.encode("utf-8") for name, text in tables.markdown.items()}
+    contents = [*(frame.to_csv(index=False, float_format="%.6g").encode("utf-8") for frame in tables.frames.values()),
+                *(text.encode("utf-8") for text in tables.markdown.values())]
+    files = dict(zip(table_paths(tables, directory), contents))
     for path in files:
         if path.is_dir():
             raise RunFileError(f"{path}: cannot write there: it is a folder (give the tables another --out)")

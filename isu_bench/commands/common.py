@@ -1,4 +1,4 @@
-"""Argument types and helpers shared by the commands."""
+"""The command line's parser, argument types and helpers shared by the commands."""
 
 from __future__ import annotations
 
@@ -7,6 +7,54 @@ import contextlib
 import math
 import shlex
 import sys
+import warnings
+from pathlib import Path
+
+
+def one_line(text: str) -> str:
+    """``text`` on one line: a line break inside a value (a file name, a flag's argument) is shown escaped."""
+    return str(text).replace("\r", "\\r").replace("\n", "\\n")
+
+
+class Parser(argparse.ArgumentParser):
+    """argparse's parser with the command line's rules: flags are typed whole (no abbreviations), and a
+    refusal is one line on stderr (``isu: error: --frequency-hz: '0' must be a positive number``), exit 2.
+
+    ``--help`` still prints the full usage. Sub-commands' parsers are made of this class too
+    (``add_subparsers`` builds them with the parent's class).
+    """
+
+    def __init__(self, *args, **kwargs):
+        kwargs.setdefault("allow_abbrev", False)
+        super().__init__(*args, **kwargs)
+
+    def parse_known_args(self, args=None, namespace=None):
+        self._given = list(sys.argv[1:] if args is None else args)
+        parsed, extras = super().parse_known_args(args, namespace)
+        if not hasattr(parsed, "_parser_prog"):  # the innermost sub-command's parser returns first
+            parsed._parser_prog = self.prog
+        return parsed, extras
+
+    def _unknown_flags(self) -> list[str]:
+        given = getattr(self, "_given", [])
+        given = given[:given.index("--")] if "--" in given else given
+        return [t for t in given if t.startswith("--") and t.split("=", 1)[0] not in self._option_string_actions]
+
+    def parse_args(self, args=None, namespace=None):
+        parsed, extras = self.parse_known_args(args, namespace)
+        if extras:
+            self.error(f"unrecognized arguments: {' '.join(extras)} (`{parsed._parser_prog} --help` lists the flags)")
+        return parsed
+
+    def error(self, message: str):
+        message = message.removeprefix("argument ")
+        if message.startswith("the following arguments are required"):
+            unknown = self._unknown_flags()
+            if unknown:  # a misspelt or removed flag is the likelier cause: name it, not what is missing
+                message = f"unrecognized arguments: {' '.join(unknown)} (`{self.prog} --help` lists the flags)"
+            else:
+                message += f" (`{self.prog} --help` lists them)"
+        self.exit(2, f"isu: error: {one_line(message)}\n")
 
 
 def finite_float(text: str) -> float:
@@ -18,20 +66,6 @@ def finite_float(text: str) -> float:
     if not math.isfinite(value):
         raise argparse.ArgumentTypeError(f"{text!r} must be a finite number")
     return value
-
-
-def float_list(text: str) -> list[float]:
-    """A comma-separated list of finite numbers, e.g. ``30,50,80``."""
-    items = [t.strip() for t in text.split(",") if t.strip()]
-    if not items:
-        raise argparse.ArgumentTypeError("expected a comma-separated list of numbers, e.g. 30,50,80")
-    out = []
-    for item in items:
-        try:
-            out.append(finite_float(item))
-        except argparse.ArgumentTypeError as exc:
-            raise argparse.ArgumentTypeError(f"{exc} (expected a list such as 30,50,80)") from None
-    return out
 
 
 def positive_float(text: str) -> float:
@@ -91,3 +125,25 @@ def command_line() -> str:
     """The command line of the command being run, as typed (for provenance records)."""
     argv = _ARGV[-1] if _ARGV else sys.argv[1:]
     return " ".join(shlex.quote(a) for a in ["isu", *argv])
+
+
+@contextlib.contextmanager
+def warnings_as_notes():
+    """Show a Python warning that reaches the command line (numpy's RuntimeWarning, a library's
+    UserWarning) as one line, ``isu: note: MESSAGE (CATEGORY at FILE:LINE)``, once per message.
+
+    The warning filters are left as they are (``python -W error`` and the test suite's filters still
+    turn warnings into errors); only the way a shown warning is printed changes: no source line.
+    """
+    seen = set()
+
+    def show(message, category, filename, lineno, file=None, line=None):
+        text = one_line(message)
+        if (category, text) in seen:
+            return
+        seen.add((category, text))
+        print(f"isu: note: {text} ({category.__name__} at {Path(filename).name}:{lineno})", file=sys.stderr)
+
+    with warnings.catch_warnings():
+        warnings.showwarning = show
+        yield

@@ -9,7 +9,8 @@ from pathlib import Path
 
 from isu_bench.identify.choices import CV_SOURCES, FRICTION_MODES, MODEL_CHOICES, SPRING_SOURCES, STROKE_ZERO, TEMPERATURE_BIN_K  # no numpy: --help
 from isu_bench.commands.common import command_line, finite_float, nonnegative_float, positive_float, positive_int
-from isu_bench.commands.options import add_deprecated
+from isu_bench.commands.options import add_quiet_argument
+from isu_bench.commands.outputs import check_out_file, check_out_folder, check_writes, out_path, run_inputs, unit_input
 
 
 def register(sub) -> None:
@@ -48,14 +49,13 @@ def _register_fit(sub) -> None:
         ),
     )
     add_reading_arguments(p)
-    p.add_argument("--out", type=Path, required=True, metavar="FILE", help="fit.json to write")
+    p.add_argument("--out", type=out_path, required=True, metavar="FILE", help="fit.json to write")
     p.add_argument("--model", choices=MODEL_CHOICES, default=None,
                    help="the damper model: isu-vane (Eq. (43), the default for an ISU's runs), piecewise, digressive, or "
                         "auto (every applicable model, the best by BIC; the default for other dampers)")
     p.add_argument("--name", default=None, help="what was tested, for the report's title (default: the unit's name)")
     p.add_argument("--temperature-bin-k", dest="temperature_bin", type=positive_float, default=TEMPERATURE_BIN_K, metavar="K",
                    help="width of the temperature bins a drifting run is cut into (default 5 K)")
-    add_deprecated(p, "--temperature-bin", "--temperature-bin-k", dest="temperature_bin", convert=positive_float)
     p.add_argument("--cv-source", choices=CV_SOURCES, default="auto",
                    help="what pins the damper's scale: valve runs, the unit's valve table, or none (refuses); "
                         "auto = valve runs when given, else the unit's table")
@@ -67,7 +67,7 @@ def _register_fit(sub) -> None:
                    help="seal friction: fit its Coulomb force (default), take the unit's, or leave it out")
     p.add_argument("--residual-points", type=positive_int, default=400, metavar="N",
                    help="residual samples kept per run in fit.json for the report (default 400)")
-    p.add_argument("--quiet", action="store_true", help="print only where fit.json went")
+    add_quiet_argument(p)
     p.set_defaults(func=cmd_fit)
 
 
@@ -79,28 +79,28 @@ def add_reading_arguments(p) -> None:
                         "that is not an ISU (default: the shipped unit for isu-bench's own run files, none otherwise)")
     p.add_argument("--column", dest="columns", action="append", default=[], metavar="TARGET=SOURCE",
                    help="map a CSV column onto a run-format column, e.g. 'force_kN=Force (N)'; repeat for several")
-    add_deprecated(p, "--columns", "--column", dest="columns", append=True)
     p.add_argument("--sep", default=",", metavar="CHAR",
                    help="the CSV's field separator (default ','; ';' for a spreadsheet's export with a decimal comma)")
     p.add_argument("--decimal", default=".", metavar="CHAR", help="the CSV's decimal mark (default '.'; ',' with --sep ';')")
-    p.add_argument("--program", choices=("damping", "valve", "stiffness"), help="the files' program when no sidecar says it")
-    g = p.add_argument_group("conditions the files do not state: give a flag once for every file, or once per file in "
-                             "the order the files are listed")
-    for flag, dest, kind, metavar, text, old in (
+    p.add_argument("--program", choices=("damping", "valve", "stiffness"),
+                   help="the files' test program when no sidecar says it")
+    g = p.add_argument_group(
+        "conditions, per file (not a sweep)",
+        "What the files do not state: give a flag once for every file, or once per file in the order the files are "
+        "listed (named one by one, not as a folder).")
+    for flag, dest, kind, metavar, text in (
         ("--setting", "setting", str, "LABEL", "the test setting (clicks, shim stack, valve position); a setting "
-         "column or the sidecar's may give it instead", None),
-        ("--current-a", "current", nonnegative_float, "A", "control current [A] (the ISU's valve)", "--current"),
-        ("--temperature-c", "temperature", finite_float, "C", "oil temperature set point [C]", "--temperature"),
-        ("--frequency-hz", "frequency_hz", positive_float, "HZ", "excitation frequency [Hz] (else from the stroke)", None),
-        ("--amplitude-mm", "amplitude_mm", positive_float, "MM", "excitation amplitude [mm] (else from the stroke)", None),
+         "column or the sidecar's may give it instead"),
+        ("--current-a", "current", nonnegative_float, "A", "control current [A] (the ISU's valve)"),
+        ("--temperature-c", "temperature", finite_float, "C", "oil temperature set point [C]"),
+        ("--frequency-hz", "frequency_hz", positive_float, "HZ", "excitation frequency [Hz] (else from the stroke)"),
+        ("--amplitude-mm", "amplitude_mm", positive_float, "MM", "excitation amplitude [mm] (else from the stroke)"),
         ("--precharge-main-mpa", "precharge_main_mpa", positive_float, "MPA", "main chamber pre-charge [MPa] (else the "
-         "unit's; a stiffness run must state it)", None),
+         "unit's; a stiffness run must state it)"),
         ("--precharge-sub-mpa", "precharge_sub_mpa", positive_float, "MPA", "sub chamber pre-charge [MPa] (else the "
-         "unit's)", None),
+         "unit's)"),
     ):
-        g.add_argument(flag, dest=dest, type=kind, action="append", metavar=metavar, help=text)
-        if old:
-            add_deprecated(g, old, flag, dest=dest, append=True, convert=kind)
+        g.add_argument(flag, dest=dest, type=kind, action="append", metavar=metavar, help=f"{text}; per file")
     c = p.add_argument_group("conditioning (recorded in fit.json)")
     c.add_argument("--flip", dest="flips", action="append", default=[], metavar="QUANTITY[=PATH]",
                    help="reverse stroke or force, recorded the other way (the tool's convention is compression "
@@ -136,6 +136,7 @@ def cmd_fit(args) -> int:
     from isu_bench.rig.runfiles import write_json
 
     started = time.perf_counter()
+    check_out_file(args.out, [*run_inputs(args.paths), *unit_input(args.unit)])
     unit, mapping, flags, conditioning = reading_of(args)
     settings = FitSettings(model=args.model, cv_source=args.cv_source, spring=args.spring, friction=args.friction,
                            temperature_bin=args.temperature_bin, residual_points=args.residual_points,
@@ -164,19 +165,26 @@ def _register_tables(sub) -> None:
         ),
     )
     p.add_argument("fit", type=Path, metavar="FIT", help="fit.json from `isu identify fit`")
-    p.add_argument("--out", type=Path, required=True, metavar="DIR", help="folder for the tables")
+    p.add_argument("--out", type=out_path, required=True, metavar="DIR", help="folder for the tables")
+    add_quiet_argument(p)
     p.set_defaults(func=cmd_tables)
 
 
 def cmd_tables(args) -> int:
     from isu_bench.identify.io.fitfile import read_fit
     from isu_bench.identify.tables import build_tables, write_tables
+    from isu_bench.identify.tables.writer import table_paths
 
+    check_out_folder(args.out, [args.fit])
     tables = build_tables(read_fit(args.fit))
+    check_writes(table_paths(tables, args.out), [args.fit])
     for path in write_tables(tables, args.out):
         print(f"written {path}")
     for name, reason in tables.skipped.items():
-        print(f"{name}: not written ({reason})")
+        if args.quiet:
+            print(f"isu: note: {name}: not written ({reason})", file=sys.stderr)
+        else:
+            print(f"{name}: not written ({reason})")
     return 0
 
 
@@ -193,9 +201,10 @@ def _register_characterize(sub) -> None:
         ),
     )
     add_reading_arguments(p)
-    p.add_argument("--out", type=Path, required=True, metavar="DIR", help="folder for the tables")
+    p.add_argument("--out", type=out_path, required=True, metavar="DIR", help="folder for the tables")
     p.add_argument("--temperature-bin-k", dest="temperature_bin", type=positive_float, default=TEMPERATURE_BIN_K, metavar="K",
                    help="width of the force-velocity curve's temperature bins (default 5 K, as the fit's)")
+    add_quiet_argument(p)
     p.set_defaults(func=cmd_characterize)
 
 
@@ -206,10 +215,12 @@ def cmd_characterize(args) -> int:
     from isu_bench.identify.io.records import load_records
     from isu_bench.identify.models.generic import SMOOTHING_SPEED
     from isu_bench.identify.tables.dyno import dyno_tables
-    from isu_bench.identify.tables.writer import Tables, write_tables
+    from isu_bench.identify.tables.writer import Tables, table_paths, write_tables
     from isu_bench.rig.runfiles import write_json
 
     started = time.perf_counter()
+    inputs = [*run_inputs(args.paths), *unit_input(args.unit)]
+    check_out_folder(args.out, inputs)
     unit, mapping, flags, conditioning = reading_of(args)
     records, _ = load_records(args.paths, unit=unit, mapping=mapping, flags=flags)
     damping = [r for r in records if r.program == "damping"]
@@ -221,11 +232,13 @@ def cmd_characterize(args) -> int:
     tables = Tables()
     dyno_tables({"characterisation": to_json(characterisation(conditioned, temperature_bin=args.temperature_bin))},
                 tables)
+    check_writes([*table_paths(tables, args.out), args.out / "conditioning.json"], inputs)
     written = write_tables(tables, args.out)
     write_json(args.out / "conditioning.json", {"settings": conditioning.to_dict(), "runs": reports})
     for path in [*written, args.out / "conditioning.json"]:
         print(f"written {path}")
     for w in (w for r in reports for w in r["warnings"]):
         print(f"isu: warning: {w}", file=sys.stderr)
-    print(f"{len(conditioned)} run(s) characterised in {time.perf_counter() - started:.2f} s")
+    if not args.quiet:
+        print(f"{len(conditioned)} run(s) characterised in {time.perf_counter() - started:.2f} s")
     return 0

@@ -8,71 +8,24 @@ The vocabulary (the README lists it):
   list and never an option that swallows the arguments after it; repeated flags have singular
   names;
 - the python-can interface is ``--interface``, its extra arguments ``--bus-kwarg KEY=VALUE``;
-- outputs are ``--out``; a unit is ``--unit NAME|FILE``.
-
-Old spellings stay for one release as hidden aliases that print a deprecation warning on
-stderr (:func:`add_deprecated`).
+- outputs are ``--out``; a unit is ``--unit NAME|FILE``; ``--quiet`` prints only where the output went;
+- the program of a run is ``--program``;
+- no abbreviations: a flag is typed whole.
 """
 
 from __future__ import annotations
 
 import argparse
-import sys
 
 from isu_bench.commands.common import finite_float, nonnegative_float, nonnegative_int, positive_float, positive_int
-from isu_bench.rig.layout import DATA_FORMATS, SOCKETCAND_CHANNEL, SOCKETCAND_HOST, SOCKETCAND_PORT
-
-
-def _warn(old: str, new: str, how: str = "") -> None:
-    print(f"isu: warning: {old} is deprecated and goes in the next release; use {new}{how}", file=sys.stderr)
-
-
-class _DeprecatedAction(argparse.Action):
-    """An old spelling: warns, then stores (or appends, splitting a comma list) into the new flag's dest."""
-
-    def __init__(self, option_strings, dest, *, new: str, append: bool = False, split: bool = False, convert=None,
-                 **kwargs):
-        self.new, self.append, self.split, self.convert = new, append, split, convert
-        super().__init__(option_strings, dest, **kwargs)
-
-    def __call__(self, parser, namespace, values, option_string=None):
-        how = " (repeat it for several values)" if self.split else ""
-        _warn(option_string, self.new, how)
-        items = values if isinstance(values, list) else [values]
-        if self.split:
-            items = [v for item in items for v in _comma_items(parser, option_string, item, self.convert)]
-        elif self.convert is not None:
-            items = [self.convert(v) for v in items]
-        if self.append:
-            current = list(getattr(namespace, self.dest, None) or [])
-            setattr(namespace, self.dest, current + items)
-        else:
-            setattr(namespace, self.dest, items[0] if self.nargs is None else items)
-
-
-def _comma_items(parser, flag, text, convert):
-    out = []
-    for item in (t.strip() for t in str(text).split(",")):
-        if not item:
-            continue
-        try:
-            out.append(convert(item) if convert else item)
-        except argparse.ArgumentTypeError as exc:
-            parser.error(f"argument {flag}: {exc}")
-    if not out:
-        parser.error(f"argument {flag}: expected a value")
-    return out
-
-
-def add_deprecated(parser, old: str, new: str, *, dest: str, append: bool = False, split: bool = False,
-                   convert=None, nargs=None) -> None:
-    """A hidden alias ``old`` of flag ``new`` (same dest) that warns when used.
-
-    ``split`` reads a comma list (the old way of giving several values) into the new repeated
-    flag's list; ``convert`` types each value as the new flag does.
-    """
-    parser.add_argument(old, dest=dest, action=_DeprecatedAction, new=new, append=append, split=split,
-                        convert=convert, nargs=nargs, help=argparse.SUPPRESS)
+from isu_bench.rig.layout import (
+    DATA_FORMATS,
+    PLANS,
+    SOCKETCAND_CHANNEL,
+    SOCKETCAND_HOST,
+    SOCKETCAND_PORT,
+    THERMAL_MODELS,
+)
 
 
 def add_format_argument(parser) -> None:
@@ -85,23 +38,32 @@ def add_unit_argument(parser) -> None:
                         help="unit description: the name of a shipped unit (default yang2016) or a TOML file")
 
 
-# --- test conditions (isu rig simulate and isu rig session) ----------------------------------
-CONDITIONS = (  # dest, flag, old comma-list flag, type, help
-    ("temperatures", "--temperature-c", "--temperatures", finite_float, "oil temperature [C]"),
-    ("currents", "--current-a", "--currents", nonnegative_float, "control current [A] (damping)"),
-    ("precharges", "--precharge-main-mpa", "--precharges", positive_float, "main chamber pre-charge [MPa] (stiffness)"),
-    ("frequencies", "--frequency-hz", "--frequencies", positive_float, "excitation frequency [Hz]"),
+# --- the program and its test conditions (isu rig simulate and isu rig session) -----------------
+def add_program_argument(parser) -> None:
+    """``--program``: which of the bench's test programs the plan runs (``paper``: all of Section 4.1)."""
+    parser.add_argument("--program", choices=PLANS, required=True,
+                        help="the test program: damping, stiffness, valve, or paper (every test of Section 4.1 at the "
+                             "paper's conditions)")
+
+
+CONDITIONS = (  # dest, flag, type, help
+    ("temperatures", "--temperature-c", finite_float, "oil temperature [C]"),
+    ("currents", "--current-a", nonnegative_float, "control current [A] (damping)"),
+    ("precharges", "--precharge-main-mpa", positive_float, "main chamber pre-charge [MPa] (stiffness)"),
+    ("frequencies", "--frequency-hz", positive_float, "excitation frequency [Hz]"),
 )
 
 
 def add_condition_arguments(parser) -> None:
-    """The test conditions a plan takes; each repeated flag adds a value to the plan's list."""
-    g = parser.add_argument_group("conditions (repeat a flag for several values; defaults: the paper's, Section 4.1)")
-    for dest, flag, old, kind, text in CONDITIONS:
+    """The test conditions a plan takes: a sweep, each repeated flag adds a value to the plan's list."""
+    g = parser.add_argument_group(
+        "test conditions, a sweep",
+        "The values make the plan: one run for every combination of them. Repeat a flag for several values; the "
+        "defaults are the paper's test conditions (Section 4.1).")
+    for dest, flag, kind, text in CONDITIONS:
         g.add_argument(flag, dest=dest, type=kind, action="append", metavar=flag.rsplit("-", 1)[1].upper(),
-                       help=f"{text}; repeat for several")
-        add_deprecated(g, old, flag, dest=dest, append=True, split=True, convert=kind)
-    g.add_argument("--amplitude-mm", type=positive_float, metavar="MM", help="wheel travel amplitude [mm]")
+                       help=f"{text}, a sweep: repeat for several values")
+    g.add_argument("--amplitude-mm", type=positive_float, metavar="MM", help="wheel travel amplitude [mm], every run")
     g.add_argument("--cycles", type=positive_int, metavar="N",
                    help="cycles per run, the fade-in included (default: damping 10, stiffness 3)")
 
@@ -130,7 +92,7 @@ def add_rig_arguments(parser, *, defaults: bool = True) -> None:
                    help="sensor noise scale; 0 = ideal sensors (default 1)")
     g.add_argument("--rate-hz", type=positive_float, default=1000.0 if defaults else None, metavar="HZ",
                    help="sample rate, whole Hz (default 1000)")
-    g.add_argument("--thermal", choices=("controlled", "ideal"), default="controlled" if defaults else None,
+    g.add_argument("--thermal", choices=THERMAL_MODELS, default="controlled" if defaults else None,
                    help="oil heating held by the bench's control (default), or held exactly at the set point")
     add_unit_argument(g)
 
@@ -141,7 +103,6 @@ def add_interlock_arguments(parser) -> None:
                    help="over-travel trip, |wheel travel| beyond it (default: the unit's travel + 1 mm)")
     g.add_argument("--over-pressure-mpa", type=positive_float, metavar="MPA",
                    help="over-pressure trip (default: the unit's maximum pressure)")
-    add_deprecated(g, "--over-pressure-MPa", "--over-pressure-mpa", dest="over_pressure_mpa", convert=positive_float)
 
 
 # --- the bus ---------------------------------------------------------------------------------
@@ -172,4 +133,10 @@ def add_bus_arguments(parser) -> None:
     g.add_argument("--channel", default=None, help=f"CAN channel (default {SOCKETCAND_CHANNEL} for socketcand)")
     g.add_argument("--bus-kwarg", dest="bus_kwargs", type=bus_kwarg, action="append", default=[], metavar="KEY=VALUE",
                    help="an extra python-can bus argument, e.g. bitrate=500000; repeat for several")
-    add_deprecated(g, "--bus-kwargs", "--bus-kwarg", dest="bus_kwargs", append=True, convert=bus_kwarg, nargs="+")
+
+
+def add_quiet_argument(parser) -> None:
+    """``--quiet``, with one meaning in every command: print only where the output went (warnings and errors
+    still go to stderr)."""
+    parser.add_argument("--quiet", action="store_true",
+                        help="print only where the output went (warnings and errors still go to stderr)")

@@ -11,12 +11,14 @@ from isu_bench.commands.common import command_line, positive_int
 from isu_bench.commands.options import (
     add_condition_arguments,
     add_format_argument,
+    add_program_argument,
+    add_quiet_argument,
     add_rig_arguments,
     add_unit_argument,
     plan_of,
 )
+from isu_bench.commands.outputs import check_out_file, check_out_folder, in_campaign, out_path, run_inputs, unit_input
 from isu_bench.rig.errors import IsuError
-from isu_bench.rig.layout import PROGRAMS
 
 # the commands import numpy, pandas and the twin when they run, so that `isu --help` and a bad flag answer at once
 
@@ -36,16 +38,18 @@ def _register_simulate(sub) -> None:
         help="run a test program offline and write the run files",
         description=(
             "Run one of the bench's test programs on the twin and write the run files (CSV + JSON sidecar per run, "
-            "campaign.json). Defaults are the paper's test conditions (Section 4.1). Complete runs already in --out "
-            "are kept, so an interrupted campaign resumes."
+            "campaign.json). The test conditions are a sweep: the plan is one run for every combination of the values "
+            "given; the defaults are the paper's test conditions (Section 4.1). Complete runs already in --out are kept, "
+            "so an interrupted campaign resumes."
         ),
     )
-    p.add_argument("--program", choices=PROGRAMS, required=True)
-    p.add_argument("--out", type=Path, required=True, metavar="DIR", help="campaign folder")
+    add_program_argument(p)
+    p.add_argument("--out", type=out_path, required=True, metavar="DIR", help="campaign folder")
     add_condition_arguments(p)
     p.add_argument("--overwrite", action="store_true", help="simulate runs again even when complete files exist")
     add_rig_arguments(p)
     add_format_argument(p)
+    add_quiet_argument(p)
     p.set_defaults(func=cmd_simulate)
 
 
@@ -56,11 +60,13 @@ def cmd_simulate(args) -> int:
     from isu_bench.rig.model import Isu
     from isu_bench.rig.unit import load_unit
 
+    check_out_folder(args.out, unit_input(args.unit), writes=in_campaign)
     unit = load_unit(args.unit)
     isu = Isu(unit)
     plan = plan_of(args, args.program)
     started = time.perf_counter()
-    with tqdm(total=len(plan), desc=f"{args.program} runs", unit="run", disable=None, file=sys.stderr) as bar:
+    with tqdm(total=len(plan), desc=f"{args.program} runs", unit="run", disable=True if args.quiet else None,
+              file=sys.stderr) as bar:
         result = run_campaign(
             isu, plan, args.out, rate_hz=args.rate_hz, noise=args.noise, seed=args.seed, thermal_model=args.thermal,
             overwrite=args.overwrite, command=command_line(), progress=lambda stem: bar.update(1),
@@ -69,7 +75,7 @@ def cmd_simulate(args) -> int:
     wall = time.perf_counter() - started
     print(f"{len(result.written)} run(s) written, {len(result.kept)} complete run(s) kept"
           f"{f', {len(result.set_aside)} earlier attempt(s) set aside' if result.set_aside else ''}, in {args.out}/")
-    if result.written:
+    if result.written and not args.quiet:
         print(f"simulated {result.simulated_seconds:.1f} s of bench time in {wall:.2f} s of wall time "
               f"({result.simulated_seconds / wall:.0f}x real time)")
     return 0
@@ -85,7 +91,8 @@ def _register_readoff(sub) -> None:
         ),
     )
     p.add_argument("paths", nargs="+", type=Path, metavar="PATH", help="run CSVs, folders or campaign.json")
-    p.add_argument("--out", type=Path, metavar="FILE", help="also write the table as CSV")
+    p.add_argument("--out", type=out_path, metavar="FILE", help="also write the table as CSV")
+    add_quiet_argument(p)
     p.set_defaults(func=cmd_readoff)
 
 
@@ -94,10 +101,13 @@ def cmd_readoff(args) -> int:
     from isu_bench.rig.readoff import readoff_table
     from isu_bench.rig.runfiles import write_text
 
+    if args.out is not None:
+        check_out_file(args.out, run_inputs(args.paths))
     table = readoff_table(args.paths)
-    print(table.drop(columns=["run"]).to_string(index=False))
+    if not (args.quiet and args.out):  # without --out the table is the output
+        print(table.drop(columns=["run"]).to_string(index=False))
     worst = largest_deviation(table)
-    if worst is not None:
+    if worst is not None and not args.quiet:
         print(f"\nlargest deviation from Table 9: {worst.deviation_pct:+.2f} % "
               f"({worst.temperature_C:g} C, {worst.current_A:g} A) over {table.deviation_pct.notna().sum()} cell(s)")
     if args.out:
@@ -121,7 +131,7 @@ def _register_calibrate(sub) -> None:
     p.add_argument("--law", choices=("calibrated", "physical"), default="calibrated",
                    help="the coefficients' temperature law: calibrated (to Table 9: the shipped yang2016, default) or "
                         "physical (each coefficient on its flow regime's law: the shipped yang2016-physical)")
-    p.add_argument("--out", type=Path, default=None, metavar="FILE", help="unit file to write (required unless --check)")
+    p.add_argument("--out", type=out_path, default=None, metavar="FILE", help="unit file to write (required unless --check)")
     p.add_argument("--starts", type=positive_int, default=None, metavar="N",
                    help="how many of the calibration's deterministic starts to search from (default: all)")
     p.add_argument("--leave-out-temperature-c", type=float, default=None, metavar="T",
@@ -132,6 +142,7 @@ def _register_calibrate(sub) -> None:
                    help="write nothing: exit 1 if --unit (default: the shipped unit of --law) is not the calibration's "
                         "output")
     add_unit_argument(p)
+    add_quiet_argument(p)
     p.set_defaults(func=cmd_calibrate)
 
 
@@ -148,25 +159,30 @@ def cmd_calibrate(args) -> int:
     if args.check and (args.starts is not None or args.base is not None or held_out):
         raise IsuError("--check verifies the output of a shipped unit's calibration; it takes no --starts, --base or "
                        "--leave-out-*")
+    if args.out is not None:
+        check_out_file(args.out, unit_input(BASE_UNIT if args.base is None else args.base))
     checked = load_unit(args.unit if args.unit is not None else UNIT_OF_LAW[args.law]) if args.check else None
     options = {} if args.starts is None else {"starts": args.starts}
     base = BASE_UNIT if args.base is None else unit_file(args.base)
     result, text = calibrate(base, law=args.law, leave_out_temperature=args.leave_out_temperature_c,
-                             leave_out_current=args.leave_out_current_a, progress=lambda m: print(m, file=sys.stderr),
-                             **options)
-    temps, currents, _ = paper.table9_grid()
-    dev = result.deviation * 100
-    print("deviation from Table 9 [%] (rows: temperature C, columns: current A)")
-    print("        " + "".join(f"{i:>8.1f}" for i in currents))
-    for T, row in zip(temps, dev):
-        print(f"{T:>6.0f}  " + "".join(f"{d:>+8.2f}" for d in row))
-    print(f"largest |deviation|: {result.in_sample * 100:.3f} % over the {int(result.used.sum())} cells fitted"
-          + ("" if result.held_out is None else f", {result.held_out * 100:.3f} % over the cells left out"))
-    if args.check:
+                             leave_out_current=args.leave_out_current_a,
+                             progress=None if args.quiet else lambda m: print(m, file=sys.stderr), **options)
+    if not args.quiet:
+        temps, currents, _ = paper.table9_grid()
+        dev = result.deviation * 100
+        print("deviation from Table 9 [%] (rows: temperature C, columns: current A)")
+        print("        " + "".join(f"{i:>8.1f}" for i in currents))
+        for T, row in zip(temps, dev):
+            print(f"{T:>6.0f}  " + "".join(f"{d:>+8.2f}" for d in row))
+        print(f"largest |deviation|: {result.in_sample * 100:.3f} % over the {int(result.used.sum())} cells fitted"
+              + ("" if result.held_out is None else f", {result.held_out * 100:.3f} % over the cells left out"))
+    if args.check:  # nothing is written: the verdict is the output (and the exit code)
         diff = differences(checked.path.read_text(encoding="utf-8"), text)
         if diff:
-            print(f"{checked.path.name} differs from the calibration's output (`isu rig calibrate --out FILE` writes it):")
-            print("\n".join(f"  {d}" for d in diff[:20]))
+            print(f"{checked.path.name} differs from the calibration's output (`isu rig calibrate --out FILE` writes it)"
+                  + ("" if args.quiet else ":"))
+            if not args.quiet:
+                print("\n".join(f"  {d}" for d in diff[:20]))
             return 1
         print(f"{checked.path.name} is the calibration's output (every value within 1e-6 relative)")
         return 0

@@ -6,22 +6,23 @@ python-can and cantools are imported inside the commands, so ``isu --help`` stay
 from __future__ import annotations
 
 import sys
-from pathlib import Path
 
 from isu_bench.commands.common import command_line, positive_float, positive_int
 from isu_bench.commands.options import (
     add_bus_arguments,
     add_condition_arguments,
-    add_deprecated,
     add_format_argument,
     add_interlock_arguments,
+    add_program_argument,
+    add_quiet_argument,
     add_rig_arguments,
     plan_of,
     port_number,
 )
+from isu_bench.commands.outputs import check_out_folder, in_campaign, out_path, unit_input
 from isu_bench.rig.errors import IsuError
 from isu_bench.rig.layout import SOCKETCAND_CHANNEL as DEFAULT_CHANNEL, SOCKETCAND_HOST as DEFAULT_HOST
-from isu_bench.rig.layout import PLANS, SOCKETCAND_MAX_LINE_BYTES, SOCKETCAND_PORT as DEFAULT_PORT
+from isu_bench.rig.layout import LOG_FORMATS, SOCKETCAND_MAX_LINE_BYTES, SOCKETCAND_PORT as DEFAULT_PORT
 
 
 def register(sub) -> None:
@@ -70,6 +71,7 @@ def _register_serve(sub) -> None:
                         "the process's file limit allows)")
     add_rig_arguments(p)
     add_interlock_arguments(p)
+    add_quiet_argument(p)
     p.set_defaults(func=cmd_serve)
 
 
@@ -97,13 +99,16 @@ def cmd_serve(args) -> int:
                            f"pick another --port (0 picks a free one)") from None
         rig = "none (join one with `isu rig node`)" if node is None else (
             f"{node.rate_hz} Hz, seed {node.seed}, noise {node.noise:g}, unit {unit.path.name}")
-        print(f"isu rig serve: socketcand on {host}:{port}, channel {args.channel}; rig: {rig}", flush=True)
+        print(f"isu rig serve: socketcand on {host}:{port}, channel {args.channel}" + ("" if args.quiet else f"; rig: {rig}"),
+              flush=True)
         stop = asyncio.Event()
         loop = asyncio.get_running_loop()
         for sig in (signal.SIGINT, signal.SIGTERM):
             loop.add_signal_handler(sig, stop.set)
         await stop.wait()
         await server.close()
+        if args.quiet:
+            return
         s = server.stats
         extra = "" if node is None else f", {node.stats['runs']} run(s), {node.stats['refused']} command(s) refused"
         print(f"isu rig serve: stopped; {s['clients']} client(s), {s['frames_from_clients']} frame(s) from clients, "
@@ -124,6 +129,7 @@ def _register_node(sub) -> None:
     add_bus_arguments(p)
     add_rig_arguments(p)
     add_interlock_arguments(p)
+    add_quiet_argument(p)
     p.set_defaults(func=cmd_node)
 
 
@@ -145,7 +151,8 @@ def cmd_node(args) -> int:
         pass
     finally:
         bus.shutdown()
-    print(f"isu rig node: stopped; {node.stats['runs']} run(s), {node.stats['refused']} command(s) refused", flush=True)
+    if not args.quiet:
+        print(f"isu rig node: stopped; {node.stats['runs']} run(s), {node.stats['refused']} command(s) refused", flush=True)
     return 0
 
 
@@ -154,26 +161,28 @@ def _register_session(sub) -> None:
     p = sub.add_parser(
         "session", help="record a campaign over CAN (the acquisition client)",
         description=(
-            "Command each run of a plan over CAN and record the decoded samples in the run file format (CSV + JSON "
-            "sidecar, campaign.json) and the raw frames in a python-can log per run. Complete runs already in --out are "
-            "kept, so an interrupted session resumes. --interface virtual runs the rig in this process."
+            "Command each run of a program's plan over CAN and record the decoded samples in the run file format (CSV + "
+            "JSON sidecar, campaign.json) and the raw frames in a python-can log per run. The test conditions are a "
+            "sweep, as in `isu rig simulate`: the plan is one run for every combination of the values given. Complete "
+            "runs already in --out are kept, so an interrupted session resumes. --interface virtual runs the rig in "
+            "this process."
         ))
-    p.add_argument("--plan", choices=PLANS, required=True, help="a test program, or paper: every condition of Section 4.1")
-    p.add_argument("--out", type=Path, required=True, metavar="DIR", help="campaign folder")
+    add_program_argument(p)
+    p.add_argument("--out", type=out_path, required=True, metavar="DIR", help="campaign folder")
     add_condition_arguments(p)
     p.add_argument("--interface", default="virtual",
                    help="python-can interface: virtual (default: the rig in this process), socketcand (`isu rig serve`), "
                         "socketcan, ...")
-    add_deprecated(p, "--transport", "--interface", dest="interface")
     add_bus_arguments(p)
     p.add_argument("--fast", action="store_true", help="simulated time: the rig streams as fast as the bus takes it")
-    p.add_argument("--log-format", choices=("blf", "asc", "mf4"), default="blf",
+    p.add_argument("--log-format", choices=LOG_FORMATS, default="blf",
                    help="raw frame log per run, stamped with the rig's sample time (default blf; mf4 needs asammdf)")
     add_format_argument(p)
     p.add_argument("--overwrite", action="store_true", help="record complete runs again (the old files are kept aside)")
     p.add_argument("--rig-timeout-s", type=positive_float, default=1.0, metavar="S",
                    help="no frame from the rig for this long = rig lost (default 1)")
     add_rig_arguments(p, defaults=False)
+    add_quiet_argument(p)
     p.set_defaults(func=cmd_session)
 
 
@@ -183,9 +192,8 @@ def cmd_session(args) -> int:
     from isu_bench.rig.can.transport import in_process_rig, open_bus
     from isu_bench.rig.unit import load_unit
 
-    if args.out.exists() and not args.out.is_dir():
-        raise IsuError(f"--out {args.out}: exists and is not a folder")
-    plan = plan_of(args, args.plan)
+    check_out_folder(args.out, unit_input(args.unit), writes=in_campaign)
+    plan = plan_of(args, args.program)
     virtual = args.interface == "virtual"
     if virtual:
         given = [flag for flag, v in (("--host", args.host), ("--port", args.port), ("--channel", args.channel),
@@ -212,7 +220,7 @@ def cmd_session(args) -> int:
         result = run_session(client, unit, plan, args.out, fast=args.fast, log_format=args.log_format,
                              overwrite=args.overwrite, command=command_line(), transport=transport, expect=expect,
                              data_format=args.data_format)
-    _print_summary(result)
+    _print_summary(result, quiet=args.quiet)
     incomplete = [r["stem"] for r in result.runs if not r["complete"]]
     if incomplete:
         shown = ", ".join(incomplete[:3]) + (", ..." if len(incomplete) > 3 else "")
@@ -222,8 +230,8 @@ def cmd_session(args) -> int:
     return 0
 
 
-def _print_summary(result) -> None:
-    if result.runs:
+def _print_summary(result, *, quiet: bool = False) -> None:
+    if result.runs and not quiet:
         width = max(len(r["stem"]) for r in result.runs)
         print(f"{'run':<{width}}  {'samples':>8} {'frames':>8} {'lost':>5} {'dup':>5} {'crc':>5} {'wall_s':>7} {'frames/s':>9}")
         for r in result.runs:
@@ -232,6 +240,8 @@ def _print_summary(result) -> None:
     t = result.totals()
     print(f"{len(result.runs)} run(s) recorded, {len(result.kept)} complete run(s) kept, "
           f"{len(result.set_aside)} earlier attempt(s) set aside, in {result.directory}/")
+    if quiet:
+        return
     print(f"{t['frames_received']} frame(s) received, {t['frames_lost']} lost, {t['frames_duplicated']} duplicated, "
           f"{t['frames_crc_failed']} failing their CRC; {t['samples_written']} sample(s) written "
           f"in {t['wall_s']:.2f} s ({t['frames_per_s'] or 0} frames/s)")

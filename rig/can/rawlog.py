@@ -21,8 +21,7 @@ import math
 import can
 
 from isu_bench.rig.errors import RunFileError
-
-LOG_FORMATS = ("blf", "asc", "mf4")
+from isu_bench.rig.layout import LOG_FORMATS
 
 
 def check_format(log_format: str) -> None:

@@ -25,7 +25,9 @@ def argparse_error(capsys, *args) -> str:
     with pytest.raises(SystemExit) as exc:
         main(list(args))
     assert exc.value.code == 2
-    return capsys.readouterr().err.strip().splitlines()[-1]
+    err = capsys.readouterr().err
+    assert err.startswith("isu: error: ") and err.count("\n") == 1, err  # one line, no usage block
+    return err
 
 
 def closed_port() -> int:
@@ -34,7 +36,7 @@ def closed_port() -> int:
         return s.getsockname()[1]  # nobody listens once it is closed
 
 
-SESSION = ("rig", "session", "--plan", "damping", "--temperature-c", "50", "--current-a", "1", "--frequency-hz", "2",
+SESSION = ("rig", "session", "--program", "damping", "--temperature-c", "50", "--current-a", "1", "--frequency-hz", "2",
            "--cycles", "2", "--fast")
 
 
@@ -49,16 +51,16 @@ def test_session_writes_a_campaign_and_prints_its_summary(capsys, tmp_path):
 
 
 @pytest.mark.parametrize("args, words", [
-    (("--plan", "paper", "--temperature-c", "30"), "the paper program is every test of Section 4.1 at the paper's conditions; it takes no oil temperatures"),
-    (("--plan", "damping", "--host", "127.0.0.1"), "--host: with --interface virtual the rig runs in this process"),
-    (("--plan", "damping", "--amplitude-mm", "150"), "amplitude 150 mm is outside 0 to 100 mm"),
-    (("--plan", "damping", "--current-a", "2"), "current 2 A is outside 0 to 1.5 A"),
-    (("--plan", "damping", "--frequency-hz", "0.9555"), "frequency_Hz = 0.9555 Hz cannot be commanded over CAN"),
-    (("--plan", "damping", "--cycles", "300"), "cycles = 300 cannot be commanded over CAN: HostSetupA_Cycles carries 0 to 255"),
-    (("--plan", "damping", "--noise", "0.0005"), "noise 0.0005: the rig node takes 0 to 65.535 in steps of 0.001"),
-    (("--plan", "damping", "--rate-hz", "999.5"), "rate 999.5 Hz: the rig node samples at a whole number of Hz"),
-    (("--plan", "stiffness", "--temperature-c", "20", "--temperature-c", "30"), "a stiffness campaign is run at one oil temperature"),
-    (("--plan", "damping", "--temperature-c", "50", "--temperature-c", "50.04"), "two runs of the plan would share the files damping_T050C_"),
+    (("--program", "paper", "--temperature-c", "30"), "the paper program is every test of Section 4.1 at the paper's conditions; it takes no oil temperatures"),
+    (("--program", "damping", "--host", "127.0.0.1"), "--host: with --interface virtual the rig runs in this process"),
+    (("--program", "damping", "--amplitude-mm", "150"), "amplitude 150 mm is outside 0 to 100 mm"),
+    (("--program", "damping", "--current-a", "2"), "current 2 A is outside 0 to 1.5 A"),
+    (("--program", "damping", "--frequency-hz", "0.9555"), "frequency_Hz = 0.9555 Hz cannot be commanded over CAN"),
+    (("--program", "damping", "--cycles", "300"), "cycles = 300 cannot be commanded over CAN: HostSetupA_Cycles carries 0 to 255"),
+    (("--program", "damping", "--noise", "0.0005"), "noise 0.0005: the rig node takes 0 to 65.535 in steps of 0.001"),
+    (("--program", "damping", "--rate-hz", "999.5"), "rate 999.5 Hz: the rig node samples at a whole number of Hz"),
+    (("--program", "stiffness", "--temperature-c", "20", "--temperature-c", "30"), "a stiffness campaign is run at one oil temperature"),
+    (("--program", "damping", "--temperature-c", "50", "--temperature-c", "50.04"), "two runs of the plan would share the files damping_T050C_"),
 ])
 def test_bad_session_input_is_one_line(capsys, tmp_path, args, words):
     err = one_line_error(capsys, "rig", "session", "--out", str(tmp_path / "out"), *args)
@@ -68,14 +70,15 @@ def test_bad_session_input_is_one_line(capsys, tmp_path, args, words):
 
 def test_no_server_is_one_line_and_quick(capsys, tmp_path):
     port = closed_port()
-    err = one_line_error(capsys, "rig", "session", "--plan", "damping", "--out", str(tmp_path),
+    err = one_line_error(capsys, "rig", "session", "--program", "damping", "--out", str(tmp_path),
                          "--interface", "socketcand", "--port", str(port))
     assert f"cannot connect to a socketcand server at 127.0.0.1:{port}" in err and "isu rig serve" in err
 
 
 def test_out_must_be_a_folder(capsys, tmp_path):
     (tmp_path / "f").write_text("x")
-    assert "exists and is not a folder" in one_line_error(capsys, *SESSION, "--out", str(tmp_path / "f"))
+    err = one_line_error(capsys, *SESSION, "--out", str(tmp_path / "f"))
+    assert f"--out {tmp_path / 'f'}: cannot write there: a file stands where a folder is needed" in err
     err = one_line_error(capsys, *SESSION, "--out", str(tmp_path / "f" / "runs"))  # as --out /etc/passwd/runs
     assert f"{tmp_path / 'f' / 'runs'}: cannot write there: a file stands where a folder is needed" in err
 
@@ -133,11 +136,11 @@ def test_a_folder_another_process_records_into_is_refused(capsys, tmp_path):
 
 
 @pytest.mark.parametrize("args, words", [
-    (("rig", "session", "--plan", "damping", "--out", "x", "--port", "70000"), "'70000' is not a TCP port"),
-    (("rig", "session", "--plan", "damping", "--out", "x", "--bus-kwarg", "nonsense"), "is not KEY=VALUE"),
-    (("rig", "session", "--plan", "nope", "--out", "x"), "invalid choice: 'nope'"),
-    (("rig", "session", "--plan", "damping", "--out", "x", "--log-format", "trc"), "invalid choice: 'trc'"),
-    (("rig", "session", "--plan", "damping", "--out", "x", "--seed", "-1"), "'-1' must be 0 or a positive whole number"),
+    (("rig", "session", "--program", "damping", "--out", "x", "--port", "70000"), "'70000' is not a TCP port"),
+    (("rig", "session", "--program", "damping", "--out", "x", "--bus-kwarg", "nonsense"), "is not KEY=VALUE"),
+    (("rig", "session", "--program", "nope", "--out", "x"), "invalid choice: 'nope'"),
+    (("rig", "session", "--program", "damping", "--out", "x", "--log-format", "trc"), "invalid choice: 'trc'"),
+    (("rig", "session", "--program", "damping", "--out", "x", "--seed", "-1"), "'-1' must be 0 or a positive whole number"),
     (("rig", "serve", "--port", "x"), "'x' is not a whole number"),
     (("rig", "node",), "the following arguments are required: --interface"),
 ])

@@ -30,7 +30,7 @@ assert not loaded, loaded
 
 no_twin.refused.discard("isu_bench.rig.physics")
 from isu_bench.cli import main
-code = main(["rig", "session", "--plan", "damping", "--temperature-c", "50", "--current-a", "1", "--frequency-hz", "2",
+code = main(["rig", "session", "--program", "damping", "--temperature-c", "50", "--current-a", "1", "--frequency-hz", "2",
              "--interface", "socketcand", "--port", str(__PORT__), "--out", __OUT__])
 assert code == 2, code
 assert "isu_bench.rig.model" not in sys.modules and "isu_bench.rig.programs" not in sys.modules

@@ -17,7 +17,7 @@ from isu_bench.rig.runspec import damping_plan
 from isu_bench.rig.programs import simulate
 from isu_bench.rig.runfiles import read_campaign, read_run
 
-PLAN = ("--plan", "damping", "--temperature-c", "50", "--current-a", "0", "--current-a", "1", "--frequency-hz", "2", "--cycles", "3")
+PLAN = ("--program", "damping", "--temperature-c", "50", "--current-a", "0", "--current-a", "1", "--frequency-hz", "2", "--cycles", "3")
 STEMS = ("damping_T050C_I0.00A_F2.000Hz", "damping_T050C_I1.00A_F2.000Hz")
 ENV = {**os.environ, "PYTHONUNBUFFERED": "1"}
 
@@ -169,7 +169,7 @@ def test_a_client_that_stops_reading_is_dropped_without_costing_the_session_a_fr
     for line in (b"< open isu0 >", b"< rawmode >"):
         time.sleep(0.1)
         stuck.sendall(line)  # and never reads again
-    big = ("--plan", "damping", "--temperature-c", "50", "--current-a", "1", "--frequency-hz", "2", "--cycles", "100")
+    big = ("--program", "damping", "--temperature-c", "50", "--current-a", "1", "--frequency-hz", "2", "--cycles", "100")
     done = subprocess.run([*isu_cmd, "rig", "session", *big, "--interface", "socketcand", "--port", str(server.port),
                            "--out", str(tmp_path), "--fast"], capture_output=True, text=True, timeout=60)
     assert done.returncode == 0, done.stderr  # 100,002 frames (4.8 MB): more than any socket buffer holds

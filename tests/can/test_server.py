@@ -292,7 +292,7 @@ def test_serve_refuses_a_channel_with_a_space_in_one_line(isu_cmd):
 def test_port_0_is_refused_for_clients_and_serve_prints_the_port_it_bound(capsys, serve, tmp_path):
     from isu_bench.cli import main
 
-    for args in (["rig", "session", "--plan", "damping", "--interface", "socketcand", "--out", str(tmp_path / "x")],
+    for args in (["rig", "session", "--program", "damping", "--interface", "socketcand", "--out", str(tmp_path / "x")],
                  ["rig", "node", "--interface", "socketcand"]):
         assert main([*args, "--port", "0"]) == 2
         err = capsys.readouterr().err

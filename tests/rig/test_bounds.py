@@ -73,6 +73,6 @@ def test_the_largest_noise_writes_finite_samples(tmp_path, cli):
 
 
 def test_session_refuses_the_same_noise(tmp_path, isu_at):
-    code, _, err = isu_at(tmp_path, "rig", "session", "--plan", "valve", "--temperature-c", "30", "--fast", "--noise", "1e308",
+    code, _, err = isu_at(tmp_path, "rig", "session", "--program", "valve", "--temperature-c", "30", "--fast", "--noise", "1e308",
                           "--out", "x")
     assert code == 2 and "65.535" in err and len(err.strip().splitlines()) == 1 and not (tmp_path / "x").exists()

@@ -30,7 +30,7 @@ def run_isu(*args):
 def test_bad_input_is_one_line_and_exit_2(tmp_path, args, message):
     result = subprocess.run([sys.executable, "-m", "isu_bench", *args], capture_output=True, text=True, cwd=tmp_path, timeout=60)
     assert result.returncode == 2
-    assert message in result.stderr
+    assert message in result.stderr and result.stderr.count("\n") == 1, result.stderr
     assert "Traceback" not in result.stderr
     assert not (tmp_path / "x").exists()  # refused before anything was written
 

@@ -113,7 +113,7 @@ def test_nothing_written_holds_an_absolute_path_of_the_machine(tmp_path, isu_at)
         ("rig", "simulate", "--program", "valve", "--temperature-c", "30", "--unit", "units/mine.toml", "--out", "sim"),
         ("rig", "simulate", "--program", "damping", "--temperature-c", "30", "--current-a", "0", "--cycles", "2",
          "--format", "parquet", "--out", "sim_p"),
-        ("rig", "session", "--plan", "damping", "--temperature-c", "30", "--current-a", "0", "--cycles", "2", "--fast",
+        ("rig", "session", "--program", "damping", "--temperature-c", "30", "--current-a", "0", "--cycles", "2", "--fast",
          "--unit", "units/mine.toml", "--out", "can"),
     ]
     for argv in steps:

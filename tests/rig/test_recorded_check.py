@@ -105,7 +105,7 @@ def test_a_sidecar_that_records_nothing_checks_nothing(tmp_path):
 
 
 def test_a_session_resume_redoes_a_cut_run_too(tmp_path, cli):
-    args = ("rig", "session", "--plan", "damping", "--temperature-c", "30", "--current-a", "0", "--cycles", "2", "--fast",
+    args = ("rig", "session", "--program", "damping", "--temperature-c", "30", "--current-a", "0", "--cycles", "2", "--fast",
             "--out", tmp_path)
     assert cli(*args) == 0
     stem = "damping_T030C_I0.00A_F0.955Hz"

@@ -169,7 +169,7 @@ def test_a_parquet_run_cut_short_is_kept_and_marked_incomplete(tmp_path):
 
 
 def test_a_session_records_parquet_with_the_numbers_of_a_csv_session(tmp_path, cli):
-    args = ("rig", "session", "--plan", "damping", "--temperature-c", "30", "--current-a", "1.2", "--cycles", "2", "--fast")
+    args = ("rig", "session", "--program", "damping", "--temperature-c", "30", "--current-a", "1.2", "--cycles", "2", "--fast")
     assert cli(*args, "--out", tmp_path / "c") == 0
     assert cli(*args, "--format", "parquet", "--out", tmp_path / "p") == 0
     stem = "damping_T030C_I1.20A_F0.955Hz"

@@ -59,9 +59,9 @@ def written(tmp_path_factory):
     assert cli("rig", "simulate", "--program", "damping", *small, "--current-a", "0", "--current-a", "1.2", "--format", "parquet",
                "--out", root / "sim_parquet") == 0
     for fmt in ("csv", "parquet"):
-        assert cli("rig", "session", "--plan", "damping", *small, "--current-a", "0", "--fast", "--format", fmt,
+        assert cli("rig", "session", "--program", "damping", *small, "--current-a", "0", "--fast", "--format", fmt,
                    "--out", root / f"can_{fmt}") == 0
-    assert cli("rig", "session", "--plan", "valve", "--temperature-c", "30", "--fast", "--out", root / "can_csv") == 0
+    assert cli("rig", "session", "--program", "valve", "--temperature-c", "30", "--fast", "--out", root / "can_csv") == 0
     # a run stopped by the rig's over-travel trip, then the session resumed without it
     isu, plan = Isu(load_unit()), damping_plan(temperatures=[30], currents=[0.5], cycles=2)
     with in_process_rig(RigNode(isu, interlocks=Interlocks(-40.0, 40.0, 30.0))) as bus:
