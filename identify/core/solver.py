@@ -6,8 +6,12 @@ normal equations of the parameters, a few dozen numbers. Each iteration solves
     (H_ff + lambda diag(H_ff)) delta_f = -g_f
 
 over the free parameters f (those that vary and are not held at a bound by a gradient
-pointing outwards), clips the step to the bounds, and accepts it when the cost falls as
-the quadratic model predicts (Nielsen's update of lambda). Marquardt's diagonal makes the
+pointing outwards), shortens it to a trust region on each parameter's relative change (at
+first no parameter moves by more than its own size; the region doubles when the cost fell as
+predicted over a shortened step, halves when a shortened step failed), clips it to the
+bounds, and accepts it when the cost falls as the quadratic model predicts (Nielsen's update
+of lambda). Without the region a parameter along a nearly flat direction can run off to
+1e47 in one step and leave the fit on a plateau (NIST's BoxBOD from its first start). Marquardt's diagonal makes the
 step independent of the parameters' units, so no manual scaling is needed for the step;
 the parameters' typical scales serve the convergence test.
 
@@ -21,8 +25,9 @@ step vanishes) or the steps become negligible, the point is reported as a minimu
 
 - the gradient cosine is at most :data:`CONVERGED_COSINE` (1e-6), or
 - the Gauss-Newton step from it, ``-H_ff^-1 g_f``, moves no parameter by more than
-  :data:`ROUNDING_STEP` (1e-10) of its scale, relative as ``xtol`` is: the residual is then
-  at its rounding floor, where the cosine means nothing (noise-free data).
+  :data:`ROUNDING_STEP` (1e-10) of its size (its magnitude, or its scale where that is
+  larger), relative per parameter as ``xtol`` is: the residual is then at its rounding floor,
+  where the cosine means nothing (noise-free data).
 
 Otherwise the report says the solver stalled (``converged`` false), and the fit warns. On
 the paper's campaigns with the bench's noise the fits end at cosines of 1e-13 to 1e-9 (valve,
@@ -38,6 +43,8 @@ import numpy as np
 
 from isu_bench.identify.core.numbers import finite_or_none
 
+START_RADIUS = 1.0  # the first step changes no parameter by more than its size (or its scale, if larger)
+MIN_RADIUS, MAX_RADIUS = 1e-12, 1e6  # the trust region's relative radius stays within these
 CONVERGED_COSINE = 1e-6  # gradient cosine below which a stop for a vanishing step or fall is a minimum
 ROUNDING_STEP = 1e-10  # relative Gauss-Newton step below which the residual is at its rounding floor
 
@@ -95,7 +102,7 @@ def levenberg_marquardt(evaluate, x0, *, lower, upper, vary, scale, max_iteratio
     vary, scale = np.asarray(vary, bool), np.asarray(scale, float)
     x = np.clip(np.asarray(x0, dtype=float), lower, upper)
     cost, g, H = evaluate(x)
-    evaluations, lam, nu = 1, lam0, 2.0
+    evaluations, lam, nu, radius = 1, lam0, 2.0, START_RADIUS
     message, converged = "the largest number of iterations was reached", False
     iteration = 0
     if not _finite(cost, g, H):
@@ -125,6 +132,9 @@ def levenberg_marquardt(evaluate, x0, *, lower, upper, vary, scale, max_iteratio
                 continue
             step = np.zeros_like(x)
             step[free] = step_f
+            reach = float(np.max(_relative(step, x, scale)))
+            if reach > radius:  # a trust region on the relative change: no parameter runs off in one step
+                step *= radius / reach
             x_new = np.clip(x + step, lower, upper)
             delta = x_new - x
             predicted = -(g @ delta + 0.5 * delta @ H @ delta)
@@ -134,7 +144,9 @@ def levenberg_marquardt(evaluate, x0, *, lower, upper, vary, scale, max_iteratio
             actual = cost - cost_new if finite else np.nan
             rho = actual / predicted if predicted > 0 and finite else -1.0
             if rho > 1e-4:
-                small_step = np.max(np.abs(delta) / scale) <= xtol * (1.0 + np.max(np.abs(x) / scale))
+                small_step = bool(np.max(_relative(delta, x, scale)) <= xtol)
+                if rho > 0.75 and reach > radius:  # the model held over the whole clipped step: widen the region
+                    radius = min(2.0 * radius, MAX_RADIUS)
                 small_fall = abs(actual) <= ftol * cost and predicted <= ftol * cost
                 x, cost, g, H = x_new, cost_new, g_new, H_new
                 lam *= max(1.0 / 3.0, 1.0 - (2.0 * rho - 1.0) ** 3)
@@ -145,6 +157,8 @@ def levenberg_marquardt(evaluate, x0, *, lower, upper, vary, scale, max_iteratio
                 break
             lam *= nu
             nu *= 2
+            if reach > radius:  # the clipped step failed too: the region shrinks with the damping
+                radius = max(0.5 * radius, MIN_RADIUS)
             if lam > 1e16:
                 small_step, small_fall = None, None
                 break
@@ -181,8 +195,17 @@ def _finite(cost, g, H) -> bool:
     return bool(np.isfinite(cost) and np.all(np.isfinite(g)) and np.all(np.isfinite(H)))
 
 
+def _relative(step, x, scale) -> np.ndarray:
+    """Each parameter's step relative to its size: its magnitude, or its typical scale where it is smaller.
+
+    Per parameter, so that one parameter grown large (or running off along a flat direction)
+    cannot make another's step look negligible.
+    """
+    return np.abs(step) / (np.abs(x) + scale)
+
+
 def _newton_step(x, g, H, free, lower, upper, scale) -> float:
-    """The Gauss-Newton step from x (inside the bounds), relative to the scales as the xtol test is."""
+    """The Gauss-Newton step from x (inside the bounds), relative to each parameter as the xtol test is."""
     if not free.any():
         return 0.0
     norm = 1.0 / np.sqrt(np.maximum(np.diag(H)[free], 1e-300))
@@ -190,7 +213,7 @@ def _newton_step(x, g, H, free, lower, upper, scale) -> float:
     step = np.zeros_like(x)
     step[free] = norm * np.linalg.lstsq(Hn, -g[free] * norm, rcond=None)[0]  # least norm where H is singular
     delta = np.clip(x + step, lower, upper) - x
-    return float(np.max(np.abs(delta) / scale) / (1.0 + np.max(np.abs(x) / scale)))
+    return float(np.max(_relative(delta, x, scale)))
 
 
 def gradient_cosine(g, H, cost, free) -> float:
