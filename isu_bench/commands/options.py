@@ -1,16 +1,8 @@
-"""The option groups several commands share, in the command line's one vocabulary.
+"""The option groups several commands share, so that every command speaks the command line's one vocabulary.
 
-The vocabulary (the README lists it):
-
-- a flag that carries a physical quantity ends in its unit, lower case: ``--frequency-hz``,
-  ``--temperature-c``, ``--current-a``, ``--precharge-main-mpa``, ``--over-pressure-mpa``;
-- several values: the flag repeated (``--temperature-c 30 --temperature-c 50``), never a comma
-  list and never an option that swallows the arguments after it; repeated flags have singular
-  names;
-- the python-can interface is ``--interface``, its extra arguments ``--bus-kwarg KEY=VALUE``;
-- outputs are ``--out``; a unit is ``--unit NAME|FILE``; ``--quiet`` prints only where the output went;
-- the program of a run is ``--program``;
-- no abbreviations: a flag is typed whole.
+The vocabulary itself is listed in one place, the README's "The command line's vocabulary"; what is
+built here: the program of a run (``--program``), the test conditions of a plan (a sweep), the
+twin's settings, the interlocks, the bus, and ``--quiet``.
 """
 
 from __future__ import annotations
