@@ -84,3 +84,21 @@ def test_every_parameter_record_carries_its_relative_standard_error(bench_fit):
             assert p["relative_stderr"] is None, name
         else:
             assert p["relative_stderr"] == pytest.approx(abs(p["stderr"] / p["value"]), rel=1e-9), name
+
+
+def test_the_vane_dampers_equivalent_damping_is_the_energy_the_measured_loops_dissipate(bench_fit):
+    """c_eq against the loop energy of the measured cards (the model-free dyno sheet): E = c_eq pi V A per cycle.
+
+    The model's curve is the one at mid-stroke; along the stroke the linkage's lever and the friction's load change, which
+    the measured loop holds and the mid-stroke curve does not: about 1 %.
+    """
+    loops = bench_fit["characterisation"]["loop_energy"]
+    energy = {}
+    for file, e in zip(loops["file"], loops["energy_j"]):
+        energy.setdefault(file, []).append(e)
+    groups = {(g["temperature_C"], g["current_A"]): g for g in bench_fit["damper"]["engineering"]["groups"]}
+    assert len(energy) == 24
+    for run in bench_fit["damper"]["runs"]:
+        g = groups[(run["temperature_C"], run["current_A"])]
+        measured = float(np.mean(energy[run["file"]])) / (math.pi * g["peak_speed_m_s"] * run["amplitude_mm"] * 1e-3)
+        assert g["equivalent_damping"]["value"] == pytest.approx(measured, rel=0.02), run["file"]
