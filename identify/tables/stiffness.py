@@ -62,7 +62,8 @@ def stiffness_tables(fit: dict, tables: Tables) -> None:
     for c in spring["conditions"]:
         t = c["transition"]
         if t["identifiable"]:
-            text.append(f"- {c['label']}: at {t['wheel_travel_mm']:.4g} +/- {t['wheel_travel_stderr_mm']:.2g} mm wheel "
+            se = "" if t["wheel_travel_stderr_mm"] is None else f" +/- {t['wheel_travel_stderr_mm']:.2g}"
+            text.append(f"- {c['label']}: at {t['wheel_travel_mm']:.4g}{se} mm wheel "
                         f"travel (piston {t['piston_travel_mm']:.4g} mm), p_f0 = {t['p_f0_MPa']:.4g} MPa, "
                         f"h_zf0 = {t['h_zf0_mm']:.5g} mm (Eq. (12)), h_zf = {t['h_zf_mm']:.5g} mm (Eq. (16)).")
         else:
@@ -71,9 +72,10 @@ def stiffness_tables(fit: dict, tables: Tables) -> None:
     if law.get("reason"):
         text.append(f"Not fitted: {law['reason']}.")
     else:
+        p = "none: no degree of freedom left" if law["p_value"] is None else f"{law['p_value']:.3g}"
+        chi2 = "none" if law["chi2"] is None else f"{law['chi2']:.4g}"
         text.append(f"{law['form']}, fitted to the m above by generalised least squares with their covariance: "
-                    f"chi2 = {law['chi2']:.4g} for {law['dof']} degrees of freedom (p = {law['p_value']:.3g}); "
-                    "gamma and tau in the table above.")
+                    f"chi2 = {chi2} for {law['dof']} degrees of freedom (p = {p}); gamma and tau in the table above.")
     tables.markdown["stiffness"] = "\n".join(text) + "\n"
 
 

@@ -473,7 +473,7 @@ def test_a_report_does_not_draw_a_file_changed_since_the_fit(cli, capsys, tmp_pa
     f.frame.iloc[: len(f.frame) // 2].to_csv(f.path, index=False)  # another run under the same name
     assert cli("report", fit, "--out", root / "report") == 0
     html = (root / "report" / "index.html").read_text()
-    assert "run.csv: not drawn from its file (it is not where the fit read it, or it has changed since" in html
+    assert "run.csv: not drawn from its file (it has changed since the fit read it" in html
     assert not (root / "report" / "figures" / "conditioning.png").exists()
 
 

@@ -66,7 +66,7 @@ def test_markup_in_file_names_renders_as_text(tmp_path, small_fit):
     (None, "no such file"),
     ("{not json", "not valid JSON"),
     ('{"schema": "something-else"}', "not an isu-bench fit file"),
-    ('{"schema": "isu-bench-fit", "schema_version": 3}', "missing key(s)"),
+    ('{"schema": "isu-bench-fit", "schema_version": 3}', 'missing key "created"'),
     ('{"schema": "isu-bench-fit", "schema_version": 2}', "schema_version 2; this version reads 3"),
 ])
 def test_bad_fit_file_is_exit_2_and_writes_nothing(tmp_path, capsys, content, message):
