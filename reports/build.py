@@ -14,9 +14,10 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 
-from isu_bench.identify.io.fitfile import input_file, read_fit
+from isu_bench.identify.io.fitfile import locate_input, read_fit
 from isu_bench.identify.tables import build_tables
-from isu_bench.reports import consistency, damper, figures
+from isu_bench.identify.tables.writer import natural_key
+from isu_bench.reports import consistency, damper, figures, quantities
 from isu_bench.reports.render import render_html, render_markdown
 from isu_bench.rig import paper
 from isu_bench.rig.errors import DataError, RunFileError
@@ -41,11 +42,18 @@ def _runs_from(paths, fit: dict, fit_path: Path):
     A run that is not in the run format (a bench's own CSV fitted through ``--column``)
     cannot be drawn from its file; the report then draws it from fit.json's decimated cards.
     """
+    runs, skipped = [], []
     if paths:
         files = run_paths(paths)
     else:
-        files = [f for f in (input_file(i, fit_path) for i in fit.get("provenance", {}).get("inputs", [])) if f]
-    runs, skipped = [], []
+        files = []
+        for entry in fit["provenance"]["inputs"]:
+            found, why = locate_input(entry, fit_path)
+            if found is not None:
+                files.append(found)
+            elif "outside" in why:
+                skipped.append(f"{Path(entry['path']).name} is not drawn from its file: {why} (name its folder with "
+                               "--run to draw it)")
     for f in files:
         try:
             runs.append(read_run(f))
@@ -104,14 +112,10 @@ def _spring_names(fit: dict, *, per_condition: bool = True) -> set:
     return names
 
 
-def _parameters(fit: dict, symbols, *, names=None, exclude=()) -> list[dict]:
-    out = []
-    for name, p in fit["parameters"].items():
-        if (names is None and p["symbol"] not in symbols) or (names is not None and name not in names) or name in exclude:
-            continue
-        rel = abs(p["stderr"] / p["value"]) * 100 if p.get("stderr") and p["value"] else None
-        out.append({"name": name, **p, "rel_pct": rel})
-    return out
+def _not_damper(fit: dict) -> set:
+    """Parameters that share a damper symbol but belong to the spring or the valve (c_v per opening, F_c per condition)."""
+    valve = fit.get("valve") or {}
+    return _spring_names(fit) | set(valve.get("parameters", [])) | set(valve.get("parameters_per_temperature", []))
 
 
 def _summary(fit: dict, tables, runs, quality) -> dict:
@@ -277,9 +281,11 @@ def build_report(fit_path: Path, out_dir: Path, *, runs=None, progress=None) -> 
                     for name, (c, f, png) in figs.items()},
         "consistency": [f.to_dict() for f in consistency.findings()] if fit["context"].get("paper") else [],
         "quality": quality,
-        "damper_parameters": _parameters(fit, {"c_w", "K_w", "c_h", "F_c", "mu_p"}, exclude=_spring_names(fit)),
-        "spring_parameters": _parameters(fit, (), names=_spring_names(fit, per_condition=False)),
-        "valve_parameters": _parameters(fit, {"c_v"}),
+        "engineering": quantities.engineering(fit) if fit.get("damper") else None,
+        "damper_parameters": (quantities.parameter_rows(fit, quantities.damper_parameter_names(fit, exclude=_not_damper(fit)))
+                              if fit.get("damper") else []),
+        "spring_parameters": quantities.parameter_rows(fit, [n for n in fit["parameters"]
+                                                             if n in _spring_names(fit, per_condition=False)]),
         "table9_has_rows": t9 is not None and len(t9) > 0,
         "runs": run_list,
     }
@@ -306,6 +312,10 @@ def _damper_report(fit: dict, fit_path: Path, out_dir: Path, tables, figs: dict,
         "fit": fit,
         "fit_file": fit_path.name,
         "tiles": damper.tiles(fit, quality),
+        "engineering": quantities.engineering(fit),
+        "damper_parameters": quantities.parameter_rows(fit, quantities.damper_parameter_names(fit)),
+        "groups": sorted(fit["damper"]["groups"], key=lambda g: (natural_key(g["setting"] or ""), g["temperature_C"] is None,
+                                                                 g["temperature_C"] or 0.0)),
         "warnings": warnings,
         "poor": (fit["damper"].get("adequacy") or {}).get("warnings", []),
         "tables": {name: _records(frame) for name, frame in tables.frames.items()},

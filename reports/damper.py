@@ -16,9 +16,11 @@ import numpy as np
 
 from isu_bench.identify.io.columns import ColumnMapping
 from isu_bench.identify.io.conditioning import base_path
-from isu_bench.identify.io.fitfile import input_file
+from isu_bench.identify.io.fitfile import locate_input
 from isu_bench.identify.io.records import ConditionFlags, load_records, unit_for_runs
+from isu_bench.identify.tables.writer import natural_key
 from isu_bench.reports import figures_damper
+from isu_bench.reports.quantities import shorten
 from isu_bench.rig.errors import IsuError
 
 
@@ -28,19 +30,20 @@ def signals(fit: dict, fit_path) -> tuple[list[dict], list[str]]:
     A part of a file (between gaps, or one steady stretch of several) is drawn from its whole
     file, with the part's window.
     """
-    reading = fit.get("reading") or {}
-    mapping = ColumnMapping(tuple(tuple(p) for p in reading.get("columns", [])), sep=reading.get("sep", ","),
-                            decimal=reading.get("decimal", "."))
+    reading = fit["reading"]
+    try:
+        mapping = ColumnMapping(tuple(tuple(p) for p in reading["columns"]), sep=reading["sep"], decimal=reading["decimal"])
+    except IsuError as exc:
+        return [], [f"no run is drawn from its file: fit.json's column mapping cannot be read again ({exc})"]
     flags = {f["path"]: f for f in reading.get("flags", [])}
     kind = (fit.get("context") or {}).get("kind")
     out, missing = [], []
     inputs = {i["path"]: i for i in (fit.get("provenance") or {}).get("inputs", [])}
     for c in (fit.get("conditioning") or {}).get("runs", []):
         given_path = str(base_path(Path(c["path"])))
-        path = input_file(inputs[given_path], fit_path) if given_path in inputs else None
+        path, why = locate_input(inputs[given_path], fit_path) if given_path in inputs else (None, "the fit lists no such input")
         if path is None:
-            missing.append(f"{c['file']}: not drawn from its file (it is not where the fit read it, or it has changed "
-                           f"since: its SHA-256 is not the fit's)")
+            missing.append(f"{c['file']}: not drawn from its file ({why})")
             continue
         given = {k: v for k, v in flags.get(given_path, {}).items() if k != "path"}
         try:
@@ -81,10 +84,10 @@ def tiles(fit: dict, quality: dict) -> list[dict]:
     flipped = sum(1 for r in runs if r["flips"])
     out.append({"label": "Conditioning", "value": f"{sum(r['window']['cycles'] for r in runs)} cycles",
                 "detail": f"steady cycles kept from {len(runs)} run(s); {flipped} with a sign flipped", "class": ""})
-    settings = sorted({g["setting"] or "one setting" for g in damper["groups"]})
+    settings = sorted({g["setting"] or "one setting" for g in damper["groups"]}, key=natural_key)
     temps = sorted({g["temperature_C"] for g in damper["groups"] if g["temperature_C"] is not None})
     out.append({"label": "Settings and temperatures", "value": f"{len(settings)} x {max(len(temps), 1)}",
-                "detail": ", ".join(settings[:4]) + (f"; {temps[0]:g} to {temps[-1]:g} C" if temps else ""),
+                "detail": shorten(settings) + (f"; {temps[0]:g} to {temps[-1]:g} C" if temps else "; no temperature column"),
                 "class": ""})
     out.append({"label": "Data quality", "value": f"{len(quality['incomplete'])} incomplete",
                 "detail": f"{len(runs)} run(s) read", "class": "ok" if not quality["incomplete"] else "bad"})

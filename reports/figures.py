@@ -32,44 +32,87 @@ def save(fig, path: Path) -> bytes:
     return data
 
 
-def _colours(n):
+def colours(n):
     return [PALETTE(x) for x in np.linspace(0.05, 0.85, max(n, 1))]
 
 
-def _panels(n):
-    """A grid of n panels, two per row; the spare ones hidden."""
-    cols = min(n, 2)
-    rows = int(np.ceil(n / cols))
-    fig, axes = plt.subplots(rows, cols, figsize=(6.2 * cols, 4.2 * rows), squeeze=False)
+# measurement and model told apart at a glance: the measurement broad and light, the model thin and dark (of the
+# same colour, so that a loop's model is found beside it)
+MEASURED = {"lw": 2.8, "alpha": 0.35, "solid_capstyle": "round"}
+MEASURED_DOTS = {"ms": 3.5, "alpha": 0.45}
+MODEL = {"lw": 1.0, "alpha": 1.0}
+
+
+def dark(colour, factor: float = 0.55):
+    """The colour darkened: a model's line beside its measurement's."""
+    r, g, b, _ = matplotlib.colors.to_rgba(colour)
+    return (r * factor, g * factor, b * factor, 1.0)
+
+
+def style_handles(*, measured="measured", model="model", dots=False) -> list:
+    """Legend entries that say which line is which (in grey, the series' colours are their own entries)."""
+    from matplotlib.lines import Line2D
+
+    m = (Line2D([], [], ls="none", marker="o", color="0.35", **MEASURED_DOTS, label=measured) if dots
+         else Line2D([], [], color="0.35", **MEASURED, label=measured))
+    return [m, Line2D([], [], color="0.1", **MODEL, label=model)]
+
+
+def legend_outside(fig, handles, *, title=None):
+    """One legend for the whole figure, right of its panels, where it covers no data."""
+    fig.legend(handles=handles, loc="outside right upper", fontsize=8, title=title, title_fontsize=8, frameon=False)
+
+
+def panels(n, *, sharey=False, sharex=False):
+    """A grid of n panels, two per row, laid out with room for a legend outside; the spare ones hidden.
+
+    Panels that compare the same quantity share their y-scale (``sharey``), so that a taller
+    loop is a larger force.
+    """
+    cols = min(max(n, 1), 2)
+    rows = int(np.ceil(max(n, 1) / cols))
+    fig, axes = plt.subplots(rows, cols, figsize=(6.2 * cols, 4.2 * rows), squeeze=False, sharey=sharey, sharex=sharex,
+                             layout="constrained")
     for ax in axes.ravel()[n:]:
         ax.set_visible(False)
     return fig, axes.ravel()[:n]
+
+
+def first_column(axes) -> list:
+    """The panels of the grid's first column (the ones that carry the shared y-axis' label)."""
+    cols = 2 if len(axes) > 1 else 1
+    return [ax for k, ax in enumerate(axes) if k % cols == 0]
 
 
 STROKE, WHEEL_FORCE = "stroke [mm] (compression +)", "wheel force [kN]"
 
 
 def _grouped_panels(items, *, panel, series, draw, panel_title, legend_title, title, xlabel=STROKE, ylabel=WHEEL_FORCE,
-                    legend_loc="upper left"):
+                    styles=None):
     """One panel per value of ``panel(item)``, one coloured series per item, sorted by ``series(item)``.
 
-    ``draw(ax, item, colour)`` draws one item and labels its series.
+    ``draw(ax, item, colour)`` draws one item and labels its series. The panels share their
+    y-scale; one legend for the figure (the series, then ``styles``: which line is the
+    measurement and which the model) sits outside the panels.
     """
     groups: dict[float, list] = {}
     for item in items:
         groups.setdefault(float(panel(item)), []).append(item)
-    fig, axes = _panels(len(groups))
+    fig, axes = panels(len(groups), sharey=True)
+    handles = {}
     for ax, key in zip(axes, sorted(groups)):
         group = sorted(groups[key], key=series)
-        for colour, item in zip(_colours(len(group)), group):
+        for colour, item in zip(colours(len(group)), group):
             draw(ax, item, colour)
         ax.set_title(panel_title(key))
         ax.grid(alpha=0.3)
         ax.set_xlabel(xlabel)
+        for h, label in zip(*ax.get_legend_handles_labels()):
+            handles.setdefault(label, h)
+    for ax in first_column(axes):
         ax.set_ylabel(ylabel)
-        ax.legend(fontsize=8, title=legend_title, title_fontsize=8, loc=legend_loc)
+    legend_outside(fig, list(handles.values()) + list(styles or []), title=legend_title)
     fig.suptitle(title)
-    fig.tight_layout()
     return fig
 
 
@@ -84,14 +127,16 @@ def _loop_panels(runs, *, panel_key, series_key, panel_title, series_label, lege
 
     def draw(ax, run, colour):
         d = _after_first_cycle(run)
-        ax.plot(d.stroke_mm, d.force_kN, lw=0.8, color=colour, label=series_label(run.meta[series_key]))
+        style = MEASURED if models else {"lw": 0.9}
+        ax.plot(d.stroke_mm, d.force_kN, color=colour, label=series_label(run.meta[series_key]), **style)
         if models and run.path.stem in models:
             x, F = models[run.path.stem]
-            ax.plot(x, F, lw=1.0, ls="--", color="black", alpha=0.7)
+            ax.plot(x, F, color=dark(colour), **MODEL)
 
     return _grouped_panels(runs, panel=lambda r: r.meta[panel_key], series=lambda r: r.meta[series_key], draw=draw,
-                           panel_title=panel_title, legend_title=legend_title + (" (-- model)" if models else ""),
-                           title=title)
+                           panel_title=panel_title, legend_title=legend_title, title=title,
+                           styles=style_handles(measured="measured (broad, light)", model="model (thin, dark)")
+                           if models else None)
 
 
 def dynamometer_cards(runs, *, title="Dynamometer cards (cf. Fig. 21 of the paper)"):
@@ -137,15 +182,16 @@ def _card_temperature(fit: dict, card: dict) -> float:
 
 
 def card_overlays(fit: dict, *, title="Dynamometer cards: measured and identified model (cf. Fig. 21)"):
-    """Force against stroke from fit.json's decimated cards: measured (solid) and model (dashed)."""
+    """Force against stroke from fit.json's decimated cards: measured (broad, light) and model (thin, dark)."""
 
     def draw(ax, c, colour):
-        ax.plot(c["stroke_mm"], kN(c["force_N"]), lw=0.9, color=colour, label=f"{c['current_A']:g} A")
-        ax.plot(c["stroke_mm"], kN(c["model_N"]), lw=0.9, ls="--", color="black", alpha=0.6)
+        ax.plot(c["stroke_mm"], kN(c["force_N"]), color=colour, label=f"{c['current_A']:g} A", **MEASURED)
+        ax.plot(c["stroke_mm"], kN(c["model_N"]), color=dark(colour), **MODEL)
 
     return _grouped_panels(fit["damper"]["cards"], panel=lambda c: _card_temperature(fit, c),
                            series=lambda c: c["current_A"], draw=draw, panel_title=lambda T: f"{T:g} C",
-                           legend_title="current (-- model)", title=title)
+                           legend_title="control current", title=title,
+                           styles=style_handles(measured="measured (broad, light)", model="model (thin, dark)"))
 
 
 def force_velocity(fit: dict, *, title="Damping force against stroke velocity: measured (dots) and model (lines)"):
@@ -153,24 +199,25 @@ def force_velocity(fit: dict, *, title="Damping force against stroke velocity: m
 
     def draw(ax, c, colour):
         b = c["binned"]
-        ax.plot(b["speed_m_s"], kN(b["force_N_measured"]), "o", ms=2.5, color=colour, label=f"{c['current_A']:g} A")
-        ax.plot(b["speed_m_s"], kN(b["force_N_model"]), "-", lw=1.0, color=colour)
+        ax.plot(b["speed_m_s"], kN(b["force_N_measured"]), "o", color=colour, label=f"{c['current_A']:g} A", **MEASURED_DOTS)
+        ax.plot(b["speed_m_s"], kN(b["force_N_model"]), "-", color=dark(colour), **MODEL)
 
     return _grouped_panels(fit["damper"]["curves"], panel=lambda c: c["temperature_C"], series=lambda c: c["current_A"],
-                           draw=draw, panel_title=lambda T: f"{T:g} C", legend_title="current", title=title,
+                           draw=draw, panel_title=lambda T: f"{T:g} C", legend_title="control current", title=title,
                            xlabel="stroke velocity [m/s] (compression +)",
-                           ylabel="damping + friction force at the wheel [kN]")
+                           ylabel="damping + friction force at the wheel [kN]",
+                           styles=style_handles(measured="measured (binned)", model="model", dots=True))
 
 
 def valve_characteristic(fit: dict, table3, *, title="Valve coefficient c_v of Eq. (38) against opening"):
     """Fitted c_v per opening (with 95 % intervals, per temperature when fitted so) and Table 3's flows under Eq. (38)."""
     params = fit["parameters"]
     valve = fit["valve"]
-    fig, ax = plt.subplots(figsize=(7.5, 4.5))
+    fig, ax = plt.subplots(figsize=(7.5, 4.5), layout="constrained")
     if valve.get("source") == "valve runs":
         per_t = [params[n] for n in valve.get("parameters_per_temperature", [])]
         temps = sorted({p["labels"]["temperature_C"] for p in per_t})
-        for colour, T in zip(_colours(len(temps)), temps):
+        for colour, T in zip(colours(len(temps)), temps):
             pts = sorted((p for p in per_t if p["labels"]["temperature_C"] == T), key=lambda p: p["labels"]["opening_mm"])
             ax.plot([p["labels"]["opening_mm"] for p in pts], [p["value"] * 1e7 for p in pts], "s", ms=4, color=colour,
                     alpha=0.7, label=f"fit at {T:g} C")
@@ -187,9 +234,8 @@ def valve_characteristic(fit: dict, table3, *, title="Valve coefficient c_v of E
     ax.set_xlabel("valve opening [mm]")
     ax.set_ylabel("c_v [1e-7 m^3/(s Pa^0.5)]")
     ax.grid(alpha=0.3)
-    ax.legend(fontsize=8)
+    legend_outside(fig, ax.get_legend_handles_labels()[0])
     ax.set_title(title)
-    fig.tight_layout()
     return fig
 
 
@@ -197,7 +243,7 @@ def parameter_trends(fit: dict, *, title="Damper coefficients against oil temper
     """c_w, K_w and c_h against measured oil temperature, with 1.96 stderr bars and the fitted law."""
     laws = fit["damper"]["laws"]
     names = [n for n in ("c_w", "K_w", "c_h") if n in laws]
-    fig, axes = plt.subplots(1, len(names), figsize=(4.4 * len(names), 3.8), squeeze=False)
+    fig, axes = plt.subplots(1, len(names), figsize=(4.4 * len(names), 3.8), squeeze=False, layout="constrained")
     for ax, name in zip(axes.ravel(), names):
         law = laws[name]
         T = np.asarray(law["temperature_measured_C"], float)
@@ -213,9 +259,8 @@ def parameter_trends(fit: dict, *, title="Damper coefficients against oil temper
         ax.set_ylabel(f"{name} [{scale:.0e} {law['unit']}]")
         ax.set_title(name)
         ax.grid(alpha=0.3)
-        ax.legend(fontsize=8)
+    legend_outside(fig, axes.ravel()[0].get_legend_handles_labels()[0])
     fig.suptitle(title)
-    fig.tight_layout()
     return fig
 
 
@@ -226,7 +271,9 @@ def residual_plots(fit: dict, *, title="Residuals of the damper fit"):
     v = np.concatenate([np.asarray(x["velocity_mm_s"], float) for x in runs]) / 1e3
     T = np.concatenate([np.asarray(x["temperature_C"], float) for x in runs])
     t = np.concatenate([np.asarray(x["time_s"], float) for x in runs])
-    fig, axes = plt.subplots(2, 2, figsize=(11, 7))
+    fig, axes = plt.subplots(2, 2, figsize=(11, 7), layout="constrained")
+    axes[0, 1].sharey(axes[0, 0])
+    axes[1, 0].sharey(axes[0, 0])
     for ax, x, label in ((axes[0, 0], v, "stroke velocity [m/s]"), (axes[0, 1], T, "oil temperature [C]"),
                          (axes[1, 0], t, "time in run [s]")):
         ax.plot(x, r, ".", ms=1.5, alpha=0.4, color="tab:blue")
@@ -241,12 +288,11 @@ def residual_plots(fit: dict, *, title="Residuals of the damper fit"):
         ax.axhspan(-ac["band95"], ac["band95"], color="tab:orange", alpha=0.3, label="95 % band of white noise")
         ax.set_xlabel("lag [samples]")
         ax.set_ylabel("autocorrelation")
-        ax.legend(fontsize=8)
+        ax.legend(fontsize=8, loc="upper right")  # above the bars: they fall from 1 at lag 0
         ax.grid(alpha=0.3)
     else:
         ax.set_visible(False)
     fig.suptitle(title)
-    fig.tight_layout()
     return fig
 
 
@@ -254,7 +300,7 @@ def correlation_matrix(fit: dict, *, title="Correlation of the estimated paramet
     """The damper fit's correlation matrix as a heat map, |rho| > 0.9 outlined."""
     corr = fit["damper"]["correlation"]
     names, m = corr["parameters"], np.asarray(corr["matrix"], float)
-    fig, ax = plt.subplots(figsize=(0.45 * len(names) + 3, 0.45 * len(names) + 2))
+    fig, ax = plt.subplots(figsize=(0.45 * len(names) + 3, 0.45 * len(names) + 2), layout="constrained")
     im = ax.imshow(m, cmap="RdBu_r", vmin=-1, vmax=1)
     ax.set_xticks(range(len(names)), names, rotation=90, fontsize=8)
     ax.set_yticks(range(len(names)), names, fontsize=8)
@@ -264,7 +310,6 @@ def correlation_matrix(fit: dict, *, title="Correlation of the estimated paramet
                 ax.add_patch(plt.Rectangle((j - 0.5, i - 0.5), 1, 1, fill=False, ec="black", lw=1.5))
     fig.colorbar(im, ax=ax, shrink=0.8, label="rho")
     ax.set_title(title)
-    fig.tight_layout()
     return fig
 
 
@@ -275,9 +320,9 @@ def polytropic_index(fit: dict, *, title="Polytropic index against excitation fr
     points = law["points"]
     if not points:
         raise ValueError("no m with a standard error to draw")
-    fig, ax = plt.subplots(figsize=(7.5, 4.5))
+    fig, ax = plt.subplots(figsize=(7.5, 4.5), layout="constrained")
     pres = sorted({p["precharge_main_MPa"] for p in points})
-    for colour, pm in zip(_colours(len(pres)), pres):
+    for colour, pm in zip(colours(len(pres)), pres):
         mine = [p for p in points if p["precharge_main_MPa"] == pm]
         ax.errorbar([p["frequency_Hz"] for p in mine], [p["m"] for p in mine], yerr=[1.96 * p["stderr"] for p in mine],
                     fmt="o", ms=4, capsize=3, color=colour, label=f"{pm:g} MPa")
@@ -293,9 +338,8 @@ def polytropic_index(fit: dict, *, title="Polytropic index against excitation fr
     ax.set_xlabel("excitation frequency [Hz]")
     ax.set_ylabel("polytropic index m [-]")
     ax.grid(alpha=0.3, which="both")
-    ax.legend(fontsize=8, title="main pre-charge", title_fontsize=8, loc="upper left")
+    legend_outside(fig, ax.get_legend_handles_labels()[0], title="main pre-charge")
     ax.set_title(title)
-    fig.tight_layout()
     return fig
 
 
@@ -308,4 +352,4 @@ def spring_stiffness(fit: dict, *, title="Wheel stiffness of the identified gas 
     return _grouped_panels(fit["spring"]["curves"], panel=lambda c: c["precharge_main_MPa"],
                            series=lambda c: c["frequency_Hz"], draw=draw,
                            panel_title=lambda p: f"main pre-charge {p:g} MPa", legend_title="frequency", title=title,
-                           ylabel="wheel stiffness [N/mm]", legend_loc="best")
+                           ylabel="wheel stiffness [N/mm]")

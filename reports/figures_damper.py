@@ -8,7 +8,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from isu_bench.reports.figures import _colours, _panels, plt
+from isu_bench.identify.tables.writer import natural_key
+from isu_bench.reports.figures import (MEASURED, MODEL, colours, first_column, panels, dark, legend_outside, plt,
+                                       style_handles)
 
 VELOCITY = "stroke velocity [m/s] (compression +)"
 FORCE = "force [N] (compression +)"
@@ -24,26 +26,30 @@ def force_velocity(fit: dict, *, title=None):
     by = {}
     for c in damper["curves"]:
         by.setdefault(c.get("setting") or "", []).append(c)
-    fig, axes = _panels(len(by))
-    for ax, key in zip(axes, sorted(by)):
+    fig, axes = panels(len(by), sharey=True)
+    handles = {}
+    for ax, key in zip(axes, sorted(by, key=natural_key)):
         group = sorted(by[key], key=lambda c: (c["temperature_C"] is None, c["temperature_C"] or 0.0))
-        for colour, c in zip(_colours(len(group)), group):
+        for colour, c in zip(colours(len(group)), group):
             m, b = c["model"], c["binned"]
             v, F, se = (np.asarray(m[k], float) for k in ("speed_m_s", "force_N", "force_stderr_N"))
-            label = "all runs" if c["temperature_C"] is None else f"{c['temperature_C']:g} C bin"
+            label = "one bin (no temperature column)" if c["temperature_C"] is None else f"{c['temperature_C']:g} C bin"
             ax.fill_between(v, F - 1.96 * se, F + 1.96 * se, color=colour, alpha=0.25, lw=0)
-            ax.plot(v, F, color=colour, lw=1.3, label=label)
-            ax.errorbar(b["speed_m_s"], b["force_N_measured"], yerr=b["force_std_N"], fmt="o", ms=2.5, lw=0.5,
-                        color=colour, alpha=0.8)
+            ax.errorbar(b["speed_m_s"], b["force_N_measured"], yerr=b["force_std_N"], fmt="o", ms=3.5, lw=0.5,
+                        color=colour, alpha=0.45)
+            line, = ax.plot(v, F, color=dark(colour), label=label, **MODEL)
+            handles.setdefault(label, line)
         ax.axhline(0, color="black", lw=0.6)
         ax.axvline(0, color="black", lw=0.6)
-        ax.set_title(key or f"{damper['model']} model")
+        ax.set_title(key or f"{damper['model']} model, one setting")
         ax.set_xlabel(VELOCITY)
-        ax.set_ylabel("damping force [N]")
         ax.grid(alpha=0.3)
-        ax.legend(fontsize=8, loc="upper left", title="line: model (95 % band); dots: measured", title_fontsize=7)
+    for ax in first_column(axes):
+        ax.set_ylabel("damping force [N]")
+    legend_outside(fig, list(handles.values()) + style_handles(measured="measured, binned (+-1 sd)",
+                                                               model="model (95 % band)", dots=True),
+                   title="oil temperature")
     fig.suptitle(title or f"Force against velocity: the {damper['model']} model and the measured force minus F_0 and k x")
-    fig.tight_layout()
     return fig
 
 
@@ -53,32 +59,35 @@ def mean_cycles(fit: dict, *, title="Dynamometer cards: the mean steady cycle of
     by = {}
     for c in cards:
         by.setdefault(c.get("setting") or "", []).append(c)
-    keys = sorted(by) if len(by) > 1 else [""]
-    fig, axes = _panels(len(keys))
+    keys = sorted(by, key=natural_key) if len(by) > 1 else [""]
+    fig, axes = panels(len(keys), sharey=True)
+    handles = {}
     for ax, key in zip(axes, keys):
         group = by[key] if len(by) > 1 else cards
-        for colour, c in zip(_colours(len(group)), group):
+        for colour, c in zip(colours(len(group)), group):
             x, F, sd, model = (np.asarray(c[k], float) for k in ("stroke_mm", "force_N", "force_std_N", "model_N"))
             x, F, sd, model = (np.r_[a, a[:1]] for a in (x, F, sd, model))  # close the loop
-            ax.fill_between(x, F - sd, F + sd, color=colour, alpha=0.25, lw=0)
-            ax.plot(x, F, color=colour, lw=1.0, label=f"{c['file']} ({c['cycles']} cycles)")
-            ax.plot(x, model, color="black", lw=0.8, ls="--", alpha=0.7)
+            ax.fill_between(x, F - sd, F + sd, color=colour, alpha=0.2, lw=0)
+            line, = ax.plot(x, F, color=colour, label=f"{c['file']} ({c['cycles']} cycles)", **MEASURED)
+            ax.plot(x, model, color=dark(colour), **MODEL)
+            handles.setdefault(line.get_label(), line)
         ax.set_title(key or "every run")
         ax.set_xlabel("stroke from its zero [mm] (compression +)")
-        ax.set_ylabel(FORCE)
         ax.grid(alpha=0.3)
-        ax.legend(fontsize=7, loc="upper left", title="-- model", title_fontsize=7)
+    for ax in first_column(axes):
+        ax.set_ylabel(FORCE)
+    legend_outside(fig, list(handles.values()) + style_handles(measured="measured mean cycle (broad, light; +-1 sd)",
+                                                               model="model (thin, dark)"), title="run")
     fig.suptitle(title)
-    fig.tight_layout()
     return fig
 
 
 def peak_forces(fit: dict, *, title="Peak force against peak velocity (the dyno sheet), per setting"):
     """The characterisation's peak forces against peak velocity, both directions, one colour per setting."""
     table = fit["characterisation"]["peak_force"]
-    settings = sorted(set(table["setting"]))
-    fig, ax = plt.subplots(figsize=(7.5, 4.8))
-    for colour, s in zip(_colours(len(settings)), settings):
+    settings = sorted(set(table["setting"]), key=natural_key)
+    fig, ax = plt.subplots(figsize=(7.5, 4.8), layout="constrained")
+    for colour, s in zip(colours(len(settings)), settings):
         idx = [i for i, x in enumerate(table["setting"]) if x == s]
         v = np.asarray([table["peak_velocity_m_s"][i] for i in idx], float)
         F = np.asarray([table["peak_force_n"][i] for i in idx], float)
@@ -90,9 +99,8 @@ def peak_forces(fit: dict, *, title="Peak force against peak velocity (the dyno 
     ax.set_xlabel("peak velocity [m/s] (compression +)")
     ax.set_ylabel("force at peak velocity [N]")
     ax.grid(alpha=0.3)
-    ax.legend(fontsize=8, title="setting")
+    legend_outside(fig, ax.get_legend_handles_labels()[0], title="setting")
     ax.set_title(title)
-    fig.tight_layout()
     return fig
 
 
@@ -101,20 +109,19 @@ def conditioning_signals(signals, *, title="Stroke as recorded, and the steady w
 
     ``signals`` is a list of dicts ``{file, time_s, stroke_mm, window: (start_s, end_s)}``.
     """
-    fig, axes = _panels(len(signals))
+    fig, axes = panels(len(signals), sharey=True)
     for ax, s in zip(axes, signals):
         t, x = np.asarray(s["time_s"], float), np.asarray(s["stroke_mm"], float)
         step = max(1, t.size // 4000)
         ax.plot(t[::step], x[::step], lw=0.6, color="tab:blue")
         a, b = s["window"]
-        ax.axvspan(a, b, color="tab:green", alpha=0.15, label=f"steady window {a:.3g}-{b:.3g} s")
-        ax.set_title(s["file"])
+        ax.axvspan(a, b, color="tab:green", alpha=0.15)
+        ax.set_title(f"{s['file']}: steady {a:.3g}-{b:.3g} s", fontsize=10)
         ax.set_xlabel("time from the first sample [s]")
-        ax.set_ylabel("stroke as recorded [mm]")
         ax.grid(alpha=0.3)
-        ax.legend(fontsize=7, loc="upper right")
+    for ax in first_column(axes):
+        ax.set_ylabel("stroke as recorded [mm]")
     fig.suptitle(title)
-    fig.tight_layout()
     return fig
 
 
@@ -124,7 +131,8 @@ def residuals(fit: dict, *, title="Residuals of the damper fit"):
     r = np.concatenate([np.asarray(x["residual_N"], float) for x in runs])
     v = np.concatenate([np.asarray(x["velocity_mm_s"], float) for x in runs]) / 1e3
     s = np.concatenate([np.asarray(x["stroke_mm"], float) for x in runs])
-    fig, axes = plt.subplots(1, 3, figsize=(15, 4))
+    fig, axes = plt.subplots(1, 3, figsize=(15, 4), layout="constrained")
+    axes[1].sharey(axes[0])
     for ax, x, label in ((axes[0], v, VELOCITY), (axes[1], s, "stroke [mm] (compression +)")):
         ax.plot(x, r, ".", ms=1.5, alpha=0.4, color="tab:blue")
         ax.axhline(0, color="black", lw=0.8)
@@ -136,8 +144,7 @@ def residuals(fit: dict, *, title="Residuals of the damper fit"):
     axes[2].axhspan(-ac["band95"], ac["band95"], color="tab:orange", alpha=0.3, label="95 % band of white noise")
     axes[2].set_xlabel("lag [samples]")
     axes[2].set_ylabel("autocorrelation")
-    axes[2].legend(fontsize=8)
+    axes[2].legend(fontsize=8, loc="upper right")
     axes[2].grid(alpha=0.3)
     fig.suptitle(title)
-    fig.tight_layout()
     return fig

@@ -10,7 +10,7 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 
-from isu_bench.identify.tables.writer import Tables, markdown_table
+from isu_bench.identify.tables.writer import Tables, markdown_table, natural_key
 
 TITLES = {
     "peak_force": ("Peak forces", "The force at peak velocity per file and direction, averaged over the steady cycles "
@@ -52,8 +52,10 @@ def model_parameter_frame(fit: dict) -> pd.DataFrame:
     """A generic model's parameters: one row per setting and temperature bin, value and standard error per symbol."""
     damper, params = fit["damper"], fit["parameters"]
     rows = []
-    for g in damper["groups"]:
-        row = {"setting": g["setting"] or "", "temperature_C": g["temperature_C"],
+    groups = sorted(damper["groups"], key=lambda g: (natural_key(g["setting"] or ""), g["temperature_C"] is None,
+                                                     g["temperature_C"] or 0.0))
+    for g in groups:
+        row = {"setting": g["setting"] or "one setting", "temperature_C": g["temperature_C"],
                "temperature_measured_C": g["temperature_measured_C"], "runs": len(g["runs"]),
                "r2": g["statistics"]["r2"]}
         for name in g["parameters"]:
@@ -73,8 +75,14 @@ def model_tables(fit: dict, tables: Tables) -> None:
     fmt = {c: "{:.4g}" for c in frame.columns if c not in ("setting", "runs")}
     fmt["r2"] = "{:.5f}"
     units = {p["symbol"]: p["unit"] for p in fit["parameters"].values()}
-    legend = ", ".join(f"{s} [{u}]" for s, u in units.items() if s in frame.columns)
+    described = {p["symbol"]: p.get("description") or "" for p in (fit["method"].get("damper") or {}).get("parameters", [])}
+    headings = {"temperature_C": "oil temperature bin [C]", "temperature_measured_C": "oil measured [C]"}
+    for symbol, unit in units.items():
+        u = "dimensionless" if unit in ("1", "") else unit
+        headings[symbol] = f"{symbol} [{u}]"
+        headings[f"{symbol}_stderr"] = f"standard error of {symbol} [{u}]"
+    legend = "; ".join(f"{s}: {described[s]}" for s in units if s in frame.columns and described.get(s))
     tables.markdown["model"] = (
-        f"# The {damper['model']} model per setting and temperature\n\n{equation}\n\nUnits: {legend}; the _stderr "
-        f"columns are standard errors ({damper['statistics']['covariance']}).\n\n{markdown_table(frame, fmt)}\n"
+        f"# The {damper['model']} model per setting and temperature\n\n{equation}\n\n{legend}. Standard errors: "
+        f"{damper['statistics']['covariance']}.\n\n{markdown_table(frame, fmt, headings)}\n"
     )

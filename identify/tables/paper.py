@@ -76,7 +76,7 @@ def table3(fit: dict, tables: Tables) -> None:
         "",
         f"Source of our c_v: {source}. c_v is the coefficient of Eq. (38), Q = c_v sqrt(dp) [m^3/(s Pa^0.5)]; the "
         "paper's printed c_v column is Q/dp at 7 MPa [m^3/(s Pa), x 1e-9] (docs/paper-notes.md), so we print that equivalent "
-        "beside it. deviation_pct compares the flows at 7 MPa; deviation_printed_c_v_pct the printed c_v column.",
+        "beside it. The deviation from the paper compares the flows at 7 MPa; the printed c_v's deviation, the printed c_v column.",
         "",
         markdown_table(frame, {"c_v": "{:.5g}", "c_v_stderr": "{:.2g}", "c_v_printed_equivalent": "{:.5g}",
                           "flow_l_min_at_7MPa": "{:.4g}", "deviation_pct": "{:+.3f}", "deviation_printed_c_v_pct": "{:+.2f}"}),
@@ -155,10 +155,10 @@ def table9(fit: dict, tables: Tables) -> None:
     text = [
         "# Table 9: ISU damping force against control current and oil temperature (kN)",
         "",
-        "force_kN: the identified model's force at mid-stroke at the test condition (peak speed 2 pi f A, the bin's "
+        "Model force: the identified model's force at mid-stroke at the test condition (peak speed 2 pi f A, the bin's "
         "fitted coefficients at its measured oil temperature, damper plus seal friction plus the gas spring's loss part, "
-        "as a card read at mid-stroke counts them); force_kN_measured: half the compression-rebound difference at mid-stroke read off the measured "
-        "cards (cycles after the first); paper_force_kN: as printed.",
+        "as a card read at mid-stroke counts them); read off the cards: half the compression-rebound difference at "
+        "mid-stroke read off the measured cards (cycles after the first); the paper's force: as printed.",
         "",
         markdown_table(frame, {"force_kN": "{:.3f}", "force_stderr_kN": "{:.2g}", "force_kN_measured": "{:.3f}",
                           "deviation_pct": "{:+.2f}", "deviation_measured_pct": "{:+.2f}",

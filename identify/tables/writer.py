@@ -8,6 +8,7 @@ Markdown atomically, all of them or none.
 from __future__ import annotations
 
 import os
+import re
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -78,10 +79,87 @@ def deviation_pct(ours, theirs):
     return float(100 * (ours / theirs - 1))
 
 
-def markdown_table(frame: pd.DataFrame, formats: dict | None = None) -> str:
-    """A DataFrame as a Markdown table; ``formats`` maps a column to a format string (``\"{:.3f}\"``)."""
+_NUMBER = re.compile(r"(\d+(?:\.\d+)?)")
+
+
+def natural_key(text) -> tuple:
+    """Sort key that reads the numbers in a label as numbers: ``0A``, ``0.75A``, ``1A``, ``10A``, ``soft``."""
+    parts = _NUMBER.split("" if text is None else str(text))
+    return tuple((0, float(p), "") if k % 2 else (1, 0.0, p.lower()) for k, p in enumerate(parts) if p)
+
+
+# what a Markdown viewer would render in a cell's text: HTML, emphasis, code, links, table pipes, headings
+_MARKDOWN = {"&": "&amp;", "<": "&lt;", ">": "&gt;", "\\": "\\\\", "`": "\\`", "*": "\\*", "_": "\\_",
+             "[": "\\[", "]": "\\]", "|": "\\|", "#": "\\#", "!": "\\!", "~": "\\~"}
+_MARKDOWN_RE = re.compile("|".join(re.escape(k) for k in _MARKDOWN))
+
+
+def markdown_text(text) -> str:
+    """Text shown literally by a Markdown viewer (CommonMark and GitHub's): one line, nothing rendered.
+
+    HTML becomes entities; emphasis, code, link, image, heading and table characters are
+    backslash-escaped; bare URLs are broken so that no viewer links them.
+    """
+    s = _MARKDOWN_RE.sub(lambda m: _MARKDOWN[m.group()], "" if text is None else str(text))
+    s = s.replace("://", "&#58;//").replace("www.", "www&#46;")
+    return " ".join(s.split())
+
+
+# the words (and unit) a Markdown table's heading shows for a column; the CSV files keep the keys
+HEADINGS = {
+    # Table 3
+    "opening_mm": "valve opening [mm]", "c_v": "c_v of Eq. (38) [m³/(s Pa^0.5)]", "c_v_stderr": "standard error of c_v",
+    "c_v_printed_equivalent": "Q/dp equivalent [m³/(s Pa)]", "flow_l_min_at_7MPa": "flow at 7 MPa [l/min]",
+    "paper_c_v_e9": "paper's c_v [1e-9]", "paper_flow_l_min": "paper's flow [l/min]",
+    "deviation_printed_c_v_pct": "printed c_v against ours [%]", "deviation_from_pooled_pct": "against the pooled c_v [%]",
+    "z": "difference in standard errors",
+    # Table 9
+    "temperature_C": "oil temperature [C]", "current_A": "control current [A]", "force_kN": "model force [kN]",
+    "force_stderr_kN": "standard error of the model force [kN]", "force_kN_measured": "read off the cards [kN]",
+    "paper_force_kN": "paper's force [kN]", "deviation_pct": "deviation from the paper [%]",
+    "deviation_measured_pct": "cards' deviation from the paper [%]", "temperature_measured_C": "oil measured [C]",
+    "model_pct": "model [%]", "measured_pct": "cards [%]", "paper_rederived_pct": "paper, re-derived [%]",
+    "paper_printed_pct": "paper, printed [%]", "paper_pct": "paper [%]",
+    # Table 4
+    "source": "source", "c_w": "c_w [m³/(s Pa)]", "c_w_stderr": "standard error of c_w", "K_w": "K_w [m²]",
+    "K_w_stderr": "standard error of K_w", "c_h": "c_h [m³/(s Pa^0.5)]", "c_h_stderr": "standard error of c_h",
+    "paper_c_w1": "paper's c_w1", "paper_c_w2": "paper's c_w2", "paper_c_w3": "paper's c_w3", "paper_K_w": "paper's K_w",
+    "paper_scale": "paper's row scale",
+    # the stiffness table and the spring's parameters
+    "precharge_main_MPa": "main pre-charge [MPa]", "frequency_Hz": "frequency [Hz]", "m": "polytropic index m",
+    "m_stderr": "standard error of m", "stroke_rebound_mm": "rebound end [mm]", "stroke_bump_mm": "bump end [mm]",
+    "force_rebound_kN": "force at the rebound end [kN]", "force_rebound_stderr_kN": "its standard error [kN]",
+    "stiffness_rebound_N_mm": "stiffness at the rebound end [N/mm]", "stiffness_rebound_stderr_N_mm": "its standard error [N/mm]",
+    "force_static_kN": "force at the static position [kN]", "force_static_stderr_kN": "its standard error [kN]",
+    "stiffness_static_N_mm": "stiffness at the static position [N/mm]", "stiffness_static_stderr_N_mm": "its standard error [N/mm]",
+    "force_bump_kN": "force at the bump end [kN]", "force_bump_stderr_kN": "its standard error [kN]",
+    "stiffness_bump_N_mm": "stiffness at the bump end [N/mm]", "stiffness_bump_stderr_N_mm": "its standard error [N/mm]",
+    "F_c_kN": "seal friction F_c [kN]", "F_c_stderr_kN": "standard error of F_c [kN]",
+    "friction_static_kN": "friction at the static position [kN]", "force_static_kN_measured": "measured force there [kN]",
+    "friction_static_kN_measured": "measured friction there [kN]", "transition_wheel_travel_mm": "sub chamber joins at [mm]",
+    "parameter": "parameter", "symbol": "symbol", "value": "value (SI)", "stderr": "standard error", "ci95_low": "95 % interval from",
+    "ci95_high": "95 % interval to", "unit": "unit", "note": "note",
+    # the dyno sheet
+    "file": "file", "setting": "setting", "frequency_hz": "frequency [Hz]", "direction": "direction",
+    "peak_velocity_m_s": "peak velocity [m/s]", "peak_force_n": "force at peak velocity [N]",
+    "peak_force_std_n": "its spread over the cycles [N]", "cycles": "cycles", "velocity_m_s": "velocity [m/s]",
+    "force_n": "force [N]", "force_std_n": "spread [N]", "samples": "samples", "cycle": "cycle", "start_s": "start [s]",
+    "end_s": "end [s]", "energy_j": "energy per cycle [J]", "power_w": "mean power [W]",
+    # a generic model's parameter table
+    "runs": "runs", "r2": "R²",
+}
+
+
+def markdown_table(frame: pd.DataFrame, formats: dict | None = None, headings: dict | None = None) -> str:
+    """A DataFrame as a Markdown table; ``formats`` maps a column to a format string (``\"{:.3f}\"``).
+
+    ``headings`` maps a column to the words (with the unit) its heading shows, over
+    :data:`HEADINGS`; a column in neither shows its key. Text cells are escaped (:func:`markdown_text`): a file name or a setting is shown,
+    never rendered.
+    """
     formats = formats or {}
-    head = "| " + " | ".join(frame.columns) + " |"
+    headings = {**HEADINGS, **(headings or {})}
+    head = "| " + " | ".join(markdown_text(headings.get(c, c)) for c in frame.columns) + " |"
     rule = "| " + " | ".join("---" for _ in frame.columns) + " |"
     lines = [head, rule]
     for _, row in frame.iterrows():
@@ -95,6 +173,6 @@ def markdown_table(frame: pd.DataFrame, formats: dict | None = None) -> str:
             elif isinstance(v, (float, np.floating)):
                 cells.append(f"{v:g}")
             else:
-                cells.append(str(v).replace("|", "\\|"))
+                cells.append(markdown_text(v))
         lines.append("| " + " | ".join(cells) + " |")
     return "\n".join(lines)
