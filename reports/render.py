@@ -8,6 +8,7 @@ macro's table) is marked with the ``raw`` filter.
 
 from __future__ import annotations
 
+import functools
 import math
 
 from jinja2 import Environment, PackageLoader, StrictUndefined
@@ -37,6 +38,7 @@ def _md_finalize(value):
     return value if isinstance(value, Markup) else markdown_text(value)
 
 
+@functools.lru_cache(maxsize=2)  # templates are compiled once per process, not once per report
 def _environment(autoescape: bool) -> Environment:
     env = Environment(
         loader=PackageLoader("isu_bench.reports", "templates"),

@@ -68,15 +68,18 @@ def read_fit(path) -> dict:
     path = Path(path)
     text = _read_text(path)
     data = _parse(path, text)
-    if not isinstance(data, dict) or data.get("schema") != SCHEMA:
-        raise FitFileError(f"{path}: not an isu-bench fit file (expected \"schema\": \"{SCHEMA}\")")
+    if not isinstance(data, dict):
+        raise FitFileError(f"{path}: not an isu-bench fit file ($ is {_short(data)}, expected an object)")
+    if data.get("schema") != SCHEMA:
+        raise FitFileError(f"{path}: not an isu-bench fit file ($.schema is "
+                           f"{_short(data['schema']) if 'schema' in data else 'missing'}, expected \"{SCHEMA}\")")
     if data.get("schema_version") != SCHEMA_VERSION:
-        raise FitFileError(f"{path}: schema_version {_short(data.get('schema_version'))}; this version reads "
+        raise FitFileError(f"{path}: $.schema_version {json.dumps(data.get('schema_version'))[:40]}; this version reads "
                            f"{SCHEMA_VERSION} (refit the runs)")
     error = _first_error(data)
     if error is not None:
         raise FitFileError(f"{path}: {error}")
-    for where, what in _dangling(data):
+    for where, what in itertools.chain(_dangling(data), _unequal(data)):
         raise FitFileError(f"{path}: {where}: {what}")
     return data
 
@@ -189,7 +192,8 @@ def json_path(parts) -> str:
 
 
 def _short(value, limit: int = 40) -> str:
-    kind = {dict: "an object", list: "a list", str: "a string", bool: "a boolean", type(None): "null"}.get(type(value))
+    kind = {dict: "an object", list: "a list", str: "a string", bool: "a boolean", type(None): "null", int: "a number",
+            float: "a number"}.get(type(value))
     if isinstance(value, (dict, list)):
         return f"{kind} of {len(value)} item(s)"
     text = json.dumps(value) if not isinstance(value, int) or abs(value) < 10 ** 30 else f"a {len(str(abs(value)))}-digit integer"
@@ -344,3 +348,47 @@ def locate_input(entry: dict, fit_path) -> tuple[Path | None, str]:
 def input_file(entry: dict, fit_path) -> Path | None:
     """:func:`locate_input`'s path alone."""
     return locate_input(entry, fit_path)[0]
+
+
+def _unequal(data: dict):
+    """(JSON path, what is wrong) for columns of one table, or one curve's series, of different lengths."""
+
+    def same(where, obj, keys):
+        lengths = {k: len(obj[k]) for k in keys if isinstance(obj.get(k), list)}
+        if len(set(lengths.values())) > 1:
+            yield (json_path(where), "its columns differ in length ("
+                   + ", ".join(f"{k} {n}" for k, n in lengths.items()) + "); each row needs a value in every column")
+
+    for name, table in (data.get("characterisation") or {}).items():
+        yield from same(["characterisation", name], table, list(table))
+    damper = data.get("damper") or {}
+    for i, card in enumerate(damper.get("cards", [])):
+        yield from same(["damper", "cards", i], card, ("stroke_mm", "force_N", "model_N", "force_std_N"))
+    for i, curve in enumerate(damper.get("curves", [])):
+        for part in ("binned", "model", "mid_stroke_model"):
+            if isinstance(curve.get(part), dict):
+                yield from same(["damper", "curves", i, part], curve[part], [k for k in curve[part] if k != "text"])
+    for i, r in enumerate((damper.get("residuals") or {}).get("runs", [])):
+        yield from same(["damper", "residuals", "runs", i], r, [k for k in r if k != "file" and isinstance(r[k], list)])
+    for symbol, law in (damper.get("laws") or {}).items():
+        yield from same(["damper", "laws", symbol], law, ("temperature_measured_C", "value", "stderr"))
+        curve = (law.get("law") or {}).get("curve")
+        if curve:
+            yield from same(["damper", "laws", symbol, "law", "curve"], curve, list(curve))
+    ac = damper.get("autocorrelation")
+    if ac:
+        yield from same(["damper", "autocorrelation"], ac, ("lags", "acf"))
+    for section in ("damper", "spring"):
+        corr = (data.get(section) or {}).get("correlation")
+        if corr and (len(corr["matrix"]) != len(corr["parameters"])
+                     or any(len(row) != len(corr["parameters"]) for row in corr["matrix"])):
+            yield (json_path([section, "correlation", "matrix"]),
+                   f"not a square matrix of the {len(corr['parameters'])} parameters it names")
+    spring = data.get("spring") or {}
+    for i, curve in enumerate(spring.get("curves", [])):
+        yield from same(["spring", "curves", i], curve, [k for k in curve if isinstance(curve[k], list)])
+    for i, loop in enumerate(spring.get("loops", [])):
+        yield from same(["spring", "loops", i], loop, ("stroke_mm", "force_kN"))
+    curve = (spring.get("law") or {}).get("curve")
+    if curve:
+        yield from same(["spring", "law", "curve"], curve, list(curve))
