@@ -4,9 +4,9 @@ The paper's campaign is every test of Section 4.1 (``isu rig session --plan pape
 damping, 16 stiffness and 4 valve runs, 1,090 s of bench time at 1 kHz. Measured in one
 process, CSV (pyarrow's writer, the default format) being the peer of every ratio:
 
-- write: the 44 runs, already simulated, written with :func:`isu_bench.rig.runfiles.write_run`
+- write: the 44 runs, already simulated, written with :func:`isu_bench.rig.runfiles.writer.write_run`
   (data file and sidecar, each atomically with fsync), one after the other;
-- read: the 44 runs read back with :func:`isu_bench.rig.runfiles.read_run`, as every reader does
+- read: the 44 runs read back with :func:`isu_bench.rig.runfiles.reader.read_run`, as every reader does
   (sidecar, the recorded samples and SHA-256 checked, every value checked finite, time
   increasing);
 - campaign: what ``isu rig simulate`` does for the three programs (simulate, write in
@@ -27,7 +27,10 @@ from pathlib import Path
 from isu_bench.rig.campaign import run_campaign
 from isu_bench.rig.model import Isu
 from isu_bench.rig.programs import _motion, simulate
-from isu_bench.rig.runfiles import read_run, run_paths, sidecar_for, write_run
+from isu_bench.rig.campaign import run_paths
+from isu_bench.rig.runfiles.reader import read_run
+from isu_bench.rig.runfiles.sidecar import sidecar_for
+from isu_bench.rig.runfiles.writer import write_run
 from isu_bench.rig.runspec import damping_plan, sample_times, stiffness_plan, valve_plan
 from isu_bench.rig.unit import load_unit
 

@@ -37,7 +37,7 @@ from isu_bench.rig.calibrate import UNIT_OF_LAW, calibrate, differences
 from isu_bench.rig.campaign import run_campaign
 from isu_bench.rig.model import Isu
 from isu_bench.rig.readoff import mid_stroke_force
-from isu_bench.rig.runfiles import read_run
+from isu_bench.rig.runfiles.reader import read_run
 from isu_bench.rig.runspec import damping_plan
 from isu_bench.rig.unit import load_unit, unit_from_bytes
 

@@ -52,7 +52,7 @@ from isu_bench.identify.models.spring_summary import polytropic_law
 from isu_bench.identify.models.valve import ValveCharacteristic
 from isu_bench.identify.result import FitResult
 from isu_bench.rig.model import Isu
-from isu_bench.rig.runfiles import now_iso
+from isu_bench.rig.fileio import now_iso
 from isu_bench.rig.paper import test_conditions
 from isu_bench.rig.unit import Unit, unit_reference
 

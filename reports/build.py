@@ -20,7 +20,9 @@ from isu_bench.reports import consistency, damper, figures
 from isu_bench.reports.render import render_html, render_markdown
 from isu_bench.rig import paper
 from isu_bench.rig.errors import DataError, RunFileError
-from isu_bench.rig.runfiles import read_run, run_paths, write_text
+from isu_bench.rig.campaign import run_paths
+from isu_bench.rig.fileio import write_text
+from isu_bench.rig.runfiles.reader import read_run
 
 
 @dataclass

@@ -1,6 +1,6 @@
 """Figures of the identification report (matplotlib, Agg backend).
 
-Each function takes plain data (run files read with :func:`isu_bench.rig.runfiles.read_run`, or the
+Each function takes plain data (run files read with :func:`isu_bench.rig.runfiles.reader.read_run`, or the
 dicts of fit.json) and returns a :class:`matplotlib.figure.Figure`; :func:`save` writes it
 as a PNG file and returns the bytes for embedding.
 """
@@ -22,7 +22,7 @@ PALETTE = plt.get_cmap("viridis")
 
 def save(fig, path: Path) -> bytes:
     """Write a figure as PNG (atomically) and return the bytes."""
-    from isu_bench.rig.runfiles import write_bytes
+    from isu_bench.rig.fileio import write_bytes
 
     buf = io.BytesIO()
     fig.savefig(buf, format="png", dpi=DPI, bbox_inches="tight")
@@ -99,7 +99,7 @@ def dynamometer_cards(runs, *, title="Dynamometer cards (cf. Fig. 21 of the pape
 
     Parameters
     ----------
-    runs : list of isu_bench.rig.runfiles.Run
+    runs : list of isu_bench.rig.runfiles.reader.Run
         Damping runs.
     """
     return _loop_panels(runs, panel_key="temperature_C", series_key="current_A", panel_title=lambda T: f"{T:g} C",
@@ -111,7 +111,7 @@ def stiffness_loops(runs, *, models=None, title="Stiffness loops (cf. Fig. 22 of
 
     Parameters
     ----------
-    runs : list of isu_bench.rig.runfiles.Run
+    runs : list of isu_bench.rig.runfiles.reader.Run
         Stiffness runs.
     models : dict, optional
         stem -> (stroke_mm, force_kN) of the identified model, drawn dashed over the run.

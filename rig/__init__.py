@@ -4,5 +4,6 @@ The physics of the in-arm hydropneumatic suspension unit (ISU) of Yang et al. (2
 in :mod:`isu_bench.rig.physics` as pure, vectorised functions; :mod:`isu_bench.rig.unit` loads a unit
 description; :mod:`isu_bench.rig.model` composes the physics into the force the bench measures;
 :mod:`isu_bench.rig.programs` runs the bench's test programs; :mod:`isu_bench.rig.runfiles` reads and writes
-the run file format every other part of the project uses.
+the run file format every other part of the project uses, :mod:`isu_bench.rig.campaign` a folder of runs
+and its campaign.json; :mod:`isu_bench.rig.fileio` writes every file atomically.
 """

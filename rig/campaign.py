@@ -21,15 +21,23 @@ from pathlib import Path
 
 from typing import TYPE_CHECKING
 
+from isu_bench import __version__
 from isu_bench.rig.errors import RunFileError
-from isu_bench.rig.runspec import RunSpec, check_noise, check_plan, check_rate
-from isu_bench.rig.runfiles import (SUFFIXES, REQUIRED_COLUMNS, campaign_path, check_data_format, check_recorded, data_file_of,
-                          data_format_of, encode_table, make_folder, now_iso, open_campaign, read_ipc_stream, read_sidecar,
-                          record_run, sha256_of, sidecar_for, write_bytes, write_json, write_run, run_schema)
+from isu_bench.rig.fileio import json_bytes, make_folder, now_iso, read_bytes, sha256_of, write_bytes, write_json
+from isu_bench.rig.runfiles import formats
+from isu_bench.rig.runfiles.schema import FORMAT_VERSION, REQUIRED_COLUMNS, run_schema
+from isu_bench.rig.runfiles.sidecar import (check_data_format, check_recorded, confined_name, data_file_of, data_format_of,
+                                            read_sidecar, sidecar_for, unit_keys)
+from isu_bench.rig.runfiles.writer import write_run
+from isu_bench.rig.runspec import RunSpec, check_noise, check_plan, check_rate, max_samples, sample_count
 
-# a run's files: data, sidecar, partial data (CSV lines, or an Arrow IPC stream on its way to Parquet), CAN logs
-RUN_SUFFIXES = (".csv", ".parquet", ".json", ".csv.part", ".parquet.part", ".blf", ".asc", ".mf4")
+CAMPAIGN_FORMAT = "isu-bench-campaign"
+CAMPAIGN_FILE = "campaign.json"
+# a run's files: data, partial data (CSV lines, or an Arrow IPC stream on its way to Parquet), sidecar, CAN logs
+RUN_SUFFIXES = (*(f.suffix for f in formats.FORMATS.values()), *(f.part_suffix for f in formats.FORMATS.values() if f.writes),
+                ".json", ".blf", ".asc", ".mf4")
 LOCK_FILE = ".isu.lock"
+WRITERS = 4  # threads that encode and write finished runs (their fsyncs overlap)
 
 if TYPE_CHECKING:  # the CAN host side resumes with this module and must not load the twin
     from isu_bench.rig.model import Isu
@@ -53,7 +61,7 @@ def run_state(directory: Path, stem: str) -> tuple[str | None, str | None]:
     """What the folder holds of run ``stem``: ``(state, why)``.
 
     ``state`` is None (no sidecar), ``"complete"`` (the sidecar says complete and its data
-    file is what it recorded: :func:`isu_bench.rig.runfiles.check_recorded`), ``"damaged"`` (the
+    file is what it recorded: :func:`isu_bench.rig.runfiles.sidecar.check_recorded`), ``"damaged"`` (the
     sidecar says complete but the data file is missing or not what it recorded; ``why``
     says how) or ``"incomplete"``.
     """
@@ -63,8 +71,8 @@ def run_state(directory: Path, stem: str) -> tuple[str | None, str | None]:
     meta = read_sidecar(sidecar)
     if not meta.get("complete"):
         return "incomplete", None
-    name = data_file_of(meta)
-    data = Path(directory) / (name or f"{stem}{SUFFIXES[data_format_of(meta)]}")
+    name = data_file_of(meta, sidecar)
+    data = Path(directory) / (name or f"{stem}{formats.FORMATS[data_format_of(meta)].suffix}")
     if not data.exists():
         return "damaged", f"{data.name}: the sidecar says complete but the data file is missing"
     try:
@@ -170,54 +178,130 @@ def _run_campaign(isu, plan, directory, *, rate_hz, noise, seed, thermal_model, 
     campaign = open_campaign(directory, unit=isu.unit, seed=seed, source="simulate", command=command, data_format=data_format)
     settings = {"seed": int(seed), "noise": float(noise), "rate_hz": float(rate_hz), "thermal_model": thermal_model,
                 "unit_sha256": isu.unit.sha256, "data_format": data_format}
-    written, kept, aside, simulated = [], [], [], 0.0
+    kept, aside, simulated = [], [], 0.0
+    recorder = _Recorder(directory, campaign)
+    budget = _Budget(max_samples())
 
-    def sidecar(spec):
-        return sidecar_for(
-            spec.conditions(), unit=isu.unit, seed=seed, rate_hz=rate_hz, noise=noise, source="simulate",
-            extra={"thermal_model": thermal_model, "command": command}, directory=directory, data_format=data_format,
-        )
+    def write(index, run, meta, samples):
+        try:
+            path = write_run(directory, run.spec.stem, run.columns, meta, data_format=data_format)
+            recorder.finished(index, path)
+            return path
+        finally:
+            budget.release(samples)
 
-    lock = threading.Lock()  # campaign.json is updated by the writer threads, in the plan's order
-    finished: dict[int, Path] = {}
+    def simulate_then_write(index, spec, meta, samples):
+        try:
+            run = simulate(isu, spec, rate_hz=rate_hz, noise=noise, seed=seed, thermal_model=thermal_model)
+        except BaseException:
+            budget.release(samples)
+            raise
+        return writers.submit(write, index, run, meta, samples), len(run.columns["time_s"]) / rate_hz
 
-    def write(index, run, meta):
-        sidecar_path = write_run(directory, run.spec.stem, run.columns, meta, data_format=data_format)
-        with lock:
-            finished[index] = sidecar_path
-            while len(written) in finished:
-                path = finished.pop(len(written))
-                record_run(directory, campaign, path)
-                written.append(path.stem)
-        return sidecar_path
-
-    def simulate_and_write(index, spec, meta):
-        run = simulate(isu, spec, rate_hz=rate_hz, noise=noise, seed=seed, thermal_model=thermal_model)
-        return write(index, run, meta), len(run.columns["time_s"]) / rate_hz
-
-    with ThreadPoolExecutor(max_workers=max(1, workers)) as pool:
-        futures = []
-        for spec in plan:
-            if not overwrite and keep_complete(directory, spec, settings):
-                kept.append(spec.stem)
-                if progress:
-                    progress(spec.stem)
-                continue
-            meta = sidecar(spec)
-            with lock:
-                moved = set_aside(directory, spec.stem, campaign, sidecar=meta)
-            if moved:
-                aside.append(moved)
-            futures.append(pool.submit(simulate_and_write, len(futures), spec, meta))
-        for future in futures:
-            sidecar_path, seconds = future.result()
-            simulated += seconds
+    todo = []  # first what to keep and what to set aside (a run recorded otherwise is refused before any is simulated)
+    for spec in plan:
+        if not overwrite and keep_complete(directory, spec, settings):
+            kept.append(spec.stem)
             if progress:
-                progress(sidecar_path.stem)
+                progress(spec.stem)
+            continue
+        meta = _sidecar(isu, spec, directory, seed=seed, rate_hz=rate_hz, noise=noise, thermal_model=thermal_model,
+                        command=command, data_format=data_format)
+        moved = set_aside(directory, spec.stem, campaign, sidecar=meta)
+        if moved:
+            aside.append(moved)
+        todo.append((spec, meta))
+    # simulation in `workers` threads, writing in WRITERS more: a run's encoding and its fsyncs overlap the next
+    # runs' simulation; the samples held between the two are bounded by what the machine can hold
+    with ThreadPoolExecutor(max_workers=WRITERS, thread_name_prefix="isu-write") as writers, \
+            ThreadPoolExecutor(max_workers=max(1, workers), thread_name_prefix="isu-simulate") as simulators:
+        futures = []
+        try:
+            for index, (spec, meta) in enumerate(todo):
+                samples = sample_count(spec, rate_hz)
+                budget.acquire(samples)
+                futures.append(simulators.submit(simulate_then_write, index, spec, meta, samples))
+            for future in futures:
+                written, seconds = future.result()
+                sidecar_path = written.result()
+                simulated += seconds
+                if progress:
+                    progress(sidecar_path.stem)
+        except BaseException:
+            for future in futures:
+                future.cancel()
+            raise
     for stem in kept:  # a folder written before campaign.json existed still gets listed
         if not any(r.get("stem") == stem for r in campaign["runs"]):
             campaign = record_run(directory, campaign, directory / f"{stem}.json")
-    return CampaignResult(directory=directory, written=written, kept=kept, simulated_seconds=simulated, set_aside=aside)
+    return CampaignResult(directory=directory, written=recorder.written, kept=kept, simulated_seconds=simulated,
+                          set_aside=aside)
+
+
+def _sidecar(isu, spec, directory, *, seed, rate_hz, noise, thermal_model, command, data_format) -> dict:
+    return sidecar_for(spec.conditions(), unit=isu.unit, seed=seed, rate_hz=rate_hz, noise=noise, source="simulate",
+                       extra={"thermal_model": thermal_model, "command": command}, directory=directory,
+                       data_format=data_format)
+
+
+class _Budget:
+    """Samples simulated and not yet written, held below ``limit`` (one run always passes, however long)."""
+
+    def __init__(self, limit: int):
+        self.limit, self.held = limit, 0
+        self._cond = threading.Condition()
+
+    def acquire(self, samples: int) -> None:
+        with self._cond:
+            self._cond.wait_for(lambda: self.held == 0 or self.held + samples <= self.limit)
+            self.held += samples
+
+    def release(self, samples: int) -> None:
+        with self._cond:
+            self.held -= samples
+            self._cond.notify_all()
+
+
+class _Recorder:
+    """campaign.json updated as runs finish, listing them in the plan's order.
+
+    Runs finish in any order in the writer threads; each is entered once those before it are,
+    and campaign.json is rewritten by one thread at a time, with every run entered since its last
+    rewrite (runs that finish together cost one rewrite, not one each).
+    """
+
+    def __init__(self, directory: Path, campaign: dict):
+        self.directory, self.campaign = Path(directory), campaign
+        self.lock = threading.Lock()  # the campaign dict
+        self._writing = threading.Lock()  # campaign.json
+        self._finished: dict[int, Path] = {}
+        self._dirty = False
+        self.written: list[str] = []
+
+    def finished(self, index: int, sidecar_path: Path) -> None:
+        with self.lock:
+            self._finished[index] = sidecar_path
+            while len(self.written) in self._finished:
+                path = self._finished.pop(len(self.written))
+                _enter_run(self.campaign, path)
+                self.written.append(path.stem)
+                self._dirty = True
+        while True:
+            if not self._writing.acquire(blocking=False):
+                return  # the thread writing now writes this update too (it checks again before it lets go)
+            try:
+                while True:
+                    with self.lock:
+                        if not self._dirty:
+                            break
+                        data = json_bytes(self.campaign)
+                        self._dirty = False
+                    write_bytes(campaign_path(self.directory), data)
+            finally:
+                self._writing.release()
+            with self.lock:
+                if not self._dirty:
+                    return
 
 
 def set_aside(directory: Path, stem: str, campaign: dict, *, sidecar: dict) -> str | None:
@@ -227,42 +311,45 @@ def set_aside(directory: Path, stem: str, campaign: dict, *, sidecar: dict) -> s
     with ``overwrite``) or ``damaged`` (its sidecar says complete but the data file is not
     what it recorded; the set-aside sidecar's ``damaged`` says how). A ``.csv.part`` or
     ``.parquet.part`` without its data file is a session killed mid-run: it becomes the kept
-    attempt's data file (a CSV cut at its last whole line; the Arrow stream's whole batches
-    written as Parquet) with a sidecar marked incomplete.
+    attempt's data file (made whole by its format: a CSV cut at its last whole line; the Arrow
+    stream's whole batches written as Parquet) with a sidecar marked incomplete.
     """
     directory = Path(directory)
-    present = {s: directory / f"{stem}{s}" for s in RUN_SUFFIXES if (directory / f"{stem}{s}").exists()}
+    names = _names_of(directory, stem)
+    present = {s: directory / f"{stem}{s}" for s in RUN_SUFFIXES if f"{stem}{s}" in names}
     if not present:
         return None
     state, why = run_state(directory, stem)
     tag = {"complete": "replaced", "damaged": "damaged"}.get(state, "incomplete")
     n = 1
-    while any((directory / f"{stem}.{tag}-{n}{s}").exists() for s in RUN_SUFFIXES):
+    while any(f"{stem}.{tag}-{n}{s}" in names for s in RUN_SUFFIXES):
         n += 1
     new = f"{stem}.{tag}-{n}"
-    parts = [s for s in (".csv.part", ".parquet.part") if s in present and s.removesuffix(".part") not in present]
+    parts = [f for f in formats.FORMATS.values() if f.writes and f.part_suffix in present and f.suffix not in present]
     for suffix, path in present.items():
-        target = suffix.removesuffix(".part") if suffix in parts else suffix
+        target = suffix.removesuffix(formats.PART) if any(suffix == f.part_suffix for f in parts) else suffix
         os.replace(path, directory / f"{new}{target}")
     json_path = directory / f"{new}.json"
     own = json.loads(json_path.read_text(encoding="utf-8")) if json_path.exists() else None  # RunWriter's own
     meta = None
     if parts:
-        fmt = parts[0].removesuffix(".part").lstrip(".")
-        data_path = directory / f"{new}.{fmt}"
+        fmt = parts[0]
+        data_path = directory / f"{new}{fmt.suffix}"
         base = own or sidecar
-        rows = _cut_to_last_line(data_path) if fmt == "csv" else _stream_to_parquet(data_path, base.get("program"))
-        why_cut = f"the process recording this run was killed; recovered from {stem}.{fmt}.part by the next attempt"
-        meta = {**base, "data_format": fmt, "complete": False, "samples": rows, fmt: data_path.name,
-                f"{fmt}_sha256": sha256_of(data_path), "finished": None, "interrupted": why_cut}
+        empty = run_schema(REQUIRED_COLUMNS.get(base.get("program") or "damping", REQUIRED_COLUMNS["damping"]))
+        rows = fmt.module.recover(data_path, empty)
+        why_cut = f"the process recording this run was killed; recovered from {stem}{fmt.part_suffix} by the next attempt"
+        meta = {**base, "data_format": fmt.name, "complete": False, "samples": rows, fmt.name: data_path.name,
+                f"{fmt.name}_sha256": sha256_of(data_path), "finished": None, "interrupted": why_cut}
         meta.pop("recording", None)
     elif own is not None:
         meta = own
-        fmt = data_format_of(meta)
-        data_path = directory / f"{new}.{fmt}"
-        meta[fmt] = data_path.name
+        fmt = formats.FORMATS[data_format_of(meta)]
+        data_path = directory / f"{new}{fmt.suffix}"
+        meta[fmt.name] = data_path.name
         if meta.pop("recording", None) and data_path.exists():  # killed between its data file and its final sidecar
-            meta.update({"complete": False, "samples": _rows(data_path, fmt), f"{fmt}_sha256": sha256_of(data_path),
+            rows = fmt.module.count_rows(data_path, read_bytes(data_path))
+            meta.update({"complete": False, "samples": rows, f"{fmt.name}_sha256": sha256_of(data_path),
                          "finished": None, "interrupted": "the process recording this run was killed before it wrote "
                                                           "the final sidecar; recovered by the next attempt"})
         if state == "damaged":
@@ -278,28 +365,128 @@ def set_aside(directory: Path, stem: str, campaign: dict, *, sidecar: dict) -> s
     return new
 
 
-def _rows(path: Path, fmt: str) -> int:
-    if fmt == "parquet":
-        import pyarrow.parquet as pq
-
-        return pq.ParquetFile(path).metadata.num_rows
-    data = path.read_bytes()
-    return max(0, sum(1 for line in data.split(b"\n") if line.strip()) - 1)
-
-
-def _stream_to_parquet(path: Path, program: str | None) -> int:
-    """Rewrite a killed Parquet run's Arrow IPC stream as a Parquet file; the rows it kept."""
-    empty = run_schema(REQUIRED_COLUMNS.get(program or "damping", REQUIRED_COLUMNS["damping"]))
-    table = read_ipc_stream(path, empty)
-    write_bytes(path, encode_table(table, "parquet"))
-    return table.num_rows
+def _names_of(directory: Path, stem: str) -> set[str]:
+    """The names in the folder that start with ``stem`` (one listing instead of a lookup per suffix and attempt)."""
+    try:
+        with os.scandir(directory) as entries:
+            return {e.name for e in entries if e.name.startswith(stem)}
+    except FileNotFoundError:
+        return set()
 
 
-def _cut_to_last_line(path: Path) -> int:
-    """Cut a CSV killed mid-write after its last whole line; the number of data rows left."""
-    data = path.read_bytes()
-    end = data.rfind(b"\n") + 1
-    if end < len(data):
-        with open(path, "r+b") as fh:
-            fh.truncate(end)
-    return max(0, data[:end].count(b"\n") - 1)
+# --- campaign.json ------------------------------------------------------------------------------
+def campaign_path(directory: Path) -> Path:
+    return Path(directory) / CAMPAIGN_FILE
+
+
+def read_campaign(directory: Path) -> dict | None:
+    """campaign.json of a folder, or None when there is none.
+
+    Raises
+    ------
+    RunFileError
+        campaign.json is not a campaign file, or names a file outside its folder.
+    """
+    path = campaign_path(directory)
+    if not path.exists():
+        return None
+    try:
+        data = json.loads(read_bytes(path, what="campaign file").decode("utf-8"))
+    except (UnicodeDecodeError, json.JSONDecodeError, RecursionError) as exc:
+        raise RunFileError(f"{path}: not a valid campaign file ({exc})") from None
+    if not isinstance(data, dict) or not isinstance(data.get("runs"), list):
+        raise RunFileError(f"{path}: a campaign file needs a list 'runs'")
+    names = " or ".join(f"whose '{name}' names its {name} file" for name in formats.DATA_FORMATS)
+    for i, entry in enumerate(data["runs"]):
+        if not isinstance(entry, dict) or data_file_of(entry, path, f"runs[{i}]") is None:
+            raise RunFileError(f"{path}: runs[{i}] must be an object {names}, found {entry!r}")
+        if "sidecar" in entry:
+            confined_name(entry["sidecar"], path, f"runs[{i}].sidecar")
+    return data
+
+
+def new_campaign(*, unit, seed, source, command=None, extra=None, directory=None, data_format: str = "csv") -> dict:
+    """A new campaign.json's keys; ``directory`` is the campaign folder (see :func:`isu_bench.rig.runfiles.sidecar.sidecar_for`)."""
+    camp = {
+        "format": CAMPAIGN_FORMAT,
+        "format_version": FORMAT_VERSION,
+        "version": __version__,
+        "created": now_iso(),
+        "source": source,
+        "data_format": check_data_format(data_format),
+        **unit_keys(unit, directory),
+        "seed": int(seed),
+        "command": command,
+        "runs": [],
+    }
+    camp.update(extra or {})
+    return camp
+
+
+def open_campaign(directory: Path, *, unit, seed, source, command=None, data_format: str = "csv") -> dict:
+    """The folder's campaign.json, or a new one; a campaign holds runs of one data format.
+
+    Raises
+    ------
+    RunFileError
+        campaign.json is malformed (or names a file outside the folder), or records another
+        data format than ``data_format``.
+    """
+    campaign = read_campaign(directory)
+    if campaign is None:
+        return new_campaign(unit=unit, seed=seed, source=source, command=command, directory=directory,
+                            data_format=data_format)
+    have = campaign.get("data_format", "csv")
+    if have != data_format:
+        raise RunFileError(f"{campaign_path(directory)}: this campaign's runs are {have} files and a campaign holds one "
+                           f"data format; record --format {data_format} into another --out (or use --format {have})")
+    return campaign
+
+
+def _enter_run(campaign: dict, sidecar_path: Path) -> None:
+    meta = json.loads(Path(sidecar_path).read_text(encoding="utf-8"))
+    fmt = data_format_of(meta)
+    entry = {
+        "stem": Path(sidecar_path).stem,
+        fmt: data_file_of(meta, Path(sidecar_path)) or Path(sidecar_path).with_suffix(formats.FORMATS[fmt].suffix).name,
+        "sidecar": Path(sidecar_path).name,
+        "program": meta.get("program"),
+        "complete": bool(meta.get("complete")),
+        "samples": meta.get("samples"),
+    }
+    campaign["runs"] = [r for r in campaign["runs"] if r.get("stem") != entry["stem"]]
+    campaign["runs"].append(entry)
+    campaign["updated"] = now_iso()
+
+
+def record_run(directory: Path, campaign: dict, sidecar_path: Path) -> dict:
+    """Add or replace a run's entry in the campaign and rewrite campaign.json atomically."""
+    _enter_run(campaign, sidecar_path)
+    write_json(campaign_path(directory), campaign)
+    return campaign
+
+
+def run_paths(paths) -> list[Path]:
+    """Expand files, folders and campaign.json files into the run data files they name, in order.
+
+    A folder with a campaign.json contributes the runs it lists; a folder without one, every
+    file of a run-table format's suffix (:data:`isu_bench.rig.runfiles.formats.SUFFIXES`) in it.
+    """
+    out: list[Path] = []
+    for p in map(Path, paths):
+        if p.is_dir():
+            camp = read_campaign(p)
+            if camp is not None:
+                out.extend(p / data_file_of(r) for r in camp["runs"])
+            else:
+                out.extend(sorted(f for suffix in formats.SUFFIXES for f in p.glob(f"*{suffix}")))
+        elif p.name == CAMPAIGN_FILE:
+            camp = read_campaign(p.parent)
+            out.extend(p.parent / data_file_of(r) for r in camp["runs"])
+        elif p.exists():
+            out.append(p)
+        else:
+            raise RunFileError(f"{p}: no such file or folder")
+    if not out:
+        raise RunFileError(f"no run files found in {', '.join(map(str, paths))}")
+    return list(dict.fromkeys(out))

@@ -22,7 +22,6 @@ DEFAULT_UNIT = UNITS_DATA / f"{DEFAULT_UNIT_NAME}.toml"
 BASE_UNIT = UNITS_DATA / f"{BASE_UNIT_NAME}.toml"
 PROGRAMS = ("damping", "stiffness", "valve")
 PLANS = (*PROGRAMS, "paper")  # the programs, and every test of Section 4.1 together
-DATA_FORMATS = ("csv", "parquet")  # run files: the data table of a run (the sidecar is JSON in both)
 
 # the bench's bus over socketcand (isu_bench.rig.can.socketcand and the CLI's defaults; loopback only by default)
 SOCKETCAND_HOST = "127.0.0.1"
@@ -34,3 +33,15 @@ SOCKETCAND_MAX_LINE_BYTES = 256  # longest input element accepted; a valid send 
 def shipped_units() -> tuple[str, ...]:
     """The names of the unit descriptions shipped with the package (``--unit NAME``), sorted."""
     return tuple(sorted(p.name.removesuffix(".toml") for p in UNITS_DATA.iterdir() if p.name.endswith(".toml")))
+
+
+def load_schema(name: str) -> dict:
+    """A shipped JSON Schema (``rig/data/schemas/NAME.schema.json``): ``"run-sidecar"``, ``"campaign"``, ``"fit"``."""
+    import json
+
+    from isu_bench.rig.errors import RunFileError
+
+    names = sorted(p.name.removesuffix(".schema.json") for p in SCHEMAS.iterdir() if p.name.endswith(".schema.json"))
+    if name not in names:
+        raise RunFileError(f"schema {name!r}: no such schema; shipped: {', '.join(names)}")
+    return json.loads((SCHEMAS / f"{name}.schema.json").read_text(encoding="utf-8"))

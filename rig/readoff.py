@@ -22,7 +22,8 @@ import pandas as pd
 
 from isu_bench.rig import paper
 from isu_bench.rig.errors import DataError, RunFileError
-from isu_bench.rig.runfiles import read_run, run_paths
+from isu_bench.rig.campaign import run_paths
+from isu_bench.rig.runfiles.reader import read_run
 
 
 @dataclass(frozen=True)

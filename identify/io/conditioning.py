@@ -69,7 +69,7 @@ from isu_bench.identify.choices import STROKE_ZERO
 from isu_bench.identify.errors import ConditionError, InputError
 from isu_bench.identify.io.records import TRAVEL_MARGIN, Record
 from isu_bench.identify.io.signals import estimate_speed, noise_level
-from isu_bench.rig.runfiles import stamp_resolution
+from isu_bench.rig.runfiles.checks import stamp_resolution
 
 GAP_PERIODS = 3.0  # a step between stamps longer than this many sample periods is a gap
 GRID_TOLERANCE = 0.5  # of a sample period (or the stamps' resolution, if coarser): stamps off a uniform grid by more are not uniform

@@ -31,7 +31,7 @@ import json
 from pathlib import Path
 
 from isu_bench.identify.errors import FitFileError
-from isu_bench.rig.runfiles import sha256_of
+from isu_bench.rig.fileio import sha256_of
 
 SCHEMA = "isu-bench-fit"
 SCHEMA_VERSION = 2

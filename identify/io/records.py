@@ -39,8 +39,12 @@ import pandas as pd
 
 from isu_bench.identify.io.columns import ColumnMapping, Source, is_label, quantity
 from isu_bench.identify.errors import ConditionError, InputError
-from isu_bench.rig.runfiles import (check_numeric, check_recorded, check_time, place_of, read_bytes, read_sidecar, read_table,
-                          run_paths)
+from isu_bench.rig.campaign import run_paths
+from isu_bench.rig.fileio import read_bytes
+from isu_bench.rig.runfiles.checks import check_numeric, check_time, place_of
+from isu_bench.rig.runfiles.formats import ReadOptions
+from isu_bench.rig.runfiles.reader import read_table
+from isu_bench.rig.runfiles.sidecar import check_recorded, read_sidecar
 from isu_bench.rig.unit import Unit, load_unit, shipped_units
 
 PROGRAMS_FITTED = ("damping", "stiffness", "valve")
@@ -214,7 +218,7 @@ def load_records(paths, *, unit: Unit | None, mapping: ColumnMapping | None = No
     Parameters
     ----------
     flags : ConditionFlags or list of ConditionFlags, optional
-        Conditions for every file, or one per file in the order :func:`isu_bench.rig.runfiles.run_paths`
+        Conditions for every file, or one per file in the order :func:`isu_bench.rig.campaign.run_paths`
         lists them.
 
     Returns
@@ -254,7 +258,7 @@ def read_record(path: Path, *, meta: dict, program: str | None, unit: Unit | Non
     path = Path(path)
     data = read_bytes(path)  # read once: checked against the sidecar, parsed and hashed
     check_recorded(path, meta, data=data)  # a cut or edited run is not what its sidecar recorded
-    table = read_table(path, data=data, sep=mapping.sep, decimal=mapping.decimal)
+    table = read_table(path, data=data, options=ReadOptions(sep=mapping.sep, decimal=mapping.decimal))
     return record_from_frame(table, path=path, sha256=hashlib.sha256(data).hexdigest(), meta=meta, program=program,
                              unit=unit, mapping=mapping, flags=flags)
 
@@ -275,7 +279,7 @@ def record_from_frame(df: pd.DataFrame, *, path: Path, sha256: str, meta: dict, 
             f"(map a column of another name with --column {missing[0]}=NAME)"
         )
     used = [s for s in sources.values() if s.target in _USED[program] and not is_label(s.target)]
-    frame = _columns_si(df, used, path)  # indexed as df: errors name the file's line (isu_bench.rig.runfiles.line_of)
+    frame = _columns_si(df, used, path)  # indexed as df: errors name the file's line (isu_bench.rig.runfiles.checks.line_of)
     data = {name: frame[name].to_numpy(copy=True) for name in frame.columns}
     columns = {s.target: s for s in used}
     data_setting = None

@@ -10,7 +10,7 @@
 - :mod:`isu_bench.identify.tables.build`: which tables a fit.json allows (:func:`build_tables`).
 
 Tables are computed from fit.json (plain dicts) and the paper's printed tables; nothing is
-refitted. May import: :mod:`isu_bench.rig.paper`, :mod:`isu_bench.rig.runfiles` (atomic writes), numpy, pandas.
+refitted. May import: :mod:`isu_bench.rig.paper`, :mod:`isu_bench.rig.fileio` (atomic writes), numpy, pandas.
 Not the models, the core or :mod:`isu_bench.identify.fit`.
 """
 

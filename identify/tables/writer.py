@@ -15,7 +15,7 @@ import numpy as np
 import pandas as pd
 
 from isu_bench.rig.errors import RunFileError
-from isu_bench.rig.runfiles import write_bytes
+from isu_bench.rig.fileio import write_bytes
 
 
 @dataclass

@@ -133,7 +133,7 @@ def reading_of(args):
 
 def cmd_fit(args) -> int:
     from isu_bench.identify.fit import FitSettings, fit_runs
-    from isu_bench.rig.runfiles import write_json
+    from isu_bench.rig.fileio import write_json
 
     started = time.perf_counter()
     unit, mapping, flags, conditioning = reading_of(args)
@@ -207,7 +207,7 @@ def cmd_characterize(args) -> int:
     from isu_bench.identify.models.generic import SMOOTHING_SPEED
     from isu_bench.identify.tables.dyno import dyno_tables
     from isu_bench.identify.tables.writer import Tables, write_tables
-    from isu_bench.rig.runfiles import write_json
+    from isu_bench.rig.fileio import write_json
 
     started = time.perf_counter()
     unit, mapping, flags, conditioning = reading_of(args)

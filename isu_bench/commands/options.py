@@ -20,7 +20,8 @@ import argparse
 import sys
 
 from isu_bench.commands.common import finite_float, nonnegative_float, nonnegative_int, positive_float, positive_int
-from isu_bench.rig.layout import DATA_FORMATS, SOCKETCAND_CHANNEL, SOCKETCAND_HOST, SOCKETCAND_PORT
+from isu_bench.rig.layout import SOCKETCAND_CHANNEL, SOCKETCAND_HOST, SOCKETCAND_PORT
+from isu_bench.rig.runfiles.formats import DATA_FORMATS
 
 
 def _warn(old: str, new: str, how: str = "") -> None:

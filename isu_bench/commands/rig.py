@@ -92,7 +92,7 @@ def _register_readoff(sub) -> None:
 def cmd_readoff(args) -> int:
     from isu_bench.rig.paper import largest_deviation
     from isu_bench.rig.readoff import readoff_table
-    from isu_bench.rig.runfiles import write_text
+    from isu_bench.rig.fileio import write_text
 
     table = readoff_table(args.paths)
     print(table.drop(columns=["run"]).to_string(index=False))
@@ -139,7 +139,7 @@ def cmd_calibrate(args) -> int:
     from isu_bench.rig import paper
     from isu_bench.rig.calibrate import UNIT_OF_LAW, calibrate, differences
     from isu_bench.rig.layout import BASE_UNIT
-    from isu_bench.rig.runfiles import write_text
+    from isu_bench.rig.fileio import write_text
     from isu_bench.rig.unit import load_unit, unit_file
 
     held_out = args.leave_out_temperature_c is not None or args.leave_out_current_a is not None

@@ -31,7 +31,7 @@ import numpy as np
 
 from isu_bench.rig.can import e2e
 from isu_bench.rig.can.codec import CSV_COLUMNS, Codec
-from isu_bench.rig.runfiles import RunWriter
+from isu_bench.rig.runfiles.writer import RunWriter
 from isu_bench.rig.sensors import CHANNELS
 
 

@@ -1,7 +1,7 @@
 """A campaign over CAN: command each run of a plan, record it in the run file format, resume.
 
 Each run gets the twin's files (``STEM.csv``, ``STEM.json``, campaign.json) written by
-:class:`isu_bench.rig.runfiles.RunWriter`, plus the raw frames in a python-can log (``STEM.blf``,
+:class:`isu_bench.rig.runfiles.writer.RunWriter`, plus the raw frames in a python-can log (``STEM.blf``,
 ``STEM.asc`` or ``STEM.mf4``) stamped with the rig's sample time (:mod:`isu_bench.rig.can.rawlog`). The sidecar's ``can`` section holds the frame counts of
 :mod:`isu_bench.rig.can.recorder`; ``complete`` is true only when the rig finished the run and every
 sample arrived.
@@ -30,7 +30,7 @@ from typing import TYPE_CHECKING
 
 from tqdm import tqdm
 
-from isu_bench.rig.campaign import SETTINGS, campaign_lock, keep_complete, set_aside
+from isu_bench.rig.campaign import SETTINGS, campaign_lock, campaign_path, keep_complete, open_campaign, record_run, set_aside
 from isu_bench.rig.can.client import RigClient, RigInfo
 from isu_bench.rig.can.codec import CSV_COLUMNS, PROTOCOL_VERSION
 from isu_bench.rig.can.errors import ProtocolError, RigLost
@@ -38,8 +38,9 @@ from isu_bench.rig.can.rawlog import SampleTimeLog, check_format, open_writer
 from isu_bench.rig.can.recorder import RunRecorder
 from isu_bench.rig.errors import IsuError
 from isu_bench.rig.runspec import RunSpec, check_plan, sample_times
-from isu_bench.rig.runfiles import (RunWriter, campaign_path, check_data_format, make_folder, now_iso, open_campaign, record_run,
-                          sidecar_for, write_json)
+from isu_bench.rig.fileio import make_folder, now_iso, write_json
+from isu_bench.rig.runfiles.sidecar import check_data_format, sidecar_for
+from isu_bench.rig.runfiles.writer import RunWriter
 
 if TYPE_CHECKING:
     from isu_bench.rig.unit import Unit  # loading a unit file validates it with the physics; the session only reads it

@@ -252,7 +252,7 @@ def test_a_stray_with_a_valid_crc_in_a_whole_session_changes_nothing(isu, tmp_pa
     from isu_bench.rig.can.node import RigNode
     from isu_bench.rig.can.session import run_session
     from isu_bench.rig.can.transport import in_process_rig
-    from isu_bench.rig.runfiles import read_run
+    from isu_bench.rig.runfiles.reader import read_run
     from isu_bench.rig.runspec import damping_plan
 
     spec = damping_plan(temperatures=[50], currents=[1.0], frequencies=[2.0], cycles=3)[0]

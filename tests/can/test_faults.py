@@ -12,7 +12,7 @@ from isu_bench.rig.can.errors import RigLost
 from isu_bench.rig.can.node import RigNode
 from isu_bench.rig.can.session import run_session
 from isu_bench.rig.can.transport import open_bus
-from isu_bench.rig.runfiles import read_campaign
+from isu_bench.rig.campaign import read_campaign
 from isu_bench.rig.runspec import damping_plan
 
 

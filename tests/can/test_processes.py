@@ -15,7 +15,8 @@ from isu_bench.rig.can.codec import DBC_PATH, SAMPLE_COLUMNS
 from isu_bench.rig.can.transport import quiet_python_can
 from isu_bench.rig.runspec import damping_plan
 from isu_bench.rig.programs import simulate
-from isu_bench.rig.runfiles import read_campaign, read_run
+from isu_bench.rig.campaign import read_campaign
+from isu_bench.rig.runfiles.reader import read_run
 
 PLAN = ("--plan", "damping", "--temperature-c", "50", "--current-a", "0", "--current-a", "1", "--frequency-hz", "2", "--cycles", "3")
 STEMS = ("damping_T050C_I0.00A_F2.000Hz", "damping_T050C_I1.00A_F2.000Hz")

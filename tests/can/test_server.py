@@ -352,7 +352,7 @@ def test_generated_byte_streams_never_crash_the_server_stall_or_change_a_concurr
     from isu_bench.rig.can.session import run_session
     from isu_bench.rig.can.transport import open_bus
     from isu_bench.rig.programs import simulate
-    from isu_bench.rig.runfiles import read_run
+    from isu_bench.rig.runfiles.reader import read_run
     from isu_bench.rig.runspec import damping_plan
 
     server = serve("--slow-client-timeout-s", "2")

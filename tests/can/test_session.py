@@ -18,7 +18,10 @@ from isu_bench.rig.can.session import run_session, set_aside
 from isu_bench.rig.can.transport import in_process_rig
 from isu_bench.rig.runspec import damping_plan, stiffness_plan, valve_plan
 from isu_bench.rig.programs import simulate
-from isu_bench.rig.runfiles import RunWriter, read_campaign, read_run, sidecar_for
+from isu_bench.rig.campaign import read_campaign
+from isu_bench.rig.runfiles.reader import read_run
+from isu_bench.rig.runfiles.sidecar import sidecar_for
+from isu_bench.rig.runfiles.writer import RunWriter
 
 
 def session(isu, plan, out, *, node_kwargs=None, wrap=None, client_kwargs=None, **kwargs):

@@ -56,7 +56,7 @@ def test_provenance_names_inputs_with_their_hashes(bench_fit, bench_runs):
 def test_every_fit_json_validates_against_its_shipped_schema(bench_fit, ideal_fit):
     import jsonschema
 
-    from isu_bench.rig.runfiles import load_schema
+    from isu_bench.rig.layout import load_schema
 
     validator = jsonschema.Draft202012Validator(load_schema("fit"))
     for fit in (bench_fit, ideal_fit):

@@ -85,7 +85,7 @@ def test_auto_keeps_a_generic_model_whose_curve_is_the_truth_within_3_percent(au
 def test_the_fit_json_of_a_dyno_validates_against_the_shipped_schema(auto_fit):
     import jsonschema
 
-    from isu_bench.rig.runfiles import load_schema
+    from isu_bench.rig.layout import load_schema
 
     errors = [f"{list(e.path)}: {e.message}" for e in jsonschema.Draft202012Validator(load_schema("fit")).iter_errors(auto_fit)]
     assert errors == []

@@ -15,7 +15,8 @@ import pytest
 from isu_bench.rig.readoff import readoff_table
 from isu_bench.rig import paper
 from isu_bench.rig.model import Isu
-from isu_bench.rig.runfiles import read_campaign, read_run
+from isu_bench.rig.campaign import read_campaign
+from isu_bench.rig.runfiles.reader import read_run
 from isu_bench.rig.unit import load_unit
 
 

@@ -63,7 +63,7 @@ def test_simulate_refuses_noise_beyond_the_limit(tmp_path, isu_at, noise):
 
 
 def test_the_largest_noise_writes_finite_samples(tmp_path, cli):
-    from isu_bench.rig.runfiles import read_run
+    from isu_bench.rig.runfiles.reader import read_run
 
     assert cli("rig", "simulate", "--program", "valve", "--temperature-c", "30", "--noise", NOISE_MAX,
                "--out", tmp_path) == 0

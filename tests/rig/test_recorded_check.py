@@ -6,7 +6,8 @@ import json
 import pytest
 
 from isu_bench.rig.errors import RunFileError
-from isu_bench.rig.runfiles import check_recorded, read_run, read_sidecar
+from isu_bench.rig.runfiles.reader import read_run
+from isu_bench.rig.runfiles.sidecar import check_recorded, read_sidecar
 
 STEMS = ("damping_T080C_I0.00A_F0.955Hz", "damping_T080C_I1.20A_F0.955Hz")
 ARGS = ("rig", "simulate", "--program", "damping", "--temperature-c", "80", "--current-a", "0", "--current-a", "1.2", "--cycles", "3")

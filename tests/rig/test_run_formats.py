@@ -10,7 +10,11 @@ import pytest
 from isu_bench.rig.campaign import set_aside
 from isu_bench.rig.errors import RunFileError
 from isu_bench.rig.quantities import UNITS
-from isu_bench.rig.runfiles import (COLUMN_UNITS, RunWriter, parquet_units, read_run, read_table, run_paths, write_run)
+from isu_bench.rig.campaign import run_paths
+from isu_bench.rig.runfiles.parquet import units as parquet_units
+from isu_bench.rig.runfiles.reader import read_run, read_table
+from isu_bench.rig.runfiles.schema import COLUMN_UNITS
+from isu_bench.rig.runfiles.writer import RunWriter, write_run
 from isu_bench.rig.sensors import CHANNELS
 
 COLUMNS = ("time_s", "stroke_mm", "force_kN", "temperature_C", "current_A")

@@ -6,7 +6,9 @@ import numpy as np
 import pytest
 
 from isu_bench.rig.errors import RunFileError
-from isu_bench.rig.runfiles import RunWriter, read_run, run_paths, write_run
+from isu_bench.rig.campaign import run_paths
+from isu_bench.rig.runfiles.reader import read_run
+from isu_bench.rig.runfiles.writer import RunWriter, write_run
 
 COLUMNS = ("time_s", "stroke_mm", "force_kN", "temperature_C", "current_A")
 

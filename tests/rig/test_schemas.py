@@ -15,7 +15,10 @@ from isu_bench.rig.can.session import run_session
 from isu_bench.rig.can.transport import in_process_rig
 from isu_bench.rig.errors import RunFileError
 from isu_bench.rig.model import Isu
-from isu_bench.rig.runfiles import RunWriter, load_schema, new_campaign, sidecar_for
+from isu_bench.rig.campaign import new_campaign
+from isu_bench.rig.layout import load_schema
+from isu_bench.rig.runfiles.sidecar import sidecar_for
+from isu_bench.rig.runfiles.writer import RunWriter
 from isu_bench.rig.runspec import damping_plan
 from isu_bench.rig.unit import load_unit
 
