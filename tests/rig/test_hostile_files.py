@@ -270,3 +270,27 @@ def test_a_cell_of_a_run_file_is_never_a_bare_integer(written_runs):
     for path in run_paths([written_runs]):
         body = path.read_text().split("\n", 1)[1]
         assert not re.search(r"(^|,)-?\d+(,|$)", body, re.M), path.name
+
+
+@pytest.mark.parametrize("data_format", ["csv", "parquet"])
+def test_a_session_writes_the_same_bytes_as_simulate(tmp_path, isu_twin, data_format):
+    """The twin rounds to -0.0 where the CAN path's integers give 0.0: the files must still be equal, byte for byte."""
+    from isu_bench.rig.can.client import RigClient
+    from isu_bench.rig.can.node import RigNode
+    from isu_bench.rig.can.session import run_session
+    from isu_bench.rig.can.transport import in_process_rig
+    from isu_bench.rig.programs import simulate
+
+    plan = [RunSpec("damping", 30.0, current_A=0.0, amplitude_mm=80.0, frequency_Hz=2.0, cycles=3),
+            RunSpec("valve", 30.0, openings_mm=(0.0, 1.0), dp_MPa=(1.0, 2.0), hold_s=0.2)]
+    assert any(np.signbit(v).any() and (v == 0).any() for v in simulate(isu_twin, plan[0], seed=5).columns.values())
+    with in_process_rig(RigNode(isu_twin, seed=5)) as bus:
+        try:
+            run_session(RigClient(bus, rig_timeout_s=0.5), isu_twin.unit, plan, tmp_path / "can", fast=True,
+                        progress=False, data_format=data_format)
+        finally:
+            bus.shutdown()
+    run_campaign(isu_twin, plan, tmp_path / "sim", seed=5, data_format=data_format)
+    for spec in plan:
+        name = f"{spec.stem}.{data_format}"
+        assert (tmp_path / "can" / name).read_bytes() == (tmp_path / "sim" / name).read_bytes(), name
