@@ -5,12 +5,15 @@ sampled at 1 kHz: 251 s of bench time):
 
 - twin only: the 24 runs simulated (vectorised), nothing written;
 - campaign: what ``isu rig simulate --program damping`` does (simulate, write CSV + sidecar
-  per run with pyarrow in writer threads, campaign.json);
+  per run with pyarrow in writer threads, campaign.json), and the same with ``--format parquet``;
+- the sensor noise: the twin's draws (a 65,536-level table of the normal's quantiles indexed
+  by random bytes) against numpy's ziggurat (``Generator.normal``), the same 7 columns;
 - peer, pandas writer: the same campaign with the CSVs written by ``DataFrame.to_csv``;
 - peer, per-sample loop: the same physics stepped one sample at a time in Python (one run,
   extrapolated), the way a naive time-stepping twin would run.
 
-Goal: at least 1000x real time. Run: ``python benchmarks/bench_offline.py``.
+Goals: the CSV campaign at least 1000x real time; the Parquet campaign at least 0.8x the
+twin alone (its writing overlapped with the simulation). Run: ``python benchmarks/bench_offline.py``.
 """
 
 from __future__ import annotations
@@ -28,7 +31,7 @@ from isu_bench.rig.campaign import run_campaign
 from isu_bench.rig.model import Isu
 from isu_bench.rig.runspec import damping_plan, sample_times, wheel_motion
 from isu_bench.rig.programs import _motion, simulate
-from isu_bench.rig.physics import thermal
+from isu_bench.rig.sensors import CHANNELS, standard_normal
 from isu_bench.rig.unit import load_unit
 
 
@@ -92,6 +95,9 @@ def main(argv=None):
         def campaign():
             run_campaign(isu, plan, Path(tmp) / f"c{next(counter)}")
 
+        def parquet_campaign():
+            run_campaign(isu, plan, Path(tmp) / f"q{next(counter)}", data_format="parquet")
+
         def pandas_peer():
             d = Path(tmp) / f"p{next(counter)}"
             d.mkdir()
@@ -99,12 +105,30 @@ def main(argv=None):
 
         t_twin = best_of(twin_only, args.repeat)
         t_camp = best_of(campaign, args.repeat)
+        t_parquet = best_of(parquet_campaign, args.repeat)
+        t_twin = min(t_twin, best_of(twin_only, args.repeat))  # measured on either side of the campaigns
         t_pandas = best_of(pandas_peer, 1)
         tracemalloc.start()
         campaign()
         _, peak = tracemalloc.get_traced_memory()
         tracemalloc.stop()
         csv_bytes = sum(p.stat().st_size for p in (Path(tmp) / "c0").glob("*.csv"))
+
+    noisy = [c for c in ("stroke_mm", "force_kN", "velocity_mm_s", "temperature_C", "current_A", "p_main_MPa", "p_sub_MPa")]
+    sizes = [len(sample_times(s, 1000.0)) for s in plan]
+
+    def noise_table():
+        for k, size in enumerate(sizes):
+            standard_normal(np.random.default_rng(k), (len(noisy), size))
+
+    def noise_ziggurat():
+        for k, size in enumerate(sizes):
+            rng = np.random.default_rng(k)
+            for name in noisy:
+                rng.normal(0.0, CHANNELS[name].noise_sd, size=size)
+
+    t_noise = best_of(noise_table, args.repeat * 3)
+    t_ziggurat = best_of(noise_ziggurat, args.repeat * 3)
 
     n = args.loop_samples
     start = time.perf_counter()
@@ -118,13 +142,19 @@ def main(argv=None):
     rows = [
         ("twin only (vectorised, nothing written)", t_twin),
         ("campaign: isu rig simulate (pyarrow)", t_camp),
+        ("campaign: --format parquet", t_parquet),
         ("peer: campaign with pandas to_csv", t_pandas),
         (f"peer: per-sample Python loop (from {n})", t_loop),
     ]
     for name, t in rows:
         print(f"{name:<42}{t:>10.3f}{bench_seconds / t:>14.0f}{t / t_camp:>14.2f}x")
     print(f"peak traced memory of the campaign: {peak / 1e6:.1f} MB")
-    print(f"goal >= 1000x real time for the campaign: {'met' if bench_seconds / t_camp >= 1000 else 'NOT met'}")
+    print(f"sensor noise, {len(noisy)} columns x {samples:,.0f} samples: table {t_noise * 1e3:.1f} ms, numpy's ziggurat "
+          f"{t_ziggurat * 1e3:.1f} ms ({t_ziggurat / t_noise:.2f}x)")
+    print(f"goal >= 1000x real time for the campaign: {bench_seconds / t_camp:.0f}x, "
+          f"{'met' if bench_seconds / t_camp >= 1000 else 'NOT met'}")
+    print(f"goal Parquet campaign >= 0.8x the twin alone: {t_twin / t_parquet:.2f}x, "
+          f"{'met' if t_twin / t_parquet >= 0.8 else 'NOT met'}")
 
 
 if __name__ == "__main__":

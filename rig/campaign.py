@@ -14,6 +14,7 @@ import json
 import math
 import os
 import threading
+from collections import deque
 from concurrent.futures import ThreadPoolExecutor
 from contextlib import contextmanager
 from dataclasses import dataclass, field
@@ -144,18 +145,21 @@ def campaign_lock(directory: Path):
 
 
 def run_campaign(isu: "Isu", plan: list[RunSpec], directory: Path, *, rate_hz=1000.0, noise=1.0, seed=0,
-                 thermal_model="controlled", overwrite=False, command=None, progress=None, workers=2,
+                 thermal_model="controlled", overwrite=False, command=None, progress=None,
                  data_format="csv") -> CampaignResult:
     """Simulate every run of ``plan`` into ``directory`` (see the module notes).
+
+    The runs are simulated one after the other in the calling thread and written by
+    :data:`WRITERS` threads as they come: a run's encoding and its fsyncs (which release the
+    GIL) overlap the simulation of the next ones. A second simulating thread made both slower
+    on a 2-core machine (the simulation holds the GIL between its numpy calls). Each run's
+    noise is seeded by the run, so the order the writes finish in changes nothing, and
+    campaign.json lists the runs in the plan's order.
 
     Parameters
     ----------
     progress : callable, optional
-        Called with each run's stem when its files are written.
-    workers : int, keyword-only
-        Threads that simulate and write the runs, each run whole in one of them (numpy and pyarrow
-        release the GIL); each run's noise is seeded by the run, so the order they finish in
-        changes nothing, and campaign.json lists them in the plan's order.
+        Called with each run's stem when its files are written, in the plan's order.
     data_format : {"csv", "parquet"}, keyword-only
         The runs' data files (a campaign holds one format).
     """
@@ -167,12 +171,11 @@ def run_campaign(isu: "Isu", plan: list[RunSpec], directory: Path, *, rate_hz=10
     check_plan(isu.unit, plan, rate_hz=rate_hz)
     with campaign_lock(directory):
         return _run_campaign(isu, plan, directory, rate_hz=rate_hz, noise=noise, seed=seed, thermal_model=thermal_model,
-                             overwrite=overwrite, command=command, progress=progress, workers=workers,
+                             overwrite=overwrite, command=command, progress=progress,
                              data_format=data_format)
 
 
-def _run_campaign(isu, plan, directory, *, rate_hz, noise, seed, thermal_model, overwrite, command, progress, workers,
-                  data_format):
+def _run_campaign(isu, plan, directory, *, rate_hz, noise, seed, thermal_model, overwrite, command, progress, data_format):
     from isu_bench.rig.programs import simulate
 
     campaign = open_campaign(directory, unit=isu.unit, seed=seed, source="simulate", command=command, data_format=data_format)
@@ -190,14 +193,6 @@ def _run_campaign(isu, plan, directory, *, rate_hz, noise, seed, thermal_model, 
         finally:
             budget.release(samples)
 
-    def simulate_then_write(index, spec, meta, samples):
-        try:
-            run = simulate(isu, spec, rate_hz=rate_hz, noise=noise, seed=seed, thermal_model=thermal_model)
-        except BaseException:
-            budget.release(samples)
-            raise
-        return writers.submit(write, index, run, meta, samples), len(run.columns["time_s"]) / rate_hz
-
     todo = []  # first what to keep and what to set aside (a run recorded otherwise is refused before any is simulated)
     for spec in plan:
         if not overwrite and keep_complete(directory, spec, settings):
@@ -211,24 +206,34 @@ def _run_campaign(isu, plan, directory, *, rate_hz, noise, seed, thermal_model, 
         if moved:
             aside.append(moved)
         todo.append((spec, meta))
-    # simulation in `workers` threads, writing in WRITERS more: a run's encoding and its fsyncs overlap the next
-    # runs' simulation; the samples held between the two are bounded by what the machine can hold
-    with ThreadPoolExecutor(max_workers=WRITERS, thread_name_prefix="isu-write") as writers, \
-            ThreadPoolExecutor(max_workers=max(1, workers), thread_name_prefix="isu-simulate") as simulators:
-        futures = []
+    # the simulation here, the writing in WRITERS threads; the samples simulated and not yet written are bounded by
+    # what the machine can hold
+    with ThreadPoolExecutor(max_workers=WRITERS, thread_name_prefix="isu-write") as writers:
+        pending: deque = deque()
+
+        def report(future):
+            sidecar_path = future.result()
+            if progress:
+                progress(sidecar_path.stem)
+
         try:
             for index, (spec, meta) in enumerate(todo):
                 samples = sample_count(spec, rate_hz)
                 budget.acquire(samples)
-                futures.append(simulators.submit(simulate_then_write, index, spec, meta, samples))
-            for future in futures:
-                written, seconds = future.result()
-                sidecar_path = written.result()
-                simulated += seconds
-                if progress:
-                    progress(sidecar_path.stem)
+                try:
+                    run = simulate(isu, spec, rate_hz=rate_hz, noise=noise, seed=seed, thermal_model=thermal_model)
+                except BaseException:
+                    budget.release(samples)
+                    raise
+                simulated += len(run.columns["time_s"]) / rate_hz
+                pending.append(writers.submit(write, index, run, meta, samples))
+                del run
+                while pending and pending[0].done():
+                    report(pending.popleft())
+            while pending:
+                report(pending.popleft())
         except BaseException:
-            for future in futures:
+            for future in pending:
                 future.cancel()
             raise
     for stem in kept:  # a folder written before campaign.json existed still gets listed

@@ -8,11 +8,21 @@ Resolutions are powers of ten so that a quantised value is written to CSV as its
 (rounded with :func:`numpy.round` to ``decimals`` places). The noise is white, Gaussian and
 seeded; ``noise`` scales every channel's standard deviation (1 = the bench's sensors,
 0 = ideal sensors: no noise and no quantisation).
+
+The Gaussian draws come from a table: the standard normal's quantiles at 65,536 equally
+likely levels (the inverse CDF at (k + 1/2)/65536, scaled to a variance of exactly 1),
+picked by random 16-bit integers, two random bytes a draw. Mean 0, standard deviation 1,
+every draw independent of the others (samples and channels alike), the distribution the
+normal's to 1/65536 in probability; no draw goes beyond 4.33 standard deviations, which a
+true Gaussian does once in 65,000 draws. It costs a third of numpy's ziggurat per draw, which
+took a third of the twin's time; after the channel's rounding (a resolution of one to two
+standard deviations) the levels cannot be told apart.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 
@@ -71,6 +81,24 @@ def quantise(name: str, values: np.ndarray) -> np.ndarray:
     return np.round(values, CHANNELS[name].decimals)
 
 
+@lru_cache(maxsize=1)
+def _normal_levels() -> np.ndarray:
+    """The standard normal's quantiles at 65,536 equally likely levels, scaled to a variance of exactly 1."""
+    from scipy.special import ndtri
+
+    z = ndtri((np.arange(1 << 16) + 0.5) / (1 << 16))
+    z /= np.sqrt(np.mean(z**2))  # the mean is 0 by symmetry
+    z.setflags(write=False)
+    return z
+
+
+def standard_normal(rng: np.random.Generator, shape) -> np.ndarray:
+    """Independent standard normal draws (see the module notes: a 65,536-level table indexed by random bytes)."""
+    count = int(np.prod(shape))
+    index = np.frombuffer(rng.bytes(2 * count), dtype="<u2").reshape(shape)
+    return _normal_levels().take(index)
+
+
 def measure(si: dict[str, np.ndarray], *, noise: float, rng: np.random.Generator) -> dict[str, np.ndarray]:
     """What the bench's sensors record of the true SI signals.
 
@@ -81,22 +109,23 @@ def measure(si: dict[str, np.ndarray], *, noise: float, rng: np.random.Generator
     noise : float
         Scale of the sensor noise; 0 for ideal sensors (no noise, no quantisation).
     rng : numpy.random.Generator
-        Source of the noise (seeded by the caller).
+        Source of the noise (seeded by the caller); the noise of every noisy channel is drawn
+        at once, in the order of ``si``.
 
     Returns
     -------
     dict
         Column name -> recorded values in the column's unit.
     """
+    noisy = [name for name in si if noise > 0 and name != "time_s" and CHANNELS[name].noise_sd > 0]
+    draws = dict(zip(noisy, standard_normal(rng, (len(noisy), np.size(si[noisy[0]])))) if noisy else ())
     out = {}
     for name, values in si.items():
         channel = CHANNELS[name]
         x = np.asarray(values, dtype=float) * channel.si_factor
-        if noise > 0 and name != "time_s":
-            if channel.noise_sd > 0:
-                x = x + rng.normal(0.0, noise * channel.noise_sd, size=x.shape)
-            x = np.round(x, channel.decimals)
-        elif name == "time_s":
+        if name in draws:
+            x = x + (noise * channel.noise_sd) * draws[name].reshape(x.shape)
+        if noise > 0 or name == "time_s":
             x = np.round(x, channel.decimals)
         out[name] = x
     return out
