@@ -75,7 +75,7 @@ def pandas_campaign(isu, plan, directory):
 
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--repeat", type=int, default=3)
+    parser.add_argument("--repeat", type=int, default=7, help="rounds of the twin and the campaigns")
     parser.add_argument("--loop-samples", type=int, default=2000, help="samples of the per-sample peer")
     args = parser.parse_args(argv)
 
@@ -103,10 +103,13 @@ def main(argv=None):
             d.mkdir()
             pandas_campaign(isu, plan, d)
 
-        t_twin = best_of(twin_only, args.repeat)
-        t_camp = best_of(campaign, args.repeat)
-        t_parquet = best_of(parquet_campaign, args.repeat)
-        t_twin = min(t_twin, best_of(twin_only, args.repeat))  # measured on either side of the campaigns
+        # rounds of twin, CSV campaign, Parquet campaign: each ratio is taken within a round (the same load),
+        # the median over the rounds; the walls are the best of the rounds
+        rounds = []
+        for _ in range(args.repeat):
+            rounds.append((best_of(twin_only, 1), best_of(campaign, 1), best_of(parquet_campaign, 1)))
+        t_twin, t_camp, t_parquet = (min(r[k] for r in rounds) for k in range(3))
+        parquet_ratio = float(np.median([twin / parquet for twin, _, parquet in rounds]))
         t_pandas = best_of(pandas_peer, 1)
         tracemalloc.start()
         campaign()
@@ -127,8 +130,8 @@ def main(argv=None):
             for name in noisy:
                 rng.normal(0.0, CHANNELS[name].noise_sd, size=size)
 
-    t_noise = best_of(noise_table, args.repeat * 3)
-    t_ziggurat = best_of(noise_ziggurat, args.repeat * 3)
+    t_noise = best_of(noise_table, args.repeat)
+    t_ziggurat = best_of(noise_ziggurat, args.repeat)
 
     n = args.loop_samples
     start = time.perf_counter()
@@ -153,8 +156,8 @@ def main(argv=None):
           f"{t_ziggurat * 1e3:.1f} ms ({t_ziggurat / t_noise:.2f}x)")
     print(f"goal >= 1000x real time for the campaign: {bench_seconds / t_camp:.0f}x, "
           f"{'met' if bench_seconds / t_camp >= 1000 else 'NOT met'}")
-    print(f"goal Parquet campaign >= 0.8x the twin alone: {t_twin / t_parquet:.2f}x, "
-          f"{'met' if t_twin / t_parquet >= 0.8 else 'NOT met'}")
+    print(f"goal Parquet campaign >= 0.8x the twin alone (median of {len(rounds)} rounds): {parquet_ratio:.2f}x, "
+          f"{'met' if parquet_ratio >= 0.8 else 'NOT met'}")
 
 
 if __name__ == "__main__":

@@ -14,6 +14,7 @@ import json
 import math
 import os
 import threading
+import time
 from collections import deque
 from concurrent.futures import ThreadPoolExecutor
 from contextlib import contextmanager
@@ -39,6 +40,7 @@ RUN_SUFFIXES = (*(f.suffix for f in formats.FORMATS.values()), *(f.part_suffix f
                 ".json", ".blf", ".asc", ".mf4")
 LOCK_FILE = ".isu.lock"
 WRITERS = 4  # threads that encode and write finished runs (their fsyncs overlap)
+RECORD_INTERVAL_S = 0.25  # campaign.json is rewritten at most this often while runs finish, and at the end
 
 if TYPE_CHECKING:  # the CAN host side resumes with this module and must not load the twin
     from isu_bench.rig.model import Isu
@@ -181,7 +183,7 @@ def _run_campaign(isu, plan, directory, *, rate_hz, noise, seed, thermal_model, 
     campaign = open_campaign(directory, unit=isu.unit, seed=seed, source="simulate", command=command, data_format=data_format)
     settings = {"seed": int(seed), "noise": float(noise), "rate_hz": float(rate_hz), "thermal_model": thermal_model,
                 "unit_sha256": isu.unit.sha256, "data_format": data_format}
-    kept, aside, simulated = [], [], 0.0
+    kept, aside = [], []
     recorder = _Recorder(directory, campaign)
     budget = _Budget(max_samples())
 
@@ -206,8 +208,26 @@ def _run_campaign(isu, plan, directory, *, rate_hz, noise, seed, thermal_model, 
         if moved:
             aside.append(moved)
         todo.append((spec, meta))
-    # the simulation here, the writing in WRITERS threads; the samples simulated and not yet written are bounded by
-    # what the machine can hold
+    try:
+        simulated = _simulate_and_write(
+            todo, lambda spec: simulate(isu, spec, rate_hz=rate_hz, noise=noise, seed=seed, thermal_model=thermal_model),
+            write, budget, rate_hz=rate_hz, progress=progress)
+    finally:
+        recorder.flush()  # every run written is listed, whatever stopped the campaign
+    for stem in kept:  # a folder written before campaign.json existed still gets listed
+        if not any(r.get("stem") == stem for r in campaign["runs"]):
+            campaign = record_run(directory, campaign, directory / f"{stem}.json")
+    return CampaignResult(directory=directory, written=recorder.written, kept=kept, simulated_seconds=simulated,
+                          set_aside=aside)
+
+
+def _simulate_and_write(todo, simulate_run, write, budget, *, rate_hz, progress) -> float:
+    """Simulate each run here and write it in :data:`WRITERS` threads; the seconds simulated.
+
+    The samples simulated and not yet written are held below what the machine can hold
+    (``budget``); ``progress`` hears of each run in the plan's order once its files are written.
+    """
+    simulated = 0.0
     with ThreadPoolExecutor(max_workers=WRITERS, thread_name_prefix="isu-write") as writers:
         pending: deque = deque()
 
@@ -221,7 +241,7 @@ def _run_campaign(isu, plan, directory, *, rate_hz, noise, seed, thermal_model, 
                 samples = sample_count(spec, rate_hz)
                 budget.acquire(samples)
                 try:
-                    run = simulate(isu, spec, rate_hz=rate_hz, noise=noise, seed=seed, thermal_model=thermal_model)
+                    run = simulate_run(spec)
                 except BaseException:
                     budget.release(samples)
                     raise
@@ -236,11 +256,7 @@ def _run_campaign(isu, plan, directory, *, rate_hz, noise, seed, thermal_model, 
             for future in pending:
                 future.cancel()
             raise
-    for stem in kept:  # a folder written before campaign.json existed still gets listed
-        if not any(r.get("stem") == stem for r in campaign["runs"]):
-            campaign = record_run(directory, campaign, directory / f"{stem}.json")
-    return CampaignResult(directory=directory, written=recorder.written, kept=kept, simulated_seconds=simulated,
-                          set_aside=aside)
+    return simulated
 
 
 def _sidecar(isu, spec, directory, *, seed, rate_hz, noise, thermal_model, command, data_format) -> dict:
@@ -270,9 +286,12 @@ class _Budget:
 class _Recorder:
     """campaign.json updated as runs finish, listing them in the plan's order.
 
-    Runs finish in any order in the writer threads; each is entered once those before it are,
-    and campaign.json is rewritten by one thread at a time, with every run entered since its last
-    rewrite (runs that finish together cost one rewrite, not one each).
+    Runs finish in any order in the writer threads; each is entered once those before it are.
+    campaign.json is rewritten by one thread at a time, at most every :data:`RECORD_INTERVAL_S`
+    while runs finish faster than that (a 24-run campaign takes a tenth of a second: a rewrite
+    and its fsync per run were a third of its writing), and once more when the campaign ends
+    (:meth:`flush`). A campaign killed in between leaves the last runs' files complete on disk
+    and out of campaign.json; the next attempt keeps them and lists them.
     """
 
     def __init__(self, directory: Path, campaign: dict):
@@ -281,6 +300,7 @@ class _Recorder:
         self._writing = threading.Lock()  # campaign.json
         self._finished: dict[int, Path] = {}
         self._dirty = False
+        self._last = -math.inf
         self.written: list[str] = []
 
     def finished(self, index: int, sidecar_path: Path) -> None:
@@ -291,6 +311,11 @@ class _Recorder:
                 _enter_run(self.campaign, path)
                 self.written.append(path.stem)
                 self._dirty = True
+        if time.monotonic() - self._last >= RECORD_INTERVAL_S:
+            self.flush()
+
+    def flush(self) -> None:
+        """Rewrite campaign.json if a run was entered since its last rewrite (one thread at a time)."""
         while True:
             if not self._writing.acquire(blocking=False):
                 return  # the thread writing now writes this update too (it checks again before it lets go)
@@ -301,6 +326,7 @@ class _Recorder:
                             break
                         data = json_bytes(self.campaign)
                         self._dirty = False
+                        self._last = time.monotonic()
                     write_bytes(campaign_path(self.directory), data)
             finally:
                 self._writing.release()

@@ -83,9 +83,12 @@ def write_bytes(path: Path, data: bytes) -> None:
     """Write bytes atomically: a temporary file in the same folder, flushed to the disk, then renamed over ``path``."""
     path = Path(path)
     check_target(path)
-    make_folder(path.parent)
     try:
-        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+        try:
+            fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+        except FileNotFoundError:  # the folder is not there yet
+            make_folder(path.parent)
+            fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
     except OSError as exc:
         raise cannot_write(path, exc) from None
     try:

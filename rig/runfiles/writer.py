@@ -115,7 +115,7 @@ def write_run(directory: Path, stem: str, columns: dict, sidecar: dict, *, data_
     A process killed between the two leaves a data file without its sidecar, which the next
     attempt sets aside (:func:`isu_bench.rig.campaign.set_aside`): the run is redone, nothing is lost.
     """
-    directory = make_folder(directory)
+    directory = Path(directory)  # write_bytes makes the folder when it is not there
     fmt = check_data_format(data_format or sidecar.get("data_format") or formats.DEFAULT_FORMAT)
     data, rows = encode_run(columns, fmt, stem=stem)
     data_path = directory / f"{stem}{formats.FORMATS[fmt].suffix}"
