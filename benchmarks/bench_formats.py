@@ -10,7 +10,7 @@ process, CSV (pyarrow's writer, the default format) being the peer of every rati
   (sidecar, the recorded samples and SHA-256 checked, every value checked finite, time
   increasing);
 - campaign: what ``isu rig simulate`` does for the three programs (simulate, write in
-  writer threads, campaign.json after every run), as x real time; the twin alone (simulated,
+  writer threads, campaign.json as runs finish), as x real time; the twin alone (simulated,
   nothing written) is the ceiling a format can approach.
 
 Goal: the offline campaign at >= 5,000x real time with Parquet.

@@ -2,7 +2,8 @@
 
 A campaign folder keeps what it already holds: a run whose files are complete is not
 simulated again (unless ``overwrite``), so an interrupted campaign resumes where it
-stopped. Each run is written atomically and campaign.json is rewritten after each run.
+stopped. Each run is written atomically; campaign.json lists the runs written (rewritten at most
+every quarter second while runs finish, and when the campaign ends).
 Whatever an earlier attempt at a run left is set aside (:func:`set_aside`) before the run
 is done again: nothing recorded is overwritten. The CAN session resumes the same way.
 """
