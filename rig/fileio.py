@@ -3,8 +3,9 @@
 - Writes go to a temporary name in the target's folder, are flushed to the disk and renamed
   into place (:func:`write_bytes`, :func:`write_json`, :func:`write_text`): a reader never sees
   half a file, and a process killed mid-write leaves the old file whole. A write replaces only
-  a regular file: a device node, a FIFO, a socket, a folder or a symbolic link where the file
-  should go is refused (``--out /dev/full`` run as root must not rename a file over the device).
+  a regular file: a device node, a FIFO, a socket or a folder where the file
+  should go is refused (``--out /dev/full`` run as root must not rename a file over the device);
+  a symbolic link is followed, and the file it points to replaced.
 - Inputs are checked before they are opened (:func:`check_input`, :func:`read_bytes`): a FIFO,
   a device or a socket is refused at once (opening a FIFO blocks until someone writes to it),
   and so is a file larger than :func:`max_input_bytes` (the readers hold a file's bytes and its
@@ -34,7 +35,7 @@ _UMASK = os.umask(0)
 os.umask(_UMASK)
 _FILE_MODE = 0o666 & ~_UMASK
 _KINDS = ((stat.S_ISFIFO, "a FIFO (named pipe)"), (stat.S_ISCHR, "a character device"), (stat.S_ISBLK, "a block device"),
-          (stat.S_ISSOCK, "a socket"), (stat.S_ISDIR, "a folder"), (stat.S_ISLNK, "a symbolic link"))
+          (stat.S_ISSOCK, "a socket"), (stat.S_ISDIR, "a folder"))
 
 
 def one_line(exc: BaseException) -> str:
@@ -65,24 +66,32 @@ def make_folder(directory: Path) -> Path:
     return directory
 
 
-def check_target(path: Path) -> None:
-    """Refuse to write ``path`` when something other than a regular file stands there (a device, a FIFO, a folder, a link)."""
+def check_target(path: Path) -> Path:
+    """The file a write of ``path`` replaces: ``path``, or the file a symbolic link there points to.
+
+    Refused, in one line, when something other than a regular file stands there (a device, a
+    FIFO, a socket, a folder): a rename over it would destroy it or write nowhere.
+    """
+    path = Path(path)
     try:
         mode = os.lstat(path).st_mode
     except FileNotFoundError:
-        return
+        return path
     except OSError as exc:
         raise cannot_write(path, exc) from None
+    if stat.S_ISLNK(mode):  # write where the link points, and keep the link
+        target = Path(os.path.realpath(path))
+        return path if target == path else check_target(target)
     if not stat.S_ISREG(mode):
         what = _kind(mode)
         hint = "give a file name" if stat.S_ISDIR(mode) else "give the name of a regular file to write"
         raise RunFileError(f"{path}: cannot write there: it is {what}, and a write replaces only a regular file; {hint}")
+    return path
 
 
 def write_bytes(path: Path, data: bytes) -> None:
     """Write bytes atomically: a temporary file in the same folder, flushed to the disk, then renamed over ``path``."""
-    path = Path(path)
-    check_target(path)
+    path = check_target(path)
     try:
         try:
             fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)

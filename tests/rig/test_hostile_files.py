@@ -173,10 +173,12 @@ def test_a_write_never_replaces_a_special_file(tmp_path):
         write_json(fifo, {"a": 1})
     assert stat.S_ISFIFO(os.lstat(fifo).st_mode)
     link = tmp_path / "link.json"
-    link.symlink_to(tmp_path / "target.json")
-    with pytest.raises(RunFileError, match="symbolic link"):
-        write_bytes(link, b"{}")
-    assert link.is_symlink() and not (tmp_path / "target.json").exists()
+    link.symlink_to(tmp_path / "target.json")  # a link is followed: the file it names is written, the link kept
+    write_bytes(link, b"{}")
+    assert link.is_symlink() and (tmp_path / "target.json").read_bytes() == b"{}"
+    (tmp_path / "to-fifo").symlink_to(fifo)
+    with pytest.raises(RunFileError, match=r"fit\.json: cannot write there: it is a FIFO"):
+        write_bytes(tmp_path / "to-fifo", b"x")
     assert [p.name for p in tmp_path.iterdir() if p.name.endswith(".tmp")] == []
     try:
         os.mknod(tmp_path / "full", stat.S_IFCHR | 0o600, os.makedev(1, 7))  # as /dev/full
