@@ -43,3 +43,7 @@ def main(argv=None) -> int:
         return 130
     except BrokenPipeError:
         return 0
+    except MemoryError:  # the readers refuse what they can see will not fit; the rest of a pipeline may still not
+        print("isu: error: out of memory (the inputs' samples do not fit in what this process may allocate): give fewer "
+              "or shorter files, or run where there is more memory", file=sys.stderr)
+        return 2

@@ -234,7 +234,7 @@ def _header(path: Path, first: str, sep: str) -> list[str]:
                            f"{sep!r}, a name with the separator in it in double quotes") from None
 
 
-BYTES_PER_CELL = 24  # the parser's columns, its chunks joined and the checked copy: measured 18-21 bytes per float cell
+BYTES_PER_CELL = 24  # a float cell parsed (11 bytes measured with a 66 MB file) and checked (8 more), with margin
 
 
 def _check_memory(path: Path, data: bytes, columns: int) -> None:

@@ -30,6 +30,8 @@ To add a format: write ``rig/runfiles/NAME.py`` with those functions and add its
 
 from __future__ import annotations
 
+import os
+import stat
 from dataclasses import dataclass
 from importlib import import_module
 from pathlib import Path
@@ -102,7 +104,10 @@ def for_path(path: Path, head: bytes | None = None) -> Format:
 
 
 def _head(path: Path) -> bytes:
+    """The first bytes of a regular file (nothing of a FIFO or a device, which opening could block on)."""
     try:
+        if not stat.S_ISREG(os.stat(path).st_mode):
+            return b""
         with open(path, "rb") as fh:
             return fh.read(16)
     except OSError:

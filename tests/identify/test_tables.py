@@ -147,6 +147,9 @@ def test_valve_per_temperature_and_the_derating_test(bench_tables, bench_fit):
     assert sorted(per_t.temperature_C.unique()) == [30, 50, 80, 140]
     params = bench_fit["parameters"]
     for opening, g in per_t.groupby("opening_mm"):
+        if params[f"c_v[{opening:.3f}mm]"]["at_bound"]:  # a closed valve's noise-only flow may fit below 0: no stderr
+            assert opening == 0.0 and params[f"c_v[{opening:.3f}mm]"]["value"] == 0.0
+            continue
         pooled = params[f"c_v[{opening:.3f}mm]"]["value"]
         w = 1 / g.c_v_stderr.to_numpy() ** 2
         # least squares over all temperatures = the inverse-variance mean of the per-temperature fits
