@@ -6,8 +6,8 @@ sampled at 1 kHz: 251 s of bench time):
 - twin only: the 24 runs simulated (vectorised), nothing written;
 - campaign: what ``isu rig simulate --program damping`` does (simulate, write CSV + sidecar
   per run with pyarrow in writer threads, campaign.json), and the same with ``--format parquet``;
-- the sensor noise: the twin's draws (a 65,536-level table of the normal's quantiles indexed
-  by random bytes) against numpy's ziggurat (``Generator.normal``), the same 7 columns;
+- the sensor noise: the twin's draws (one block per run) against one ``Generator.normal`` call
+  per column (what the twin did; the same numbers), the same 7 columns;
 - peer, pandas writer: the same campaign with the CSVs written by ``DataFrame.to_csv``;
 - peer, per-sample loop: the same physics stepped one sample at a time in Python (one run,
   extrapolated), the way a naive time-stepping twin would run.
@@ -152,8 +152,8 @@ def main(argv=None):
     for name, t in rows:
         print(f"{name:<42}{t:>10.3f}{bench_seconds / t:>14.0f}{t / t_camp:>14.2f}x")
     print(f"peak traced memory of the campaign: {peak / 1e6:.1f} MB")
-    print(f"sensor noise, {len(noisy)} columns x {samples:,.0f} samples: table {t_noise * 1e3:.1f} ms, numpy's ziggurat "
-          f"{t_ziggurat * 1e3:.1f} ms ({t_ziggurat / t_noise:.2f}x)")
+    print(f"sensor noise, {len(noisy)} columns x {samples:,.0f} samples: one block per run {t_noise * 1e3:.1f} ms, "
+          f"a call per column {t_ziggurat * 1e3:.1f} ms ({t_ziggurat / t_noise:.2f}x)")
     print(f"goal >= 1000x real time for the campaign: {bench_seconds / t_camp:.0f}x, "
           f"{'met' if bench_seconds / t_camp >= 1000 else 'NOT met'}")
     print(f"goal Parquet campaign >= 0.8x the twin alone (median of {len(rounds)} rounds): {parquet_ratio:.2f}x, "

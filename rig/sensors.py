@@ -9,20 +9,17 @@ Resolutions are powers of ten so that a quantised value is written to CSV as its
 seeded; ``noise`` scales every channel's standard deviation (1 = the bench's sensors,
 0 = ideal sensors: no noise and no quantisation).
 
-The Gaussian draws come from a table: the standard normal's quantiles at 65,536 equally
-likely levels (the inverse CDF at (k + 1/2)/65536, scaled to a variance of exactly 1),
-picked by random 16-bit integers, two random bytes a draw. Mean 0, standard deviation 1,
-every draw independent of the others (samples and channels alike), the distribution the
-normal's to 1/65536 in probability; no draw goes beyond 4.33 standard deviations, which a
-true Gaussian does once in 65,000 draws. It costs a third of numpy's ziggurat per draw, which
-took a third of the twin's time; after the channel's rounding (a resolution of one to two
-standard deviations) the levels cannot be told apart.
+The Gaussian draws are numpy's ziggurat on the run's generator, one block for every noisy
+channel of a run (the same numbers, in the same order, as one call per channel, at less cost).
+Cheaper generators were tried and left: a table of the normal's quantiles indexed by random
+bytes (3x cheaper; the spring estimator's 95 % intervals then covered the truth in 89 % of
+cases against 93-94 % with the ziggurat, two independent draw sets each, which no moment of
+the draws explained) and the ziggurat on SFC64 (1.5x cheaper; other numbers for every seed).
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
-from functools import lru_cache
 
 import numpy as np
 
@@ -81,22 +78,9 @@ def quantise(name: str, values: np.ndarray) -> np.ndarray:
     return np.round(values, CHANNELS[name].decimals)
 
 
-@lru_cache(maxsize=1)
-def _normal_levels() -> np.ndarray:
-    """The standard normal's quantiles at 65,536 equally likely levels, scaled to a variance of exactly 1."""
-    from scipy.special import ndtri
-
-    z = ndtri((np.arange(1 << 16) + 0.5) / (1 << 16))
-    z /= np.sqrt(np.mean(z**2))  # the mean is 0 by symmetry
-    z.setflags(write=False)
-    return z
-
-
 def standard_normal(rng: np.random.Generator, shape) -> np.ndarray:
-    """Independent standard normal draws (see the module notes: a 65,536-level table indexed by random bytes)."""
-    count = int(np.prod(shape))
-    index = np.frombuffer(rng.bytes(2 * count), dtype="<u2").reshape(shape)
-    return _normal_levels().take(index)
+    """Independent standard normal draws of ``shape``, in one call (row after row, as one call per row would draw them)."""
+    return rng.standard_normal(shape)
 
 
 def measure(si: dict[str, np.ndarray], *, noise: float, rng: np.random.Generator) -> dict[str, np.ndarray]:

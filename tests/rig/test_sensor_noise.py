@@ -1,8 +1,7 @@
 """The twin's sensor noise: Gaussian, of each channel's standard deviation, independent across samples and channels.
 
-The draws come from a 65,536-level table (rig/sensors.py); what is checked here is what a
-bench's noise must be, against numbers computed independently (scipy's normal distribution,
-the variance of a rounding), not the values drawn.
+The draws are one block per run from the run's generator (rig/sensors.py); what is checked here is what a bench's noise must be, against numbers computed independently (scipy's
+normal distribution, the variance of a rounding), not the values drawn.
 """
 
 import numpy as np
@@ -45,6 +44,15 @@ def test_the_recorded_noise_of_every_channel_has_its_sd_and_is_independent_of_th
     r = np.corrcoef(np.array(list(errors.values())))
     assert np.abs(r[np.triu_indices(len(errors), 1)]).max() < 5 / np.sqrt(N)
     assert np.array_equal(recorded["time_s"], np.round(truth["time_s"], 6))
+
+
+def test_a_block_draws_the_numbers_one_call_per_channel_draws():
+    """The noise of a run is what it was when each channel had its own call: seeded runs keep their numbers."""
+    block = standard_normal(np.random.default_rng(11), (3, 500))
+    rng = np.random.default_rng(11)
+    per_channel = [rng.normal(0.0, 0.02, size=500) for _ in range(3)]
+    for row, draws in zip(block, per_channel):
+        assert np.array_equal(0.02 * row, draws)
 
 
 def test_ideal_sensors_record_the_truth_and_a_seed_its_own_noise():
