@@ -27,6 +27,7 @@ from typing import TYPE_CHECKING
 from isu_bench import __version__
 from isu_bench.rig.errors import RunFileError
 from isu_bench.rig.fileio import json_bytes, make_folder, now_iso, read_bytes, sha256_of, write_bytes, write_json
+from isu_bench.rig.programs import registry as programs
 from isu_bench.rig.runfiles import formats
 from isu_bench.rig.runfiles.schema import FORMAT_VERSION, REQUIRED_COLUMNS, run_schema
 from isu_bench.rig.runfiles.sidecar import (check_data_format, check_recorded, confined_name, data_file_of, data_format_of,
@@ -368,7 +369,7 @@ def set_aside(directory: Path, stem: str, campaign: dict, *, sidecar: dict) -> s
         fmt = parts[0]
         data_path = directory / f"{new}{fmt.suffix}"
         base = own or sidecar
-        empty = run_schema(REQUIRED_COLUMNS.get(base.get("program") or "damping", REQUIRED_COLUMNS["damping"]))
+        empty = run_schema(REQUIRED_COLUMNS.get(base.get("program") or programs.DEFAULT, REQUIRED_COLUMNS[programs.DEFAULT]))
         rows = fmt.module.recover(data_path, empty)
         why_cut = f"the process recording this run was killed; recovered from {stem}{fmt.part_suffix} by the next attempt"
         meta = {**base, "data_format": fmt.name, "complete": False, "samples": rows, fmt.name: data_path.name,

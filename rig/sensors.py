@@ -73,11 +73,6 @@ VALVE_COLUMNS = ("opening_mm", "dp_MPa", "flow_l_min", "temperature_C")
 VALVE_OPTIONAL = ("time_s",)
 
 
-def quantise(name: str, values: np.ndarray) -> np.ndarray:
-    """Round a column to its channel's resolution."""
-    return np.round(values, CHANNELS[name].decimals)
-
-
 def standard_normal(rng: np.random.Generator, shape) -> np.ndarray:
     """Independent standard normal draws of ``shape``, in one call (row after row, as one call per row would draw them)."""
     return rng.standard_normal(shape)

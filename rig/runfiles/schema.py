@@ -13,12 +13,13 @@ import numpy as np
 import pyarrow as pa
 
 from isu_bench.rig.errors import RunFileError
-from isu_bench.rig.sensors import CHANNELS, MOTION_COLUMNS, VALVE_COLUMNS
+from isu_bench.rig.programs import registry as programs
+from isu_bench.rig.sensors import CHANNELS
 
 FORMAT = "isu-bench-run"
 FORMAT_VERSION = 2  # 2: data_format (csv or parquet), unit_name, unit_file relative to the folder or null
 METADATA_KEY = b"isu-bench"
-REQUIRED_COLUMNS = {"damping": MOTION_COLUMNS, "stiffness": MOTION_COLUMNS, "valve": VALVE_COLUMNS}
+REQUIRED_COLUMNS = {name: programs.get(name).required for name in programs.names()}
 # the unit each channel's name spells (rig.quantities' spelling), kept in the schema
 COLUMN_UNITS = {
     "time_s": "s", "stroke_mm": "mm", "force_kN": "kN", "velocity_mm_s": "mm/s", "temperature_C": "C",
@@ -56,8 +57,5 @@ def run_table(block: dict, schema: pa.Schema) -> pa.Table:
 
 
 def infer_program(columns) -> str:
-    """The program a run's columns belong to: valve columns make a valve run, anything else a motion run."""
-    cols = set(columns)
-    if cols & {"opening_mm", "dp_MPa", "flow_l_min"}:
-        return "valve"
-    return "damping"
+    """The program a run's columns belong to when its sidecar does not say (:func:`isu_bench.rig.programs.registry.infer`)."""
+    return programs.infer(columns)
