@@ -49,7 +49,7 @@ def header(names) -> bytes:
 def _text_column(values: pa.Array) -> pa.Array:
     """A float64 column's cells as text: Arrow's shortest decimal, with ``.0`` after a whole number."""
     text = pc.cast(values, pa.string())
-    x = values.to_numpy(zero_copy_only=False)
+    x = values.to_numpy()
     whole = (np.floor(x) == x) & (np.abs(x) < _INTEGRAL_BELOW)
     n = int(np.count_nonzero(whole))
     if n == len(x):
@@ -64,9 +64,14 @@ def _text_column(values: pa.Array) -> pa.Array:
 
 
 def text_table(table: pa.Table) -> pa.Table:
-    """A table of float64 columns as the text cells the CSV holds."""
-    columns = [_text_column(column.combine_chunks()) for column in table.columns]
-    return pa.Table.from_arrays(columns, names=table.column_names)
+    """A table of float64 columns as the text cells the CSV holds (every column in one pass: a streamed
+    block of a few samples costs a few calls, not a few per column)."""
+    n, names = table.num_rows, table.column_names
+    if not names:
+        return table
+    values = np.concatenate([column.to_numpy() for column in table.columns])
+    text = _text_column(pa.array(values, type=pa.float64()))
+    return pa.Table.from_arrays([text.slice(k * n, n) for k in range(len(names))], names=names)
 
 
 def encode(table: pa.Table) -> bytes:
