@@ -25,9 +25,14 @@ if TYPE_CHECKING:  # the host's side of an external rig needs no twin: the node 
 
 
 def quiet_python_can() -> None:
-    """python-can's socketcand client logs a warning on every partial read; keep errors only."""
-    logging.getLogger("can.interfaces.socketcand").setLevel(logging.ERROR)
-    logging.getLogger("can.interfaces.socketcand.socketcand").setLevel(logging.ERROR)
+    """Silence python-can's socketcand client below CRITICAL.
+
+    It logs a warning on every partial read, and an error, with the whole traceback, for every
+    failed receive or send, which it then raises as well: the host says that error in one line
+    (:func:`isu_bench.rig.can.client.bus_failure`), so the log line would only print the traceback first.
+    """
+    logging.getLogger("can.interfaces.socketcand").setLevel(logging.CRITICAL)
+    logging.getLogger("can.interfaces.socketcand.socketcand").setLevel(logging.CRITICAL)
 
 
 def probe_socketcand(host: str, port: int, *, timeout_s: float = 2.0) -> None:

@@ -1,6 +1,7 @@
 """Sessions over socketcand under faults: a reset connection, strays, drops and a server restart."""
 
 import json
+import logging
 import random
 
 import can
@@ -38,8 +39,9 @@ def test_python_cans_traceback_becomes_one_line_in_words():
 
 
 def test_a_killed_server_is_one_line_in_words_and_so_is_the_sidecars_interrupted(isu, tmp_path, in_process_server,
-                                                                                  faulty_bus, codec):
-    """The server goes away mid-run with data in flight (a reset): python-can's error carries a traceback."""
+                                                                                  faulty_bus, codec, caplog):
+    """The server goes away mid-run with data in flight (a reset): python-can's error carries a traceback, and
+    python-can logs it too (a user saw six lines of it before the one-line error)."""
     server = in_process_server(RigNode(isu))
 
     class ResetAt(faulty_bus):
@@ -57,6 +59,8 @@ def test_a_killed_server_is_one_line_in_words_and_so_is_the_sidecars_interrupted
     assert "the server stopped or was killed" in message and "run the same command again to resume" in message
     interrupted = json.loads((tmp_path / f"{spec.stem}.json").read_text())["can"]["interrupted"]
     assert "\n" not in interrupted and "Traceback" not in interrupted and "the server stopped or was killed" in interrupted
+    shown = [r for r in caplog.records if r.name.startswith("can") and r.levelno >= logging.WARNING]
+    assert not shown, shown[0].getMessage()  # python-can's own log line would reach the terminal before ours
 
 
 class Hostile(can.BusABC):
