@@ -55,7 +55,11 @@ def _register_serve(sub) -> None:
             "An asyncio socketcand server (raw mode) on 127.0.0.1: python-can's socketcand interface, can_logger, "
             "can_viewer and cantools monitor connect as clients and share one bus with the rig node. No UDP beacon."
         ))
-    p.add_argument("--host", default=DEFAULT_HOST, help=f"address to listen on (default {DEFAULT_HOST}, loopback only)")
+    p.add_argument("--host", default=DEFAULT_HOST,
+                   help=f"address to listen on (default {DEFAULT_HOST}); a loopback address unless --allow-remote")
+    p.add_argument("--allow-remote", action="store_true",
+                   help="let --host name an address beyond loopback: the bus then has no authentication against "
+                        "other machines")
     p.add_argument("--port", type=port_number, default=DEFAULT_PORT, help=f"TCP port (default {DEFAULT_PORT}; 0 picks a free one)")
     p.add_argument("--channel", default=DEFAULT_CHANNEL, help=f"CAN channel name clients open (default {DEFAULT_CHANNEL})")
     p.add_argument("--no-rig", action="store_true", help="serve the bus only; a rig joins with `isu rig node`")
@@ -81,6 +85,9 @@ def cmd_serve(args) -> int:
 
     if args.max_line_bytes < 64:
         raise IsuError(f"--max-line-bytes {args.max_line_bytes}: at least 64 (a valid send line has up to 43 bytes)")
+    if not is_loopback(args.host) and not args.allow_remote:
+        raise IsuError(f"--host {args.host} is not a loopback address (127.0.0.1, ::1, localhost): any machine that "
+                       f"reaches it could drive the bench; add --allow-remote to serve beyond loopback")
     node, unit = (None, None) if args.no_rig else _make_node(args)
     if not is_loopback(args.host):
         print(f"isu rig serve: warning: --host {args.host} is not a loopback address: the bench's bus is reachable "

@@ -156,9 +156,16 @@ def test_serve_and_node_refuse_bad_settings(capsys):
     assert f"cannot listen on 127.0.0.1:{port}" in err and "--port" in err
 
 
-def test_serve_warns_when_not_on_loopback(capsys):
+@pytest.mark.parametrize("host", ["0.0.0.0", "::", "192.0.2.1", "bench.example"])
+def test_serve_refuses_beyond_loopback_without_the_flag(capsys, host):
+    """Refused before anything binds: the help says loopback only, and the bus has no authentication."""
+    err = one_line_error(capsys, "rig", "serve", "--host", host, "--port", "0", "--no-rig")
+    assert f"--host {host}" in err and "--allow-remote" in err
+
+
+def test_serve_warns_beyond_loopback_with_the_flag(capsys):
     # 192.0.2.1 (TEST-NET-1) is on no interface here: the bind fails locally, no packet is sent
-    code, _, err = run(capsys, "rig", "serve", "--host", "192.0.2.1", "--port", "0")
+    code, _, err = run(capsys, "rig", "serve", "--host", "192.0.2.1", "--port", "0", "--allow-remote")
     assert code == 2
     lines = err.strip().splitlines()
     assert "warning: --host 192.0.2.1 is not a loopback address" in lines[0]
