@@ -287,7 +287,7 @@ class RigClient:
                     if progress:
                         progress(s["SampleIndex"])
                 elif s["RigState"] == states["DONE"]:
-                    recorder.finish(s["SampleIndex"])
+                    recorder.finish(s["SampleIndex"], done=True)
                     if progress:
                         progress(s["SampleIndex"])
                     return RunOutcome(done=True, run_counter=run_counter)

@@ -23,6 +23,9 @@ Counts (the sidecar's ``can`` section):
 - ``frames_lost``: frame positions with no frame placed (a frame dropped for its CRC, out
   of sequence or conflicting leaves its position lost);
 - ``samples_written``, ``samples_incomplete`` (one of the sample's frames is lost).
+- ``samples_sent`` (the rig's SampleIndex at DONE) and ``frames_expected`` (that times the
+  frames per sample): null for a run cut before DONE (a stop, a trip, a lost bus, Ctrl-C),
+  where the rig's last count says nothing of what the run should have held.
 """
 
 from __future__ import annotations
@@ -69,7 +72,8 @@ class RunRecorder:
         self.have = {fid: np.zeros(self.samples_expected, dtype=bool) for fid in self.frames}
         self.received = self.crc_failed = self.malformed = self.beyond = 0
         self.samples_incomplete = 0
-        self.samples_sent: int | None = None
+        self.samples_sent: int | None = None  # the rig's latest count (RigStatus.SampleIndex) of this run
+        self.samples_done: int | None = None  # its count at DONE: None for a run cut before
         self._written_upto = 0
 
     def add(self, fid: int, data: bytes, token=None) -> None:
@@ -151,8 +155,11 @@ class RunRecorder:
             self.writer.flush()
         self._written_upto = upto
 
-    def finish(self, samples_sent: int | None = None) -> None:
-        """End of the run (``samples_sent`` from the rig's DONE), or a cut (None): write every sample placed."""
+    def finish(self, samples_sent: int | None = None, *, done: bool = False) -> None:
+        """End of the run: ``done`` with ``samples_sent`` from the rig's DONE; a stop or a trip with the rig's
+        last count; a cut (None). Write every sample placed."""
+        if done:
+            self.samples_done = samples_sent
         if samples_sent is not None:
             self.resync(samples_sent)
         else:
@@ -165,7 +172,7 @@ class RunRecorder:
 
     def summary(self) -> dict:
         """The counts (see the module notes), plain types."""
-        sent = self.samples_sent
+        sent = self.samples_done
         r = self.receivers.values()
         return {
             "samples_expected": self.samples_expected,

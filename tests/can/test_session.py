@@ -229,6 +229,7 @@ def test_an_interlock_stops_the_session_and_the_next_one_resets_the_rig(isu, tmp
     stroke = simulate(isu, plan[0]).columns["stroke_mm"]
     first = int(np.flatnonzero(np.abs(stroke) > 40.0)[0])
     assert not meta["complete"] and meta["samples"] == first + 1
+    assert meta["can"]["samples_sent"] is None and meta["can"]["frames_expected"] is None  # a trip: cut before DONE
     assert meta["can"]["fault"]["code"] == "OVER_TRAVEL" and meta["can"]["fault"]["value"] == pytest.approx(stroke[first])
     assert not (tmp_path / f"{plan[1].stem}.csv").exists()
     result = session(isu, plan, tmp_path)
@@ -365,6 +366,7 @@ def test_keyboard_interrupt_closes_the_run_incomplete_and_stops_the_rig(isu, tmp
         meta = json.loads((tmp_path / f"{spec.stem}.json").read_text())
         assert not meta["complete"] and meta["can"]["interrupted"] == "interrupted by the user"
         assert meta["samples"] == 150
+        assert meta["can"]["samples_sent"] is None and meta["can"]["frames_expected"] is None  # cut before DONE
         wait(lambda: node.state == node.codec.states["IDLE"], 2.0, "the rig to stop on STOP")
 
 
