@@ -12,8 +12,8 @@ that disconnects mid-run leaves the rig to its heartbeat watchdog, which stops e
 A connection that has not reached raw mode within ``idle_timeout_s`` is closed; at
 ``max_connections`` (lowered to what the process's file limit allows) a new connection is
 told so in one ``< error ... >`` line and closed, so the server never runs out of file
-descriptors; a message that repeats (a flood of refusals, an error of the event loop) is
-logged once, and then once per :data:`REPEAT_SUMMARY_S` with the count of its repeats.
+descriptors; a message that repeats (a flood of refusals, an error of the event loop, asyncio's own
+warnings) is logged once, and then once per :data:`REPEAT_SUMMARY_S` with the count of its repeats.
 
 Back-pressure: while a client's send buffer is full, the rig holds its sample stream (its
 status and its watchdog go on), so with FAST pacing it streams as fast as the slowest client
@@ -28,6 +28,7 @@ from typing import TYPE_CHECKING
 import asyncio
 import errno
 import ipaddress
+import logging
 import os
 import resource
 import socket
@@ -78,6 +79,20 @@ def _open_files() -> int:
     return 32
 
 
+class _LoopLog(logging.Handler):
+    """asyncio's own log lines (writes to a lost connection, ...) through the server's :meth:`~SocketcandServer.say`:
+    one line each, without a traceback, repeats counted."""
+
+    def __init__(self, server: "SocketcandServer"):
+        super().__init__(logging.WARNING)
+        self.server = server
+
+    def emit(self, record: logging.LogRecord) -> None:
+        exc = record.exc_info[1] if record.exc_info else None
+        detail = f": {type(exc).__name__}: {exc}" if exc is not None else ""
+        self.server.say(f"asyncio {record.msg}", f"event loop: {record.getMessage()}{detail}")
+
+
 class _Client:
     def __init__(self, writer: asyncio.StreamWriter, connected_at: float):
         self.writer = writer
@@ -103,6 +118,12 @@ class _Client:
             await self.writer.drain()
         except (ConnectionError, OSError):
             pass  # the client is gone: its reader's loop ends and disconnects it
+
+    def send(self, data: bytes) -> None:
+        """Write to the client unless its connection is closing: asyncio logs a warning for every write to a
+        lost connection (5,000 echoes to a client that had gone were 9,988 lines)."""
+        if not self.writer.transport.is_closing():
+            self.writer.write(data)
 
     def stop_draining(self) -> None:
         if self.drain is not None:
@@ -154,6 +175,7 @@ class SocketcandServer:
         self._listener: socket.socket | None = None
         self._tasks: list[asyncio.Task] = []
         self._handlers: set[asyncio.Task] = set()
+        self._asyncio_log: logging.Handler | None = None
 
     def say(self, key: str, line: str) -> None:
         """Log ``line``; a line of the same ``key`` again within :data:`REPEAT_SUMMARY_S` is only counted."""
@@ -178,6 +200,9 @@ class SocketcandServer:
         """Listen on TCP ``host:port`` (0 picks a free port); returns the address bound."""
         loop = asyncio.get_running_loop()
         loop.set_exception_handler(self._loop_error)
+        self._asyncio_log = _LoopLog(self)
+        logging.getLogger("asyncio").addHandler(self._asyncio_log)
+        logging.getLogger("asyncio").propagate = False  # not also to the last-resort handler on stderr
         limit = _file_limit()
         spare = None if limit is None else limit - _open_files() - FD_MARGIN
         if spare is not None and self.max_connections > spare:
@@ -215,6 +240,11 @@ class SocketcandServer:
         if self._handlers:
             await asyncio.gather(*self._handlers, return_exceptions=True)
         self._summarise_repeats(final=True)
+        if self._asyncio_log is not None:
+            asyncio_logger = logging.getLogger("asyncio")
+            asyncio_logger.removeHandler(self._asyncio_log)
+            asyncio_logger.propagate = not asyncio_logger.handlers
+            self._asyncio_log = None
 
     def _loop_error(self, loop, context: dict) -> None:
         """The event loop's own errors, one line each (no traceback), repeats counted."""
@@ -301,16 +331,16 @@ class SocketcandServer:
         command = wire.parse_command(token)
         verb = command.verb if command else None
         if verb == "echo" and not command.args:
-            client.writer.write(wire.ECHO)
+            client.send(wire.ECHO)
         elif client.mode == "new" and verb == "open":
             if command.args == (self.channel,):
                 client.mode = "bcm"
-                client.writer.write(wire.OK)
+                client.send(wire.OK)
             else:
-                client.writer.write(wire.error(f"unknown channel {' '.join(command.args)}; this server serves {self.channel}"))
+                client.send(wire.error(f"unknown channel {' '.join(command.args)}; this server serves {self.channel}"))
         elif client.mode == "bcm" and verb == "rawmode" and not command.args:
             client.mode = "raw"
-            client.writer.write(wire.OK)
+            client.send(wire.OK)
             asyncio.get_running_loop().call_later(RAW_PAUSE_S, self._release, client)
         elif client.mode != "new" and verb == "send":
             frame = wire.parse_send(command.args)
@@ -321,7 +351,7 @@ class SocketcandServer:
             self._malformed(client, token, "raw mode takes < send ... > and < echo >")
         else:
             what = "open a channel first: < open " + self.channel + " >" if client.mode == "new" else "this server supports rawmode, send and echo"
-            client.writer.write(wire.error(what))
+            client.send(wire.error(what))
         return None
 
     def _malformed(self, client: _Client, token: bytes, valid: str) -> None:
@@ -331,8 +361,8 @@ class SocketcandServer:
 
     def _release(self, client: _Client) -> None:
         client.ready = True
-        if client.held and not client.writer.is_closing():
-            client.writer.write(b"".join(client.held))
+        if client.held:
+            client.send(b"".join(client.held))
         client.held = []
 
     # --- the bus --------------------------------------------------------------------------------
@@ -344,7 +374,7 @@ class SocketcandServer:
                 continue
             client.frames_out += len(frames)
             if client.ready:
-                client.writer.write(payload)
+                client.send(payload)
             else:
                 client.held.append(payload)
         if source is not None and self.node is not None:
@@ -378,8 +408,7 @@ class SocketcandServer:
                     self.stats["idle_closed"] += 1
                     self.say("idle", f"client {client.peer} closed: no channel opened in raw mode within "
                                      f"{self.idle_timeout_s:g} s (--idle-timeout-s)")
-                    if not client.writer.is_closing():
-                        client.writer.write(wire.error(f"idle for {self.idle_timeout_s:g} s without opening a channel"))
+                    client.send(wire.error(f"idle for {self.idle_timeout_s:g} s without opening a channel"))
                     client.writer.close()
                     self.clients.discard(client)
                 elif client not in congested:

@@ -50,10 +50,11 @@ class ServerProcess:
     """``isu rig serve --port 0 ARGS`` in a subprocess; :attr:`port` is the port it bound."""
 
     def __init__(self, *args: str, **popen):
-        self.proc = subprocess.Popen([*ISU, "rig", "serve", "--port", "0", *args], stdout=subprocess.PIPE,
-                                     stderr=subprocess.PIPE, text=True, **popen)
+        popen.setdefault("stderr", subprocess.PIPE)
+        self.proc = subprocess.Popen([*ISU, "rig", "serve", "--port", "0", *args], stdout=subprocess.PIPE, text=True,
+                                     **popen)
         line = read_line(self.proc, 30)
-        assert "socketcand on 127.0.0.1:" in line, line + self.proc.stderr.read()
+        assert "socketcand on 127.0.0.1:" in line, line + (self.proc.stderr.read() if self.proc.stderr else "")
         self.port = int(line.split("127.0.0.1:")[1].split(",")[0])
 
     def stop(self) -> tuple[str, str]:

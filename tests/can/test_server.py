@@ -271,6 +271,24 @@ def test_a_flood_of_connections_never_runs_the_server_out_of_files_and_is_logged
     assert re.search(r"refused a connection from .*\(and \d+ more like it", err), err
 
 
+def test_answers_to_a_client_that_has_gone_are_not_a_flood_of_log_lines(serve, tmp_path):
+    """5,000 echoes from a client that closes at once: asyncio logged 'socket.send() raised exception.' per answer."""
+    log = (tmp_path / "serve.err").open("w")  # a file, not a pipe: a flood would fill a pipe and stall the server
+    server = serve("--no-rig", stderr=log)
+    for _ in range(2):
+        s = socket.create_connection(("127.0.0.1", server.port), timeout=2)
+        s.sendall(b"< echo >" * 5000)
+        s.close()
+    time.sleep(0.5)
+    with connect(server.port) as bus:  # still serving
+        bus.send(can.Message(arbitration_id=0x7F0, data=b"\x01", is_extended_id=False))
+    out, _ = server.stop()
+    log.close()
+    err = (tmp_path / "serve.err").read_text()
+    assert "3 client(s)" in out and "Traceback" not in err
+    assert len(err.splitlines()) < 12, err[:2000]
+
+
 @pytest.mark.parametrize("channel", ["a b", "", "<x>", "isu0\t"])
 def test_the_server_refuses_a_channel_no_client_can_open(channel):
     from isu_bench.rig.can.errors import TransportError
