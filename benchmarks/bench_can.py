@@ -97,7 +97,8 @@ def campaign(label, bus_context, isu, plan, out, *, fast=True, wrap=None) -> dic
     with bus_context as bus:
         host = wrap(bus) if wrap else bus
         try:
-            result = run_session(RigClient(host), isu.unit, plan, out, fast=fast, progress=False, transport=label)
+            with RigClient(host) as client:
+                result = run_session(client, isu.unit, plan, out, fast=fast, progress=False, transport=label)
         finally:
             if wrap:
                 host.shutdown()
@@ -127,8 +128,8 @@ def log_formats(isu, tmp: Path) -> list[dict]:
     rows = []
     for fmt in ("blf", "asc", "mf4"):
         out = tmp / f"d-{fmt}"
-        with in_process_rig(RigNode(isu)) as bus:
-            result = run_session(RigClient(bus), isu.unit, [spec], out, fast=True, progress=False, log_format=fmt)
+        with in_process_rig(RigNode(isu)) as bus, RigClient(bus) as client:
+            result = run_session(client, isu.unit, [spec], out, fast=True, progress=False, log_format=fmt)
         run = result.runs[0]
         size = (out / f"{spec.stem}.{fmt}").stat().st_size
         rows.append({"format": fmt, "frames": run["frames_received"], "fps": run["frames_per_s"],

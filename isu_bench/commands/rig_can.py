@@ -214,8 +214,7 @@ def cmd_session(args) -> int:
         expect = {"seed": args.seed, "noise": args.noise, "thermal_model": args.thermal,
                   "rate_hz": None if args.rate_hz is None else int(args.rate_hz)}
     transport = args.interface if virtual or args.interface != "socketcand" else f"socketcand {host}:{port}"
-    with bus_context as bus:
-        client = RigClient(bus, rig_timeout_s=args.rig_timeout_s)
+    with bus_context as bus, RigClient(bus, rig_timeout_s=args.rig_timeout_s) as client:
         result = run_session(client, unit, plan, args.out, fast=args.fast, log_format=args.log_format,
                              overwrite=args.overwrite, command=command_line(), transport=transport, expect=expect,
                              data_format=args.data_format)

@@ -10,6 +10,7 @@
   asyncio server (``isu rig serve``) that hosts a node and lets several clients share its bus.
 - :mod:`isu_bench.rig.can.recorder`, :mod:`isu_bench.rig.can.client` and :mod:`isu_bench.rig.can.session`: the acquisition
   side (``isu rig session``): command runs, check and assemble the samples, write run files;
+  :mod:`isu_bench.rig.can.heartbeat`: the host's heartbeat, from a thread of its own;
   :mod:`isu_bench.rig.can.rawlog`: each run's raw frame log (BLF, ASC, MF4), stamped with sample time.
 
 The CAN layer never computes physics; the rig node is the only place where it meets the twin.

@@ -1,23 +1,29 @@
 """The acquisition host on a python-can bus: asks the rig who it is, commands runs, records them.
 
-:class:`RigClient` keeps the host's side of the protocol: a heartbeat every 100 ms from the
-receive loop (so a host that stops reading also stops beating), a watch on the rig (no frame
-from it for ``rig_timeout_s`` means it is gone: python-can's socketcand interface does not
+:class:`RigClient` keeps the host's side of the protocol: a heartbeat every 100 ms from a
+thread of its own (:mod:`isu_bench.rig.can.heartbeat`: no writer, log or load in the receive
+loop can hold it back; it falls silent when the receive loop has stopped for good), a watch on the rig
+(no frame from it for ``rig_timeout_s`` means it is gone: python-can's socketcand interface does not
 report a closed connection, it just returns nothing), and the START handshake: setup
 frames, START with their CRC, then a RigStatus with the next run counter, or a RigFault.
+Every frame the host sends goes through one lock (the heartbeat's thread and the receive
+loop share the bus) and reaches the run's raw log in the receive loop's thread.
 """
 
 from __future__ import annotations
 
 import errno
 import math
+import threading
 import time
+from collections import deque
 from dataclasses import dataclass
 
 import can
 
 from isu_bench.rig.can.codec import Codec, setup_crc
 from isu_bench.rig.can.errors import ProtocolError, RigFault, RigLost
+from isu_bench.rig.can.heartbeat import Heartbeat
 from isu_bench.rig.can.recorder import RunRecorder
 from isu_bench.rig.runspec import RunSpec
 
@@ -87,41 +93,76 @@ class RigClient:
         Longest wait for an answer to INFO, RESET or START [s].
     heartbeat_period_s : float
         Host heartbeat period [s] (the rig's watchdog trips after 0.5 s).
+    heartbeat_lease_s : float
+        The heartbeat falls silent when :meth:`recv` has not been called for this long [s].
+
+    The heartbeat starts with the first :meth:`recv`; :meth:`close` (or leaving a ``with``
+    block) stops it.
     """
 
     def __init__(self, bus: can.BusABC, *, codec: Codec | None = None, rig_timeout_s: float = 1.0,
-                 answer_timeout_s: float = 2.0, heartbeat_period_s: float = 0.1, clock=time.monotonic):
+                 answer_timeout_s: float = 2.0, heartbeat_period_s: float = 0.1, heartbeat_lease_s: float = 5.0,
+                 clock=time.monotonic):
         self.bus, self.codec, self.clock = bus, codec or Codec(), clock
         self.rig_timeout_s, self.answer_timeout_s, self.heartbeat_period_s = rig_timeout_s, answer_timeout_s, heartbeat_period_s
+        self._send_lock = threading.Lock()
+        self._beats_sent: deque = deque()  # heartbeat frames for the raw log, handed over by the receive loop
+        self.heartbeat = Heartbeat(self._beat, period_s=heartbeat_period_s, lease_s=heartbeat_lease_s)
         c = self.codec
         self._rig_ids = {c.fault.frame_id, c.status.frame_id, c.info.frame_id, c.unit_info.frame_id, *c.by_id}
         self.listener = None  # a can.Listener (the run's raw log) that sees every frame sent and received
         self.status: dict | None = None
-        self._alive = 0
-        self._next_heartbeat = -math.inf
         self._last_rig_frame = clock()
         self._seen_rig = False
         self.frames_malformed = 0  # control frames of the protocol's IDs that the DBC cannot decode: dropped
 
     # --- frames -------------------------------------------------------------------------------
+    def _send_message(self, msg: can.Message) -> None:
+        with self._send_lock:
+            self.bus.send(msg)
+        msg.timestamp = time.time()
+
     def send(self, frame_id: int, data: bytes) -> None:
         msg = can.Message(arbitration_id=frame_id, data=data, is_extended_id=False, is_rx=False)
         try:
-            self.bus.send(msg)
+            self._send_message(msg)
         except (can.CanError, OSError) as exc:
             raise RigLost(f"cannot send on {self.bus.channel_info}: {bus_failure(exc)}") from None
         if self.listener is not None:
-            msg.timestamp = time.time()
             self.listener(msg)
+
+    def _beat(self, alive: int) -> None:
+        """One heartbeat (in the heartbeat's thread)."""
+        msg = can.Message(arbitration_id=self.codec.heartbeat.frame_id, data=bytes((alive,)), is_extended_id=False,
+                          is_rx=False)
+        self._send_message(msg)
+        self._beats_sent.append(msg)
+
+    def close(self) -> None:
+        """Stop the heartbeat (idempotent); the bus is its owner's to shut down."""
+        self.heartbeat.stop()
+
+    def __enter__(self) -> "RigClient":
+        return self
+
+    def __exit__(self, *exc) -> bool:
+        self.close()
+        return False
 
     def recv(self, timeout: float) -> can.Message | None:
         """Next frame (None on timeout or for a frame of the protocol's IDs with the wrong length, which is
-        logged, counted and dropped); beats the heartbeat; RigLost when the rig has gone quiet."""
-        now = self.clock()
-        if now >= self._next_heartbeat:
-            self._next_heartbeat = now + self.heartbeat_period_s
-            self._alive = (self._alive + 1) % 256
-            self.send(self.codec.heartbeat.frame_id, bytes((self._alive,)))
+        logged, counted and dropped); renews the heartbeat's lease; RigLost when the rig has gone quiet."""
+        beat = self.heartbeat
+        beat.renew()
+        if not beat.running:
+            if beat.error is not None:
+                raise RigLost(f"cannot send the heartbeat on {self.bus.channel_info}: {bus_failure(beat.error)}")
+            beat.start()
+        beats = self._beats_sent
+        while beats:
+            msg = beats.popleft()
+            if self.listener is not None:
+                self.listener(msg)
         try:
             msg = self.bus.recv(timeout)
         except (can.CanError, OSError) as exc:

@@ -98,6 +98,9 @@ def run_session(client: RigClient, unit: Unit, plan: list[RunSpec], directory: P
     RigLost, RigFault
         After closing the run in progress as incomplete (every sample received kept) and
         updating campaign.json; the next session with the same folder resumes.
+
+    The client's heartbeat stops when the session returns or raises (:meth:`RigClient.close`):
+    a host that is done no longer keeps the rig's watchdog satisfied.
     """
     check_format(log_format)
     directory = Path(directory)
@@ -105,13 +108,17 @@ def run_session(client: RigClient, unit: Unit, plan: list[RunSpec], directory: P
     check_plan(unit, plan)
     for spec in plan:
         client.codec.encode_setup(spec)  # what the DBC cannot carry
-    info = client.connect()
-    check_rig(info, unit, expect)
-    check_plan(unit, plan, rate_hz=info.rate_hz)  # the sample counts at the rig's rate
-    make_folder(directory)
-    with campaign_lock(directory):
-        return _run_session(client, info, unit, plan, directory, fast=fast, log_format=log_format, overwrite=overwrite,
-                            command=command, transport=transport, progress=progress, data_format=data_format)
+    try:
+        info = client.connect()
+        check_rig(info, unit, expect)
+        check_plan(unit, plan, rate_hz=info.rate_hz)  # the sample counts at the rig's rate
+        make_folder(directory)
+        with campaign_lock(directory):
+            return _run_session(client, info, unit, plan, directory, fast=fast, log_format=log_format,
+                                overwrite=overwrite, command=command, transport=transport, progress=progress,
+                                data_format=data_format)
+    finally:
+        client.close()
 
 
 def _run_session(client, info, unit, plan, directory, *, fast, log_format, overwrite, command, transport, progress,

@@ -5,6 +5,7 @@ import logging
 import random
 
 import can
+import numpy as np
 import pytest
 
 from isu_bench.rig.can import e2e
@@ -13,7 +14,7 @@ from isu_bench.rig.can.errors import RigLost
 from isu_bench.rig.can.node import RigNode
 from isu_bench.rig.can.session import run_session
 from isu_bench.rig.can.transport import open_bus
-from isu_bench.rig.runfiles import read_campaign
+from isu_bench.rig.runfiles import read_campaign, read_run
 from isu_bench.rig.runspec import damping_plan
 
 
@@ -179,3 +180,32 @@ def _run_with_progress(client, isu, runs, out, hook, raw):
         run_session(client, isu.unit, runs, out, fast=True, progress=False, transport="socketcand")
     finally:
         raw.close()
+
+
+def test_a_writer_stalled_past_the_watchdogs_limit_does_not_cut_the_run(isu, tmp_path, monkeypatch):
+    """The host's thread held 0.6 s (a slow disk, a log writer's burst, a loaded machine) while the rig streams:
+    the rig's watchdog trips at 0.5 s without a heartbeat, so the heartbeat must not wait for that thread."""
+    import time
+
+    from isu_bench.rig.can import session as session_module
+    from isu_bench.rig.can.transport import in_process_rig
+    from isu_bench.rig.programs import simulate
+
+    class StallingWriter(session_module.RunWriter):
+        stalled = False
+
+        def append(self, block):
+            if not StallingWriter.stalled and self.samples >= 500:
+                StallingWriter.stalled = True
+                end = time.perf_counter() + 0.6
+                while time.perf_counter() < end:  # busy, holding the GIL as a CPU-bound writer does
+                    pass
+            super().append(block)
+
+    monkeypatch.setattr(session_module, "RunWriter", StallingWriter)
+    spec = plan(currents=(1.0,), cycles=12)[0]  # 6,001 samples: the rig still streams at the stall
+    with in_process_rig(RigNode(isu)) as bus, RigClient(bus) as client:
+        result = run_session(client, isu.unit, [spec], tmp_path, fast=True, progress=False)
+    assert StallingWriter.stalled and result.runs[0]["complete"]
+    data = read_run(tmp_path / f"{spec.stem}.csv").data
+    assert np.array_equal(data["force_kN"].to_numpy(), simulate(isu, spec).columns["force_kN"])

@@ -287,7 +287,7 @@ def test_a_second_host_does_not_take_over_a_run_in_progress(isu, tmp_path, wait)
         first.start(spec, fast=False)
         stop = threading.Event()
 
-        def beat():  # the first host is alive: its receive loop keeps beating
+        def beat():  # the first host is alive: its receive loop runs
             while not stop.is_set():
                 first.recv(0.05)
 
@@ -301,6 +301,7 @@ def test_a_second_host_does_not_take_over_a_run_in_progress(isu, tmp_path, wait)
         finally:
             stop.set()
             beating.join()
+            first.close()  # the first host goes away: its heartbeat stops
         wait(lambda: node.state == node.codec.states["FAULT"], 2.0, "the watchdog, once the first host is silent")
         assert run_session(RigClient(other), isu.unit, [spec], tmp_path / "third", fast=True, progress=False).runs[0]["complete"]
 
@@ -331,7 +332,8 @@ def test_the_in_process_rig_holds_its_stream_for_a_host_that_falls_behind(isu, c
             backlog["frames"] = 0
             wait(lambda: node.state == codec.states["DONE"], 5.0, "the run, once the host caught up")
             backlog["frames"] = 10**6
-            start()  # held again, and this time the host goes silent: the watchdog still stops excitation
+            client.close()  # this time the host goes silent (its heartbeat stops) ...
+            start()  # ... and the stream is held again: the watchdog still stops excitation
             wait(lambda: node.state == codec.states["FAULT"], 3.0, "the watchdog during a hold")
             assert node.fault[0] == "HOST_HEARTBEAT_LOST"
 
