@@ -34,12 +34,12 @@ from isu_bench.rig.campaign import SETTINGS, campaign_lock, keep_complete, set_a
 from isu_bench.rig.can.client import RigClient, RigInfo
 from isu_bench.rig.can.codec import CSV_COLUMNS, PROTOCOL_VERSION
 from isu_bench.rig.can.errors import ProtocolError, RigLost
-from isu_bench.rig.can.rawlog import SampleTimeLog, check_format, open_writer
+from isu_bench.rig.can.rawlog import LOG_FORMATS, SampleTimeLog, check_format, open_writer
 from isu_bench.rig.can.recorder import RunRecorder
 from isu_bench.rig.errors import IsuError
 from isu_bench.rig.runspec import RunSpec, check_plan, sample_times
-from isu_bench.rig.runfiles import (RunWriter, campaign_path, check_data_format, make_folder, now_iso, open_campaign, record_run,
-                          sidecar_for, write_json)
+from isu_bench.rig.runfiles import (RunWriter, campaign_path, check_data_format, make_folder, now_iso, open_campaign,
+                                   read_sidecar, record_run, sidecar_for, write_json)
 
 if TYPE_CHECKING:
     from isu_bench.rig.unit import Unit  # loading a unit file validates it with the physics; the session only reads it
@@ -139,6 +139,7 @@ def _run_session(client, info, unit, plan, directory, *, fast, log_format, overw
                 meta = sidecar_for(spec.conditions(), **rig_settings)
                 aside = set_aside(directory, spec.stem, campaign, sidecar=meta)
                 if aside:
+                    relink_raw_log(directory, spec.stem, aside)
                     result.set_aside.append(aside)
                 result.runs.append(_record_run(client, spec, directory, campaign, meta, info=info, fast=fast,
                                                log_format=log_format, transport=transport, progress=progress))
@@ -159,6 +160,52 @@ def _pacing(fast: bool) -> str:
     return "fast" if fast else "realtime"
 
 
+RAW_LOG_SUFFIXES = tuple(f".{f}" for f in LOG_FORMATS)
+# counted by the recording process as it goes: unknown for a run whose process was killed
+UNCOUNTED = ("samples_sent", "samples_incomplete", "frames_expected", "frames_received", "frames_lost", "frames_duplicated",
+             "frames_crc_failed", "frames_malformed", "frames_out_of_sequence", "frames_conflicting",
+             "frames_unplaceable", "frames_beyond_run", "wall_s", "frames_per_s")
+
+
+def relink_raw_log(directory: Path, stem: str, aside: str) -> None:
+    """Point a set-aside attempt's sidecar at its raw log, renamed with it, and finish a killed attempt's ``can`` block.
+
+    A session writes the run's ``can`` block twice: its start (transport, pacing, raw log,
+    run counter) in the sidecar it writes first, and the counts when the run closes. An
+    attempt whose process was killed has the start only: its counts become null (nobody
+    counted them) and ``samples_written`` what was recovered. An empty raw log (python-can's
+    MF4 writer writes its file only when the run ends) holds nothing: it is removed, and the
+    sidecar's ``raw_log_note`` says so.
+    """
+    path = directory / f"{aside}.json"
+    meta = read_sidecar(path) if path.exists() else {}
+    can = meta.get("can")
+    for suffix in RAW_LOG_SUFFIXES:  # an empty log that no sidecar mentions (killed before the run began)
+        log = directory / f"{aside}{suffix}"
+        if not can and log.exists() and log.stat().st_size == 0:
+            log.unlink()
+    if not isinstance(can, dict):
+        return
+    old = str(can.get("raw_log") or "")
+    suffix = old[len(stem):] if old.startswith(stem) else ""
+    log = directory / f"{aside}{suffix}"
+    if suffix in RAW_LOG_SUFFIXES and log.exists() and log.stat().st_size > 0:
+        can["raw_log"] = log.name
+    elif suffix in RAW_LOG_SUFFIXES and log.exists():
+        log.unlink()
+        can["raw_log"] = None
+        can["raw_log_note"] = (f"{log.name} was empty and was removed: the process recording the run was killed before "
+                               f"the log was written ({suffix[1:].upper()} logs are written when the run ends)")
+    elif old:
+        can["raw_log"] = None
+        can["raw_log_note"] = f"{old}, the raw log of this attempt, was not found when it was set aside"
+    if "frames_received" not in can:  # only the start: the recording process was killed
+        can.update({key: None for key in UNCOUNTED})
+        can["samples_written"] = int(meta.get("samples") or 0)
+        can["interrupted"] = meta.get("interrupted") or "the process recording this run was killed"
+    write_json(path, meta)
+
+
 def _record_run(client: RigClient, spec: RunSpec, directory: Path, campaign: dict, sidecar: dict, *, info: RigInfo,
                 fast: bool, log_format: str, transport: str, progress: bool) -> dict:
     """Command one run and record it; the run's summary (its sidecar's ``can`` section plus stem and complete)."""
@@ -175,7 +222,10 @@ def _record_run(client: RigClient, spec: RunSpec, directory: Path, campaign: dic
         raise
     raw_log.start_stream()
     n_expected = len(sample_times(spec, info.rate_hz))
-    writer = RunWriter(directory, spec.stem, CSV_COLUMNS[spec.program], sidecar)
+    can_start = {"transport": transport, "pacing": _pacing(fast), "raw_log": log_path.name, "log_time": "sample",
+                 "rig_run_counter": run_counter, "samples_expected": n_expected}
+    # the sidecar written first holds the start of the can block: a killed session's run keeps its link to the log
+    writer = RunWriter(directory, spec.stem, CSV_COLUMNS[spec.program], {**sidecar, "can": can_start})
     recorder = RunRecorder(client.codec, spec.program, n_expected, info.rate_hz, writer, log=raw_log)
     bar = tqdm(total=n_expected, desc=spec.stem, unit="sample", leave=False, disable=None if progress else True,
                file=sys.stderr, position=1)
@@ -199,8 +249,7 @@ def _record_run(client: RigClient, spec: RunSpec, directory: Path, campaign: dic
     summary = recorder.summary()
     summary["frames_malformed"] += client.frames_malformed - malformed_before  # status, fault, ... frames too
     complete = outcome is not None and outcome.done and summary["samples_written"] == n_expected
-    meta = {"transport": transport, "pacing": _pacing(fast), "raw_log": log_path.name, "log_time": "sample",
-            "rig_run_counter": run_counter, **summary, "wall_s": round(wall, 3),
+    meta = {**can_start, **summary, "wall_s": round(wall, 3),
             "frames_per_s": round(summary["frames_received"] / wall) if wall > 0 else None,
             "arrival": raw_log.arrival()}
     if not complete:

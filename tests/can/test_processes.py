@@ -9,13 +9,14 @@ import time
 
 import can
 import cantools
+import jsonschema
 import numpy as np
 
 from isu_bench.rig.can.codec import DBC_PATH, SAMPLE_COLUMNS
 from isu_bench.rig.can.transport import quiet_python_can
 from isu_bench.rig.runspec import damping_plan
 from isu_bench.rig.programs import simulate
-from isu_bench.rig.runfiles import read_campaign, read_run
+from isu_bench.rig.runfiles import load_schema, read_campaign, read_run
 
 PLAN = ("--plan", "damping", "--temperature-c", "50", "--current-a", "0", "--current-a", "1", "--frequency-hz", "2", "--cycles", "3")
 STEMS = ("damping_T050C_I0.00A_F2.000Hz", "damping_T050C_I1.00A_F2.000Hz")
@@ -138,9 +139,41 @@ def test_a_killed_client_trips_the_rigs_watchdog_and_is_recovered(serve, process
     assert done.returncode == 0, done.stderr
     recovered = read_run(out / f"{STEMS[0]}.incomplete-1.csv")
     assert not recovered.complete and len(recovered.data) > 100
+    link = recovered.meta["can"]  # the recovered run keeps the link to its raw log, renamed with it ...
+    log = out / f"{STEMS[0]}.incomplete-1.blf"
+    if log.exists():
+        assert link["raw_log"] == log.name
+    else:  # ... or says why there is none (python-can's BLF writer holds its first 128 KiB until it closes)
+        assert link["raw_log"] is None and log.name in link["raw_log_note"]
+    assert link["samples_written"] == len(recovered.data) and link["frames_received"] is None  # not counted: killed
+    assert link["samples_sent"] is None and "killed" in link["interrupted"]
     assert_equals_simulate(isu, out / f"{STEMS[0]}.incomplete-1.csv", plan()[0], n=len(recovered.data))
     for stem, spec in zip(STEMS, plan()):
         assert_equals_simulate(isu, out / f"{stem}.csv", spec)
+
+
+def test_a_killed_sessions_empty_mf4_log_is_removed_with_a_note(processes, isu_cmd, isu, tmp_path, wait):
+    """python-can's MF4 writer writes its file only when the run ends: a killed session leaves 0 bytes of it."""
+    from isu_bench.rig.can.client import RigClient
+    from isu_bench.rig.can.node import RigNode
+    from isu_bench.rig.can.session import run_session as record
+    from isu_bench.rig.can.transport import in_process_rig
+
+    out = tmp_path / "runs"
+    session = processes([*isu_cmd, "rig", "session", *PLAN, "--out", str(out), "--log-format", "mf4"])  # real time
+    wait(lambda: csv_rows(out / f"{STEMS[0]}.csv.part") > 100, 30, "run 1 to be under way")
+    session.kill()
+    session.communicate()
+    assert (out / f"{STEMS[0]}.mf4").stat().st_size == 0
+    with in_process_rig(RigNode(isu)) as bus:
+        result = record(RigClient(bus), isu.unit, plan(), out, fast=True, progress=False, log_format="mf4")
+    assert result.set_aside == [f"{STEMS[0]}.incomplete-1"] and all(r["complete"] for r in result.runs)
+    assert not (out / f"{STEMS[0]}.incomplete-1.mf4").exists()
+    link = read_run(out / f"{STEMS[0]}.incomplete-1.csv").meta["can"]
+    assert link["raw_log"] is None and f"{STEMS[0]}.incomplete-1.mf4" in link["raw_log_note"]
+    assert "empty" in link["raw_log_note"]
+    schema = load_schema("run-sidecar")
+    jsonschema.validate(json.loads((out / f"{STEMS[0]}.incomplete-1.json").read_text()), schema)
 
 
 def test_a_rig_node_process_joins_a_bus_only_server(serve, processes, isu_cmd, isu, tmp_path):

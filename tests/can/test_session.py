@@ -203,6 +203,7 @@ def test_a_cut_connection_keeps_every_sample_and_the_next_session_resumes(isu, t
     aside = read_run(tmp_path / f"{plan[1].stem}.incomplete-1.csv")  # still a valid run file, with its 500 samples
     assert aside.meta["csv"] == aside.path.name and not aside.complete and len(aside.data) == 500
     assert (tmp_path / f"{plan[1].stem}.incomplete-1.blf").exists()
+    assert aside.meta["can"]["raw_log"] == f"{plan[1].stem}.incomplete-1.blf"  # renamed with it, not the new attempt's
     camp = read_campaign(tmp_path)
     assert [r["stem"] for r in camp["runs"]] == [s.stem for s in plan] and all(r["complete"] for r in camp["runs"])
     assert camp["set_aside"][0]["of"] == plan[1].stem and camp["set_aside"][0]["samples"] == 500
