@@ -107,9 +107,10 @@ class RigClient:
         self.rig_timeout_s, self.answer_timeout_s, self.heartbeat_period_s = rig_timeout_s, answer_timeout_s, heartbeat_period_s
         self._send_lock = threading.Lock()
         self._beats_sent: deque = deque()  # heartbeat frames for the raw log, handed over by the receive loop
-        self.heartbeat = Heartbeat(self._beat, period_s=heartbeat_period_s, lease_s=heartbeat_lease_s)
+        self.heartbeat = Heartbeat(self._beat, period_s=heartbeat_period_s, lease_s=heartbeat_lease_s, clock=clock)
         c = self.codec
         self._rig_ids = {c.fault.frame_id, c.status.frame_id, c.info.frame_id, c.unit_info.frame_id, *c.by_id}
+        self._lengths = c.lengths  # every ID of the DBC (the rig's among them)
         self.listener = None  # a can.Listener (the run's raw log) that sees every frame sent and received
         self.status: dict | None = None
         self._last_rig_frame = clock()
@@ -153,10 +154,9 @@ class RigClient:
         """Next frame (None on timeout or for a frame of the protocol's IDs with the wrong length, which is
         logged, counted and dropped); renews the heartbeat's lease; RigLost when the rig has gone quiet."""
         beat = self.heartbeat
-        beat.renew()
-        if not beat.running:
-            if beat.error is not None:
-                raise RigLost(f"cannot send the heartbeat on {self.bus.channel_info}: {bus_failure(beat.error)}")
+        if beat.error is not None:
+            raise RigLost(f"cannot send the heartbeat on {self.bus.channel_info}: {bus_failure(beat.error)}")
+        if not beat.started:
             beat.start()
         beats = self._beats_sent
         while beats:
@@ -168,6 +168,7 @@ class RigClient:
         except (can.CanError, OSError) as exc:
             raise RigLost(f"lost the bus {self.bus.channel_info}: {bus_failure(exc)}") from None
         now = self.clock()
+        beat.renew(now)
         if msg is None:
             if now - self._last_rig_frame > self.rig_timeout_s:
                 if not self._seen_rig:
@@ -177,12 +178,15 @@ class RigClient:
             return None
         if self.listener is not None:
             self.listener(msg)
-        if not msg.is_extended_id and len(msg.data) != self.codec.lengths.get(msg.arbitration_id, len(msg.data)):
-            self.frames_malformed += 1  # any client can send any length: counted and dropped, never fatal
-            return None
-        if msg.arbitration_id in self._rig_ids and not msg.is_extended_id:
-            self._last_rig_frame = now
-            self._seen_rig = True
+        if not msg.is_extended_id:
+            length = self._lengths.get(msg.arbitration_id)
+            if length is not None:
+                if len(msg.data) != length:
+                    self.frames_malformed += 1  # any client can send any length: counted and dropped, never fatal
+                    return None
+                if msg.arbitration_id in self._rig_ids:
+                    self._last_rig_frame = now
+                    self._seen_rig = True
         return msg
 
     def _wait_for(self, what: str, accept) -> dict:

@@ -80,6 +80,36 @@ def decimals_of(signal) -> int:
 
 
 @dataclass(frozen=True)
+class BitField:
+    """Where one integer signal sits in a little-endian frame, read from its cantools signal (for numpy)."""
+
+    start: int
+    length: int
+    signed: bool
+    scale: float
+    offset: float
+
+    @classmethod
+    def of(cls, signal) -> "BitField | None":
+        """The field of ``signal``; None for one numpy cannot pack like cantools (big-endian, float)."""
+        if signal.byte_order != "little_endian" or signal.is_float or signal.start + signal.length > 64:
+            return None
+        return cls(signal.start, signal.length, bool(signal.is_signed), signal.scale, signal.offset)
+
+    def pack(self, physical: np.ndarray) -> np.ndarray:
+        """Raw bits of each value in place (uint64), rounded as cantools rounds (half to even)."""
+        raw = np.rint((np.asarray(physical, dtype=np.float64) - self.offset) / self.scale).astype(np.int64)
+        return (raw.astype(np.uint64) & np.uint64((1 << self.length) - 1)) << np.uint64(self.start)
+
+    def unpack(self, words: np.ndarray) -> np.ndarray:
+        """Raw values of the field in each 64-bit word (int64, sign-extended)."""
+        raw = ((words >> np.uint64(self.start)) & np.uint64((1 << self.length) - 1)).astype(np.int64)
+        if self.signed:
+            raw = np.where(raw >= 1 << (self.length - 1), raw - (1 << self.length), raw)
+        return raw
+
+
+@dataclass(frozen=True)
 class SampleFrame:
     """One E2E-protected sample message: its cantools message, data ID and sensor signals."""
 
@@ -87,6 +117,7 @@ class SampleFrame:
     data_id: int
     signals: tuple  # the run-file columns it carries, DBC order
     signal_names: tuple  # their DBC signal names, same order
+    fields: tuple | None = None  # BitField per signal name, then the counter's; None: cantools frame by frame
 
     @property
     def frame_id(self) -> int:
@@ -142,8 +173,9 @@ class Codec:
         for name in names:
             if SAMPLE_COLUMNS.get(name) not in CHANNELS:
                 raise ProtocolError(f"{DBC_PATH.name}: {name} fills no run-file column (isu_bench.rig.can.codec.SAMPLE_COLUMNS)")
+        fields = tuple(BitField.of(message.get_signal_by_name(n)) for n in (*names, e2e_names[1]))
         return SampleFrame(message=message, data_id=int(attribute.value), signals=tuple(SAMPLE_COLUMNS[n] for n in names),
-                           signal_names=names)
+                           signal_names=names, fields=None if None in fields else fields)
 
     # --- sample frames --------------------------------------------------------------------
     def signal_ranges(self, program: str) -> dict[str, tuple[float, float]]:
@@ -177,6 +209,14 @@ class Codec:
         counters = [(start + k) % e2e.COUNTER_MODULUS for k in range(n)]
         out = []
         for frame in self.sample_frames[program]:
+            if frame.fields is not None:  # the DBC's layout, packed by numpy: what cantools packs, a block at once
+                words = frame.fields[-1].pack(np.asarray(counters, dtype=np.float64))
+                for column, field in zip(frame.signals, frame.fields):
+                    words |= field.pack(columns[column])
+                block = words.astype("<u8").view(np.uint8).reshape(n, 8)[:, :frame.length].copy()
+                e2e.protect(block, frame.data_id)
+                out.append(block)
+                continue
             encode = frame.message.encode
             crc_name, counter_name = (f"{frame.message.name}_{s}" for s in E2E_SIGNALS)
             values = {crc_name: 0}
@@ -197,6 +237,14 @@ class Codec:
         Returns the E2E counters and, per run-file column, the physical values rounded to the
         channel's resolution (raw * factor in floating point is not exactly the decimal).
         """
+        if frame.fields is not None:  # numpy over the DBC's layout, as cantools decodes it
+            words = np.zeros((len(block), 8), dtype=np.uint8)
+            words[:, :frame.length] = block
+            words = words.view("<u8").reshape(-1)
+            counters = frame.fields[-1].unpack(words).tolist()
+            values = {column: np.round(field.unpack(words) * field.scale + field.offset, CHANNELS[column].decimals)
+                      for column, field in zip(frame.signals, frame.fields)}
+            return counters, values
         decode = frame.message.decode
         raw = block.tobytes()
         size = frame.length

@@ -155,15 +155,15 @@ def place(counter_values, payloads, base: int, bound: int, *, confirm: bool = Fa
     n = len(counter_values)
     if n == 0:
         return []
-    x = [base + (int(c) - base) % COUNTER_MODULUS for c in counter_values]
-    out = [OUT_OF_SEQUENCE] * n
-    inside = [i for i in range(n) if x[i] < bound]
-    seq = [x[i] for i in inside]
-    if all(a < b for a, b in zip(seq, seq[1:])):  # the usual case: in order, maybe with gaps
-        for i in inside:
-            out[i] = x[i]
+    xs = base + (np.asarray(counter_values, dtype=np.int64) - base) % COUNTER_MODULUS
+    within = xs < bound
+    seq = xs[within]
+    if seq.size < 2 or bool((seq[1:] > seq[:-1]).all()):  # the usual case: in order, maybe with gaps
+        out = np.where(within, xs, OUT_OF_SEQUENCE).tolist()
     else:
-        _place_by_longest_runs(x, payloads, inside, out)
+        x = xs.tolist()
+        out = [OUT_OF_SEQUENCE] * n
+        _place_by_longest_runs(x, payloads, np.flatnonzero(within).tolist(), out)
     if confirm:
         _keep_confirmed(out, base)
     return out
@@ -264,7 +264,9 @@ class SequenceReceiver:
             placed = []
         else:
             where = place([f[0] for f in frames], [f[1] for f in frames], self.base, bound, confirm=confirm)
-            placed = sorted(((f[2], w, f[1]) for f, w in zip(frames, where) if w >= 0), key=lambda p: p[1])
+            placed = [(f[2], w, f[1]) for f, w in zip(frames, where) if w >= 0]
+            if any(a[1] > b[1] for a, b in zip(placed, placed[1:])):
+                placed.sort(key=lambda p: p[1])
             self.duplicated += where.count(DUPLICATE)
             self.out_of_sequence += where.count(OUT_OF_SEQUENCE)
             self.conflicting += where.count(CONFLICT)

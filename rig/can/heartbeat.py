@@ -53,6 +53,11 @@ class Heartbeat:
     def running(self) -> bool:
         return self._thread is not None and self._thread.is_alive()
 
+    @property
+    def started(self) -> bool:
+        """Started and not stopped (cheap: the receive loop asks for every frame); :attr:`error` says if it failed."""
+        return self._thread is not None
+
     def start(self) -> "Heartbeat":
         """Beat now, then every period (idempotent while it runs)."""
         if not self.running and self.error is None:
@@ -62,9 +67,9 @@ class Heartbeat:
             self._thread.start()
         return self
 
-    def renew(self) -> None:
-        """The owner is alive: extend the lease."""
-        self._renewed = self.clock()
+    def renew(self, now: float | None = None) -> None:
+        """The owner is alive (at ``now``, by :attr:`clock`): extend the lease."""
+        self._renewed = self.clock() if now is None else now
 
     def stop(self) -> None:
         """Stop beating and wait for the thread (idempotent)."""

@@ -68,6 +68,7 @@ class SampleTimeLog:
         self._late_min = math.inf
         self._late_max = -math.inf
         self._first_arrival = self._last_arrival = None
+        self._channels: dict = {}
 
     def __call__(self, msg: can.Message) -> None:
         if self.streaming:
@@ -116,6 +117,12 @@ class SampleTimeLog:
         stamp = max(stamp, self._last)
         self._last = stamp
         msg.timestamp = stamp
+        channel = msg.channel
+        if channel.__class__ is str:  # every writer reads channel2int(msg.channel): found once per name, not per frame
+            number = self._channels.get(channel, self)
+            if number is self:
+                number = self._channels[channel] = can.util.channel2int(channel)
+            msg.channel = number
         self.writer.on_message_received(msg)
 
     def arrival(self) -> dict | None:

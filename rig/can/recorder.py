@@ -30,12 +30,18 @@ Counts (the sidecar's ``can`` section):
 
 from __future__ import annotations
 
+import time
+
 import numpy as np
 
 from isu_bench.rig.can import e2e
 from isu_bench.rig.can.codec import CSV_COLUMNS, Codec
 from isu_bench.rig.runfiles import RunWriter
 from isu_bench.rig.sensors import CHANNELS
+
+
+WRITE_BATCH = 1024  # samples: a session killed mid-run loses at most this many, or WRITE_AFTER_S of them
+WRITE_AFTER_S = 0.05
 
 
 class RunRecorder:
@@ -75,6 +81,7 @@ class RunRecorder:
         self.samples_sent: int | None = None  # the rig's latest count (RigStatus.SampleIndex) of this run
         self.samples_done: int | None = None  # its count at DONE: None for a run cut before
         self._written_upto = 0
+        self._written_at = time.monotonic()
 
     def add(self, fid: int, data: bytes, token=None) -> None:
         """Take one sample frame of this run's messages (``fid`` must be one of them); ``token``: its log entry."""
@@ -93,11 +100,13 @@ class RunRecorder:
             block = np.frombuffer(b"".join(d for d, _ in items), dtype=np.uint8).reshape(len(items), frame.length)
             self.pending[fid] = []
             good = e2e.check(block, frame.data_id)
-            self.crc_failed += int((~good).sum())
-            receiver = self.receivers[fid]
-            for (data, token), ok, counter in zip(items, good.tolist(), e2e.counters(block).tolist()):
-                if ok:
-                    receiver.add(counter, data, token)
+            passed = int(good.sum())
+            self.crc_failed += len(items) - passed
+            counters = e2e.counters(block).tolist()
+            if passed == len(items):
+                self.receivers[fid].pending.extend((c, d, t) for c, (d, t) in zip(counters, items))
+            else:
+                self.receivers[fid].pending.extend((c, d, t) for c, (d, t), ok in zip(counters, items, good.tolist()) if ok)
 
     def _take(self, fid: int, placed: list) -> None:
         """Decode the frames a receiver placed and keep their values."""
@@ -136,14 +145,22 @@ class RunRecorder:
         """Check the CRCs of every frame collected so far (placing waits for the rig's next status)."""
         self._check_crcs()
 
-    def flush(self, upto: int | None = None) -> None:
-        """Write every final sample: those before ``upto`` (default: before every message's placed window)."""
+    def flush(self, upto: int | None = None, *, now: bool = False) -> None:
+        """Write every final sample: those before ``upto`` (default: before every message's placed window).
+
+        Final samples are written in batches of :data:`WRITE_BATCH`, or once :data:`WRITE_AFTER_S` has passed
+        since the last write (every window, in real time), or ``now``: one pyarrow write per 128-sample
+        window was an eighth of a FAST session's time.
+        """
         if upto is None:
             upto = min(r.base for r in self.receivers.values())
         upto = min(upto, self.samples_expected)
         lo = self._written_upto
         if upto <= lo:
             return
+        if not now and upto - lo < WRITE_BATCH and time.monotonic() - self._written_at < WRITE_AFTER_S:
+            return
+        self._written_at = time.monotonic()
         present = np.stack([h[lo:upto] for h in self.have.values()])
         complete = present.all(axis=0)
         self.samples_incomplete += int((present.any(axis=0) & ~complete).sum())
@@ -168,7 +185,7 @@ class RunRecorder:
                 self._take(fid, receiver.close_cut())
         if self.log is not None:
             self.log.release()
-        self.flush(max(r.base for r in self.receivers.values()))
+        self.flush(max(r.base for r in self.receivers.values()), now=True)
 
     def summary(self) -> dict:
         """The counts (see the module notes), plain types."""

@@ -136,6 +136,38 @@ def test_every_raw_value_round_trips_to_its_decimal(program):
             assert np.array_equal(values[name], columns[name]), name
 
 
+@pytest.mark.parametrize("program", ["damping", "valve"])
+def test_the_block_codec_packs_and_reads_every_frame_as_cantools_does(program):
+    """The codec packs sample blocks with numpy from the DBC's layout: byte for byte what cantools encodes, and
+    what cantools decodes, over random values across each signal's whole range (and its rounding halves)."""
+    from isu_bench.rig.can import e2e
+
+    codec = Codec()
+    rng = np.random.default_rng(7)
+    n = 3000
+    columns = {}
+    for frame in codec.sample_frames[program]:
+        assert frame.fields is not None  # every sample signal is an Intel integer: the numpy path is taken
+        for column, name in zip(frame.signals, frame.signal_names):
+            s = frame.message.get_signal_by_name(name)
+            x = rng.uniform(s.minimum, s.maximum, n)
+            x[::7] = np.round(x[::7] / s.scale - 0.5) * s.scale + s.scale / 2  # exact halves of a step
+            columns[column] = np.clip(x, s.minimum, s.maximum)
+    blocks = codec.encode_samples(program, columns, start=250)
+    for frame, block in zip(codec.sample_frames[program], blocks):
+        m = frame.message
+        want = np.array([list(m.encode({f"{m.name}_E2E_Crc": 0, f"{m.name}_E2E_Counter": (250 + k) % 256,
+                                        **{name: columns[c][k] for c, name in zip(frame.signals, frame.signal_names)}},
+                                       strict=False, padding=False)) for k in range(n)], dtype=np.uint8)
+        e2e.protect(want, frame.data_id)
+        assert np.array_equal(block, want), m.name
+        counters, values = codec.decode_samples(frame, block)
+        decoded = [m.decode(bytes(row), decode_choices=False) for row in want]
+        assert counters == [int(d[f"{m.name}_E2E_Counter"]) for d in decoded]
+        for c, name in zip(frame.signals, frame.signal_names):
+            assert np.array_equal(values[c], np.round([d[name] for d in decoded], CHANNELS[c].decimals)), name
+
+
 def test_a_fault_value_round_trips_and_none_is_nan(codec):
     for value, back in ((507.3, 507.3), (-163.84, -163.84), (float("nan"), None), (1e12, 2147483.647)):
         data = codec.encode(codec.fault, Code=17, Latched=1, RigState=4, RunCounter=3, Value=value)
