@@ -312,7 +312,8 @@ class RigClient:
         c = self.codec
         sample_ids = recorder.frames
         status_id, fault_id = c.status.frame_id, c.fault.frame_id
-        states = c.states
+        names = {v: k for k, v in c.states.items()}
+        tripped = None  # the sample count of a FAULT status of this run that the stream confirmed
         while True:
             msg = self.recv(0.05)
             if msg is None:
@@ -326,22 +327,25 @@ class RigClient:
                 s = self._track_status(msg)
                 if s is None or s["RunCounter"] != run_counter:
                     continue
-                if s["RigState"] == states["RUNNING"]:
-                    recorder.clock(msg.timestamp, s["SampleIndex"])
-                    recorder.resync(s["SampleIndex"])
+                state = names.get(s["RigState"], "")
+                index = s["SampleIndex"]
+                if not recorder.status(state, index, msg.timestamp):
+                    continue  # not (yet) confirmed by the sample stream: another client's, or judged later
+                if state == "RUNNING" and progress:
+                    progress(index)
+                elif state == "DONE":
+                    recorder.finish(index, done=True)
                     if progress:
-                        progress(s["SampleIndex"])
-                elif s["RigState"] == states["DONE"]:
-                    recorder.finish(s["SampleIndex"], done=True)
-                    if progress:
-                        progress(s["SampleIndex"])
+                        progress(index)
                     return RunOutcome(done=True, run_counter=run_counter)
-                elif s["RigState"] == states["IDLE"]:
-                    recorder.finish(s["SampleIndex"])
+                elif state == "IDLE":
+                    recorder.finish(index)
                     return RunOutcome(done=False, run_counter=run_counter,
                                       reason="the rig returned to IDLE before the end (stopped by another host?)")
+                elif state == "FAULT":
+                    tripped = index  # the rig's own FAULT: its RigFault frame follows
             elif fid == fault_id:
                 fault = self._fault(msg)
-                if fault is not None and fault["Latched"] and fault["RunCounter"] == run_counter:
-                    recorder.finish(self.status["SampleIndex"] if self.status else None)
+                if fault is not None and fault["Latched"] and fault["RunCounter"] == run_counter and tripped is not None:
+                    recorder.finish(tripped)
                     return RunOutcome(done=False, run_counter=run_counter, reason=fault["name"], fault=fault)

@@ -247,18 +247,22 @@ class SequenceReceiver:
     def add(self, counter: int, payload: bytes, token=None) -> None:
         self.pending.append((int(counter), bytes(payload), token))
 
-    def close(self, samples_sent: int) -> list[tuple[object, int, bytes]]:
-        """The frames placed in ``[base, samples_sent)``: (token, index, payload), in index order."""
+    def close(self, samples_sent: int, *, upto: int | None = None) -> list[tuple[object, int, bytes]]:
+        """The frames placed in ``[base, samples_sent)``: (token, index, payload), in index order. ``upto``: only the
+        first so many frames collected belong to this window (the rest to the next)."""
         if samples_sent < self.base:  # a status that contradicts an earlier one: not the rig's
             return []
-        return self._close(samples_sent, confirm=False)
+        return self._close(samples_sent, confirm=False, upto=upto)
 
     def close_cut(self) -> list[tuple[object, int, bytes]]:
         """The run was cut: place what arrived since the last status, as far as consecutive frames confirm it."""
         return self._close(self.base + STATUS_EVERY, confirm=True, count_lost=False)
 
-    def _close(self, bound: int, *, confirm: bool, count_lost: bool = True) -> list:
-        frames, self.pending = self.pending, []
+    def _close(self, bound: int, *, confirm: bool, count_lost: bool = True, upto: int | None = None) -> list:
+        if upto is None:
+            frames, self.pending = self.pending, []
+        else:
+            frames, self.pending = self.pending[:upto], self.pending[upto:]
         if bound - self.base > COUNTER_MODULUS:
             self.unplaceable += len(frames)
             placed = []

@@ -23,6 +23,9 @@ Counts (the sidecar's ``can`` section):
 - ``frames_lost``: frame positions with no frame placed (a frame dropped for its CRC, out
   of sequence or conflicting leaves its position lost);
 - ``samples_written``, ``samples_incomplete`` (one of the sample's frames is lost).
+- ``statuses_ignored``: RigStatus frames of this run that the sample stream contradicts (a
+  count that goes back, a DONE of another length, a count no frame confirms): not the rig's,
+  they move nothing (:meth:`RunRecorder.status`);
 - ``samples_sent`` (the rig's SampleIndex at DONE) and ``frames_expected`` (that times the
   frames per sample): null for a run cut before DONE (a stop, a trip, a lost bus, Ctrl-C),
   where the rig's last count says nothing of what the run should have held.
@@ -82,6 +85,13 @@ class RunRecorder:
         self.samples_done: int | None = None  # its count at DONE: None for a run cut before
         self._written_upto = 0
         self._written_at = time.monotonic()
+        self.statuses_ignored = 0
+        self._last: tuple | None = None  # (fid, data) of the last sample frame taken
+        self._since_status = 0  # sample frames taken since the last status acted on
+        self._awaiting: tuple | None = None  # (state, index, arrival, positions): a RUNNING status the next frame judges
+        self._tentative: list = []  # (index, positions) of statuses the stream did not confirm: splits, if needed
+        self._held_end: tuple | None = None  # (state, index): an end the stream did not confirm; its repeat may
+        self._since_held = 0
 
     def add(self, fid: int, data: bytes, token=None) -> None:
         """Take one sample frame of this run's messages (``fid`` must be one of them); ``token``: its log entry."""
@@ -89,7 +99,104 @@ class RunRecorder:
         if len(data) != self.frames[fid].length:
             self.malformed += 1
             return
-        self.pending[fid].append((bytes(data), token))
+        data = bytes(data)
+        if self._awaiting is not None:
+            self._settle(fid, data)
+        self._since_held += 1
+        self._since_status += 1
+        self._last = (fid, data)
+        self.pending[fid].append((data, token))
+
+    # --- the rig's status, judged against the sample stream ------------------------------------
+    def status(self, state: str, index: int, arrival: float) -> bool:
+        """A RigStatus of this run (``state`` by name, ``index`` its SampleIndex) arrived at ``arrival`` [s].
+
+        Any bus client can send a RigStatus with this run's counter, so the stream judges it:
+        the rig sends a status right after the frames it counts, so the last sample frame
+        before it names the sample before ``index`` (or none came since the last status and
+        ``index`` is that one's), or else the next frame names ``index`` itself. A RUNNING
+        status that fits is acted on (its window placed); one that does not is kept as a
+        possible boundary, used only where two windows in a row lack theirs. A DONE must
+        also count the run's samples; an end (DONE, IDLE, FAULT) that does not fit is acted on
+        when the rig repeats it with no sample frame between. True when acted on; a status
+        the stream contradicts is counted (:attr:`statuses_ignored`) and changes nothing.
+        """
+        if self._awaiting is not None:
+            self._settle(None, None)
+        base = self.samples_sent or 0
+        if index < base or (state == "DONE" and index != self.samples_expected):
+            self.statuses_ignored += 1
+            return False
+        if state in ("RUNNING", "CONDITIONING"):
+            if self._fits(index):
+                self._accept(index, arrival if state == "RUNNING" else None)
+                return True
+            self._check_crcs()
+            self._awaiting = (state, index, arrival, self._positions())
+            return False
+        held, self._held_end = self._held_end, None
+        repeated = held == (state, index) and self._since_held == 0  # the rig repeats its state every 100 ms
+        if held is not None and not repeated:
+            self.statuses_ignored += 1  # an end that sample frames after it contradicted, or another end since
+        if repeated or self._fits(index):
+            return True
+        self._held_end, self._since_held = (state, index), 0
+        return False
+
+    def _fits(self, index: int) -> bool:
+        """The last sample frame taken names sample ``index - 1``, or none came since a status said ``index``."""
+        if self._since_status == 0:
+            return index == (self.samples_sent or 0)
+        fid, data = self._last
+        return self._names(fid, data, index - 1)
+
+    def _names(self, fid: int, data: bytes, index: int) -> bool:
+        return data[1] == index % e2e.COUNTER_MODULUS and data[0] == e2e.frame_crc(data, self.frames[fid].data_id)
+
+    def _positions(self) -> dict:
+        return {fid: len(r.pending) for fid, r in self.receivers.items()}
+
+    def _settle(self, fid, data) -> None:
+        """The frame after an awaited status arrived (``fid``, ``data``; None: another status): it confirms the status
+        when it names the status's index; if not, the status is kept as a possible boundary."""
+        state, index, arrival, positions = self._awaiting
+        self._awaiting = None
+        if data is not None and self._names(fid, data, index):
+            self._accept(index, arrival if state == "RUNNING" else None)
+        else:
+            self._tentative.append((index, positions))
+
+    def _accept(self, index: int, arrival: float | None) -> None:
+        if arrival is not None:
+            self.clock(arrival, index)
+        self.resync(index)
+
+    def _splits(self, bound: int) -> list:
+        """The possible boundaries to place a window ``[base, bound)`` longer than the counter tells apart by:
+        the subset that places the most frames (none when the window is short enough)."""
+        base = self.samples_sent or 0
+        tentative, self._tentative = self._tentative, []
+        if bound - base <= e2e.COUNTER_MODULUS:
+            self.statuses_ignored += len(tentative)
+            return []
+        candidates = [t for t in tentative if base < t[0] < bound][:4]
+        best, best_placed = [], -1
+        for mask in range(1 << len(candidates)):
+            chosen = [c for k, c in enumerate(candidates) if mask >> k & 1]
+            edges = [base, *(c[0] for c in chosen), bound]
+            if any(b <= a or b - a > e2e.COUNTER_MODULUS for a, b in zip(edges, edges[1:])):
+                continue
+            placed = 0
+            for fid, receiver in self.receivers.items():
+                cuts = [0, *(c[1][fid] for c in chosen), len(receiver.pending)]
+                for (lo, hi), (a, b) in zip(zip(cuts, cuts[1:]), zip(edges, edges[1:])):
+                    frames = receiver.pending[lo:hi]
+                    where = e2e.place([f[0] for f in frames], [f[1] for f in frames], a, b)
+                    placed += sum(w >= 0 for w in where)
+            if placed > best_placed:
+                best, best_placed = chosen, placed
+        self.statuses_ignored += len(tentative) - len(best)
+        return best
 
     def _check_crcs(self) -> None:
         """CRC-check the frames collected so far and hand the good ones to their receivers."""
@@ -134,7 +241,14 @@ class RunRecorder:
         self._check_crcs()
         if self.samples_sent is not None and samples_sent < self.samples_sent:
             return  # a status that contradicts an earlier one is not the rig's
+        consumed = dict.fromkeys(self.receivers, 0)
+        for split, positions in self._splits(samples_sent):  # boundaries a window too long for the counter needs
+            for fid, receiver in self.receivers.items():
+                self._take(fid, receiver.close(split, upto=positions[fid] - consumed[fid]))
+                consumed[fid] = positions[fid]
+            self.samples_sent = split
         self.samples_sent = samples_sent
+        self._since_status = 0
         for fid, receiver in self.receivers.items():
             self._take(fid, receiver.close(samples_sent))
         if self.log is not None:
@@ -206,4 +320,5 @@ class RunRecorder:
             "frames_conflicting": sum(x.conflicting for x in r),
             "frames_unplaceable": sum(x.unplaceable for x in r),
             "frames_beyond_run": self.beyond,
+            "statuses_ignored": self.statuses_ignored,
         }

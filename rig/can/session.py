@@ -164,7 +164,7 @@ RAW_LOG_SUFFIXES = tuple(f".{f}" for f in LOG_FORMATS)
 # counted by the recording process as it goes: unknown for a run whose process was killed
 UNCOUNTED = ("samples_sent", "samples_incomplete", "frames_expected", "frames_received", "frames_lost", "frames_duplicated",
              "frames_crc_failed", "frames_malformed", "frames_out_of_sequence", "frames_conflicting",
-             "frames_unplaceable", "frames_beyond_run", "wall_s", "frames_per_s")
+             "frames_unplaceable", "frames_beyond_run", "statuses_ignored", "wall_s", "frames_per_s")
 
 
 def relink_raw_log(directory: Path, stem: str, aside: str) -> None:

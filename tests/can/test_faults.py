@@ -209,3 +209,31 @@ def test_a_writer_stalled_past_the_watchdogs_limit_does_not_cut_the_run(isu, tmp
     assert StallingWriter.stalled and result.runs[0]["complete"]
     data = read_run(tmp_path / f"{spec.stem}.csv").data
     assert np.array_equal(data["force_kN"].to_numpy(), simulate(isu, spec).columns["force_kN"])
+
+
+def test_spoofed_rig_status_and_done_are_counted_and_ignored(isu, tmp_path, faulty_bus, codec):
+    """Another client sends RigStatus frames of the run in progress (the right RunCounter): a SampleIndex 5,000
+    ahead, one that goes back to the window's start, a DONE at sample 920 and a DONE of the right length early.
+    The E2E-protected sample stream contradicts each: the run completes, equal to the offline twin's."""
+    from isu_bench.rig.can.transport import in_process_rig
+    from isu_bench.rig.programs import simulate
+
+    spec = plan(currents=(1.0,))[0]
+    n = len(simulate(isu, spec).columns["time_s"])
+
+    def status(state, index):
+        data = codec.encode(codec.status, RigState=codec.states[state], Program=codec.programs["DAMPING"], Pacing=1,
+                            AliveCounter=7, RunCounter=1, CycleCounter=0, SampleIndex=index)
+        return [can.Message(arbitration_id=codec.status.frame_id, data=data, is_extended_id=False)]
+
+    # frame k of the run is part k % 2 of sample k // 2; the rig's status comes every 128 samples
+    inject = {2 * 300 + 1: status("RUNNING", 301 + 5000), 2 * 700 + 1: status("RUNNING", 640),
+              2 * 900 + 1: status("DONE", 920), 2 * 1000: status("DONE", n)}
+    with in_process_rig(RigNode(isu)) as bus, faulty_bus(bus, codec.by_id, inject=inject) as host_bus:
+        result = run_session(RigClient(host_bus), isu.unit, [spec], tmp_path, fast=True, progress=False)
+    run = result.runs[0]
+    assert run["complete"] and run["frames_lost"] == 0 and run["samples_written"] == n
+    assert run["statuses_ignored"] == 4
+    data = read_run(tmp_path / f"{spec.stem}.csv").data
+    for name, values in simulate(isu, spec).columns.items():
+        assert np.array_equal(data[name].to_numpy(), values), name
