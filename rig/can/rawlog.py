@@ -99,29 +99,43 @@ class SampleTimeLog:
                 self._index = index
                 return
             self.t0 = first.timestamp - index[id(first)] / self.rate_hz
-        for msg in pending:
+        t0, rate, last, placed_any = self.t0, self.rate_hz, self._last, self._placed_any
+        late_min, late_max, first_arrival, last_arrival = self._late_min, self._late_max, None, None
+        channels, write = self._channels, self.writer.on_message_received
+        for msg in pending:  # one frame at a time, in arrival order: the loop every frame of a run goes through
             k = index.get(id(msg))
+            arrival = msg.timestamp
             if k is None:  # after the last sample frame; before the first, its own time (all before t0)
-                stamp = self._last if self._placed_any else min(msg.timestamp, self.t0)
+                stamp = last if placed_any else min(arrival, t0)
             else:
-                stamp = self.t0 + k / self.rate_hz
-                self._placed_any = True
-                arrival = msg.timestamp
-                self._late_min, self._late_max = min(self._late_min, arrival - stamp), max(self._late_max, arrival - stamp)
-                self._first_arrival = arrival if self._first_arrival is None else self._first_arrival
-                self._last_arrival = arrival
-            self._write(msg, stamp)
+                stamp = t0 + k / rate
+                placed_any = True
+                late = arrival - stamp
+                if late < late_min:
+                    late_min = late
+                if late > late_max:
+                    late_max = late
+                if first_arrival is None:
+                    first_arrival = arrival
+                last_arrival = arrival
+            if stamp < last:
+                stamp = last
+            last = msg.timestamp = stamp
+            channel = msg.channel
+            if channel.__class__ is str:  # every writer reads channel2int(msg.channel): once per name, not per frame
+                number = channels.get(channel, channels)
+                if number is channels:
+                    number = channels[channel] = can.util.channel2int(channel)
+                msg.channel = number
+            write(msg)
+        self._last, self._placed_any, self._late_min, self._late_max = last, placed_any, late_min, late_max
+        if first_arrival is not None:
+            self._first_arrival = first_arrival if self._first_arrival is None else self._first_arrival
+            self._last_arrival = last_arrival
 
     def _write(self, msg: can.Message, stamp: float) -> None:
-        stamp = max(stamp, self._last)
-        self._last = stamp
-        msg.timestamp = stamp
-        channel = msg.channel
-        if channel.__class__ is str:  # every writer reads channel2int(msg.channel): found once per name, not per frame
-            number = self._channels.get(channel, self)
-            if number is self:
-                number = self._channels[channel] = can.util.channel2int(channel)
-            msg.channel = number
+        """One frame before the stream starts, at its own time (never before the frame written last)."""
+        self._last = msg.timestamp = max(stamp, self._last)
         self.writer.on_message_received(msg)
 
     def arrival(self) -> dict | None:

@@ -86,24 +86,23 @@ class RunRecorder:
         self._written_upto = 0
         self._written_at = time.monotonic()
         self.statuses_ignored = 0
+        self._lengths = {fid: f.length for fid, f in self.frames.items()}
         self._last: tuple | None = None  # (fid, data) of the last sample frame taken
-        self._since_status = 0  # sample frames taken since the last status acted on
+        self._status_at = 0  # self.received when the last status was acted on
         self._awaiting: tuple | None = None  # (state, index, arrival, positions): a RUNNING status the next frame judges
         self._tentative: list = []  # (index, positions) of statuses the stream did not confirm: splits, if needed
         self._held_end: tuple | None = None  # (state, index): an end the stream did not confirm; its repeat may
-        self._since_held = 0
+        self._held_at = 0  # self.received when it came
 
     def add(self, fid: int, data: bytes, token=None) -> None:
         """Take one sample frame of this run's messages (``fid`` must be one of them); ``token``: its log entry."""
         self.received += 1
-        if len(data) != self.frames[fid].length:
+        if len(data) != self._lengths[fid]:
             self.malformed += 1
             return
         data = bytes(data)
         if self._awaiting is not None:
             self._settle(fid, data)
-        self._since_held += 1
-        self._since_status += 1
         self._last = (fid, data)
         self.pending[fid].append((data, token))
 
@@ -135,17 +134,17 @@ class RunRecorder:
             self._awaiting = (state, index, arrival, self._positions())
             return False
         held, self._held_end = self._held_end, None
-        repeated = held == (state, index) and self._since_held == 0  # the rig repeats its state every 100 ms
+        repeated = held == (state, index) and self.received == self._held_at  # the rig repeats its state every 100 ms
         if held is not None and not repeated:
             self.statuses_ignored += 1  # an end that sample frames after it contradicted, or another end since
         if repeated or self._fits(index):
             return True
-        self._held_end, self._since_held = (state, index), 0
+        self._held_end, self._held_at = (state, index), self.received
         return False
 
     def _fits(self, index: int) -> bool:
         """The last sample frame taken names sample ``index - 1``, or none came since a status said ``index``."""
-        if self._since_status == 0:
+        if self.received == self._status_at:
             return index == (self.samples_sent or 0)
         fid, data = self._last
         return self._names(fid, data, index - 1)
@@ -248,7 +247,7 @@ class RunRecorder:
                 consumed[fid] = positions[fid]
             self.samples_sent = split
         self.samples_sent = samples_sent
-        self._since_status = 0
+        self._status_at = self.received
         for fid, receiver in self.receivers.items():
             self._take(fid, receiver.close(samples_sent))
         if self.log is not None:
