@@ -12,12 +12,12 @@ import argparse
 from isu_bench.commands.common import finite_float, nonnegative_float, nonnegative_int, positive_float, positive_int
 from isu_bench.rig.layout import (
     DATA_FORMATS,
-    PLANS,
     SOCKETCAND_CHANNEL,
     SOCKETCAND_HOST,
     SOCKETCAND_PORT,
     THERMAL_MODELS,
 )
+from isu_bench.rig.programs import registry as programs
 
 
 def add_format_argument(parser) -> None:
@@ -33,9 +33,9 @@ def add_unit_argument(parser) -> None:
 # --- the program and its test conditions (isu rig simulate and isu rig session) -----------------
 def add_program_argument(parser) -> None:
     """``--program``: which of the bench's test programs the plan runs (``paper``: all of Section 4.1)."""
-    parser.add_argument("--program", choices=PLANS, required=True,
-                        help="the test program: damping, stiffness, valve, or paper (every test of Section 4.1 at the "
-                             "paper's conditions)")
+    parser.add_argument("--program", choices=programs.plans(), required=True,
+                        help=f"the test program: {', '.join(programs.names())}, or {programs.PAPER} (every test of "
+                             f"Section 4.1 at the paper's conditions)")
 
 
 CONDITIONS = (  # dest, flag, type, help
@@ -61,8 +61,8 @@ def add_condition_arguments(parser) -> None:
 
 
 def plan_of(args, program: str):
-    """The plan that ``program`` and the condition flags ask for (isu_bench.rig.runspec.plan_for)."""
-    from isu_bench.rig.runspec import plan_for
+    """The plan that ``program`` and the condition flags ask for (isu_bench.rig.programs.registry.plan_for)."""
+    from isu_bench.rig.programs.registry import plan_for
 
     return plan_for(program, temperatures=args.temperatures, currents=args.currents, precharges=args.precharges,
                     frequencies=args.frequencies, amplitude_mm=args.amplitude_mm, cycles=args.cycles)
