@@ -1,9 +1,11 @@
 """Sessions over socketcand under faults: a reset connection, strays, drops and a server restart."""
 
 import json
+import logging
 import random
 
 import can
+import numpy as np
 import pytest
 
 from isu_bench.rig.can import e2e
@@ -13,6 +15,7 @@ from isu_bench.rig.can.node import RigNode
 from isu_bench.rig.can.session import run_session
 from isu_bench.rig.can.transport import open_bus
 from isu_bench.rig.campaign import read_campaign
+from isu_bench.rig.runfiles.reader import read_run
 from isu_bench.rig.programs.damping import damping_plan
 
 
@@ -38,8 +41,9 @@ def test_python_cans_traceback_becomes_one_line_in_words():
 
 
 def test_a_killed_server_is_one_line_in_words_and_so_is_the_sidecars_interrupted(isu, tmp_path, in_process_server,
-                                                                                  faulty_bus, codec):
-    """The server goes away mid-run with data in flight (a reset): python-can's error carries a traceback."""
+                                                                                  faulty_bus, codec, caplog):
+    """The server goes away mid-run with data in flight (a reset): python-can's error carries a traceback, and
+    python-can logs it too (a user saw six lines of it before the one-line error)."""
     server = in_process_server(RigNode(isu))
 
     class ResetAt(faulty_bus):
@@ -57,6 +61,8 @@ def test_a_killed_server_is_one_line_in_words_and_so_is_the_sidecars_interrupted
     assert "the server stopped or was killed" in message and "run the same command again to resume" in message
     interrupted = json.loads((tmp_path / f"{spec.stem}.json").read_text())["can"]["interrupted"]
     assert "\n" not in interrupted and "Traceback" not in interrupted and "the server stopped or was killed" in interrupted
+    shown = [r for r in caplog.records if r.name.startswith("can") and r.levelno >= logging.WARNING]
+    assert not shown, shown[0].getMessage()  # python-can's own log line would reach the terminal before ours
 
 
 class Hostile(can.BusABC):
@@ -175,3 +181,60 @@ def _run_with_progress(client, isu, runs, out, hook, raw):
         run_session(client, isu.unit, runs, out, fast=True, progress=False, transport="socketcand")
     finally:
         raw.close()
+
+
+def test_a_writer_stalled_past_the_watchdogs_limit_does_not_cut_the_run(isu, tmp_path, monkeypatch):
+    """The host's thread held 0.6 s (a slow disk, a log writer's burst, a loaded machine) while the rig streams:
+    the rig's watchdog trips at 0.5 s without a heartbeat, so the heartbeat must not wait for that thread."""
+    import time
+
+    from isu_bench.rig.can import session as session_module
+    from isu_bench.rig.can.transport import in_process_rig
+    from isu_bench.rig.programs import simulate
+
+    class StallingWriter(session_module.RunWriter):
+        stalled = False
+
+        def append(self, block):
+            if not StallingWriter.stalled and self.samples >= 500:
+                StallingWriter.stalled = True
+                end = time.perf_counter() + 0.6
+                while time.perf_counter() < end:  # busy, holding the GIL as a CPU-bound writer does
+                    pass
+            super().append(block)
+
+    monkeypatch.setattr(session_module, "RunWriter", StallingWriter)
+    spec = plan(currents=(1.0,), cycles=12)[0]  # 6,001 samples: the rig still streams at the stall
+    with in_process_rig(RigNode(isu)) as bus, RigClient(bus) as client:
+        result = run_session(client, isu.unit, [spec], tmp_path, fast=True, progress=False)
+    assert StallingWriter.stalled and result.runs[0]["complete"]
+    data = read_run(tmp_path / f"{spec.stem}.csv").data
+    assert np.array_equal(data["force_kN"].to_numpy(), simulate(isu, spec).columns["force_kN"])
+
+
+def test_spoofed_rig_status_and_done_are_counted_and_ignored(isu, tmp_path, faulty_bus, codec):
+    """Another client sends RigStatus frames of the run in progress (the right RunCounter): a SampleIndex 5,000
+    ahead, one that goes back to the window's start, a DONE at sample 920 and a DONE of the right length early.
+    The E2E-protected sample stream contradicts each: the run completes, equal to the offline twin's."""
+    from isu_bench.rig.can.transport import in_process_rig
+    from isu_bench.rig.programs import simulate
+
+    spec = plan(currents=(1.0,))[0]
+    n = len(simulate(isu, spec).columns["time_s"])
+
+    def status(state, index):
+        data = codec.encode(codec.status, RigState=codec.states[state], Program=codec.programs["DAMPING"], Pacing=1,
+                            AliveCounter=7, RunCounter=1, CycleCounter=0, SampleIndex=index)
+        return [can.Message(arbitration_id=codec.status.frame_id, data=data, is_extended_id=False)]
+
+    # frame k of the run is part k % 2 of sample k // 2; the rig's status comes every 128 samples
+    inject = {2 * 300 + 1: status("RUNNING", 301 + 5000), 2 * 700 + 1: status("RUNNING", 640),
+              2 * 900 + 1: status("DONE", 920), 2 * 1000: status("DONE", n)}
+    with in_process_rig(RigNode(isu)) as bus, faulty_bus(bus, codec.by_id, inject=inject) as host_bus:
+        result = run_session(RigClient(host_bus), isu.unit, [spec], tmp_path, fast=True, progress=False)
+    run = result.runs[0]
+    assert run["complete"] and run["frames_lost"] == 0 and run["samples_written"] == n
+    assert run["statuses_ignored"] == 4
+    data = read_run(tmp_path / f"{spec.stem}.csv").data
+    for name, values in simulate(isu, spec).columns.items():
+        assert np.array_equal(data[name].to_numpy(), values), name

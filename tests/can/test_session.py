@@ -208,6 +208,7 @@ def test_a_cut_connection_keeps_every_sample_and_the_next_session_resumes(isu, t
     aside = read_run(tmp_path / f"{plan[1].stem}.incomplete-1.csv")  # still a valid run file, with its 500 samples
     assert aside.meta["csv"] == aside.path.name and not aside.complete and len(aside.data) == 500
     assert (tmp_path / f"{plan[1].stem}.incomplete-1.blf").exists()
+    assert aside.meta["can"]["raw_log"] == f"{plan[1].stem}.incomplete-1.blf"  # renamed with it, not the new attempt's
     camp = read_campaign(tmp_path)
     assert [r["stem"] for r in camp["runs"]] == [s.stem for s in plan] and all(r["complete"] for r in camp["runs"])
     assert camp["set_aside"][0]["of"] == plan[1].stem and camp["set_aside"][0]["samples"] == 500
@@ -234,6 +235,7 @@ def test_an_interlock_stops_the_session_and_the_next_one_resets_the_rig(isu, tmp
     stroke = simulate(isu, plan[0]).columns["stroke_mm"]
     first = int(np.flatnonzero(np.abs(stroke) > 40.0)[0])
     assert not meta["complete"] and meta["samples"] == first + 1
+    assert meta["can"]["samples_sent"] is None and meta["can"]["frames_expected"] is None  # a trip: cut before DONE
     assert meta["can"]["fault"]["code"] == "OVER_TRAVEL" and meta["can"]["fault"]["value"] == pytest.approx(stroke[first])
     assert not (tmp_path / f"{plan[1].stem}.csv").exists()
     result = session(isu, plan, tmp_path)
@@ -291,7 +293,7 @@ def test_a_second_host_does_not_take_over_a_run_in_progress(isu, tmp_path, wait)
         first.start(spec, fast=False)
         stop = threading.Event()
 
-        def beat():  # the first host is alive: its receive loop keeps beating
+        def beat():  # the first host is alive: its receive loop runs
             while not stop.is_set():
                 first.recv(0.05)
 
@@ -305,6 +307,7 @@ def test_a_second_host_does_not_take_over_a_run_in_progress(isu, tmp_path, wait)
         finally:
             stop.set()
             beating.join()
+            first.close()  # the first host goes away: its heartbeat stops
         wait(lambda: node.state == node.codec.states["FAULT"], 2.0, "the watchdog, once the first host is silent")
         assert run_session(RigClient(other), isu.unit, [spec], tmp_path / "third", fast=True, progress=False).runs[0]["complete"]
 
@@ -335,7 +338,8 @@ def test_the_in_process_rig_holds_its_stream_for_a_host_that_falls_behind(isu, c
             backlog["frames"] = 0
             wait(lambda: node.state == codec.states["DONE"], 5.0, "the run, once the host caught up")
             backlog["frames"] = 10**6
-            start()  # held again, and this time the host goes silent: the watchdog still stops excitation
+            client.close()  # this time the host goes silent (its heartbeat stops) ...
+            start()  # ... and the stream is held again: the watchdog still stops excitation
             wait(lambda: node.state == codec.states["FAULT"], 3.0, "the watchdog during a hold")
             assert node.fault[0] == "HOST_HEARTBEAT_LOST"
 
@@ -370,6 +374,7 @@ def test_keyboard_interrupt_closes_the_run_incomplete_and_stops_the_rig(isu, tmp
         meta = json.loads((tmp_path / f"{spec.stem}.json").read_text())
         assert not meta["complete"] and meta["can"]["interrupted"] == "interrupted by the user"
         assert meta["samples"] == 150
+        assert meta["can"]["samples_sent"] is None and meta["can"]["frames_expected"] is None  # cut before DONE
         wait(lambda: node.state == node.codec.states["IDLE"], 2.0, "the rig to stop on STOP")
 
 
