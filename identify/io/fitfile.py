@@ -30,7 +30,8 @@ Top-level keys (schema version ``SCHEMA_VERSION``):
 Reading is checked in three steps, each refusal one line that names the file, the place (a
 JSON path such as ``$.damper.groups[0].setting``) and what would be valid:
 
-1. the text before it is parsed: a regular file of at most ``MAX_BYTES``, UTF-8, nested at most
+1. the text before it is parsed: a regular file within the input size limit
+   (:func:`isu_bench.rig.fileio.check_input`), UTF-8, nested at most
    ``MAX_DEPTH`` deep, no number literal longer than ``MAX_LITERAL`` characters, no NaN or
    Infinity (fit.json is strict JSON);
 2. the shipped JSON Schema (``rig/data/schemas/fit.schema.json``), whose objects are all closed
@@ -47,17 +48,16 @@ import functools
 import itertools
 import json
 import re
-import stat
 from pathlib import Path
 
 import numpy as np
 
 from isu_bench.identify.errors import FitFileError
-from isu_bench.rig.runfiles import load_schema, sha256_of
+from isu_bench.rig.fileio import check_input, sha256_of
+from isu_bench.rig.layout import load_schema
 
 SCHEMA = "isu-bench-fit"
 SCHEMA_VERSION = 3  # 3: every damper section in newtons, with its layout and engineering quantities
-MAX_BYTES = 1 << 30  # a fit.json of the paper's whole campaign is about 2 MB
 MAX_DEPTH = 64  # fit.json nests 9 deep
 MAX_LITERAL = 40  # characters of one number literal (a float's repr is at most 24)
 _STRING = re.compile(r'"(?:[^"\\]|\\.)*"', re.DOTALL)
@@ -85,16 +85,10 @@ def read_fit(path) -> dict:
 
 
 def _read_text(path: Path) -> str:
-    try:
-        st = path.stat()
-    except FileNotFoundError:
-        raise FitFileError(f"{path}: no such file (write one with `isu identify fit RUNS --out {path.name}`)") from None
-    except OSError as exc:
-        raise FitFileError(f"{path}: cannot read the fit file ({exc.strerror or exc})") from None
-    if not stat.S_ISREG(st.st_mode):
-        raise FitFileError(f"{path}: not a regular file (a fit.json from `isu identify fit` is)")
-    if st.st_size > MAX_BYTES:
-        raise FitFileError(f"{path}: {st.st_size:,} bytes; a fit file is at most {MAX_BYTES:,}")
+    """The file's text: a regular file within the input size limit (a FIFO or a device is refused unopened), UTF-8."""
+    if not path.exists():
+        raise FitFileError(f"{path}: no such file (write one with `isu identify fit RUNS --out {path.name}`)")
+    check_input(path, what="fit file")
     try:
         return path.read_bytes().decode("utf-8")
     except OSError as exc:

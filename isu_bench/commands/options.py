@@ -10,14 +10,9 @@ from __future__ import annotations
 import argparse
 
 from isu_bench.commands.common import finite_float, nonnegative_float, nonnegative_int, positive_float, positive_int
-from isu_bench.rig.layout import (
-    DATA_FORMATS,
-    SOCKETCAND_CHANNEL,
-    SOCKETCAND_HOST,
-    SOCKETCAND_PORT,
-    THERMAL_MODELS,
-)
+from isu_bench.rig.layout import SOCKETCAND_CHANNEL, SOCKETCAND_HOST, SOCKETCAND_PORT, THERMAL_MODELS
 from isu_bench.rig.programs import registry as programs
+from isu_bench.rig.runfiles.formats import DATA_FORMATS
 
 
 def add_format_argument(parser) -> None:

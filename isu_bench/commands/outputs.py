@@ -69,7 +69,7 @@ def _same(a: Path, b: Path) -> bool:
 def run_inputs(paths) -> list[Path]:
     """Every file reading ``paths`` (run files, folders, campaign.json) touches: the data files, their
     sidecars, and the campaign.json of a folder that has one."""
-    from isu_bench.rig.runfiles import run_paths
+    from isu_bench.rig.campaign import run_paths
 
     files: list[Path] = []
     for p in map(Path, paths):

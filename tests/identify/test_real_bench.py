@@ -109,7 +109,7 @@ def test_the_engineering_quantities_are_the_fitted_curves_and_near_the_truth(aut
 def test_the_fit_json_of_a_dyno_validates_against_the_shipped_schema(auto_fit):
     import jsonschema
 
-    from isu_bench.rig.runfiles import load_schema
+    from isu_bench.rig.layout import load_schema
 
     errors = [f"{list(e.path)}: {e.message}" for e in jsonschema.Draft202012Validator(load_schema("fit")).iter_errors(auto_fit)]
     assert errors == []

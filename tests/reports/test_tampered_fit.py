@@ -22,6 +22,7 @@ from hypothesis import strategies as st
 from isu_bench.cli import main
 from isu_bench.identify.errors import FitFileError
 from isu_bench.identify.io.fitfile import MAX_DEPTH, json_path, locate_input, read_fit
+from isu_bench.rig.errors import IsuError
 
 
 @pytest.fixture(scope="module")
@@ -121,7 +122,7 @@ def test_a_fifo_is_refused_at_once(tmp_path, capsys):
 
     fifo = tmp_path / "fit.json"
     os.mkfifo(fifo)
-    with pytest.raises(FitFileError, match="not a regular file"):
+    with pytest.raises(IsuError, match="not a regular file"):
         read_fit(fifo)
 
 

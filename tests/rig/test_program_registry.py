@@ -24,7 +24,8 @@ from isu_bench.rig.can.errors import ProtocolError
 from isu_bench.rig.errors import ProgramError
 from isu_bench.rig.programs import registry
 from isu_bench.rig.readoff import mid_stroke_force
-from isu_bench.rig.runfiles import read_run, run_paths
+from isu_bench.rig.campaign import run_paths
+from isu_bench.rig.runfiles.reader import read_run
 
 DOC = Path(__file__).resolve().parents[2] / "docs" / "adding-a-program.md"
 
