@@ -45,6 +45,7 @@ A file that passes all three is one the tables and the report can read.
 from __future__ import annotations
 
 import functools
+import hashlib
 import itertools
 import json
 import re
@@ -60,6 +61,7 @@ SCHEMA = "isu-bench-fit"
 SCHEMA_VERSION = 3  # 3: every damper section in newtons, with its layout and engineering quantities
 MAX_DEPTH = 64  # fit.json nests 9 deep
 MAX_LITERAL = 40  # characters of one number literal (a float's repr is at most 24)
+_VALID: set[bytes] = set()  # SHA-256 of the texts that passed every check
 _STRING = re.compile(r'"(?:[^"\\]|\\.)*"', re.DOTALL)
 
 
@@ -76,11 +78,15 @@ def read_fit(path) -> dict:
     if data.get("schema_version") != SCHEMA_VERSION:
         raise FitFileError(f"{path}: $.schema_version {json.dumps(data.get('schema_version'))[:40]}; this version reads "
                            f"{SCHEMA_VERSION} (refit the runs)")
+    digest = hashlib.sha256(text.encode("utf-8")).digest()
+    if digest in _VALID:  # these bytes passed already in this process (the report reads its fit.json twice)
+        return data
     error = _first_error(data)
     if error is not None:
         raise FitFileError(f"{path}: {error}")
     for where, what in itertools.chain(_dangling(data), _unequal(data)):
         raise FitFileError(f"{path}: {where}: {what}")
+    _VALID.add(digest)
     return data
 
 
