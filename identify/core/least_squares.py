@@ -79,7 +79,8 @@ class Solution:
 
 
 def least_squares(structure: Structure, segments, specs, *, fixed_covariance=None, chunk: int = CHUNK,
-                  max_iterations: int = 200, problem: Problem | None = None, hac_lags: int = 0) -> Solution:
+                  max_iterations: int = 200, problem: Problem | None = None, hac_lags: int = 0,
+                  tolerances: dict | None = None) -> Solution:
     """Fit ``specs`` to the segments' data (see the module notes).
 
     Parameters
@@ -95,6 +96,9 @@ def least_squares(structure: Structure, segments, specs, *, fixed_covariance=Non
     hac_lags : int or sequence of int
         Newey-West lags for the covariance (0: white residuals, ``s^2 H^-1``); one per
         segment when the segments' residuals are correlated over different lengths.
+    tolerances : dict, optional
+        The solver's ``ftol``, ``xtol``, ``gtol`` where they differ from its defaults (a problem
+        whose every evaluation is a simulation stops earlier).
     """
     specs = tuple(specs)
     problem = problem or Problem(structure, segments, len(specs), chunk=chunk)
@@ -104,7 +108,8 @@ def least_squares(structure: Structure, segments, specs, *, fixed_covariance=Non
     vary = np.array([s.vary for s in specs])
     scale = np.array([s.scale for s in specs])
     x, (cost, g, H), report = levenberg_marquardt(
-        problem.normal_equations, x0, lower=lower, upper=upper, vary=vary, scale=scale, max_iterations=max_iterations
+        problem.normal_equations, x0, lower=lower, upper=upper, vary=vary, scale=scale, max_iterations=max_iterations,
+        **(tolerances or {})
     )
     bound = at_bounds(specs, x)
     estimated = vary & ~bound

@@ -26,9 +26,13 @@ MODULES: dict[str, str] = {
     "gas-spring": "isu_bench.identify.models.spring",
     "piecewise": "isu_bench.identify.models.piecewise",
     "digressive": "isu_bench.identify.models.digressive",
+    "lag": "isu_bench.identify.models.lag",
+    "maxwell": "isu_bench.identify.models.maxwell",
+    "bouc-wen": "isu_bench.identify.models.bouc_wen",
+    "spencer": "isu_bench.identify.models.spencer",
 }
 
-KINDS = ("damper", "valve", "spring")
+KINDS = ("damper", "valve", "spring", "dynamic")  # dynamic: a damper model with a state (loops)
 
 
 @dataclass(frozen=True)

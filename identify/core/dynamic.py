@@ -1,0 +1,411 @@
+"""The casadi core for dynamic models: a recurrence over samples, simulated with its forward sensitivities.
+
+A static model's residual at a sample depends on that sample alone
+(:mod:`isu_bench.identify.core.problem`); a dynamic model's depends on a state carried from
+sample to sample (a lagged force, a spring's deflection, a hysteretic variable). Here:
+
+- A model states its discretised dynamics once, as a :class:`DynamicStructure`: ``step``
+  takes the state at one sample to the next from the inputs at both samples and the step
+  ``h`` (the model chooses the scheme: an exact discretisation, RK4 with substeps, an
+  implicit step solved by Newton's method), and ``output`` gives the model's force from the
+  state and the inputs. Both are written in arithmetic and numpy ufuncs, so that they build
+  casadi expressions.
+- :func:`step_function` builds, once per structure (cached for the process), the SX step
+  *with its forward sensitivities*: the state ``x`` and ``S = dx/dp`` go to
+  ``x' = step(x)`` and ``S' = (d step/dx) S + d step/dp``, and the sample's residual
+  ``r = w (F - y)`` comes out with its gradient ``dr/dp = -w (dy/dx S + dy/dp)``. Single
+  shooting with forward-mode derivatives: one pass gives the residuals and their exact
+  Jacobian, however many parameters, no finite differences.
+- :func:`chunk_function` accumulates the step over a chunk of ``C`` samples
+  (``Function.mapaccum``), the data entering as an input matrix (never as constants, so the
+  graph is as small as one step whatever the data's length), returns the chunk's final state,
+  ``1/2 r'r``, ``J'r``, ``J'J``, r and J, and is mapped over *lanes* of chunks on two threads.
+  Compiled to C (casadi's JIT through the system's C compiler) when one is found and the
+  problem is large enough to pay for the compilation (about a second per structure); else
+  casadi's virtual machine, a few times slower per sample.
+- :class:`DynamicProblem` binds a structure to runs. Each run is one sequence of samples,
+  simulated whole from a zero state: first its *settling* samples (its first cycle, repeated;
+  weight 0), so that the state at the run's first sample is the one a settled cycle gives,
+  not zero in the middle of a loop; then the run; then padding at rest to whole chunks. Runs
+  are packed into lanes chunk by chunk (a run starts a chunk, where its lane's state is reset),
+  and the lanes advance together, one mapped call per chunk step.
+- A run's local parameters are laws of the run's condition (:mod:`isu_bench.identify.core.laws`)
+  over global ones: ``p_i = law_i(theta[index_i], condition)``; the normal equations follow by
+  the chain rule, ``g = sum G^T g_run``, ``H = sum G^T H_run G``, exactly those of the
+  residuals as functions of theta.
+
+A problem offers what :func:`isu_bench.identify.core.least_squares.least_squares` asks of one
+(``normal_equations``, ``residuals_and_jacobians``, ``local_index``, ``n_observations``), so the
+bounded Levenberg-Marquardt (non-finite trial steps rejected), the covariance, Newey-West and
+the identifiability check are the static models'.
+"""
+
+from __future__ import annotations
+
+import shutil
+from dataclasses import dataclass, field
+from functools import lru_cache
+from typing import Callable
+
+import casadi as ca
+import numpy as np
+
+from isu_bench.identify.core.laws import Law
+
+try:  # numpy ufuncs on casadi symbols without casadi's FutureWarning
+    ca.GlobalOptions.setNumpyMode(1)
+except AttributeError:  # pragma: no cover - older casadi
+    pass
+
+CHUNK = 512
+LANES = 4
+THREADS = 2
+JIT_MIN_STEPS = 5_000  # samples x substeps below which the compilation costs more than it saves
+SETTLE_CYCLES = 2
+
+
+@dataclass(frozen=True)
+class DynamicStructure:
+    """A dynamic model's discretised recurrence: the cache key of its casadi functions.
+
+    Attributes
+    ----------
+    name : str
+    parameters : tuple of str
+        Local parameter symbols, in the order of a run's parameter vector.
+    inputs : tuple of str
+        Per-sample input columns (speed, stroke, ...).
+    states : int
+        Length of the state vector.
+    step : callable
+        ``step(x, u0, u1, h, p, c) -> list of next states``: ``x`` a list of states, ``u0`` and
+        ``u1`` the inputs (by name) at this sample and the next, ``h`` the time between them
+        [s], ``p`` the parameters by symbol, ``c`` the constants.
+    output : callable
+        ``output(x, u, p, c) -> force``: the model's force at a sample.
+    constants : tuple of (str, float)
+        Scalars fixed for the structure (the substeps, a smoothing speed).
+    """
+
+    name: str
+    parameters: tuple
+    inputs: tuple
+    states: int
+    step: Callable = field(compare=True)
+    output: Callable = field(compare=True)
+    constants: tuple = ()
+
+    @property
+    def columns(self) -> int:
+        """Rows of a chunk's data matrix: the inputs at the previous and this sample, h, force, weight."""
+        return 2 * len(self.inputs) + 3
+
+    def constant(self, name: str, default=None):
+        return dict(self.constants).get(name, default)
+
+
+@lru_cache(maxsize=32)
+def step_function(structure: DynamicStructure) -> ca.Function:
+    """``(xs, d, p) -> (xs', out)``: one sample's step with forward sensitivities (see the module notes).
+
+    ``xs = [x; vec(S)]`` (S column-major, ``states x parameters``), ``d`` a column of the data
+    matrix, ``out = [r; dr/dp]``.
+    """
+    nx, npar, nu = structure.states, len(structure.parameters), len(structure.inputs)
+    x = ca.SX.sym("x", nx)
+    S = ca.SX.sym("S", nx, npar)
+    d = ca.SX.sym("d", structure.columns)
+    p = ca.SX.sym("p", npar)
+    c = dict(structure.constants)
+    params = {name: p[i] for i, name in enumerate(structure.parameters)}
+    u0 = {name: d[i] for i, name in enumerate(structure.inputs)}
+    u1 = {name: d[nu + i] for i, name in enumerate(structure.inputs)}
+    h, force, weight = d[2 * nu], d[2 * nu + 1], d[2 * nu + 2]
+    nxt = ca.vertcat(*structure.step([x[i] for i in range(nx)], u0, u1, h, params, c))
+    S_next = ca.mtimes(ca.jacobian(nxt, x), S) + ca.jacobian(nxt, p)
+    xn = ca.SX.sym("xn", nx)  # the output's derivatives at a free state, then evaluated at the next one
+    y = structure.output([xn[i] for i in range(nx)], u1, params, c)
+    out = ca.Function("out", [xn, d, p], [y, ca.jacobian(y, xn), ca.jacobian(y, p)])
+    y1, dy_dx, dy_dp = out(nxt, d, p)
+    r = weight * (force - y1)
+    dr = -weight * (ca.mtimes(dy_dx, S_next) + dy_dp)
+    return ca.Function(f"{structure.name}_step", [ca.vertcat(x, ca.vec(S)), d, p],
+                       [ca.vertcat(nxt, ca.vec(S_next)), ca.vertcat(r, dr.T)])
+
+
+def compiler_available() -> bool:
+    """Whether casadi's JIT can compile here (a C compiler on the PATH)."""
+    return shutil.which("gcc") is not None or shutil.which("cc") is not None
+
+
+@lru_cache(maxsize=32)
+def chunk_function(structure: DynamicStructure, chunk: int = CHUNK, lanes: int = LANES, jit: bool = False):
+    """The step accumulated over ``chunk`` samples, mapped over ``lanes`` lanes on two threads.
+
+    Inputs: ``XS0`` (states and sensitivities, one column per lane), ``D`` (the data, ``chunk``
+    columns per lane), ``P`` (parameters, one column per lane). Outputs: the final ``XS``, per
+    lane ``1/2 r'r``, ``J'r``, ``J'J`` (column-major), ``r`` and ``J`` (``chunk x parameters``).
+    """
+    step = step_function(structure)
+    npar = len(structure.parameters)
+    acc = step.mapaccum(f"{structure.name}_acc", chunk)
+    XS0 = ca.MX.sym("xs0", step.size1_in(0))
+    D = ca.MX.sym("D", structure.columns, chunk)
+    P = ca.MX.sym("P", npar)
+    XS, OUT = acc(XS0, D, ca.repmat(P, 1, chunk))
+    R = OUT[0, :].T
+    J = OUT[1:, :].T
+    opts = {}
+    if jit:
+        compiler = "gcc" if shutil.which("gcc") else "cc"
+        opts = {"jit": True, "compiler": "shell",
+                "jit_options": {"compiler": compiler, "flags": ["-O2"], "verbose": False}}
+    fn = ca.Function(f"{structure.name}_chunk", [XS0, D, P],
+                     [XS[:, -1], 0.5 * ca.sumsqr(R), ca.mtimes(J.T, R), ca.vec(ca.mtimes(J.T, J)), R, ca.vec(J)], opts)
+    return fn.map(lanes, "thread", THREADS)
+
+
+@dataclass(frozen=True, eq=False)
+class Run:
+    """One run to simulate whole.
+
+    Attributes
+    ----------
+    data : dict
+        Input column -> values, and ``force`` [N]; all one length.
+    step : float
+        Time between samples [s].
+    settle : int
+        Samples of the run's first cycle, simulated ``settle_cycles`` times before the run
+        (0: the run starts from the zero state).
+    parameters : tuple
+        Per local parameter ``(global indices, Law, condition)``: its value is
+        ``law.evaluate(theta[indices], condition)``.
+    weight : numpy.ndarray, optional
+        Weight of each sample's residual (1 when omitted).
+    """
+
+    data: dict
+    step: float
+    settle: int
+    parameters: tuple
+    weight: np.ndarray | None = None
+
+    @property
+    def samples(self) -> int:
+        return len(self.data["force"])
+
+    def local(self, theta) -> tuple[np.ndarray, list]:
+        """The run's parameter vector at theta, and per local parameter (indices, gradient)."""
+        values, grads = [], []
+        for indices, law, condition in self.parameters:
+            value, grad = law.evaluate(theta[list(indices)], condition)
+            values.append(value)
+            grads.append((indices, grad))
+        return np.array(values), grads
+
+    @property
+    def index(self) -> tuple:
+        """Every global parameter the run depends on, in increasing order."""
+        return tuple(sorted({i for indices, _, _ in self.parameters for i in indices}))
+
+
+@dataclass
+class _Slot:
+    run: int  # -1: padding of a lane
+    first: bool  # the run starts here: the lane's state is reset
+    offset: int  # the chunk's first sample in the run's sequence
+
+
+class DynamicProblem:
+    """A dynamic structure bound to runs (see the module notes).
+
+    Parameters
+    ----------
+    structure : DynamicStructure
+    runs : list of Run
+    n_parameters : int
+        Length of the global parameter vector.
+    chunk, lanes : int
+        Samples per chunk, lanes mapped side by side.
+    settle_cycles : int
+        Times each run's first cycle is simulated before it.
+    jit : {"auto", True, False}
+        Compile the chunk function (``auto``: when a C compiler is found and the problem has
+        :data:`JIT_MIN_STEPS` samples x substeps or more).
+    """
+
+    def __init__(self, structure: DynamicStructure, runs, n_parameters: int, *, chunk: int = CHUNK,
+                 lanes: int = LANES, settle_cycles: int = SETTLE_CYCLES, jit="auto"):
+        self.structure = structure
+        self.runs = list(runs)
+        if not self.runs:
+            raise ValueError(f"{structure.name}: no runs")
+        self.n_parameters = int(n_parameters)
+        self.chunk, self.lanes = int(chunk), int(lanes)
+        self.n_observations = int(sum(r.samples if r.weight is None else np.count_nonzero(r.weight) for r in self.runs))
+        substeps = int(structure.constant("substeps", 1))
+        steps = sum(r.samples for r in self.runs) * substeps
+        if jit == "auto":
+            jit = compiler_available() and steps >= JIT_MIN_STEPS
+        self.jit = bool(jit)
+        try:
+            self._fn = chunk_function(structure, self.chunk, self.lanes, self.jit)
+        except RuntimeError:  # the compiler failed: casadi's virtual machine does the same, slower
+            if not self.jit:
+                raise
+            self.jit = False
+            self._fn = chunk_function(structure, self.chunk, self.lanes, False)
+        nu = len(structure.inputs)
+        self._sequences, self._run_part = [], []
+        for run in self.runs:
+            seq, part = self._sequence(run, settle_cycles, nu)
+            self._sequences.append(seq)
+            self._run_part.append(part)
+        self._layout()
+        self.evaluations = 0
+
+    # --- layout ----------------------------------------------------------------------------------
+    def _sequence(self, run: Run, settle_cycles: int, nu: int) -> tuple[np.ndarray, slice]:
+        """The run's data matrix (columns x samples): settling cycles, the run, padding at rest."""
+        cols = [np.asarray(run.data[name], dtype=float) for name in self.structure.inputs]
+        force = np.asarray(run.data["force"], dtype=float)
+        weight = np.ones(run.samples) if run.weight is None else np.asarray(run.weight, dtype=float)
+        prefix = int(run.settle) * int(settle_cycles)
+        order = np.r_[np.tile(np.arange(run.settle), settle_cycles), np.arange(run.samples)].astype(np.int64)
+        n = order.size
+        total = -(-n // self.chunk) * self.chunk
+        U = np.empty((nu, total))
+        for j, col in enumerate(cols):
+            U[j, :n] = col[order]
+            U[j, n:] = col[-1] if self.structure.inputs[j] != "speed" else 0.0  # padding: at rest
+        seq = np.zeros((self.structure.columns, total))
+        seq[nu:2 * nu] = U
+        seq[:nu, 1:] = U[:, :-1]
+        seq[:nu, 0] = U[:, 0]  # the first step is from the first sample to itself
+        seq[2 * nu] = float(run.step)
+        seq[2 * nu + 1, :n] = force[order]
+        seq[2 * nu + 2, prefix:n] = weight
+        return seq, slice(prefix, n)
+
+    def _layout(self) -> None:
+        """Runs packed into lanes, longest first onto the shortest lane; the chunk steps' data."""
+        counts = [s.shape[1] // self.chunk for s in self._sequences]
+        lanes = [[] for _ in range(self.lanes)]
+        for k in sorted(range(len(counts)), key=lambda k: -counts[k]):
+            lane = min(range(self.lanes), key=lambda j: sum(counts[i] for i in lanes[j]))
+            lanes[lane].append(k)
+        steps = max(sum(counts[i] for i in lane) for lane in lanes)
+        C, L = self.chunk, self.lanes
+        self._slots = [[_Slot(-1, True, 0) for _ in range(L)] for _ in range(steps)]
+        for j, lane in enumerate(lanes):
+            t = 0
+            for k in lane:
+                for c in range(counts[k]):
+                    self._slots[t][j] = _Slot(k, c == 0, c * C)
+                    t += 1
+        ncol = self.structure.columns
+        self._data = np.zeros((steps, ncol, C * L))
+        self._carry = np.zeros((steps, L))
+        filler = self._sequences[0][:, :C].copy()  # a finite chunk of weight 0 for the lanes' idle steps
+        filler[-1] = 0.0
+        for t, row in enumerate(self._slots):
+            for j, slot in enumerate(row):
+                block = filler if slot.run < 0 else self._sequences[slot.run][:, slot.offset:slot.offset + C]
+                self._data[t, :, j * C:(j + 1) * C] = block
+                self._carry[t, j] = 0.0 if slot.first else 1.0
+        self._steps = steps
+
+    # --- evaluation ------------------------------------------------------------------------------
+    def _locals(self, theta):
+        theta = np.asarray(theta, dtype=float)
+        if theta.shape != (self.n_parameters,):
+            raise ValueError(f"expected {self.n_parameters} parameters")
+        return [run.local(theta) for run in self.runs]
+
+    def _sweep(self, theta, keep: bool):
+        """Every chunk step once: per run its cost, J'r, J'J in local parameters (and r, J when ``keep``)."""
+        locals_ = self._locals(theta)
+        npar = len(self.structure.parameters)
+        C, L = self.chunk, self.lanes
+        P0 = np.array([p for p, _ in locals_])
+        xs = np.zeros((self._fn.size1_in(0), L))
+        cost = np.zeros(len(self.runs))
+        grad = np.zeros((len(self.runs), npar))
+        hess = np.zeros((len(self.runs), npar, npar))
+        kept = [([], []) for _ in self.runs] if keep else None
+        P = np.zeros((npar, L))
+        for t in range(self._steps):
+            row = self._slots[t]
+            for j, slot in enumerate(row):
+                P[:, j] = P0[max(slot.run, 0)]
+            xs = xs * self._carry[t][None, :]
+            out = self._fn(xs, self._data[t], P)
+            xs = np.array(out[0])
+            c = np.array(out[1]).ravel()
+            g = np.array(out[2])
+            H = np.array(out[3])
+            if keep:
+                R = np.array(out[4])
+                J = np.array(out[5])
+            for j, slot in enumerate(row):
+                if slot.run < 0:
+                    continue
+                cost[slot.run] += c[j]
+                grad[slot.run] += g[:, j]
+                hess[slot.run] += H[:, j * npar:(j + 1) * npar].reshape(npar, npar, order="F")
+                if keep:
+                    kept[slot.run][0].append(R[:, j])
+                    kept[slot.run][1].append(J[:, j * npar:(j + 1) * npar].reshape(C, npar, order="F"))
+        return locals_, cost, grad, hess, kept
+
+    def _map_jacobian(self, grads) -> np.ndarray:
+        """d local / d theta of one run (local parameters x global parameters)."""
+        G = np.zeros((len(grads), self.n_parameters))
+        for i, (indices, g) in enumerate(grads):
+            np.add.at(G[i], list(indices), g)
+        return G
+
+    def normal_equations(self, theta) -> tuple[float, np.ndarray, np.ndarray]:
+        """``1/2 |r|^2``, ``J^T r`` and ``J^T J`` over every run at the global vector ``theta``."""
+        try:
+            locals_, cost, grad, hess, _ = self._sweep(theta, keep=False)
+        except ValueError:  # a law without a value there (a non-positive exponential): not a point to step to
+            n = self.n_parameters
+            return float("nan"), np.full(n, np.nan), np.full((n, n), np.nan)
+        self.evaluations += 1
+        g = np.zeros(self.n_parameters)
+        H = np.zeros((self.n_parameters, self.n_parameters))
+        for k, (_, grads) in enumerate(locals_):
+            G = self._map_jacobian(grads)
+            g += G.T @ grad[k]
+            H += G.T @ hess[k] @ G
+        return float(cost.sum()), g, H
+
+    def residuals_and_jacobians(self, theta) -> list[tuple[np.ndarray, np.ndarray]]:
+        """Per run: weighted residuals of its samples and their Jacobian in the run's global parameters."""
+        locals_, _, _, _, kept = self._sweep(theta, keep=True)
+        out = []
+        for k, run in enumerate(self.runs):
+            r = np.concatenate(kept[k][0])[self._run_part[k]]
+            J = np.vstack(kept[k][1])[self._run_part[k]]
+            G = self._map_jacobian(locals_[k][1])[:, list(run.index)]
+            out.append((r, J @ G))
+        return out
+
+    def local_index(self) -> list[tuple]:
+        return [run.index for run in self.runs]
+
+    def simulate(self, theta) -> list[np.ndarray]:
+        """Each run's free-run model force [N] at theta (the measured force minus the residual, weight 1)."""
+        out = []
+        for k, (r, _) in enumerate(self.residuals_and_jacobians(theta)):
+            run = self.runs[k]
+            w = np.ones(run.samples) if run.weight is None else np.asarray(run.weight, dtype=float)
+            with np.errstate(divide="ignore", invalid="ignore"):
+                out.append(np.where(w > 0, np.asarray(run.data["force"], dtype=float) - r / np.where(w > 0, w, 1.0),
+                                    np.nan))
+        return out
+
+
+__all__ = ["DynamicProblem", "DynamicStructure", "Law", "Run", "chunk_function", "compiler_available", "step_function"]

@@ -1,0 +1,255 @@
+"""``bouc-wen``: a backbone plus a Bouc-Wen hysteretic state, a stiffness and an offset (semi-active dampers).
+
+An MR or electro-rheological damper's force has a yield: below it the fluid is nearly rigid
+and the force rises with the stroke, above it the force follows the speed. The Bouc-Wen state
+z draws that loop (Wen 1976; for MR dampers Spencer et al. 1997)::
+
+    dz/dt = A v - gamma |v| z |z|^(n-1) - beta v |z|^n
+    F = F_0 + k x + alpha z + f(v)
+
+with f the backbone (:mod:`isu_bench.identify.models.dynamic`; ``linear`` gives Spencer's simple
+Bouc-Wen model, ``c0 v``).
+
+**What is fixed, and why.** Scaling z by any s > 0 maps ``(A, alpha, beta, gamma)`` to
+``(A/s, alpha s, beta s^(n-1), gamma s^(n-1))`` and leaves the force unchanged: the four trade
+off exactly, so A is fixed at 1, and the fit uses the equivalent, well scaled parameters of the
+normalised state ``w = z / z_max`` in [-1, 1], ``z_max = (A / (beta + gamma))^(1/n)``::
+
+    dw/dt = (v - (1 - b) |v| w |w|^(n-1) - b v |w|^n) / x_y
+    F = F_0 + k x + F_y w + f(v)
+
+``F_y = alpha z_max`` [N] the hysteretic force's amplitude, ``x_y = z_max / A`` [m] the
+stroke over which it builds up (yield displacement), ``b = beta / (beta + gamma)`` the loop's
+shape (0.5: Spencer's beta = gamma), ``n`` in [1, 4] its sharpness. The record also gives
+alpha, beta, gamma at A = 1. The Coulomb friction F_c is left out: the Bouc-Wen element is a
+smoothed Coulomb friction (as x_y -> 0), so F_c and F_y would trade off. ``|w|^(n-1)`` is
+written ``(w^2 + e^2)^((n-1)/2)`` with e = 1e-9, so that the derivative in n exists at w = 0.
+
+**Discretisation**: the L-stable Rosenbrock method ROS2 (:func:`ros2`) with M substeps per
+sample, the speed linear in time between samples; M keeps the stiffness ``2 n v_max / x_y``
+times the substep at most :data:`TARGET` (for accuracy: the scheme is stable at any step; an
+explicit step at the data rate blows up where the yield takes less than a sample, as an MR
+damper's does at 1 kHz).
+
+Start values: the static fit gives the backbone's knee and slopes; then for each (x_y, n, b)
+of a small grid the normalised state w is integrated along the measured stroke (it depends on
+the path only: the Bouc-Wen model is rate-independent), the force is linear in F_y, the
+backbone's slopes, F_0 and k, and linear least squares picks the start.
+"""
+
+from __future__ import annotations
+
+import casadi as ca
+import numpy as np
+
+from isu_bench.identify.models.dynamic import (
+    DynamicEstimator,
+    DynamicKind,
+    backbone_basis,
+    backbone_force,
+    dynamic_section,
+    linear_fit,
+    structure_of,
+)
+from isu_bench.identify.models.generic import COMMON
+from isu_bench.identify.models.registry import Model, ParameterInfo
+
+EPS = 1e-9
+TARGET = 1.0
+YIELD_SHARES = (0.003, 0.01, 0.03, 0.08, 0.2, 0.5)  # x_y of the start's grid, in amplitudes
+EXPONENTS = (1.0, 2.0)
+SHAPES = (0.5, 0.0, -0.5)
+START_POINTS = 400  # per cycle, for the start's integration along the stroke
+START_SAMPLES = 40_000
+
+HYSTERESIS = (
+    ParameterInfo("F_y", "N", "Bouc-Wen hysteretic force amplitude (alpha z_max)", 0.0, 1e6),
+    ParameterInfo("x_y", "m", "Bouc-Wen yield displacement (z_max / A)", 1e-7, 1.0),
+    ParameterInfo("n", "1", "Bouc-Wen exponent (sharpness of the yield)", 1.0, 4.0),
+    ParameterInfo("b", "1", "Bouc-Wen shape beta / (beta + gamma)", -1.0, 0.9),
+)
+
+
+def hysteresis_rate(w, v, p):
+    """dw/dt of the normalised Bouc-Wen state [1/s] (numpy or casadi)."""
+    a = w * w + EPS * EPS
+    return (v - (1.0 - p["b"]) * np.fabs(v) * w * a ** ((p["n"] - 1.0) / 2.0) - p["b"] * v * a ** (p["n"] / 2.0)) / p["x_y"]
+
+
+def ros2(rate, x, v0, v1, h, M):
+    """M substeps of the L-stable second-order Rosenbrock method ROS2 on ``dx/dt = rate(x, v)`` (casadi).
+
+    Verwer, Spee, Blom and Hundsdorfer (1999), SIAM J. Sci. Comput. 20(4), Eq. (2.2), with
+    gamma = 1 + 1/sqrt(2), on the system made autonomous by taking the speed, linear in time
+    from v0 to v1 over h, as a state of slope ``a = (v1 - v0)/h``; with its exact Jacobian
+    ``W = I - gamma h_s df/dx``::
+
+        W k1 = f(x, v) + gamma h_s (df/dv) a
+        W k2 = f(x + h_s k1, v + h_s a) - 2 k1 - gamma h_s (df/dv) a
+        x'   = x + 3/2 h_s k1 + 1/2 h_s k2
+
+    Linearly implicit (no Newton iteration), stable however stiff the state (a Bouc-Wen state
+    whose yield takes a fraction of a sample), second order where it is resolved.
+    """
+    nx = len(x)
+    gamma = 1.0 + 1.0 / np.sqrt(2.0)
+    xs = ca.SX.sym("xs", nx)
+    vs = ca.SX.sym("vs")
+    f_sym = ca.vertcat(*rate([xs[i] for i in range(nx)], vs))
+    parts = ca.Function("ros2_parts", [xs, vs], [f_sym, ca.jacobian(f_sym, xs), ca.jacobian(f_sym, vs)])
+    hs = h / M
+    a = (v1 - v0) / h
+    X = ca.vertcat(*x)
+    for m in range(M):
+        v = v0 + (v1 - v0) * (m / M)
+        f, fx, fv = parts(X, v)
+        W = ca.SX.eye(nx) - gamma * hs * fx
+        solve = (lambda b: b / W) if nx == 1 else (lambda b: ca.solve(W, b))
+        k1 = solve(f + gamma * hs * fv * a)
+        f2, _, _ = parts(X + hs * k1, v + hs * a)
+        k2 = solve(f2 - 2.0 * k1 - gamma * hs * fv * a)
+        X = X + 1.5 * hs * k1 + 0.5 * hs * k2
+    return [X[i] for i in range(nx)]
+
+
+def make_step(backbone: str):
+    def step(x, u0, u1, h, p, c):
+        return ros2(lambda s, v: [hysteresis_rate(s[0], v, p)], x, u0["speed"], u1["speed"], h, int(c["substeps"]))
+    return step
+
+
+def make_output(backbone: str):
+    def output(x, u, p, c):
+        return p["F_0"] + p["k"] * u["stroke"] + p["F_y"] * x[0] + backbone_force(backbone, u["speed"], p)
+    return output
+
+
+def path_state(stroke, settle: int, candidates) -> np.ndarray:
+    """The normalised state w along a stroke for several (x_y, n, b) at once (samples x candidates), numpy.
+
+    Integrated in the stroke itself (dw/dx, the model being rate-independent) at about
+    :data:`START_POINTS` points per cycle, from the state the first cycle leaves, and
+    interpolated back onto the samples: good enough for a start.
+    """
+    x = np.asarray(stroke, dtype=float)
+    front = np.r_[x[:settle], x] if settle else x
+    q = max(1, (settle or x.size) // START_POINTS)
+    idx = np.r_[np.arange(0, front.size, q), front.size - 1]
+    xs = front[idx]
+    xy = np.array([c[0] for c in candidates])
+    n = np.array([c[1] for c in candidates])
+    b = np.array([c[2] for c in candidates])
+    w = np.zeros(len(candidates))
+    out = np.empty((xs.size, len(candidates)))
+    out[0] = w
+
+    def rate(w, dx):
+        a = w * w + EPS * EPS
+        return (dx - (1 - b) * abs(dx) * w * a ** ((n - 1) / 2) - b * dx * a ** (n / 2)) / xy
+
+    for i in range(1, xs.size):
+        dx = xs[i] - xs[i - 1]
+        sub = int(np.clip(np.ceil(np.max(4 * abs(dx) / xy)), 1, 50))
+        d = dx / sub
+        for _ in range(sub):
+            k1 = rate(w, d)
+            k2 = rate(w + 0.5 * k1, d)
+            k3 = rate(w + 0.5 * k2, d)
+            k4 = rate(w + k3, d)
+            w = np.clip(w + (k1 + 2 * k2 + 2 * k3 + k4) / 6, -1.5, 1.5)
+        out[i] = w
+    full = np.empty((front.size, len(candidates)))
+    for j in range(len(candidates)):
+        full[:, j] = np.interp(np.arange(front.size), idx, out[:, j])
+    return full[settle:]
+
+
+def hysteresis_start(backbone: str, data, static: dict) -> dict:
+    """Start values of a backbone plus Bouc-Wen state (see the module notes)."""
+    amplitude = float(np.median([r.amplitude for r in data.runs]))
+    candidates = [(share * amplitude, n, b) for share in YIELD_SHARES for n in EXPONENTS for b in SHAPES]
+    total = sum(r.force.size for r in data.runs)
+    step = max(1, total // START_SAMPLES)
+    states, bases, ys, extra = [], [], [], []
+    for r in data.runs:
+        W = path_state(r.stroke, r.settle, candidates)
+        B, names = backbone_basis(backbone, r.speed, data.nonlinear)
+        states.append(W[::step])
+        bases.append(B[::step])
+        extra.append(np.column_stack([np.ones(r.force.size), r.stroke])[::step])
+        ys.append(r.force[::step])
+    W, B, E, y = np.vstack(states), np.vstack(bases), np.vstack(extra), np.concatenate(ys)
+    best = None
+    for j, cand in enumerate(candidates):
+        coef, sse = linear_fit([W[:, j], *B.T, *E.T], y)
+        if coef[0] > 0 and (best is None or sse < best[0]):
+            best = (sse, cand, coef)
+    start = dict(static)
+    start.update(data.nonlinear)
+    if best is None:  # no loop of the grid fits with a positive force: a small one
+        start.update({"F_y": 1e-3 * float(np.std(y)), "x_y": 0.03 * amplitude, "n": 2.0, "b": 0.5})
+        return start
+    _, (xy, n, b), coef = best
+    nb = len(names)
+    start.update({"F_y": float(coef[0]), "x_y": float(xy), "n": float(n), "b": float(b)})
+    start.update({name: max(float(c), 0.0) for name, c in zip(names, coef[1:1 + nb])})
+    start["F_0"], start["k"] = float(coef[1 + nb]), float(coef[2 + nb])
+    return start
+
+
+def stiffness(backbone: str, p: dict, run) -> float:
+    return float(2.0 * p["n"] * np.max(np.abs(run.speed)) / max(p["x_y"], 1e-12))
+
+
+def classical(p: dict) -> dict:
+    """The classical parameters at A = 1: alpha [N/m], beta and gamma [1/m^n], n."""
+    zmax = p["x_y"]
+    return {"A": 1.0, "alpha": p["F_y"] / zmax, "beta": p["b"] / zmax ** p["n"],
+            "gamma": (1.0 - p["b"]) / zmax ** p["n"], "n": p["n"]}
+
+
+FIXED = ("A = 1: scaling z maps (A, alpha, beta, gamma) to (A/s, alpha s, beta s^(n-1), gamma s^(n-1)) and leaves "
+         "the force unchanged, so the four trade off exactly; fitted as F_y = alpha z_max, x_y = z_max/A, "
+         "b = beta/(beta + gamma) with z_max = (A/(beta + gamma))^(1/n) (the record's 'derived' gives alpha, beta, "
+         "gamma at A = 1)",
+         "no Coulomb friction F_c: the Bouc-Wen element is a smoothed Coulomb friction, so F_c and F_y would trade off",
+         "n bounded to [1, 4], b to [-1, 0.9] (a bounded, dissipative loop)")
+
+KIND = DynamicKind(
+    name="bouc-wen",
+    states=1,
+    inputs=("speed", "stroke"),
+    own=HYSTERESIS,
+    uses_backbone=True,
+    friction=False,
+    step=make_step,
+    output=make_output,
+    start=hysteresis_start,
+    stiffness=stiffness,
+    target=TARGET,
+    scheme=f"L-stable Rosenbrock ROS2 (linearly implicit, second order) with substeps, the speed linear in time "
+           f"between samples; substeps keep stiffness x substep (2 n |v| / x_y) at most {TARGET:g}",
+    fixed=FIXED,
+    derived=classical,
+)
+
+
+class BoucWenEstimator(DynamicEstimator):
+    """:class:`~isu_bench.identify.models.dynamic.DynamicEstimator` of the Bouc-Wen model."""
+
+    kind = KIND
+
+
+MODEL = Model(
+    name="bouc-wen",
+    kind="dynamic",
+    title="backbone plus a Bouc-Wen hysteretic state (A fixed), a stiffness and an offset",
+    equation="dw/dt = (v - (1 - b)|v| w|w|^(n-1) - b v|w|^n)/x_y; F = F_0 + k x + F_y w + f(v) "
+             "(z = z_max w of dz/dt = A v - gamma|v|z|z|^(n-1) - beta v|z|^n with A = 1)",
+    parameters=(*HYSTERESIS, *(c for c in COMMON if c.symbol != "F_c")),
+    structure=lambda backbone="piecewise", substeps=1: structure_of(KIND, backbone, substeps),
+    start=hysteresis_start,
+    estimator=BoucWenEstimator,
+    summary=dynamic_section,
+    applies_to=("damping",),
+)

@@ -1,0 +1,765 @@
+"""What every dynamic damper model shares: the backbone, the runs, the parameters' laws, the estimator, prediction.
+
+A dynamic model (``lag``, ``maxwell``, ``bouc-wen``, ``spencer``) carries a state from sample to
+sample, so that its force draws the loops a bench records rather than a single curve F(v). Each
+model module gives a :class:`DynamicKind`: its states, its own parameters, its discretised step
+and output (for :class:`~isu_bench.identify.core.dynamic.DynamicStructure`), how its start values
+follow from the static fit, and how stiff it is (which sets the substeps). This module does the
+rest, for all of them:
+
+- **Backbone.** The static force law inside the model, per direction as the generic models
+  have it (:mod:`isu_bench.identify.models.generic`): ``piecewise``, ``digressive`` or
+  ``linear`` (one slope per direction), ``f(v) = f_c(max(v, 0)) - f_r(max(-v, 0))``, which is
+  continuous through v = 0 since each law is 0 at rest.
+- **Runs.** A conditioned run (whole steady cycles, the stroke zeroed, the speed estimated) is
+  simulated whole, from its measured speed and stroke, after its first cycle twice from a zero
+  state (:data:`~isu_bench.identify.core.dynamic.SETTLE_CYCLES`), so the state at its first sample
+  is a settled cycle's. Since a run is simulated whole it sits in one temperature bin, the one
+  holding most of its samples.
+- **Parameters as laws of the current.** Parameters are per *group* (test setting and
+  temperature bin, as for the generic models); inside a group a run's control current
+  (``--current-a``, a ``current_A`` column) is a number the parameters depend on: per parameter
+  ``independent`` per current (the default), ``shared``, or a law (``linear``, ``quadratic``,
+  ``exponential``, ``interpolate``: :mod:`isu_bench.identify.core.laws`). A law's coefficients are
+  the parameter's values at a few fitted currents, bounded as the parameter is; a fit with a
+  law predicts a current it was not given.
+- **Start values** come from the static fit: the backbone's generic estimator per group and
+  current gives the backbone's nonlinear parameter (knee, exponent), F_0, k and F_c; the
+  model then finds its own (a lag's tau, a Bouc-Wen's yield displacement) on a small grid where
+  the force is linear in the rest, by linear least squares, as the generic models start.
+- **Estimation**: single shooting with forward sensitivities through casadi
+  (:class:`~isu_bench.identify.core.dynamic.DynamicProblem`), the bounded Levenberg-Marquardt,
+  Newey-West standard errors, the identifiability check. The substeps are set by the model's
+  stiffness times the sample step at the start, and checked again at the solution (refitted
+  from there with more substeps when the solution is stiffer).
+- **Scores** are always the free-run force: the model simulated from the measured stroke and
+  speed alone, never corrected by the measured force (no one-step-ahead prediction):
+  R^2, NRMSE = RMSE / std(F), RMSE [N], RMSE / max|F|, per run and pooled.
+- **Prediction** (:class:`DynamicPredictor`) runs a fitted model, from its fit record alone
+  (plain JSON, SI units), on other runs: the held-out scores of a validation.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field, replace
+from typing import Callable
+
+import numpy as np
+
+from isu_bench.identify.choices import TEMPERATURE_BIN_K
+from isu_bench.identify.core.dynamic import CHUNK, SETTLE_CYCLES, DynamicProblem, DynamicStructure, Run
+from isu_bench.identify.core.laws import DEFAULT_LAW, LAWS, Law
+from isu_bench.identify.core.least_squares import ParameterSpec, least_squares
+from isu_bench.identify.core.numbers import rounded
+from isu_bench.identify.core.parameters import Estimate
+from isu_bench.identify.errors import ConditionError, IdentifiabilityError
+from isu_bench.identify.io.binning import pieces_of
+from isu_bench.identify.io.signals import friction_basis, wheel_speed
+from isu_bench.identify.models import digressive, piecewise
+from isu_bench.identify.models.generic import (
+    COMMON,
+    DamperLaw,
+    GenericDamperEstimator,
+    group_label,
+    residual_for,
+)
+from isu_bench.identify.models import registry
+from isu_bench.identify.models.registry import ParameterInfo
+
+SMOOTHING_SPEED = 0.005  # m/s, as the generic models' friction
+HAC_MIN_LAGS = 20
+MAX_SUBSTEPS = 64
+CURRENT_UNIT = "A"
+
+
+# --- backbones -----------------------------------------------------------------------------------
+def _linear_force(u, p):
+    return p["C"] * u
+
+
+LINEAR = DamperLaw(
+    parameters=(ParameterInfo("C", "N s/m", "damping slope", 0.0, 1e8),),
+    force=_linear_force,
+    candidates=lambda u_max: [{}],
+    basis=lambda u, nonlinear: (np.column_stack([u]), ("C",)),
+)
+_LINEAR_RESIDUAL = residual_for(LINEAR)
+BACKBONES = {"piecewise": (piecewise.LAW, piecewise.RESIDUAL), "digressive": (digressive.LAW, digressive.RESIDUAL),
+             "linear": (LINEAR, _LINEAR_RESIDUAL)}
+NONLINEAR = {"piecewise": ("v_knee",), "digressive": ("n",), "linear": ()}
+
+
+def backbone_symbols(backbone: str) -> tuple:
+    law = BACKBONES[backbone][0]
+    return tuple(f"{s.symbol}_{d}" for d in ("c", "r") for s in law.parameters)
+
+
+def backbone_parameters(backbone: str) -> tuple:
+    law = BACKBONES[backbone][0]
+    return tuple(ParameterInfo(f"{s.symbol}_{d}", s.unit, f"{s.description} ({word})", s.lower, s.upper)
+                 for d, word in (("c", "compression"), ("r", "rebound")) for s in law.parameters)
+
+
+def backbone_force(backbone: str, v, p):
+    """The backbone's force [N] at speed ``v`` [m/s] (numpy or casadi), ``p`` by symbol with ``_c``/``_r``."""
+    law = BACKBONES[backbone][0]
+    comp = {s.symbol: p[f"{s.symbol}_c"] for s in law.parameters}
+    reb = {s.symbol: p[f"{s.symbol}_r"] for s in law.parameters}
+    return law.force(np.fmax(v, 0.0), comp) - law.force(np.fmax(-v, 0.0), reb)
+
+
+def backbone_basis(backbone: str, v, nonlinear: dict):
+    """With the backbone's nonlinear parameters fixed (``nonlinear`` by symbol with ``_c``/``_r``) its force is
+    ``B @ coefficients``: (B, coefficient symbols)."""
+    law = BACKBONES[backbone][0]
+    own = NONLINEAR[backbone]
+    Bc, names = law.basis(np.fmax(v, 0.0), {n: nonlinear[f"{n}_c"] for n in own})
+    Br, _ = law.basis(np.fmax(-v, 0.0), {n: nonlinear[f"{n}_r"] for n in own})
+    return np.column_stack([Bc, -Br]), tuple(f"{n}_c" for n in names) + tuple(f"{n}_r" for n in names)
+
+
+def backbone_slope(backbone: str, v, p) -> np.ndarray:
+    """d f / d v [N s/m] at speeds ``v`` (numpy), by central differences."""
+    v = np.asarray(v, dtype=float)
+    h = 1e-6 * np.maximum(np.abs(v), 1e-3)
+    return (backbone_force(backbone, v + h, p) - backbone_force(backbone, v - h, p)) / (2 * h)
+
+
+# --- a model's description -----------------------------------------------------------------------
+@dataclass(frozen=True)
+class DynamicKind:
+    """What a dynamic model module states (see the module notes).
+
+    Attributes
+    ----------
+    name : str
+    states : int
+    inputs : tuple of str
+        From ``speed``, ``stroke``, ``friction`` (the friction basis of the speed).
+    own : tuple of ParameterInfo
+        The model's own parameters.
+    uses_backbone : bool
+    friction : bool
+        Whether the model has the Coulomb friction F_c tanh(v / v_s) (a Bouc-Wen element is one).
+    step, output : callable
+        ``make_step(backbone) -> step`` and ``make_output(backbone) -> output`` for the structure.
+    start : callable
+        ``start(backbone, data, static) -> dict``: the model's start values from the static fit
+        (``static``: by symbol) and the data (:class:`StartData`).
+    stiffness : callable
+        ``stiffness(backbone, p, data) -> 1/s``: the largest rate of the state's dynamics.
+    target : float
+        Stiffness x substep the scheme keeps to (for accuracy: every scheme here is stable at any step).
+    scheme : str
+        The discretisation in words, for the record.
+    fixed : tuple of str
+        What is fixed or left out, and why (the record's ``fixed``).
+    derived : callable, optional
+        ``derived(p) -> dict``: other parametrisations of the same model (literature's), for the record.
+    """
+
+    name: str
+    states: int
+    inputs: tuple
+    own: tuple
+    uses_backbone: bool
+    friction: bool
+    step: Callable
+    output: Callable
+    start: Callable
+    stiffness: Callable
+    target: float
+    scheme: str
+    fixed: tuple = ()
+    derived: Callable | None = None
+
+    def symbols(self, backbone: str) -> tuple:
+        common = ("F_0", "k") + (("F_c",) if self.friction else ())
+        return (backbone_symbols(backbone) if self.uses_backbone else ()) + tuple(p.symbol for p in self.own) + common
+
+    def parameter_info(self, backbone: str) -> dict:
+        common = {c.symbol: c for c in COMMON if c.symbol != "F_c" or self.friction}
+        back = {p.symbol: p for p in backbone_parameters(backbone)} if self.uses_backbone else {}
+        return back | {p.symbol: p for p in self.own} | common
+
+
+_STRUCTURES: dict = {}
+
+
+def structure_of(kind: DynamicKind, backbone: str, substeps: int, smoothing_speed: float = SMOOTHING_SPEED):
+    """The model's :class:`DynamicStructure` (one per model, backbone, substeps: the casadi cache key)."""
+    key = (kind.name, backbone, int(substeps), float(smoothing_speed))
+    if key not in _STRUCTURES:
+        if backbone not in BACKBONES:
+            raise IdentifiabilityError(f"no backbone {backbone!r}; the backbones are {', '.join(BACKBONES)}")
+        funcs = _FUNCTIONS.setdefault((kind.name, backbone), (kind.step(backbone), kind.output(backbone)))
+        _STRUCTURES[key] = DynamicStructure(
+            name=f"{kind.name.replace('-', '_')}_{backbone}", parameters=kind.symbols(backbone), inputs=kind.inputs,
+            states=kind.states, step=funcs[0], output=funcs[1],
+            constants=(("substeps", int(substeps)), ("smoothing_speed", float(smoothing_speed))))
+    return _STRUCTURES[key]
+
+
+_FUNCTIONS: dict = {}
+
+
+# --- runs ----------------------------------------------------------------------------------------
+@dataclass(frozen=True, eq=False)
+class RunData:
+    """One conditioned run as a dynamic model reads it."""
+
+    record: object
+    name: str
+    speed: np.ndarray
+    stroke: np.ndarray
+    friction: np.ndarray
+    force: np.ndarray
+    time: np.ndarray
+    step: float
+    settle: int  # samples of the first cycle
+    current: float | None
+    setting: str | None
+    temperature: float | None  # the bin's nominal temperature
+    window: int  # the speed filter's window [samples]
+
+    def columns(self) -> dict:
+        return {"speed": self.speed, "stroke": self.stroke, "friction": self.friction, "force": self.force}
+
+    @property
+    def amplitude(self) -> float:
+        return 0.5 * float(np.ptp(self.stroke))
+
+
+def run_data(records, *, smoothing_speed: float = SMOOTHING_SPEED, temperature_bin: float = TEMPERATURE_BIN_K):
+    """The damping records as :class:`RunData`, each in the temperature bin of most of its samples; notes."""
+    records = [r for r in records if r.program == "damping"]
+    if not records:
+        raise IdentifiabilityError("no damping runs to fit")
+    pieces, _ = pieces_of(records, width=temperature_bin, min_samples=0)
+    nominal = {}
+    for p in pieces:
+        best = nominal.get(p.record.path)
+        if best is None or p.samples > best[1]:
+            nominal[p.record.path] = (p.nominal, p.samples)
+    out, notes = [], []
+    for r in records:
+        v, _, noise, window = wheel_speed(r, smoothing_speed=smoothing_speed)
+        t = np.asarray(r.data["time"], dtype=float)
+        step = float(np.median(np.diff(t))) if t.size > 1 else 0.0
+        if r.cycles is not None and len(r.cycles) > 1:
+            settle = int(r.cycles[1] - r.cycles[0])
+        elif r.conditions.get("frequency_Hz"):
+            settle = min(int(round(1.0 / (r.conditions["frequency_Hz"] * step))), r.samples)
+        else:
+            settle = 0
+            notes.append(f"{r.path.name}: no cycle found to settle the state on: simulated from a zero state")
+        temperature = nominal.get(r.path, (r.conditions.get("temperature_C"), 0))[0]
+        bins = {round(float(x), 6) for x in np.asarray(r.data.get("temperature", []))}
+        if len(bins) > 1 and max(bins) - min(bins) > temperature_bin:
+            notes.append(f"{r.path.name}: its temperature spans {min(bins):.4g} to {max(bins):.4g} C; a dynamic model "
+                         f"simulates a run whole, so it is fitted in the bin of most of its samples")
+        setting = r.conditions.get("setting")
+        out.append(RunData(
+            record=r, name=r.path.name, speed=np.asarray(v, dtype=float), stroke=np.asarray(r.data["stroke"], float),
+            friction=friction_basis(v, smoothing_speed=smoothing_speed, velocity_noise=noise),
+            force=np.asarray(r.data["force"], dtype=float), time=t, step=step, settle=settle,
+            current=r.conditions.get("current_A"), setting=None if setting is None else str(setting),
+            temperature=temperature, window=int(window)))
+    return out, notes
+
+
+# --- start values --------------------------------------------------------------------------------
+@dataclass(frozen=True, eq=False)
+class StartData:
+    """The runs of one group and current, for a model's start values."""
+
+    runs: tuple
+    backbone: str
+    nonlinear: dict  # the backbone's nonlinear parameters from the static fit
+
+    def stacked(self, settle: bool = True) -> list[tuple]:
+        """Per run its arrays with the first cycle put in front (to settle a state on), and the samples to keep."""
+        out = []
+        for r in self.runs:
+            n0 = r.settle if settle else 0
+            idx = np.r_[np.arange(n0), np.arange(r.force.size)]
+            out.append((r, idx, slice(n0, None)))
+        return out
+
+
+def linear_fit(columns, y):
+    """Least squares of ``y`` on the columns (each scaled to unit size first): (coefficients, SSE)."""
+    X = np.column_stack(columns)
+    norm = np.maximum(np.max(np.abs(X), axis=0), 1e-300)
+    coef = np.linalg.lstsq(X / norm, y, rcond=None)[0] / norm
+    return coef, float(np.sum((y - X @ coef) ** 2))
+
+
+def _static_values(backbone: str, runs, *, friction: str, smoothing_speed: float, temperature_bin: float):
+    """The backbone's generic fit to the runs: values by symbol (sample-weighted over its groups) and statistics."""
+    law, residual = BACKBONES[backbone]
+    estimator = GenericDamperEstimator(f"{backbone}", law, residual, friction=friction, smoothing_speed=smoothing_speed,
+                                       temperature_bin=max(temperature_bin, 1e3), min_samples=0)
+    fit = estimator.fit([r.record for r in runs])
+    sol = fit.solution
+    values: dict = {}
+    weights: dict = {}
+    for seg, res in zip(fit.setup.segments, sol.residuals):
+        for j, gi in enumerate(seg.index):
+            sym = fit.setup.specs[gi].symbol
+            values[sym] = values.get(sym, 0.0) + sol.x[gi] * res.size
+            weights[sym] = weights.get(sym, 0) + res.size
+    values = {k: v / weights[k] for k, v in values.items()}
+    y = np.concatenate([seg.data["force"] for seg in fit.setup.segments])
+    r = np.concatenate(sol.residuals)
+    sst = float(np.sum((y - y.mean()) ** 2))
+    stats = {"r2": 1.0 - float(r @ r) / sst if sst > 0 else None,
+             "nrmse_pct": 100.0 * math.sqrt(float(r @ r) / sst) if sst > 0 else None}
+    return values, stats
+
+
+# --- the fit -------------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class Group:
+    """Runs sharing one set of laws: a test setting and a temperature bin."""
+
+    setting: str | None
+    temperature: float | None
+    label: str
+    runs: tuple  # indices into the run list
+    currents: tuple  # the fitted currents (None: none stated)
+
+
+def parameter_name(symbol: str, label: str, node) -> str:
+    parts = [label] if label else []
+    if node is not None:
+        parts.append(f"{node:g} {CURRENT_UNIT}")
+    return f"{symbol}[{','.join(parts)}]" if parts else symbol
+
+
+@dataclass(frozen=True, eq=False)
+class DynamicSetup:
+    """Everything a dynamic fit set up, for its record and its predictions."""
+
+    kind: DynamicKind
+    backbone: str
+    structure: DynamicStructure
+    specs: tuple
+    runs: tuple  # RunData
+    groups: tuple
+    laws: tuple  # per group: {symbol: (Law, tuple of global indices)}
+    substeps: int
+    settle_cycles: int
+    smoothing_speed: float
+    temperature_bin: float
+    static: tuple  # per group and current: {"group", "current_A", "r2", "nrmse_pct"}
+    notes: tuple
+
+    def index(self, name: str) -> int:
+        return [s.name for s in self.specs].index(name)
+
+
+def free_run_scores(measured, model) -> dict:
+    """R^2, NRMSE = RMSE / std(F) [%], RMSE [N] and RMSE / max|F| [%] of a free-run force against the measured."""
+    y = np.asarray(measured, dtype=float)
+    m = np.asarray(model, dtype=float)
+    ok = np.isfinite(m)
+    if not ok.all():
+        return {"samples": int(y.size), "r2": None, "nrmse_pct": None, "rmse_n": None, "rmse_over_max_pct": None,
+                "finite": False}
+    r = y - m
+    rmse = float(np.sqrt(np.mean(r * r))) if y.size else float("nan")
+    std = float(np.std(y)) if y.size else 0.0
+    peak = float(np.max(np.abs(y))) if y.size else 0.0
+    return {"samples": int(y.size), "r2": 1.0 - (rmse / std) ** 2 if std > 0 else None,
+            "nrmse_pct": 100.0 * rmse / std if std > 0 else None, "rmse_n": rmse,
+            "rmse_over_max_pct": 100.0 * rmse / peak if peak > 0 else None, "finite": True}
+
+
+@dataclass(frozen=True, eq=False)
+class DynamicFit:
+    """Result of :meth:`DynamicEstimator.fit`: the solution, what was set up, the scores."""
+
+    solution: object
+    setup: DynamicSetup
+    scores: dict  # {"runs": [...], "pooled": {...}}
+    validation: dict | None = None
+    notes: tuple = field(default=())
+
+    @property
+    def model_force(self) -> list[np.ndarray]:
+        """Each run's free-run model force [N]."""
+        return [r.force - res for r, res in zip(self.setup.runs, self.solution.residuals)]
+
+    def to_dict(self) -> dict:
+        """The fit's record (fit.json's damper section for a dynamic model, SI units)."""
+        return dynamic_section(self)
+
+    def predictor(self) -> "DynamicPredictor":
+        return DynamicPredictor.from_dict(self.to_dict())
+
+    def predict(self, records) -> dict:
+        """Free-run prediction on other runs (see :meth:`DynamicPredictor.predict`)."""
+        return self.predictor().predict(records)
+
+
+class DynamicEstimator:
+    """Fit a dynamic damper model to damping runs (see the module notes).
+
+    Parameters
+    ----------
+    kind : DynamicKind, optional
+        The model (a model's estimator class names its own).
+    backbone : {"piecewise", "digressive", "linear"}
+    laws : dict, optional
+        Symbol -> law (:data:`~isu_bench.identify.core.laws.LAWS`) over the runs' currents; the
+        others are ``independent`` (or the model's default).
+    friction : {"fit", "none"}
+        The Coulomb friction of the models that have one: fitted or left out.
+    settle_cycles : int
+        Times each run's first cycle is simulated before it.
+    substeps : "auto" or int
+    jit : "auto" or bool
+    """
+
+    kind: DynamicKind | None = None  # a model's estimator names its kind
+
+    def __init__(self, kind: DynamicKind | None = None, *, backbone: str = "piecewise", laws: dict | None = None,
+                 friction: str = "fit", smoothing_speed: float = SMOOTHING_SPEED,
+                 temperature_bin: float = TEMPERATURE_BIN_K, settle_cycles: int = SETTLE_CYCLES, substeps="auto",
+                 jit="auto", max_iterations: int = 100, chunk: int = CHUNK, defaults: dict | None = None):
+        if backbone not in BACKBONES:
+            raise IdentifiabilityError(f"--backbone {backbone}: the backbones are {', '.join(BACKBONES)}")
+        if friction not in ("fit", "none"):
+            raise IdentifiabilityError(f"--friction {friction}: a dynamic model fits its friction or leaves it out "
+                                       f"(fit, none)")
+        kind = kind or type(self).kind
+        if kind is None:
+            raise TypeError("a DynamicEstimator needs a model's kind")
+        self.kind, self.backbone = kind, backbone
+        self.laws = dict(defaults or {}) | dict(laws or {})
+        symbols = kind.symbols(backbone)
+        for symbol, law in self.laws.items():
+            if symbol not in symbols:
+                raise IdentifiabilityError(f"law for {symbol!r}: the {kind.name} model with a {backbone} backbone has "
+                                           f"the parameters {', '.join(symbols)}")
+            if law not in LAWS:
+                raise IdentifiabilityError(f"law {law!r} for {symbol}: the laws are {', '.join(LAWS)}")
+        self.friction = friction
+        self.smoothing_speed = float(smoothing_speed)
+        self.temperature_bin = float(temperature_bin)
+        self.settle_cycles = int(settle_cycles)
+        self.substeps = substeps
+        self.jit = jit
+        self.max_iterations = int(max_iterations)
+        self.chunk = int(chunk)
+
+    # --- set-up --------------------------------------------------------------------------------
+    def _groups(self, runs) -> list[Group]:
+        keys: dict = {}
+        for i, r in enumerate(runs):
+            key = (r.setting, None if r.temperature is None else round(float(r.temperature), 6))
+            keys.setdefault(key, []).append(i)
+        n_settings = len({k[0] for k in keys})
+        n_temps = len({k[1] for k in keys if k[1] is not None})
+        out = []
+        for (setting, temperature), members in sorted(keys.items(), key=lambda kv: (str(kv[0][0]), kv[0][1] or 0.0)):
+            currents = [runs[i].current for i in members]
+            if any(c is None for c in currents) and any(c is not None for c in currents):
+                missing = [runs[i].name for i in members if runs[i].current is None]
+                raise ConditionError(f"some runs state a control current and these do not: {', '.join(missing[:5])}; "
+                                     f"give --current-a for each file (or a current_A column)")
+            levels = tuple(sorted({round(float(c), 9) for c in currents if c is not None})) or (None,)
+            label = group_label(setting, temperature, settings=n_settings, temperatures=n_temps)
+            out.append(Group(setting, temperature, label, tuple(members), levels))
+        return out
+
+    def setup(self, records) -> DynamicSetup:
+        runs, notes = run_data(records, smoothing_speed=self.smoothing_speed, temperature_bin=self.temperature_bin)
+        groups = self._groups(runs)
+        symbols = self.kind.symbols(self.backbone)
+        info = self.kind.parameter_info(self.backbone)
+        specs, laws, static = [], [], []
+        starts = []  # per group: {current: {symbol: value}}
+        for g in groups:
+            by_level = {}
+            for level in g.currents:
+                members = [runs[i] for i in g.runs if (runs[i].current is None and level is None)
+                           or (level is not None and runs[i].current is not None and abs(runs[i].current - level) < 1e-9)]
+                values, stats = _static_values(self.backbone, members, friction="fit" if self.kind.friction else "none",
+                                               smoothing_speed=self.smoothing_speed,
+                                               temperature_bin=self.temperature_bin)
+                static.append({"group": g.label, "current_A": level, **{k: rounded(v) for k, v in stats.items()}})
+                nonlinear = {k: v for k, v in values.items() if k.rsplit("_", 1)[0] in NONLINEAR[self.backbone]}
+                start = self.kind.start(self.backbone, StartData(tuple(members), self.backbone, nonlinear), values)
+                if self.friction == "none" or not self.kind.friction:
+                    start.pop("F_c", None)
+                by_level[level] = start
+            starts.append(by_level)
+            group_laws = {}
+            for symbol in symbols:
+                name = self.laws.get(symbol, DEFAULT_LAW)
+                try:
+                    law = Law.over(name, g.currents)
+                except ValueError as exc:
+                    raise IdentifiabilityError(f"{symbol}{f' [{g.label}]' if g.label else ''}: {exc}") from None
+                lo, hi = info[symbol].lower, info[symbol].upper
+                if name == "exponential":
+                    lo = max(lo, 1e-12)
+                fixed = symbol == "F_c" and self.friction == "none"
+                values = {lvl: (0.0 if fixed else by_level[lvl][symbol]) for lvl in g.currents}
+                node_values = law.start({(0.0 if k is None else k): v for k, v in values.items()}) \
+                    if law.nodes != (None,) else np.array([values[None]])
+                indices = []
+                for node, value in zip(law.nodes, node_values):
+                    value = float(np.clip(value, lo, hi))
+                    scale = max(abs(value), _typical(symbol, by_level, info), 1e-12)
+                    inside = 1e-3 * scale
+                    if not fixed and np.isfinite(lo) and np.isfinite(hi) and hi - lo > 2 * inside:
+                        value = min(max(value, lo + inside), hi - inside)
+                    elif not fixed and np.isfinite(lo) and value <= lo:
+                        value = lo + inside
+                    labels = tuple((k, v) for k, v in (("setting", g.setting), ("temperature_C", g.temperature),
+                                                       ("current_A", node)) if v is not None)
+                    indices.append(len(specs))
+                    specs.append(ParameterSpec(parameter_name(symbol, g.label, node), symbol, info[symbol].unit,
+                                               0.0 if fixed else value, lo, hi, not fixed, scale, labels,
+                                               "friction left out (--friction none)" if fixed else "fit"))
+                group_laws[symbol] = (law, tuple(indices))
+            laws.append(group_laws)
+        substeps = self._substeps(runs, groups, laws, np.array([s.initial for s in specs]))
+        structure = structure_of(self.kind, self.backbone, substeps, self.smoothing_speed)
+        return DynamicSetup(kind=self.kind, backbone=self.backbone, structure=structure, specs=tuple(specs),
+                            runs=tuple(runs), groups=tuple(groups), laws=tuple(laws), substeps=substeps,
+                            settle_cycles=self.settle_cycles, smoothing_speed=self.smoothing_speed,
+                            temperature_bin=self.temperature_bin, static=tuple(static), notes=tuple(notes))
+
+    def _substeps(self, runs, groups, laws, theta) -> int:
+        if self.substeps != "auto":
+            return int(self.substeps)
+        return needed_substeps(self.kind, self.backbone, _pairs(runs, groups, laws, theta))
+
+    def problem(self, setup: DynamicSetup, *, weights=None) -> DynamicProblem:
+        built = []
+        for g, group_laws in zip(setup.groups, setup.laws):
+            for i in g.runs:
+                r = setup.runs[i]
+                params = tuple((idx, law, r.current) for law, idx in (group_laws[s] for s in setup.structure.parameters))
+                built.append((i, Run(data=r.columns(), step=r.step, settle=r.settle, parameters=params)))
+        order = [i for i, _ in built]
+        if order != sorted(order):
+            raise RuntimeError("runs out of order")  # pragma: no cover - groups list their runs in order
+        runs = [run for _, run in sorted(built, key=lambda t: t[0])]
+        return DynamicProblem(setup.structure, runs, len(setup.specs), chunk=self.chunk,
+                              settle_cycles=setup.settle_cycles, jit=self.jit)
+
+    def fit(self, records, *, validate=None) -> DynamicFit:
+        """Fit the runs; ``validate``: other runs, predicted free-run and scored (the held-out scores)."""
+        setup = self.setup(records)
+        notes = list(setup.notes)
+        solution = self._solve(setup, [s.initial for s in setup.specs])
+        if self.substeps == "auto":
+            need = needed_substeps(self.kind, self.backbone, _pairs(setup.runs, setup.groups, setup.laws, solution.x))
+            if need > setup.substeps:
+                notes.append(f"the solution's dynamics are stiffer than the start's: refitted from it with {need} "
+                             f"substeps per sample (was {setup.substeps})")
+                setup = replace(setup, substeps=need,
+                                structure=structure_of(self.kind, self.backbone, need, self.smoothing_speed))
+                solution = self._solve(setup, solution.x)
+        fit = DynamicFit(solution=solution, setup=setup, scores=_scores(setup, solution), notes=tuple(notes))
+        if validate:
+            fit = replace(fit, validation=scores_only(fit.predict(validate)))
+        return fit
+
+    def _solve(self, setup: DynamicSetup, x0):
+        specs = [replace(s, initial=float(x)) for s, x in zip(setup.specs, x0)]
+        problem = self.problem(replace(setup, specs=tuple(specs)))
+        lags = max(HAC_MIN_LAGS, 2 * max((r.window for r in setup.runs), default=0))
+        return least_squares(None, (), specs, problem=problem, hac_lags=lags, max_iterations=self.max_iterations,
+                             tolerances={"ftol": 1e-10, "xtol": 1e-10})
+
+
+def _typical(symbol: str, by_level: dict, info: dict) -> float:
+    values = [abs(v[symbol]) for v in by_level.values() if symbol in v]
+    return 1e-3 * max(values) if values else 1e-12
+
+
+def run_parameters(group_laws: dict, theta, current) -> dict:
+    """A run's parameters by symbol from the global vector (a law without a value there: its first node's)."""
+    theta = np.asarray(theta, dtype=float)
+    p = {}
+    for symbol, (law, idx) in group_laws.items():
+        try:
+            p[symbol] = law.evaluate(theta[list(idx)], current)[0]
+        except ValueError:
+            p[symbol] = float(theta[idx[0]])
+    return p
+
+
+def _pairs(runs, groups, laws, theta) -> list:
+    return [(run_parameters(group_laws, theta, runs[i].current), runs[i])
+            for g, group_laws in zip(groups, laws) for i in g.runs]
+
+
+def needed_substeps(kind: DynamicKind, backbone: str, pairs) -> int:
+    """Substeps per sample that keep stiffness x substep within the scheme's target, for every (parameters, run)."""
+    worst = 1
+    for p, r in pairs:
+        rate = float(kind.stiffness(backbone, p, r))
+        if np.isfinite(rate) and rate > 0:
+            worst = max(worst, int(math.ceil(rate * r.step / kind.target)))
+    return int(min(worst, MAX_SUBSTEPS))
+
+
+def _scores(setup: DynamicSetup, solution) -> dict:
+    rows, ys, ms = [], [], []
+    for r, res in zip(setup.runs, solution.residuals):
+        model = r.force - res
+        rows.append({"file": r.name, "setting": r.setting, "current_A": r.current,
+                     **{k: (rounded(v, 8) if isinstance(v, float) else v) for k, v in free_run_scores(r.force, model).items()}})
+        ys.append(r.force)
+        ms.append(model)
+    pooled = free_run_scores(np.concatenate(ys), np.concatenate(ms))
+    return {"runs": rows, "pooled": {k: (rounded(v, 8) if isinstance(v, float) else v) for k, v in pooled.items()}}
+
+
+# --- the record and prediction -------------------------------------------------------------------
+def dynamic_section(fit: DynamicFit) -> dict:
+    """A dynamic fit's record (plain JSON types, SI units): enough to predict other runs from it alone."""
+    setup, sol = fit.setup, fit.solution
+    kind = setup.kind
+    groups = []
+    for g, group_laws in zip(setup.groups, setup.laws):
+        groups.append({
+            "label": g.label, "setting": g.setting, "temperature_C": g.temperature,
+            "currents_A": [None if c is None else float(c) for c in g.currents],
+            "runs": [setup.runs[i].name for i in g.runs],
+            "laws": {s: law.to_dict() | {"parameters": [setup.specs[i].name for i in idx]}
+                     for s, (law, idx) in group_laws.items()},
+        })
+    derived = []
+    if kind.derived is not None:
+        for g, group_laws in zip(setup.groups, setup.laws):
+            for level in g.currents:
+                p = {s: law.evaluate(sol.x[list(idx)], level)[0] for s, (law, idx) in group_laws.items()}
+                derived.append({"group": g.label, "current_A": level, **{k: rounded(v) for k, v in kind.derived(p).items()}})
+    return {
+        "model": kind.name,
+        "kind": "dynamic",
+        "backbone": setup.backbone,
+        "scheme": kind.scheme,
+        "substeps": setup.substeps,
+        "settle_cycles": setup.settle_cycles,
+        "smoothing_speed_m_s": setup.smoothing_speed,
+        "temperature_bin_K": setup.temperature_bin,
+        "units": "SI: N, m, s, A",
+        "fixed": list(kind.fixed),
+        "groups": groups,
+        "parameters": {e.name: e.to_dict() for e in sol.estimates},
+        "order": [s.name for s in setup.specs],
+        "derived": derived,
+        "statistics": fit.scores,
+        "static": list(setup.static),
+        "validation": fit.validation,
+        "solver": sol.report.to_dict(),
+        "correlation": sol.correlation_dict(),
+        "identifiability": sol.identifiability_dict(),
+        "notes": list(fit.notes),
+    }
+
+
+@dataclass(frozen=True, eq=False)
+class DynamicPredictor:
+    """A fitted dynamic model rebuilt from its record, to run on other runs (free-run)."""
+
+    kind: DynamicKind
+    backbone: str
+    substeps: int
+    settle_cycles: int
+    smoothing_speed: float
+    temperature_bin: float
+    groups: tuple  # dicts of the record
+    theta: np.ndarray
+    names: tuple
+    laws: tuple  # per group {symbol: (Law, indices)}
+
+    @classmethod
+    def from_dict(cls, section: dict) -> "DynamicPredictor":
+        kind = registry.get(section["model"]).estimator.kind
+        names = tuple(section["order"])
+        theta = np.array([section["parameters"][n]["value"] for n in names], dtype=float)
+        at = {n: i for i, n in enumerate(names)}
+        laws = tuple({s: (Law.from_dict(d), tuple(at[n] for n in d["parameters"])) for s, d in g["laws"].items()}
+                     for g in section["groups"])
+        return cls(kind=kind, backbone=section["backbone"], substeps=int(section["substeps"]),
+                   settle_cycles=int(section["settle_cycles"]), smoothing_speed=float(section["smoothing_speed_m_s"]),
+                   temperature_bin=float(section["temperature_bin_K"]), groups=tuple(section["groups"]), theta=theta,
+                   names=names, laws=laws)
+
+    def _group_of(self, r: RunData) -> int:
+        candidates = [k for k, g in enumerate(self.groups) if g["setting"] == r.setting
+                      or (g["setting"] is None and len({x["setting"] for x in self.groups}) == 1)]
+        if not candidates:
+            fitted = ", ".join(sorted({str(g["setting"]) for g in self.groups}))
+            raise IdentifiabilityError(f"{r.name}: setting {r.setting!r} was not fitted (the fit's settings: {fitted})")
+        known = [k for k in candidates if self.groups[k]["temperature_C"] is not None]
+        if not known or r.temperature is None:
+            return candidates[0]
+        best = min(known, key=lambda k: abs(self.groups[k]["temperature_C"] - r.temperature))
+        if abs(self.groups[best]["temperature_C"] - r.temperature) > 0.5 * self.temperature_bin:
+            fitted = ", ".join(f"{self.groups[k]['temperature_C']:g} C" for k in known)
+            raise IdentifiabilityError(f"{r.name}: its oil at {r.temperature:g} C is in no fitted temperature bin "
+                                       f"({fitted}, {self.temperature_bin:g} K wide)")
+        return best
+
+    def predict(self, records, *, jit="auto") -> dict:
+        """Run the model on ``records`` (conditioned damping runs) from their measured stroke, speed and current.
+
+        Returns ``{"runs": [per run: file, setting, current_A, samples, r2, nrmse_pct, rmse_n,
+        rmse_over_max_pct], "pooled": {...}, "series": [per run {time_s, force_measured_n,
+        force_model_n}], "notes": [...]}``. A current a law cannot give a value at (an
+        ``independent`` parameter at a current it was not fitted at) is refused, naming it.
+        """
+        runs, notes = run_data(records, smoothing_speed=self.smoothing_speed, temperature_bin=self.temperature_bin)
+        built = []
+        symbols = self.kind.symbols(self.backbone)
+        for r in runs:
+            k = self._group_of(r)
+            group_laws = self.laws[k]
+            for s in symbols:
+                law, idx = group_laws[s]
+                try:
+                    law.evaluate(self.theta[list(idx)], r.current)
+                except ValueError as exc:
+                    raise IdentifiabilityError(f"{r.name}: cannot predict {s} at "
+                                               f"{'no current' if r.current is None else f'{r.current:g} A'}: "
+                                               f"{exc}") from None
+                if law.extrapolates(r.current):
+                    notes.append(f"{r.name}: {s} extrapolated by its {law.name} law to {r.current:g} A (fitted "
+                                 f"{law.levels[0]:g} to {law.levels[-1]:g} A)")
+            params = tuple((group_laws[s][1], group_laws[s][0], r.current) for s in symbols)
+            built.append(Run(data=r.columns(), step=r.step, settle=r.settle, parameters=params))
+        pairs = [(run_parameters(self.laws[self._group_of(r)], self.theta, r.current), r) for r in runs]
+        substeps = max(self.substeps, needed_substeps(self.kind, self.backbone, pairs))  # a coarser rate needs more
+        structure = structure_of(self.kind, self.backbone, substeps, self.smoothing_speed)
+        problem = DynamicProblem(structure, built, self.theta.size, settle_cycles=self.settle_cycles, jit=jit)
+        model = problem.simulate(self.theta)
+        rows, series = [], []
+        for r, m in zip(runs, model):
+            rows.append({"file": r.name, "setting": r.setting, "current_A": r.current, **free_run_scores(r.force, m)})
+            series.append({"file": r.name, "time_s": r.time, "force_measured_n": r.force, "force_model_n": m})
+        pooled = free_run_scores(np.concatenate([r.force for r in runs]), np.concatenate(model))
+        return {"runs": rows, "pooled": pooled, "series": series, "substeps": substeps, "notes": notes}
+
+
+def scores_only(prediction: dict) -> dict:
+    """A prediction without its series (the held-out scores a fit record keeps)."""
+    clean = lambda d: {k: (rounded(v, 8) if isinstance(v, float) else v) for k, v in d.items()}  # noqa: E731
+    return {"runs": [clean(r) for r in prediction["runs"]], "pooled": clean(prediction["pooled"]),
+            "notes": list(prediction["notes"])}
+
+
+def estimate_of(fit: DynamicFit, symbol: str, *, group: str = "", current=None) -> Estimate:
+    """The estimate of ``symbol`` in a group at a node current (its record's name)."""
+    return fit.solution.estimate(parameter_name(symbol, group, current))

@@ -1,0 +1,136 @@
+"""``maxwell``: the backbone in series with a spring k_s (a Maxwell element), plus F_0, k x and friction.
+
+Oil and gas compressibility, a rubber bush or the bench's load path put a spring in series
+with the valves: the damper's own velocity v_d differs from the stroke rate v by the spring's
+rate of deflection, ``v_d = v - (dF_d/dt) / k_s``, and its force is the backbone's at v_d::
+
+    F_d = f(v_d),   dF_d/dt = k_s (v - v_d)
+    F = F_0 + k x + F_c tanh(v / v_s) + F_d
+
+so the force lags by ``f'(v_d) / k_s``: long where the backbone is steep (bleed, low speed),
+short where it is flat (blow-off). A single time constant (``lag``) is the special case of a
+linear backbone.
+
+**Discretisation: implicit trapezoidal rule, smooth.** The state is v_d (F_d = f(v_d)). Over a
+substep of length ``h_s`` the stroke moves ``dx = h_s (v_a + v_b) / 2`` (the speed linear in
+time between samples) and the trapezoidal rule on the spring's deflection gives, for the next
+v_d' ::
+
+    f(v_d') + (k_s h_s / 2) v_d' = f(v_d) + k_s dx - (k_s h_s / 2) v_d
+
+whose left side rises strictly with v_d' (f is monotone, k_s h_s > 0): one root, found by
+:data:`NEWTON` Newton steps from v_d. No inverse of the backbone is taken (a piecewise law's
+inverse has corners), the step is A-stable however stiff the spring, and the whole step is
+differentiable, so casadi's forward sensitivities go through the Newton steps. Substeps keep
+``h_s`` at most :data:`TARGET` times the shortest lag ``min f'(v) / k_s`` at the run's speeds.
+
+Nothing trades off exactly; where the backbone is flat the spring barely shows, so k_s is read
+from the low-speed part of the loop (its correlation with the low-speed slope is reported).
+
+Start values: the lag model's (:func:`isu_bench.identify.models.lag.lag_start`): its tau and
+backbone, and ``k_s = mean f'(v) / tau`` over the run's speeds.
+"""
+
+from __future__ import annotations
+
+import casadi as ca
+import numpy as np
+
+from isu_bench.identify.models.dynamic import (
+    DynamicEstimator,
+    DynamicKind,
+    backbone_force,
+    backbone_slope,
+    dynamic_section,
+    structure_of,
+)
+from isu_bench.identify.models.generic import COMMON
+from isu_bench.identify.models.lag import lag_start
+from isu_bench.identify.models.registry import Model, ParameterInfo
+
+NEWTON = 4  # Newton steps per substep (warm-started: converged to rounding, checked against a root solver)
+TARGET = 2.0  # substep / shortest lag
+
+
+def make_step(backbone: str):
+    def step(x, u0, u1, h, p, c):
+        M = int(c["substeps"])
+        ks = p["k_s"]
+        hs = h / M
+        u = ca.SX.sym("u")
+        slope_at = ca.jacobian(backbone_force(backbone, u, p), u)
+        vd = x[0]
+        v0, v1 = u0["speed"], u1["speed"]
+        for m in range(M):
+            va = v0 + (v1 - v0) * (m / M)
+            vb = v0 + (v1 - v0) * ((m + 1) / M)
+            c_h = 0.5 * ks * hs
+            rhs = backbone_force(backbone, vd, p) + ks * hs * 0.5 * (va + vb) - c_h * vd
+            z = vd
+            for _ in range(NEWTON):
+                g = backbone_force(backbone, z, p) + c_h * z - rhs
+                z = z - g / (ca.substitute(slope_at, u, z) + c_h)
+            vd = z
+        return [vd]
+    return step
+
+
+def make_output(backbone: str):
+    def output(x, u, p, c):
+        return p["F_0"] + p["k"] * u["stroke"] + p["F_c"] * u["friction"] + backbone_force(backbone, x[0], p)
+    return output
+
+
+def maxwell_start(backbone: str, data, static: dict) -> dict:
+    start = lag_start(backbone, data, static)
+    v = np.concatenate([r.speed for r in data.runs])
+    slope = float(np.mean(np.abs(backbone_slope(backbone, v, start))))
+    start["k_s"] = max(slope, 1.0) / start.pop("tau")
+    return start
+
+
+def stiffness(backbone: str, p: dict, run) -> float:
+    """1 / the shortest lag f'(v)/k_s at the run's speeds."""
+    slope = np.abs(backbone_slope(backbone, run.speed[:: max(1, run.speed.size // 2000)], p))
+    return float(p["k_s"] / max(float(np.min(slope)), 1e-9))
+
+
+KIND = DynamicKind(
+    name="maxwell",
+    states=1,
+    inputs=("speed", "stroke", "friction"),
+    own=(ParameterInfo("k_s", "N/m", "stiffness in series with the backbone (compressibility, bushes)", 1e2, 1e11),),
+    uses_backbone=True,
+    friction=True,
+    step=make_step,
+    output=make_output,
+    start=maxwell_start,
+    stiffness=stiffness,
+    target=TARGET,
+    scheme=f"implicit trapezoidal rule on the series spring, the damper's velocity the state, {NEWTON} Newton steps "
+           f"per substep; the stroke rate linear in time between samples; substeps keep each at most {TARGET:g} "
+           f"times the shortest lag f'(v)/k_s",
+    fixed=("nothing trades off exactly; k_s shows where the backbone is steep (the lag is f'(v)/k_s)",
+           "the Coulomb friction acts outside the series spring (at the seals)"),
+)
+
+
+class MaxwellEstimator(DynamicEstimator):
+    """:class:`~isu_bench.identify.models.dynamic.DynamicEstimator` of the Maxwell model."""
+
+    kind = KIND
+
+
+MODEL = Model(
+    name="maxwell",
+    kind="dynamic",
+    title="backbone in series with a spring k_s (Maxwell element), plus F_0, k x and Coulomb friction",
+    equation="F_d = f(v_d), dF_d/dt = k_s (v - v_d); F = F_0 + k x + F_c tanh(v/v_s) + F_d; f the backbone per "
+             "direction",
+    parameters=(*KIND.own, *COMMON),
+    structure=lambda backbone="piecewise", substeps=1: structure_of(KIND, backbone, substeps),
+    start=maxwell_start,
+    estimator=MaxwellEstimator,
+    summary=dynamic_section,
+    applies_to=("damping",),
+)
