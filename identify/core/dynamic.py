@@ -323,9 +323,9 @@ class DynamicProblem:
             raise ValueError(f"expected {self.n_parameters} parameters")
         return [run.local(theta) for run in self.runs]
 
-    def _sweep(self, theta, keep: bool):
+    def _sweep(self, theta, keep: bool, locals_=None):
         """Every chunk step once: per run its cost, J'r, J'J in local parameters (and r, J when ``keep``)."""
-        locals_ = self._locals(theta)
+        locals_ = self._locals(theta) if locals_ is None else locals_
         npar = len(self.structure.parameters)
         C, L = self.chunk, self.lanes
         P0 = np.array([p for p, _ in locals_])
@@ -353,10 +353,10 @@ class DynamicProblem:
                     continue
                 cost[slot.run] += c[j]
                 grad[slot.run] += g[:, j]
-                hess[slot.run] += H[:, j * npar:(j + 1) * npar].reshape(npar, npar, order="F")
+                hess[slot.run] += H[:, j].reshape(npar, npar, order="F")
                 if keep:
                     kept[slot.run][0].append(R[:, j])
-                    kept[slot.run][1].append(J[:, j * npar:(j + 1) * npar].reshape(C, npar, order="F"))
+                    kept[slot.run][1].append(J[:, j].reshape(C, npar, order="F"))
         return locals_, cost, grad, hess, kept
 
     def _map_jacobian(self, grads) -> np.ndarray:
@@ -369,10 +369,11 @@ class DynamicProblem:
     def normal_equations(self, theta) -> tuple[float, np.ndarray, np.ndarray]:
         """``1/2 |r|^2``, ``J^T r`` and ``J^T J`` over every run at the global vector ``theta``."""
         try:
-            locals_, cost, grad, hess, _ = self._sweep(theta, keep=False)
+            locals_ = self._locals(theta)
         except ValueError:  # a law without a value there (a non-positive exponential): not a point to step to
             n = self.n_parameters
             return float("nan"), np.full(n, np.nan), np.full((n, n), np.nan)
+        locals_, cost, grad, hess, _ = self._sweep(theta, keep=False, locals_=locals_)
         self.evaluations += 1
         g = np.zeros(self.n_parameters)
         H = np.zeros((self.n_parameters, self.n_parameters))
@@ -408,4 +409,59 @@ class DynamicProblem:
         return out
 
 
-__all__ = ["DynamicProblem", "DynamicStructure", "Law", "Run", "chunk_function", "compiler_available", "step_function"]
+
+
+
+class CombinedProblem:
+    """Runs that need different substeps: one :class:`DynamicProblem` per substep count, summed.
+
+    A structure's substeps are a constant of its casadi function, and a slow run needs fewer
+    than a fast one (the stiffness grows with the speed): each run is simulated with its own,
+    and the normal equations of the parts add up. Offers what a :class:`DynamicProblem` does,
+    the runs in the order given.
+    """
+
+    def __init__(self, parts, order):
+        self.parts = list(parts)
+        self.order = list(order)  # per run: (part, index in the part)
+        self.n_parameters = self.parts[0].n_parameters
+        self.n_observations = int(sum(p.n_observations for p in self.parts))
+        self.jit = any(p.jit for p in self.parts)
+        self.evaluations = 0
+
+    def normal_equations(self, theta):
+        cost, g, H = 0.0, np.zeros(self.n_parameters), np.zeros((self.n_parameters, self.n_parameters))
+        for p in self.parts:
+            c, gp, Hp = p.normal_equations(theta)
+            cost, g, H = cost + c, g + gp, H + Hp
+        self.evaluations += 1
+        return cost, g, H
+
+    def residuals_and_jacobians(self, theta):
+        pieces = [p.residuals_and_jacobians(theta) for p in self.parts]
+        return [pieces[k][j] for k, j in self.order]
+
+    def local_index(self):
+        index = [p.local_index() for p in self.parts]
+        return [index[k][j] for k, j in self.order]
+
+    def simulate(self, theta):
+        sims = [p.simulate(theta) for p in self.parts]
+        return [sims[k][j] for k, j in self.order]
+
+
+def build_problem(structure_of, runs, substeps, n_parameters: int, **options):
+    """A problem over ``runs``, run i simulated with ``substeps[i]`` substeps (``structure_of(M)``)."""
+    counts = sorted(set(int(m) for m in substeps))
+    if len(counts) == 1:
+        return DynamicProblem(structure_of(counts[0]), runs, n_parameters, **options)
+    parts, order, members = [], [None] * len(runs), {}
+    for m in counts:
+        members[m] = [i for i, s in enumerate(substeps) if int(s) == m]
+        for j, i in enumerate(members[m]):
+            order[i] = (len(parts), j)
+        parts.append(DynamicProblem(structure_of(m), [runs[i] for i in members[m]], n_parameters, **options))
+    return CombinedProblem(parts, order)
+
+__all__ = ["CombinedProblem", "DynamicProblem", "DynamicStructure", "Law", "Run", "build_problem", "chunk_function",
+           "compiler_available", "step_function"]

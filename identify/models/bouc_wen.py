@@ -55,7 +55,7 @@ from isu_bench.identify.models.generic import COMMON
 from isu_bench.identify.models.registry import Model, ParameterInfo
 
 EPS = 1e-9
-TARGET = 1.0
+TARGET = 0.5
 YIELD_SHARES = (0.003, 0.01, 0.03, 0.08, 0.2, 0.5)  # x_y of the start's grid, in amplitudes
 EXPONENTS = (1.0, 2.0)
 SHAPES = (0.5, 0.0, -0.5)
@@ -96,7 +96,11 @@ def ros2(rate, x, v0, v1, h, M):
     xs = ca.SX.sym("xs", nx)
     vs = ca.SX.sym("vs")
     f_sym = ca.vertcat(*rate([xs[i] for i in range(nx)], vs))
-    parts = ca.Function("ros2_parts", [xs, vs], [f_sym, ca.jacobian(f_sym, xs), ca.jacobian(f_sym, vs)])
+    exprs = [f_sym, ca.jacobian(f_sym, xs), ca.jacobian(f_sym, vs)]
+
+    def parts(X, v):  # the rate and its Jacobians at (X, v), by substitution (the parameters stay free symbols)
+        return ca.substitute(exprs, [xs, vs], [X, v])
+
     hs = h / M
     a = (v1 - v0) / h
     X = ca.vertcat(*x)
@@ -143,20 +147,13 @@ def path_state(stroke, settle: int, candidates) -> np.ndarray:
     out = np.empty((xs.size, len(candidates)))
     out[0] = w
 
-    def rate(w, dx):
-        a = w * w + EPS * EPS
-        return (dx - (1 - b) * abs(dx) * w * a ** ((n - 1) / 2) - b * dx * a ** (n / 2)) / xy
-
-    for i in range(1, xs.size):
-        dx = xs[i] - xs[i - 1]
-        sub = int(np.clip(np.ceil(np.max(4 * abs(dx) / xy)), 1, 50))
-        d = dx / sub
-        for _ in range(sub):
-            k1 = rate(w, d)
-            k2 = rate(w + 0.5 * k1, d)
-            k3 = rate(w + 0.5 * k2, d)
-            k4 = rate(w + k3, d)
-            w = np.clip(w + (k1 + 2 * k2 + 2 * k3 + k4) / 6, -1.5, 1.5)
+    for i in range(1, xs.size):  # linearly implicit Euler in the stroke: stable for any step, enough for a start
+        d = 0.5 * (xs[i] - xs[i - 1])
+        for _ in range(2):
+            a = np.abs(w) + 1e-12
+            G = (d - (1 - b) * abs(d) * w * a ** (n - 1) - b * d * a ** n) / xy
+            dG = -((1 - b) * abs(d) + b * d * np.sign(w)) * n * a ** (n - 1) / xy
+            w = np.clip(w + G / (1.0 - dG), -1.2, 1.2)
         out[i] = w
     full = np.empty((front.size, len(candidates)))
     for j in range(len(candidates)):

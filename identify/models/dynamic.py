@@ -48,7 +48,7 @@ from typing import Callable
 import numpy as np
 
 from isu_bench.identify.choices import TEMPERATURE_BIN_K
-from isu_bench.identify.core.dynamic import CHUNK, SETTLE_CYCLES, DynamicProblem, DynamicStructure, Run
+from isu_bench.identify.core.dynamic import CHUNK, SETTLE_CYCLES, DynamicStructure, Run, build_problem
 from isu_bench.identify.core.laws import DEFAULT_LAW, LAWS, Law
 from isu_bench.identify.core.least_squares import ParameterSpec, least_squares
 from isu_bench.identify.core.numbers import rounded
@@ -349,7 +349,7 @@ class DynamicSetup:
     runs: tuple  # RunData
     groups: tuple
     laws: tuple  # per group: {symbol: (Law, tuple of global indices)}
-    substeps: int
+    substeps: tuple  # per run
     settle_cycles: int
     smoothing_speed: float
     temperature_bin: float
@@ -529,18 +529,18 @@ class DynamicEstimator:
                 group_laws[symbol] = (law, tuple(indices))
             laws.append(group_laws)
         substeps = self._substeps(runs, groups, laws, np.array([s.initial for s in specs]))
-        structure = structure_of(self.kind, self.backbone, substeps, self.smoothing_speed)
+        structure = structure_of(self.kind, self.backbone, max(substeps), self.smoothing_speed)
         return DynamicSetup(kind=self.kind, backbone=self.backbone, structure=structure, specs=tuple(specs),
                             runs=tuple(runs), groups=tuple(groups), laws=tuple(laws), substeps=substeps,
                             settle_cycles=self.settle_cycles, smoothing_speed=self.smoothing_speed,
                             temperature_bin=self.temperature_bin, static=tuple(static), notes=tuple(notes))
 
-    def _substeps(self, runs, groups, laws, theta) -> int:
+    def _substeps(self, runs, groups, laws, theta) -> tuple:
         if self.substeps != "auto":
-            return int(self.substeps)
+            return (int(self.substeps),) * len(runs)
         return needed_substeps(self.kind, self.backbone, _pairs(runs, groups, laws, theta))
 
-    def problem(self, setup: DynamicSetup, *, weights=None) -> DynamicProblem:
+    def problem(self, setup: DynamicSetup):
         built = []
         for g, group_laws in zip(setup.groups, setup.laws):
             for i in g.runs:
@@ -551,8 +551,9 @@ class DynamicEstimator:
         if order != sorted(order):
             raise RuntimeError("runs out of order")  # pragma: no cover - groups list their runs in order
         runs = [run for _, run in sorted(built, key=lambda t: t[0])]
-        return DynamicProblem(setup.structure, runs, len(setup.specs), chunk=self.chunk,
-                              settle_cycles=setup.settle_cycles, jit=self.jit)
+        return build_problem(lambda m: structure_of(self.kind, self.backbone, m, self.smoothing_speed), runs,
+                             setup.substeps, len(setup.specs), chunk=self.chunk, settle_cycles=setup.settle_cycles,
+                             jit=self.jit)
 
     def fit(self, records, *, validate=None) -> DynamicFit:
         """Fit the runs; ``validate``: other runs, predicted free-run and scored (the held-out scores)."""
@@ -561,11 +562,12 @@ class DynamicEstimator:
         solution = self._solve(setup, [s.initial for s in setup.specs])
         if self.substeps == "auto":
             need = needed_substeps(self.kind, self.backbone, _pairs(setup.runs, setup.groups, setup.laws, solution.x))
-            if need > setup.substeps:
-                notes.append(f"the solution's dynamics are stiffer than the start's: refitted from it with {need} "
-                             f"substeps per sample (was {setup.substeps})")
-                setup = replace(setup, substeps=need,
-                                structure=structure_of(self.kind, self.backbone, need, self.smoothing_speed))
+            if any(n > m for n, m in zip(need, setup.substeps)):
+                more = tuple(max(n, m) for n, m in zip(need, setup.substeps))
+                notes.append(f"the solution's dynamics are stiffer than the start's: refitted from it with up to "
+                             f"{max(more)} substeps per sample (was {max(setup.substeps)})")
+                setup = replace(setup, substeps=more,
+                                structure=structure_of(self.kind, self.backbone, max(more), self.smoothing_speed))
                 solution = self._solve(setup, solution.x)
         fit = DynamicFit(solution=solution, setup=setup, scores=_scores(setup, solution), notes=tuple(notes))
         if validate:
@@ -598,18 +600,20 @@ def run_parameters(group_laws: dict, theta, current) -> dict:
 
 
 def _pairs(runs, groups, laws, theta) -> list:
-    return [(run_parameters(group_laws, theta, runs[i].current), runs[i])
-            for g, group_laws in zip(groups, laws) for i in g.runs]
+    """Per run, in the runs' order: (its parameters at theta, the run)."""
+    of = {i: group_laws for g, group_laws in zip(groups, laws) for i in g.runs}
+    return [(run_parameters(of[i], theta, r.current), r) for i, r in enumerate(runs)]
 
 
-def needed_substeps(kind: DynamicKind, backbone: str, pairs) -> int:
-    """Substeps per sample that keep stiffness x substep within the scheme's target, for every (parameters, run)."""
-    worst = 1
+def needed_substeps(kind: DynamicKind, backbone: str, pairs) -> tuple:
+    """Per (parameters, run): the substeps per sample that keep stiffness x substep within the scheme's target,
+    rounded up to a power of two (fewer distinct structures to build), at most :data:`MAX_SUBSTEPS`."""
+    out = []
     for p, r in pairs:
         rate = float(kind.stiffness(backbone, p, r))
-        if np.isfinite(rate) and rate > 0:
-            worst = max(worst, int(math.ceil(rate * r.step / kind.target)))
-    return int(min(worst, MAX_SUBSTEPS))
+        need = int(math.ceil(rate * r.step / kind.target)) if np.isfinite(rate) and rate > 0 else 1
+        out.append(int(min(2 ** math.ceil(math.log2(max(need, 1))), MAX_SUBSTEPS)))
+    return tuple(out)
 
 
 def _scores(setup: DynamicSetup, solution) -> dict:
@@ -649,7 +653,7 @@ def dynamic_section(fit: DynamicFit) -> dict:
         "kind": "dynamic",
         "backbone": setup.backbone,
         "scheme": kind.scheme,
-        "substeps": setup.substeps,
+        "substeps": {r.name: m for r, m in zip(setup.runs, setup.substeps)},
         "settle_cycles": setup.settle_cycles,
         "smoothing_speed_m_s": setup.smoothing_speed,
         "temperature_bin_K": setup.temperature_bin,
@@ -675,7 +679,6 @@ class DynamicPredictor:
 
     kind: DynamicKind
     backbone: str
-    substeps: int
     settle_cycles: int
     smoothing_speed: float
     temperature_bin: float
@@ -692,8 +695,7 @@ class DynamicPredictor:
         at = {n: i for i, n in enumerate(names)}
         laws = tuple({s: (Law.from_dict(d), tuple(at[n] for n in d["parameters"])) for s, d in g["laws"].items()}
                      for g in section["groups"])
-        return cls(kind=kind, backbone=section["backbone"], substeps=int(section["substeps"]),
-                   settle_cycles=int(section["settle_cycles"]), smoothing_speed=float(section["smoothing_speed_m_s"]),
+        return cls(kind=kind, backbone=section["backbone"], settle_cycles=int(section["settle_cycles"]), smoothing_speed=float(section["smoothing_speed_m_s"]),
                    temperature_bin=float(section["temperature_bin_K"]), groups=tuple(section["groups"]), theta=theta,
                    names=names, laws=laws)
 
@@ -741,16 +743,16 @@ class DynamicPredictor:
             params = tuple((group_laws[s][1], group_laws[s][0], r.current) for s in symbols)
             built.append(Run(data=r.columns(), step=r.step, settle=r.settle, parameters=params))
         pairs = [(run_parameters(self.laws[self._group_of(r)], self.theta, r.current), r) for r in runs]
-        substeps = max(self.substeps, needed_substeps(self.kind, self.backbone, pairs))  # a coarser rate needs more
-        structure = structure_of(self.kind, self.backbone, substeps, self.smoothing_speed)
-        problem = DynamicProblem(structure, built, self.theta.size, settle_cycles=self.settle_cycles, jit=jit)
+        substeps = needed_substeps(self.kind, self.backbone, pairs)
+        problem = build_problem(lambda m: structure_of(self.kind, self.backbone, m, self.smoothing_speed), built,
+                                substeps, self.theta.size, settle_cycles=self.settle_cycles, jit=jit)
         model = problem.simulate(self.theta)
         rows, series = [], []
         for r, m in zip(runs, model):
             rows.append({"file": r.name, "setting": r.setting, "current_A": r.current, **free_run_scores(r.force, m)})
             series.append({"file": r.name, "time_s": r.time, "force_measured_n": r.force, "force_model_n": m})
         pooled = free_run_scores(np.concatenate([r.force for r in runs]), np.concatenate(model))
-        return {"runs": rows, "pooled": pooled, "series": series, "substeps": substeps, "notes": notes}
+        return {"runs": rows, "pooled": pooled, "series": series, "substeps": list(substeps), "notes": notes}
 
 
 def scores_only(prediction: dict) -> dict:
