@@ -26,7 +26,8 @@ smoothed Coulomb friction (as x_y -> 0), so F_c and F_y would trade off. ``|w|^(
 written ``(w^2 + e^2)^((n-1)/2)`` with e = 1e-9, so that the derivative in n exists at w = 0.
 
 **Discretisation**: the L-stable Rosenbrock method ROS2 (:func:`ros2`) with M substeps per
-sample, the speed linear in time between samples; M keeps the stiffness ``2 n v_max / x_y``
+sample, the speed linear in time between samples; M keeps the stiffness
+``n v_max (|1 - b| + |b|) / x_y``
 times the substep at most :data:`TARGET` (for accuracy: the scheme is stable at any step; an
 explicit step at the data rate blows up where the yield takes less than a sample, as an MR
 damper's does at 1 kHz).
@@ -34,7 +35,9 @@ damper's does at 1 kHz).
 Start values: the static fit gives the backbone's knee and slopes; then for each (x_y, n, b)
 of a small grid the normalised state w is integrated along the measured stroke (it depends on
 the path only: the Bouc-Wen model is rate-independent), the force is linear in F_y, the
-backbone's slopes, F_0 and k, and linear least squares picks the start.
+backbone's slopes, F_0 and k, and linear least squares picks the start, with the static fit's
+knee and with the knee moved to the top speed (a nearly linear backbone: the static curve's knee
+may be the yield the loop draws).
 """
 
 from __future__ import annotations
@@ -167,27 +170,34 @@ def hysteresis_start(backbone: str, data, static: dict) -> dict:
     candidates = [(share * amplitude, n, b) for share in YIELD_SHARES for n in EXPONENTS for b in SHAPES]
     total = sum(r.force.size for r in data.runs)
     step = max(1, total // START_SAMPLES)
-    states, bases, ys, extra = [], [], [], []
+    u_max = max(float(np.max(np.abs(r.speed))) for r in data.runs)
+    variants = [dict(data.nonlinear)]  # the static fit's backbone, and one nearly linear (the loop may take the knee)
+    if backbone == "piecewise":
+        variants.append({"v_knee_c": 0.9 * u_max, "v_knee_r": 0.9 * u_max})
+    elif backbone == "digressive":
+        variants.append({"n_c": 1.0, "n_r": 1.0})
+    states, ys, extra = [], [], []
     for r in data.runs:
-        W = path_state(r.stroke, r.settle, candidates)
-        B, names = backbone_basis(backbone, r.speed, data.nonlinear)
-        states.append(W[::step])
-        bases.append(B[::step])
+        states.append(path_state(r.stroke, r.settle, candidates)[::step])
         extra.append(np.column_stack([np.ones(r.force.size), r.stroke])[::step])
         ys.append(r.force[::step])
-    W, B, E, y = np.vstack(states), np.vstack(bases), np.vstack(extra), np.concatenate(ys)
+    W, E, y = np.vstack(states), np.vstack(extra), np.concatenate(ys)
     best = None
-    for j, cand in enumerate(candidates):
-        coef, sse = linear_fit([W[:, j], *B.T, *E.T], y)
-        if coef[0] > 0 and (best is None or sse < best[0]):
-            best = (sse, cand, coef)
+    for nonlinear in variants:
+        B = np.vstack([backbone_basis(backbone, r.speed, nonlinear)[0][::step] for r in data.runs])
+        names = backbone_basis(backbone, data.runs[0].speed[:1], nonlinear)[1]
+        for j, cand in enumerate(candidates):
+            coef, sse = linear_fit([W[:, j], *B.T, *E.T], y)
+            if coef[0] > 0 and (best is None or sse < best[0]):
+                best = (sse, cand, coef, nonlinear, names)
     start = dict(static)
-    start.update(data.nonlinear)
     if best is None:  # no loop of the grid fits with a positive force: a small one
+        start.update(data.nonlinear)
         start.update({"F_y": 1e-3 * float(np.std(y)), "x_y": 0.03 * amplitude, "n": 2.0, "b": 0.5})
         return start
-    _, (xy, n, b), coef = best
+    _, (xy, n, b), coef, nonlinear, names = best
     nb = len(names)
+    start.update(nonlinear)
     start.update({"F_y": float(coef[0]), "x_y": float(xy), "n": float(n), "b": float(b)})
     start.update({name: max(float(c), 0.0) for name, c in zip(names, coef[1:1 + nb])})
     start["F_0"], start["k"] = float(coef[1 + nb]), float(coef[2 + nb])
@@ -195,7 +205,8 @@ def hysteresis_start(backbone: str, data, static: dict) -> dict:
 
 
 def stiffness(backbone: str, p: dict, run) -> float:
-    return float(2.0 * p["n"] * np.max(np.abs(run.speed)) / max(p["x_y"], 1e-12))
+    """The largest |d(dw/dt)/dw| over |w| <= 1: n |v| (|1 - b| + |b|) / x_y."""
+    return float(p["n"] * np.max(np.abs(run.speed)) * (abs(1.0 - p["b"]) + abs(p["b"])) / max(p["x_y"], 1e-12))
 
 
 def classical(p: dict) -> dict:
@@ -225,7 +236,7 @@ KIND = DynamicKind(
     stiffness=stiffness,
     target=TARGET,
     scheme=f"L-stable Rosenbrock ROS2 (linearly implicit, second order) with substeps, the speed linear in time "
-           f"between samples; substeps keep stiffness x substep (2 n |v| / x_y) at most {TARGET:g}",
+           f"between samples; substeps keep stiffness x substep (n |v| (|1 - b| + |b|) / x_y) at most {TARGET:g}",
     fixed=FIXED,
     derived=classical,
 )

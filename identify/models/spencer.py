@@ -20,7 +20,7 @@ A = 1, the same F_y, x_y, b, n)::
 with ``k = k1`` and ``F_0 = -k1 x0`` (x0 and an offset are one constant: fitted as F_0). In
 Spencer's paper alpha, c0 and c1 follow the current (``alpha = alpha_a + alpha_b u`` and so on):
 give them laws (``--law``) to predict other currents. States (w, d), ROS2 with substeps as for
-Bouc-Wen, stiffness ``2 n |u| / x_y + F_y / ((c0 + c1) x_y) + k0 / (c0 + c1)``. No backbone:
+Bouc-Wen, stiffness ``n |u| (|1 - b| + |b|) / x_y + F_y / ((c0 + c1) x_y) + k0 / (c0 + c1)``. No backbone:
 the dashpots are linear as in the paper, and no Coulomb friction (the Bouc-Wen element is one).
 
 Start values: the simple Bouc-Wen model's with a linear backbone (slope C), then
@@ -87,7 +87,7 @@ def spencer_start(backbone: str, data, static: dict) -> dict:
 def stiffness(backbone: str, p: dict, run) -> float:
     c = p["c0"] + p["c1"]
     v = float(np.max(np.abs(run.speed)))
-    return float(2.0 * p["n"] * v / p["x_y"] + p["F_y"] / (c * p["x_y"]) + p["k0"] / c)
+    return float(p["n"] * v * (abs(1.0 - p["b"]) + abs(p["b"])) / p["x_y"] + p["F_y"] / (c * p["x_y"]) + p["k0"] / c)
 
 
 def literature(p: dict) -> dict:
