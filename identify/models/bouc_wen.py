@@ -51,14 +51,13 @@ from isu_bench.identify.models.dynamic import (
     backbone_basis,
     backbone_force,
     dynamic_section,
-    linear_fit,
     structure_of,
 )
 from isu_bench.identify.models.generic import COMMON
 from isu_bench.identify.models.registry import Model, ParameterInfo
 
 EPS = 1e-9
-TARGET = 0.5
+TARGET = 0.25
 YIELD_SHARES = (0.003, 0.01, 0.03, 0.08, 0.2, 0.5)  # x_y of the start's grid, in amplitudes
 EXPONENTS = (1.0, 2.0)
 SHAPES = (0.5, 0.0, -0.5)
@@ -183,11 +182,20 @@ def hysteresis_start(backbone: str, data, static: dict) -> dict:
         ys.append(r.force[::step])
     W, E, y = np.vstack(states), np.vstack(extra), np.concatenate(ys)
     best = None
+    yy = float(y @ y)
     for nonlinear in variants:
         B = np.vstack([backbone_basis(backbone, r.speed, nonlinear)[0][::step] for r in data.runs])
         names = backbone_basis(backbone, data.runs[0].speed[:1], nonlinear)[1]
-        for j, cand in enumerate(candidates):
-            coef, sse = linear_fit([W[:, j], *B.T, *E.T], y)
+        fixed = np.column_stack([B, E])
+        norm = np.r_[1.0, np.maximum(np.max(np.abs(fixed), axis=0), 1e-300)]
+        G_ff, g_f = fixed.T @ fixed, fixed.T @ y
+        for j, cand in enumerate(candidates):  # the normal equations with the state's column bordered on
+            w = W[:, j]
+            G = np.block([[np.array([[w @ w]]), (w @ fixed)[None, :]], [(fixed.T @ w)[:, None], G_ff]])
+            g = np.r_[w @ y, g_f]
+            Gn = G / np.outer(norm, norm)
+            coef = np.linalg.lstsq(Gn, g / norm, rcond=1e-12)[0] / norm
+            sse = yy - 2 * coef @ g + coef @ G @ coef
             if coef[0] > 0 and (best is None or sse < best[0]):
                 best = (sse, cand, coef, nonlinear, names)
     start = dict(static)

@@ -38,7 +38,7 @@ from isu_bench.identify.models.dynamic import DynamicEstimator, DynamicKind, dyn
 from isu_bench.identify.models.generic import COMMON
 from isu_bench.identify.models.registry import Model, ParameterInfo
 
-TARGET = 0.5
+TARGET = 0.25
 DASHPOTS = (
     ParameterInfo("c0", "N s/m", "dashpot in parallel with the Bouc-Wen element (post-yield viscosity)", 0.0, 1e8),
     ParameterInfo("c1", "N s/m", "internal dashpot in series (the low-velocity roll-off)", 1.0, 1e9),
