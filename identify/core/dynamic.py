@@ -60,7 +60,7 @@ except AttributeError:  # pragma: no cover - older casadi
 CHUNK = 512
 LANES = 4
 THREADS = 2
-JIT_MIN_STEPS = 5_000  # samples x substeps below which the compilation costs more than it saves
+JIT_MIN_STEPS = 1_000  # samples x substeps below which the compilation (about a second) costs more than it saves
 SETTLE_CYCLES = 2
 
 

@@ -27,8 +27,10 @@ differentiable, so casadi's forward sensitivities go through the Newton steps. S
 Nothing trades off exactly; where the backbone is flat the spring barely shows, so k_s is read
 from the low-speed part of the loop (its correlation with the low-speed slope is reported).
 
-Start values: the lag model's (:func:`isu_bench.identify.models.lag.lag_start`): its tau and
-backbone, and ``k_s = mean f'(v) / tau`` over the run's speeds.
+Start values: to first order in 1/k_s the element is a lag whose time constant ``f'(v)/k_s``
+follows the speed; with the static fit's backbone in f', that is a linear filter (exact per
+step) of the backbone's basis, so for each k_s of a grid linear least squares gives the
+backbone's slopes, F_0, k and F_c, and the best k_s starts the fit (:func:`maxwell_start`).
 """
 
 from __future__ import annotations
@@ -39,13 +41,15 @@ import numpy as np
 from isu_bench.identify.models.dynamic import (
     DynamicEstimator,
     DynamicKind,
+    backbone_basis,
     backbone_force,
     backbone_slope,
     dynamic_section,
+    linear_fit,
     structure_of,
 )
 from isu_bench.identify.models.generic import COMMON
-from isu_bench.identify.models.lag import lag_start
+from isu_bench.identify.models.lag import TAUS
 from isu_bench.identify.models.registry import Model, ParameterInfo
 
 NEWTON = 4  # Newton steps per substep (warm-started: converged to rounding, checked against a root solver)
@@ -81,11 +85,53 @@ def make_output(backbone: str):
     return output
 
 
+def varying_lag(values, tau, h: float, settle: int) -> np.ndarray:
+    """``values`` (samples x columns) through a first-order lag whose time constant ``tau`` (samples x candidates)
+    changes from sample to sample, exact first-order hold per step (numpy): samples x candidates x columns."""
+    X = np.asarray(values, dtype=float)
+    front = np.r_[np.arange(settle), np.arange(X.shape[0])]
+    X, T = X[front], np.asarray(tau, dtype=float)[front]
+    a = np.exp(-h / T)
+    q = -np.expm1(-h / T) * T / h
+    out = np.empty((X.shape[0], T.shape[1], X.shape[1]))
+    y = np.repeat(X[:1][None, :, :], T.shape[1], axis=0)[:, 0, :] * 0.0
+    prev = X[0]
+    for i in range(X.shape[0]):
+        y = a[i][:, None] * y + (q[i] - a[i])[:, None] * prev[None, :] + (1.0 - q[i])[:, None] * X[i][None, :]
+        out[i] = y
+        prev = X[i]
+    return out[settle:]
+
+
 def maxwell_start(backbone: str, data, static: dict) -> dict:
-    start = lag_start(backbone, data, static)
-    v = np.concatenate([r.speed for r in data.runs])
-    slope = float(np.mean(np.abs(backbone_slope(backbone, v, start))))
-    start["k_s"] = max(slope, 1.0) / start.pop("tau")
+    """Start values (see the module notes): for each k_s of a grid the Maxwell element to first order is a lag of
+    time constant f'(v)/k_s, f the static backbone, a linear filter of the backbone's basis; linear least squares in
+    the backbone's slopes, F_0, k and F_c picks the best k_s and the coefficients at it."""
+    start = dict(static)
+    start.update(data.nonlinear)
+    v_all = np.concatenate([r.speed for r in data.runs])
+    typical = max(float(np.mean(np.abs(backbone_slope(backbone, v_all, start)))), 1.0)
+    grid = typical / TAUS
+    cols, ys = [], []
+    for r in data.runs:
+        B, names = backbone_basis(backbone, r.speed, data.nonlinear)
+        tau = np.maximum(np.abs(backbone_slope(backbone, r.speed, start)), 1e-3 * typical)[:, None] / grid[None, :]
+        FB = varying_lag(B, tau, r.step, r.settle)  # samples x candidates x columns
+        extra = np.column_stack([np.ones(r.force.size), r.stroke, r.friction])
+        cols.append((FB, extra))
+        ys.append(r.force)
+    y = np.concatenate(ys)
+    best = None
+    for j, ks in enumerate(grid):
+        X = np.vstack([np.column_stack([FB[:, j, :], extra]) for FB, extra in cols])
+        coef, sse = linear_fit(list(X.T), y)
+        if best is None or sse < best[0]:
+            best = (sse, ks, coef)
+    _, ks, coef = best
+    nb = len(names)
+    start.update({name: max(float(c), 0.0) for name, c in zip(names, coef[:nb])})
+    start["F_0"], start["k"], start["F_c"] = float(coef[nb]), float(coef[nb + 1]), max(float(coef[nb + 2]), 0.0)
+    start["k_s"] = float(ks)
     return start
 
 
