@@ -57,11 +57,11 @@ try:  # numpy ufuncs on casadi symbols without casadi's FutureWarning
 except AttributeError:  # pragma: no cover - older casadi
     pass
 
-CHUNK = 512
+CHUNK = 1024
 LANES = 4
 THREADS = 2
 JIT_MIN_STEPS = 1_000  # samples x substeps below which the compilation (about a second) costs more than it saves
-SETTLE_CYCLES = 2
+SETTLE_CYCLES = 1  # the first cycle run once before the run: the run starts from the state a cycle leaves
 
 
 @dataclass(frozen=True)

@@ -58,7 +58,7 @@ from isu_bench.identify.models.registry import Model, ParameterInfo
 
 EPS = 1e-9
 TARGET = 0.25
-YIELD_SHARES = (0.003, 0.01, 0.03, 0.08, 0.2, 0.5)  # x_y of the start's grid, in amplitudes
+YIELD_SHARES = (0.01, 0.03, 0.08, 0.2, 0.5)  # x_y of the start's grid, in amplitudes
 EXPONENTS = (1.0, 2.0)
 SHAPES = (0.5, 0.0, -0.5)
 START_POINTS = 400  # per cycle, for the start's integration along the stroke

@@ -12,9 +12,9 @@ rest, for all of them:
   ``linear`` (one slope per direction), ``f(v) = f_c(max(v, 0)) - f_r(max(-v, 0))``, which is
   continuous through v = 0 since each law is 0 at rest.
 - **Runs.** A conditioned run (whole steady cycles, the stroke zeroed, the speed estimated) is
-  simulated whole, from its measured speed and stroke, after its first cycle twice from a zero
-  state (:data:`~isu_bench.identify.core.dynamic.SETTLE_CYCLES`), so the state at its first sample
-  is a settled cycle's. Since a run is simulated whole it sits in one temperature bin, the one
+  simulated whole, from its measured speed and stroke, after its first cycle once from a zero
+  state (:data:`~isu_bench.identify.core.dynamic.SETTLE_CYCLES`): the first cycle is run twice, so
+  the state at the run's first sample is the one a cycle leaves, not zero in the middle of a loop. Since a run is simulated whole it sits in one temperature bin, the one
   holding most of its samples.
 - **Parameters as laws of the current.** Parameters are per *group* (test setting and
   temperature bin, as for the generic models); inside a group a run's control current
@@ -578,8 +578,7 @@ class DynamicEstimator:
         specs = [replace(s, initial=float(x)) for s, x in zip(setup.specs, x0)]
         problem = self.problem(replace(setup, specs=tuple(specs)))
         lags = max(HAC_MIN_LAGS, 2 * max((r.window for r in setup.runs), default=0))
-        return least_squares(None, (), specs, problem=problem, hac_lags=lags, max_iterations=self.max_iterations,
-                             tolerances={"ftol": 1e-10, "xtol": 1e-10})
+        return least_squares(None, (), specs, problem=problem, hac_lags=lags, max_iterations=self.max_iterations)
 
 
 def _typical(symbol: str, by_level: dict, info: dict) -> float:

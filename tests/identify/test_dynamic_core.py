@@ -162,7 +162,7 @@ def bind(kind, backbone, p, *, substeps, law_symbol, jit=False):
         runs.append(Run(data=data, step=1.0 / RATE, settle=settle, parameters=params))
         raw.append((data, settle, {s: (p[s] * (0.8 if current == 0.2 else 1.3) if s == law_symbol else p[s])
                                    for s in symbols}))
-    problem = DynamicProblem(structure_of(kind, backbone, substeps), runs, len(theta), chunk=256, lanes=3, jit=jit)
+    problem = DynamicProblem(structure_of(kind, backbone, substeps), runs, len(theta), chunk=256, lanes=3, jit=jit, settle_cycles=2)
     return problem, np.array(theta), raw
 
 
@@ -209,7 +209,7 @@ def test_the_compiled_and_the_interpreted_functions_agree_and_runs_split_by_subs
     assert abs(c1 - c2) <= 1e-10 * c1 and np.allclose(g1, g2, rtol=1e-9) and np.allclose(H1, H2, rtol=1e-9)
     # the two runs with 2 and 4 substeps: each run's force is its own integration's
     split = build_problem(lambda m: structure_of(kind, backbone, m), problem.runs, (2, 4), problem.n_parameters,
-                          chunk=256, lanes=2, jit=False)
+                          chunk=256, lanes=2, jit=False, settle_cycles=2)
     for (data, settle, params), got, m in zip(raw, split.simulate(theta), (2, 4)):
         expected = reference("bouc-wen", params, data, 1.0 / RATE, settle, m)
         assert np.max(np.abs(got - expected)) <= 1e-9 * np.max(np.abs(expected))
@@ -222,7 +222,7 @@ def test_a_state_that_blows_up_gives_non_finite_normal_equations_which_the_solve
     problem, theta, raw = bind(kind, backbone, p, substeps=2, law_symbol="F_y")
     for run, y in zip(problem.runs, problem.simulate(theta)):
         run.data["force"][:] = y  # the model's own force: the optimum is theta
-    problem = DynamicProblem(problem.structure, problem.runs, problem.n_parameters, chunk=256, lanes=3, jit=False)
+    problem = DynamicProblem(problem.structure, problem.runs, problem.n_parameters, chunk=256, lanes=3, jit=False, settle_cycles=2)
     at = problem.runs[0].parameters[kind.symbols(backbone).index("x_y")][0][0]
     bad = theta.copy()
     bad[at] = 0.0
