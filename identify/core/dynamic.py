@@ -78,9 +78,10 @@ class DynamicStructure:
     states : int
         Length of the state vector.
     step : callable
-        ``step(x, u0, u1, h, p, c) -> list of next states``: ``x`` a list of states, ``u0`` and
-        ``u1`` the inputs (by name) at this sample and the next, ``h`` the time between them
-        [s], ``p`` the parameters by symbol, ``c`` the constants.
+        ``step(x, u0, u1, h, p, c) -> list of next states``: one *substep*: ``x`` a list of
+        states, ``u0`` and ``u1`` the inputs (by name) at its start and end, ``h`` its length
+        [s], ``p`` the parameters by symbol, ``c`` the constants. A sample's step is
+        ``substeps`` of them, the inputs linear in time between the samples.
     output : callable
         ``output(x, u, p, c) -> force``: the model's force at a sample.
     constants : tuple of (str, float)
@@ -105,32 +106,55 @@ class DynamicStructure:
 
 
 @lru_cache(maxsize=32)
+def substep_function(structure: DynamicStructure) -> ca.Function:
+    """``(xs, [u_a; u_b], p, h_s) -> xs'``: one substep of the state and its sensitivities ``S = dx/dp`` (SX)."""
+    nx, npar, nu = structure.states, len(structure.parameters), len(structure.inputs)
+    x = ca.SX.sym("x", nx)
+    S = ca.SX.sym("S", nx, npar)
+    u = ca.SX.sym("u", 2 * nu)
+    p = ca.SX.sym("p", npar)
+    hs = ca.SX.sym("h")
+    params = {name: p[i] for i, name in enumerate(structure.parameters)}
+    ua = {name: u[i] for i, name in enumerate(structure.inputs)}
+    ub = {name: u[nu + i] for i, name in enumerate(structure.inputs)}
+    nxt = ca.vertcat(*structure.step([x[i] for i in range(nx)], ua, ub, hs, params, dict(structure.constants)))
+    S_next = ca.mtimes(ca.jacobian(nxt, x), S) + ca.jacobian(nxt, p)
+    return ca.Function(f"{structure.name}_substep", [ca.vertcat(x, ca.vec(S)), u, p, hs],
+                       [ca.vertcat(nxt, ca.vec(S_next))])
+
+
+@lru_cache(maxsize=32)
 def step_function(structure: DynamicStructure) -> ca.Function:
     """``(xs, d, p) -> (xs', out)``: one sample's step with forward sensitivities (see the module notes).
 
     ``xs = [x; vec(S)]`` (S column-major, ``states x parameters``), ``d`` a column of the data
-    matrix, ``out = [r; dr/dp]``.
+    matrix, ``out = [r; dr/dp]``. The step is ``substeps`` substeps, the inputs linear in time
+    between the two samples, as a casadi loop (``fold``), not unrolled: the graph, and the C code
+    the JIT compiles, stay the size of one substep however many there are.
     """
     nx, npar, nu = structure.states, len(structure.parameters), len(structure.inputs)
-    x = ca.SX.sym("x", nx)
-    S = ca.SX.sym("S", nx, npar)
-    d = ca.SX.sym("d", structure.columns)
-    p = ca.SX.sym("p", npar)
-    c = dict(structure.constants)
-    params = {name: p[i] for i, name in enumerate(structure.parameters)}
-    u0 = {name: d[i] for i, name in enumerate(structure.inputs)}
-    u1 = {name: d[nu + i] for i, name in enumerate(structure.inputs)}
-    h, force, weight = d[2 * nu], d[2 * nu + 1], d[2 * nu + 2]
-    nxt = ca.vertcat(*structure.step([x[i] for i in range(nx)], u0, u1, h, params, c))
-    S_next = ca.mtimes(ca.jacobian(nxt, x), S) + ca.jacobian(nxt, p)
-    xn = ca.SX.sym("xn", nx)  # the output's derivatives at a free state, then evaluated at the next one
-    y = structure.output([xn[i] for i in range(nx)], u1, params, c)
-    out = ca.Function("out", [xn, d, p], [y, ca.jacobian(y, xn), ca.jacobian(y, p)])
-    y1, dy_dx, dy_dp = out(nxt, d, p)
-    r = weight * (force - y1)
-    dr = -weight * (ca.mtimes(dy_dx, S_next) + dy_dp)
-    return ca.Function(f"{structure.name}_step", [ca.vertcat(x, ca.vec(S)), d, p],
-                       [ca.vertcat(nxt, ca.vec(S_next)), ca.vertcat(r, dr.T)])
+    M = int(structure.constant("substeps", 1))
+    sub = substep_function(structure)
+    xs = ca.MX.sym("xs", sub.size1_in(0))
+    d = ca.MX.sym("d", structure.columns)
+    p = ca.MX.sym("p", npar)
+    u0, u1, h = d[:nu], d[nu:2 * nu], d[2 * nu]
+    a = ca.DM(np.arange(M)[None, :] / M)
+    b = ca.DM(np.arange(1, M + 1)[None, :] / M)
+    U = ca.vertcat(ca.mtimes(u0, 1 - a) + ca.mtimes(u1, a), ca.mtimes(u0, 1 - b) + ca.mtimes(u1, b))
+    xs_next = sub.fold(M)(xs, U, ca.repmat(p, 1, M), ca.repmat(h / M, 1, M)) if M > 1 else sub(xs, U, p, h)
+    # the residual and its gradient at the new state (SX, then called on the MX state)
+    xn = ca.SX.sym("xn", nx)
+    Sn = ca.SX.sym("Sn", nx, npar)
+    ds = ca.SX.sym("d", structure.columns)
+    ps = ca.SX.sym("p", npar)
+    params = {name: ps[i] for i, name in enumerate(structure.parameters)}
+    y = structure.output([xn[i] for i in range(nx)], {name: ds[nu + i] for i, name in enumerate(structure.inputs)},
+                         params, dict(structure.constants))
+    force, weight = ds[2 * nu + 1], ds[2 * nu + 2]
+    dr = -weight * (ca.mtimes(ca.jacobian(y, xn), Sn) + ca.jacobian(y, ps))
+    residual = ca.Function("residual", [ca.vertcat(xn, ca.vec(Sn)), ds, ps], [ca.vertcat(weight * (force - y), dr.T)])
+    return ca.Function(f"{structure.name}_step", [xs, d, p], [xs_next, residual(xs_next, d, p)])
 
 
 def compiler_available() -> bool:

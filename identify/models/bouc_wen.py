@@ -78,17 +78,17 @@ def hysteresis_rate(w, v, p):
     return (v - (1.0 - p["b"]) * np.fabs(v) * w * a ** ((p["n"] - 1.0) / 2.0) - p["b"] * v * a ** (p["n"] / 2.0)) / p["x_y"]
 
 
-def ros2(rate, x, v0, v1, h, M):
-    """M substeps of the L-stable second-order Rosenbrock method ROS2 on ``dx/dt = rate(x, v)`` (casadi).
+def ros2(rate, x, v0, v1, h):
+    """One step of the L-stable second-order Rosenbrock method ROS2 on ``dx/dt = rate(x, v)`` (casadi).
 
     Verwer, Spee, Blom and Hundsdorfer (1999), SIAM J. Sci. Comput. 20(4), Eq. (2.2), with
     gamma = 1 + 1/sqrt(2), on the system made autonomous by taking the speed, linear in time
     from v0 to v1 over h, as a state of slope ``a = (v1 - v0)/h``; with its exact Jacobian
-    ``W = I - gamma h_s df/dx``::
+    ``W = I - gamma h df/dx``::
 
-        W k1 = f(x, v) + gamma h_s (df/dv) a
-        W k2 = f(x + h_s k1, v + h_s a) - 2 k1 - gamma h_s (df/dv) a
-        x'   = x + 3/2 h_s k1 + 1/2 h_s k2
+        W k1 = f(x, v0) + gamma h (df/dv) a
+        W k2 = f(x + h k1, v0 + h a) - 2 k1 - gamma h (df/dv) a
+        x'   = x + 3/2 h k1 + 1/2 h k2
 
     Linearly implicit (no Newton iteration), stable however stiff the state (a Bouc-Wen state
     whose yield takes a fraction of a sample), second order where it is resolved.
@@ -103,24 +103,21 @@ def ros2(rate, x, v0, v1, h, M):
     def parts(X, v):  # the rate and its Jacobians at (X, v), by substitution (the parameters stay free symbols)
         return ca.substitute(exprs, [xs, vs], [X, v])
 
-    hs = h / M
     a = (v1 - v0) / h
     X = ca.vertcat(*x)
-    for m in range(M):
-        v = v0 + (v1 - v0) * (m / M)
-        f, fx, fv = parts(X, v)
-        W = ca.SX.eye(nx) - gamma * hs * fx
-        solve = (lambda b: b / W) if nx == 1 else (lambda b: ca.solve(W, b))
-        k1 = solve(f + gamma * hs * fv * a)
-        f2, _, _ = parts(X + hs * k1, v + hs * a)
-        k2 = solve(f2 - 2.0 * k1 - gamma * hs * fv * a)
-        X = X + 1.5 * hs * k1 + 0.5 * hs * k2
+    f, fx, fv = parts(X, v0)
+    W = ca.SX.eye(nx) - gamma * h * fx
+    solve = (lambda b: b / W) if nx == 1 else (lambda b: ca.solve(W, b))
+    k1 = solve(f + gamma * h * fv * a)
+    f2, _, _ = parts(X + h * k1, v0 + h * a)
+    k2 = solve(f2 - 2.0 * k1 - gamma * h * fv * a)
+    X = X + 1.5 * h * k1 + 0.5 * h * k2
     return [X[i] for i in range(nx)]
 
 
 def make_step(backbone: str):
     def step(x, u0, u1, h, p, c):
-        return ros2(lambda s, v: [hysteresis_rate(s[0], v, p)], x, u0["speed"], u1["speed"], h, int(c["substeps"]))
+        return ros2(lambda s, v: [hysteresis_rate(s[0], v, p)], x, u0["speed"], u1["speed"], h)
     return step
 
 

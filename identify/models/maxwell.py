@@ -57,25 +57,18 @@ TARGET = 2.0  # substep / shortest lag
 
 
 def make_step(backbone: str):
-    def step(x, u0, u1, h, p, c):
-        M = int(c["substeps"])
+    def step(x, u0, u1, h, p, c):  # one substep: the trapezoidal rule solved by Newton's method
         ks = p["k_s"]
-        hs = h / M
         u = ca.SX.sym("u")
         slope_at = ca.jacobian(backbone_force(backbone, u, p), u)
         vd = x[0]
-        v0, v1 = u0["speed"], u1["speed"]
-        for m in range(M):
-            va = v0 + (v1 - v0) * (m / M)
-            vb = v0 + (v1 - v0) * ((m + 1) / M)
-            c_h = 0.5 * ks * hs
-            rhs = backbone_force(backbone, vd, p) + ks * hs * 0.5 * (va + vb) - c_h * vd
-            z = vd
-            for _ in range(NEWTON):
-                g = backbone_force(backbone, z, p) + c_h * z - rhs
-                z = z - g / (ca.substitute(slope_at, u, z) + c_h)
-            vd = z
-        return [vd]
+        c_h = 0.5 * ks * h
+        rhs = backbone_force(backbone, vd, p) + ks * h * 0.5 * (u0["speed"] + u1["speed"]) - c_h * vd
+        z = vd
+        for _ in range(NEWTON):
+            g = backbone_force(backbone, z, p) + c_h * z - rhs
+            z = z - g / (ca.substitute(slope_at, u, z) + c_h)
+        return [z]
     return step
 
 

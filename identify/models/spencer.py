@@ -60,7 +60,7 @@ def _rates(s, v, p):
 
 def make_step(backbone: str):
     def step(x, u0, u1, h, p, c):
-        return ros2(lambda s, v: _rates(s, v, p), x, u0["speed"], u1["speed"], h, int(c["substeps"]))
+        return ros2(lambda s, v: _rates(s, v, p), x, u0["speed"], u1["speed"], h)
     return step
 
 
