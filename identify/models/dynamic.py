@@ -564,8 +564,9 @@ class DynamicEstimator:
             need = needed_substeps(self.kind, self.backbone, _pairs(setup.runs, setup.groups, setup.laws, solution.x))
             if any(n > m for n, m in zip(need, setup.substeps)):
                 more = tuple(max(n, m) for n, m in zip(need, setup.substeps))
-                notes.append(f"the solution's dynamics are stiffer than the start's: refitted from it with up to "
-                             f"{max(more)} substeps per sample (was {max(setup.substeps)})")
+                stiffer = sum(n > m for n, m in zip(need, setup.substeps))
+                notes.append(f"the solution's dynamics are stiffer than the start's in {stiffer} run(s): refitted from "
+                             f"it with their substeps raised (up to {max(more)} per sample)")
                 setup = replace(setup, substeps=more,
                                 structure=structure_of(self.kind, self.backbone, max(more), self.smoothing_speed))
                 solution = self._solve(setup, solution.x)
