@@ -157,6 +157,52 @@ def step_function(structure: DynamicStructure) -> ca.Function:
     return ca.Function(f"{structure.name}_step", [xs, d, p], [xs_next, residual(xs_next, d, p)])
 
 
+@lru_cache(maxsize=32)
+def forward_step_function(structure: DynamicStructure) -> ca.Function:
+    """``(x, d, p) -> (x', r)``: one sample's step without sensitivities (free-run prediction, a peer's residual)."""
+    nx, npar, nu = structure.states, len(structure.parameters), len(structure.inputs)
+    M = int(structure.constant("substeps", 1))
+    xs, u, ps, hs = ca.SX.sym("x", nx), ca.SX.sym("u", 2 * nu), ca.SX.sym("p", npar), ca.SX.sym("h")
+    params = {name: ps[i] for i, name in enumerate(structure.parameters)}
+    nxt = ca.vertcat(*structure.step([xs[i] for i in range(nx)], {n: u[i] for i, n in enumerate(structure.inputs)},
+                                     {n: u[nu + i] for i, n in enumerate(structure.inputs)}, hs, params,
+                                     dict(structure.constants)))
+    sub = ca.Function("forward_substep", [xs, u, ps, hs], [nxt])
+    x = ca.MX.sym("x", nx)
+    d = ca.MX.sym("d", structure.columns)
+    p = ca.MX.sym("p", npar)
+    u0, u1, h = d[:nu], d[nu:2 * nu], d[2 * nu]
+    a = ca.DM(np.arange(M)[None, :] / M)
+    b = ca.DM(np.arange(1, M + 1)[None, :] / M)
+    U = ca.vertcat(ca.mtimes(u0, 1 - a) + ca.mtimes(u1, a), ca.mtimes(u0, 1 - b) + ca.mtimes(u1, b))
+    x_next = sub.fold(M)(x, U, ca.repmat(p, 1, M), ca.repmat(h / M, 1, M)) if M > 1 else sub(x, U, p, h)
+    xn, ds = ca.SX.sym("xn", nx), ca.SX.sym("d", structure.columns)
+    y = structure.output([xn[i] for i in range(nx)], {name: ds[nu + i] for i, name in enumerate(structure.inputs)},
+                         params, dict(structure.constants))
+    residual = ca.Function("forward_residual", [xn, ds, ps], [ds[2 * nu + 2] * (ds[2 * nu + 1] - y)])
+    return ca.Function(f"{structure.name}_forward", [x, d, p], [x_next, residual(x_next, d, p)])
+
+
+@lru_cache(maxsize=32)
+def forward_chunk_function(structure: DynamicStructure, chunk: int = CHUNK, lanes: int = LANES, jit: bool = False):
+    """:func:`forward_step_function` accumulated over ``chunk`` samples, mapped over lanes: ``(X0, D, P) -> (X, r)``."""
+    step = forward_step_function(structure)
+    acc = step.mapaccum(f"{structure.name}_forward_acc", chunk)
+    X0 = ca.MX.sym("x0", structure.states)
+    D = ca.MX.sym("D", structure.columns, chunk)
+    P = ca.MX.sym("P", len(structure.parameters))
+    X, R = acc(X0, D, ca.repmat(P, 1, chunk))
+    fn = ca.Function(f"{structure.name}_forward_chunk", [X0, D, P], [X[:, -1], R.T], _jit_options(jit))
+    return fn.map(lanes, "thread", THREADS)
+
+
+def _jit_options(jit: bool) -> dict:
+    if not jit:
+        return {}
+    compiler = "gcc" if shutil.which("gcc") else "cc"
+    return {"jit": True, "compiler": "shell", "jit_options": {"compiler": compiler, "flags": ["-O2"], "verbose": False}}
+
+
 def compiler_available() -> bool:
     """Whether casadi's JIT can compile here (a C compiler on the PATH)."""
     return shutil.which("gcc") is not None or shutil.which("cc") is not None
@@ -179,13 +225,9 @@ def chunk_function(structure: DynamicStructure, chunk: int = CHUNK, lanes: int =
     XS, OUT = acc(XS0, D, ca.repmat(P, 1, chunk))
     R = OUT[0, :].T
     J = OUT[1:, :].T
-    opts = {}
-    if jit:
-        compiler = "gcc" if shutil.which("gcc") else "cc"
-        opts = {"jit": True, "compiler": "shell",
-                "jit_options": {"compiler": compiler, "flags": ["-O2"], "verbose": False}}
     fn = ca.Function(f"{structure.name}_chunk", [XS0, D, P],
-                     [XS[:, -1], 0.5 * ca.sumsqr(R), ca.mtimes(J.T, R), ca.vec(ca.mtimes(J.T, J)), R, ca.vec(J)], opts)
+                     [XS[:, -1], 0.5 * ca.sumsqr(R), ca.mtimes(J.T, R), ca.vec(ca.mtimes(J.T, J)), R, ca.vec(J)],
+                     _jit_options(jit))
     return fn.map(lanes, "thread", THREADS)
 
 
@@ -287,6 +329,7 @@ class DynamicProblem:
             self._sequences.append(seq)
             self._run_part.append(part)
         self._layout()
+        self._forward = None
         self.evaluations = 0
 
     # --- layout ----------------------------------------------------------------------------------
@@ -421,19 +464,37 @@ class DynamicProblem:
     def local_index(self) -> list[tuple]:
         return [run.index for run in self.runs]
 
+    def residual_vectors(self, theta) -> list[np.ndarray]:
+        """Per run its weighted residuals at theta, simulated without sensitivities (cheaper: prediction, a peer)."""
+        if self._forward is None:
+            self._forward = forward_chunk_function(self.structure, self.chunk, self.lanes, self.jit)
+        P0 = np.array([p for p, _ in self._locals(theta)])
+        C, L = self.chunk, self.lanes
+        x = np.zeros((self.structure.states, L))
+        kept = [[] for _ in self.runs]
+        P = np.zeros((P0.shape[1], L))
+        for t in range(self._steps):
+            row = self._slots[t]
+            for j, slot in enumerate(row):
+                P[:, j] = P0[max(slot.run, 0)]
+            x = x * self._carry[t][None, :]
+            out = self._forward(x, self._data[t], P)
+            x = np.array(out[0])
+            R = np.array(out[1])
+            for j, slot in enumerate(row):
+                if slot.run >= 0:
+                    kept[slot.run].append(R[:, j])
+        return [np.concatenate(k)[part] for k, part in zip(kept, self._run_part)]
+
     def simulate(self, theta) -> list[np.ndarray]:
         """Each run's free-run model force [N] at theta (the measured force minus the residual, weight 1)."""
         out = []
-        for k, (r, _) in enumerate(self.residuals_and_jacobians(theta)):
-            run = self.runs[k]
+        for run, r in zip(self.runs, self.residual_vectors(theta)):
             w = np.ones(run.samples) if run.weight is None else np.asarray(run.weight, dtype=float)
             with np.errstate(divide="ignore", invalid="ignore"):
                 out.append(np.where(w > 0, np.asarray(run.data["force"], dtype=float) - r / np.where(w > 0, w, 1.0),
                                     np.nan))
         return out
-
-
-
 
 
 class CombinedProblem:
@@ -472,6 +533,10 @@ class CombinedProblem:
     def simulate(self, theta):
         sims = [p.simulate(theta) for p in self.parts]
         return [sims[k][j] for k, j in self.order]
+
+    def residual_vectors(self, theta):
+        parts = [p.residual_vectors(theta) for p in self.parts]
+        return [parts[k][j] for k, j in self.order]
 
 
 def build_problem(structure_of, runs, substeps, n_parameters: int, **options):

@@ -172,12 +172,14 @@ def test_the_casadi_recurrence_is_the_numpy_integration_of_the_same_model(name):
     law_symbol = "F_y" if "F_y" in p else "tau" if "tau" in p else "k_s"
     substeps = 1 if name == "lag" else 3
     problem, theta, raw = bind(kind, backbone, p, substeps=substeps, law_symbol=law_symbol)
-    model = problem.simulate(theta)
-    for (data, settle, params), got in zip(raw, model):
+    model = problem.simulate(theta)  # without sensitivities
+    with_sensitivities = problem.residuals_and_jacobians(theta)
+    for (data, settle, params), got, (r, _) in zip(raw, model, with_sensitivities):
         expected = reference(name, params, data, 1.0 / RATE, settle, substeps)
         scale = float(np.max(np.abs(expected)))
         assert scale > 50.0  # the model moves: a comparison of zeros would prove nothing
         assert np.max(np.abs(got - expected)) <= 1e-9 * scale
+        assert np.max(np.abs((data["force"] - r) - expected)) <= 1e-9 * scale
 
 
 @pytest.mark.parametrize("name", ["maxwell", "spencer"])
