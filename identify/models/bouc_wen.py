@@ -22,8 +22,11 @@ normalised state ``w = z / z_max`` in [-1, 1], ``z_max = (A / (beta + gamma))^(1
 stroke over which it builds up (yield displacement), ``b = beta / (beta + gamma)`` the loop's
 shape (0.5: Spencer's beta = gamma), ``n`` in [1, 4] its sharpness. The record also gives
 alpha, beta, gamma at A = 1. The Coulomb friction F_c is left out: the Bouc-Wen element is a
-smoothed Coulomb friction (as x_y -> 0), so F_c and F_y would trade off. ``|w|^(n-1)`` is
-written ``(w^2 + e^2)^((n-1)/2)`` with e = 1e-9, so that the derivative in n exists at w = 0.
+smoothed Coulomb friction (as x_y -> 0), so F_c and F_y would trade off. ``|w|`` is written
+``sqrt(w^2 + e^2)`` with e = 1e-3 (a thousandth of the state's range): with a corner at w = 0,
+which the state crosses at every reversal, the fit's cost would not be smooth at n = 1 (its
+derivative in x_y, n and b jumps where a sample's state lands near 0), and the derivative in n
+of ``|w|^(n-1)`` would not exist there.
 
 **Discretisation**: the L-stable Rosenbrock method ROS2 (:func:`ros2`) with M substeps per
 sample, the speed linear in time between samples; M keeps the stiffness
@@ -56,7 +59,7 @@ from isu_bench.identify.models.dynamic import (
 from isu_bench.identify.models.generic import COMMON
 from isu_bench.identify.models.registry import Model, ParameterInfo
 
-EPS = 1e-9
+EPS = 1e-3  # |w| smoothed as sqrt(w^2 + EPS^2): a corner at w = 0 would make the cost non-smooth at n = 1
 TARGET = 0.25
 YIELD_SHARES = (0.01, 0.03, 0.08, 0.2, 0.5)  # x_y of the start's grid, in amplitudes
 EXPONENTS = (1.0, 2.0)

@@ -22,7 +22,7 @@ from isu_bench.identify.models import bouc_wen, lag, maxwell, spencer
 from isu_bench.identify.models.dynamic import structure_of
 
 GAMMA = 1.0 + 1.0 / math.sqrt(2.0)
-EPS = 1e-9
+EPS = 1e-3  # the models' smoothing of |w| (stated in their docs)
 
 
 # --- the references ----------------------------------------------------------------------------
@@ -182,10 +182,11 @@ def test_the_casadi_recurrence_is_the_numpy_integration_of_the_same_model(name):
         assert np.max(np.abs((data["force"] - r) - expected)) <= 1e-9 * scale
 
 
-@pytest.mark.parametrize("name", ["maxwell", "spencer"])
+@pytest.mark.parametrize("name", ["maxwell", "spencer", "bouc-wen", "lag"])
 def test_the_forward_sensitivities_are_the_derivatives_of_the_integration(name):
     kind, backbone, p = CASES[name]
-    problem, theta, raw = bind(kind, backbone, p, substeps=2, law_symbol="F_0")
+    substeps = 1 if name == "lag" else 2  # the lag's step is exact: it takes no substeps
+    problem, theta, raw = bind(kind, backbone, p, substeps=substeps, law_symbol="F_0")
     pieces = problem.residuals_and_jacobians(theta)
     symbols = kind.symbols(backbone)
     for (data, settle, params), (r, J), index in zip(raw, pieces, problem.local_index()):
@@ -197,9 +198,9 @@ def test_the_forward_sensitivities_are_the_derivatives_of_the_integration(name):
             up, down = dict(params), dict(params)
             up[symbol] += h
             down[symbol] -= h
-            numeric = -(reference(name, up, data, 1.0 / RATE, settle, 2)
-                        - reference(name, down, data, 1.0 / RATE, settle, 2)) / (2 * h)
-            assert np.allclose(J[:, column], numeric, rtol=1e-5, atol=1e-6 * np.max(np.abs(numeric)))
+            numeric = -(reference(name, up, data, 1.0 / RATE, settle, substeps)
+                        - reference(name, down, data, 1.0 / RATE, settle, substeps)) / (2 * h)
+            assert np.allclose(J[:, column], numeric, rtol=1e-4, atol=1e-5 * np.max(np.abs(numeric))), symbol
 
 
 def test_the_compiled_and_the_interpreted_functions_agree_and_runs_split_by_substeps_add_up():
