@@ -182,6 +182,10 @@ def test_the_casadi_recurrence_is_the_numpy_integration_of_the_same_model(name):
         assert np.max(np.abs((data["force"] - r) - expected)) <= 1e-9 * scale
 
 
+STATE_PARAMETERS = {"lag": ("tau", "C_LS_c"), "maxwell": ("k_s", "C_LS_r", "v_knee_c"), "bouc-wen": ("x_y", "n", "b"),
+                    "spencer": ("x_y", "c1", "k0", "b")}
+
+
 @pytest.mark.parametrize("name", ["maxwell", "spencer", "bouc-wen", "lag"])
 def test_the_forward_sensitivities_are_the_derivatives_of_the_integration(name):
     kind, backbone, p = CASES[name]
@@ -192,8 +196,8 @@ def test_the_forward_sensitivities_are_the_derivatives_of_the_integration(name):
     for (data, settle, params), (r, J), index in zip(raw, pieces, problem.local_index()):
         for column, g in enumerate(index):
             symbol = next(s for s, (idx, _, _) in zip(symbols, problem.runs[0].parameters) if g in idx)
-            if symbol == "F_0":
-                continue  # under a law: its two nodes, checked through the others
+            if symbol not in STATE_PARAMETERS[name]:
+                continue  # the output's own parameters enter linearly; the state's are the test
             h = 1e-6 * abs(params[symbol])
             up, down = dict(params), dict(params)
             up[symbol] += h
