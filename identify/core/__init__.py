@@ -8,6 +8,9 @@
   (:class:`Estimate`) the fit.
 - :mod:`isu_bench.identify.core.least_squares`: one call from specs and segments to a :class:`Solution`.
 - :mod:`isu_bench.identify.core.numbers`: numbers rounded for fit.json.
+- :mod:`isu_bench.identify.core.dynamic`: recurrences over samples (dynamic models), simulated by single
+  shooting with forward sensitivities, accumulated over chunks, compiled; their normal equations.
+- :mod:`isu_bench.identify.core.laws`: a parameter as a law of a numeric condition (a control current).
 
 May import: numpy, scipy, casadi, the standard library. Nothing else of the project.
 """

@@ -11,7 +11,12 @@
 - :mod:`isu_bench.identify.models.piecewise`, :mod:`isu_bench.identify.models.digressive`: generic damper laws for
   any damper (``piecewise``, ``digressive``), around :mod:`isu_bench.identify.models.generic` (the offset,
   stiffness and friction every generic model adds, the estimator per setting and temperature)
-  and :mod:`isu_bench.identify.models.generic_summary`.
+  and :mod:`isu_bench.identify.models.generic_summary`;
+- :mod:`isu_bench.identify.models.lag`, :mod:`isu_bench.identify.models.maxwell`,
+  :mod:`isu_bench.identify.models.bouc_wen`, :mod:`isu_bench.identify.models.spencer`: dynamic damper
+  models (``lag``, ``maxwell``, ``bouc-wen``, ``spencer``; a state carried from sample to sample, loops
+  rather than curves), around :mod:`isu_bench.identify.models.dynamic` (the backbone, the runs, the
+  parameters' laws of the current, the estimator, free-run prediction).
 
 A model states its residual once (:class:`isu_bench.identify.core.problem.Structure`), its parameters
 with units and bounds, its start values and its summary; the core fits it. A new model is a new

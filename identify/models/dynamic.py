@@ -490,7 +490,8 @@ class DynamicEstimator:
                 values, stats = _static_values(self.backbone, members, friction="fit" if self.kind.friction else "none",
                                                smoothing_speed=self.smoothing_speed,
                                                temperature_bin=self.temperature_bin)
-                static.append({"group": g.label, "current_A": level, **{k: rounded(v) for k, v in stats.items()}})
+                static.append({"group": g.label, "current_A": level, "backbone": self.backbone,
+                               **{k: rounded(v) for k, v in stats.items()}})
                 nonlinear = {k: v for k, v in values.items() if k.rsplit("_", 1)[0] in NONLINEAR[self.backbone]}
                 start = self.kind.start(self.backbone, StartData(tuple(members), self.backbone, nonlinear), values)
                 if self.friction == "none" or not self.kind.friction:
