@@ -60,7 +60,7 @@ def verdict(ok: bool) -> str:
 
 
 def read(paths, mapping, flips=()):
-    records, _ = load_records(paths, unit=None, mapping=mapping)
+    records = load_records(paths, unit=None, mapping=mapping)
     return condition_records(records, ConditioningSettings(flips=tuple(flips)), smoothing_speed=0.005)[0]
 
 

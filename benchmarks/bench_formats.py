@@ -1,6 +1,6 @@
 """Run file formats: writing and reading the paper's campaign as CSV and as Parquet, and the offline campaign in each.
 
-The paper's campaign is every test of Section 4.1 (``isu rig session --plan paper``): 24
+The paper's campaign is every test of Section 4.1 (``isu rig session --program paper``): 24
 damping, 16 stiffness and 4 valve runs, 1,090 s of bench time at 1 kHz. Measured in one
 process, CSV (pyarrow's writer, the default format) being the peer of every ratio:
 
@@ -26,9 +26,12 @@ from pathlib import Path
 
 from isu_bench.rig.campaign import run_campaign
 from isu_bench.rig.model import Isu
-from isu_bench.rig.programs import _motion, simulate
+from isu_bench.rig.programs.simulation import _motion, simulate
 from isu_bench.rig.runfiles import read_run, run_paths, sidecar_for, write_run
-from isu_bench.rig.runspec import damping_plan, sample_times, stiffness_plan, valve_plan
+from isu_bench.rig.programs.damping import damping_plan
+from isu_bench.rig.programs.stiffness import stiffness_plan
+from isu_bench.rig.programs.valve import valve_plan
+from isu_bench.rig.runspec import sample_times
 from isu_bench.rig.unit import load_unit
 
 FORMATS = ("csv", "parquet")

@@ -54,7 +54,6 @@ from isu_bench.identify.models.dynamic import (
     backbone_basis,
     backbone_force,
     dynamic_section,
-    structure_of,
 )
 from isu_bench.identify.models.generic import COMMON
 from isu_bench.identify.models.registry import Model, ParameterInfo
@@ -258,14 +257,14 @@ class BoucWenEstimator(DynamicEstimator):
 
 MODEL = Model(
     name="bouc-wen",
-    kind="dynamic",
+    kind="damper",
     title="backbone plus a Bouc-Wen hysteretic state (A fixed), a stiffness and an offset",
+    description=('A backbone plus a Bouc-Wen hysteretic state (A fixed at 1, normalised: F_y the hysteretic force, x_y '
+                 "the yield displacement, n the yield's sharpness, b the loop's shape), a parallel stiffness and an "
+                 'offset: the yield loop of an MR or ER damper. No Coulomb friction (the Bouc-Wen element is one).'),
     equation="dw/dt = (v - (1 - b)|v| w|w|^(n-1) - b v|w|^n)/x_y; F = F_0 + k x + F_y w + f(v) "
              "(z = z_max w of dz/dt = A v - gamma|v|z|z|^(n-1) - beta v|z|^n with A = 1)",
     parameters=(*HYSTERESIS, *(c for c in COMMON if c.symbol != "F_c")),
-    structure=lambda backbone="piecewise", substeps=1: structure_of(KIND, backbone, substeps),
-    start=hysteresis_start,
     estimator=BoucWenEstimator,
     summary=dynamic_section,
-    applies_to=("damping",),
 )

@@ -43,6 +43,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field, replace
+from importlib import import_module
 from typing import Callable
 
 import numpy as np
@@ -54,7 +55,7 @@ from isu_bench.identify.core.least_squares import ParameterSpec, least_squares
 from isu_bench.identify.core.numbers import rounded
 from isu_bench.identify.core.parameters import Estimate
 from isu_bench.identify.errors import ConditionError, IdentifiabilityError
-from isu_bench.identify.io.binning import pieces_of
+from isu_bench.identify.io.binning import Piece, pieces_of
 from isu_bench.identify.io.signals import friction_basis, wheel_speed
 from isu_bench.identify.models import digressive, piecewise
 from isu_bench.identify.models.generic import (
@@ -64,10 +65,22 @@ from isu_bench.identify.models.generic import (
     group_label,
     residual_for,
 )
-from isu_bench.identify.models import registry
-from isu_bench.identify.models.registry import ParameterInfo
+from isu_bench.identify.models.registry import FitContext, ParameterInfo
+from isu_bench.rig.programs import registry as programs
 
 SMOOTHING_SPEED = 0.005  # m/s, as the generic models' friction
+# The dynamic models by name. They are registry entries (each module's MODEL keeps the registry's
+# contract) not yet listed in its table: every damper model listed there is a candidate of
+# ``--model auto``, and the fit does not yet weigh a dynamic model against the static ones.
+ENTRIES = {"lag": "isu_bench.identify.models.lag", "maxwell": "isu_bench.identify.models.maxwell",
+           "bouc-wen": "isu_bench.identify.models.bouc_wen", "spencer": "isu_bench.identify.models.spencer"}
+
+
+def kind_of(name: str) -> "DynamicKind":
+    """The dynamic model ``name``'s kind (its module's ``KIND``); an ``IdentifiabilityError`` names the valid ones."""
+    if name not in ENTRIES:
+        raise IdentifiabilityError(f"no dynamic model {name!r}; the dynamic models are {', '.join(ENTRIES)}")
+    return import_module(ENTRIES[name]).KIND
 HAC_MIN_LAGS = 20
 MAX_SUBSTEPS = 64
 CURRENT_UNIT = "A"
@@ -233,9 +246,9 @@ class RunData:
 
 def run_data(records, *, smoothing_speed: float = SMOOTHING_SPEED, temperature_bin: float = TEMPERATURE_BIN_K):
     """The damping records as :class:`RunData`, each in the temperature bin of most of its samples; notes."""
-    records = [r for r in records if r.program == "damping"]
+    records = programs.runs_of(records, programs.measuring("damper"))
     if not records:
-        raise IdentifiabilityError("no damping runs to fit")
+        raise IdentifiabilityError("no runs of a damper to fit")
     pieces, _ = pieces_of(records, width=temperature_bin, min_samples=0)
     nominal = {}
     for p in pieces:
@@ -392,6 +405,32 @@ class DynamicFit:
         """Each run's free-run model force [N]."""
         return [r.force - res for r, res in zip(self.setup.runs, self.solution.residuals)]
 
+    # --- what a fit reads of every damper model's fit (the registry's contract) -----------------
+    @property
+    def pieces(self) -> tuple:
+        """Per run (a run is simulated whole) its record and the mask of its samples: all of them."""
+        return tuple(Piece(r.record, np.ones(r.force.size, dtype=bool), r.temperature, r.temperature)
+                     for r in self.setup.runs)
+
+    def measured(self, record) -> np.ndarray:
+        """The force the model was fitted to [N]."""
+        return record.data["force"]
+
+    @property
+    def warnings(self) -> tuple:
+        report = self.solution.report
+        out = [] if report.converged else [f"{self.setup.kind.name}: the solver did not converge ({report.message})"]
+        weak = self.solution.identifiability_dict()["unidentifiable"]
+        if weak:
+            out.append(f"{self.setup.kind.name}: not identifiable from these runs: {', '.join(weak)}")
+        return tuple(out)
+
+    @property
+    def method(self) -> dict:
+        """fit.json's method entries of the fit: the scheme, the substeps, the settling."""
+        return {"scheme": self.setup.kind.scheme, "substeps_max": int(max(self.setup.substeps)),
+                "settle_cycles": self.setup.settle_cycles, "solver": self.solution.report.to_dict()}
+
     def to_dict(self) -> dict:
         """The fit's record (fit.json's damper section for a dynamic model, SI units)."""
         return dynamic_section(self)
@@ -454,6 +493,12 @@ class DynamicEstimator:
         self.jit = jit
         self.max_iterations = int(max_iterations)
         self.chunk = int(chunk)
+
+    @classmethod
+    def from_context(cls, context: FitContext) -> "DynamicEstimator":
+        """The estimator a fit builds (the registry's contract): its friction, smoothing speed and temperature bin."""
+        friction = context.friction if context.friction in ("fit", "none") else "fit"
+        return cls(friction=friction, smoothing_speed=context.smoothing_speed, temperature_bin=context.temperature_bin)
 
     # --- set-up --------------------------------------------------------------------------------
     def _groups(self, runs) -> list[Group]:
@@ -651,6 +696,7 @@ def dynamic_section(fit: DynamicFit) -> dict:
                 derived.append({"group": g.label, "current_A": level, **{k: rounded(v) for k, v in kind.derived(p).items()}})
     return {
         "model": kind.name,
+        "layout": "dynamic",
         "kind": "dynamic",
         "backbone": setup.backbone,
         "scheme": kind.scheme,
@@ -690,7 +736,7 @@ class DynamicPredictor:
 
     @classmethod
     def from_dict(cls, section: dict) -> "DynamicPredictor":
-        kind = registry.get(section["model"]).estimator.kind
+        kind = kind_of(section["model"])
         names = tuple(section["order"])
         theta = np.array([section["parameters"][n]["value"] for n in names], dtype=float)
         at = {n: i for i, n in enumerate(names)}

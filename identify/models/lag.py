@@ -37,7 +37,6 @@ from isu_bench.identify.models.dynamic import (
     backbone_force,
     dynamic_section,
     linear_fit,
-    structure_of,
 )
 from isu_bench.identify.models.generic import COMMON
 from isu_bench.identify.models.registry import Model, ParameterInfo
@@ -136,13 +135,14 @@ class LagEstimator(DynamicEstimator):
 
 MODEL = Model(
     name="lag",
-    kind="dynamic",
+    kind="damper",
     title="backbone through a first-order lag tau, plus F_0, k x and Coulomb friction",
+    description=("The damper's static force-velocity law (its backbone) reaches the load cell through a first-order "
+                 'lag of time constant tau, as oil and gas compressibility delay it; plus a gas force, a parallel '
+                 'stiffness and Coulomb friction at the seals, outside the lag. Assumes one time constant at every '
+                 'speed.'),
     equation="tau dF_L/dt + F_L = f(v); F = F_0 + k x + F_c tanh(v/v_s) + F_L; f the backbone per direction",
     parameters=(*KIND.own, *COMMON),
-    structure=lambda backbone="piecewise", substeps=1: structure_of(KIND, backbone, substeps),
-    start=lag_start,
     estimator=LagEstimator,
     summary=dynamic_section,
-    applies_to=("damping",),
 )

@@ -46,7 +46,6 @@ from isu_bench.identify.models.dynamic import (
     backbone_slope,
     dynamic_section,
     linear_fit,
-    structure_of,
 )
 from isu_bench.identify.models.generic import COMMON
 from isu_bench.identify.models.lag import TAUS
@@ -98,34 +97,41 @@ def varying_lag(values, tau, h: float, settle: int) -> np.ndarray:
 
 def maxwell_start(backbone: str, data, static: dict) -> dict:
     """Start values (see the module notes): for each k_s of a grid the Maxwell element to first order is a lag of
-    time constant f'(v)/k_s, f the static backbone, a linear filter of the backbone's basis; linear least squares in
-    the backbone's slopes, F_0, k and F_c picks the best k_s and the coefficients at it."""
+    time constant f'(v)/k_s, a linear filter of the backbone's basis; linear least squares in the backbone's slopes,
+    F_0, k and F_c picks the best k_s and knee, in two passes (the slopes f' from the static fit, then from the
+    first pass's backbone: a static curve fitted to a wide loop may put its knee at the top speed)."""
+    u_max = max(float(np.max(np.abs(r.speed))) for r in data.runs)
+    knees = [dict(data.nonlinear)]
+    if backbone == "piecewise":
+        knees += [{"v_knee_c": f * u_max, "v_knee_r": f * u_max} for f in (0.15, 0.3, 0.5)]
     start = dict(static)
     start.update(data.nonlinear)
-    v_all = np.concatenate([r.speed for r in data.runs])
-    typical = max(float(np.mean(np.abs(backbone_slope(backbone, v_all, start)))), 1.0)
-    grid = typical / TAUS
-    cols, ys = [], []
-    for r in data.runs:
-        B, names = backbone_basis(backbone, r.speed, data.nonlinear)
-        tau = np.maximum(np.abs(backbone_slope(backbone, r.speed, start)), 1e-3 * typical)[:, None] / grid[None, :]
-        FB = varying_lag(B, tau, r.step, r.settle)  # samples x candidates x columns
-        extra = np.column_stack([np.ones(r.force.size), r.stroke, r.friction])
-        cols.append((FB, extra))
-        ys.append(r.force)
-    y = np.concatenate(ys)
+    y = np.concatenate([r.force for r in data.runs])
     best = None
-    for j, ks in enumerate(grid):
-        X = np.vstack([np.column_stack([FB[:, j, :], extra]) for FB, extra in cols])
-        coef, sse = linear_fit(list(X.T), y)
-        if best is None or sse < best[0]:
-            best = (sse, ks, coef)
-    _, ks, coef = best
-    nb = len(names)
-    start.update({name: max(float(c), 0.0) for name, c in zip(names, coef[:nb])})
-    start["F_0"], start["k"], start["F_c"] = float(coef[nb]), float(coef[nb + 1]), max(float(coef[nb + 2]), 0.0)
-    start["k_s"] = float(ks)
-    return start
+    for _ in range(2):
+        slopes = start if best is None else best[4]
+        v_all = np.concatenate([r.speed for r in data.runs])
+        typical = max(float(np.mean(np.abs(backbone_slope(backbone, v_all, slopes)))), 1.0)
+        grid = typical / TAUS
+        for nonlinear in knees:
+            cols = []
+            for r in data.runs:
+                B, names = backbone_basis(backbone, r.speed, nonlinear)
+                f_slope = np.maximum(np.abs(backbone_slope(backbone, r.speed, slopes)), 0.05 * typical)
+                FB = varying_lag(B, f_slope[:, None] / grid[None, :], r.step, r.settle)
+                cols.append((FB, np.column_stack([np.ones(r.force.size), r.stroke, r.friction])))
+            for j, ks in enumerate(grid):
+                X = np.vstack([np.column_stack([FB[:, j, :], extra]) for FB, extra in cols])
+                coef, sse = linear_fit(list(X.T), y)
+                if best is None or sse < best[0]:
+                    nb = len(names)
+                    values = dict(start)
+                    values.update(nonlinear)
+                    values.update({name: max(float(c), 0.0) for name, c in zip(names, coef[:nb])})
+                    values.update({"F_0": float(coef[nb]), "k": float(coef[nb + 1]),
+                                   "F_c": max(float(coef[nb + 2]), 0.0), "k_s": float(ks)})
+                    best = (sse, ks, coef, nonlinear, values)
+    return best[4]
 
 
 def stiffness(backbone: str, p: dict, run) -> float:
@@ -162,14 +168,15 @@ class MaxwellEstimator(DynamicEstimator):
 
 MODEL = Model(
     name="maxwell",
-    kind="dynamic",
+    kind="damper",
     title="backbone in series with a spring k_s (Maxwell element), plus F_0, k x and Coulomb friction",
+    description=('The backbone in series with a spring k_s (a Maxwell element): the valves see the stroke rate less '
+                 "the spring's rate of deflection, so the force lags by f'(v)/k_s, long where the damper is steep and "
+                 'short where it is flat; plus a gas force, a parallel stiffness and Coulomb friction. Assumes a '
+                 'linear series spring.'),
     equation="F_d = f(v_d), dF_d/dt = k_s (v - v_d); F = F_0 + k x + F_c tanh(v/v_s) + F_d; f the backbone per "
              "direction",
     parameters=(*KIND.own, *COMMON),
-    structure=lambda backbone="piecewise", substeps=1: structure_of(KIND, backbone, substeps),
-    start=maxwell_start,
     estimator=MaxwellEstimator,
     summary=dynamic_section,
-    applies_to=("damping",),
 )

@@ -34,7 +34,7 @@ from __future__ import annotations
 import numpy as np
 
 from isu_bench.identify.models.bouc_wen import EPS, FIXED, HYSTERESIS, classical, hysteresis_start, ros2
-from isu_bench.identify.models.dynamic import DynamicEstimator, DynamicKind, dynamic_section, structure_of
+from isu_bench.identify.models.dynamic import DynamicEstimator, DynamicKind, dynamic_section
 from isu_bench.identify.models.generic import COMMON
 from isu_bench.identify.models.registry import Model, ParameterInfo
 
@@ -126,14 +126,14 @@ class SpencerEstimator(DynamicEstimator):
 
 MODEL = Model(
     name="spencer",
-    kind="dynamic",
+    kind="damper",
     title="modified Bouc-Wen with an internal dashpot (Spencer et al. 1997), A fixed",
+    description=("Spencer et al.'s (1997) modified Bouc-Wen model of an MR damper: a Bouc-Wen element and a dashpot c0 "
+                 'in parallel, in series with a dashpot c1 (the roll-off of the force at low velocity), a spring k0 '
+                 'across the element and an accumulator stiffness k. A fixed at 1 as for bouc-wen.'),
     equation="u = (c1 v - F_y w - k0 d)/(c0 + c1), dd/dt = u, dw/dt = (u - (1 - b)|u| w|w|^(n-1) - b u|w|^n)/x_y; "
              "F = c1 (v - u) + k x + F_0",
     parameters=(*HYSTERESIS, *DASHPOTS, *(c for c in COMMON if c.symbol != "F_c")),
-    structure=lambda backbone="linear", substeps=1: structure_of(KIND, "linear", substeps),
-    start=spencer_start,
     estimator=SpencerEstimator,
     summary=dynamic_section,
-    applies_to=("damping",),
 )

@@ -10,7 +10,11 @@ read; the tables and the report only format it (they never refit):
   fitted to it, and the coefficients at Table 4's temperatures (fitted where a bin is,
   from the law elsewhere, with the law's standard error);
 - the card symmetry check of the separation, force-velocity curves, one card per run,
-  residual samples for plots, and the residuals' autocorrelation.
+  residual samples for plots, and the residuals' autocorrelation;
+- per temperature bin and current, the equivalent damping coefficient at the test's peak speed
+  and the forces at stated speeds (:mod:`isu_bench.identify.models.engineering`).
+
+Forces are in newtons, speeds in m/s, as in every damper section of fit.json.
 """
 
 from __future__ import annotations
@@ -20,12 +24,14 @@ import numpy as np
 from isu_bench.identify.core.numbers import rounded, rounded_list
 from isu_bench.identify.core.problem import point_function
 from isu_bench.identify.core.stats import adequacy, autocorrelation, rounded_statistics
+from isu_bench.identify.models import engineering
 from isu_bench.rig import paper
 from isu_bench.rig.errors import DataError
 from isu_bench.rig.model import Isu
 from isu_bench.rig.physics import oil
 from isu_bench.identify.models.separation import load_ratio
 from isu_bench.rig.physics.friction import seal_friction
+from isu_bench.rig.programs import registry as programs
 from isu_bench.rig.readoff import mid_stroke_force
 
 COEFFICIENTS = ("c_w", "K_w", "c_h")
@@ -93,15 +99,39 @@ class DamperSummary:
         se = None if C is None else float(np.sqrt(max(float(g @ C @ g), 0.0)))
         return force, se
 
-    def mid_stroke_curve(self, nominal: float, current: float, speeds) -> np.ndarray:
-        """Model force at mid-stroke over an array of wheel speeds [N] (numpy, the same residual), as :meth:`mid_stroke_force`."""
+    def mid_stroke_curve(self, nominal: float, current: float, speeds, x=None) -> np.ndarray:
+        """Model force at mid-stroke over an array of wheel speeds [N] (numpy, the same residual), as :meth:`mid_stroke_force`.
+
+        ``x``: the whole parameter vector to evaluate it at (default: the fitted one).
+        """
         v = np.asarray(speeds, dtype=float)
         lever = float(self.isu.damper_lever(0.0))
-        params = dict(zip(self.setup.structure.parameters, self._damping_only(self.local(nominal, current))))
+        idx = self.local(nominal, current)
+        local = (self.solution.x if x is None else np.asarray(x, dtype=float))[idx].copy()
+        local[self.setup.structure.parameters.index("F_0")] = 0.0  # a card read at mid-stroke holds no offset
+        params = dict(zip(self.setup.structure.parameters, local))
         shape = seal_friction(v, coulomb_force=1.0, smoothing_speed=self.unit.friction.smoothing_speed)
         data = {"arm_speed": lever * v, "lever": np.full_like(v, lever), "target": np.zeros_like(v), "friction": shape,
                 "load": self.setup.mid_load * shape}
         return -np.asarray(self.setup.structure.evaluate(params, data), dtype=float) + self.setup.mid_loss * v
+
+    def engineering(self, cells) -> dict:
+        """Per cell (temperature bin and current), the equivalent damping and the forces at stated speeds."""
+        rows = []
+        for cell in cells:
+            nominal, current = cell["temperature_C"], cell["current_A"]
+            idx = self.local(nominal, current)
+            v = np.concatenate([self.setup.separated[p.record.path].wheel_speed[p.mask] for p in self.setup.pieces
+                                if p.nominal == nominal and round(float(p.record.conditions["current_A"]), 3) == current])
+            rows.append({
+                "label": f"{nominal:g}C, {current:.2f} A", "setting": f"{current:.2f} A", "temperature_C": nominal,
+                "current_A": current,
+                **engineering.engineering(lambda x, speeds: self.mid_stroke_curve(nominal, current, speeds, x),
+                                          self.solution.x, self.local_covariance(idx), idx,
+                                          [self.solution.specs[i].scale for i in idx], peak_speed=cell["peak_speed_m_s"],
+                                          reach=(float(max(np.max(v), 0.0)), float(max(-np.min(v), 0.0)))),
+            })
+        return engineering.section(rows)
 
     # --- sections ----------------------------------------------------------------------------
     def temperatures(self) -> list[dict]:
@@ -120,7 +150,7 @@ class DamperSummary:
                 "runs": sorted(recs),
                 "samples": int(sum(p.samples for p in members)),
                 "parameters": [f"{s}[{nominal:g}C]" for s in COEFFICIENTS],
-                "statistics": rounded_statistics(y, r, 3),
+                "statistics": rounded_statistics(y, r, 3, scale=1.0, unit="N"),
             })
         return out
 
@@ -134,9 +164,9 @@ class DamperSummary:
     def statistics(self) -> dict:
         y = np.concatenate([self.setup.separated[p.record.path].target[p.mask] for p, _ in self.by_segment])
         r = np.concatenate([res for _, res in self.by_segment])
-        out = rounded_statistics(y, r, self.solution.n_estimated)
+        out = rounded_statistics(y, r, self.solution.n_estimated, scale=1.0, unit="N")
         u = self.solution.uncertainty
-        out["residual_sd_kN"] = rounded(np.sqrt(u.sigma2) / 1e3)
+        out["residual_sd_N"] = rounded(np.sqrt(u.sigma2))
         out["covariance"] = ("Newey-West, Bartlett kernel, " f"{self.solution.hac_lags} lags" if u.method == "newey-west"
                              else "s^2 (J'J)^-1 (white residuals)")
         est = [i for i, s in enumerate(self.solution.specs) if s.vary and np.isfinite(u.iid_stderr[i])]
@@ -168,7 +198,7 @@ class DamperSummary:
                 "velocity": sep.velocity_source,
                 "velocity_noise_mm_s": rounded(sep.velocity_noise * 1e3),
                 "stop_samples": sep.stop_samples,
-                "statistics": rounded_statistics(sep.target[used], r[used], 0) if used.any() else None,
+                "statistics": rounded_statistics(sep.target[used], r[used], 0, scale=1.0, unit="N") if used.any() else None,
                 "readoff": self.readoff(rec),
                 "notes": list(rec.notes),
             }
@@ -180,8 +210,8 @@ class DamperSummary:
             reading = mid_stroke_force(rec.data["time"], rec.data["stroke"], rec.data["force"],
                                        frequency=rec.conditions["frequency_Hz"])
         except DataError as exc:
-            return {"force_kN": None, "reason": str(exc)}
-        return {"force_kN": rounded(reading.damping_force / 1e3), "cycle_sd_kN": rounded(reading.spread / 1e3),
+            return {"force_N": None, "reason": str(exc)}
+        return {"force_N": rounded(reading.damping_force), "cycle_sd_N": rounded(reading.spread),
                 "cycles": reading.cycles_used}
 
     def cells(self, runs: list[dict]) -> list[dict]:
@@ -191,19 +221,20 @@ class DamperSummary:
             T_meas = float(np.mean([p.measured for p in members]))
             for current in sorted({round(float(p.record.conditions["current_A"]), 3) for p in members}):
                 mine = [p for p in members if round(float(p.record.conditions["current_A"]), 3) == current]
-                speeds = [2 * np.pi * p.record.conditions["frequency_Hz"] * p.record.conditions["amplitude_mm"] * 1e-3 for p in mine]
+                speeds = [programs.get(p.record.program).centre_speed(p.record.conditions["amplitude_mm"],
+                                                                       p.record.conditions["frequency_Hz"]) for p in mine]
                 speed = float(np.mean(speeds))
                 force, se = self.mid_stroke_force(nominal, current, speed)
                 whole = [by_file[p.record.path.name]["readoff"] for p in mine if p.whole]
-                measured = [w["force_kN"] for w in whole if w.get("force_kN") is not None]
+                measured = [w["force_N"] for w in whole if w.get("force_N") is not None]
                 out.append({
                     "temperature_C": float(nominal),
                     "temperature_measured_C": rounded(T_meas),
                     "current_A": float(current),
                     "peak_speed_m_s": rounded(speed),
-                    "force_kN": rounded(force / 1e3),
-                    "force_stderr_kN": rounded(None if se is None else se / 1e3),
-                    "force_kN_measured": rounded(float(np.mean(measured))) if measured else None,
+                    "force_N": rounded(force),
+                    "force_stderr_N": rounded(se),
+                    "force_N_measured": rounded(float(np.mean(measured))) if measured else None,
                     "measured_runs": len(measured),
                     "runs": sorted({p.record.path.name for p in mine}),
                     "speed_spread_pct": rounded(100 * (max(speeds) / min(speeds) - 1)),
@@ -303,9 +334,9 @@ class DamperSummary:
                 total.append(r)
             rows.append({
                 "temperature_C": float(nominal),
-                "even_rms_kN": rounded(np.sqrt(np.mean(np.square(even))) / 1e3) if even else None,
-                "odd_rms_kN": rounded(np.sqrt(np.mean(np.square(odd))) / 1e3) if odd else None,
-                "residual_rms_kN": rounded(np.sqrt(np.mean(np.concatenate(total) ** 2)) / 1e3),
+                "even_rms_N": rounded(np.sqrt(np.mean(np.square(even)))) if even else None,
+                "odd_rms_N": rounded(np.sqrt(np.mean(np.square(odd)))) if odd else None,
+                "residual_rms_N": rounded(np.sqrt(np.mean(np.concatenate(total) ** 2))),
             })
         return {
             "text": "residual averaged in 32 stroke bins, compression and rebound apart: the even part is what the spring "
@@ -318,7 +349,7 @@ class DamperSummary:
         for cell in cells:
             nominal, current, vmax = cell["temperature_C"], cell["current_A"], cell["peak_speed_m_s"]
             grid = np.linspace(0.0, 1.05 * vmax, 22)
-            model = self.mid_stroke_curve(nominal, current, grid) / 1e3
+            model = self.mid_stroke_curve(nominal, current, grid)
             v_all, y_all, r_all = [], [], []
             for piece, r in self.by_segment:
                 if piece.nominal == nominal and round(float(piece.record.conditions["current_A"]), 3) == current:
@@ -334,13 +365,13 @@ class DamperSummary:
                 sel = k == b
                 if sel.sum() >= 3:
                     centres.append(0.5 * (edges[b] + edges[b + 1]))
-                    meas.append(y[sel].mean() / 1e3)
-                    mod.append((y[sel] - r[sel]).mean() / 1e3)
+                    meas.append(y[sel].mean())
+                    mod.append((y[sel] - r[sel]).mean())
                     count.append(int(sel.sum()))
             out.append({
                 "temperature_C": nominal, "current_A": current,
-                "mid_stroke_model": {"speed_m_s": rounded_list(grid), "force_kN": rounded_list(model)},
-                "binned": {"speed_m_s": rounded_list(centres), "force_kN_measured": rounded_list(meas), "force_kN_model": rounded_list(mod),
+                "mid_stroke_model": {"speed_m_s": rounded_list(grid), "force_N": rounded_list(model)},
+                "binned": {"speed_m_s": rounded_list(centres), "force_N_measured": rounded_list(meas), "force_N_model": rounded_list(mod),
                            "samples": count,
                            "text": "damping + friction force (measured minus spring and stops) and the model's, averaged "
                                    "over all strokes in 42 speed bins"},
@@ -362,8 +393,8 @@ class DamperSummary:
                 "file": path.name, "temperature_C": rec.conditions.get("temperature_C"),
                 "current_A": float(rec.conditions["current_A"]),
                 "stroke_mm": rounded_list(rec.data["stroke"][sel] * 1e3),
-                "force_kN": rounded_list(rec.data["force"][sel] / 1e3),
-                "model_kN": rounded_list((rec.data["force"][sel] - r[sel]) / 1e3),
+                "force_N": rounded_list(rec.data["force"][sel]),
+                "model_N": rounded_list(rec.data["force"][sel] - r[sel]),
             })
         return out
 
@@ -379,7 +410,7 @@ class DamperSummary:
                 "file": path.name, "current_A": float(rec.conditions["current_A"]),
                 "time_s": rounded_list(rec.data["time"][sel]), "stroke_mm": rounded_list(rec.data["stroke"][sel] * 1e3),
                 "velocity_mm_s": rounded_list(sep.wheel_speed[sel] * 1e3), "temperature_C": rounded_list(T),
-                "residual_kN": rounded_list(r[sel] / 1e3),
+                "residual_N": rounded_list(r[sel]),
             })
         return {"points_per_run": self.residual_points, "runs": rows}
 
@@ -396,8 +427,9 @@ def damper_section(fit, *, residual_points: int = 400) -> dict:
     v = np.concatenate([fit.setup.separated[p.record.path].wheel_speed[p.mask] for p in fit.setup.pieces])
     r = np.concatenate(fit.solution.residuals)
     return {
-        "model": "isu-vane",
-        "adequacy": adequacy(y / 1e3, r / 1e3, v > 0, [res / 1e3 for res in fit.solution.residuals]) | {"unit": "kN"},
+        "model": fit.setup.model,
+        "layout": "vane",
+        "adequacy": adequacy(y, r, v > 0, fit.solution.residuals) | {"unit": "N"},
         "temperatures": summary.temperatures(),
         "currents": summary.currents(),
         "friction": {"parameter": "F_c", "load_parameter": "mu_p", "side_load_ratio": load_ratio(fit.setup.unit),
@@ -408,6 +440,7 @@ def damper_section(fit, *, residual_points: int = 400) -> dict:
         "identifiability": fit.solution.identifiability_dict(),
         "runs": runs,
         "cells": cells,
+        "engineering": summary.engineering(cells),
         "laws": summary.laws(),
         "table4": summary.at_temperatures(table4_temperatures()),
         "symmetry": summary.symmetry(),

@@ -292,7 +292,7 @@ def test_serve_refuses_a_channel_with_a_space_in_one_line(isu_cmd):
 def test_port_0_is_refused_for_clients_and_serve_prints_the_port_it_bound(capsys, serve, tmp_path):
     from isu_bench.cli import main
 
-    for args in (["rig", "session", "--plan", "damping", "--interface", "socketcand", "--out", str(tmp_path / "x")],
+    for args in (["rig", "session", "--program", "damping", "--interface", "socketcand", "--out", str(tmp_path / "x")],
                  ["rig", "node", "--interface", "socketcand"]):
         assert main([*args, "--port", "0"]) == 2
         err = capsys.readouterr().err
@@ -353,7 +353,7 @@ def test_generated_byte_streams_never_crash_the_server_stall_or_change_a_concurr
     from isu_bench.rig.can.transport import open_bus
     from isu_bench.rig.programs import simulate
     from isu_bench.rig.runfiles import read_run
-    from isu_bench.rig.runspec import damping_plan
+    from isu_bench.rig.programs.damping import damping_plan
 
     server = serve("--slow-client-timeout-s", "2")
     spec = damping_plan(temperatures=[50], currents=[1.0], frequencies=[2.0], cycles=3)[0]  # 1.5 s in real time

@@ -33,7 +33,7 @@ DYNO_MAPPING = ColumnMapping.parse([dyno.COLUMNS[i + 1] for i in range(0, len(dy
 
 
 def read(paths, mapping, flips=()):
-    records, _ = load_records(paths, unit=None, mapping=mapping)
+    records = load_records(paths, unit=None, mapping=mapping)
     return condition_records(records, ConditioningSettings(flips=tuple(flips)), smoothing_speed=0.005)[0]
 
 

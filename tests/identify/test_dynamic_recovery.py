@@ -31,7 +31,7 @@ SLACK = 1.5  # the floor is the force's noise alone; the speed comes from a nois
 
 
 def conditioned(paths):
-    records, _ = load_records(paths, unit=None, mapping=db.column_mapping())
+    records = load_records(paths, unit=None, mapping=db.column_mapping())
     return condition_records(records, ConditioningSettings(), smoothing_speed=0.005)[0]
 
 
