@@ -42,7 +42,9 @@ the identifiability check are the static models'.
 
 from __future__ import annotations
 
+import os
 import shutil
+import tempfile
 from dataclasses import dataclass, field
 from functools import lru_cache
 from typing import Callable
@@ -197,10 +199,14 @@ def forward_chunk_function(structure: DynamicStructure, chunk: int = CHUNK, lane
 
 
 def _jit_options(jit: bool) -> dict:
+    """casadi's JIT through the system's C compiler, its temporary files in the system's temporary folder (casadi
+    writes them to the working folder otherwise: a user's)."""
     if not jit:
         return {}
     compiler = "gcc" if shutil.which("gcc") else "cc"
-    return {"jit": True, "compiler": "shell", "jit_options": {"compiler": compiler, "flags": ["-O2"], "verbose": False}}
+    folder = tempfile.gettempdir()
+    return {"jit": True, "compiler": "shell", "jit_name": "isu_bench_jit", "jit_temp_suffix": True,
+            "jit_options": {"compiler": compiler, "flags": ["-O2"], "verbose": False, "directory": folder + os.sep}}
 
 
 def compiler_available() -> bool:
