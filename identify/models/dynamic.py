@@ -47,6 +47,7 @@ from importlib import import_module
 from typing import Callable
 
 import numpy as np
+from scipy.optimize import lsq_linear
 
 from isu_bench.identify.choices import TEMPERATURE_BIN_K
 from isu_bench.identify.core.dynamic import CHUNK, SETTLE_CYCLES, DynamicStructure, Run, build_problem
@@ -301,11 +302,19 @@ class StartData:
         return out
 
 
-def linear_fit(columns, y):
-    """Least squares of ``y`` on the columns (each scaled to unit size first): (coefficients, SSE)."""
+def linear_fit(columns, y, *, nonnegative: int = 0):
+    """Least squares of ``y`` on the columns (each scaled to unit size first): (coefficients, SSE).
+
+    The first ``nonnegative`` coefficients are kept at or above 0 (a backbone's slopes): clipping
+    them after an unconstrained solve would leave the others fitted to a different curve.
+    """
     X = np.column_stack(columns)
     norm = np.maximum(np.max(np.abs(X), axis=0), 1e-300)
-    coef = np.linalg.lstsq(X / norm, y, rcond=None)[0] / norm
+    if nonnegative:
+        lower = np.r_[np.zeros(nonnegative), np.full(X.shape[1] - nonnegative, -np.inf)]
+        coef = lsq_linear(X / norm, y, bounds=(lower, np.inf)).x / norm
+    else:
+        coef = np.linalg.lstsq(X / norm, y, rcond=None)[0] / norm
     return coef, float(np.sum((y - X @ coef) ** 2))
 
 

@@ -75,29 +75,34 @@ def lag_filter(values, tau: float, h: float, settle: int) -> np.ndarray:
 
 
 def lag_start(backbone: str, data, static: dict, *, friction: bool = True) -> dict:
-    """Start values of the lag model (see the module notes): the best tau of the grid and the coefficients at it."""
-    best = None
-    pieces = []
-    for r in data.runs:
-        B, names = backbone_basis(backbone, r.speed, data.nonlinear)
-        pieces.append((r, B))
-    total = sum(r.force.size for r, _ in pieces)
+    """Start values of the lag model (see the module notes): the best tau of the grid and the coefficients at it,
+    with the static fit's knee and a few others (a static curve fitted to a wide loop may put its knee at the top
+    speed), the backbone's slopes kept non-negative."""
+    u_max = max(float(np.max(np.abs(r.speed))) for r in data.runs)
+    knees = [dict(data.nonlinear)]
+    if backbone == "piecewise":
+        knees += [{"v_knee_c": f * u_max, "v_knee_r": f * u_max} for f in (0.15, 0.3, 0.5)]
+    total = sum(r.force.size for r in data.runs)
     step = max(1, total // START_SAMPLES)
-    for tau in TAUS:
-        cols, ys = [], []
-        for r, B in pieces:
-            FB = lag_filter(B, tau, r.step, r.settle)
-            extra = [np.ones(r.force.size), r.stroke] + ([r.friction] if friction else [])
-            cols.append(np.column_stack([FB, *extra])[::step])
-            ys.append(r.force[::step])
-        coef, sse = linear_fit(list(np.vstack(cols).T), np.concatenate(ys))
-        if best is None or sse < best[0]:
-            best = (sse, tau, coef)
-    _, tau, coef = best
+    y = np.concatenate([r.force[::step] for r in data.runs])
+    best = None
+    for nonlinear in knees:
+        pieces = [(r, *backbone_basis(backbone, r.speed, nonlinear)) for r in data.runs]
+        names = pieces[0][2]
+        for tau in TAUS:
+            cols = []
+            for r, B, _ in pieces:
+                FB = lag_filter(B, tau, r.step, r.settle)
+                extra = [np.ones(r.force.size), r.stroke] + ([r.friction] if friction else [])
+                cols.append(np.column_stack([FB, *extra])[::step])
+            coef, sse = linear_fit(list(np.vstack(cols).T), y, nonnegative=len(names))
+            if best is None or sse < best[0]:
+                best = (sse, tau, coef, nonlinear, names)
+    _, tau, coef, nonlinear, names = best
     nb = len(names)
     start = dict(static)
+    start.update(nonlinear)
     start.update({name: max(float(c), 0.0) for name, c in zip(names, coef[:nb])})
-    start.update(data.nonlinear)
     start["F_0"], start["k"] = float(coef[nb]), float(coef[nb + 1])
     if friction:
         start["F_c"] = max(float(coef[nb + 2]), 0.0)

@@ -122,7 +122,7 @@ def maxwell_start(backbone: str, data, static: dict) -> dict:
                 cols.append((FB, np.column_stack([np.ones(r.force.size), r.stroke, r.friction])))
             for j, ks in enumerate(grid):
                 X = np.vstack([np.column_stack([FB[:, j, :], extra]) for FB, extra in cols])
-                coef, sse = linear_fit(list(X.T), y)
+                coef, sse = linear_fit(list(X.T), y, nonnegative=len(names))
                 if best is None or sse < best[0]:
                     nb = len(names)
                     values = dict(start)
