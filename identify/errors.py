@@ -19,6 +19,10 @@ class ConditionError(IdentifyError):
     """A run's conditions are missing or contradict each other (sidecar, flags, columns)."""
 
 
+class NoSteadyMotion(ConditionError):
+    """A run (or a part of a file) without the steady cycles a fit or a table needs."""
+
+
 class IdentifiabilityError(IdentifyError):
     """The data cannot determine the parameters asked for (nothing pins the scale, one current)."""
 

@@ -15,6 +15,10 @@ class UnitFileError(IsuError):
     """A unit description (TOML) is missing, malformed or out of range."""
 
 
+class UnitSpellingError(IsuError):
+    """A unit's spelling that names no unit, or a unit of another dimension than the one asked for."""
+
+
 class RunFileError(IsuError):
     """A run file (CSV, JSON sidecar or campaign.json) is missing or malformed."""
 

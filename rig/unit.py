@@ -24,15 +24,12 @@ from typing import Annotated, Any
 import numpy as np
 from pydantic import BaseModel, BeforeValidator, ConfigDict, ValidationError, model_validator
 
-from isu_bench.rig.errors import UnitFileError
+from isu_bench.rig.errors import UnitFileError, UnitSpellingError
 from isu_bench.rig.layout import BASE_UNIT, DEFAULT_UNIT, DEFAULT_UNIT_NAME, UNITS_DATA, shipped_units  # noqa: F401 (re-exported)
 from isu_bench.rig.physics import kinematics, oil, valve, vane_damper
-from isu_bench.rig.quantities import UNITS, from_si, to_si
+from isu_bench.rig.quantities import from_si, to_si
 
 SCHEMA_VERSION = 1
-
-_SI_SPELLING = {dimension: next(iter(table)) for dimension, table in UNITS.items()}
-
 
 def _fmt(x: float) -> str:
     return f"{x:.6g}"
@@ -68,8 +65,8 @@ def _quantity(dimension: str, lo: float, hi: float):
         unit = raw["unit"]
         try:
             si = to_si(value, unit, dimension)
-        except KeyError as exc:
-            raise ValueError(exc.args[0]) from None
+        except UnitSpellingError as exc:
+            raise ValueError(str(exc)) from None
         if not (lo <= si <= hi):
             raise ValueError(f"{_fmt(value)} {unit} is outside the valid range {_range_text(lo, hi, unit, dimension)}")
         return si
@@ -91,8 +88,8 @@ def _column(dimension: str, lo: float, hi: float):
             value = _number(item, f"values[{i}]")
             try:
                 si = to_si(value, unit, dimension)
-            except KeyError as exc:
-                raise ValueError(exc.args[0]) from None
+            except UnitSpellingError as exc:
+                raise ValueError(str(exc)) from None
             if not (lo <= si <= hi):
                 raise ValueError(
                     f"values[{i}] = {_fmt(value)} {unit} is outside the valid range {_range_text(lo, hi, unit, dimension)}"

@@ -66,13 +66,14 @@ from pathlib import Path
 import numpy as np
 
 from isu_bench.identify.choices import STROKE_ZERO
-from isu_bench.identify.errors import ConditionError, InputError
+from isu_bench.identify.errors import ConditionError, InputError, NoSteadyMotion
+from isu_bench.identify.io.columns import rescaled_unit
+from isu_bench.identify.io.parts import GAP_PERIODS
 from isu_bench.identify.io.records import TRAVEL_MARGIN, Record
 from isu_bench.identify.io.signals import estimate_speed, noise_level
 from isu_bench.rig.programs import registry as programs
 from isu_bench.rig.runfiles.checks import stamp_resolution
 
-GAP_PERIODS = 3.0  # a step between stamps longer than this many sample periods is a gap
 GRID_TOLERANCE = 0.5  # of a sample period (or the stamps' resolution, if coarser): stamps off a uniform grid by more are not uniform
 HYSTERESIS = 0.3  # of the stroke's half range, around its centre, for counting crossings
 AMPLITUDE_TOLERANCE = 0.025  # a steady cycle's top and bottom within 2.5 % of the amplitude of its stretch's
@@ -458,19 +459,19 @@ def _stretches(record: Record, grid: _Grid, window, origin: float):
         return best[1], best[2], "detected"
     inside = np.flatnonzero((t - origin >= window[0]) & (t - origin <= window[1]))
     if inside.size < 3:
-        raise ConditionError(f"{record.path}: --window-s {window[0]:g}:{window[1]:g} holds no samples of this file, which "
+        raise NoSteadyMotion(f"{record.path}: --window-s {window[0]:g}:{window[1]:g} holds no samples of this file, which "
                              f"spans {max(t[0] - origin, 0.0):.4g} to {t[-1] - origin:.4g} s from its first sample")
     table = cycle_table(t[inside[0] : inside[-1] + 1], x[inside[0] : inside[-1] + 1])
     n = table["period"].size
     return table, ([(0, n)] if n >= MIN_CYCLES else []), "given (--window-s)"
 
 
-def _too_few_cycles(record: Record, table: dict, window) -> ConditionError:
+def _too_few_cycles(record: Record, table: dict, window) -> NoSteadyMotion:
     found, header = table["period"].size, record.columns["stroke_mm"].header
     if window is not None:
-        return ConditionError(f"{record.path}: --window-s {window[0]:g}:{window[1]:g} holds {found} whole cycle(s) of the "
+        return NoSteadyMotion(f"{record.path}: --window-s {window[0]:g}:{window[1]:g} holds {found} whole cycle(s) of the "
                               f"stroke (column {header}); a fit needs at least {MIN_CYCLES}: widen the window")
-    return ConditionError(
+    return NoSteadyMotion(
         f"{record.path}: no {MIN_CYCLES} steady cycles in a row ({found} cycle(s) found in the stroke, column {header}); a "
         f"fit needs at least {MIN_CYCLES} whole cycles of steady motion (each cycle's period within "
         f"{PERIOD_TOLERANCE:.1%} and its top and bottom within {AMPLITUDE_TOLERANCE:.1%} of the amplitude of the "
@@ -580,10 +581,10 @@ def _check_velocity(record: Record, t, x, v, flips) -> None:
             f"column (--column velocity_mm_s=NAME@UNIT), or leave it out and the stroke is differentiated"
         )
     if abs(gain - 1.0) > VELOCITY_GAIN:
+        hint = rescaled_unit(src, gain, tolerance=VELOCITY_GAIN, what="stroke velocity")
         raise ConditionError(
             f"{record.path}: column {header} (read in {src.unit}): the velocity is {gain:.4g} times the stroke's rate of "
-            f"change, not 1: a column in another unit? declare it, e.g. --column 'velocity_mm_s={header}@m/s', or "
-            f"leave the column out and the stroke is differentiated"
+            f"change, not 1: {hint} (or leave the column out and the stroke is differentiated)"
         )
 
 
@@ -724,14 +725,27 @@ def condition_records(records, settings: ConditioningSettings | None = None, *, 
         if f.scope is not None and not any(f.applies(r.path) for r in records):
             raise InputError(f"--flip {f.text}: {f.scope} is none of the input files and holds none of them; give a "
                              f"file or folder among the inputs")
-    out, reports = [], []
+    out, reports, dropped = [], [], {}
     for r in records:
         if not programs.get(r.program).motion:
             out.append(r)
             continue
-        for c in condition(r, settings, smoothing_speed=smoothing_speed, travel=travel):
+        try:
+            conditioned = condition(r, settings, smoothing_speed=smoothing_speed, travel=travel)
+        except NoSteadyMotion:
+            if r.part is None:  # a part cut on reading (a file's DAQ segments) may be a fragment: left out, as below
+                raise
+            dropped.setdefault(base_path(r.path), []).append(r.path.name)
+            continue
+        for c in conditioned:
             out.append(c.record)
             reports.append(c.report)
+    for path, names in dropped.items():
+        first = next((rep for rep in reports if Path(rep["path"]).name.startswith(path.name + "[")), None)
+        if first is None:
+            raise ConditionError(f"{path}: none of its parts ({', '.join(names)}) holds {MIN_CYCLES} whole cycles of "
+                                 f"steady motion")
+        first["notes"].append(f"parts without steady cycles left out: {', '.join(names)}")
     return out, reports
 
 

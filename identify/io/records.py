@@ -30,6 +30,7 @@ needs it refuses, naming the files.
 
 from __future__ import annotations
 
+import dataclasses
 import hashlib
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -37,14 +38,14 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from isu_bench.identify.io.columns import ColumnMapping, Source, is_label, quantity
+from isu_bench.identify.io import parts as splitting
+from isu_bench.identify.io.columns import ColumnMapping, Source, is_label, quantity, unit_hint
 from isu_bench.identify.errors import ConditionError, InputError
 from isu_bench.rig.campaign import run_paths
 from isu_bench.rig.errors import ProgramError
 from isu_bench.rig.fileio import read_bytes
 from isu_bench.rig.programs import registry as programs
 from isu_bench.rig.runfiles.checks import check_numeric, check_time, place_of
-from isu_bench.rig.runfiles.formats import ReadOptions
 from isu_bench.rig.runfiles.reader import read_table
 from isu_bench.rig.runfiles.sidecar import check_recorded, read_sidecar
 from isu_bench.rig.unit import Unit, load_unit, shipped_units
@@ -80,6 +81,104 @@ class ConditionFlags:
 FLAGS = {"current_A": "--current-a", "temperature_C": "--temperature-c", "frequency_Hz": "--frequency-hz",
          "amplitude_mm": "--amplitude-mm", "precharge_main_MPa": "--precharge-main-mpa",
          "precharge_sub_MPa": "--precharge-sub-mpa", "setting": "--setting"}
+
+
+def merge_flags(a: ConditionFlags, b: ConditionFlags, *, this: str, that: str) -> ConditionFlags:
+    """``a`` with what ``b`` adds; a condition both give differently is refused, naming ``this`` and ``that``."""
+    out = {}
+    for key, mine in dataclasses.asdict(a).items():
+        theirs = getattr(b, key)
+        if mine is not None and theirs is not None and not _same(mine, theirs):
+            flag = FLAGS.get(key, "--" + key)
+            raise ConditionError(f"{that} gives {flag} {_shown(theirs)} but {this} gives {_shown(mine)}: give it in one "
+                                 f"place")
+        out[key] = mine if mine is not None else theirs
+    return ConditionFlags(**out)
+
+
+def _same(a, b) -> bool:
+    if isinstance(a, float) and isinstance(b, float):
+        return abs(a - b) <= 1e-9 * max(1.0, abs(a), abs(b))
+    return str(a).strip() == str(b).strip()
+
+
+def _shown(value) -> str:
+    return f"{value:g}" if isinstance(value, float) else repr(value)
+
+
+@dataclass(frozen=True)
+class FileReading:
+    """How one file is read: one entry of a reading plan (:func:`isu_bench.identify.io.manifest.reading_plan`).
+
+    Attributes
+    ----------
+    path : Path
+        The data file.
+    mapping : ColumnMapping
+        Its columns, units, calibrations and reading options.
+    flags : ConditionFlags
+        The conditions given for the whole file.
+    parts : tuple of (int, ConditionFlags)
+        Conditions given per part of the file (parts count from 1); a file with parts given, or
+        with ``split_at``, is cut into parts when read, each a :class:`Record` of its own
+        (``file.csv[part k]``) read with the file's conditions and its own.
+    split_at : tuple of float
+        Seconds from the file's first sample at which to cut it (``--split-at``).
+    split_gaps : bool
+        Cut it at the gaps in its time stamps too (``--allow-gaps``, when parts are given).
+    flips : tuple of str
+        Quantities reversed in this file (a manifest's ``flip``), besides ``--flip``.
+    origin : str or None
+        Where the file's values came from (``archive.csv line 4``, ``its name (--from-name)``), for messages.
+    """
+
+    path: Path
+    mapping: ColumnMapping = field(default_factory=ColumnMapping)
+    flags: ConditionFlags = field(default_factory=ConditionFlags)
+    parts: tuple = ()
+    split_at: tuple = ()
+    split_gaps: bool = False
+    flips: tuple = ()
+    origin: str | None = None
+
+    @property
+    def splits(self) -> bool:
+        """Whether the file is cut into parts when read."""
+        return bool(self.parts or self.split_at)
+
+    def part_flags(self, k: int) -> ConditionFlags:
+        """The conditions of part ``k`` (from 1): the file's, with the part's own."""
+        own = dict(self.parts).get(k)
+        if own is None:
+            return self.flags
+        return merge_flags(self.flags, own, this=f"{self.origin or 'the file'} (for the whole file)",
+                           that=f"{self.origin or 'the file'} (for part {k})")
+
+    def to_dict(self, path: str | None = None) -> dict:
+        """fit.json's record of how the file was read (``reading.flags``), from which :meth:`from_dict` reads it again."""
+        out = {"path": str(self.path) if path is None else path,
+               **{k: v for k, v in dataclasses.asdict(self.flags).items() if v is not None}}
+        if self.parts:
+            out["parts"] = [{"part": k, **{n: v for n, v in dataclasses.asdict(f).items() if v is not None}}
+                            for k, f in self.parts]
+        if self.split_at:
+            out["split_at_s"] = list(self.split_at)
+        if self.split_gaps and self.splits:
+            out["split_gaps"] = True
+        if self.flips:
+            out["flips"] = list(self.flips)
+        if self.origin:
+            out["from"] = self.origin
+        return out
+
+    @classmethod
+    def from_dict(cls, d: dict, *, path: Path, mapping: ColumnMapping) -> "FileReading":
+        names = {f.name for f in dataclasses.fields(ConditionFlags)}
+        parts = tuple((int(p["part"]), ConditionFlags(**{k: v for k, v in p.items() if k in names}))
+                      for p in d.get("parts", ()))
+        return cls(Path(path), mapping=mapping, flags=ConditionFlags(**{k: v for k, v in d.items() if k in names}),
+                   parts=parts, split_at=tuple(d.get("split_at_s", ())), split_gaps=bool(d.get("split_gaps")),
+                   flips=tuple(d.get("flips", ())), origin=d.get("from"))
 
 
 def flags_per_file(paths, *, program: str | None = None, **given) -> ConditionFlags | list[ConditionFlags]:
@@ -164,6 +263,7 @@ class Record:
     speed: object = field(default=None, repr=False)
     cycles: np.ndarray | None = field(default=None, repr=False)
     place_word: str = "line"
+    part: int | None = None  # the part of its file (from 1) when the file was cut into parts on reading
 
     @property
     def samples(self) -> int:
@@ -197,33 +297,71 @@ def unit_for_runs(paths, asked: str | None):
     return None
 
 
-def load_records(paths, *, unit: Unit | None, mapping: ColumnMapping | None = None, flags=None):
-    """Read and check every run in ``paths`` (files, folders, campaign.json).
+def load_records(paths=None, *, unit: Unit | None, mapping: ColumnMapping | None = None, flags=None, plan=None):
+    """Read and check every run in ``paths`` (files, folders, campaign.json), or of a reading ``plan``.
 
     Parameters
     ----------
     flags : ConditionFlags or list of ConditionFlags, optional
         Conditions for every file, or one per file in the order :func:`isu_bench.rig.campaign.run_paths`
         lists them.
+    plan : sequence of FileReading, optional
+        How each file is read (a manifest's, :func:`isu_bench.identify.io.manifest.reading_plan`):
+        instead of ``paths``, ``mapping`` and ``flags``. A file cut into parts gives a record per part.
 
     Returns
     -------
     list of Record
     """
-    mapping = mapping or ColumnMapping()
-    files = run_paths(paths)
-    if flags is None or isinstance(flags, ConditionFlags):
-        per_file = [flags or ConditionFlags()] * len(files)
-    else:
-        per_file = list(flags)
-        if len(per_file) != len(files):
-            raise ConditionError(f"conditions for {len(per_file)} file(s) given, but the inputs hold {len(files)} run file(s)")
+    if plan is None:
+        mapping = mapping or ColumnMapping()
+        files = run_paths(paths)
+        if flags is None or isinstance(flags, ConditionFlags):
+            per_file = [flags or ConditionFlags()] * len(files)
+        else:
+            per_file = list(flags)
+            if len(per_file) != len(files):
+                raise ConditionError(f"conditions for {len(per_file)} file(s) given, but the inputs hold {len(files)} run "
+                                     f"file(s)")
+        plan = [FileReading(path, mapping=mapping, flags=f) for path, f in zip(files, per_file)]
     records = []
-    for path, flags in zip(files, per_file):
-        meta = read_sidecar(path)
-        program = _program(path, meta, flags)
-        records.append(read_record(path, meta=meta, program=program, unit=unit, mapping=mapping, flags=flags))
+    for entry in plan:
+        meta = read_sidecar(entry.path)
+        program = _program(entry.path, meta, entry.flags)
+        records.extend(read_records(entry, meta=meta, program=program, unit=unit))
     return records
+
+
+def read_records(entry: FileReading, *, meta: dict, program: str | None, unit: Unit | None) -> list[Record]:
+    """One file read as ``entry`` says: one :class:`Record`, or one per part when the file is cut into parts."""
+    if not entry.splits:
+        return [read_record(entry.path, meta=meta, program=program, unit=unit, mapping=entry.mapping, flags=entry.flags)]
+    path = Path(entry.path)
+    data = read_bytes(path)
+    check_recorded(path, meta, data=data)
+    table = read_table(path, data=data, options=entry.mapping.options)
+    sha = hashlib.sha256(data).hexdigest()
+    sources = entry.mapping.sources(list(table.columns), path, table.attrs.get("units"))
+    if "time_s" not in sources:
+        raise InputError(f"{path}: cutting the file into parts needs its time column (map it: --column time_s=NAME)")
+    time = _columns_si(table, [sources["time_s"]], path)["time"].to_numpy()
+    cuts, how = splitting.cuts(time, split_at=entry.split_at, gaps=entry.split_gaps)
+    count = len(cuts) - 1
+    given = [k for k, _ in entry.parts]
+    if given and max(given) > count:
+        where = entry.origin or "the command line"
+        raise ConditionError(f"{path}: {where} gives part {max(given)}, but the file has {count} part(s) ({how}); parts "
+                             f"count from 1")
+    out = []
+    for k, (a, b) in enumerate(zip(cuts[:-1], cuts[1:]), 1):
+        piece = table.iloc[a:b]
+        piece.attrs = dict(table.attrs)
+        record = record_from_frame(piece, path=path.with_name(f"{path.name}[part {k}]"), sha256=sha, meta=meta,
+                                   program=program, unit=unit, mapping=entry.mapping, flags=entry.part_flags(k))
+        first, last = record.place(0), record.place(record.samples - 1)
+        note = f"part {k} of {count} ({first} to {last}; {how})"
+        out.append(dataclasses.replace(record, part=k, notes=(note, *record.notes)))
+    return out
 
 
 def _program(path: Path, meta: dict, flags: ConditionFlags) -> str | None:
@@ -245,7 +383,7 @@ def read_record(path: Path, *, meta: dict, program: str | None, unit: Unit | Non
     path = Path(path)
     data = read_bytes(path)  # read once: checked against the sidecar, parsed and hashed
     check_recorded(path, meta, data=data)  # a cut or edited run is not what its sidecar recorded
-    table = read_table(path, data=data, options=ReadOptions(sep=mapping.sep, decimal=mapping.decimal))
+    table = read_table(path, data=data, options=mapping.options)
     return record_from_frame(table, path=path, sha256=hashlib.sha256(data).hexdigest(), meta=meta, program=program,
                              unit=unit, mapping=mapping, flags=flags)
 
@@ -256,7 +394,7 @@ def record_from_frame(df: pd.DataFrame, *, path: Path, sha256: str, meta: dict, 
     mapping = mapping or ColumnMapping()
     flags = flags or ConditionFlags()
     path = Path(path)
-    sources = mapping.sources(list(df.columns), path)
+    sources = mapping.sources(list(df.columns), path, df.attrs.get("units"))
     if program is None:
         program = programs.infer(sources)
     entry = programs.get(program)
@@ -280,6 +418,7 @@ def record_from_frame(df: pd.DataFrame, *, path: Path, sha256: str, meta: dict, 
         _check_rate(path, data["time"], columns["time_s"], entry)
     _check_ranges(path, frame, data, columns, unit, entry)
     conditions, how, notes = _conditions(path, data, columns, meta, flags, unit, data_setting, entry)
+    notes = [*df.attrs.get("notes", ()), *notes]
     if meta and not meta.get("complete", True):
         notes = (*notes, "the sidecar marks the run as incomplete (cut short); its samples are used")
     return Record(
@@ -370,8 +509,10 @@ def _check_ranges(path: Path, frame: pd.DataFrame, data: dict, columns: dict, un
     if "temperature" in data:
         i = _first_outside(data["temperature"], lo_T, hi_T)
         if i is not None:
-            raise _range_error(path, place_of(frame, i), columns["temperature_C"], data["temperature"][i],
-                               f"is outside {lo_T:g} to {hi_T:g} C (an oil temperature; in kelvin? declare it: temperature_C=NAME@K)")
+            src = columns["temperature_C"]
+            hint = unit_hint(src, data["temperature"][i], lo_T, hi_T, what="oil temperature", typical=40.0, linear=True)
+            raise _range_error(path, place_of(frame, i), src, data["temperature"][i],
+                               f"is outside {lo_T:g} to {hi_T:g} C (an oil temperature; {hint})")
     if not entry.motion:
         _check_valve_ranges(path, frame, data, columns, unit)
         return
@@ -379,49 +520,57 @@ def _check_ranges(path: Path, frame: pd.DataFrame, data: dict, columns: dict, un
         span = float(data["time"][-1] - data["time"][0])
         if span > TIME_LIMIT:
             i = int(np.argmax(data["time"] - data["time"][0] > TIME_LIMIT))
+            hint = unit_hint(columns["time_s"], data["time"][i] - data["time"][0] + columns["time_s"].conversion[1], 1.0,
+                             TIME_LIMIT, what="time", typical=60.0)
             raise _range_error(path, place_of(frame, i), columns["time_s"], data["time"][i],
-                               f"is {span:.3g} s after the first sample; a run lasts at most {TIME_LIMIT:g} s "
-                               f"(milliseconds? declare the unit: --column 'time_s={columns['time_s'].header}@ms')")
+                               f"is {span:.3g} s after the first sample; a run lasts at most {TIME_LIMIT:g} s ({hint})")
     stroke, s_src = data["stroke"], columns["stroke_mm"]
     i = _first_outside(stroke, -STROKE_LIMIT, STROKE_LIMIT)
     if i is not None:
+        hint = unit_hint(s_src, stroke[i], MIN_AMPLITUDE, STROKE_LIMIT, what="stroke", typical=0.05)
         raise _range_error(path, place_of(frame, i), s_src, stroke[i],
-                           f"is outside any damper's stroke, +-{STROKE_LIMIT * 1e3:g} mm (a column in another unit? "
-                           f"declare it, e.g. --column 'stroke_mm={s_src.header}@um')")
+                           f"is outside any damper's stroke, +-{STROKE_LIMIT * 1e3:g} mm ({hint})")
     if unit is not None:  # the span here; where it lies once zeroed, in the conditioning (an absolute pot is offset)
         lo, hi = unit.travel_range
         span = float(np.ptp(stroke))
         if span > hi - lo + 2 * TRAVEL_MARGIN:
             i = int(np.argmax(np.abs(stroke - np.median(stroke))))
+            hint = _span_hint(s_src, span, 2 * MIN_AMPLITUDE, hi - lo, what="stroke", typical=0.5 * (hi - lo))
             raise _range_error(path, place_of(frame, i), s_src, stroke[i],
                                f"makes the stroke sweep {s_src.from_si(span):.4g} {s_src.unit} peak to peak, more than "
-                               f"the unit's travel of {(hi - lo) * 1e3:g} mm ({lo * 1e3:g} to {hi * 1e3:g} mm; a column "
-                               f"in another unit? declare it, e.g. --column 'stroke_mm={s_src.header}@um')")
+                               f"the unit's travel of {(hi - lo) * 1e3:g} mm ({lo * 1e3:g} to {hi * 1e3:g} mm; {hint})")
     _check_motion(path, data, s_src, entry.name)
     _check_force_size(path, data, columns["force_kN"], entry.name)
-    for name, column, limit, text in (
-        ("velocity", "velocity_mm_s", VELOCITY_LIMIT, f"is beyond +-{VELOCITY_LIMIT:g} m/s, no stroke velocity of a bench "
-                                                      "(another unit? declare it: --column 'velocity_mm_s={header}@m/s')"),
-        ("force", "force_kN", FORCE_LIMIT, f"is beyond +-{FORCE_LIMIT / 1e3:g} kN, no bench's force (newtons in a kN "
-                                           "column? declare the unit: --column 'force_kN={header}@N')"),
-    ):
+    for name, column, limit, what, typical in (("velocity", "velocity_mm_s", VELOCITY_LIMIT, "stroke velocity", 0.5),
+                                               ("force", "force_kN", FORCE_LIMIT, "force", 3e3)):
         i = _first_outside(data[name], -limit, limit) if name in data else None
         if i is not None:
             src = columns[column]
-            raise _range_error(path, place_of(frame, i), src, data[name][i], text.format(header=src.header))
+            shown = f"{limit:g} m/s, no stroke velocity of a bench" if name == "velocity" else \
+                f"{limit / 1e3:g} kN, no bench's force"
+            floor = 1e-4 if name == "velocity" else MIN_FORCE
+            raise _range_error(path, place_of(frame, i), src, data[name][i], f"is beyond +-{shown} "
+                               f"({unit_hint(src, data[name][i], floor, limit, what=what, typical=typical)})")
     if "current" in data:
         top = unit.valve.max_current if unit is not None else CURRENT_LIMIT
         i = _first_outside(data["current"], -0.05, top + 0.05)
         if i is not None:
-            raise _range_error(path, place_of(frame, i), columns["current_A"], data["current"][i],
-                               f"is outside the valve's 0 to {top:g} A (milliamperes? declare the unit: current_A=NAME@mA)")
+            src = columns["current_A"]
+            hint = unit_hint(src, data["current"][i], 1e-3, top, what="control current", typical=0.5 * top)
+            raise _range_error(path, place_of(frame, i), src, data["current"][i],
+                               f"is outside the valve's 0 to {top:g} A ({hint})")
     for name, column in (("p_main", "p_main_MPa"), ("p_sub", "p_sub_MPa")):
         if name in data:
             i = _first_outside(data[name], 0.0, PRESSURE_LIMIT)
             if i is not None:
+                hint = unit_hint(columns[column], data[name][i], 1e4, PRESSURE_LIMIT, what="gas pressure", typical=5e6)
                 raise _range_error(path, place_of(frame, i), columns[column], data[name][i],
-                                   f"is outside 0 to {PRESSURE_LIMIT / 1e6:g} MPa, no gas pressure of the unit (pascals "
-                                   f"in an MPa column? declare the unit: --column '{column}={columns[column].header}@Pa')")
+                                   f"is outside 0 to {PRESSURE_LIMIT / 1e6:g} MPa, no gas pressure of the unit ({hint})")
+
+
+def _span_hint(source: Source, span_si: float, lo: float, hi: float, *, what: str, typical: float) -> str:
+    """A unit hint for a peak-to-peak span (a difference: no unit's offset in it)."""
+    return unit_hint(source, span_si + source.conversion[1], lo, hi, what=what, typical=typical)
 
 
 def _check_duplicate_rows(path: Path, frame: pd.DataFrame) -> None:
@@ -440,8 +589,7 @@ def _check_rate(path: Path, time, source: Source, entry) -> None:
     step = float(np.median(np.diff(time))) if time.size > 1 else 0.0
     if limit is None or step <= 0 or 1.0 / step >= limit:
         return
-    hint = ("" if source.unit_from == "explicit" or source.unit != "s" else
-            f"; if the stamps are milliseconds declare the unit: --column 'time_s={source.header}@ms'")
+    hint = "; " + unit_hint(source, step + source.conversion[1], 1e-6, 1.0 / limit, what="time", typical=1e-3)
     raise InputError(f"{path}: column {source.header}: the stamps step {source.from_si(step):.4g} {source.unit}, a sample "
                      f"rate of {1.0 / step:.3g} Hz; a {entry.name} run is logged at {limit:g} Hz or more{hint}")
 
@@ -450,10 +598,13 @@ def _check_force_size(path: Path, data: dict, source: Source, program: str) -> N
     peak = float(np.max(np.abs(data["force"])))
     if peak >= MIN_FORCE:
         return
+    hint = unit_hint(source, peak, MIN_FORCE, FORCE_LIMIT, what="force", typical=3e3)
+    if not source.calibrated and source.unit not in ("V", "mV"):
+        hint += (f"; a DAQ's signal in volts is not a force: declare it @V with its calibration, --gain "
+                 f"'force_kN=GAIN N/V'")
     raise InputError(
         f"{path}: column {source.header}: the force peaks at {source.from_si(peak):.4g} {source.unit} ({peak:.3g} N); a "
-        f"damper on a {program} run pushes back with more than {MIN_FORCE:g} N. A column in another unit? declare it, "
-        f"e.g. --column 'force_kN={source.header}@kN'"
+        f"damper on a {program} run pushes back with more than {MIN_FORCE:g} N: {hint}"
     )
 
 
@@ -468,10 +619,10 @@ def _check_motion(path: Path, data: dict, source: Source, program: str) -> None:
         return
     shown = f"{source.from_si(spread):.4g} {source.unit}"
     if coherent:
+        hint = _span_hint(source, spread, 2 * MIN_AMPLITUDE, 2 * STROKE_LIMIT, what="stroke", typical=0.05)
         raise InputError(
             f"{path}: column {source.header}: the stroke sweeps only {shown} peak to peak; a {program} run sweeps tens of "
-            f"millimetres (more than {2 * MIN_AMPLITUDE * 1e3:g} mm). Are the values in metres? Declare the unit: "
-            f"--column 'stroke_mm={source.header}@m'"
+            f"millimetres (more than {2 * MIN_AMPLITUDE * 1e3:g} mm): {hint}"
         )
     raise InputError(
         f"{path}: column {source.header}: the run has no motion (the stroke spans {shown}, sensor noise only); "

@@ -31,6 +31,7 @@ import pyarrow.csv as pacsv
 
 from isu_bench.rig.errors import RunFileError
 from isu_bench.rig.fileio import check_memory, sha256_of
+from isu_bench.rig.runfiles import layout
 from isu_bench.rig.runfiles.formats import ReadOptions
 
 NAME = "csv"
@@ -178,64 +179,93 @@ def _byte_encoding(data: bytes) -> str:
 def read(path: Path, data: bytes, options: ReadOptions = ReadOptions()) -> pd.DataFrame:
     """Read a CSV file's bytes into a DataFrame, with errors that name the file and line.
 
-    The frame's index is each row's line number in the file (the header is line 1), so that
-    an error found later names the right line even when the file has blank lines. ``sep`` and
-    ``decimal`` read a spreadsheet's export in a locale with a decimal comma (``;`` and ``,``);
-    a semicolon file read with the default separator is refused, saying so.
+    The frame's index is each row's line number in the file, so that an error found later
+    names the right line even when the file has blank lines, a preamble or a units row. Where
+    the header and the data are, and which separator the rows use, come from the first lines
+    (:mod:`isu_bench.rig.runfiles.layout`): a preamble is skipped, a units row is read into
+    ``frame.attrs["units"]`` (column -> unit), tabs or runs of spaces are read as such when the
+    default ``,`` splits no row, a headerless file takes ``options.names``; what was done is in
+    ``frame.attrs["notes"]``. ``sep`` and ``decimal`` read a spreadsheet's export in a locale
+    with a decimal comma (``;`` and ``,``); a semicolon file read with the default separator is
+    refused, saying so.
     """
     path = Path(path)
-    sep, decimal = options.sep, options.decimal
+    decimal = options.decimal
     data = _normalised(path, data)
     if not data.strip():
         raise RunFileError(f"{path}: the file is empty (expected a header line and data rows)")
     encoding = _byte_encoding(data)
-    first = data.lstrip(b"\r\n").split(b"\n", 1)[0].decode(encoding, errors="replace")
-    if sep == "," and "," not in first and ";" in first:
-        raise RunFileError(f"{path}: line 1 is separated by ';', not ',' (a spreadsheet's export in a locale with a "
-                           f"decimal comma): give --sep ';' (and --decimal ',' where the numbers use a decimal comma)")
-    if sep == "," and "," not in first and "\t" in first:
-        raise RunFileError(f"{path}: line 1 is separated by tabs, not ',': give --sep $'\\t' (a tab)")
-    names = _header(path, first, sep)
+    lines, starts = _first_lines(data, encoding)
+    sep, notes = layout.choose_separator(path, lines, options.sep, decimal)
+    shape = layout.find_layout(path, layout.split_rows(lines, sep), decimal=decimal, names=options.names,
+                               skip_rows=options.skip_rows)
+    notes = [*notes, *shape.notes]
+    header_line = None if shape.header is None else lines[shape.header]
+    names = list(options.names) if options.names else _header(path, header_line, sep, shape.header + 1)
+    names = [n.strip() for n in names]
+    body = data[starts[shape.data]:] if shape.data < len(starts) else b""
+    first_data_line = shape.data + 1  # the file's line of the body's first line
+    units = {}
+    if shape.units is not None:
+        cells = layout.split_rows([lines[shape.units]], sep)[0]
+        units = {name: cell.strip().strip("()[] ") for name, cell in zip(names, cells) if cell.strip()}
+    twice = [name for i, name in enumerate(names) if name in names[:i]]
+    if twice:
+        fields = [str(i + 1) for i, name in enumerate(names) if name == twice[0]]
+        where = "--names" if options.names else f"line {shape.header + 1}"
+        raise RunFileError(f"{path}: {where} names column {twice[0]} {len(fields)} times (fields {', '.join(fields)}); "
+                           "each column must appear once")
     _check_memory(path, data, len(names))
     try:
         with warnings.catch_warnings():
             # a row longer than the header would silently become an index column: make it an error
             warnings.simplefilter("error", pd.errors.ParserWarning)
-            df = pd.read_csv(io.BytesIO(data), skipinitialspace=True, index_col=False, sep=sep, decimal=decimal,
-                             encoding=encoding)
+            df = pd.read_csv(io.BytesIO(body), header=None, names=names, skipinitialspace=True, index_col=False,
+                             sep=r"\s+" if sep == layout.WHITESPACE else sep, decimal=decimal, encoding=encoding,
+                             engine="c")
     except pd.errors.EmptyDataError:
-        raise RunFileError(f"{path}: the file is empty (expected a header line and data rows)") from None
-    except (pd.errors.ParserError, pd.errors.ParserWarning) as exc:
-        ragged = _first_ragged_line(data, sep=sep)
-        preamble = (" (lines above the header, a logger's preamble? delete them, so that the header is line 1)"
-                    if ragged and ragged.endswith(", the header 1") else "")
-        raise RunFileError(f"{path}: malformed CSV ({ragged or ' '.join(str(exc).split())[:300]}){preamble}") from None
+        raise RunFileError(f"{path}: no data rows after the header line") from None
+    except (pd.errors.ParserError, pd.errors.ParserWarning, ValueError) as exc:
+        ragged = _first_ragged_line(body, sep=sep, fields=len(names), first=first_data_line)
+        raise RunFileError(f"{path}: malformed CSV ({ragged or ' '.join(str(exc).split())[:300]})") from None
     except UnicodeDecodeError as exc:
         raise RunFileError(f"{path}: not a text CSV file ({exc.reason} at byte {exc.start})") from None
     except MemoryError:
         raise RunFileError(f"{path}: not enough memory to read {len(data) / 2**30:.3g} GiB of CSV") from None
     if df.empty:
         raise RunFileError(f"{path}: no data rows after the header line")
-    twice = [name for i, name in enumerate(names) if name in names[:i]]
-    if twice:
-        fields = [str(i + 1) for i, name in enumerate(names) if name == twice[0]]
-        raise RunFileError(f"{path}: line 1 names column {twice[0]} {len(fields)} times (fields {', '.join(fields)}); "
-                           "each column must appear once")
-    df.index = _line_numbers(data, len(df))
+    df.index = _line_numbers(body, len(df), first_data_line)
     df.index.name = "line"
+    df.attrs["notes"] = notes
+    df.attrs["units"] = units
     return df
 
 
-def _header(path: Path, first: str, sep: str) -> list[str]:
+def _first_lines(data: bytes, encoding: str) -> tuple[list[str], list[int]]:
+    """The first :data:`isu_bench.rig.runfiles.layout.SAMPLE_LINES` lines as text, and the byte offset each starts at."""
+    lines, starts, at = [], [], 0
+    while at < len(data) and len(lines) < layout.SAMPLE_LINES:
+        end = data.find(b"\n", at)
+        end = len(data) if end < 0 else end
+        starts.append(at)
+        lines.append(data[at:end].decode(encoding, errors="replace").rstrip("\r"))
+        at = end + 1
+    return lines, starts
+
+
+def _header(path: Path, first: str, sep: str, number: int = 1) -> list[str]:
     """The header's fields, or a one-line error for a field no header has (too long, a quote that never closes)."""
+    if sep == layout.WHITESPACE:
+        return first.split()
     long = next((i for i, field in enumerate(first.split(sep)) if len(field) > MAX_NAME_CHARS), None)
     if long is not None:
-        raise RunFileError(f"{path}: line 1, field {long + 1} is {len(first.split(sep)[long]):,} characters long, more "
-                           f"than a column name may be ({MAX_NAME_CHARS:,}): line 1 must be the header, the columns' names")
+        raise RunFileError(f"{path}: line {number}, field {long + 1} is {len(first.split(sep)[long]):,} characters long, "
+                           f"more than a column name may be ({MAX_NAME_CHARS:,}): line {number} must be the header, the "
+                           f"columns' names")
     try:
         return next(csv.reader(io.StringIO(first), delimiter=sep, skipinitialspace=True, strict=True), [])
     except csv.Error as exc:
-        raise RunFileError(f"{path}: line 1 is not a valid header line ({exc}): the columns' names, separated by "
+        raise RunFileError(f"{path}: line {number} is not a valid header line ({exc}): the columns' names, separated by "
                            f"{sep!r}, a name with the separator in it in double quotes") from None
 
 
@@ -248,28 +278,32 @@ def _check_memory(path: Path, data: bytes, columns: int) -> None:
     check_memory(path, rows * (max(1, columns) * BYTES_PER_CELL + 16), f"{rows:,} lines x {columns} columns")
 
 
-def _line_numbers(data: bytes, rows: int) -> np.ndarray:
-    """File line numbers of the data rows, skipping blank lines as pandas does."""
-    if b"\n\n" not in data and b"\n\r\n" not in data:
-        return np.arange(rows) + 2
-    numbers = [n for n, line in enumerate(data.split(b"\n"), start=1) if line.strip()]
-    return np.asarray(numbers[1 : rows + 1])
+def _line_numbers(body: bytes, rows: int, first: int) -> np.ndarray:
+    """File line numbers of the data rows (``body`` starts on the file's line ``first``), skipping blank lines as pandas does."""
+    if b"\n\n" not in body and b"\n\r\n" not in body and not body.startswith((b"\n", b"\r\n")):
+        return np.arange(rows) + first
+    numbers = [n for n, line in enumerate(body.split(b"\n"), start=first) if line.strip()]
+    return np.asarray(numbers[:rows])
 
 
-def _first_ragged_line(data: bytes, *, sep: str = ",") -> str | None:
+def _first_ragged_line(body: bytes, *, sep: str = ",", fields: int, first: int) -> str | None:
     """What is malformed first: 'line N has K fields, the header M', or a quoted field that never closes."""
-    rows = csv.reader(io.StringIO(data.decode(_byte_encoding(data), errors="replace"), newline=""), delimiter=sep)
-    number = 1  # the line the next row starts on
+    text = body.decode(_byte_encoding(body), errors="replace")
+    if sep == layout.WHITESPACE:
+        for n, line in enumerate(text.split("\n"), start=first):
+            if line.strip() and len(line.split()) != fields:
+                return f"line {n} has {len(line.split())} fields, the header {fields}"
+        return None
+    rows = csv.reader(io.StringIO(text, newline=""), delimiter=sep)
+    number = first  # the line the next row starts on
     try:
-        header_row = next(rows, [])
-        number = rows.line_num + 1
         for row in rows:
-            spans = rows.line_num - number + 1
+            spans = rows.line_num - (number - first)
             if spans > 1 and any("\n" in field for field in row):
                 return f"line {number}: a quoted field runs over {spans} lines (a double quote that never closes?)"
-            if row and len(row) != len(header_row):
-                return f"line {number} has {len(row)} fields, the header {len(header_row)}"
-            number = rows.line_num + 1
+            if row and len(row) != fields:
+                return f"line {number} has {len(row)} fields, the header {fields}"
+            number = first + rows.line_num
     except csv.Error:
         return (f"line {number}: a field opened by a double quote never closes, or is longer than {_FIELD_LIMIT:,} "
                 "characters")

@@ -15,7 +15,8 @@ A format's module (``isu_bench.rig.runfiles.NAME``) provides, for reading:
 - ``count_rows(path, data) -> int``: the number of sample rows (checked against the sidecar's
   ``samples``).
 
-and, when its entry ``writes``:
+A format that is only read (``writes=False``: a spreadsheet's workbook) provides these two only.
+When its entry ``writes``, also:
 
 - ``encode(table) -> bytes``: a whole run's :class:`pyarrow.Table` as the file's bytes;
 - ``Stream(fh, schema)``: writes blocks (``write(table)``) to an open ``STEM.SUFFIX.part`` file
@@ -61,21 +62,30 @@ class Format:
         return self.suffix + PART
 
 
+WHITESPACE = "whitespace"  # ReadOptions.sep: fields separated by runs of spaces or tabs
+
+
 @dataclass(frozen=True)
 class ReadOptions:
     """How to read a table a bench wrote its own way (formats ignore what does not apply to them).
 
-    ``sep`` and ``decimal``: a text file's field separator and decimal mark (``;`` and ``,`` for a
-    spreadsheet's export in a locale with a decimal comma).
+    ``sep`` and ``decimal``: a text file's field separator (or :data:`WHITESPACE`) and decimal
+    mark (``;`` and ``,`` for a spreadsheet's export in a locale with a decimal comma).
+    ``names``: the columns' names of a file without a header, in order. ``skip_rows``: lines
+    (rows) above the header to skip, where the reader's own detection of a preamble
+    (:mod:`isu_bench.rig.runfiles.layout`) is not wanted.
     """
 
     sep: str = ","
     decimal: str = "."
+    names: tuple[str, ...] | None = None
+    skip_rows: int | None = None
 
 
 FORMATS: dict[str, Format] = {f.name: f for f in (
     Format("csv", ".csv", writes=True),
     Format("parquet", ".parquet", writes=True, magic=b"PAR1"),
+    Format("xlsx", ".xlsx", writes=False),  # a spreadsheet's workbook: read, never written
 )}
 DATA_FORMATS = tuple(name for name, f in FORMATS.items() if f.writes)  # what runs are recorded in (--format)
 DEFAULT_FORMAT = "csv"  # a file of another suffix, without magic bytes, is read as text

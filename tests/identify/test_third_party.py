@@ -10,7 +10,6 @@ from isu_bench.identify.io.columns import CANONICAL, ColumnMapping, Source, head
 from isu_bench.identify.errors import InputError
 from isu_bench.identify.io.fitfile import read_fit
 from isu_bench.rig import quantities
-from isu_bench.rig.quantities import UNITS
 from isu_bench.rig.unit import damper_coefficients
 
 CURRENTS = ("0.00", "0.50", "0.80", "1.00", "1.20", "1.50")
@@ -99,14 +98,17 @@ def test_a_run_whose_oil_drifts_is_cut_into_temperature_bins(bench_runs, tmp_pat
 @pytest.mark.parametrize("header, dimension, unit", [
     ("Force (N)", "force", "N"), ("Stroke [m]", "length", "m"), ("stroke_mm", "length", "mm"),
     ("velocity_mm_s", "speed", "mm/s"), ("flow_l_min", "flow", "l/min"), ("Oil T (K)", "temperature", "K"),
-    ("Timestamp", "time", None), ("Force (furlong)", "force", None), ("Travel (in)", "length", None),
+    ("Timestamp", "time", None), ("Force (furlong)", "force", None), ("Travel (in)", "length", "in"),
     ("Force (mm)", "force", None), ("flow_L_min", "flow", "l/min"), ("Oil temp (°C)", "temperature", "C"),
+    ("Force_lbf", "force", "lbf"), ("Disp_in", "length", "in"), ("Oil_Temp_F", "temperature", "degF"),
+    ("Velocity_in_s", "speed", "in/s"), ("Pressure (psi)", "pressure", "psi"), ("Oil temp", "temperature", None),
 ])
 def test_units_read_from_headers(header, dimension, unit):
     found = header_unit(header, dimension)
     assert (found is None) == (unit is None)
     if unit is not None:  # an alias (mm_s for mm/s) is the same unit
-        assert UNITS[dimension][found] == UNITS[dimension][unit]
+        a, b = quantities.conversion(found, dimension), quantities.conversion(unit, dimension)
+        assert (a.factor, a.offset) == (b.factor, b.offset)
 
 
 def test_conversions_to_si():
@@ -121,7 +123,7 @@ def test_the_columns_read_through_the_projects_one_unit_table():
     for target, (dimension, unit, _) in CANONICAL.items():
         if dimension is None:  # a label column (the setting) has no unit
             continue
-        assert unit in UNITS[dimension], target
+        assert quantities.is_unit(unit, dimension), target
     assert quantities.to_si(np.array([373.15]), "K", "temperature")[0] == pytest.approx(100.0)
     assert quantities.from_si(100.0, "K", "temperature") == pytest.approx(373.15)
     assert quantities.to_si(90.0, "lpm", "flow") == pytest.approx(1.5e-3)
@@ -132,10 +134,10 @@ def test_the_columns_read_through_the_projects_one_unit_table():
 def test_a_bracketed_unit_that_is_no_spelling_of_the_column_is_refused():
     """Not read as the canonical unit: 'Travel (in)' would otherwise be taken as millimetres."""
     with pytest.raises(InputError) as info:
-        ColumnMapping.parse(["stroke_mm=Travel (in)"]).sources(["Travel (in)"], "x.csv")
+        ColumnMapping.parse(["stroke_mm=Travel (kN)"]).sources(["Travel (kN)"], "x.csv")
     message = str(info.value)
-    assert message.startswith("x.csv: column 'Travel (in)' (mapped to stroke_mm by --column): 'in' is not a length unit")
-    assert "valid: m, mm, cm, um" in message and "'stroke_mm=Travel (in)@UNIT'" in message
+    assert message.startswith("x.csv: column 'Travel (kN)' (mapped to stroke_mm by --column): 'kN' is not a length unit")
+    assert "valid: m, mm, um, cm, in, ft" in message and "'stroke_mm=Travel (kN)@UNIT'" in message
     # brackets that do not hold the unit: stated after @, which the header does not override
     source = ColumnMapping.parse(["force_kN=Force (filtered)@N"]).sources(["Force (filtered)"], "x.csv")["force_kN"]
     assert (source.unit, source.unit_from) == ("N", "explicit")
@@ -150,9 +152,9 @@ def test_mapping_errors_name_the_flag():
 
 @pytest.mark.parametrize("header, target, said", [
     ("Load", "force_kN", "names no force unit: say which, e.g. --column 'force_kN=Load@kN'"),
-    ("Force_lbf", "force_kN", "names no force unit; its 'lbf' is not one"),
-    ("Disp_in", "stroke_mm", "names no length unit; its 'in' is not one"),
-    ("Oil_Temp_F", "temperature_C", "names no temperature unit; its 'F' is not one"),
+    ("Force_lb", "force_kN", "names no force unit; its 'lb' is not one"),
+    ("Disp_inch_x", "stroke_mm", "names no length unit; its 'x' is not one"),
+    ("Oil_Temp_Q", "temperature_C", "names no temperature unit; its 'Q' is not one"),
 ])
 def test_a_mapped_column_whose_header_names_no_unit_is_refused_not_read_in_the_targets_unit(header, target, said):
     """Read silently in the target's unit, a 700 N damper became 630 kN: the unit is asked for instead."""

@@ -9,7 +9,7 @@ import pytest
 
 from isu_bench.rig.campaign import set_aside
 from isu_bench.rig.errors import RunFileError
-from isu_bench.rig.quantities import UNITS
+from isu_bench.rig import quantities
 from isu_bench.rig.campaign import run_paths
 from isu_bench.rig.runfiles.parquet import units as parquet_units
 from isu_bench.rig.runfiles.reader import read_run, read_table
@@ -32,10 +32,10 @@ def sidecar():
 
 
 def test_every_channel_spells_a_unit_whose_factor_is_the_channels():
-    dimension = {unit: dim for dim, table in UNITS.items() for unit in table}
     assert set(COLUMN_UNITS) == set(CHANNELS)
     for name, unit in COLUMN_UNITS.items():
-        factor = UNITS[dimension[unit]][unit]  # SI per column unit, from rig.quantities
+        dimension = quantities.dimension_of(unit)
+        factor = quantities.conversion(unit, dimension).factor  # SI per column unit, from rig.quantities (pint)
         assert factor * CHANNELS[name].si_factor == pytest.approx(1.0), name
 
 

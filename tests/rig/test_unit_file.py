@@ -35,8 +35,8 @@ def test_default_unit_loads_in_si_with_sources():
     [
         ('r1 = { value = 450.0, unit = "mm"', 'r1 = { value = 4500.0, unit = "mm"',
          r"\[kinematics\.r1\] 4500 mm is outside the valid range 100 to 2000 mm"),
-        ('r1 = { value = 450.0, unit = "mm"', 'r1 = { value = 450.0, unit = "furlong"',
-         r"\[kinematics\.r1\] unit 'furlong' is not a length; valid: m, mm, cm"),
+        ('r1 = { value = 450.0, unit = "mm"', 'r1 = { value = 450.0, unit = "kN"',
+         r"\[kinematics\.r1\] unit 'kN' is not a length unit but a force unit; valid: m, mm, um"),
         ('r1 = { value = 450.0, unit = "mm", source = "representative: Table 1 gives the radius of gyration of the balance elbow r_1 by symbol only" }',
          "r1 = 0.45", r"\[kinematics\.r1\] write \{ value = 0.45"),
         ('max_pressure = { value = 30.0, unit = "MPa"', 'max_pressure = { value = "thirty", unit = "MPa"',
