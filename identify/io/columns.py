@@ -49,7 +49,7 @@ from dataclasses import dataclass, field
 
 from isu_bench.identify.errors import InputError
 from isu_bench.rig.errors import UnitSpellingError
-from isu_bench.rig.quantities import EXAMPLES, conversion, is_unit, parse_quantity, product_conversion, units_of, valid
+from isu_bench.rig.quantities import EXAMPLES, conversion, dimension_of, is_unit, parse_quantity, product_conversion, units_of, valid
 from isu_bench.rig.runfiles.formats import WHITESPACE, ReadOptions
 
 # canonical column -> (dimension, its unit's spelling, the quantity's name inside the code)
@@ -457,8 +457,10 @@ def _source(target: str, header: str, explicit: str | None, path, gain: Calibrat
 
 
 def _signal_text(unit: str, target: str) -> str:
-    """For a unit of another dimension, what to do: a raw signal takes its gain."""
+    """For a signal's unit (volts, counts, a 4-20 mA loop's current), what to do: a raw signal takes its gain."""
     dimension = CANONICAL[target][0]
+    if dimension_of(unit, among=("voltage", "dimensionless", "current")) in (None, dimension):
+        return ""
     example = {"force": "980.665 N/V", "length": "10 mm/V", "speed": "100 mm/s/V", "temperature": "100 K/V",
                "pressure": "2 MPa/V", "current": "0.5 A/V", "time": "0.001 s/count"}.get(dimension, "1 UNIT/V")
     return (f" (a raw signal? give its calibration: --gain '{target}={example.replace('/V', '/' + unit)}', the "
@@ -504,7 +506,8 @@ def unit_hint(source: Source, value_si: float, lo: float, hi: float, *, what: st
 
     Each of the dimension's usual units (:data:`isu_bench.rig.quantities.EXAMPLES`) reads the
     file's number ``source.from_si(value_si)`` again; those that bring it inside [lo, hi] are
-    offered, the nearest to ``typical`` (in log, or linear for temperatures) first. A calibrated
+    offered: those within a factor of 30 of ``typical`` first (or the nearest to it, linearly, for
+    temperatures), then in the dimension's usual order (metric first). A calibrated
     column (a gain) or a value no unit makes plausible says so instead of naming a unit.
     """
     dimension = CANONICAL[source.target][0]
@@ -513,7 +516,7 @@ def unit_hint(source: Source, value_si: float, lo: float, hi: float, *, what: st
         return (f"no unit to change: the column is calibrated ({source.described}): check the gain and offset, and "
                 f"that {source.header!r} is the {what}")
     fits = []
-    for unit in EXAMPLES.get(dimension, ()):
+    for order, unit in enumerate(EXAMPLES.get(dimension, ())):
         if unit == source.unit:
             continue
         try:
@@ -521,12 +524,11 @@ def unit_hint(source: Source, value_si: float, lo: float, hi: float, *, what: st
         except UnitSpellingError:
             continue
         if lo <= abs(candidate) <= hi if not linear else lo <= candidate <= hi:
-            if typical is None:
-                score = 0.0
-            elif linear:
-                score = abs(candidate - typical)
-            else:
-                score = abs(math.log(max(abs(candidate), 1e-300) / typical))
+            if linear:
+                score = (abs(candidate - typical) if typical is not None else 0.0, order)
+            else:  # a usual size (within a factor of 30 of the typical) first, then the dimension's usual order
+                usual = typical is None or abs(math.log(max(abs(candidate), 1e-300) / typical)) <= math.log(30.0)
+                score = (0 if usual else 1, order)
             fits.append((score, unit))
     flag = f"--column '{source.target}={source.header}@{{unit}}'"
     if not fits:

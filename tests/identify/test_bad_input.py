@@ -189,14 +189,14 @@ def _no_motion(df):
 
 
 @pytest.mark.parametrize("change, messages", [
-    (_scaled("stroke_mm", 1e-3), ("column stroke_mm", "in metres", "stroke_mm=stroke_mm@m")),
+    (_scaled("stroke_mm", 1e-3), ("column stroke_mm", "in m?", "stroke_mm=stroke_mm@m'")),
     (_set("stroke_mm", 300, 250.0), ("line 302, column stroke_mm: 250 mm makes the stroke sweep", "more than the unit's travel of 200 mm (-100 to 100 mm",)),
-    (_scaled("force_kN", 1e3), ("column force_kN", "newtons in a kN column")),
+    (_scaled("force_kN", 1e3), ("column force_kN", "in N? declare it: --column 'force_kN=force_kN@N'")),
     (_no_motion, ("column stroke_mm: the run has no motion",)),
     (_scaled("temperature_C", 1.0, -50.0), ("conflicting conditions", "gives 80 C but column temperature_C reads")),
     (_scaled("current_A", 1.0, 0.8),
      ("conflicting conditions: the sidecar gives current 0 A but column current_A reads 0.8",)),
-    (_scaled("current_A", 1e3), ("is outside the valve's 0 to 1.5 A (milliamperes?",)),
+    (_scaled("current_A", 1e3), ("is outside the valve's 0 to 1.5 A (in mA? declare it",)),
 ], ids=["stroke in metres", "stroke beyond travel", "force in newtons", "no motion", "temperature conflict",
         "current conflict", "current in mA"])
 def test_values_out_of_range_or_contradicting_the_sidecar(cli, capsys, runs, change, messages):
@@ -231,12 +231,12 @@ def test_nothing_pins_the_scale(cli, capsys, runs):
     ("force=Force (N)", None, "'force' is not a column of the run format; valid: time_s"),
     ("force_kN=Kraft", None, "missing column 'Kraft' (mapped to force_kN by --column)"),
     ("force_kN", None, "expected TARGET=SOURCE"),
-    ("stroke_mm=stroke_mm@furlong", None, "'furlong' is not a length unit; valid: m, mm, cm"),
-    ("stroke_mm=Travel (in)", "Travel (in)",
-     "column 'Travel (in)' (mapped to stroke_mm by --column): 'in' is not a length unit; valid: m, mm, cm"),
+    ("stroke_mm=stroke_mm@bogus", None, "'bogus' is not a unit; valid: m, mm, um"),
+    ("stroke_mm=Travel (in)", "Travel (in)",  # millimetres under a header in inches: read in inches, too long
+     "is outside any damper's stroke, +-1000 mm (in mm? declare it: --column 'stroke_mm=Travel (in)@mm'"),
     ("force_kN=Force [mm]", "Force [mm]", "column 'Force [mm]' (mapped to force_kN by --column): 'mm' is not a force unit; "
                                           "valid: N, kN"),
-], ids=["not a target", "missing source", "no =", "unknown @unit", "unknown unit in brackets", "unit of another kind"])
+], ids=["not a target", "missing source", "no =", "unknown @unit", "header unit too long", "unit of another kind"])
 def test_bad_column_mapping(cli, capsys, runs, mapping, renamed, what):
     folder, out = runs
     if renamed is not None:  # the mapped column, under a header that spells its unit

@@ -237,7 +237,7 @@ def test_a_stroke_of_a_millimetre_is_a_run_and_one_in_metres_is_refused(cli, cap
     frame["Travel (mm)"] = frame["Travel (mm)"] / 1e3
     frame.to_csv(f.path, index=False)
     err = refused(cli, capsys, out, "identify", "fit", f.path, *READ, "--out", out)
-    assert "Are the values in metres?" in err and "stroke_mm=Travel (mm)@m" in err
+    assert "in m? declare it" in err and "stroke_mm=Travel (mm)@m'" in err
 
 
 @pytest.mark.parametrize("changes", [
@@ -478,27 +478,35 @@ def test_a_report_does_not_draw_a_file_changed_since_the_fit(cli, capsys, tmp_pa
 
 
 @pytest.mark.parametrize("kind, said", [
-    ("tabs", "line 1 is separated by tabs, not ',': give --sep $'\\t'"),
-    ("preamble", "(lines above the header, a logger's preamble? delete them, so that the header is line 1)"),
-    ("units row", "line 2, column Force (N): 'N' is not a number (a row of units under the header? delete it"),
-    ("low-rate channel", "empty or NaN (expected a finite number); 90% of the column is empty: a channel logged at a "
-                         "lower rate"),
+    ("tabs", "fields separated by tabs, not ',': read so"),
+    ("preamble", "lines 1-3 skipped: a preamble before the header (line 4); --skip-rows 3 says so"),
+    ("units row", "line 2 read as the units row (N, mm, degC)"),
 ])
-def test_a_loggers_export_gets_the_fix_named(cli, capsys, tmp_path, out, kind, said):
+def test_a_loggers_export_is_read_saying_how(cli, capsys, tmp_path, out, kind, said):
+    """Tabs, a preamble and a units row were refused with "delete them": each is read now, and the fit's notes say how."""
     f = dyno_file(tmp_path / "bench")
     frame = f.frame.copy()
     if kind == "tabs":
         frame.to_csv(f.path, index=False, sep="\t")
     elif kind == "preamble":
         f.path.write_text("Bench 3 export\nOperator: A. N. Other\n\n" + frame.to_csv(index=False))
-    elif kind == "units row":
+    else:
         units = pd.DataFrame([{"Time": "", "Force (N)": "N", "Travel (mm)": "mm", "Temp IR (degC)": "degC"}])
         pd.concat([units, frame.astype(str)]).to_csv(f.path, index=False)
-    else:
-        frame["Temp IR (degC)"] = frame["Temp IR (degC)"].where(frame.index % 10 == 0)
-        frame.to_csv(f.path, index=False)
+    fit = fitted(cli, capsys, out, f.path, *READ, "--model", "piecewise")
+    assert any(said in n for n in fit["notes"]), fit["notes"]
+    (run,) = fit["conditioning"]["runs"]
+    assert run["frequency_Hz"]["value"] == pytest.approx(2.0, rel=2e-3)
+
+
+def test_a_loggers_low_rate_channel_gets_the_fix_named(cli, capsys, tmp_path, out):
+    f = dyno_file(tmp_path / "bench")
+    frame = f.frame.copy()
+    frame["Temp IR (degC)"] = frame["Temp IR (degC)"].where(frame.index % 10 == 0)
+    frame.to_csv(f.path, index=False)
     err = refused(cli, capsys, out, "identify", "fit", f.path, *READ, "--out", out)
-    assert said in err
+    assert ("empty or NaN (expected a finite number); 90% of the column is empty: a channel logged at a lower rate"
+            in err)
 
 
 def test_a_windows_1252_header_is_read(cli, capsys, tmp_path, out):

@@ -74,8 +74,8 @@ def _still(df):
     (_backwards, ("line 302, column time_s: time runs backwards",)),
     (_scaled("stroke_mm", 1e-3), ("column stroke_mm", "a stiffness run sweeps tens of millimetres", "@m")),
     (_still, ("column stroke_mm: the run has no motion", "a stiffness run must move the wheel")),
-    (_scaled("force_kN", 1e3), ("column force_kN", "newtons in a kN column")),
-    (_scaled("p_main_MPa", 1e6), ("column p_main_MPa", "is outside 0 to 200 MPa", "pascals in an MPa column",
+    (_scaled("force_kN", 1e3), ("column force_kN", "in N? declare it: --column 'force_kN=force_kN@N'")),
+    (_scaled("p_main_MPa", 1e6), ("column p_main_MPa", "is outside 0 to 200 MPa", "in Pa? declare it",
                                   "p_main_MPa=p_main_MPa@Pa")),
 ], ids=["missing column", "NaN", "inf", "time backwards", "stroke in metres", "no motion", "force in newtons",
         "pressure in pascals"])
