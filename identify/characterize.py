@@ -27,6 +27,7 @@ conditioned as the fit reads them, the three tables made (it writes nothing).
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
@@ -207,16 +208,19 @@ class Characterised:
         return [w for r in self.conditioning["runs"] for w in r["warnings"]]
 
 
-def characterize_runs(paths, *, unit=None, mapping=None, flags=None, conditioning=None,
-                      temperature_bin: float = TEMPERATURE_BIN_K) -> Characterised:
+def characterize_runs(paths=None, *, unit=None, mapping=None, flags=None, conditioning=None,
+                      temperature_bin: float = TEMPERATURE_BIN_K, plan=None) -> Characterised:
     """The dyno sheet of the damper runs in ``paths`` (``isu identify characterize``), read and conditioned as the fit does.
 
     Parameters are :func:`isu_bench.identify.fit.fit_runs`'s: the unit (None for a damper that is not
-    an ISU), the column mapping, the conditions the files do not state, the conditioning settings.
-    Nothing is written: the caller writes :attr:`Characterised.tables` and ``conditioning``.
+    an ISU), the column mapping, the conditions the files do not state, the conditioning settings,
+    or the reading ``plan`` (a manifest's or the files' names': :mod:`isu_bench.identify.io.manifest`),
+    whose flips join the conditioning's. Nothing is written: the caller writes :attr:`Characterised.tables` and ``conditioning``.
     """
     conditioning = conditioning or ConditioningSettings()
-    records = damper_records(load_records(paths, unit=unit, mapping=mapping, flags=flags))
+    if plan is not None and plan.flips:
+        conditioning = dataclasses.replace(conditioning, flips=(*conditioning.flips, *plan.flips))
+    records = damper_records(load_records(paths, unit=unit, mapping=mapping, flags=flags, plan=plan))
     if not records:
         raise IdentifiabilityError("nothing to characterise: no damping runs among the inputs")
     smoothing = unit.friction.smoothing_speed if unit is not None else SMOOTHING_SPEED
@@ -224,5 +228,6 @@ def characterize_runs(paths, *, unit=None, mapping=None, flags=None, conditionin
                                              travel=None if unit is None else unit.travel_range)
     tables = Tables()
     dyno_tables({"characterisation": to_json(characterisation(conditioned, temperature_bin=temperature_bin))}, tables)
-    return Characterised(tables=tables, conditioning={"settings": conditioning.to_dict(), "runs": reports},
+    reading = {} if plan is None else {"reading": plan.to_dict()}
+    return Characterised(tables=tables, conditioning={"settings": conditioning.to_dict(), **reading, "runs": reports},
                          runs=len(conditioned))

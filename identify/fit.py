@@ -41,7 +41,7 @@ from isu_bench.identify.choices import CV_SOURCES, FRICTION_MODES, SPRING_SOURCE
 from isu_bench.identify.core.stats import fit_statistics
 from isu_bench.identify.errors import IdentifiabilityError
 from isu_bench.identify.io.columns import ColumnMapping
-from isu_bench.identify.io.conditioning import ConditioningSettings, condition_records
+from isu_bench.identify.io.conditioning import ConditioningSettings, base_path, condition_records
 from isu_bench.identify.io.fitfile import SCHEMA, SCHEMA_VERSION
 from isu_bench.identify.io.records import FLAGS, ConditionFlags, check_unit_match, load_records
 from isu_bench.identify.models import registry, separation
@@ -99,9 +99,9 @@ def damper_spring(source: str, spring_fit, law, unit: Unit):
     return UnitSpring(Isu(unit)), f"the damper fit takes the unit's spring out: {reason}"
 
 
-def fit_runs(paths, *, unit: Unit | None, mapping: ColumnMapping | None = None,
+def fit_runs(paths=None, *, unit: Unit | None, mapping: ColumnMapping | None = None,
              flags: ConditionFlags | list | None = None, settings: FitSettings | None = None,
-             command: str | None = None, relative_to=None) -> FitResult:
+             command: str | None = None, relative_to=None, plan=None) -> FitResult:
     """Fit the runs in ``paths``; the result's :meth:`~isu_bench.identify.result.FitResult.to_dict` is fit.json's content.
 
     Parameters
@@ -121,11 +121,18 @@ def fit_runs(paths, *, unit: Unit | None, mapping: ColumnMapping | None = None,
     relative_to : path, optional
         The folder fit.json goes to: a user's unit file is named relative to it (the current folder
         when omitted), never by a machine's absolute path.
+    plan : ReadingPlan, optional
+        How each file is read (:func:`isu_bench.identify.io.manifest.reading_plan`: a manifest's or
+        the files' names' settings, flips and parts), instead of ``paths``, ``mapping`` and ``flags``;
+        fit.json records it.
     """
     settings = settings or FitSettings()
     mapping = mapping or ColumnMapping()
     relative_to = Path.cwd() if relative_to is None else Path(relative_to)
-    records = load_records(paths, unit=unit, mapping=mapping, flags=flags)
+    records = load_records(paths, unit=unit, mapping=mapping, flags=flags, plan=plan)
+    if plan is not None and plan.flips:  # a manifest's flips, each scoped to its file
+        settings = dataclasses.replace(settings, conditioning=dataclasses.replace(
+            settings.conditioning, flips=(*settings.conditioning.flips, *plan.flips)))
     valve_model, spring_model = registry.sole("valve"), registry.sole("spring")
     valve_records = valve_model.records_for(records)
     damping_raw = _measuring(records, "damper")
@@ -145,7 +152,9 @@ def fit_runs(paths, *, unit: Unit | None, mapping: ColumnMapping | None = None,
     warnings = check_unit_match(records, unit)
     notes = [f"{r.path.name}: {n}" for r in records for n in r.notes]
     notes += [f"{c['file']}: {n}" for c in conditioning for n in c["notes"]]
-    if isinstance(flags, list):  # say which file took which value
+    if plan is not None:
+        notes += plan.notes()
+    elif isinstance(flags, list):  # say which file took which value
         notes += [f"{r.path.name}: given " + ", ".join(f"{FLAGS[k]} {v:g}" if isinstance(v, float) else f"{FLAGS[k]} {v}"
                                                    for k, v in dataclasses.asdict(f).items() if v is not None and k in FLAGS)
                   for r, f in zip(records, flags) if any(v is not None for k, v in dataclasses.asdict(f).items() if k in FLAGS)]
@@ -214,8 +223,8 @@ def fit_runs(paths, *, unit: Unit | None, mapping: ColumnMapping | None = None,
             "friction": settings.friction,
             "temperature_bin_K": settings.temperature_bin,
         },
-        "reading": {"columns": [list(p) for p in mapping.pairs], "sep": mapping.sep, "decimal": mapping.decimal,
-                    "flags": _flags_record(flags, records)},
+        "reading": plan.to_dict(relative_to) if plan is not None else {
+            **mapping.to_dict(), "flags": _flags_record(flags, records), "manifests": []},
         "conditioning": {"settings": settings.conditioning.to_dict(), "runs": conditioning},
         "parameters": parameters,
         "valve": _valve_section(valve_model, valve_fit, unit),
@@ -418,11 +427,15 @@ def _provenance(records, unit: Unit | None, command, relative_to: Path) -> dict:
             versions[name] = metadata.version(name)
         except metadata.PackageNotFoundError:
             versions[name] = None
-    inputs = [
-        {"path": str(r.path), "from_fit": _from(r.path, relative_to), "sha256": r.sha256, "program": r.program,
-         "samples": r.samples, "columns": {k: s.described for k, s in r.columns.items()}}
-        for r in records
-    ]
+    inputs, seen = [], {}
+    for r in records:  # one entry per file: the parts a file was cut into on reading share it
+        path = base_path(r.path) if r.part is not None else r.path
+        if path in seen:
+            seen[path]["samples"] += r.samples
+            continue
+        seen[path] = {"path": str(path), "from_fit": _from(path, relative_to), "sha256": r.sha256, "program": r.program,
+                      "samples": r.samples, "columns": {k: s.described for k, s in r.columns.items()}}
+        inputs.append(seen[path])
     return {
         "command": command,
         "inputs": inputs,

@@ -315,6 +315,7 @@ def _damper_report(fit: dict, fit_path: Path, out_dir: Path, tables, figs: dict,
         "figures": {name: {"caption": c, "file": f, "data": base64.b64encode(png).decode("ascii")}
                     for name, (c, f, png) in figs.items()},
         "conditioning": (fit.get("conditioning") or {}).get("runs", []),
+        "manifest": damper.manifest_rows(fit),
         "models": [m for m in (fit.get("models") or []) if not m.get("failed")],
         "failed_models": [m for m in (fit.get("models") or []) if m.get("failed")],
     }

@@ -14,10 +14,10 @@ from pathlib import Path
 
 import numpy as np
 
-from isu_bench.identify.io.columns import ColumnMapping
 from isu_bench.identify.io.conditioning import base_path
 from isu_bench.identify.io.fitfile import input_file
-from isu_bench.identify.io.records import ConditionFlags, load_records, unit_for_runs
+from isu_bench.identify.io.manifest import plan_from_record
+from isu_bench.identify.io.records import load_records, unit_for_runs
 from isu_bench.reports import figures_damper
 from isu_bench.rig.errors import IsuError
 
@@ -25,34 +25,53 @@ from isu_bench.rig.errors import IsuError
 def signals(fit: dict, fit_path) -> tuple[list[dict], list[str]]:
     """The stroke over time of each conditioned run, read as the fit read it, and why any is not drawn.
 
-    A part of a file (between gaps, or one steady stretch of several) is drawn from its whole
-    file, with the part's window.
+    The files are read again through the reading plan fit.json records (the column mapping, each
+    file's conditions and parts, a manifest's values). A part of a file cut on reading is drawn
+    from its part; one the conditioning cut (between gaps, or one steady stretch of several) from
+    the whole record it was cut from, with the part's window.
     """
     reading = fit.get("reading") or {}
-    mapping = ColumnMapping(tuple(tuple(p) for p in reading.get("columns", [])), sep=reading.get("sep", ","),
-                            decimal=reading.get("decimal", "."))
-    flags = {f["path"]: f for f in reading.get("flags", [])}
     kind = (fit.get("context") or {}).get("kind")
-    out, missing = [], []
     inputs = {i["path"]: i for i in (fit.get("provenance") or {}).get("inputs", [])}
+    located = {p: input_file(i, fit_path) for p, i in inputs.items()}
+    plan = plan_from_record(reading, lambda p: located.get(p))
+    records, failed = {}, {}
+    for entry in plan:
+        try:
+            unit = unit_for_runs([entry.path], None if kind == "isu" else "none")
+            read = load_records(unit=unit, plan=[entry])
+        except (IsuError, TypeError) as exc:
+            failed[entry.path.name] = str(exc)
+            continue
+        for record in read:
+            records[record.path.name] = record
+    out, missing = [], []
     for c in (fit.get("conditioning") or {}).get("runs", []):
-        given_path = str(base_path(Path(c["path"])))
-        path = input_file(inputs[given_path], fit_path) if given_path in inputs else None
-        if path is None:
-            missing.append(f"{c['file']}: not drawn from its file (it is not where the fit read it, or it has changed "
+        name = c["file"]
+        record = next((records[n] for n in sorted(records, key=len, reverse=True) if name == n or name.startswith(n + "[")),
+                      None)
+        base = base_path(Path(c["path"])).name
+        if record is None:
+            why = failed.get(base) or failed.get(name.split("[", 1)[0])
+            missing.append(f"{name}: not drawn from its file ({why})" if why else
+                           f"{name}: not drawn from its file (it is not where the fit read it, or it has changed "
                            f"since: its SHA-256 is not the fit's)")
             continue
-        given = {k: v for k, v in flags.get(given_path, {}).items() if k != "path"}
-        try:
-            unit = unit_for_runs([path], None if kind == "isu" else "none")
-            (record,) = load_records([path], unit=unit, mapping=mapping, flags=ConditionFlags(**given))
-        except (IsuError, TypeError) as exc:
-            missing.append(f"{c['file']}: not drawn from its file ({exc})")
-            continue
         t = record.data["time"]
-        out.append({"file": c["file"], "time_s": t - t[0], "stroke_mm": record.data["stroke"] * 1e3,
+        out.append({"file": name, "time_s": t - t[0], "stroke_mm": record.data["stroke"] * 1e3,
                     "window": (c["window"]["start_s"], c["window"]["end_s"])})
     return out, missing
+
+
+def manifest_rows(fit: dict) -> list[dict]:
+    """The manifests' rows fit.json records (a manifest's, or the values the files' names gave), for the report's table."""
+    rows = []
+    for m in (fit.get("reading") or {}).get("manifests", []):
+        for r in m["rows"]:
+            rows.append({"source": m["source"] if m["kind"] == "manifest" else f"--from-name {m['source']}",
+                         "file": r["file"], "part": r["part"],
+                         "values": "; ".join(f"{k} {', '.join(v)}" for k, v in r["values"].items())})
+    return rows
 
 
 def tiles(fit: dict, quality: dict) -> list[dict]:

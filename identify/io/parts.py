@@ -1,7 +1,7 @@
 """Parts of a file: where a run's file is cut, at gaps in its time stamps or at given times.
 
 A DAQ paused and resumed between settings (an MR damper's five currents in one file), or a file
-the user cuts by time (``--split-at``), becomes parts, each read and conditioned as a file of its
+the user cuts by time (``--split-at-s``), becomes parts, each read and conditioned as a file of its
 own, named ``file.csv[part k]`` (k from 1), with its own setting and conditions (a manifest's
 ``part`` rows, or ``--setting`` once per part). A gap is a step between stamps longer than
 :data:`GAP_PERIODS` sample periods (the period: the median step, or the stamps' resolution when
@@ -39,7 +39,7 @@ def cuts(t, *, split_at=(), gaps: bool = False) -> tuple[list[int], str]:
     starts, said = set(), []
     for s in split_at:
         if not np.isfinite(s) or s <= 0 or s >= t[-1] - t[0]:
-            raise InputError(f"--split-at {s:g}: a time inside the file, above 0 and below its {t[-1] - t[0]:.6g} s "
+            raise InputError(f"--split-at-s {s:g}: a time inside the file, above 0 and below its {t[-1] - t[0]:.6g} s "
                              f"(seconds from its first sample)")
         starts.add(int(np.searchsorted(t - t[0], s, side="left")))
     if split_at:

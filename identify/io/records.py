@@ -123,7 +123,7 @@ class FileReading:
         with ``split_at``, is cut into parts when read, each a :class:`Record` of its own
         (``file.csv[part k]``) read with the file's conditions and its own.
     split_at : tuple of float
-        Seconds from the file's first sample at which to cut it (``--split-at``).
+        Seconds from the file's first sample at which to cut it (``--split-at-s``).
     split_gaps : bool
         Cut it at the gaps in its time stamps too (``--allow-gaps``, when parts are given).
     flips : tuple of str

@@ -10,7 +10,8 @@ from pathlib import Path
 from isu_bench.identify.choices import CV_SOURCES, FRICTION_MODES, SPRING_SOURCES, STROKE_ZERO, TEMPERATURE_BIN_K  # no numpy: --help
 from isu_bench.identify.models import registry as models  # no numpy: --help
 from isu_bench.rig.programs import registry as programs  # no numpy: --help
-from isu_bench.commands.common import command_line, finite_float, nonnegative_float, positive_float, positive_int
+from isu_bench.commands.common import (command_line, finite_float, nonnegative_float, nonnegative_int, positive_float,
+                                       positive_int)
 from isu_bench.commands.options import add_quiet_argument
 from isu_bench.commands.outputs import check_out_file, check_out_folder, check_writes, out_path, run_inputs, unit_input
 
@@ -41,10 +42,11 @@ def _register_fit(sub) -> None:
         ),
         formatter_class=argparse.RawDescriptionHelpFormatter,
         epilog=(
-            "third-party CSV files:\n"
+            "a bench's own files (docs/reading-your-files.md):\n"
             "  --column TARGET=SOURCE maps a file's column onto the run format's; the unit is read from the header\n"
-            "  ('Force (N)', 'Stroke [m]') or given after @ ('Weg@m'); time may be date-time stamps. Conditions a file\n"
-            "  lacks come from --current-a, --temperature-c (or a temperature column), --frequency-hz, ...\n"
+            "  ('Force (lbf)', 'Stroke [m]'), a units row, or given after @ ('Weg@in'); raw volts take --gain; time\n"
+            "  may be date-time stamps. Conditions a file lacks come from --current-a, --temperature-c (or a\n"
+            "  temperature column), --frequency-hz, ..., or per file from --manifest or --from-name\n"
             "example:\n"
             "  isu identify fit bench.csv --out fit.json --column time_s=Timestamp --column 'force_kN=Force (N)' \\\n"
             "      --column 'stroke_mm=Travel (m)' --current-a 0.8 --temperature-c 50"
@@ -76,21 +78,43 @@ def _register_fit(sub) -> None:
 
 def add_reading_arguments(p) -> None:
     """How the runs are read and conditioned: shared by ``isu identify fit`` and ``isu identify characterize``."""
-    p.add_argument("paths", nargs="+", type=Path, metavar="PATH", help="run CSVs, folders or campaign.json")
+    p.add_argument("paths", nargs="*", type=Path, metavar="PATH",
+                   help="run files (CSV, Parquet, .xlsx), folders or campaign.json; with --manifest, optional")
     p.add_argument("--unit", default=None, metavar="NAME|FILE|none",
                    help="the ISU's unit description (a shipped name such as yang2016, or a TOML file); none for a damper "
                         "that is not an ISU (default: the shipped unit for isu-bench's own run files, none otherwise)")
-    p.add_argument("--column", dest="columns", action="append", default=[], metavar="TARGET=SOURCE",
-                   help="map a CSV column onto a run-format column, e.g. 'force_kN=Force (N)'; repeat for several")
-    p.add_argument("--sep", default=",", metavar="CHAR",
-                   help="the CSV's field separator (default ','; ';' for a spreadsheet's export with a decimal comma)")
-    p.add_argument("--decimal", default=".", metavar="CHAR", help="the CSV's decimal mark (default '.'; ',' with --sep ';')")
+    r = p.add_argument_group("reading a bench's own files (docs/reading-your-files.md)")
+    r.add_argument("--column", dest="columns", action="append", default=[], metavar="TARGET=SOURCE",
+                   help="map a file's column onto a run-format column, with its unit after @ (any unit of its "
+                        "dimension: 'force_kN=Load@lbf', 'stroke_mm=Pos@in'); repeat for several")
+    r.add_argument("--gain", dest="gains", action="append", default=[], metavar="TARGET=VALUE UNIT",
+                   help="a raw signal's calibration: 'force_kN=980.665 N/V' for a column read @V (the unit says what "
+                        "the signal becomes); repeat for several")
+    r.add_argument("--offset", dest="offsets", action="append", default=[], metavar="TARGET=VALUE UNIT",
+                   help="a column's zero: 'force_kN=-12 N' (added after the gain) or 'force_kN=0.02 V' (before it)")
+    r.add_argument("--names", default=None, metavar="A,B,...",
+                   help="the columns' names of a file without a header, in order, as one comma list (the header the "
+                        "file lacks), e.g. 't,x,v,F'; then map them with --column")
+    r.add_argument("--skip-rows", type=nonnegative_int, default=None, metavar="N",
+                   help="lines above the header to skip (a preamble is found and skipped without it)")
+    r.add_argument("--sep", default=",", metavar="CHAR",
+                   help="the field separator (default ','; tabs and runs of spaces are found; ';' for a spreadsheet's "
+                        "export with a decimal comma; 'whitespace' for runs of spaces)")
+    r.add_argument("--decimal", default=".", metavar="CHAR", help="the decimal mark (default '.'; ',' with --sep ';')")
+    r.add_argument("--manifest", default=None, type=Path, metavar="FILE.csv",
+                   help="a table of the files and their per-file values: a column 'file' (relative to the manifest), "
+                        "'part' for a part of a file, and one column per flag named without its dashes (setting, flip, "
+                        "temperature-c, current-a, ..., several values separated by ';')")
+    r.add_argument("--from-name", default=None, metavar="REGEX",
+                   help="take settings and conditions from the files' names: a regular expression with named groups "
+                        "called like the manifest's columns, setting among them, e.g. '(?P<setting>\\d+_\\d+)_s'")
     p.add_argument("--program", choices=programs.names(),
                    help="the files' test program when no sidecar says it")
     g = p.add_argument_group(
         "conditions, per file (not a sweep)",
         "What the files do not state: give a flag once for every file, or once per file in the order the files are "
-        "listed (named one by one, not as a folder).")
+        "listed (named one by one, not as a folder), or once per part of a single file cut into parts "
+        "(--allow-gaps, --split-at-s); a manifest gives them per file and per part.")
     for flag, dest, kind, metavar, text in (
         ("--setting", "setting", str, "LABEL", "the test setting (clicks, shim stack, valve position); a setting "
          "column or the sidecar's may give it instead"),
@@ -111,27 +135,64 @@ def add_reading_arguments(p) -> None:
     c.add_argument("--stroke-zero", choices=STROKE_ZERO, default="mean",
                    help="the stroke's zero: the mean of the steady window (default), the first sample, or as recorded")
     c.add_argument("--window-s", dest="window", default=None, metavar="START:END",
-                   help="the steady window in seconds from each file's first sample (default: found from the data)")
+                   help="the steady window in seconds from each file's (or part's) first sample (default: found)")
     c.add_argument("--allow-gaps", action="store_true",
                    help="split a file at gaps in its time stamps and fit the parts apart (default: refuse)")
+    c.add_argument("--split-at-s", dest="split_at", type=positive_float, action="append", default=[], metavar="S",
+                   help="cut every file into parts at these seconds from its first sample; repeat for several (a "
+                        "manifest's split-at-s gives them per file)")
 
 
 def reading_of(args):
-    """(unit, column mapping, per-file conditions, conditioning settings) that the reading flags ask for."""
+    """(unit, reading plan, conditioning settings) that the reading flags ask for."""
     from isu_bench.identify.io.columns import ColumnMapping
     from isu_bench.identify.io.conditioning import ConditioningSettings, Flip, parse_window
-    from isu_bench.identify.io.records import flags_per_file, unit_for_runs
+    from isu_bench.identify.io.manifest import reading_plan
+    from isu_bench.identify.io.records import unit_for_runs
 
-    unit = unit_for_runs(args.paths, args.unit)
-    mapping = ColumnMapping.parse(args.columns, sep=args.sep, decimal=args.decimal)
-    flags = flags_per_file(args.paths, program=args.program, current_A=args.current, temperature_C=args.temperature,
-                           frequency_Hz=args.frequency_hz, amplitude_mm=args.amplitude_mm,
-                           precharge_main_MPa=args.precharge_main_mpa, precharge_sub_MPa=args.precharge_sub_mpa,
-                           setting=args.setting)
+    manifests = manifests_of(args)
+    mapping = ColumnMapping.parse(args.columns, sep=args.sep, decimal=args.decimal, names=args.names,
+                                  skip_rows=args.skip_rows, gains=args.gains, offsets=args.offsets)
+    plan = reading_plan(args.paths or None, manifests=manifests, mapping=mapping, program=args.program,
+                        given={"current_A": args.current, "temperature_C": args.temperature,
+                               "frequency_Hz": args.frequency_hz, "amplitude_mm": args.amplitude_mm,
+                               "precharge_main_MPa": args.precharge_main_mpa,
+                               "precharge_sub_MPa": args.precharge_sub_mpa, "setting": args.setting},
+                        split_at=args.split_at, allow_gaps=args.allow_gaps)
+    unit = unit_for_runs([f.path for f in plan], args.unit)
     conditioning = ConditioningSettings(flips=tuple(Flip.parse(f) for f in args.flips), stroke_zero=args.stroke_zero,
                                         window=None if args.window is None else parse_window(args.window),
                                         allow_gaps=args.allow_gaps)
-    return unit, mapping, flags, conditioning
+    return unit, plan, conditioning
+
+
+def manifests_of(args) -> list:
+    """The manifest (--manifest) and the file-name pattern (--from-name) given, read; cached on ``args``."""
+    if getattr(args, "_manifests", None) is None:
+        from isu_bench.identify.errors import InputError
+        from isu_bench.identify.io.manifest import names_manifest, read_manifest
+
+        out = []
+        if args.manifest is not None:
+            out.append(read_manifest(args.manifest))
+        if args.from_name is not None:
+            paths = args.paths or [f for m in out for f in m.files]
+            if not paths:
+                raise InputError("--from-name: give the files or folders whose names hold the settings")
+            out.append(names_manifest(args.from_name, paths))
+        if not args.paths and not out:
+            raise InputError("no run files: give files or folders, or --manifest FILE.csv (`isu identify fit --help`)")
+        args._manifests = out
+    return args._manifests
+
+
+def reading_inputs(args) -> list:
+    """Every file the reading flags read: the run files (the manifest's, when no PATH is given), the manifest, the unit."""
+    from isu_bench.identify.io.manifest import manifest_inputs
+
+    manifests = manifests_of(args)
+    paths = args.paths or [f for m in manifests for f in m.files]
+    return [*run_inputs(paths), *manifest_inputs(manifests), *unit_input(args.unit)]
 
 
 def cmd_fit(args) -> int:
@@ -139,13 +200,12 @@ def cmd_fit(args) -> int:
     from isu_bench.rig.fileio import write_json
 
     started = time.perf_counter()
-    check_out_file(args.out, [*run_inputs(args.paths), *unit_input(args.unit)])
-    unit, mapping, flags, conditioning = reading_of(args)
+    check_out_file(args.out, reading_inputs(args))
+    unit, plan, conditioning = reading_of(args)
     settings = FitSettings(model=args.model, cv_source=args.cv_source, spring=args.spring, friction=args.friction,
                            temperature_bin=args.temperature_bin, residual_points=args.residual_points,
                            conditioning=conditioning, name=args.name)
-    result = fit_runs(args.paths, unit=unit, mapping=mapping, flags=flags, settings=settings, command=command_line(),
-                      relative_to=args.out.parent)
+    result = fit_runs(plan=plan, unit=unit, settings=settings, command=command_line(), relative_to=args.out.parent)
     write_json(args.out, result.to_dict())
     if not args.quiet:
         print(result.fit_report(out=args.out))
@@ -217,11 +277,10 @@ def cmd_characterize(args) -> int:
     from isu_bench.rig.fileio import write_json
 
     started = time.perf_counter()
-    inputs = [*run_inputs(args.paths), *unit_input(args.unit)]
+    inputs = reading_inputs(args)
     check_out_folder(args.out, inputs)
-    unit, mapping, flags, conditioning = reading_of(args)
-    sheet = characterize_runs(args.paths, unit=unit, mapping=mapping, flags=flags, conditioning=conditioning,
-                              temperature_bin=args.temperature_bin)
+    unit, plan, conditioning = reading_of(args)
+    sheet = characterize_runs(plan=plan, unit=unit, conditioning=conditioning, temperature_bin=args.temperature_bin)
     check_writes([*table_paths(sheet.tables, args.out), args.out / "conditioning.json"], inputs)
     written = write_tables(sheet.tables, args.out)
     write_json(args.out / "conditioning.json", sheet.conditioning)
