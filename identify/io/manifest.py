@@ -336,9 +336,10 @@ class ReadingPlan:
             if given or f.flips:
                 flips = [f"flip {q}" for q in f.flips]
                 out.append(f"{f.path.name}: given {', '.join([*given, *flips])}" + (f" ({f.origin})" if f.origin else ""))
+            origins = dict(f.part_origins)
             for k, flags in f.parts:
-                out.append(f"{f.path.name}[part {k}]: given {', '.join(_given(flags))}" +
-                           (f" ({f.origin})" if f.origin else ""))
+                where = origins.get(k, f.origin)
+                out.append(f"{f.path.name}[part {k}]: given {', '.join(_given(flags))}" + (f" ({where})" if where else ""))
         return out
 
     def to_dict(self, relative_to: Path | None = None) -> dict:
@@ -354,8 +355,9 @@ class ReadingPlan:
 
 
 def _given(flags: ConditionFlags) -> list[str]:
+    items = sorted(((k, v) for k, v in dataclasses.asdict(flags).items() if v is not None), key=lambda kv: kv[0] != "setting")
     return [f"{FLAGS.get(k, '--' + k)} {v:g}" if isinstance(v, float) else f"{FLAGS.get(k, '--' + k)} {v}"
-            for k, v in dataclasses.asdict(flags).items() if v is not None]
+            for k, v in items]
 
 
 def plan_from_record(reading: dict, locate) -> ReadingPlan:
@@ -435,7 +437,8 @@ def _file_reading(path: Path, flags: ConditionFlags, entries, mapping: ColumnMap
                   per_part) -> FileReading:
     file_entries = [e for e in entries if e.part is None]
     part_entries = [e for e in entries if e.part is not None]
-    origin = "; ".join(dict.fromkeys(e.where for e in entries)) or None
+    origin = "; ".join(dict.fromkeys(e.where for e in (file_entries or entries))) or None
+    part_origins = tuple((e.part, e.where) for e in part_entries)
     own_mapping, flips, splits = mapping, [], split_at
     for e in file_entries:
         try:
@@ -470,7 +473,8 @@ def _file_reading(path: Path, flags: ConditionFlags, entries, mapping: ColumnMap
     # parts given are cut at the gaps unless only split-at times are (with --allow-gaps, at both)
     split_gaps = allow_gaps or (bool(parts) and not splits)
     return FileReading(path, mapping=own_mapping, flags=flags, parts=tuple(sorted(parts.items())), split_at=splits,
-                       split_gaps=split_gaps, flips=tuple(dict.fromkeys(flips)), origin=origin)
+                       split_gaps=split_gaps, flips=tuple(dict.fromkeys(flips)), origin=origin, part_origins=part_origins,
+                       part_count=max(len(v) for v in per_part.values()) if per_part else None)
 
 
 def parts_origin(entries, k: int) -> str:

@@ -140,6 +140,8 @@ class FileReading:
     split_gaps: bool = False
     flips: tuple = ()
     origin: str | None = None
+    part_count: int | None = None  # conditions given once per part (the command line's): the parts there must be
+    part_origins: tuple = ()  # (part, where its values came from)
 
     @property
     def splits(self) -> bool:
@@ -169,6 +171,8 @@ class FileReading:
             out["flips"] = list(self.flips)
         if self.origin:
             out["from"] = self.origin
+        if self.part_count is not None:
+            out["part_count"] = self.part_count
         return out
 
     @classmethod
@@ -178,7 +182,7 @@ class FileReading:
                       for p in d.get("parts", ()))
         return cls(Path(path), mapping=mapping, flags=ConditionFlags(**{k: v for k, v in d.items() if k in names}),
                    parts=parts, split_at=tuple(d.get("split_at_s", ())), split_gaps=bool(d.get("split_gaps")),
-                   flips=tuple(d.get("flips", ())), origin=d.get("from"))
+                   flips=tuple(d.get("flips", ())), origin=d.get("from"), part_count=d.get("part_count"))
 
 
 def flags_per_file(paths, *, program: str | None = None, **given) -> ConditionFlags | list[ConditionFlags]:
@@ -348,6 +352,9 @@ def read_records(entry: FileReading, *, meta: dict, program: str | None, unit: U
     cuts, how = splitting.cuts(time, split_at=entry.split_at, gaps=entry.split_gaps)
     count = len(cuts) - 1
     given = [k for k, _ in entry.parts]
+    if entry.part_count is not None and entry.part_count != count:
+        raise ConditionError(f"{path}: conditions given for {entry.part_count} part(s) on the command line, but the file "
+                             f"has {count} part(s) ({how}): give each flag once per part, in order")
     if given and max(given) > count:
         where = entry.origin or "the command line"
         raise ConditionError(f"{path}: {where} gives part {max(given)}, but the file has {count} part(s) ({how}); parts "
