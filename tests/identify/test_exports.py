@@ -359,3 +359,20 @@ def test_a_gain_and_an_offset_make_one_linear_map(tmp_path):
     assert src["force_kN"].from_si(988.0) == pytest.approx(500.0)
     with pytest.raises(InputError, match="no column of the file is mapped to stroke_mm"):
         ColumnMapping.parse(["force_kN=CH0@N"], gains=["stroke_mm=10 mm/V"]).sources(["CH0"], "x.csv")
+
+
+def test_every_command_of_the_reading_page_is_one_the_command_line_takes():
+    """docs/reading-your-files.md's commands are pasted by users: each parses (its flags exist, its values are valid)."""
+    import re
+    import shlex
+
+    from isu_bench.cli import build_parser
+
+    page = (Path(__file__).resolve().parents[2] / "docs" / "reading-your-files.md").read_text()
+    blocks = re.findall(r"```sh\n(.*?)```", page, re.S)
+    commands = [c for b in blocks for c in b.replace("\\\n", " ").splitlines() if c.strip().startswith("isu ")]
+    assert len(commands) >= 11
+    for command in commands:
+        words = shlex.split(command.split("...", 1)[0])
+        args = build_parser().parse_args(words[1:])
+        assert args.command == "identify", command
