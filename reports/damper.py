@@ -14,10 +14,10 @@ from pathlib import Path
 
 import numpy as np
 
-from isu_bench.identify.io.columns import ColumnMapping
 from isu_bench.identify.io.conditioning import base_path
 from isu_bench.identify.io.fitfile import locate_input
-from isu_bench.identify.io.records import ConditionFlags, load_records, unit_for_runs
+from isu_bench.identify.io.manifest import plan_from_record
+from isu_bench.identify.io.records import load_records, unit_for_runs
 from isu_bench.identify.tables.writer import natural_key
 from isu_bench.reports import figures_damper
 from isu_bench.reports.quantities import shorten
@@ -27,35 +27,54 @@ from isu_bench.rig.errors import IsuError
 def signals(fit: dict, fit_path) -> tuple[list[dict], list[str]]:
     """The stroke over time of each conditioned run, read as the fit read it, and why any is not drawn.
 
-    A part of a file (between gaps, or one steady stretch of several) is drawn from its whole
-    file, with the part's window.
+    The files are read again through the reading plan fit.json records (the column mapping, each
+    file's conditions and parts, a manifest's values). A part of a file cut on reading is drawn
+    from its part; one the conditioning cut (between gaps, or one steady stretch of several) from
+    the whole record it was cut from, with the part's window.
     """
-    reading = fit["reading"]
-    try:
-        mapping = ColumnMapping(tuple(tuple(p) for p in reading["columns"]), sep=reading["sep"], decimal=reading["decimal"])
-    except IsuError as exc:
-        return [], [f"no run is drawn from its file: fit.json's column mapping cannot be read again ({exc})"]
-    flags = {f["path"]: f for f in reading.get("flags", [])}
+    reading = fit.get("reading") or {}
     kind = (fit.get("context") or {}).get("kind")
-    out, missing = [], []
     inputs = {i["path"]: i for i in (fit.get("provenance") or {}).get("inputs", [])}
-    for c in (fit.get("conditioning") or {}).get("runs", []):
-        given_path = str(base_path(Path(c["path"])))
-        path, why = locate_input(inputs[given_path], fit_path) if given_path in inputs else (None, "the fit lists no such input")
-        if path is None:
-            missing.append(f"{c['file']}: not drawn from its file ({why})")
-            continue
-        given = {k: v for k, v in flags.get(given_path, {}).items() if k != "path"}
+    found = {p: locate_input(i, fit_path) for p, i in inputs.items()}
+    located = {p: where for p, (where, _) in found.items()}
+    unfound = {Path(p).name: why for p, (where, why) in found.items() if where is None}
+    plan = plan_from_record(reading, lambda p: located.get(p))
+    records, failed = {}, {}
+    for entry in plan:
         try:
-            unit = unit_for_runs([path], None if kind == "isu" else "none")
-            (record,) = load_records([path], unit=unit, mapping=mapping, flags=ConditionFlags(**given))
+            unit = unit_for_runs([entry.path], None if kind == "isu" else "none")
+            read = load_records(unit=unit, plan=[entry])
         except (IsuError, TypeError) as exc:
-            missing.append(f"{c['file']}: not drawn from its file ({exc})")
+            failed[entry.path.name] = str(exc)
+            continue
+        for record in read:
+            records[record.path.name] = record
+    out, missing = [], []
+    for c in (fit.get("conditioning") or {}).get("runs", []):
+        name = c["file"]
+        record = next((records[n] for n in sorted(records, key=len, reverse=True) if name == n or name.startswith(n + "[")),
+                      None)
+        base = base_path(Path(c["path"])).name
+        if record is None:
+            why = (failed.get(base) or failed.get(name.split("[", 1)[0]) or unfound.get(base)
+                   or "the fit lists no such input")
+            missing.append(f"{name}: not drawn from its file ({why})")
             continue
         t = record.data["time"]
-        out.append({"file": c["file"], "time_s": t - t[0], "stroke_mm": record.data["stroke"] * 1e3,
+        out.append({"file": name, "time_s": t - t[0], "stroke_mm": record.data["stroke"] * 1e3,
                     "window": (c["window"]["start_s"], c["window"]["end_s"])})
     return out, missing
+
+
+def manifest_rows(fit: dict) -> list[dict]:
+    """The manifests' rows fit.json records (a manifest's, or the values the files' names gave), for the report's table."""
+    rows = []
+    for m in (fit.get("reading") or {}).get("manifests", []):
+        for r in m["rows"]:
+            rows.append({"source": m["source"] if m["kind"] == "manifest" else f"--from-name {m['source']}",
+                         "file": r["file"], "part": r["part"],
+                         "values": "; ".join(f"{k} {', '.join(v)}" for k, v in r["values"].items())})
+    return rows
 
 
 def tiles(fit: dict, quality: dict) -> list[dict]:
