@@ -25,6 +25,7 @@ def damper_parameters(fit):
             yield name, fit["parameters"][name], b["temperature_measured_C"]
 
 
+@pytest.mark.calibration_regression
 def test_noise_free_runs_give_the_units_parameters_back(ideal_fit, unit):
     count = 0
     for name, p, T in damper_parameters(ideal_fit):
@@ -38,6 +39,7 @@ def test_noise_free_runs_give_the_units_parameters_back(ideal_fit, unit):
     assert abs(ideal_fit["parameters"]["F_0"]["value"]) < 0.01  # no offset: 1e-6 of the 12 kN forces [N]
 
 
+@pytest.mark.calibration_regression
 def test_noise_free_valve_runs_give_the_units_valve_table_back(ideal_fit, unit):
     table = unit.valve.flow_table
     for opening, c_v in zip(table.opening, table.c_v):
@@ -51,6 +53,7 @@ def test_noise_free_valve_runs_give_the_units_valve_table_back(ideal_fit, unit):
         assert ideal_fit["parameters"][c["parameter"]]["value"] == pytest.approx(expected, rel=1e-6)
 
 
+@pytest.mark.calibration_regression
 def test_with_the_benchs_noise_every_parameter_is_within_2_percent(bench_fit, unit):
     for name, p, T in damper_parameters(bench_fit):
         assert p["value"] == pytest.approx(truth(unit, p["symbol"], T), rel=0.02), name
@@ -84,6 +87,7 @@ def test_calibration_regression_table3_from_the_fit_within_1_percent_for_opening
     assert np.all(np.abs(big.deviation_pct) < 1.0)
 
 
+@pytest.mark.calibration_regression
 def test_truth_inside_the_95_percent_interval_for_90_percent_of_20_seeds(unit):
     """20 noisy campaigns (the bench's sensors, the oil held at its set point, 5 cycles a run).
 

@@ -58,15 +58,26 @@ def test_the_loss_time_of_an_index_inverts_the_thermal_law():
         m = float(gas_spring.polytropic_index(frequency, **kw))
         eta = float(gas_spring.loss_time(frequency, **kw))
         assert loss_time_of_index(m, 2 * np.pi * frequency, gamma=1.4) == pytest.approx(eta, rel=1e-9)
+    # by hand at w tau = 1 (tau 0.6 s, gamma 1.4): m = (1 + 1.4) / 2 = 1.2, eta = (1.4 - 1) 0.6 / (1 + 1.4) = 0.1 s
+    assert loss_time_of_index(1.2, 1 / 0.6, gamma=1.4) == pytest.approx(0.1, rel=1e-12)
     assert loss_time_of_index(1.0, 1.0, gamma=1.4) < 1e-8  # isothermal: no loss
 
 
-def test_the_identified_unit_gives_its_gas_volumes_back(unit):
+def test_the_identified_units_spring_is_boyles_law_on_the_identified_volumes(unit):
+    """Isothermal (m = 1), the main gas alone holds p V = 9.5 MPa x 2.0 l, both gases together 9.5 x 2.0 + 11 x 1.1."""
     u = spring_unit(unit, gas_volume_main=2.0e-3, gas_volume_sub=1.1e-3, gamma=1.3, thermal_time_constant=0.5)
-    assert Isu(u).gas_volumes() == pytest.approx((2.0e-3, 1.1e-3), rel=1e-14)
-    assert Isu(u).polytropic_index(1.0) == pytest.approx(
-        float(gas_spring.polytropic_index(1.0, gamma=1.3, thermal_time_constant=0.5)), rel=1e-14)
-    assert Isu(unit).gas_volumes() != Isu(u).gas_volumes()  # the unit itself is untouched
+    isu = Isu(u)
+    f = np.linspace(-0.1, 0.1, 41)
+    p = isu.spring(f, precharge_main=9.5e6, precharge_sub=11e6, m=1.0).p_main
+    swept = isu.piston_area * isu.piston_travel(f)  # the piston's swept volume from full rebound [m^3]
+    main_alone = 9.5e6 * 2.0e-3 / (2.0e-3 - swept)
+    joined = (9.5e6 * 2.0e-3 + 11e6 * 1.1e-3) / (3.1e-3 - swept)
+    by_hand = np.where(main_alone < 11e6, main_alone, joined)
+    assert np.any(main_alone < 11e6) and np.any(main_alone > 11e6)  # both regimes inside the stroke
+    assert np.allclose(p, by_hand, rtol=1e-12, atol=0)
+    # Re n* at 1 Hz, x = 2 pi 1 Hz 0.5 s = pi: (1 + 1.3 pi^2) / (1 + pi^2), typed in
+    assert isu.polytropic_index(1.0) == pytest.approx(1.2724001, rel=1e-7)
+    assert Isu(unit).gas_volumes() != isu.gas_volumes()  # the unit itself is untouched
 
 
 def _linear_structure():

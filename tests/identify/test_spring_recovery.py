@@ -48,6 +48,7 @@ def wheel_travel_at(isu, piston_travel):
     return brentq(lambda f: float(isu.piston_travel(f)) - piston_travel, lo, hi, xtol=1e-13)
 
 
+@pytest.mark.calibration_regression
 def test_noise_free_runs_give_the_units_spring_back(stiffness_ideal_fit, unit):
     isu = Isu(unit)
     fit, params = stiffness_ideal_fit, stiffness_ideal_fit["parameters"]
@@ -73,6 +74,7 @@ def test_noise_free_runs_give_the_units_spring_back(stiffness_ideal_fit, unit):
     assert not [w for w in fit["warnings"] if "did not converge" in w]
 
 
+@pytest.mark.calibration_regression
 def test_noise_free_transitions_are_the_twins_and_beyond_the_stroke_none_is_given(stiffness_ideal_fit, unit):
     isu = Isu(unit)
     g = unit.gas_spring
@@ -99,6 +101,7 @@ def test_noise_free_transitions_are_the_twins_and_beyond_the_stroke_none_is_give
     assert identifiable == {8.8, 9.5}  # the unit's stated design: the sub chamber joins inside +-90 mm only there
 
 
+@pytest.mark.calibration_regression
 def test_noise_free_stiffness_table_is_eq30_of_the_unit(stiffness_ideal_fit, unit):
     isu = Isu(unit)
     rows = stiffness_ideal_fit["spring"]["table"]
@@ -138,6 +141,7 @@ def test_every_run_has_its_model_loop(stiffness_ideal_fit, stiffness_ideal_runs)
         assert np.max(np.abs(model - measured) / np.abs(measured)) < 1e-5  # fit.json keeps 6 significant digits
 
 
+@pytest.mark.calibration_regression
 def test_the_damper_fit_takes_the_identified_spring_out(ideal_runs, stiffness_ideal_runs, tmp_path, cli, unit):
     out = tmp_path / "fit.json"
     assert cli("identify", "fit", *ideal_runs, stiffness_ideal_runs, "--out", out, "--quiet") == 0
@@ -153,6 +157,7 @@ def test_the_damper_fit_takes_the_identified_spring_out(ideal_runs, stiffness_id
     assert read_fit(out)["method"]["damper"]["separation"]["spring"]["spring"] == "unit"
 
 
+@pytest.mark.calibration_regression
 def test_truth_inside_the_95_percent_interval_for_90_percent_of_20_seeds(unit):
     """20 noisy stiffness campaigns (the bench's sensors; 7.1 and 9.5 MPa x the four frequencies, 3 cycles at 200 Hz).
 

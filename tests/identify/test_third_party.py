@@ -33,6 +33,7 @@ def coefficients(fit, T):
     return {p["symbol"]: p for p in fit["parameters"].values() if p["labels"].get("temperature_C") == T}
 
 
+@pytest.mark.calibration_regression
 def test_a_third_party_csv_fits_through_columns(bench_runs, tmp_path, cli, unit):
     damping, _ = bench_runs
     files = []
@@ -64,6 +65,7 @@ def test_a_third_party_csv_fits_through_columns(bench_runs, tmp_path, cli, unit)
     assert run["velocity"].startswith("stroke differentiated")
 
 
+@pytest.mark.calibration_regression
 def test_a_run_whose_oil_drifts_is_cut_into_temperature_bins(bench_runs, tmp_path, cli, unit):
     """Each file: a run at 50 C going on at 80 C, no sidecar; the fit bins by the temperature column.
 

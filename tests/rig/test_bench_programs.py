@@ -28,12 +28,14 @@ def test_damping_campaign_is_the_papers_24_runs(damping_dir):
     assert conditions == {(t, i) for t in (30.0, 50.0, 80.0, 140.0) for i in (0.0, 0.5, 0.8, 1.0, 1.2, 1.5)}
 
 
+@pytest.mark.calibration_regression
 def test_calibration_regression_table9_from_the_csv_files_within_2_percent_in_every_cell(damping_dir):
     table = readoff_table([damping_dir]).dropna(subset=["paper_force_kN"])
     assert len(table) == 20
     assert np.max(np.abs(table.deviation_pct)) < 2.0
 
 
+@pytest.mark.calibration_regression
 def test_calibration_regression_table9_read_off_by_an_independent_crossing_interpolation(damping_dir):
     # a second, simpler read-off: linear interpolation of the force where the stroke crosses zero
     t9 = paper.table9()
@@ -51,6 +53,7 @@ def test_calibration_regression_table9_read_off_by_an_independent_crossing_inter
     assert worst < 0.02
 
 
+@pytest.mark.calibration_regression
 def test_calibration_regression_adjustment_range_and_attenuation_follow_table9(damping_dir):
     table = readoff_table([damping_dir])
     grid = table.pivot(index="temperature_C", columns="current_A", values="force_kN")
