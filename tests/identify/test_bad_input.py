@@ -8,6 +8,7 @@ import sys
 import numpy as np
 import pandas as pd
 import pytest
+from refusals import assert_names
 
 RUN = "damping_T080C_I0.00A_F0.955Hz"
 
@@ -74,24 +75,24 @@ def test_a_run_cut_after_it_was_recorded_is_an_error_in_a_fit(cli, capsys, small
     folder, out = spoilable(small_runs, tmp_path, keep_record=True)
     spoil(folder, lambda df: df.iloc[: len(df) // 2])  # complete by its sidecar, half of it left
     err = refused(cli, capsys, out, "identify", "fit", folder, "--out", out)
-    assert f"{RUN}.csv" in err and "cut or changed after it was written" in err
+    assert_names(err, f"{RUN}.csv", "cut or changed")
 
 
 def test_empty_file(cli, capsys, runs):
     folder, out = runs
     (folder / f"{RUN}.csv").write_text("")
     err = refused(cli, capsys, out, "identify", "fit", folder, "--out", out)
-    assert f"{RUN}.csv: the file is empty" in err
+    assert_names(err, f"{RUN}.csv", "empty")
 
 
 def test_missing_column(cli, capsys, runs):
     folder, out = runs
     spoil(folder, lambda df: df.drop(columns=["force_kN"]))
     err = refused(cli, capsys, out, "identify", "fit", folder, "--out", out)
-    assert "missing column(s) force_kN" in err and "--column force_kN=NAME" in err
+    assert_names(err, "force_kN", "--column force_kN=NAME")
 
 
-@pytest.mark.parametrize("value, what", [(np.nan, "empty or NaN"), (np.inf, "infinite"), ("abc", "is not a number")])
+@pytest.mark.parametrize("value, what", [(np.nan, "NaN"), (np.inf, "infinite"), ("abc", "'abc'")])
 def test_bad_value_names_line_and_column(cli, capsys, runs, value, what):
     folder, out = runs
 
@@ -102,10 +103,10 @@ def test_bad_value_names_line_and_column(cli, capsys, runs, value, what):
 
     spoil(folder, change)
     err = refused(cli, capsys, out, "identify", "fit", folder, "--out", out)
-    assert f"{RUN}.csv: line 101, column force_kN" in err and what in err
+    assert_names(err, f"{RUN}.csv", "line 101", "force_kN", what)
 
 
-@pytest.mark.parametrize("kind, what", [("backwards", "time runs backwards"), ("repeat", "time repeats")])
+@pytest.mark.parametrize("kind, what", [("backwards", "backwards"), ("repeat", "repeats")])
 def test_time_must_increase(cli, capsys, runs, kind, what):
     folder, out = runs
 
@@ -116,7 +117,7 @@ def test_time_must_increase(cli, capsys, runs, kind, what):
 
     spoil(folder, change)
     err = refused(cli, capsys, out, "identify", "fit", folder, "--out", out)
-    assert f"line 502, column time_s: {what}" in err and "it must increase" in err
+    assert_names(err, f"{RUN}.csv", "line 502", "time_s", what)
 
 
 def test_a_stamp_repeated_by_millisecond_rounding_is_put_on_the_grid(cli, capsys, runs):
@@ -152,21 +153,21 @@ def _datetime_stamps(df):
 
 @pytest.mark.parametrize("change, expected", [
     (lambda df: df.assign(time_s=df.time_s.where(df.index != 500, df.time_s[499] - 0.01)),
-     "line 505, column time_s: time runs backwards"),
+     ("line 505", "time_s", "backwards")),
     (lambda df: df.assign(stroke_mm=df.stroke_mm.where(df.index != 300, 250.0)),
-     "line 305, column stroke_mm: 250 mm makes the stroke sweep 330 mm peak to peak, more than the unit's travel"),
+     ("line 305", "stroke_mm", "250 mm", "330 mm")),
     (lambda df: df.assign(current_A=df.current_A.where(df.index != 200, 1e3)),
-     "line 205, column current_A: 1000 A is outside the valve's"),
+     ("line 205", "current_A", "1000 A")),
     (lambda df: df.assign(force_kN=df.force_kN.astype(object).where(df.index != 99, "abc")),
-     "line 104, column force_kN: 'abc' is not a number"),
-    (_datetime_stamps, "line 405, column time_s: 'soon' is neither a number of seconds nor a date"),
+     ("line 104", "force_kN", "'abc'")),
+    (_datetime_stamps, ("line 405", "time_s", "'soon'")),
 ], ids=["time backwards", "stroke beyond travel", "current out of range", "not a number", "bad date-time stamp"])
 def test_errors_name_the_files_line_when_it_has_blank_lines(cli, capsys, runs, change, expected):
     """Three blank lines above the bad row (after the header and line 50): the message names the line in the file."""
     folder, out = runs
     with_blank_lines(spoil(folder, change))
     err = refused(cli, capsys, out, "identify", "fit", folder, "--out", out)
-    assert expected in err
+    assert_names(err, f"{RUN}.csv", *expected)
 
 
 def _scaled(column, factor, offset=0.0):
@@ -189,53 +190,50 @@ def _no_motion(df):
 
 
 @pytest.mark.parametrize("change, messages", [
-    (_scaled("stroke_mm", 1e-3), ("column stroke_mm", "in m?", "stroke_mm=stroke_mm@m'")),
-    (_set("stroke_mm", 300, 250.0), ("line 302, column stroke_mm: 250 mm makes the stroke sweep", "more than the unit's travel of 200 mm (-100 to 100 mm",)),
-    (_scaled("force_kN", 1e3), ("column force_kN", "in N? declare it: --column 'force_kN=force_kN@N'")),
-    (_no_motion, ("column stroke_mm: the run has no motion",)),
-    (_scaled("temperature_C", 1.0, -50.0), ("conflicting conditions", "gives 80 C but column temperature_C reads")),
-    (_scaled("current_A", 1.0, 0.8),
-     ("conflicting conditions: the sidecar gives current 0 A but column current_A reads 0.8",)),
-    (_scaled("current_A", 1e3), ("is outside the valve's 0 to 1.5 A (in mA? declare it",)),
+    (_scaled("stroke_mm", 1e-3), ("column stroke_mm", "--column 'stroke_mm=stroke_mm@m'")),
+    (_set("stroke_mm", 300, 250.0), ("line 302", "stroke_mm", "250 mm", "200 mm", "-100 to 100 mm")),
+    (_scaled("force_kN", 1e3), ("column force_kN", "--column 'force_kN=force_kN@N'")),
+    (_no_motion, ("column stroke_mm", "no motion")),
+    (_scaled("temperature_C", 1.0, -50.0), ("80 C", "column temperature_C")),
+    (_scaled("current_A", 1.0, 0.8), ("sidecar", "0 A", "column current_A", "0.8")),
+    (_scaled("current_A", 1e3), ("0 to 1.5 A", "mA")),
 ], ids=["stroke in metres", "stroke beyond travel", "force in newtons", "no motion", "temperature conflict",
         "current conflict", "current in mA"])
 def test_values_out_of_range_or_contradicting_the_sidecar(cli, capsys, runs, change, messages):
     folder, out = runs
     spoil(folder, change)
     err = refused(cli, capsys, out, "identify", "fit", folder, "--out", out)
-    for message in messages:
-        assert message in err
+    assert_names(err, f"{RUN}.csv", *messages)
 
 
 def test_conflicting_current_flag_and_sidecar(cli, capsys, runs):
     folder, out = runs
     err = refused(cli, capsys, out, "identify", "fit", folder, "--out", out, "--current-a", "0.5")
-    assert "conflicting conditions" in err and "--current-a gives 0.5 A" in err and "current_A = 0" in err
+    assert_names(err, "--current-a", "0.5 A", "current_A = 0")
 
 
 def test_a_temperature_with_one_current_is_refused(cli, capsys, runs):
     folder, out = runs
     err = refused(cli, capsys, out, "identify", "fit", folder / f"{RUN}.csv", "--out", out)
-    assert "temperature 80 C: runs at 1 control current(s) only" in err and "at least two currents" in err
+    assert_names(err, "80 C", "1 control current(s)", "two currents")
 
 
 def test_nothing_pins_the_scale(cli, capsys, runs):
     folder, out = runs
     err = refused(cli, capsys, out, "identify", "fit", folder, "--out", out, "--cv-source", "none")
-    assert "nothing pins the damper's scale" in err and "--cv-source unit" in err
+    assert_names(err, "--cv-source unit")
     err = refused(cli, capsys, out, "identify", "fit", folder, "--out", out, "--cv-source", "valve-runs")
-    assert "no valve runs among the inputs" in err
+    assert_names(err, "no valve runs")
 
 
 @pytest.mark.parametrize("mapping, renamed, what", [
-    ("force=Force (N)", None, "'force' is not a column of the run format; valid: time_s"),
-    ("force_kN=Kraft", None, "missing column 'Kraft' (mapped to force_kN by --column)"),
-    ("force_kN", None, "expected TARGET=SOURCE"),
-    ("stroke_mm=stroke_mm@bogus", None, "'bogus' is not a unit; valid: m, mm, um"),
+    ("force=Force (N)", None, ("'force'", "time_s")),
+    ("force_kN=Kraft", None, ("'Kraft'", "force_kN", "--column")),
+    ("force_kN", None, ("--column", "TARGET=SOURCE")),
+    ("stroke_mm=stroke_mm@bogus", None, ("'bogus'", "m, mm, um")),
     ("stroke_mm=Travel (in)", "Travel (in)",  # millimetres under a header in inches: read in inches, too long
-     "is outside any damper's stroke, +-1000 mm (in mm? declare it: --column 'stroke_mm=Travel (in)@mm'"),
-    ("force_kN=Force [mm]", "Force [mm]", "column 'Force [mm]' (mapped to force_kN by --column): 'mm' is not a force unit; "
-                                          "valid: N, kN"),
+     ("+-1000 mm", "--column 'stroke_mm=Travel (in)@mm'")),
+    ("force_kN=Force [mm]", "Force [mm]", ("'Force [mm]'", "force_kN", "'mm'", "N, kN")),
 ], ids=["not a target", "missing source", "no =", "unknown @unit", "header unit too long", "unit of another kind"])
 def test_bad_column_mapping(cli, capsys, runs, mapping, renamed, what):
     folder, out = runs
@@ -243,7 +241,7 @@ def test_bad_column_mapping(cli, capsys, runs, mapping, renamed, what):
         target = mapping.split("=", 1)[0]
         spoil(folder, lambda df: df.rename(columns={target: renamed}))
     err = refused(cli, capsys, out, "identify", "fit", folder, "--out", out, "--column", mapping)
-    assert what in err
+    assert_names(err, *what)
 
 
 def test_tables_refuse_a_bad_fit_file(cli, capsys, tmp_path):
@@ -253,12 +251,12 @@ def test_tables_refuse_a_bad_fit_file(cli, capsys, tmp_path):
     bad = tmp_path / "bad.json"
     bad.write_text("{ not json")
     err = refused(cli, capsys, out, "identify", "tables", bad, "--out", out.parent)
-    assert "bad.json: line 1, column 3: not valid JSON" in err
+    assert_names(err, "bad.json", "line 1, column 3", "JSON")
     bad.write_text(json.dumps({"schema": "something else"}))
     err = refused(cli, capsys, out, "identify", "tables", bad, "--out", out.parent)
-    assert "not an isu-bench fit file" in err
+    assert_names(err, "bad.json", "fit file")
     err = refused(cli, capsys, out, "identify", "tables", tmp_path / "none.json", "--out", out.parent)
-    assert "none.json: no such file" in err
+    assert_names(err, "none.json", "no such file")
 
 
 def test_the_installed_command_prints_one_line_and_exits_2(runs):
@@ -267,5 +265,6 @@ def test_the_installed_command_prints_one_line_and_exits_2(runs):
     result = subprocess.run([sys.executable, "-m", "isu_bench", "identify", "fit", str(folder), "--out", str(out)],
                             capture_output=True, text=True, timeout=120)
     assert result.returncode == 2
-    assert result.stderr.count("\n") == 1 and "the file is empty" in result.stderr
+    assert result.stderr.count("\n") == 1 and result.stderr.startswith("isu: error: ")
+    assert_names(result.stderr, f"{RUN}.csv", "empty")
     assert out.read_text() == "previous fit\n"

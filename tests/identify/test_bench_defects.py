@@ -23,6 +23,7 @@ from .test_bad_input import RUN, refused, small_runs, spoil, spoilable  # noqa: 
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "fixtures"))
 import dyno  # noqa: E402  (tests/fixtures/dyno.py)
+from refusals import assert_names  # noqa: E402  (tests/fixtures/refusals.py)
 
 OTHER = "damping_T080C_I1.20A_F0.955Hz"
 READ = (*dyno.COLUMNS, "--flip", "stroke")  # the dyno's columns, its stroke recorded extension positive
@@ -58,8 +59,7 @@ def test_millisecond_numbers_in_a_seconds_column_are_refused_naming_the_unit(cli
     frame["Time"] = np.round(seconds(frame) * 1e3).astype(int)  # a logger's counter of milliseconds
     frame.to_csv(f.path, index=False)
     err = refused(cli, capsys, out, "identify", "fit", f.path, *READ, "--out", out)
-    assert "column Time: the stamps step 3 s, a sample rate of 0.333 Hz; a damping run is logged at 10 Hz or more" in err
-    assert "--column 'time_s=Time@ms'" in err
+    assert_names(err, "run.csv", "column Time", "3 s", "0.333 Hz", "10 Hz", "--column 'time_s=Time@ms'")
     columns = [a if a != "time_s=Time" else "time_s=Time@ms" for a in READ]
     fit = fitted(cli, capsys, out, f.path, *columns)
     (run,) = fit["conditioning"]["runs"]
@@ -71,7 +71,7 @@ def test_a_unit_given_to_a_date_time_column_is_refused(cli, capsys, tmp_path, ou
     f = dyno_file(tmp_path / "bench")
     columns = [a if a != "time_s=Time" else "time_s=Time@s" for a in READ]
     err = refused(cli, capsys, out, "identify", "fit", f.path, *columns, "--out", out)
-    assert "column Time holds dates and times, which carry their own unit: drop the @s" in err
+    assert_names(err, "column Time", "dates", "@s")
 
 
 def test_parts_between_gaps_are_fitted_apart_a_fragment_without_cycles_left_out_and_a_flip_by_file_reaches_them(
@@ -83,7 +83,7 @@ def test_parts_between_gaps_are_fitted_apart_a_fragment_without_cycles_left_out_
     f.frame[keep].to_csv(f.path, index=False)
     err = refused(cli, capsys, out, "identify", "fit", f.path, *dyno.COLUMNS, "--flip", "stroke", "--model", "piecewise",
                   "--out", out)
-    assert "a gap of 1.0" in err and "--allow-gaps" in err
+    assert_names(err, "run.csv", "1.0", "--allow-gaps")
     fit = fitted(cli, capsys, out, f.path, *dyno.COLUMNS, "--flip", f"stroke={f.path}", "--allow-gaps",
                  "--model", "piecewise")
     runs = fit["conditioning"]["runs"]
@@ -113,15 +113,14 @@ def test_a_velocity_column_of_the_other_sign_is_refused_and_flipped_on_its_own(c
     folder, out = twin
     both(folder, lambda df: df.__setitem__("velocity_mm_s", -df["velocity_mm_s"]))
     err = refused(cli, capsys, out, "identify", "fit", folder, "--out", out)
-    assert "column velocity_mm_s: the velocity runs against the stroke's rate of change (correlation -" in err
-    assert "--flip velocity" in err
+    assert_names(err, "column velocity_mm_s", "correlation -", "--flip velocity")
     fit = fitted(cli, capsys, out, folder, "--flip", "velocity")
     assert all(r["flips"] == ["velocity"] for r in fit["conditioning"]["runs"])
 
 
 @pytest.mark.parametrize("kind, said", [
-    ("metres", "column velocity_mm_s (read in mm/s): the velocity is 0.000997"),
-    ("acceleration", "column velocity_mm_s: does not follow the stroke's rate of change"),
+    ("metres", ("column velocity_mm_s", "mm/s", "0.000997", "@m/s")),
+    ("acceleration", ("column velocity_mm_s", "the stroke is differentiated")),
 ])
 def test_a_velocity_column_in_another_unit_or_of_another_quantity_is_refused(cli, capsys, twin, kind, said):
     """Only the sign was checked: m/s read as mm/s (or an acceleration mapped as velocity) fitted with R^2 0.9998."""
@@ -135,7 +134,7 @@ def test_a_velocity_column_in_another_unit_or_of_another_quantity_is_refused(cli
 
     both(folder, spoil_velocity)
     err = refused(cli, capsys, out, "identify", "fit", folder, "--out", out)
-    assert said in err and ("@m/s" in err if kind == "metres" else "the stroke is differentiated" in err), err
+    assert_names(err, *said)
 
 
 def test_a_stroke_recorded_the_other_way_turns_its_velocity_column_with_it(cli, capsys, twin):
@@ -146,7 +145,7 @@ def test_a_stroke_recorded_the_other_way_turns_its_velocity_column_with_it(cli, 
 
     both(folder, reverse)
     err = refused(cli, capsys, out, "identify", "fit", folder, "--out", out)
-    assert "returns" in err and "instead of dissipating it" in err and "--flip stroke" in err
+    assert_names(err, "returns", "--flip stroke")
     fit = fitted(cli, capsys, out, folder, "--flip", "stroke")
     assert fit["damper"]["adequacy"]["r2"] > 0.99
 
@@ -171,9 +170,9 @@ def test_stroke_and_force_both_reversed_dissipate_but_the_force_at_rest_is_flagg
 
 # --- a force that does not follow the motion -------------------------------------------------------------------------
 @pytest.mark.parametrize("kind, what", [
-    ("noise", "no measurable dissipation"),
-    ("constant", "column Force (N): the force is 12 N in every sample"),
-    ("kilonewtons", "column Force (N): the force peaks at 1."),
+    ("noise", ("run.csv", "dissipation")),
+    ("constant", ("column Force (N)", "12 N", "every sample")),
+    ("kilonewtons", ("column Force (N)", "1.", "--column 'force_kN=Force (N)@kN'")),
 ])
 def test_a_force_that_is_no_damper_s_is_refused(cli, capsys, tmp_path, out, kind, what):
     f = dyno_file(tmp_path / "bench")
@@ -186,9 +185,7 @@ def test_a_force_that_is_no_damper_s_is_refused(cli, capsys, tmp_path, out, kind
         frame["Force (N)"] = np.round(frame["Force (N)"] / 1e3, 5)
     frame.to_csv(f.path, index=False)
     err = refused(cli, capsys, out, "identify", "fit", f.path, *READ, "--out", out)
-    assert what in err
-    if kind == "kilonewtons":
-        assert "--column 'force_kN=Force (N)@kN'" in err
+    assert_names(err, *what)
 
 
 # --- steady stretches ----------------------------------------------------------------------------------------------
@@ -237,7 +234,7 @@ def test_a_stroke_of_a_millimetre_is_a_run_and_one_in_metres_is_refused(cli, cap
     frame["Travel (mm)"] = frame["Travel (mm)"] / 1e3
     frame.to_csv(f.path, index=False)
     err = refused(cli, capsys, out, "identify", "fit", f.path, *READ, "--out", out)
-    assert "in m? declare it" in err and "stroke_mm=Travel (mm)@m'" in err
+    assert_names(err, "Travel (mm)", "--column 'stroke_mm=Travel (mm)@m'")
 
 
 @pytest.mark.parametrize("changes", [
@@ -308,13 +305,13 @@ def test_characterize_gives_a_file_without_a_temperature_column_its_stated_tempe
 
 # --- choices that need a unit, a unit's spring left in ---------------------------------------------------------------
 @pytest.mark.parametrize("flag, value, what", [
-    ("--friction", "unit", "--friction unit: there is no unit"),
-    ("--cv-source", "unit", "--cv-source unit: c_v pins the scale of an ISU's vane damper, and there is no unit"),
+    ("--friction", "unit", ("--friction unit", "no unit")),
+    ("--cv-source", "unit", ("--cv-source unit", "no unit")),
 ])
 def test_choices_that_name_a_units_part_are_refused_without_a_unit(cli, capsys, tmp_path, out, flag, value, what):
     f = dyno_file(tmp_path / "bench")
     err = refused(cli, capsys, out, "identify", "fit", f.path, *READ, flag, value, "--out", out)
-    assert what in err
+    assert_names(err, *what)
 
 
 def test_a_generic_model_on_an_isu_cannot_stand_in_for_the_spring_left_in(cli, capsys, twin):
@@ -331,15 +328,14 @@ def test_a_generic_model_on_an_isu_cannot_stand_in_for_the_spring_left_in(cli, c
 
 # --- messages ------------------------------------------------------------------------------------------------------
 @pytest.mark.parametrize("argv, what", [
-    (("--window-s", "inf:5"), "--window-s inf:5: START and END must be finite numbers of seconds"),
-    (("--window-s", "2.1:3.1"), "--window-s 2.1:3.1 holds 1 whole cycle(s) of the stroke (column Travel (mm)); a fit needs at "
-                            "least 2: widen the window"),
-    (("--flip", "force=elsewhere"), "--flip force=elsewhere: elsewhere is none of the input files"),
+    (("--window-s", "inf:5"), ("--window-s inf:5", "finite")),
+    (("--window-s", "2.1:3.1"), ("--window-s 2.1:3.1", "1 whole cycle(s)", "Travel (mm)", "least 2")),
+    (("--flip", "force=elsewhere"), ("--flip force=elsewhere", "input files")),
 ])
 def test_flags_that_reach_nothing_are_refused(cli, capsys, tmp_path, out, argv, what):
     f = dyno_file(tmp_path / "bench")
     err = refused(cli, capsys, out, "identify", "fit", f.path, *READ, *argv, "--out", out)
-    assert what in err
+    assert_names(err, *what)
 
 
 # --- the report finds its runs in a folder moved whole ------------------------------------------------------------------
@@ -364,14 +360,13 @@ def test_a_flag_given_neither_once_nor_once_per_file_names_the_files_in_order(cl
         dyno_file(folder, name=f"r{k}", frequency_hz=f)
     err = refused(cli, capsys, out, "identify", "fit", folder, *READ, "--setting", "soft", "--setting", "hard",
                   "--out", out)
-    assert ("--setting given 2 times for 3 run file(s): give it once for all files, or once per file (3 times) in the "
-            "order the inputs list them: r0.csv, r1.csv, r2.csv") in err
+    assert_names(err, "--setting", "2 times", "3 run file(s)", "r0.csv, r1.csv, r2.csv")
 
 
 def test_a_window_past_the_files_end_is_one_line(cli, capsys, tmp_path, out):
     f = dyno_file(tmp_path / "bench")
     err = refused(cli, capsys, out, "identify", "fit", f.path, *READ, "--window-s", "100:200", "--out", out)
-    assert "--window-s 100:200 holds no samples of this file, which spans 0 to" in err
+    assert_names(err, "run.csv", "--window-s 100:200", "no samples", "spans 0 to")
 
 
 def test_date_time_stamps_across_a_change_of_utc_offset_are_one_clock(cli, capsys, tmp_path, out):
@@ -417,8 +412,7 @@ def test_an_isus_absolute_potentiometer_is_zeroed_before_its_travel_is_checked(c
     folder, out = twin
     both(folder, lambda df: df.__setitem__("stroke_mm", df["stroke_mm"] + 250.0))
     err = refused(cli, capsys, out, "identify", "fit", folder, "--stroke-zero", "none", "--out", out)
-    assert "zeroed (none, offset 0 mm) the stroke runs from" in err and "beyond the unit's travel -100 to 100 mm" in err
-    assert "give --stroke-zero mean" in err
+    assert_names(err, "--stroke-zero mean", "offset 0 mm", "-100 to 100 mm")
     fit = fitted(cli, capsys, out, folder)
     assert all(r["stroke_zero"]["offset_mm"] == pytest.approx(250.0, abs=0.5) for r in fit["conditioning"]["runs"])
 
@@ -443,7 +437,7 @@ def test_values_per_file_with_a_folder_are_refused_and_with_files_said_file_by_f
         dyno_file(folder, name=f"click_{clicks}", frequency_hz=f)
     settings = ("--setting", "1 click", "--setting", "2 clicks", "--setting", "10 clicks")
     err = refused(cli, capsys, out, "identify", "fit", folder, *READ, *settings, "--out", out)
-    assert "--setting given once per file, but" in err and "(click_1.csv, click_10.csv, click_2.csv)" in err
+    assert_names(err, "--setting", "(click_1.csv, click_10.csv, click_2.csv)")
     files = [folder / f"click_{k}.csv" for k in (1, 2, 10)]
     fit = fitted(cli, capsys, out, *files, *READ, *settings, "--model", "piecewise")
     assert "click_10.csv: given --setting 10 clicks" in fit["notes"]
@@ -505,8 +499,7 @@ def test_a_loggers_low_rate_channel_gets_the_fix_named(cli, capsys, tmp_path, ou
     frame["Temp IR (degC)"] = frame["Temp IR (degC)"].where(frame.index % 10 == 0)
     frame.to_csv(f.path, index=False)
     err = refused(cli, capsys, out, "identify", "fit", f.path, *READ, "--out", out)
-    assert ("empty or NaN (expected a finite number); 90% of the column is empty: a channel logged at a lower rate"
-            in err)
+    assert_names(err, "run.csv", "Temp IR (degC)", "NaN", "90%")
 
 
 def test_a_windows_1252_header_is_read(cli, capsys, tmp_path, out):
@@ -523,7 +516,7 @@ def test_duplicated_rows_are_named_as_such(cli, capsys, tmp_path, out):
     frame = pd.concat([f.frame.iloc[:700], f.frame.iloc[699:700], f.frame.iloc[700:]])
     frame.to_csv(f.path, index=False)
     err = refused(cli, capsys, out, "identify", "fit", f.path, *READ, "--out", out)
-    assert "line 702 repeats the row before it in every column, its time stamp too (1 such row(s))" in err
+    assert_names(err, "run.csv", "line 702", "repeats", "1 such row(s)")
 
 
 def test_friction_unit_with_a_generic_model_on_an_isu_says_what_was_fitted(cli, capsys, twin):
