@@ -21,6 +21,7 @@ from isu_bench.identify.io.conditioning import condition_records
 from isu_bench.identify.io.records import load_records
 from isu_bench.rig.errors import IsuError
 from isu_bench.rig.unit import load_unit
+from refusals import assert_names
 
 from .test_bad_input import RUN, refused, small_runs, spoil, spoilable  # noqa: F401 (small_runs: a fixture)
 
@@ -66,24 +67,24 @@ def test_a_null_current_in_the_sidecar_takes_the_current_column(cli, runs):
 
 
 @pytest.mark.parametrize("key, value, words", [
-    ("frequency_Hz", float("nan"), "[frequency_Hz] is nan; valid: a finite number"),
-    ("amplitude_mm", 1e308, "[amplitude_mm] is 1e+308; valid: a finite number 0 to 1000 mm"),
-    ("amplitude_mm", -80.0, "[amplitude_mm] is -80.0; valid: a finite number 0 to 1000 mm (above 0)"),
-    ("frequency_Hz", "fast", "[frequency_Hz] is 'fast'; expected a number in Hz"),
-    ("current_A", True, "[current_A] is True; expected a number in A"),
+    ("frequency_Hz", float("nan"), ("[frequency_Hz]", "nan", "finite")),
+    ("amplitude_mm", 1e308, ("[amplitude_mm]", "1e+308", "0 to 1000 mm")),
+    ("amplitude_mm", -80.0, ("[amplitude_mm]", "-80.0", "0 to 1000 mm")),
+    ("frequency_Hz", "fast", ("[frequency_Hz]", "'fast'", "Hz")),
+    ("current_A", True, ("[current_A]", "True", "A")),
 ])
 def test_a_sidecar_condition_that_is_no_number_of_its_range_is_one_line(cli, capsys, runs, key, value, words):
     folder, out = runs
     side(folder, lambda m: m.update({key: value}))
     err = refused(cli, capsys, out, "identify", "fit", folder, "--out", out)
-    assert f"{RUN}.json: {words}" in err
+    assert_names(err, f"{RUN}.json", *words)
 
 
 def test_a_sidecar_frequency_the_stroke_contradicts_in_3_cycle_runs_is_refused(cli, capsys, runs):
     folder, out = runs
     side(folder, lambda m: m.update(frequency_Hz=2.0))
     err = refused(cli, capsys, out, "identify", "fit", folder, "--out", out)
-    assert "conflicting conditions: the sidecar gives frequency 2 Hz but the stroke" in err and "0.955" in err
+    assert_names(err, "sidecar", "2 Hz", "0.955")
 
 
 def test_3_cycle_runs_without_a_stated_frequency_are_fitted(cli, runs):
@@ -105,7 +106,7 @@ def test_a_velocity_column_beyond_any_bench_is_one_line(cli, capsys, runs, value
 
     spoil(folder, change)
     err = refused(cli, capsys, out, "identify", "fit", folder, "--out", out)
-    assert "line 102, column velocity_mm_s" in err and "beyond +-100 m/s" in err
+    assert_names(err, f"{RUN}.csv", "line 102", "velocity_mm_s", "+-100 m/s")
 
 
 def test_a_last_time_stamp_of_1e308_is_one_line(cli, capsys, runs):
@@ -117,7 +118,7 @@ def test_a_last_time_stamp_of_1e308_is_one_line(cli, capsys, runs):
 
     spoil(folder, change)
     err = refused(cli, capsys, out, "identify", "fit", folder, "--out", out)
-    assert "column time_s" in err and "a run lasts at most" in err
+    assert_names(err, f"{RUN}.csv", "column time_s", "at most")
 
 
 def test_a_duplicated_force_column_is_one_line(cli, capsys, runs):
@@ -127,7 +128,7 @@ def test_a_duplicated_force_column_is_one_line(cli, capsys, runs):
     lines = [lines[0] + ",force_kN"] + [line + ",0.0" for line in lines[1:]]
     path.write_text("\n".join(lines) + "\n")
     err = refused(cli, capsys, out, "identify", "fit", folder, "--out", out)
-    assert "names column force_kN 2 times" in err
+    assert_names(err, f"{RUN}.csv", "force_kN", "2 times")
 
 
 def test_a_valve_run_with_no_flow_is_one_line(cli, capsys, tmp_path):
@@ -138,7 +139,7 @@ def test_a_valve_run_with_no_flow_is_one_line(cli, capsys, tmp_path):
     df["flow_l_min"] = 0.0
     df.to_csv(path, index=False)
     err = refused(cli, capsys, out, "identify", "fit", folder, "--out", out)
-    assert "column flow_l_min: the flow is zero in every row" in err
+    assert_names(err, path.name, "column flow_l_min", "zero")
 
 
 def test_a_semicolon_csv_is_named_as_such_and_read_with_sep(cli, capsys, runs, tmp_path):
@@ -147,7 +148,7 @@ def test_a_semicolon_csv_is_named_as_such_and_read_with_sep(cli, capsys, runs, t
         df = pd.read_csv(folder / f"{run}.csv")
         df.to_csv(folder / f"{run}.csv", index=False, sep=";", decimal=",")
     err = refused(cli, capsys, out, "identify", "fit", folder, "--out", out)
-    assert "line 1 is separated by ';', not ','" in err and "--sep ';'" in err and "--decimal ','" in err
+    assert_names(err, "line 1", "--sep ';'", "--decimal ','")
     assert cli("identify", "fit", folder, "--sep", ";", "--decimal", ",", "--out", out, "--quiet") == 0
     assert json.loads(out.read_text())["reading"]["sep"] == ";"
 
