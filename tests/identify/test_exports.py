@@ -18,11 +18,13 @@ import pytest
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "fixtures"))
 import dyno  # noqa: E402,F401  (tests/fixtures/dyno.py, which exports.py reads)
 import exports  # noqa: E402  (tests/fixtures/exports.py)
+from refusals import assert_names, refuses  # noqa: E402  (tests/fixtures/refusals.py)
 
 from isu_bench.identify.errors import InputError  # noqa: E402
 from isu_bench.identify.io.columns import ColumnMapping, unit_hint  # noqa: E402
 from isu_bench.identify.io.fitfile import read_fit  # noqa: E402
 from isu_bench.rig import quantities  # noqa: E402
+from isu_bench.rig.errors import UnitSpellingError  # noqa: E402
 
 LOGGER = ("--column", "time_s=Date/Time", "--gain", "force_kN=980.665 N/V", "--gain", "stroke_mm=10 mm/V")
 SETTINGS = [a for c in exports.CURRENTS for a in ("--setting", f"{c:.2f} A")]
@@ -184,7 +186,7 @@ def test_a_14_file_archive_characterizes_with_one_manifest_and_no_per_file_flags
     out.parent.mkdir()
     out.write_text("previous fit\n")
     err = refused(cli, capsys, out, *[f.path for f in files], "--setting", "one", *ARCHIVE)
-    assert "returns" in err and "--flip force" in err
+    assert_names(err, "returns", "--flip force")
 
 
 def test_the_archives_flips_can_come_from_the_files_names_and_the_fit_takes_one_flag(cli, capsys, tmp_path, archive):
@@ -238,17 +240,17 @@ def test_bad_calibrations_and_units_are_refused_naming_the_flag(cli, capsys, tmp
     logger = exports.write_logger(mr, tmp_path / "mr" / "steps.csv")
     volts = ("--column", "time_s=Date/Time", "--column", "force_kN=CHANNEL0@V", "--column", "stroke_mm=CHANNEL1@V")
     err = refused(cli, capsys, out, logger, *volts, "--gain", "stroke_mm=10 mm/V", "--allow-gaps")
-    assert "column 'CHANNEL0' (mapped to force_kN) is read in V" in err and "--gain 'force_kN=980.665 N/V'" in err
+    assert_names(err, "'CHANNEL0'", "force_kN", "V", "--gain 'force_kN=980.665 N/V'")
     err = refused(cli, capsys, out, logger, *volts, "--gain", "force_kN=abc N/V", "--gain", "stroke_mm=10 mm/V")
-    assert "--gain 'force_kN=abc N/V'" in err and "is not a number and a unit" in err
+    assert_names(err, "--gain 'force_kN=abc N/V'", "number")
     err = refused(cli, capsys, out, logger, *volts, "--gain", "force_kN=980.665 mm/V", "--gain", "stroke_mm=10 mm/V")
-    assert "--gain force_kN=980.665 mm/V" in err and "not a force" in err
+    assert_names(err, "--gain force_kN=980.665 mm/V", "force")
     err = refused(cli, capsys, out, logger, "--column", "time_s=Date/Time", "--column", "force_kN=CHANNEL0@furlongz",
                   "--column", "stroke_mm=CHANNEL1@V")
-    assert "'furlongz' is not a unit; valid: N, kN" in err
+    assert_names(err, "'furlongz'", "N, kN")
     err = refused(cli, capsys, out, logger, *volts, "--gain", "force_kN=980.665 N/V", "--gain", "stroke_mm=10 mm/V",
                   "--offset", "force_kN=-12")
-    assert "--offset 'force_kN=-12': give the offset's unit" in err
+    assert_names(err, "--offset 'force_kN=-12'", "unit")
 
 
 def test_a_volts_column_declared_in_newtons_gets_a_hint_computed_from_its_size(cli, capsys, tmp_path, out, mr):
@@ -258,15 +260,14 @@ def test_a_volts_column_declared_in_newtons_gets_a_hint_computed_from_its_size(c
                                   tmp_path / "mr" / "steps.csv")
     err = refused(cli, capsys, out, logger, "--column", "time_s=Date/Time", "--column", "force_kN=CHANNEL0@N",
                   "--column", "stroke_mm=CHANNEL1@V", "--gain", "stroke_mm=10 mm/V", "--allow-gaps", *SETTINGS)
-    assert "the force peaks at" in err and "in kN? declare it: --column 'force_kN=CHANNEL0@kN'" in err
-    assert "declare it @V with its calibration, --gain 'force_kN=GAIN N/V'" in err
+    assert_names(err, "--column 'force_kN=CHANNEL0@kN'", "@V", "--gain 'force_kN=GAIN N/V'")
 
 
 def test_unit_hints_are_computed_from_the_measured_size():
     """The old hints were fixed: '@m/s' for a velocity already in m/s, '@um' for a stroke in mm declared @m."""
     velocity = ColumnMapping.parse(["velocity_mm_s=v (m/s)"]).sources(["v (m/s)"], "x.csv")["velocity_mm_s"]
-    assert "in mm/s? declare it: --column 'velocity_mm_s=v (m/s)@mm/s'" in unit_hint(velocity, 400.0, 1e-4, 100.0,
-                                                                                       what="stroke velocity", typical=0.5)
+    assert_names(unit_hint(velocity, 400.0, 1e-4, 100.0, what="stroke velocity", typical=0.5),
+                 "--column 'velocity_mm_s=v (m/s)@mm/s'")
     stroke = ColumnMapping.parse(["stroke_mm=x@m"]).sources(["x"], "x.csv")["stroke_mm"]
     assert unit_hint(stroke, 37.0, 2.5e-4, 1.0, what="stroke", typical=0.05).startswith("in mm? declare it")
     hopeless = unit_hint(stroke, 1e12, 2.5e-4, 1.0, what="stroke", typical=0.05)
@@ -282,7 +283,7 @@ def test_a_velocity_column_already_in_m_s_but_1000_times_too_large_gets_mm_s(cli
                   "F (N)": passive.F}).to_csv(path, index=False)
     err = refused(cli, capsys, out, path, "--column", "time_s=t", "--column", "stroke_mm=x (mm)", "--column",
                   "velocity_mm_s=v (m/s)", "--column", "force_kN=F (N)")
-    assert "in mm/s? declare it: --column 'velocity_mm_s=v (m/s)@mm/s'" in err
+    assert_names(err, "run.csv", "--column 'velocity_mm_s=v (m/s)@mm/s'")
 
 
 def test_manifest_and_name_mistakes_are_refused_naming_the_place(cli, capsys, tmp_path, out, archive, mr):
@@ -290,30 +291,30 @@ def test_manifest_and_name_mistakes_are_refused_naming_the_place(cli, capsys, tm
     manifest = tmp_path / "m.csv"
     manifest.write_text(f"file,setting\n{files[0].path},3 clicks\nnowhere.csv,5 clicks\n")
     err = refused(cli, capsys, out, "--manifest", manifest, *ARCHIVE)
-    assert "m.csv line 3: file 'nowhere.csv' not found" in err
+    assert_names(err, "m.csv line 3", "'nowhere.csv'", "not found")
     manifest.write_text(f"file,settings\n{files[0].path},3 clicks\n")
     err = refused(cli, capsys, out, "--manifest", manifest, *ARCHIVE)
-    assert "column 'settings' is not a manifest column; valid: file, part, setting" in err
+    assert_names(err, "m.csv", "'settings'", "file, part, setting")
     manifest.write_text(f"file,setting,current-a\n{files[0].path},3 clicks,lots\n")
     err = refused(cli, capsys, out, "--manifest", manifest, *ARCHIVE)
-    assert "m.csv line 2, column current-a: 'lots' is not a number in A" in err
+    assert_names(err, "m.csv line 2", "current-a", "'lots'")
     manifest.write_text(f"file,setting\n{files[0].path},3 clicks\n")
     err = refused(cli, capsys, out, "--manifest", manifest, *ARCHIVE, "--setting", "5 clicks")
-    assert "gives --setting '3 clicks' but the command line gives '5 clicks'" in err and "m.csv line 2" in err
+    assert_names(err, "m.csv line 2", "'3 clicks'", "'5 clicks'")
     err = refused(cli, capsys, out, folder / "dyno", "--from-name", r"t(?P<test>\d+)_", *ARCHIVE)
-    assert "no group named setting" in err
+    assert_names(err, "--from-name", "setting")
     err = refused(cli, capsys, out, folder / "dyno", "--from-name", r"t(?P<setting>\d+)_(?P<clicks>\d+)", *ARCHIVE)
-    assert "group 'clicks' is not a value a file's name can give" in err
+    assert_names(err, "--from-name", "'clicks'")
     err = refused(cli, capsys, out, folder / "dyno", "--from-name", r"x(?P<setting>\d+)", *ARCHIVE)
-    assert "its name does not match --from-name" in err
+    assert_names(err, "--from-name")
     logger = exports.write_logger(mr, tmp_path / "mr" / "steps.csv")
     manifest.write_text("file,part,setting\nmr/steps.csv,7,1 A\n")
     err = refused(cli, capsys, out, "--manifest", manifest, *LOGGER, "--column", "force_kN=CHANNEL0@V",
                   "--column", "stroke_mm=CHANNEL1@V")
-    assert f"{logger}: {manifest} line 2 gives part 7, but the file has 5 part(s) (4 gap(s) in the time stamps)" in err
+    assert_names(err, str(logger), f"{manifest} line 2", "part 7", "5 part(s)")
     err = refused(cli, capsys, out, logger, *LOGGER, "--column", "force_kN=CHANNEL0@V", "--column",
                   "stroke_mm=CHANNEL1@V", "--allow-gaps", *SETTINGS[:6])
-    assert "conditions given for 3 part(s) on the command line, but the file has 5 part(s)" in err
+    assert_names(err, "3 part(s)", "5 part(s)")
 
 
 def test_headers_are_matched_with_their_spaces_stripped_and_a_headerless_file_is_named(cli, capsys, tmp_path, out,
@@ -327,9 +328,9 @@ def test_headers_are_matched_with_their_spaces_stripped_and_a_headerless_file_is
     assert len(sheet) == 2
     bare = exports.write_table(passive, tmp_path / "bare" / "run.txt", "headerless")
     err = refused(cli, capsys, out, bare, "--column", "time_s=t")
-    assert "line 1 holds numbers, not the columns' names" in err and "--names 'c1,c2,c3,c4'" in err
+    assert_names(err, "run.txt", "line 1", "--names 'c1,c2,c3,c4'")
     err = refused(cli, capsys, out, bare, "--names", "t,x,F", "--column", "time_s=t")
-    assert "--names gives 3 name(s) (t, x, F), but the data rows from line 1 have 4 field(s)" in err
+    assert_names(err, "--names", "3 name(s)", "4 field(s)")
 
 
 def test_pint_converts_the_units_a_bench_spells_as_typed_in_references():
@@ -344,7 +345,7 @@ def test_pint_converts_the_units_a_bench_spells_as_typed_in_references():
         assert c.factor == pytest.approx(factor, rel=1e-12), unit
         assert c.offset == pytest.approx(offset, abs=1e-9), unit
     assert quantities.to_si(212.0, "degF", "temperature") == pytest.approx(100.0, abs=1e-9)
-    with pytest.raises(Exception, match="a force in pounds is lbf"):
+    with refuses(UnitSpellingError, "'lb'", "lbf"):
         quantities.conversion("lb", "force")
 
 
@@ -357,7 +358,7 @@ def test_a_gain_and_an_offset_make_one_linear_map(tmp_path):
     # (0.5 V - 0.1 V) x 100 K/V = 40 K above 0 C
     assert src["temperature_C"].to_si(np.array([0.5]))[0] == pytest.approx(40.0)
     assert src["force_kN"].from_si(988.0) == pytest.approx(500.0)
-    with pytest.raises(InputError, match="no column of the file is mapped to stroke_mm"):
+    with refuses(InputError, "stroke_mm", "x.csv"):
         ColumnMapping.parse(["force_kN=CH0@N"], gains=["stroke_mm=10 mm/V"]).sources(["CH0"], "x.csv")
 
 
