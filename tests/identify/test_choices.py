@@ -4,6 +4,7 @@ import subprocess
 import sys
 
 import pytest
+from refusals import refuses
 
 from isu_bench.identify.fit import FitSettings
 from isu_bench.identify.models.vane import DamperEstimator
@@ -25,8 +26,8 @@ def test_every_choice_the_command_line_offers_the_fit_accepts_and_nothing_else(s
         FitSettings(**{setting: value})
     with pytest.raises(SystemExit) as exc:
         parser.parse_args(["identify", "fit", "r.csv", "--out", "f.json", flag, "bogus"])
-    assert exc.value.code == 2 and "invalid choice: 'bogus'" in capsys.readouterr().err
-    with pytest.raises(ValueError, match=f"{setting} must be one of {', '.join(OFFERED[setting])}"):
+    assert exc.value.code == 2 and "'bogus'" in capsys.readouterr().err
+    with refuses(ValueError, setting, "'bogus'", *OFFERED[setting]):
         FitSettings(**{setting: "bogus"})
 
 
@@ -34,7 +35,7 @@ def test_the_damper_estimator_takes_every_friction_mode_the_command_line_offers(
     unit = load_unit()
     for mode in OFFERED["friction"]:
         assert DamperEstimator(unit, friction=mode).friction == mode
-    with pytest.raises(ValueError, match="friction must be one of fit, unit, none"):
+    with refuses(ValueError, "friction", *OFFERED["friction"]):
         DamperEstimator(unit, friction="coulomb")
 
 

@@ -15,6 +15,7 @@ import types
 import numpy as np
 import pandas as pd
 import pytest
+from refusals import refuses
 
 from isu_bench.identify.fit import FitSettings, fit_runs
 from isu_bench.identify.models import registry
@@ -39,9 +40,8 @@ def test_every_entry_keeps_the_contract():
 
 
 def test_a_model_that_needs_a_unit_is_refused_without_one_naming_those_that_do_not():
-    with pytest.raises(LookupError) as exc:
+    with refuses(LookupError, "--model isu-vane", "--unit", "piecewise", "digressive", "auto"):
         registry.dampers("isu-vane", unit_given=False)
-    assert "--model piecewise, digressive or auto" in str(exc.value)
     assert [m.name for m in registry.dampers(None, unit_given=False)] == ["piecewise", "digressive"]
     assert [m.name for m in registry.dampers(None, unit_given=True)] == ["isu-vane"]
 

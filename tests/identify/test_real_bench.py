@@ -25,6 +25,7 @@ from isu_bench.identify.models import registry
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "fixtures"))
 import dyno  # noqa: E402  (tests/fixtures/dyno.py: the fixture's own model family)
+from refusals import cli_refusal  # noqa: E402  (tests/fixtures/refusals.py)
 
 TABLE_SPEEDS = [v for v in dyno.TABLE_V if abs(v) >= 0.04]
 
@@ -185,15 +186,13 @@ def test_peak_forces_of_the_dyno_sheet_are_the_truth_within_half_a_percent(bench
 
 def test_a_wrong_sign_exits_2_naming_the_flip(bench, cli, capsys):
     root, _ = bench
-    assert cli("identify", "fit", root / "a", root / "b", *dyno.COLUMNS, "--out", root / "never.json") == 2
-    err = capsys.readouterr().err
-    assert err.startswith("isu: error: ") and err.count("\n") == 1
-    assert "returns" in err and "instead of dissipating" in err and "--flip stroke" in err
+    code = cli("identify", "fit", root / "a", root / "b", *dyno.COLUMNS, "--out", root / "never.json")
+    cli_refusal(code, capsys.readouterr().err, "returns", "--flip stroke")
     assert not (root / "never.json").exists()
     # folder b with only the stroke flipped: the force is the one to flip there, and said so
-    assert cli("identify", "fit", root / "b", *dyno.COLUMNS, "--flip", "stroke", "--out", root / "never.json") == 2
-    err = capsys.readouterr().err
-    assert "--flip force=" in err
+    code = cli("identify", "fit", root / "b", *dyno.COLUMNS, "--flip", "stroke", "--out", root / "never.json")
+    cli_refusal(code, capsys.readouterr().err, "--flip force=")
+    assert not (root / "never.json").exists()
 
 
 def test_an_isu_model_with_invented_currents_on_a_dyno_is_worse_than_a_constant_and_refused(bench, cli, capsys):
@@ -201,11 +200,10 @@ def test_an_isu_model_with_invented_currents_on_a_dyno_is_worse_than_a_constant_
     root, files = bench
     paths = sorted(f.path for f in files)  # named one by one: values per file go with the files as listed
     currents = [a for k in range(len(paths)) for a in ("--current-a", "0" if k % 2 else "1.2")]
-    assert cli("identify", "fit", *paths, *dyno.COLUMNS, *flips(root), "--unit", "yang2016", "--model",
+    code = cli("identify", "fit", *paths, *dyno.COLUMNS, *flips(root), "--unit", "yang2016", "--model",
                "isu-vane", *currents, "--temperature-c", "30", "--temperature-bin-k", "100", "--out",
-               root / "never.json") == 2
-    err = capsys.readouterr().err
-    assert "explains less than a constant (R^2 = -" in err and "--spring" in err and "--flip" in err
+               root / "never.json")
+    cli_refusal(code, capsys.readouterr().err, "constant", "R^2 = -", "--spring", "--flip")
     assert not (root / "never.json").exists()
 
 

@@ -5,6 +5,7 @@ import math
 import numpy as np
 import pandas as pd
 import pytest
+from refusals import assert_names
 
 from isu_bench.identify.io.fitfile import read_fit
 from isu_bench.identify.tables import writer as tables_module
@@ -47,7 +48,7 @@ def test_tables_write_all_their_files_or_none_when_one_is_a_folder(bench_fit_pat
     (out / "table4.md").mkdir()  # the last file written: every other one would be there before it fails
     before = sorted(p.name for p in out.iterdir())
     err = _refused(cli, capsys, out, before, "identify", "tables", bench_fit_path, "--out", out)
-    assert "table4.md: cannot write there: it is a folder" in err
+    assert_names(err, "table4.md", "folder")
 
 
 def test_tables_write_all_their_files_or_none_when_a_write_fails(bench_fit_path, tmp_path, cli, capsys, monkeypatch):
@@ -63,7 +64,8 @@ def test_tables_write_all_their_files_or_none_when_a_write_fails(bench_fit_path,
 
     monkeypatch.setattr(tables_module, "write_bytes", failing_third)
     err = _refused(cli, capsys, out, before, "identify", "tables", bench_fit_path, "--out", out)
-    assert "No space left on device" in err and len(written) == 2
+    assert_names(err, "No space left on device")
+    assert len(written) == 2
 
 
 def test_printed_adjustment_ranges_and_attenuation_ratios_are_rederived(bench_tables):

@@ -1,10 +1,9 @@
 """A bench's own CSV files: other column names and units, date-time stamps, no sidecar; drifting oil."""
 
-import re
-
 import numpy as np
 import pandas as pd
 import pytest
+from refusals import refuses
 
 from isu_bench.identify.io.columns import CANONICAL, ColumnMapping, Source, header_unit
 from isu_bench.identify.errors import InputError
@@ -135,32 +134,30 @@ def test_the_columns_read_through_the_projects_one_unit_table():
 
 def test_a_bracketed_unit_that_is_no_spelling_of_the_column_is_refused():
     """Not read as the canonical unit: 'Travel (in)' would otherwise be taken as millimetres."""
-    with pytest.raises(InputError) as info:
+    with refuses(InputError, "x.csv", "'Travel (kN)'", "stroke_mm", "'kN'", "m, mm, um, cm, in, ft",
+                 "'stroke_mm=Travel (kN)@UNIT'"):
         ColumnMapping.parse(["stroke_mm=Travel (kN)"]).sources(["Travel (kN)"], "x.csv")
-    message = str(info.value)
-    assert message.startswith("x.csv: column 'Travel (kN)' (mapped to stroke_mm by --column): 'kN' is not a length unit")
-    assert "valid: m, mm, um, cm, in, ft" in message and "'stroke_mm=Travel (kN)@UNIT'" in message
     # brackets that do not hold the unit: stated after @, which the header does not override
     source = ColumnMapping.parse(["force_kN=Force (filtered)@N"]).sources(["Force (filtered)"], "x.csv")["force_kN"]
     assert (source.unit, source.unit_from) == ("N", "explicit")
 
 
 def test_mapping_errors_name_the_flag():
-    with pytest.raises(InputError, match="mapped twice"):
+    with refuses(InputError, "--column", "force_kN", "twice"):
         ColumnMapping.parse(["force_kN=a", "force_kN=b"])
-    with pytest.raises(InputError, match="mapped to both"):
+    with refuses(InputError, "--column", "'a'", "force_kN", "stroke_mm"):
         ColumnMapping.parse(["force_kN=a", "stroke_mm=a"]).sources(["a"], "x.csv")
 
 
 @pytest.mark.parametrize("header, target, said", [
-    ("Load", "force_kN", "names no force unit: say which, e.g. --column 'force_kN=Load@kN'"),
-    ("Force_lb", "force_kN", "names no force unit; its 'lb' is not one"),
-    ("Disp_inch_x", "stroke_mm", "names no length unit; its 'x' is not one"),
-    ("Oil_Temp_Q", "temperature_C", "names no temperature unit; its 'Q' is not one"),
+    ("Load", "force_kN", ("force unit", "--column 'force_kN=Load@kN'")),
+    ("Force_lb", "force_kN", ("force unit", "'lb'", "--column 'force_kN=Force_lb@kN'")),
+    ("Disp_inch_x", "stroke_mm", ("length unit", "'x'", "--column 'stroke_mm=Disp_inch_x@mm'")),
+    ("Oil_Temp_Q", "temperature_C", ("temperature unit", "'Q'", "--column 'temperature_C=Oil_Temp_Q@C'")),
 ])
 def test_a_mapped_column_whose_header_names_no_unit_is_refused_not_read_in_the_targets_unit(header, target, said):
     """Read silently in the target's unit, a 700 N damper became 630 kN: the unit is asked for instead."""
-    with pytest.raises(InputError, match=re.escape(said)):
+    with refuses(InputError, "x.csv", f"'{header}'", target, *said):
         ColumnMapping.parse([f"{target}={header}"]).sources([header], "x.csv")
     source = ColumnMapping.parse([f"{target}={header}@{CANONICAL[target][1]}"]).sources([header], "x.csv")[target]
     assert source.unit_from == "explicit"
