@@ -2,6 +2,7 @@
 
 import numpy as np
 import pytest
+from refusals import cli_refusal, refuses
 
 from isu_bench.rig import runspec
 from isu_bench.rig.errors import ProgramError
@@ -15,10 +16,7 @@ def test_a_run_longer_than_the_machine_holds_is_one_line_with_the_limit(tmp_path
     code, _, err = isu_at(tmp_path, "rig", "simulate", "--program", "damping", "--temperature-c", "30", "--current-a", "0",
                           "--cycles", cycles, "--out", "x")
     assert code == 2, err
-    lines = err.strip().splitlines()
-    assert len(lines) == 1
-    assert f"a run holds at most {max_samples():,} samples on this machine" in lines[0]
-    assert f"cycles = {cycles} at 0.955 Hz" in lines[0]
+    cli_refusal(code, err, f"{max_samples():,} samples", f"cycles = {cycles}", "0.955 Hz")
     assert not (tmp_path / "x").exists()  # refused before the folder was made
 
 
@@ -32,9 +30,9 @@ def test_the_limit_is_the_memory_share_over_the_bytes_per_sample(monkeypatch):
         # 100 cycles at 1 Hz: 100,001 samples at 1 kHz fit, at 20 kHz (2,000,001) they do not
         spec = RunSpec("damping", 30.0, amplitude_mm=80.0, frequency_Hz=1.0, cycles=100)
         assert sample_count(spec, 1000.0) == 100_001
-        with pytest.raises(ProgramError, match=r"2e\+06 samples; a run holds at most 1,048,576 samples .*0.5 GiB of its 1 GiB"):
+        with refuses(ProgramError, "2e+06 samples", "1,048,576 samples", "0.5 GiB", "1 GiB"):
             sample_count(spec, 20e3)
-        with pytest.raises(ProgramError, match=r"hold_s = 1e\+06 s x 10 opening\(s\) x 10 pressure difference\(s\) and 1000 Hz is 1e\+11 samples"):
+        with refuses(ProgramError, "hold_s = 1e+06 s", "10 opening(s)", "10 pressure difference(s)", "1000 Hz", "1e+11 samples"):
             sample_count(valve_plan(temperatures=[30], hold_s=1e6)[0], 1000.0)
     finally:
         runspec.max_samples.cache_clear()
@@ -42,7 +40,7 @@ def test_the_limit_is_the_memory_share_over_the_bytes_per_sample(monkeypatch):
 
 def test_a_vanishing_frequency_is_refused_not_overflowed():
     spec = RunSpec("damping", 30.0, amplitude_mm=80.0, frequency_Hz=1e-300, cycles=10)
-    with pytest.raises(ProgramError, match="a run holds at most"):
+    with refuses(ProgramError, "1e-300 Hz", "--rate-hz"):
         sample_count(spec, 1000.0)
 
 
@@ -56,12 +54,12 @@ def test_the_noise_limit_is_the_one_the_rig_carries_over_can():
     assert NOISE_MAX == pytest.approx(noise.maximum) == pytest.approx((2**noise.length - 1) * noise.scale)
 
 
-@pytest.mark.parametrize("noise", ["1e308", "65.536"])
-def test_simulate_refuses_noise_beyond_the_limit(tmp_path, isu_at, noise):
+@pytest.mark.parametrize("noise, shown", [("1e308", "1e+308"), ("65.536", "65.536")])
+def test_simulate_refuses_noise_beyond_the_limit(tmp_path, isu_at, noise, shown):
     code, _, err = isu_at(tmp_path, "rig", "simulate", "--program", "valve", "--temperature-c", "30", "--noise", noise,
                           "--out", "x")
-    assert code == 2 and "is outside 0 to 65.535 (the sensor noise scale" in err
-    assert len(err.strip().splitlines()) == 1 and not (tmp_path / "x").exists()
+    cli_refusal(code, err, f"noise {shown}", "0 to 65.535")
+    assert not (tmp_path / "x").exists()
 
 
 def test_the_largest_noise_writes_finite_samples(tmp_path, cli):
@@ -77,4 +75,5 @@ def test_the_largest_noise_writes_finite_samples(tmp_path, cli):
 def test_session_refuses_the_same_noise(tmp_path, isu_at):
     code, _, err = isu_at(tmp_path, "rig", "session", "--program", "valve", "--temperature-c", "30", "--fast", "--noise", "1e308",
                           "--out", "x")
-    assert code == 2 and "65.535" in err and len(err.strip().splitlines()) == 1 and not (tmp_path / "x").exists()
+    cli_refusal(code, err, "noise 1e+308", "0 to 65.535")
+    assert not (tmp_path / "x").exists()

@@ -5,6 +5,7 @@ import subprocess
 import sys
 
 import pytest
+from refusals import cli_refusal
 
 
 def run_isu(*args):
@@ -73,31 +74,31 @@ def test_readoff_names_a_bad_sidecar_key(tmp_path, damping_dir):
     meta["frequency_Hz"] = "fast"
     (tmp_path / f"{stem}.json").write_text(json.dumps(meta))
     result = run_isu("rig", "readoff", tmp_path / f"{stem}.csv")
-    assert result.returncode == 2 and "[frequency_Hz] is 'fast'" in result.stderr and "Traceback" not in result.stderr
+    cli_refusal(result.returncode, result.stderr, f"{stem}.json", "[frequency_Hz]", "'fast'")
     del meta["frequency_Hz"], meta["temperature_C"]
     (tmp_path / f"{stem}.json").write_text(json.dumps(meta))
     result = run_isu("rig", "readoff", tmp_path / f"{stem}.csv")
-    assert result.returncode == 2 and "[frequency_Hz] is None" in result.stderr
+    cli_refusal(result.returncode, result.stderr, f"{stem}.json", "[frequency_Hz]", "None")
 
 
 @pytest.mark.parametrize("runs", ['[{"stem": "x"}]', '["a.csv"]'])
 def test_malformed_campaign_entries_are_named(tmp_path, runs):
     (tmp_path / "campaign.json").write_text('{"runs": %s}' % runs)
     result = run_isu("rig", "readoff", tmp_path)
-    assert result.returncode == 2 and "runs[0] must be an object whose 'csv' names" in result.stderr
+    cli_refusal(result.returncode, result.stderr, "campaign.json", "runs[0]", "'csv'")
 
 
 @pytest.mark.parametrize("args, message", [
-    (["rig", "simulate", "--program", "valve", "--temperature-c", "30", "--out", "{file}"], "a file stands where a folder is needed"),
-    (["rig", "readoff", "{runs}", "--out", "{file}/x.csv"], "a file stands where a folder is needed"),
-    (["rig", "simulate", "--program", "damping", "--current-a", "0.5", "--current-a", "0.5", "--out", "{dir}"], "would share the files"),
+    (["rig", "simulate", "--program", "valve", "--temperature-c", "30", "--out", "{file}"], ("afile", "folder")),
+    (["rig", "readoff", "{runs}", "--out", "{file}/x.csv"], ("afile", "folder")),
+    (["rig", "simulate", "--program", "damping", "--current-a", "0.5", "--current-a", "0.5", "--out", "{dir}"],
+     ("damping_T030C_I0.50A_F0.955Hz",)),
 ])
 def test_unwritable_outputs_and_duplicate_runs_are_one_line(tmp_path, damping_dir, args, message):
     (tmp_path / "afile").write_text("x")
     argv = [a.format(file=tmp_path / "afile", runs=damping_dir, dir=tmp_path / "new") for a in args]
     result = run_isu(*argv)
-    assert result.returncode == 2, result.stderr
-    assert message in result.stderr and "Traceback" not in result.stderr
+    cli_refusal(result.returncode, result.stderr, *message)
 
 
 def test_a_complete_run_with_other_conditions_is_not_kept_silently(tmp_path, cli):
@@ -105,7 +106,7 @@ def test_a_complete_run_with_other_conditions_is_not_kept_silently(tmp_path, cli
     args = ["rig", "simulate", "--program", "damping", "--temperature-c", "80", "--current-a", "0", "--cycles", "2", "--out", out]
     assert cli(*args) == 0
     result = run_isu(*args[:-2], "--seed", "5", "--out", out)
-    assert result.returncode == 2 and "recorded with seed = 0, the request is 5" in result.stderr
+    cli_refusal(result.returncode, result.stderr, "damping_T080C_I0.00A_F0.955Hz.json", "seed = 0", "5", "--overwrite")
     assert cli(*args, "--seed", "5", "--overwrite") == 0
     assert json.loads((out / "damping_T080C_I0.00A_F0.955Hz.json").read_text())["seed"] == 5
     assert (out / "damping_T080C_I0.00A_F0.955Hz.replaced-1.json").exists()

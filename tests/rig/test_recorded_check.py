@@ -4,6 +4,7 @@ import hashlib
 import json
 
 import pytest
+from refusals import cli_refusal, refuses
 
 from isu_bench.rig.errors import RunFileError
 from isu_bench.rig.runfiles.reader import read_run
@@ -43,14 +44,14 @@ def test_an_edited_value_is_an_error_by_its_hash(campaign):
     fields[2] = "99.99"  # force_kN of one sample, the row count unchanged
     lines[500] = ",".join(fields)
     path.write_text("".join(lines))
-    with pytest.raises(RunFileError, match="its SHA-256 is not the csv_sha256 its sidecar"):
+    with refuses(RunFileError, path.name, "SHA-256", "csv_sha256"):
         read_run(path)
 
 
 def test_the_readoff_refuses_a_cut_run_in_one_line(campaign, tmp_path, isu_at):
     cut(campaign / f"{STEMS[1]}.csv", 1499)
     code, _, err = isu_at(tmp_path, "rig", "readoff", campaign)
-    assert code == 2 and len(err.strip().splitlines()) == 1 and "holds 1499 sample row(s)" in err
+    cli_refusal(code, err, f"{STEMS[1]}.csv", "1499 sample row(s)", "3142")
 
 
 def test_resume_redoes_a_cut_run_and_keeps_it_aside_as_damaged(campaign, cli, capsys):
@@ -79,19 +80,18 @@ def test_a_missing_data_file_of_a_complete_run_is_redone(campaign, cli):
 
 
 @pytest.mark.parametrize("key, value, message", [
-    ("samples", "3142", "[samples] is '3142'; expected the number of sample rows"),
-    ("samples", -1, "[samples] is -1"),
-    ("samples", True, "[samples] is True"),
-    ("csv_sha256", "abc", "[csv_sha256] is 'abc'; expected the data file's SHA-256 (64 hex digits)"),
-    ("csv_sha256", 7, "[csv_sha256] is 7"),
+    ("samples", "3142", ("[samples]", "'3142'")),
+    ("samples", -1, ("[samples]", "-1")),
+    ("samples", True, ("[samples]", "True")),
+    ("csv_sha256", "abc", ("[csv_sha256]", "'abc'", "64 hex digits")),
+    ("csv_sha256", 7, ("[csv_sha256]", "7")),
 ])
 def test_malformed_recorded_keys_are_named(campaign, key, value, message):
     path = campaign / f"{STEMS[0]}.csv"
     meta = read_sidecar(path)
     meta[key] = value
-    with pytest.raises(RunFileError) as err:
+    with refuses(RunFileError, str(path.with_suffix(".json")), *message):
         check_recorded(path, meta)
-    assert str(err.value) == f"{path.with_suffix('.json')}: {message}" or message in str(err.value)
 
 
 def test_a_sidecar_that_records_nothing_checks_nothing(tmp_path):
@@ -101,7 +101,7 @@ def test_a_sidecar_that_records_nothing_checks_nothing(tmp_path):
     check_recorded(path, {"program": "damping", "frequency_Hz": 1.0})  # a hand-written sidecar
     check_recorded(path, {"samples": 0, "recording": True, "complete": False})  # a run still being recorded
     check_recorded(path, {"samples": 2, "csv_sha256": hashlib.sha256(path.read_bytes()).hexdigest()})
-    with pytest.raises(RunFileError, match="holds 2 sample row"):
+    with refuses(RunFileError, "bench.csv", "2 sample row", "3"):
         check_recorded(path, {"samples": 3})
 
 

@@ -4,6 +4,7 @@ import json
 
 import numpy as np
 import pytest
+from refusals import refuses
 
 from isu_bench.rig.errors import RunFileError
 from isu_bench.rig.campaign import run_paths
@@ -64,35 +65,35 @@ def csv(tmp_path, text, name="bad.csv"):
 @pytest.mark.parametrize(
     "text, message",
     [
-        ("", r"bad\.csv: the file is empty"),
-        ("time_s,stroke_mm,force_kN,temperature_C,current_A\n", r"no data rows"),
-        ("time_s,stroke_mm,force_kN,current_A\n0,1,2,3\n", r"missing column\(s\) temperature_C"),
-        ("time_s,stroke_mm,force_kN,temperature_C,current_A\n0,1,2,30,1\n0.001,x,2,30,1\n", r"line 3, column stroke_mm: 'x' is not a number"),
-        ("time_s,stroke_mm,force_kN,temperature_C,current_A\n0,1,2,30,1\n0.001,1,,30,1\n", r"line 3, column force_kN: value is empty or NaN"),
-        ("time_s,stroke_mm,force_kN,temperature_C,current_A\n0,1,inf,30,1\n", r"line 2, column force_kN: value is infinite"),
+        ("", ("empty",)),
+        ("time_s,stroke_mm,force_kN,temperature_C,current_A\n", ("no data rows",)),
+        ("time_s,stroke_mm,force_kN,current_A\n0,1,2,3\n", ("temperature_C",)),
+        ("time_s,stroke_mm,force_kN,temperature_C,current_A\n0,1,2,30,1\n0.001,x,2,30,1\n", ("line 3", "stroke_mm", "'x'")),
+        ("time_s,stroke_mm,force_kN,temperature_C,current_A\n0,1,2,30,1\n0.001,1,,30,1\n", ("line 3", "force_kN", "NaN")),
+        ("time_s,stroke_mm,force_kN,temperature_C,current_A\n0,1,inf,30,1\n", ("line 2", "force_kN", "infinite")),
         ("time_s,stroke_mm,force_kN,temperature_C,current_A\n0,1,2,30,1\n0.002,1,2,30,1\n0.001,1,2,30,1\n",
-         r"line 4, column time_s: time runs backwards"),
-        ("time_s,stroke_mm,force_kN,temperature_C,current_A\n0,1,2,30,1\n0,1,2,30,1\n", r"line 3, column time_s: time repeats"),
-        ("a,b\n1,2,3\n", r"malformed CSV"),
+         ("line 4", "time_s", "backwards")),
+        ("time_s,stroke_mm,force_kN,temperature_C,current_A\n0,1,2,30,1\n0,1,2,30,1\n", ("line 3", "time_s", "repeats")),
+        ("a,b\n1,2,3\n", ("line 2", "CSV")),
     ],
 )
 def test_bad_csv_files_are_named_with_line_and_column(tmp_path, text, message):
-    with pytest.raises(RunFileError, match=message):
+    with refuses(RunFileError, "bad.csv", *message):
         read_run(csv(tmp_path, text))
 
 
 def test_bad_sidecar_and_missing_paths(tmp_path):
     good = csv(tmp_path, "time_s,stroke_mm,force_kN,temperature_C,current_A\n0,1,2,30,1\n", "r.csv")
     (tmp_path / "r.json").write_text("{not json")
-    with pytest.raises(RunFileError, match=r"r\.json: not a valid JSON sidecar"):
+    with refuses(RunFileError, "r.json", "JSON"):
         read_run(good)
-    with pytest.raises(RunFileError, match="no such file or folder"):
+    with refuses(RunFileError, str(tmp_path / "nowhere"), "no such file"):
         run_paths([tmp_path / "nowhere"])
 
 
 def test_line_numbers_count_blank_lines(tmp_path):
     header = "time_s,stroke_mm,force_kN,temperature_C,current_A\n"
-    with pytest.raises(RunFileError, match=r"line 5, column stroke_mm: 'x' is not a number"):
+    with refuses(RunFileError, "line 5", "stroke_mm", "'x'"):
         read_run(csv(tmp_path, header + "0,1,2,30,1\n\n\n0.001,x,2,30,1\n"))
-    with pytest.raises(RunFileError, match=r"line 4, column time_s: time repeats"):
+    with refuses(RunFileError, "line 4", "time_s", "repeats"):
         read_run(csv(tmp_path, header + "0,1,2,30,1\n\n0,1,2,30,1\n"))

@@ -6,6 +6,7 @@ from pathlib import Path
 
 import jsonschema
 import pytest
+from refusals import refuses
 
 from isu_bench.rig.campaign import set_aside
 from isu_bench.rig.can.client import RigClient
@@ -145,5 +146,5 @@ def test_every_key_is_described_in_the_schema_and_in_docs_formats(schema):
 
 
 def test_an_unknown_schema_is_named():
-    with pytest.raises(RunFileError, match="shipped: campaign, fit, run-sidecar"):
+    with refuses(RunFileError, "'calibration'", "campaign, fit, run-sidecar"):
         load_schema("calibration")
