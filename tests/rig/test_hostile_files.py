@@ -18,6 +18,7 @@ import warnings
 import numpy as np
 import pandas as pd
 import pytest
+from refusals import assert_names, cli_refusal, refuses
 
 from isu_bench.rig.campaign import read_campaign, run_campaign, run_paths
 from isu_bench.rig.errors import RunFileError
@@ -78,7 +79,7 @@ def test_a_header_field_over_the_csv_modules_limit_is_one_line_naming_it(tmp_pat
     path = tmp_path / "long.csv"
     lines = dyno_lines(20)
     path.write_text(lines[0] + "," + "x" * 140_000 + "\n" + "\n".join(line + ",1" for line in lines[1:]) + "\n")
-    with pytest.raises(RunFileError, match=r"line 1, field 4 is 140,000 characters"):
+    with refuses(RunFileError, path.name, "line 1", "field 4", "140,000 characters"):
         read_table(path)
 
 
@@ -87,7 +88,7 @@ def test_an_unterminated_quote_on_line_101_is_named(tmp_path):
     lines[100] = '"' + lines[100]
     path = tmp_path / "quote.csv"
     path.write_text("\n".join(lines) + "\n")
-    with pytest.raises(RunFileError, match=r"line 101: a field opened by a double quote never closes") as info:
+    with refuses(RunFileError, "quote.csv", "line 101", "double quote") as info:
         read_table(path)
     assert "\n" not in str(info.value)
 
@@ -99,12 +100,14 @@ def test_header_troubles_are_one_line_from_the_command_line(tmp_path, cli, capsy
     (tmp_path / "long.csv").write_text(HEADER + "," + "y" * 200_000 + "\n1,2,3,4\n")
     (tmp_path / "mac.csv").write_bytes(("\r".join(dyno_lines(3000)) + "\r").encode())
     capsys.readouterr()
-    for name, code, fact in (("quote.csv", 2, "quote.csv: malformed CSV (line 101"), ("long.csv", 2, "long.csv: line 1, field 4"),
-                             ("mac.csv", 0, "")):
-        assert cli("identify", "characterize", tmp_path / name, *DYNO, "--out", tmp_path / f"{name}.out") == code
+    for name, code, facts in (("quote.csv", 2, ("quote.csv", "line 101")), ("long.csv", 2, ("long.csv", "line 1", "field 4")),
+                              ("mac.csv", 0, ())):
+        result = cli("identify", "characterize", tmp_path / name, *DYNO, "--out", tmp_path / f"{name}.out")
         err = capsys.readouterr().err
         if code:
-            assert len(err.strip().splitlines()) == 1 and fact in err, err
+            cli_refusal(result, err, *facts)
+        else:
+            assert result == 0, err
 
 
 # --- identical time stamps --------------------------------------------------------------------
@@ -119,7 +122,7 @@ def test_identical_time_stamps_name_the_repeated_time_without_a_warning(tmp_path
             assert cli("identify", command, path, *DYNO, "--out", out) == 2
             err = capsys.readouterr().err.strip().splitlines()
             assert len(err) == 1
-            assert "line 3, column Time: time repeats (1 then 1 s)" in err[0] and "every stamp" in err[0]
+            assert_names(err[0], "line 3", "column Time", "1 then 1 s")
             assert "steady" not in err[0] and not out.exists()
 
 
@@ -128,12 +131,12 @@ def test_a_file_over_the_input_limit_is_refused_before_it_is_read(tmp_path, monk
     path = tmp_path / "big.csv"
     path.write_text("\n".join(dyno_lines(3000)) + "\n")  # about 80 kB
     monkeypatch.setenv(MAX_INPUT_ENV, "0.05")  # 50 kiB
-    with pytest.raises(RunFileError, match=rf"larger than the 0\.05 MiB .* {MAX_INPUT_ENV}=1 \(MiB\)"):
+    with refuses(RunFileError, path.name, "0.05 MiB", f"{MAX_INPUT_ENV}=1"):
         read_bytes(path)
     monkeypatch.setenv(MAX_INPUT_ENV, "1")
     assert len(read_table(path)) == 3000
     monkeypatch.setenv(MAX_INPUT_ENV, "lots")
-    with pytest.raises(RunFileError, match=MAX_INPUT_ENV):
+    with refuses(RunFileError, MAX_INPUT_ENV, "'lots'"):
         read_bytes(path)
 
 
@@ -143,14 +146,14 @@ def test_a_file_whose_shape_needs_more_memory_than_there_is_is_refused_before_pa
     path = tmp_path / "wide.csv"
     path.write_text("\n".join(dyno_lines(3000)) + "\n")
     monkeypatch.setattr(fileio, "available_memory", lambda: 100_000)  # 3000 rows x 3 columns need about 250 kB
-    with pytest.raises(RunFileError, match=r"3,001 lines x 3 columns need about .* MiB of memory"):
+    with refuses(RunFileError, path.name, "3,001 lines", "3 columns", "MiB"):
         read_table(path)
 
 
 def test_a_fifo_is_refused_at_once(tmp_path, cli, capsys):
     fifo = tmp_path / "fifo.csv"
     os.mkfifo(fifo)
-    with pytest.raises(RunFileError, match=r"fifo\.csv: is a FIFO"):
+    with refuses(RunFileError, "fifo.csv", "FIFO"):
         read_bytes(fifo)
     capsys.readouterr()
     result = []
@@ -163,13 +166,13 @@ def test_a_fifo_is_refused_at_once(tmp_path, cli, capsys):
             pass
         pytest.fail("the command blocked on the FIFO")
     err = capsys.readouterr().err
-    assert result == [2] and len(err.strip().splitlines()) == 1 and "FIFO" in err
+    cli_refusal(result[0], err, "fifo.csv", "FIFO")
 
 
 def test_a_write_never_replaces_a_special_file(tmp_path):
     fifo = tmp_path / "fit.json"
     os.mkfifo(fifo)
-    with pytest.raises(RunFileError, match=r"fit\.json: cannot write there: it is a FIFO"):
+    with refuses(RunFileError, "fit.json", "FIFO"):
         write_json(fifo, {"a": 1})
     assert stat.S_ISFIFO(os.lstat(fifo).st_mode)
     link = tmp_path / "link.json"
@@ -177,14 +180,14 @@ def test_a_write_never_replaces_a_special_file(tmp_path):
     write_bytes(link, b"{}")
     assert link.is_symlink() and (tmp_path / "target.json").read_bytes() == b"{}"
     (tmp_path / "to-fifo").symlink_to(fifo)
-    with pytest.raises(RunFileError, match=r"fit\.json: cannot write there: it is a FIFO"):
+    with refuses(RunFileError, "fit.json", "FIFO"):
         write_bytes(tmp_path / "to-fifo", b"x")
     assert [p.name for p in tmp_path.iterdir() if p.name.endswith(".tmp")] == []
     try:
         os.mknod(tmp_path / "full", stat.S_IFCHR | 0o600, os.makedev(1, 7))  # as /dev/full
     except PermissionError:
         return  # not root: no device node to try
-    with pytest.raises(RunFileError, match="character device"):
+    with refuses(RunFileError, "full", "character device"):
         write_bytes(tmp_path / "full", b"x")
     assert stat.S_ISCHR(os.lstat(tmp_path / "full").st_mode)
 
@@ -197,16 +200,16 @@ def test_campaign_paths_outside_the_folder_are_refused_by_readers_and_resumes(tm
     for evil in ("../../etc/hostname", "/etc/hostname", "sub/../../x.csv"):
         camp["runs"][0]["csv"] = evil
         (tmp_path / "campaign.json").write_text(json.dumps(camp))
-        with pytest.raises(RunFileError, match=r"runs\[0\]\.csv.*outside the campaign folder"):
+        with refuses(RunFileError, "campaign.json", "runs[0].csv", evil, "outside"):
             run_paths([tmp_path])
-        with pytest.raises(RunFileError, match="outside the campaign folder"):
+        with refuses(RunFileError, evil, "outside"):
             run_campaign(isu_twin, [spec], tmp_path)  # a resume does not keep the entry
     sidecar = json.loads((tmp_path / f"{spec.stem}.json").read_text())
     sidecar["csv"] = "../../etc/hostname"
     (tmp_path / f"{spec.stem}.json").write_text(json.dumps(sidecar))
     camp["runs"][0]["csv"] = f"{spec.stem}.csv"
     (tmp_path / "campaign.json").write_text(json.dumps(camp))
-    with pytest.raises(RunFileError, match=r"\[csv\] is '\.\./\.\./etc/hostname', outside"):
+    with refuses(RunFileError, "[csv]", "'../../etc/hostname'", "outside"):
         run_campaign(isu_twin, [spec], tmp_path)
     assert read_campaign(tmp_path)["runs"][0]["csv"] == f"{spec.stem}.csv"
 

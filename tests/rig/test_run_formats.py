@@ -6,6 +6,7 @@ import numpy as np
 import pyarrow as pa
 import pyarrow.parquet as pq
 import pytest
+from refusals import cli_refusal, refuses
 
 from isu_bench.rig.campaign import set_aside
 from isu_bench.rig.errors import RunFileError
@@ -72,9 +73,8 @@ def test_simulate_writes_the_same_numbers_in_both_formats(tmp_path, cli):
 def test_a_campaign_holds_one_format(tmp_path, cli, capsys):
     assert cli(*ARGS, "--out", tmp_path) == 0
     capsys.readouterr()
-    assert cli(*ARGS, "--format", "parquet", "--out", tmp_path) == 2
-    err = capsys.readouterr().err
-    assert "campaign.json: this campaign's runs are csv files and a campaign holds one data format" in err
+    code = cli(*ARGS, "--format", "parquet", "--out", tmp_path)
+    cli_refusal(code, capsys.readouterr().err, "campaign.json", "csv", "one data format")
     assert not list(tmp_path.glob("*.parquet"))
 
 
@@ -82,8 +82,8 @@ def test_a_folder_without_campaign_json_refuses_a_complete_run_of_another_format
     assert cli(*ARGS, "--out", tmp_path) == 0
     (tmp_path / "campaign.json").unlink()
     capsys.readouterr()
-    assert cli(*ARGS, "--format", "parquet", "--out", tmp_path) == 2
-    assert "recorded with data_format = 'csv', the request is 'parquet'" in capsys.readouterr().err
+    code = cli(*ARGS, "--format", "parquet", "--out", tmp_path)
+    cli_refusal(code, capsys.readouterr().err, "data_format = 'csv'", "'parquet'", "--overwrite")
 
 
 def test_parquet_errors_name_the_row(tmp_path):
@@ -91,40 +91,40 @@ def test_parquet_errors_name_the_row(tmp_path):
     data["force_kN"][6] = np.inf
     table = pa.table({c: data[c] for c in COLUMNS})
     pq.write_table(table, tmp_path / "r.parquet")
-    with pytest.raises(RunFileError, match=r"r.parquet: row 7, column force_kN: value is infinite"):
+    with refuses(RunFileError, "r.parquet", "row 7", "force_kN", "infinite"):
         read_run(tmp_path / "r.parquet")
     data = block(10)
     data["time_s"][4] = data["time_s"][3]
     pq.write_table(pa.table({c: data[c] for c in COLUMNS}), tmp_path / "t.parquet")
-    with pytest.raises(RunFileError, match=r"t.parquet: row 5, column time_s: time repeats"):
+    with refuses(RunFileError, "t.parquet", "row 5", "time_s", "repeats"):
         read_run(tmp_path / "t.parquet")
 
 
 @pytest.mark.parametrize("make, message", [
     (lambda: pa.table({"time_s": [0.0, 1.0], "stroke_mm": ["a", "b"], "force_kN": [1.0, 2.0], "temperature_C": [30.0, 30.0],
-                       "current_A": [1.0, 1.0]}), "row 1, column stroke_mm: 'a' is not a number"),
+                       "current_A": [1.0, 1.0]}), ("row 1", "stroke_mm", "'a'")),
     (lambda: pa.table({"time_s": [0.0], "stroke_mm": [[1.0]], "force_kN": [1.0], "temperature_C": [30.0],
-                       "current_A": [1.0]}), "column stroke_mm is of type list<element: double>; expected numbers"),
+                       "current_A": [1.0]}), ("stroke_mm", "list<element: double>")),
     (lambda: pa.Table.from_arrays([pa.array([0.0]), pa.array([1.0]), pa.array([2.0])], names=["time_s", "force_kN", "force_kN"]),
-     "column force_kN appears 2 times"),
-    (lambda: pa.table({"time_s": pa.array([], pa.float64())}), "no data rows"),
+     ("force_kN", "2 times")),
+    (lambda: pa.table({"time_s": pa.array([], pa.float64())}), ("no data rows",)),
     (lambda: pa.Table.from_arrays([pa.array([0.0, 1.0]), pa.array([1.0, 2.0]), pa.array([1.0, 2.0]), pa.array([30.0, 30.0]),
                                    pa.array([1.0, 1.0])],
                                   schema=pa.schema([pa.field("time_s", pa.float64()), pa.field("stroke_mm", pa.float64()),
                                                     pa.field("force_kN", pa.float64(), metadata={b"unit": b"N"}),
                                                     pa.field("temperature_C", pa.float64()), pa.field("current_A", pa.float64())])),
-     "column force_kN: the file's metadata gives the unit 'N', the name spells 'kN'"),
+     ("force_kN", "'N'", "'kN'")),
 ])
 def test_bad_parquet_files_are_one_line(tmp_path, make, message):
     pq.write_table(make(), tmp_path / "bad.parquet")
-    with pytest.raises(RunFileError) as err:
+    with refuses(RunFileError, *message) as err:
         read_run(tmp_path / "bad.parquet")
-    assert message in str(err.value) and str(err.value).startswith(str(tmp_path / "bad.parquet"))
+    assert str(err.value).startswith(str(tmp_path / "bad.parquet"))
 
 
 def test_a_file_that_is_not_parquet_is_named(tmp_path):
     (tmp_path / "x.parquet").write_bytes(b"PAR1 but not really")
-    with pytest.raises(RunFileError, match="x.parquet: not a readable Parquet file"):
+    with refuses(RunFileError, "x.parquet", "Parquet"):
         read_table(tmp_path / "x.parquet")
 
 
@@ -141,7 +141,7 @@ def test_read_table_gives_the_same_frame_for_both_formats_and_names_lines_for_cs
 def test_a_csv_header_naming_a_column_twice_is_refused(tmp_path):
     path = tmp_path / "dup.csv"
     path.write_text("time_s,force_kN,stroke_mm,force_kN,temperature_C,current_A\n0,1,2,3,30,1\n")
-    with pytest.raises(RunFileError, match="line 1 names column force_kN 2 times \\(fields 2, 4\\)"):
+    with refuses(RunFileError, "dup.csv", "line 1", "force_kN", "2 times", "fields 2, 4"):
         read_run(path)
 
 

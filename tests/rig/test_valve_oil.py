@@ -2,6 +2,7 @@
 
 import numpy as np
 import pytest
+from refusals import refuses
 
 from isu_bench.rig import paper
 from isu_bench.rig.physics import oil, valve
@@ -39,7 +40,7 @@ def test_current_closes_the_valve_monotonically():
 
 
 def test_table_interpolation_refuses_outside_its_range():
-    with pytest.raises(ValueError, match="outside"):
+    with refuses(ValueError, "[0, 0.004] m"):
         valve.flow_coefficient(5e-3, openings=[0, 1e-3, 4e-3], coefficients=[0, 1e-7, 3e-7])
 
 
