@@ -10,6 +10,7 @@ from importlib import metadata
 from pathlib import Path
 
 import pytest
+from refusals import refuses
 
 import isu_bench
 from isu_bench.rig import layout
@@ -71,7 +72,7 @@ def test_shipped_units_load_by_name():
     assert unit.sha256 == __import__("hashlib").sha256((REPO / "rig/data/units/yang2016.toml").read_bytes()).hexdigest()
     # the same file named by its path is the shipped unit too
     assert load_unit(REPO / "rig/data/units/yang2016.toml").shipped == "yang2016"
-    with pytest.raises(UnitFileError, match=r"\[damper.coefficients\] missing"):  # the calibration's input, by name
+    with refuses(UnitFileError, "yang2016-base", "[damper.coefficients]"):  # the calibration's input, by name
         load_unit("yang2016-base")
 
 

@@ -18,6 +18,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 import pytest
+from refusals import cli_refusal, refuses
 
 from isu_bench.rig.can.codec import Codec
 from isu_bench.rig.can.errors import ProtocolError
@@ -49,9 +50,9 @@ def test_what_each_program_measures_and_which_columns_mark_its_files():
 
 
 def test_a_program_that_is_not_registered_is_refused_naming_the_valid_ones():
-    with pytest.raises(ProgramError) as exc:
+    with refuses(ProgramError, "'bogus'", "damping", "stiffness", "valve") as exc:
         registry.get("bogus")
-    assert exc.value.condition == "program" and "damping, stiffness, valve" in str(exc.value)
+    assert exc.value.condition == "program"
     with pytest.raises(ProgramError) as exc:
         registry.plan_for("valve", currents=[0.5])
     assert exc.value.condition == "currents"
@@ -104,7 +105,7 @@ def test_the_documented_constant_velocity_program_runs_through_twin_dyno_sheet_a
     assert readings[0] == pytest.approx(readings[1], rel=0.01)
     # Table 9's read-off is the sinusoidal test's: it reads none of these runs
     capsys.readouterr()
-    assert cli("rig", "readoff", cv) == 2 and "no damping runs" in capsys.readouterr().err
+    cli_refusal(cli("rig", "readoff", cv), capsys.readouterr().err, "damping")
     # its runs measure the damper: the dyno sheet and every damper model take them unchanged
     assert cli("identify", "characterize", cv, "--out", tmp_path / "sheet") == 0
     peaks = pd.read_csv(tmp_path / "sheet" / "peak_force.csv")
@@ -117,5 +118,5 @@ def test_the_documented_constant_velocity_program_runs_through_twin_dyno_sheet_a
     assert cell["force_N"] == pytest.approx(cell["force_N_measured"], rel=0.01)
     assert cell["force_N_measured"] == pytest.approx(readings[0] * 1e3, rel=1e-3)
     # over CAN a program is the DBC's value: this one is refused, naming those the bus carries
-    with pytest.raises(ProtocolError, match="constant-velocity"):
+    with refuses(ProtocolError, "constant-velocity", "damping"):
         Codec().encode_setup(constant_velocity.PROGRAM.plan(temperatures=[50], currents=[1])[0])

@@ -3,6 +3,7 @@
 import re
 
 import pytest
+from refusals import refuses
 
 from isu_bench.rig.errors import UnitFileError
 from isu_bench.rig.unit import DEFAULT_UNIT, load_unit
@@ -34,48 +35,47 @@ def test_default_unit_loads_in_si_with_sources():
     "old, new, expected",
     [
         ('r1 = { value = 450.0, unit = "mm"', 'r1 = { value = 4500.0, unit = "mm"',
-         r"\[kinematics\.r1\] 4500 mm is outside the valid range 100 to 2000 mm"),
+         ("[kinematics.r1]", "4500 mm", "100 to 2000 mm")),
         ('r1 = { value = 450.0, unit = "mm"', 'r1 = { value = 450.0, unit = "kN"',
-         r"\[kinematics\.r1\] unit 'kN' is not a length unit but a force unit; valid: m, mm, um"),
+         ("[kinematics.r1]", "'kN'", "m, mm, um")),
         ('r1 = { value = 450.0, unit = "mm", source = "representative: Table 1 gives the radius of gyration of the balance elbow r_1 by symbol only" }',
-         "r1 = 0.45", r"\[kinematics\.r1\] write \{ value = 0.45"),
+         "r1 = 0.45", ("[kinematics.r1]", "{ value = 0.45")),
         ('max_pressure = { value = 30.0, unit = "MPa"', 'max_pressure = { value = "thirty", unit = "MPa"',
-         r"\[gas_spring\.max_pressure\] value must be a number"),
+         ("[gas_spring.max_pressure]", "number")),
         ('[friction]\n', '[friction]\nlubricant = { value = 1, unit = "1", source = "x" }\n',
-         r"\[friction\.lubricant\] unknown key"),
+         ("[friction.lubricant]", "unknown key")),
         ('nu100 = { value = 5.4,', 'nu100 = { value = 50.0,',
-         r"\[oil\] .*nu100 must be below nu40"),
+         ("[oil]", "nu100", "nu40")),
         ('current = { unit = "A", values = [0.0,', 'current = { unit = "A", values = [0.1,',
-         r"\[valve\.current_map\.current\] must run from 0 to max_current = 1.5 A"),
+         ("[valve.current_map.current]", "max_current = 1.5 A")),
     ],
 )
 def test_bad_values_name_the_key_and_the_valid_range(tmp_path, text, old, new, expected):
     assert old in text
-    with pytest.raises(UnitFileError, match=expected) as info:
+    with refuses(UnitFileError, str(tmp_path / "unit.toml"), *expected):
         load_unit(write(tmp_path, text.replace(old, new, 1)))
-    assert str(tmp_path / "unit.toml") in str(info.value)
 
 
 def test_missing_key_is_named(tmp_path, text):
     bad = re.sub(r"^l_AD = .*\n", "", text, flags=re.M)
-    with pytest.raises(UnitFileError, match=r"\[kinematics\.l_AD\] missing"):
+    with refuses(UnitFileError, "unit.toml", "[kinematics.l_AD]", "missing"):
         load_unit(write(tmp_path, bad))
 
 
 def test_k_w_at_or_above_the_effective_area_is_refused(tmp_path, text):
     bad = re.sub(r"^K_w = \{ unit = \"m\^2\", values = \[[^\]]*\] \}", 'K_w = { unit = "m^2", values = [0.01, 0.01, 0.01, 0.01] }',
                  text, flags=re.M)
-    with pytest.raises(UnitFileError, match=r"K_w\] must stay below the effective area"):
+    with refuses(UnitFileError, "unit.toml", "K_w]", "effective area"):
         load_unit(write(tmp_path, bad))
 
 
 def test_not_toml_and_missing_file(tmp_path):
-    with pytest.raises(UnitFileError, match="not a valid TOML file"):
+    with refuses(UnitFileError, "unit.toml", "TOML"):
         load_unit(write(tmp_path, "this is = = not toml"))
-    with pytest.raises(UnitFileError, match="cannot read the unit file"):
+    with refuses(UnitFileError, "absent.toml"):
         load_unit(tmp_path / "absent.toml")
 
 
 def test_wrong_schema_version(tmp_path, text):
-    with pytest.raises(UnitFileError, match=r"\[schema_version\] must be 1"):
+    with refuses(UnitFileError, "unit.toml", "[schema_version]", "1"):
         load_unit(write(tmp_path, text.replace("schema_version = 1", "schema_version = 7")))

@@ -9,6 +9,7 @@ the calibration never saw. Floors are set from what was measured (docs/twin-vali
 import numpy as np
 import pandas as pd
 import pytest
+from refusals import cli_refusal
 
 from isu_bench.rig import paper
 from isu_bench.rig.calibrate import PHYSICAL_UNIT, calibrate
@@ -111,24 +112,21 @@ def test_a_left_out_current_is_interpolated_and_named(tmp_path, cli, capsys):
 @pytest.mark.parametrize(
     "args, message",
     [
-        (["--leave-out-temperature-c", "60", "--out", "u.toml"], "60 C is not a row of Table 9; valid: 30, 50, 80, 140"),
-        (["--leave-out-current-a", "1.5", "--out", "u.toml"], "1.5 A is not a column of Table 9; valid: 0, 0.5, 0.8, 1, 1.2"),
-        (["--leave-out-temperature-c", "80"], "isu rig calibrate: give --out FILE (the unit file to write) or --check"),
-        (["--leave-out-temperature-c", "80", "--check"], "--check verifies the output of a shipped unit's calibration; it takes "
-                                                         "no --starts, --base or --leave-out-*"),
+        (["--leave-out-temperature-c", "60", "--out", "u.toml"], ("60 C", "Table 9", "30, 50, 80, 140")),
+        (["--leave-out-current-a", "1.5", "--out", "u.toml"], ("1.5 A", "Table 9", "0, 0.5, 0.8, 1, 1.2")),
+        (["--leave-out-temperature-c", "80"], ("--out FILE", "--check")),
+        (["--leave-out-temperature-c", "80", "--check"], ("--check", "--leave-out-*")),
     ],
 )
 def test_bad_calibration_values_are_one_line_and_exit_2(tmp_path, monkeypatch, cli, capsys, args, message):
     monkeypatch.chdir(tmp_path)
-    assert cli("rig", "calibrate", *args) == 2
-    err = capsys.readouterr().err
-    assert message in err and len(err.strip().splitlines()) == 1
+    cli_refusal(cli("rig", "calibrate", *args), capsys.readouterr().err, *message)
     assert not (tmp_path / "u.toml").exists()
 
 
-@pytest.mark.parametrize("args, message", [(["--law", "smooth"], "invalid choice: 'smooth'"),
-                                           (["--leave-out-current-a", "x"], "invalid float value: 'x'")])
+@pytest.mark.parametrize("args, message", [(["--law", "smooth"], ("--law", "'smooth'")),
+                                           (["--leave-out-current-a", "x"], ("--leave-out-current-a", "'x'"))])
 def test_bad_calibration_flags_are_refused_by_the_parser(cli, capsys, args, message):
     with pytest.raises(SystemExit) as info:
         cli("rig", "calibrate", *args)
-    assert info.value.code == 2 and message in capsys.readouterr().err
+    cli_refusal(info.value.code, capsys.readouterr().err, *message)
