@@ -4,6 +4,7 @@ import json
 import socket
 
 import pytest
+from refusals import assert_names
 
 from isu_bench.cli import main
 
@@ -51,20 +52,20 @@ def test_session_writes_a_campaign_and_prints_its_summary(capsys, tmp_path):
 
 
 @pytest.mark.parametrize("args, words", [
-    (("--program", "paper", "--temperature-c", "30"), "the paper program is every test of Section 4.1 at the paper's conditions; it takes no oil temperatures"),
-    (("--program", "damping", "--host", "127.0.0.1"), "--host: with --interface virtual the rig runs in this process"),
-    (("--program", "damping", "--amplitude-mm", "150"), "amplitude 150 mm is outside 0 to 100 mm"),
-    (("--program", "damping", "--current-a", "2"), "current 2 A is outside 0 to 1.5 A"),
-    (("--program", "damping", "--frequency-hz", "0.9555"), "frequency_Hz = 0.9555 Hz cannot be commanded over CAN"),
-    (("--program", "damping", "--cycles", "300"), "cycles = 300 cannot be commanded over CAN: HostSetupA_Cycles carries 0 to 255"),
-    (("--program", "damping", "--noise", "0.0005"), "noise 0.0005: the rig node takes 0 to 65.535 in steps of 0.001"),
-    (("--program", "damping", "--rate-hz", "999.5"), "rate 999.5 Hz: the rig node samples at a whole number of Hz"),
-    (("--program", "stiffness", "--temperature-c", "20", "--temperature-c", "30"), "a stiffness campaign is run at one oil temperature"),
-    (("--program", "damping", "--temperature-c", "50", "--temperature-c", "50.04"), "two runs of the plan would share the files damping_T050C_"),
+    (("--program", "paper", "--temperature-c", "30"), ("paper", "oil temperatures")),
+    (("--program", "damping", "--host", "127.0.0.1"), ("--host", "--interface virtual")),
+    (("--program", "damping", "--amplitude-mm", "150"), ("150 mm", "0 to 100 mm")),
+    (("--program", "damping", "--current-a", "2"), ("2 A", "0 to 1.5 A")),
+    (("--program", "damping", "--frequency-hz", "0.9555"), ("0.9555 Hz", "CAN")),
+    (("--program", "damping", "--cycles", "300"), ("cycles = 300", "HostSetupA_Cycles", "0 to 255")),
+    (("--program", "damping", "--noise", "0.0005"), ("noise 0.0005", "0 to 65.535", "0.001")),
+    (("--program", "damping", "--rate-hz", "999.5"), ("999.5 Hz", "whole number")),
+    (("--program", "stiffness", "--temperature-c", "20", "--temperature-c", "30"), ("stiffness", "one oil temperature")),
+    (("--program", "damping", "--temperature-c", "50", "--temperature-c", "50.04"), ("damping_T050C_",)),
 ])
 def test_bad_session_input_is_one_line(capsys, tmp_path, args, words):
     err = one_line_error(capsys, "rig", "session", "--out", str(tmp_path / "out"), *args)
-    assert words in err
+    assert_names(err, *words)
     assert not (tmp_path / "out").exists()  # refused before anything was written
 
 
@@ -72,15 +73,15 @@ def test_no_server_is_one_line_and_quick(capsys, tmp_path):
     port = closed_port()
     err = one_line_error(capsys, "rig", "session", "--program", "damping", "--out", str(tmp_path),
                          "--interface", "socketcand", "--port", str(port))
-    assert f"cannot connect to a socketcand server at 127.0.0.1:{port}" in err and "isu rig serve" in err
+    assert_names(err, f"127.0.0.1:{port}", "socketcand", "isu rig serve")
 
 
 def test_out_must_be_a_folder(capsys, tmp_path):
     (tmp_path / "f").write_text("x")
     err = one_line_error(capsys, *SESSION, "--out", str(tmp_path / "f"))
-    assert f"--out {tmp_path / 'f'}: cannot write there: a file stands where a folder is needed" in err
+    assert_names(err, f"--out {tmp_path / 'f'}", "folder")
     err = one_line_error(capsys, *SESSION, "--out", str(tmp_path / "f" / "runs"))  # as --out /etc/passwd/runs
-    assert f"{tmp_path / 'f' / 'runs'}: cannot write there: a file stands where a folder is needed" in err
+    assert_names(err, str(tmp_path / "f" / "runs"), "folder")
 
 
 def test_a_raw_log_that_cannot_be_written_is_one_line(capsys, tmp_path, monkeypatch):
@@ -91,7 +92,7 @@ def test_a_raw_log_that_cannot_be_written_is_one_line(capsys, tmp_path, monkeypa
 
     monkeypatch.setattr(can, "Logger", refuse)
     err = one_line_error(capsys, *SESSION, "--out", str(tmp_path))
-    assert "damping_T050C_I1.00A_F2.000Hz.blf: cannot write the raw frame log (Permission denied)" in err
+    assert_names(err, "damping_T050C_I1.00A_F2.000Hz.blf", "Permission denied")
 
 
 def test_mf4_without_asammdf_is_one_line_before_anything_is_written(capsys, tmp_path, monkeypatch):
@@ -99,7 +100,7 @@ def test_mf4_without_asammdf_is_one_line_before_anything_is_written(capsys, tmp_
 
     monkeypatch.setitem(sys.modules, "asammdf", None)  # as if not installed: importing it raises ImportError
     err = one_line_error(capsys, *SESSION, "--out", str(tmp_path / "out"), "--log-format", "mf4")
-    assert "--log-format mf4 needs asammdf" in err and "pip install 'isu-bench[mdf]'" in err
+    assert_names(err, "--log-format mf4", "asammdf", "pip install 'isu-bench[mdf]'")
     assert not (tmp_path / "out").exists()
 
 
@@ -115,7 +116,7 @@ def test_a_complete_run_recorded_otherwise_is_refused_and_overwrite_records_it_a
     assert run(capsys, *SESSION, "--out", str(tmp_path), "--seed", "4")[0] == 0
     first = sidecar(tmp_path)
     err = one_line_error(capsys, *SESSION, "--out", str(tmp_path), "--seed", "4", *other)
-    assert f"{tmp_path / STEM}.json: this complete run was recorded with {recorded}" in err and "--overwrite" in err
+    assert_names(err, f"{tmp_path / STEM}.json", recorded, "--overwrite")
     assert sidecar(tmp_path) == first and not list(tmp_path.glob("*.replaced-*"))  # refused before anything changed
     code, out, err = run(capsys, *SESSION, "--out", str(tmp_path), "--seed", "4", *other, "--overwrite")
     assert code == 0, err
@@ -130,40 +131,40 @@ def test_a_folder_another_process_records_into_is_refused(capsys, tmp_path):
 
     with campaign_lock(tmp_path):  # as another `isu rig session` or `isu rig simulate` holds it
         err = one_line_error(capsys, *SESSION, "--out", str(tmp_path))
-    assert "another isu process is recording into this folder" in err
+    assert_names(err, str(tmp_path), "another isu process")
     assert [p.name for p in tmp_path.iterdir()] == [".isu.lock"]
     assert run(capsys, *SESSION, "--out", str(tmp_path))[0] == 0  # free again
 
 
 @pytest.mark.parametrize("args, words", [
-    (("rig", "session", "--program", "damping", "--out", "x", "--port", "70000"), "'70000' is not a TCP port"),
-    (("rig", "session", "--program", "damping", "--out", "x", "--bus-kwarg", "nonsense"), "is not KEY=VALUE"),
-    (("rig", "session", "--program", "nope", "--out", "x"), "invalid choice: 'nope'"),
-    (("rig", "session", "--program", "damping", "--out", "x", "--log-format", "trc"), "invalid choice: 'trc'"),
-    (("rig", "session", "--program", "damping", "--out", "x", "--seed", "-1"), "'-1' must be 0 or a positive whole number"),
-    (("rig", "serve", "--port", "x"), "'x' is not a whole number"),
-    (("rig", "node",), "the following arguments are required: --interface"),
+    (("rig", "session", "--program", "damping", "--out", "x", "--port", "70000"), ("--port", "'70000'")),
+    (("rig", "session", "--program", "damping", "--out", "x", "--bus-kwarg", "nonsense"), ("--bus-kwarg", "'nonsense'", "KEY=VALUE")),
+    (("rig", "session", "--program", "nope", "--out", "x"), ("--program", "'nope'", "damping")),
+    (("rig", "session", "--program", "damping", "--out", "x", "--log-format", "trc"), ("--log-format", "'trc'", "blf")),
+    (("rig", "session", "--program", "damping", "--out", "x", "--seed", "-1"), ("--seed", "'-1'")),
+    (("rig", "serve", "--port", "x"), ("--port", "'x'")),
+    (("rig", "node",), ("--interface",)),
 ])
 def test_bad_flags_exit_2_naming_the_flag(capsys, args, words):
-    assert words in argparse_error(capsys, *args)
+    assert_names(argparse_error(capsys, *args), *words)
 
 
 def test_serve_and_node_refuse_bad_settings(capsys):
-    assert "--max-line-bytes 10: at least 64" in one_line_error(capsys, "rig", "serve", "--max-line-bytes", "10")
-    assert "a virtual bus lives inside one process" in one_line_error(capsys, "rig", "node", "--interface", "virtual")
+    assert_names(one_line_error(capsys, "rig", "serve", "--max-line-bytes", "10"), "--max-line-bytes 10", "64")
+    assert_names(one_line_error(capsys, "rig", "node", "--interface", "virtual"), "virtual", "one process")
     with socket.socket() as busy:
         busy.bind(("127.0.0.1", 0))
         busy.listen()
         port = busy.getsockname()[1]
         err = one_line_error(capsys, "rig", "serve", "--port", str(port))
-    assert f"cannot listen on 127.0.0.1:{port}" in err and "--port" in err
+    assert_names(err, f"127.0.0.1:{port}", "--port")
 
 
 @pytest.mark.parametrize("host", ["0.0.0.0", "::", "192.0.2.1", "bench.example"])
 def test_serve_refuses_beyond_loopback_without_the_flag(capsys, host):
     """Refused before anything binds: the help says loopback only, and the bus has no authentication."""
     err = one_line_error(capsys, "rig", "serve", "--host", host, "--port", "0", "--no-rig")
-    assert f"--host {host}" in err and "--allow-remote" in err
+    assert_names(err, f"--host {host}", "--allow-remote")
 
 
 def test_serve_warns_beyond_loopback_with_the_flag(capsys):
