@@ -4,6 +4,7 @@ import random
 
 import numpy as np
 import pytest
+from refusals import refuses
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
@@ -98,7 +99,7 @@ def test_a_cut_windows_frames_count_only_where_consecutive_frames_confirm_them()
 
 
 def test_a_window_longer_than_the_counter_is_refused():
-    with pytest.raises(ValueError, match="longer than the counter"):
+    with refuses(ValueError, "257 samples", "(256)"):
         e2e.place([0], [frame(0)], 0, 257)
 
 

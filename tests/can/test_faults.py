@@ -7,6 +7,7 @@ import random
 import can
 import numpy as np
 import pytest
+from refusals import assert_names
 
 from isu_bench.rig.can import e2e
 from isu_bench.rig.can.client import RigClient, bus_failure
@@ -58,7 +59,7 @@ def test_a_killed_server_is_one_line_in_words_and_so_is_the_sidecars_interrupted
             run_session(RigClient(bus), isu.unit, [spec], tmp_path, fast=False, progress=False)
     message = str(err.value)
     assert "\n" not in message and "Traceback" not in message and "File " not in message
-    assert "the server stopped or was killed" in message and "run the same command again to resume" in message
+    assert_names(message, spec.stem, "the server stopped or was killed", "again to resume")
     interrupted = json.loads((tmp_path / f"{spec.stem}.json").read_text())["can"]["interrupted"]
     assert "\n" not in interrupted and "Traceback" not in interrupted and "the server stopped or was killed" in interrupted
     shown = [r for r in caplog.records if r.name.startswith("can") and r.levelno >= logging.WARNING]

@@ -11,6 +11,7 @@ import can
 import cantools
 import jsonschema
 import numpy as np
+from refusals import cli_refusal
 
 from isu_bench.rig.can.codec import DBC_PATH, SAMPLE_COLUMNS
 from isu_bench.rig.can.transport import quiet_python_can
@@ -99,8 +100,7 @@ def test_a_killed_server_leaves_an_incomplete_run_and_the_next_session_resumes(s
          "run 1 to finish and run 2 to be under way")
     server.proc.kill()
     _, err = session.communicate(timeout=15)
-    assert session.returncode == 2
-    assert err.count("\n") == 1 and err.startswith("isu: error: ") and "run the same command again to resume" in err
+    cli_refusal(session.returncode, err, STEMS[1], "again to resume")
     cut = read_run(out / f"{STEMS[1]}.csv")
     assert not cut.complete and cut.meta["samples"] == len(cut.data) > 200
     interrupted = cut.meta["can"]["interrupted"]
@@ -189,7 +189,7 @@ def test_a_rig_node_process_joins_a_bus_only_server(serve, processes, isu_cmd, i
     data = read_run(tmp_path / f"{STEMS[0]}.csv").data
     assert all(np.array_equal(data[k].to_numpy(), v) for k, v in offline.items())
     wrong = run_session(isu_cmd, server.port, tmp_path / "other", "--fast", "--seed", "8")
-    assert wrong.returncode == 2 and "the rig runs seed = 9, this session asked for 8" in wrong.stderr
+    cli_refusal(wrong.returncode, wrong.stderr, "seed = 9", "8")
     node.send_signal(signal.SIGINT)
     assert node.wait(timeout=10) == 0
 

@@ -9,6 +9,7 @@ from pathlib import Path
 import can
 import numpy as np
 import pytest
+from refusals import cli_refusal, refuses
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
@@ -232,7 +233,7 @@ def test_idle_connections_are_closed_and_connections_are_capped_with_a_clear_ref
         time.sleep(0.8)
         bus.send(can.Message(arbitration_id=0x7F0, data=b"\x01", is_extended_id=False))
         others = [connect(server.port), connect(server.port)]
-        with pytest.raises(TransportError, match="refused the connection: too many connections: this server serves 3"):
+        with refuses(TransportError, f"127.0.0.1:{server.port}", "too many connections", "serves 3"):
             open_bus("socketcand", channel="isu0", port=server.port)
         for other in others:
             other.shutdown()
@@ -294,7 +295,7 @@ def test_the_server_refuses_a_channel_no_client_can_open(channel):
     from isu_bench.rig.can.errors import TransportError
     from isu_bench.rig.can.server import SocketcandServer
 
-    with pytest.raises(TransportError, match=re.escape(f"channel {channel!r}: no socketcand client can open it")):
+    with refuses(TransportError, f"channel {channel!r}", "socketcand"):
         SocketcandServer(channel=channel)
 
 
@@ -304,7 +305,7 @@ def test_serve_refuses_a_channel_with_a_space_in_one_line(isu_cmd):
     done = subprocess.run([*isu_cmd, "rig", "serve", "--no-rig", "--port", "0", "--channel", "a b"],
                           capture_output=True, text=True, timeout=30)  # before: it served a channel nobody can open
     assert done.returncode == 2 and done.stdout == ""
-    assert done.stderr.count("\n") == 1 and "isu: error: channel 'a b': no socketcand client can open it" in done.stderr
+    cli_refusal(done.returncode, done.stderr, "channel 'a b'", "socketcand")
 
 
 def test_port_0_is_refused_for_clients_and_serve_prints_the_port_it_bound(capsys, serve, tmp_path):
@@ -312,9 +313,7 @@ def test_port_0_is_refused_for_clients_and_serve_prints_the_port_it_bound(capsys
 
     for args in (["rig", "session", "--program", "damping", "--interface", "socketcand", "--out", str(tmp_path / "x")],
                  ["rig", "node", "--interface", "socketcand"]):
-        assert main([*args, "--port", "0"]) == 2
-        err = capsys.readouterr().err
-        assert err.count("\n") == 1 and "port 0: a client connects to the port its server listens on" in err
+        cli_refusal(main([*args, "--port", "0"]), capsys.readouterr().err, "port 0", "server")
     assert not (tmp_path / "x").exists()
     server = serve("--no-rig")  # `--port 0`: the line it prints names the port it got
     assert server.port not in (0, 29536)

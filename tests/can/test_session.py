@@ -8,6 +8,7 @@ import can
 import cantools
 import numpy as np
 import pytest
+from refusals import refuses
 
 from isu_bench.rig.campaign import run_campaign
 from isu_bench.rig.can.client import RigClient
@@ -184,7 +185,7 @@ def test_a_cut_connection_keeps_every_sample_and_the_next_session_resumes(isu, t
     plan = small_damping()
     n = len(simulate(isu, plan[0]).columns["time_s"])
     cut = 2 * n + 1001  # run 2's frame 1001 (sample 500, part B) never arrives
-    with pytest.raises(RigLost, match="kept as incomplete with 500 sample"):
+    with refuses(RigLost, f"{plan[1].stem}", "incomplete", "500 sample"):
         session(isu, plan, tmp_path, wrap=lambda bus: faulty_bus(bus, codec.by_id, cut_after=cut))
     first, second = (s.stem for s in plan)
 
@@ -275,9 +276,9 @@ def test_the_rig_must_run_the_sessions_unit_and_settings(isu, tmp_path):
     other = dataclasses.replace(isu.unit, sha256="0" * 64)
     with in_process_rig(RigNode(isu, seed=5)) as bus:
         client = RigClient(bus)
-        with pytest.raises(ProtocolError, match="same --unit"):
+        with refuses(ProtocolError, "--unit"):
             run_session(client, other, small_damping(), tmp_path, progress=False)
-        with pytest.raises(ProtocolError, match="seed = 5, this session asked for 0"):
+        with refuses(ProtocolError, "seed = 5", "0"):
             run_session(client, isu.unit, small_damping(), tmp_path, expect={"seed": 0}, progress=False)
     assert not any(tmp_path.iterdir())
 
@@ -301,7 +302,7 @@ def test_a_second_host_does_not_take_over_a_run_in_progress(isu, tmp_path, wait)
         beating.start()
         try:
             wait(lambda: node.state == node.codec.states["RUNNING"], 2.0, "the first host's run")
-            with pytest.raises(ProtocolError, match="running run 1 for another host"):
+            with refuses(ProtocolError, "run 1", "another host"):
                 run_session(RigClient(other), isu.unit, [spec], tmp_path / "second", progress=False)
             assert node.state == node.codec.states["RUNNING"] and node.run_counter == 1
         finally:
@@ -346,14 +347,14 @@ def test_the_in_process_rig_holds_its_stream_for_a_host_that_falls_behind(isu, c
 
 def test_a_bus_without_a_rig_is_one_clear_error(isu, tmp_path):
     with can.Bus(interface="virtual", channel="no-rig-here") as bus:
-        with pytest.raises(RigLost, match="no rig answers on .* `isu rig node`"):
+        with refuses(RigLost, "no-rig-here", "`isu rig node`"):
             run_session(RigClient(bus, rig_timeout_s=0.3), isu.unit, small_damping(), tmp_path, progress=False)
     assert not tmp_path.exists() or not any(tmp_path.iterdir())
 
 
 def test_a_plan_the_protocol_cannot_command_is_refused_before_anything_is_written(isu, tmp_path):
     plan = damping_plan(temperatures=[50], currents=[0.0], frequencies=[0.9555], cycles=3)
-    with pytest.raises(ProtocolError, match="frequency_Hz = 0.9555 Hz cannot be commanded over CAN"):
+    with refuses(ProtocolError, "frequency_Hz = 0.9555 Hz", "CAN"):
         session(isu, plan, tmp_path)
     assert not tmp_path.exists() or not any(tmp_path.iterdir())
 
