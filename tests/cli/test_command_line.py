@@ -8,6 +8,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from refusals import assert_names
 
 from isu_bench.cli import build_parser
 
@@ -76,7 +77,7 @@ def test_an_old_spelling_is_refused_in_one_line_naming_it(isu, tmp_path, monkeyp
     monkeypatch.chdir(tmp_path)
     code, out, err = isu(*argv)
     assert code == 2 and out == ""
-    assert "unrecognized arguments" in _one_line(err) and argv[-2] in err
+    assert_names(_one_line(err), argv[-2])
     assert list(tmp_path.iterdir()) == []
 
 

@@ -10,6 +10,7 @@ import shutil
 import stat
 
 import pytest
+from refusals import refuses
 
 from isu_bench.commands.outputs import check_out_file, check_out_folder
 from isu_bench.rig.errors import OutputError
@@ -158,13 +159,13 @@ def test_out_naming_nothing_or_a_special_file_is_refused(isu, work, command, kin
 def test_the_checks_raise_the_projects_error_type(tmp_path):
     data = tmp_path / "a.csv"
     data.write_text("x\n")
-    with pytest.raises(OutputError, match="a.csv"):
+    with refuses(OutputError, str(data)):
         check_out_file(data, [data])
-    with pytest.raises(OutputError, match="is a folder"):
+    with refuses(OutputError, str(tmp_path), "folder"):
         check_out_file(tmp_path, [])
-    with pytest.raises(OutputError, match="a file stands where a folder is needed"):
+    with refuses(OutputError, str(data), "folder"):
         check_out_folder(data, [])
-    with pytest.raises(OutputError, match=f"a file stands where a folder is needed \\({data}\\)"):
+    with refuses(OutputError, f"({data})", "folder"):
         check_out_file(data / "x.json", [])
     assert check_out_file(tmp_path / "new.json", [data]) == tmp_path / "new.json"
     assert check_out_folder(tmp_path, [data], writes=lambda rel: rel.name == "b.csv") == tmp_path

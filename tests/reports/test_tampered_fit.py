@@ -16,13 +16,14 @@ import random
 from pathlib import Path
 
 import pytest
+from refusals import assert_names, refuses
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from isu_bench.cli import main
 from isu_bench.identify.errors import FitFileError
 from isu_bench.identify.io.fitfile import MAX_DEPTH, json_path, locate_input, read_fit
-from isu_bench.rig.errors import IsuError
+from isu_bench.rig.errors import RunFileError
 
 
 @pytest.fixture(scope="module")
@@ -104,17 +105,17 @@ def test_each_tampering_is_refused_in_one_line_naming_the_json_path(fits, tmp_pa
 
 
 @pytest.mark.parametrize("text, said", [
-    ("[" * 200_000 + "]" * 200_000, f"nested more than {MAX_DEPTH} levels deep"),
-    ('{"schema": "isu-bench-fit", "x": ' + "9" * 5000 + "}", "a number literal of 5,000 characters"),
-    ('{"schema": "isu-bench-fit", "x": 1.' + "5" * 5000 + "}", "a number literal of 5,002 characters"),
-    ('{"schema": "isu-bench-fit", "schema_version": 3, "x": NaN}', "NaN is not JSON"),
-    ('{"a": "' + "[" * 100_000 + '"}', "not an isu-bench fit file"),  # brackets inside a string are text
+    ("[" * 200_000 + "]" * 200_000, ("nested", f"{MAX_DEPTH} levels")),
+    ('{"schema": "isu-bench-fit", "x": ' + "9" * 5000 + "}", ("number literal", "5,000 characters")),
+    ('{"schema": "isu-bench-fit", "x": 1.' + "5" * 5000 + "}", ("number literal", "5,002 characters")),
+    ('{"schema": "isu-bench-fit", "schema_version": 3, "x": NaN}', ("NaN",)),
+    ('{"a": "' + "[" * 100_000 + '"}', ("isu-bench fit file",)),  # brackets inside a string are text
 ])
 def test_deep_nesting_and_huge_literals_are_refused_before_parsing(tmp_path, capsys, text, said):
     fit = tampered(tmp_path / "fit.json", text)
-    with pytest.raises(FitFileError, match=said):
+    with refuses(FitFileError, str(fit), *said):
         read_fit(fit)
-    assert said in refused_in_one_line(capsys, fit, tmp_path / "t")
+    assert_names(refused_in_one_line(capsys, fit, tmp_path / "t"), *said)
 
 
 def test_a_fifo_is_refused_at_once(tmp_path, capsys):
@@ -122,7 +123,7 @@ def test_a_fifo_is_refused_at_once(tmp_path, capsys):
 
     fifo = tmp_path / "fit.json"
     os.mkfifo(fifo)
-    with pytest.raises(IsuError, match="not a regular file"):
+    with refuses(RunFileError, str(fifo), "FIFO", "regular file"):
         read_fit(fifo)
 
 
