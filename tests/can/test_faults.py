@@ -8,6 +8,7 @@ import can
 import numpy as np
 import pytest
 from refusals import assert_names
+from refusals import refuses
 
 from isu_bench.rig.can import e2e
 from isu_bench.rig.can.client import RigClient, bus_failure
@@ -130,7 +131,7 @@ def test_strays_drops_and_a_server_restart_then_resume_give_the_clean_campaign_b
                 first.reset_clients()
                 first.close()  # the server goes away mid-run
 
-        with pytest.raises(RigLost, match="run the same command again to resume"):
+        with refuses(RigLost, "again to resume"):
             _run_with_progress(client, isu, runs, out, restart_in_run_3, raw)
         assert bus.strays > 20 and bus.drops > 0
     after_first = {r["stem"]: r["complete"] for r in read_campaign(out)["runs"]}

@@ -4,6 +4,7 @@ import socket
 import subprocess
 import sys
 
+from refusals import assert_names
 
 HOST_SIDE = ("isu_bench.rig.can.session", "isu_bench.rig.can.client", "isu_bench.rig.can.codec", "isu_bench.rig.can.recorder", "isu_bench.rig.can.transport")
 
@@ -44,8 +45,9 @@ def closed_port() -> int:
 
 
 def test_the_host_side_imports_no_twin(tmp_path):
-    script = (SCRIPT.replace("__HOST_SIDE__", repr(HOST_SIDE)).replace("__PORT__", str(closed_port()))
+    port = closed_port()
+    script = (SCRIPT.replace("__HOST_SIDE__", repr(HOST_SIDE)).replace("__PORT__", str(port))
               .replace("__OUT__", repr(str(tmp_path / "runs"))))
     done = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=60)
     assert done.returncode == 0 and done.stdout.strip() == "no twin", done.stderr
-    assert "cannot connect to a socketcand server" in done.stderr
+    assert_names(done.stderr, f"127.0.0.1:{port}", "socketcand")

@@ -229,7 +229,7 @@ def test_an_mf4_log_of_a_cut_run_is_set_aside_not_overwritten(isu, tmp_path, fau
 
 def test_an_interlock_stops_the_session_and_the_next_one_resets_the_rig(isu, tmp_path):
     plan = small_damping()
-    with pytest.raises(RigFault, match="OVER_TRAVEL") as err:
+    with refuses(RigFault, "OVER_TRAVEL") as err:
         session(isu, plan, tmp_path, node_kwargs={"interlocks": Interlocks(-40.0, 40.0, 30.0)})
     assert err.value.latched
     meta = json.loads((tmp_path / f"{plan[0].stem}.json").read_text())
