@@ -47,6 +47,8 @@ def test_parquet_round_trip_is_exact_and_keeps_the_units(tmp_path):
     run = read_run(tmp_path / "r.parquet")
     for c in COLUMNS:
         assert np.array_equal(run.data[c].to_numpy(), data[c])
+        # and without our reader: pyarrow's own
+        assert np.array_equal(pq.read_table(tmp_path / "r.parquet", columns=[c]).column(c).to_numpy(), data[c]), c
     assert run.meta["data_format"] == "parquet" and run.meta["parquet"] == "r.parquet" and run.meta["samples"] == 1000
     assert "csv" not in run.meta and len(run.meta["parquet_sha256"]) == 64
     assert parquet_units(tmp_path / "r.parquet") == {"time_s": "s", "stroke_mm": "mm", "force_kN": "kN",

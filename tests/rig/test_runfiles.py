@@ -1,5 +1,7 @@
 """The run file format: atomic writes, incomplete runs kept, and bad files named precisely."""
 
+import csv as csv_module
+import hashlib
 import json
 
 import numpy as np
@@ -33,6 +35,14 @@ def test_round_trip_is_exact(tmp_path):
         assert np.array_equal(run.data[c].to_numpy(), data[c])
     assert run.meta["complete"] is True and run.meta["samples"] == 1000
     assert run.si("stroke_mm") == pytest.approx(data["stroke_mm"] / 1e3)
+    # read back without our reader: the standard library's csv and float(), and the file's SHA-256 by hashlib
+    with open(tmp_path / "r.csv", newline="") as f:
+        rows = list(csv_module.DictReader(f))
+    assert list(rows[0]) == list(COLUMNS) and len(rows) == 1000
+    for c in COLUMNS:
+        assert np.array_equal([float(r[c]) for r in rows], data[c]), c
+    sidecar_meta = json.loads((tmp_path / "r.json").read_text())
+    assert sidecar_meta["csv_sha256"] == hashlib.sha256((tmp_path / "r.csv").read_bytes()).hexdigest()
 
 
 def test_a_run_cut_short_keeps_every_sample_and_is_marked_incomplete(tmp_path):
