@@ -91,7 +91,7 @@ def peak_check(series) -> list[dict]:
         per = cycle_peaks(record.data["time"], record.data["stroke"], record.speed.values,
                           np.vstack([measured, modelled]), record.cycles)  # both at the same half-cycles
         for direction in DIRECTIONS:
-            speeds, forces = per[direction]
+            speeds, forces, _ = per[direction]
             if not speeds:
                 continue
             F_seen, F_model = (float(f) for f in np.mean(forces, axis=0))

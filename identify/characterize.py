@@ -28,14 +28,17 @@ conditioned as the fit reads them, the three tables made (it writes nothing).
 from __future__ import annotations
 
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 import pandas as pd
 
 from isu_bench.identify.choices import TEMPERATURE_BIN_K
 from isu_bench.identify.errors import IdentifiabilityError
+from isu_bench.identify.io import quality
 from isu_bench.identify.io.binning import pieces_of
-from isu_bench.identify.io.conditioning import ConditioningSettings, condition_records, crossings, cycle_energy
+from isu_bench.identify.io.conditioning import (ConditioningSettings, base_path, condition_records, crossings,
+                                                cycle_energy)
 from isu_bench.identify.io.records import load_records, setting_label
 from isu_bench.identify.models.generic import SMOOTHING_SPEED
 from isu_bench.identify.tables.dyno import dyno_tables
@@ -43,8 +46,15 @@ from isu_bench.identify.tables.writer import Tables
 from isu_bench.rig.programs import registry as programs
 
 PEAK_SPAN = 0.2  # of the period: the samples around a half-cycle's middle its peak is read from
+TOP_BAND = 0.05  # of the top speed: a stroke that is not a sinusoid has its peak read from the samples this near it
 VELOCITY_BINS = 24  # per direction, setting and temperature bin
 DIRECTIONS = ("compression", "rebound")
+SWEEP_K = 2.0  # a file whose cycles' temperatures span this much or more sweeps: its peak forces per temperature
+LAG_SHARE = 0.2  # of a row's speed: a loop lag shifting the damper's speed further leaves the row out
+FORCE_VELOCITY_COLUMNS = ["setting", "temperature_C", "direction", "velocity_m_s", "force_n", "force_std_n",
+                          "force_stderr_n", "loop_n", "samples", "cycles"]
+PEAK_TEMPERATURE_COLUMNS = ["file", "setting", "direction", "cycle", "temperature_C", "peak_velocity_m_s", "peak_force_n",
+                            "slope_n_per_k", "slope_stderr_n_per_k"]
 
 
 def _setting(record) -> str:
@@ -60,43 +70,62 @@ def _temperature(record) -> float:
 
 
 def cycle_peaks(t, x, v, F, cycles) -> dict:
-    """Per direction, each steady half-cycle's peak speed and the force at it: ``{direction: (speeds, forces)}``.
+    """Per direction, each steady half-cycle's peak speed and the force at it: ``{direction: (speeds, forces, times)}``.
 
     ``F`` is one force series, or several stacked (series x samples), read at the same
     instants: then each entry of ``forces`` holds one value per series, and only the crossings
     where every series is known count, so that the series compare over the same half-cycles.
+    ``times`` are the instants of the peaks.
 
-    The speed peaks where the stroke passes its centre, upwards in compression, downwards in
-    rebound: those crossings are found on the stroke (:func:`isu_bench.identify.io.conditioning.crossings`,
-    with its hysteresis), which noise moves far less than it moves the speed's zero crossings.
-    Around each crossing inside the steady window, a parabola in time through the speed over
-    :data:`PEAK_SPAN` of the period puts the peak at its vertex (noise averaged over the span,
-    not picked by a band of the largest samples), and a parabola through the force over the same
-    samples gives the force at that instant. A crossing too near the window's edge for the span,
-    or whose force is not known (NaN) there, is left out.
+    A sinusoid's speed peaks where the stroke passes its centre, upwards in compression,
+    downwards in rebound: those crossings are found on the stroke
+    (:func:`isu_bench.identify.io.conditioning.crossings`, with its hysteresis), which noise moves far
+    less than it moves the speed's zero crossings. Around each crossing inside the steady window,
+    a parabola in time through the speed over :data:`PEAK_SPAN` of the period puts the peak at its
+    vertex (noise averaged over the span, not picked by a band of the largest samples), and a
+    parabola through the force over the same samples gives the force at that instant. A stroke
+    that is not a sinusoid (further from it than :data:`~isu_bench.identify.io.quality.SINE_TOLERANCE`:
+    flat tops, a square-ish stroke) has its peak speed elsewhere and narrower: there the
+    parabolas go through the samples within :data:`TOP_BAND` of the half-cycle's top speed. A
+    crossing too near the window's edge for the span, or whose force is not known (NaN) there, is
+    left out.
     """
-    per = {d: ([], []) for d in DIRECTIONS}
+    per = {d: ([], [], []) for d in DIRECTIONS}
     a, b = int(cycles[0]), int(cycles[-1])
     t, x = np.asarray(t, float)[a:b], np.asarray(x, float)[a:b]
     several = np.ndim(F) == 2
     v, F = np.asarray(v, float)[a:b], np.atleast_2d(np.asarray(F, float))[:, a:b]
     if t.size < 8 or len(cycles) < 2:
         return per
-    half = 0.5 * PEAK_SPAN * (t[-1] - t[0]) / (len(cycles) - 1)
+    period = (t[-1] - t[0]) / (len(cycles) - 1)
+    sinusoid = quality.sinusoid_residual(t, x, 1.0 / period) <= quality.SINE_TOLERANCE
+    half = 0.5 * PEAK_SPAN * period if sinusoid else 0.25 * period
     for direction, sign in (("compression", 1.0), ("rebound", -1.0)):
         for tc in crossings(t, sign * x):
             if tc - half < t[0] or tc + half > t[-1]:
                 continue
             near = np.flatnonzero(np.abs(t - tc) <= half)
-            if near.size < 5 or not np.all(np.isfinite(F[:, near])):
+            if not sinusoid:
+                near = _top_of(near, sign * v[near])
+            if near.size < (5 if sinusoid else 3) or not np.all(np.isfinite(F[:, near])):
                 continue
             tt = t[near] - tc
             cu = np.polyfit(tt, sign * v[near], 2)
-            tv = float(np.clip(-cu[1] / (2 * cu[0]), tt.min(), tt.max())) if cu[0] < 0 else 0.0
+            tv = float(np.clip(-cu[1] / (2 * cu[0]), tt.min(), tt.max())) if cu[0] < 0 else float(tt[np.argmax(sign * v[near])])
             at = tuple(float(np.polyval(np.polyfit(tt, f[near], 2), tv)) for f in F)
             per[direction][0].append(float(np.polyval(cu, tv)))
             per[direction][1].append(at if several else at[0])
+            per[direction][2].append(tc + tv)
     return per
+
+
+def _top_of(near, speed):
+    """The samples around the largest speed that lie within :data:`TOP_BAND` of it, contiguous."""
+    k = int(np.argmax(speed))
+    above = speed >= (1.0 - TOP_BAND) * speed[k]
+    lo = k - int(np.argmin(above[k::-1])) + 1 if not above[: k + 1].all() else 0
+    hi = k + int(np.argmin(above[k:])) if not above[k:].all() else speed.size
+    return near[lo:hi]
 
 
 def peak_forces(records) -> pd.DataFrame:
@@ -105,7 +134,7 @@ def peak_forces(records) -> pd.DataFrame:
     for rec in records:
         per = cycle_peaks(rec.data["time"], rec.data["stroke"], rec.speed.values, rec.data["force"], rec.cycles)
         for direction in DIRECTIONS:
-            speeds, forces = per[direction]
+            speeds, forces, _ = per[direction]
             if not speeds:
                 continue
             rows.append({
@@ -121,34 +150,184 @@ def peak_forces(records) -> pd.DataFrame:
                                        "peak_velocity_m_s", "peak_force_n", "peak_force_std_n", "cycles"])
 
 
-def force_velocity(records, *, bins: int = VELOCITY_BINS, temperature_bin: float = TEMPERATURE_BIN_K) -> pd.DataFrame:
-    """The force averaged in velocity bins per setting, temperature bin and direction (see the module notes)."""
-    pieces, _ = pieces_of(records, width=temperature_bin, min_samples=1)
-    groups = {}
-    for p in pieces:
-        v, F = groups.setdefault((_setting(p.record), p.nominal), ([], []))
-        v.append(p.record.speed.values[p.mask])
-        F.append(p.record.data["force"][p.mask])
+def peak_force_temperature(records) -> pd.DataFrame:
+    """Per file whose temperature sweeps (its cycles span :data:`SWEEP_K` or more) and direction, each half-cycle's peak
+    force against its cycle's temperature, and the straight line's slope through them [N/K] with its standard error.
+
+    A temperature-sensitivity test heats the oil while it runs: the force at peak velocity per
+    cycle against the cycle's temperature is what it measures. The slope and its standard error
+    are ordinary least squares over the half-cycles of one file and direction (the same on every
+    row of them).
+    """
     rows = []
-    for (setting, nominal), (vs, Fs) in sorted(groups.items(), key=lambda kv: (kv[0][0], kv[0][1] is None, kv[0][1] or 0.0)):
-        v, F = np.concatenate(vs), np.concatenate(Fs)
+    for rec in records:
+        T = rec.data.get("temperature")
+        if T is None or len(rec.cycles) < 4:
+            continue
+        starts = np.asarray(rec.cycles[:-1])
+        if float(np.ptp(T[starts])) < SWEEP_K:
+            continue
+        t = rec.data["time"]
+        per = cycle_peaks(t, rec.data["stroke"], rec.speed.values, rec.data["force"], rec.cycles)
+        for direction in DIRECTIONS:
+            speeds, forces, times = (np.asarray(a, dtype=float) for a in per[direction])
+            if speeds.size < 3:
+                continue
+            at = np.clip(np.searchsorted(t, times), 0, t.size - 1)
+            temperature = T[at]
+            slope, stderr = _line_slope(temperature, forces)
+            sign = 1.0 if direction == "compression" else -1.0
+            cycle = np.searchsorted(rec.cycles, at, side="right")
+            for k in range(speeds.size):
+                rows.append({"file": rec.path.name, "setting": _setting(rec), "direction": direction,
+                             "cycle": int(cycle[k]), "temperature_C": float(temperature[k]),
+                             "peak_velocity_m_s": sign * float(speeds[k]), "peak_force_n": float(forces[k]),
+                             "slope_n_per_k": slope, "slope_stderr_n_per_k": stderr})
+    return pd.DataFrame(rows, columns=PEAK_TEMPERATURE_COLUMNS)
+
+
+def _line_slope(x, y) -> tuple[float, float]:
+    """The least-squares slope of y against x and its standard error (NaN where x does not vary)."""
+    dx = x - np.mean(x)
+    sxx = float(np.sum(dx * dx))
+    if sxx <= 0 or x.size < 3:
+        return np.nan, np.nan
+    slope = float(np.sum(dx * (y - np.mean(y))) / sxx)
+    residual = y - np.mean(y) - slope * dx
+    return slope, float(np.sqrt(np.sum(residual * residual) / (x.size - 2) / sxx))
+
+
+def cycle_numbers(record) -> np.ndarray:
+    """Each sample's steady cycle, counted from 0 (the record's ``cycles`` hold where each starts)."""
+    bounds = np.asarray(record.cycles)
+    return np.repeat(np.arange(bounds.size - 1), np.diff(bounds))
+
+
+def force_velocity(records, *, bins: int = VELOCITY_BINS, temperature_bin: float = TEMPERATURE_BIN_K) -> pd.DataFrame:
+    """The force at set velocities per setting, temperature bin and direction, both halves of the stroke alike.
+
+    Each direction's speeds, up to the fastest its files reach, are cut into ``bins`` bins; the
+    row's velocity is a bin's centre. A half-cycle reaches that speed twice: approaching the
+    stroke's centre and leaving it. On each such pass (a quarter of a cycle, where the speed
+    rises or falls through it) the force is interpolated at that speed, so that a bin's samples,
+    whatever speeds they hold, do not move its force. The loop's stiffness (the force's part in
+    phase with the stroke) and its lag (a compliance, a hysteresis: the part in phase with the
+    acceleration) push the force one way approaching the centre and the other way leaving it, so
+    the row's force is the mean of the two halves' means, and ``loop_n`` is half their
+    difference (what the row leaves out). A speed one half does not reach, or that no steady
+    cycle passes on both halves, is left out; so is a speed the lag reaches (:func:`_lag_shift`):
+    there the damper itself still moves the other way, or much slower, than the stroke says, and
+    no mean of the halves is its force. ``cycles`` counts the cycles that pass a speed on both
+    halves; ``force_std_n`` is the spread of the passes' forces (both halves: the loop's width at
+    that speed), ``force_stderr_n`` the standard error of the row's force, ``samples`` the
+    samples within the bin. A heated file's temperature bins hold its cycles by their temperature
+    (:mod:`isu_bench.identify.io.binning`), whole cycles each.
+    """
+    pieces, _ = pieces_of(records, width=temperature_bin, min_samples=1)
+    groups, offset, accelerations = {}, 0, {}
+    for p in pieces:
+        rec = p.record
+        if id(rec) not in accelerations:
+            accelerations[id(rec)] = np.gradient(rec.speed.values, rec.data["time"])
+        index = np.flatnonzero(p.mask)
+        part = (rec.speed.values[index], rec.data["stroke"][index], rec.data["force"][index],
+                accelerations[id(rec)][index], cycle_numbers(rec)[index] + offset, index)
+        groups.setdefault((_setting(rec), p.nominal), []).append(part)
+        offset += len(rec.cycles)
+    rows = []
+    for (setting, nominal), parts in sorted(groups.items(), key=lambda kv: (kv[0][0], kv[0][1] is None, kv[0][1] or 0.0)):
+        v = np.concatenate([part[0] for part in parts])
         for direction, sign in (("compression", 1.0), ("rebound", -1.0)):
-            u = sign * v
-            top = float(np.max(u)) if u.size else 0.0
+            top = float(np.max(sign * v)) if v.size else 0.0
             if top <= 0:
                 continue
             edges = np.linspace(0.0, top, bins + 1)
-            k = np.clip(np.digitize(u, edges) - 1, 0, bins - 1)
-            for b in range(bins):
-                sel = (k == b) & (u > 0)
-                if sel.sum() < 3:
+            centres = 0.5 * (edges[1:] + edges[:-1])
+            passes = pd.DataFrame([row for part in parts for row in _passes(*part, sign, centres)],
+                                  columns=["bin", "leaving", "cycle", "force", "x", "a"])
+            if passes.empty:
+                continue
+            counts = np.bincount(np.clip(np.digitize(sign * v[sign * v > 0], edges) - 1, 0, bins - 1), minlength=bins)
+            halves = passes.groupby(["bin", "leaving"]).agg(F=("force", "mean"), var=("force", lambda f: f.var(ddof=0)),
+                                                            n=("force", "size"), cycles=("cycle", frozenset))
+            spread = passes.groupby("bin")["force"].std(ddof=0)
+            kept = []
+            for b in sorted(set(passes["bin"])):
+                if (b, True) not in halves.index or (b, False) not in halves.index:
                     continue
-                rows.append({"setting": setting, "temperature_C": np.nan if nominal is None else float(nominal),
-                             "direction": direction, "velocity_m_s": sign * float(np.mean(u[sel])),
-                             "force_n": float(np.mean(F[sel])), "force_std_n": float(np.std(F[sel])),
-                             "samples": int(sel.sum())})
-    return pd.DataFrame(rows, columns=["setting", "temperature_C", "direction", "velocity_m_s", "force_n", "force_std_n",
-                                       "samples"])
+                lo, hi = halves.loc[(b, False)], halves.loc[(b, True)]
+                both = len(lo["cycles"] & hi["cycles"])
+                if both < 1:
+                    continue
+                kept.append({"setting": setting, "temperature_C": np.nan if nominal is None else float(nominal),
+                             "direction": direction, "velocity_m_s": sign * float(centres[b]),
+                             "force_n": 0.5 * float(lo["F"] + hi["F"]), "force_std_n": float(spread[b]),
+                             "force_stderr_n": 0.5 * float(np.sqrt(lo["var"] / lo["n"] + hi["var"] / hi["n"])),
+                             "loop_n": 0.5 * sign * float(hi["F"] - lo["F"]), "samples": int(counts[b]), "cycles": both,
+                             "bin": b})
+            shift = _lag_shift(passes, kept)
+            rows += [{k: r[k] for k in FORCE_VELOCITY_COLUMNS} for r, s_r in zip(kept, shift)
+                     if s_r <= LAG_SHARE * abs(r["velocity_m_s"])]
+    return pd.DataFrame(rows, columns=FORCE_VELOCITY_COLUMNS)
+
+
+def _lag_shift(passes: pd.DataFrame, rows: list) -> np.ndarray:
+    """How far the loop's lag shifts the damper's own speed from the stroke's at each row [m/s].
+
+    A compliance in series (oil, gas, the load path) makes the damper see ``v - (dF/dv) a / k_s``
+    at the stroke's speed v and acceleration a: the force lags by ``tau = (dF/dv) / k_s``. The
+    passes' forces about their row's mean are regressed on the stroke and its cube (the loop's
+    spring, progressive as a gas spring is) and on ``-(dF/dv)^2 a`` (the lag's ``1 / k_s``),
+    dF/dv the rows' own slope, which is what tells them apart at one frequency (a = -w^2 x
+    there). The shift is ``tau |a|``; where it
+    is near the row's speed, the mean of the two halves is no longer the damper's force at it.
+    """
+    if len(rows) < 3:
+        return np.zeros(len(rows))
+    v = np.array([r["velocity_m_s"] for r in rows])
+    F = np.array([r["force_n"] for r in rows])
+    slope = np.abs(np.gradient(F, v))
+    where = {r["bin"]: k for k, r in enumerate(rows)}
+    used = passes[passes["bin"].isin(where)]
+    row = used["bin"].map(where).to_numpy()
+    scale = float(np.max(np.abs(used["x"]))) or 1.0
+    demeaned = (used.assign(x3=(used["x"] / scale) ** 3)
+                .groupby("bin")[["force", "x", "x3", "a"]].transform(lambda c: c - c.mean()))
+    basis = np.column_stack([demeaned["x"], demeaned["x3"], -(slope[row] ** 2) * demeaned["a"]])
+    if np.linalg.matrix_rank(basis) < 3:
+        return np.zeros(len(rows))
+    (*_, inverse_ks), *_ = np.linalg.lstsq(basis, demeaned["force"].to_numpy(), rcond=None)
+    mean_a = np.bincount(row, weights=np.abs(used["a"].to_numpy()), minlength=len(rows)) / np.maximum(
+        np.bincount(row, minlength=len(rows)), 1)
+    return max(float(inverse_ks), 0.0) * slope * mean_a
+
+
+def _passes(v, x, F, a, cycle, index, sign: float, speeds):
+    """Each pass of a direction's quarter-cycles through ``speeds``: (speed's index, leaving the centre, cycle, force,
+    stroke, acceleration) there.
+
+    A quarter-cycle is a run of samples moving in the direction with the stroke on one side of
+    its centre (approaching it or leaving it); where the samples skip (a piece's cycles that are
+    not neighbours) a run ends too. Its force, stroke and acceleration are interpolated at each
+    of ``speeds`` its speed passes, the samples in the order of their speed.
+    """
+    u = sign * v
+    leaving = x * v > 0
+    key = np.where(u > 0, 1 + leaving, 0)
+    cut = np.flatnonzero((np.diff(key) != 0) | (np.diff(index) != 1)) + 1
+    out = []
+    for lo, hi in zip(np.r_[0, cut], np.r_[cut, u.size]):
+        if key[lo] == 0 or hi - lo < 2:
+            continue
+        order = np.argsort(u[lo:hi], kind="stable")
+        us = u[lo:hi][order]
+        inside = np.flatnonzero((speeds >= us[0]) & (speeds <= us[-1]))
+        if not inside.size:
+            continue
+        at = [np.interp(speeds[inside], us, q[lo:hi][order]).tolist() for q in (F, x, a)]
+        n = inside.size
+        out.extend(zip(inside.tolist(), [bool(leaving[lo])] * n, [int(cycle[lo])] * n, *at))
+    return out
 
 
 def loop_energy(records) -> pd.DataFrame:
@@ -178,8 +357,12 @@ def damper_records(records) -> list:
 def characterisation(records, *, temperature_bin: float = TEMPERATURE_BIN_K) -> dict:
     """The three tables of the conditioned damper runs among ``records`` as DataFrames."""
     damping = [r for r in damper_records(records) if r.cycles is not None]
-    return {"peak_force": peak_forces(damping), "force_velocity": force_velocity(damping, temperature_bin=temperature_bin),
-            "loop_energy": loop_energy(damping)}
+    out = {"peak_force": peak_forces(damping), "force_velocity": force_velocity(damping, temperature_bin=temperature_bin),
+           "loop_energy": loop_energy(damping)}
+    swept = peak_force_temperature(damping)
+    if len(swept):
+        out["peak_force_temperature"] = swept
+    return out
 
 
 def to_json(tables: dict) -> dict:
@@ -222,6 +405,9 @@ def characterize_runs(paths, *, unit=None, mapping=None, flags=None, conditionin
     smoothing = unit.friction.smoothing_speed if unit is not None else SMOOTHING_SPEED
     conditioned, reports = condition_records(records, conditioning, smoothing_speed=smoothing,
                                              travel=None if unit is None else unit.travel_range)
+    read = {str(r.path): r.notes for r in records}  # what reading did (a clock in days converted), with each part
+    for report in reports:
+        report["notes"][:0] = read.get(str(base_path(Path(report["path"]))), ())
     tables = Tables()
     dyno_tables({"characterisation": to_json(characterisation(conditioned, temperature_bin=temperature_bin))}, tables)
     return Characterised(tables=tables, conditioning={"settings": conditioning.to_dict(), "runs": reports},

@@ -67,7 +67,8 @@ import numpy as np
 
 from isu_bench.identify.choices import STROKE_ZERO
 from isu_bench.identify.errors import ConditionError, InputError
-from isu_bench.identify.io.records import TRAVEL_MARGIN, Record
+from isu_bench.identify.io import quality
+from isu_bench.identify.io.records import TRAVEL_MARGIN, VELOCITY_LIMIT, Record
 from isu_bench.identify.io.signals import estimate_speed, noise_level
 from isu_bench.rig.programs import registry as programs
 from isu_bench.rig.runfiles import stamp_resolution
@@ -86,7 +87,9 @@ CLIP_SAMPLES = 10  # and this many at it, in two runs or more, a clipped force
 AT_REST_SHARE = 0.03  # of the peak force: a force where the stroke turns more negative than this is a sign to check
 VELOCITY_CORRELATION = 0.95  # a velocity column's integral against the stroke: at least this correlated
 VELOCITY_GAIN = 0.05  # and its gain within 5 % of 1 (the column is the stroke's rate)
+FREQUENCY_LIMIT = 1e3  # Hz: no damper test strokes faster
 FLIPPABLE = ("stroke", "force", "velocity")
+SPIKE_CHANNELS = (("force", "force_kN"), ("stroke", "stroke_mm"), ("velocity", "velocity_mm_s"))
 
 
 @dataclass(frozen=True)
@@ -342,7 +345,9 @@ def condition(record: Record, settings: ConditioningSettings | None = None, *, s
     flips = [f for f in settings.flips if f.applies(record.path)]
     signed = _flipped(record, flips)
     _check_force_varies(signed)
+    signed, spikes = _despiked(signed)
     grid = _uniform_time(signed)
+    _check_stated_sampling(signed, grid.step)
     pieces = [(signed, grid)]
     if grid.time is None:
         if not settings.allow_gaps or grid.gaps.size == 0:
@@ -382,6 +387,7 @@ def condition(record: Record, settings: ConditioningSettings | None = None, *, s
     clipped = _clipping(signed)  # the file's force, once for all its parts
     for c in out:
         c.report["warnings"].extend(clipped)
+        _report_spikes(c, signed, spikes)
     if dropped:
         out[0].report["notes"].append(f"parts without steady cycles left out: {', '.join(dropped)}")
     return out
@@ -494,6 +500,7 @@ def _condition_stretch(record: Record, grid: _Grid, table: dict, k0: int, k1: in
     frequency = float(1.0 / np.mean(periods))
     amplitude_mm = float(np.mean(amplitudes) * 1e3)
     conditions, sources = dict(record.conditions), dict(record.sources)
+    sampling = _check_sampling(record, t[window], x[window], bounds, frequency, step)
     _check_stated(record, "frequency_Hz", frequency, "Hz", conditions, sources)
     _check_stated(record, "amplitude_mm", amplitude_mm, "mm", conditions, sources)
     if "velocity" in data:
@@ -501,7 +508,9 @@ def _condition_stretch(record: Record, grid: _Grid, table: dict, k0: int, k1: in
     # zero, speed and temperature on the whole piece (the filter's full support at the window's edges), then the window
     zero = {"mean": float(np.mean(x[window])), "first": float(x[0]), "none": 0.0}[settings.stroke_zero]
     data["stroke"] = x - zero
-    speed = estimate_speed(dataclasses.replace(record, data=data, conditions=conditions), smoothing_speed=smoothing_speed)
+    speed = estimate_speed(dataclasses.replace(record, data=data, conditions=conditions), smoothing_speed=smoothing_speed,
+                           longest=sampling.pop("longest_filter"))
+    _check_speed(record, speed.values[window], frequency, amplitude_mm)
     cut = {name: np.asarray(values)[window] for name, values in data.items()}
     report_T = None
     if "temperature" in cut:
@@ -519,7 +528,8 @@ def _condition_stretch(record: Record, grid: _Grid, table: dict, k0: int, k1: in
     conditioned = dataclasses.replace(record, data=cut, conditions=conditions, sources=sources, speed=cut_speed,
                                       lines=lines, cycles=np.asarray(bounds, dtype=np.int64))
     energy = cycle_energy(cut["stroke"], cut["force"], bounds)
-    at_rest = turning_force(cut["stroke"], cut_speed.values, cut["force"], bounds)
+    turns = turn_forces(cut["stroke"], cut_speed.values, cut["force"])
+    at_rest = None if turns is None else turns["mean_N"]
     report = {
         "file": record.path.name,
         "path": str(record.path),
@@ -538,11 +548,157 @@ def _condition_stretch(record: Record, grid: _Grid, table: dict, k0: int, k1: in
         "temperature": report_T,
         "energy_J_per_cycle": round(float(np.mean(energy)), 6),
         "turning_force_N": None if at_rest is None else round(at_rest, 4),
+        "quality": {**sampling, "spikes": {}, "turns": None if turns is None else {
+            k: round(float(turns[k]), 4) for k in ("top_N", "bottom_N", "stiffness_N_m")}},
         "warnings": [],
         "notes": [],
     }
-    _check_dissipation(record, energy, cut["stroke"], cut["force"], at_rest, flips, report)
+    _sampling_notes(record, report)
+    _check_dissipation(record, energy, cut["stroke"], cut["force"], turns, flips, report, rate=1.0 / step)
     return Conditioned(record=conditioned, report=report)
+
+
+# --- quality: spikes, sampling, shape, speed ----------------------------------------------------
+def _despiked(record: Record) -> tuple[Record, dict]:
+    """Spikes in the force, the stroke and a velocity column replaced by their running median (Hampel-type test).
+
+    A channel with more than :data:`~isu_bench.identify.io.quality.SPIKE_REFUSED` of its samples spikes is
+    not a signal, and is refused naming its column.
+    """
+    data, found = dict(record.data), {}
+    for name, column in SPIKE_CHANNELS:
+        if name not in data:
+            continue
+        spikes = quality.despike(data[name])
+        if not spikes.count:
+            continue
+        if spikes.count > quality.SPIKE_REFUSED * spikes.mask.size:
+            src = record.columns[column]
+            raise ConditionError(
+                f"{record.path}: column {src.header}: {spikes.count} of its {spikes.mask.size} samples "
+                f"({spikes.count / spikes.mask.size:.1%}) leave their neighbours by up to "
+                f"{src.from_si(spikes.largest):.4g} {src.unit} (spikes, by a Hampel test over {quality.SPIKE_WINDOW} "
+                f"samples): more than {quality.SPIKE_REFUSED:.0%} is no signal; check the channel (its cable, its "
+                f"grounding, its sample rate) and record again"
+            )
+        data[name] = spikes.values
+        found[name] = spikes
+    return dataclasses.replace(record, data=data), found
+
+
+def _report_spikes(conditioned: Conditioned, record: Record, found: dict) -> None:
+    """The spikes replaced within a conditioned part's window: counted in its quality, named in its notes or warnings."""
+    rep = conditioned.report
+    t = record.data["time"]
+    t0 = float(t[0])
+    start, end = rep["window"]["start_s"] + t0, rep["window"]["end_s"] + t0
+    for name, column in SPIKE_CHANNELS:
+        spikes = found.get(name)
+        if spikes is None:
+            continue
+        when = t[spikes.mask]
+        count = int(np.count_nonzero((when >= start - 1e-9) & (when <= end + 1e-9)))
+        rep["quality"]["spikes"][name] = count
+        if not count:
+            continue
+        src = record.columns[column]
+        share = count / max(rep["window"]["samples"], 1)
+        text = (f"column {src.header}: {count} spike(s) in the steady window (1 in "
+                f"{1 / share:.0f} samples, up to {src.from_si(spikes.largest):.4g} {src.unit} from the running median of "
+                f"{quality.SPIKE_WINDOW} samples) replaced by that median (a Hampel test, {quality.SPIKE_SIGMAS:g} robust "
+                f"standard deviations)")
+        if share > quality.SPIKE_WARNING:
+            rep["warnings"].append(f"{rep['file']}: {text}; so many point to the channel's cabling or grounding: check it")
+        else:
+            rep["notes"].append(text)
+
+
+def _check_stated_sampling(record: Record, step: float) -> None:
+    """A stated frequency (flag or sidecar) too fast for the sample rate: under-sampled, and named so."""
+    stated = record.conditions.get("frequency_Hz")
+    if stated is None or not np.isfinite(stated) or stated <= 0:
+        return
+    if 1.0 / (stated * step) < quality.MIN_SAMPLES_PER_CYCLE:
+        raise ConditionError(_undersampled(record, stated, step, f"the {record.sources.get('frequency_Hz')} gives"))
+
+
+def _undersampled(record: Record, frequency: float, step: float, said: str) -> str:
+    rate = 1.0 / step
+    per_cycle = rate / frequency
+    apparent = abs(frequency - rate * np.round(frequency / rate))
+    alias = (f"; above half the sample rate the stroke is aliased: it reads as a {apparent:.4g} Hz motion, run "
+             f"backwards" if frequency > rate / 2 else "")
+    return (f"{record.path}: under-sampled: {said} {frequency:.4g} Hz, sampled at {rate:.5g} Hz: {per_cycle:.3g} "
+            f"samples per cycle{alias}; reading a speed and the force at it needs {quality.MIN_SAMPLES_PER_CYCLE} or "
+            f"more: record at {quality.MIN_SAMPLES_PER_CYCLE * frequency:.4g} Hz or more")
+
+
+def _check_sampling(record: Record, t, x, bounds, frequency: float, step: float) -> dict:
+    """Samples per cycle and per transition, and the stroke against its sinusoid (see :mod:`isu_bench.identify.io.quality`).
+
+    Returns the quality entry's numbers and ``longest_filter``, the longest speed filter a stroke
+    that is not a sinusoid allows (None for a sinusoid).
+    """
+    header = record.columns["time_s"].header
+    if frequency > FREQUENCY_LIMIT:
+        raise ConditionError(
+            f"{record.path}: the stroke oscillates at {frequency:.4g} Hz with the time of column {header} (read in "
+            f"{record.columns['time_s'].unit}); no damper test strokes faster than {FREQUENCY_LIMIT:g} Hz: is the time "
+            f"in another unit? declare it, e.g. --column 'time_s={header}@ms'"
+        )
+    per_cycle = 1.0 / (frequency * step)
+    if per_cycle < quality.MIN_SAMPLES_PER_CYCLE:
+        raise ConditionError(_undersampled(record, frequency, step, "the stroke oscillates at"))
+    transition = quality.samples_per_transition(x, bounds)
+    residual = quality.sinusoid_residual(t, x, frequency)
+    longest = None
+    if residual > quality.SINE_TOLERANCE:
+        if transition < quality.MIN_TRANSITION_SAMPLES:
+            rate = 1.0 / step
+            raise ConditionError(
+                f"{record.path}: under-sampled: the stroke (column {record.columns['stroke_mm'].header}) crosses from "
+                f"10 to 90 % of its range in {transition:.3g} samples at {rate:.5g} Hz ({transition * step * 1e3:.3g} ms), "
+                f"too few to read its speed (it is {residual:.1%} of its amplitude off a sinusoid, so its speed peaks "
+                f"in the transitions); at least {quality.MIN_TRANSITION_SAMPLES} are needed: record at "
+                f"{rate * quality.MIN_TRANSITION_SAMPLES / transition:.4g} Hz or more"
+            )
+        # a third of a transition: short enough to follow the speed's peak there (within 0.5 % for a tanh-square
+        # stroke), long enough that the stroke's noise does not lift it
+        longest = int(transition / 3)
+    return {"samples_per_cycle": round(per_cycle, 3), "samples_per_transition": round(transition, 3),
+            "sine_residual_pct": round(100 * residual, 4), "longest_filter": longest}
+
+
+def _sampling_notes(record: Record, report: dict) -> None:
+    """A stroke off its sinusoid: how its peaks are read (a note), and a warning when it is far off."""
+    q = report["quality"]
+    residual = q["sine_residual_pct"] / 100
+    if residual <= quality.SINE_TOLERANCE:
+        return
+    text = (f"the stroke is {residual:.1%} of its amplitude (RMS) off the sinusoid at its "
+            f"{report['frequency_Hz']['value']:.4g} Hz; its peak speed is not where it passes its centre: the peak "
+            f"forces are read at the top of each half-cycle's speed, and the speed filter is kept within a third of a "
+            f"transition ({q['samples_per_transition']:.3g} samples)")
+    if residual > quality.SINE_WARNING:
+        report["warnings"].append(f"{report['file']}: {text}; a damping test drives a sinusoid: flat tops or a square-ish "
+                                  f"stroke are an actuator at its limit (displacement, flow, servo gain): check the dyno's "
+                                  f"program")
+    else:
+        report["notes"].append(text)
+
+
+def _check_speed(record: Record, v, frequency: float, amplitude_mm: float) -> None:
+    """A speed no bench strokes a damper at: a clock or a stroke in another unit."""
+    top = float(np.max(np.abs(v))) if v.size else 0.0
+    if top <= VELOCITY_LIMIT:
+        return
+    time_src, stroke_src = record.columns["time_s"], record.columns["stroke_mm"]
+    raise ConditionError(
+        f"{record.path}: the stroke moves at up to {top:.4g} m/s ({amplitude_mm:.4g} mm at {frequency:.4g} Hz, with "
+        f"column {time_src.header} read in {time_src.unit} and column {stroke_src.header} in {stroke_src.unit}); no "
+        f"bench strokes a damper faster than {VELOCITY_LIMIT:g} m/s: is the time or the stroke in another unit? declare "
+        f"it, e.g. --column 'time_s={time_src.header}@ms'"
+    )
 
 
 def _check_velocity(record: Record, t, x, v, flips) -> None:
@@ -613,12 +769,17 @@ def cycle_energy(x, F, bounds) -> np.ndarray:
     return np.asarray(out)
 
 
-def turning_force(x, v, F, bounds) -> float | None:
-    """The force where the stroke turns (speed through zero), the mean of both ends [N].
+def turn_forces(x, v, F) -> dict | None:
+    """The force where the stroke turns (speed through zero), at the top and at the bottom [N], and the loop's stiffness.
 
-    At the turning points the damping force and the friction vanish; averaging the top and the
-    bottom cancels a linear stiffness about the centre. What is left is the gas force and the load
-    cell's zero: the force at rest.
+    At a viscous damper's turning points the damping force and the friction vanish; what is
+    left is the gas force and the load cell's zero (the force at rest) plus the loop's
+    stiffness times the stroke, which the mean of the top and the bottom (``mean_N``, the force
+    at rest) cancels. A hysteretic damper's force at a turn is the force of the stroke just
+    ended (its friction, a Bouc-Wen element's yield force): positive at the end of compression,
+    negative at the end of rebound, by amounts that need not be equal. ``top_N`` and
+    ``bottom_N`` are the two with the loop's stiffness (:func:`isu_bench.identify.io.quality.centre_stiffness`)
+    taken out: a force at rest, where there is no hysteresis.
     """
     turns = np.flatnonzero(np.sign(v[:-1]) != np.sign(v[1:]))
     if turns.size < 2:
@@ -627,15 +788,25 @@ def turning_force(x, v, F, bounds) -> float | None:
     bottom = turns[x[turns] < 0]
     if not top.size or not bottom.size:
         return None
-    return float(0.5 * (np.mean(F[top]) + np.mean(F[bottom])))
+    F_top, F_bottom = float(np.mean(F[top])), float(np.mean(F[bottom]))
+    k = quality.centre_stiffness(x, v, F)
+    return {"mean_N": 0.5 * (F_top + F_bottom), "stiffness_N_m": k,
+            "top_N": F_top - k * float(np.mean(x[top])), "bottom_N": F_bottom - k * float(np.mean(x[bottom]))}
 
 
-def _check_dissipation(record: Record, energy, x, F, at_rest, flips, report) -> None:
-    """A damper dissipates: the loop's energy must be positive and measurable; a negative force at rest is flagged."""
+def turning_force(x, v, F, bounds=None) -> float | None:
+    """The force at rest: the mean of the force where the stroke turns at its top and at its bottom [N] (:func:`turn_forces`)."""
+    turns = turn_forces(x, v, F)
+    return None if turns is None else turns["mean_N"]
+
+
+def _check_dissipation(record: Record, energy, x, F, turns, flips, report, *, rate: float) -> None:
+    """A damper dissipates: the loop's energy must be positive and measurable; a force in tension at both turns is flagged."""
     mean = float(np.mean(energy))
     box = float(np.ptp(x) * np.ptp(F))
     error = _energy_noise(x, F, report["window"]["cycles"])
     cycles = report["window"]["cycles"]
+    at_rest = None if turns is None else turns["mean_N"]
     if abs(mean) < MEASURABLE * box or abs(mean) < SIGNIFICANCE * error:
         raise ConditionError(
             f"{record.path}: no measurable dissipation: the loop of force against stroke over the {cycles} steady cycles "
@@ -646,16 +817,29 @@ def _check_dissipation(record: Record, energy, x, F, at_rest, flips, report) -> 
     if mean < 0:
         raise ConditionError(
             f"{record.path}: the loop of force against stroke over the {cycles} steady cycles returns {-mean:.4g} J per "
-            f"cycle instead of dissipating it; {_flip_hint(record, at_rest, flips)}"
+            f"cycle instead of dissipating it; {_flip_hint(record, at_rest, flips, rate)}"
         )
+    if turns is None:
+        return
     peak = float(np.max(np.abs(F)))
-    if at_rest is not None and at_rest < -AT_REST_SHARE * peak:
+    top, bottom, margin = turns["top_N"], turns["bottom_N"], AT_REST_SHARE * peak
+    if max(top, bottom) < -margin:
         report["warnings"].append(
-            f"{record.path.name}: the force where the stroke turns is {at_rest:+.4g} N ({at_rest / peak:+.1%} of the peak "
-            f"force): either a load cell's zero, or the stroke and the force both recorded the other way (the loop "
-            f"dissipates either way, so the data cannot tell): a gas force pushes the rod out and reads positive with "
-            f"compression positive; if both are reversed, give --flip stroke --flip force (compression and rebound "
-            f"swap), else nothing"
+            f"{record.path.name}: the force is in tension at both turns of the stroke ({top:+.4g} N at the end of "
+            f"compression, {bottom:+.4g} N at the end of rebound, the loop's stiffness taken out; "
+            f"{max(top, bottom) / peak:+.1%} of the peak force): either a load cell's zero, or the stroke and the force "
+            f"both recorded the other way (the loop dissipates either way, so the data cannot tell): a gas force pushes "
+            f"the rod out and reads positive with compression positive, and so does a damper's own force at the end of "
+            f"compression; if both are reversed, give --flip stroke --flip force (compression and rebound swap), else "
+            f"nothing"
+        )
+    elif 0.5 * (top + bottom) < -margin:
+        report["notes"].append(
+            f"the force where the stroke turns, the loop's stiffness ({turns['stiffness_N_m'] / 1e3:.4g} N/mm) taken out, "
+            f"is {top:+.4g} N at the end of compression and {bottom:+.4g} N at the end of rebound: the force of the stroke "
+            f"just ended (a hysteretic damper's friction or yield force, a compliance's lag), not a force at rest, so "
+            f"their mean ({0.5 * (top + bottom):+.4g} N) is no gas force; checked only that they are not both in "
+            f"tension (stroke and force both reversed)"
         )
 
 
@@ -671,21 +855,24 @@ def _energy_noise(x, F, cycles: int) -> float:
     return noise_level(F) * steps / np.sqrt(max(cycles, 1))
 
 
-def _flip_hint(record: Record, at_rest, flips) -> str:
+def _flip_hint(record: Record, at_rest, flips, rate: float) -> str:
+    alias = ("" if record.sources.get("frequency_Hz") not in (None, "estimated") else
+             f" (unless the motion is faster than half the {rate:.4g} Hz sample rate: an aliased stroke runs backwards "
+             f"too; state its --frequency-hz)")
     given = ", ".join(f"--flip {f.text}" for f in flips if f.quantity != "velocity")
     done = {f.quantity for f in flips} & {"stroke", "force"}
     if given:
         if len(done) == 1:
             other = "force" if "stroke" in done else "stroke"
             return (f"with {given} it still returns energy: remove that flip for this file, or flip its {other} too "
-                    f"(--flip {other}={record.path}, or =FOLDER for every file of its folder)")
-        return f"with {given} it still returns energy: remove one of the flips for this file"
+                    f"(--flip {other}={record.path}, or =FOLDER for every file of its folder){alias}")
+        return f"with {given} it still returns energy: remove one of the flips for this file{alias}"
     likely_force = at_rest is not None and at_rest < 0
     first, second = ("force", "stroke") if likely_force else ("stroke", "force")
     why = (f" (the force at rest is {at_rest:+.4g} N: a gas force pushes the rod out, so it reads positive when "
            f"compression is positive)") if likely_force else ""
     return (f"a damper dissipates, so the force or the stroke is recorded with the other sign: give --flip {first}"
-            f"{why}, or --flip {second}; --flip QUANTITY=PATH flips only the files at or under PATH")
+            f"{why}, or --flip {second}; --flip QUANTITY=PATH flips only the files at or under PATH{alias}")
 
 
 def mean_cycle(record: Record, series: dict, *, points: int = 200) -> dict:
@@ -736,4 +923,5 @@ def condition_records(records, settings: ConditioningSettings | None = None, *, 
 
 
 __all__ = ["Conditioned", "ConditioningSettings", "Flip", "base_path", "condition", "condition_records", "crossings",
-           "cycle_energy", "cycle_table", "mean_cycle", "parse_window", "steady_stretches", "turning_force"]
+           "cycle_energy", "cycle_table", "mean_cycle", "parse_window", "steady_stretches", "turn_forces",
+           "turning_force"]

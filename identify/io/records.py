@@ -37,6 +37,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from isu_bench.identify.io import quality
 from isu_bench.identify.io.columns import ColumnMapping, Source, is_label, quantity
 from isu_bench.identify.errors import ConditionError, InputError
 from isu_bench.rig.errors import ProgramError
@@ -54,8 +55,11 @@ STROKE_LIMIT = 1.0  # m: without a unit, no damper dyno strokes further
 VELOCITY_LIMIT = 100.0  # m/s: far beyond any bench's stroke velocity
 CURRENT_LIMIT = 10.0  # A: without a unit, no proportional valve's current goes higher
 TIME_LIMIT = 1e6  # s: a run lasts less than twelve days
+RATE_LIMIT = 1e6  # Hz: no bench logs a run faster (the twin's fastest is a tenth of it)
+SECONDS_RATE = 1e5  # Hz: stamps stepping faster than this that read as Excel serial days are days
 CURRENT_TOLERANCE = 0.02  # A between a stated current and the column's mean
 STEADY_CURRENT = 0.05  # A: largest 5-95 % spread of a steady current column
+UNDERSAMPLED_TONE = 0.25  # of a stroke's power in one tone: a motion, not noise, however it changes sample to sample
 
 
 @dataclass(frozen=True)
@@ -270,12 +274,15 @@ def record_from_frame(df: pd.DataFrame, *, path: Path, sha256: str, meta: dict, 
     if "setting" in sources and "setting" in entry.fit_columns:
         columns["setting"] = sources["setting"]
         data_setting = _label_column(df, sources["setting"].header, path)
+    clock = []
     if "time" in data:
+        clock = _serial_days(frame, data, columns["time_s"], entry)
         _check_duplicate_rows(path, frame)
         check_time(frame["time"], path, column=columns["time_s"].header, rounded_ok=True)
         _check_rate(path, data["time"], columns["time_s"], entry)
     _check_ranges(path, frame, data, columns, unit, entry)
     conditions, how, notes = _conditions(path, data, columns, meta, flags, unit, data_setting, entry)
+    notes = [*clock, *notes]
     if meta and not meta.get("complete", True):
         notes = (*notes, "the sidecar marks the run as incomplete (cut short); its samples are used")
     return Record(
@@ -430,10 +437,42 @@ def _check_duplicate_rows(path: Path, frame: pd.DataFrame) -> None:
                          f"({int(same.sum())} such row(s)): a logger's duplicated write; delete the repeated rows")
 
 
+def _serial_days(frame: pd.DataFrame, data: dict, source: Source, entry) -> list[str]:
+    """A numeric time column of Excel serial days (its stamps are dates, 45426.0 is 2024-05-14) read as days.
+
+    Read as seconds, such stamps step a few microseconds (a 300 Hz logger becomes 26 MHz). They
+    are days when the column states no unit, every stamp is a date in a bench's lifetime
+    (:data:`isu_bench.identify.io.quality.EXCEL_DAYS`), the stamps read as seconds step faster than
+    :data:`SECONDS_RATE` and read as days at a rate a run is logged at: then they are converted to
+    seconds from the first row (as date-time stamps are), with a note. ``frame`` and ``data`` are
+    changed in place.
+    """
+    t = data["time"]
+    if source.unit_from == "explicit" or source.unit != "s" or t.size < 3 or not quality.serial_days(t):
+        return []
+    step = float(np.median(np.diff(t)))
+    lowest = entry.min_rate_hz or 0.0
+    if step <= 0 or 1.0 / step <= SECONDS_RATE or not lowest <= 1.0 / (step * quality.SECONDS_PER_DAY) <= RATE_LIMIT:
+        return []
+    seconds = (t - t[0]) * quality.SECONDS_PER_DAY
+    data["time"] = seconds
+    frame["time"] = seconds
+    return [f"column {source.header} holds Excel serial days (the first, {t[0]:.6f}, is {quality.serial_date(t[0])}): read "
+            f"as days and converted to seconds from the first row, a sample rate of "
+            f"{1.0 / (step * quality.SECONDS_PER_DAY):.5g} Hz"]
+
+
 def _check_rate(path: Path, time, source: Source, entry) -> None:
-    """A sample rate no bench logs a run at: the stamps are most likely milliseconds read as seconds."""
+    """A sample rate no bench logs a run at: stamps in milliseconds read as seconds, or in days, or in microseconds."""
     limit = entry.min_rate_hz
     step = float(np.median(np.diff(time))) if time.size > 1 else 0.0
+    if step > 0 and 1.0 / step > RATE_LIMIT:
+        if quality.serial_days(source.from_si(time)) and source.unit_from == "explicit":
+            hint = f"Excel serial days? they are read as days when the column states no unit: drop the @{source.unit}"
+        else:
+            hint = f"are the stamps in a longer unit (minutes, days)? declare it, e.g. --column 'time_s={source.header}@min'"
+        raise InputError(f"{path}: column {source.header}: the stamps step {source.from_si(step):.4g} {source.unit}, a "
+                         f"sample rate of {1.0 / step:.4g} Hz; no bench logs a run faster than {RATE_LIMIT:g} Hz: {hint}")
     if limit is None or step <= 0 or 1.0 / step >= limit:
         return
     hint = ("" if source.unit_from == "explicit" or source.unit != "s" else
@@ -468,6 +507,27 @@ def _check_motion(path: Path, data: dict, source: Source, program: str) -> None:
             f"{path}: column {source.header}: the stroke sweeps only {shown} peak to peak; a {program} run sweeps tens of "
             f"millimetres (more than {2 * MIN_AMPLITUDE * 1e3:g} mm). Are the values in metres? Declare the unit: "
             f"--column 'stroke_mm={source.header}@m'"
+        )
+    time = data.get("time")
+    step = float(time[-1] - time[0]) / (time.size - 1) if time is not None and time.size > 1 else 0.0
+    if step > 0 and spread >= 2 * MIN_AMPLITUDE:
+        # a tone too fast for the sample rate changes by its whole size from sample to sample, as noise does
+        frequency, share = quality.dominant_tone(stroke, step)
+        per_cycle = 1.0 / (frequency * step) if frequency > 0 else np.inf
+        if share >= UNDERSAMPLED_TONE and per_cycle < quality.MIN_SAMPLES_PER_CYCLE:
+            rate = 1.0 / step
+            raise InputError(
+                f"{path}: column {source.header}: under-sampled: the stroke ({shown} peak to peak) oscillates at about "
+                f"{frequency:.4g} Hz ({share:.0%} of its power), sampled at {rate:.5g} Hz: {per_cycle:.3g} samples per "
+                f"cycle, too few to follow it (or a faster motion aliased down to {frequency:.4g} Hz); reading a speed "
+                f"and the force at it needs {quality.MIN_SAMPLES_PER_CYCLE} or more: record at "
+                f"{quality.MIN_SAMPLES_PER_CYCLE * frequency:.4g} Hz or more"
+            )
+    if spread >= 2 * MIN_AMPLITUDE and step > 0:
+        raise InputError(
+            f"{path}: column {source.header}: the stroke spans {shown} but changes from one sample to the next by as much "
+            f"as it varies overall: sensor noise, or a motion too fast for the {1.0 / step:.5g} Hz sample rate "
+            f"(under-sampled: a {program} run needs {quality.MIN_SAMPLES_PER_CYCLE} samples per cycle or more)"
         )
     raise InputError(
         f"{path}: column {source.header}: the run has no motion (the stroke spans {shown}, sensor noise only); "

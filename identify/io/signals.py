@@ -20,6 +20,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.signal import savgol_coeffs, savgol_filter
 
+from isu_bench.identify.io.quality import noise_level  # noqa: F401 (where the fit's modules look for it)
 from isu_bench.identify.io.records import Record
 from isu_bench.rig.physics.friction import seal_friction
 
@@ -57,13 +58,20 @@ class SpeedEstimate:
         return self.values, self.source, self.noise, self.window_samples
 
 
-def estimate_speed(record: Record, *, smoothing_speed: float) -> SpeedEstimate:
-    """The wheel speed of a record (see the module notes); ``conditions["frequency_Hz"]`` sets the filter."""
+def estimate_speed(record: Record, *, smoothing_speed: float, longest: int | None = None) -> SpeedEstimate:
+    """The wheel speed of a record (see the module notes); ``conditions["frequency_Hz"]`` sets the filter.
+
+    ``longest`` caps the filter's window [samples]: a stroke that is not a sinusoid (a square-ish
+    one) moves in transitions shorter than its period says, and a window of 5 % of the period
+    would smooth its speed's peaks away.
+    """
     t = record.data["time"]
     dt = np.diff(t)
     step = float(np.median(dt))
     period = 1.0 / record.conditions["frequency_Hz"]
     window = max(5, int(round(SMOOTHING_WINDOW * period / step)) | 1)
+    if longest is not None:
+        window = max(5, min(window, int(longest) | 1))
     window = min(window, len(t) if len(t) % 2 else len(t) - 1)
     uniform = np.max(np.abs(dt / step - 1.0)) < 0.01
     if record.has("velocity"):
@@ -93,18 +101,6 @@ def wheel_speed(record: Record, *, smoothing_speed: float) -> tuple[np.ndarray, 
     """
     speed = record.speed if record.speed is not None else estimate_speed(record, smoothing_speed=smoothing_speed)
     return speed.as_tuple()
-
-
-def noise_level(x) -> float:
-    """Standard deviation of white noise on a smooth signal, from its third differences (robust, MAD).
-
-    A signal sampled densely changes its third difference by far less than the noise does
-    (Var(d3 e) = 20 sigma^2), so the median absolute third difference measures the noise.
-    """
-    d3 = np.diff(np.asarray(x, dtype=float), 3)
-    if d3.size == 0:
-        return 0.0
-    return float(1.4826 * np.median(np.abs(d3 - np.median(d3))) / np.sqrt(20.0))
 
 
 _HERMITE = np.polynomial.hermite.hermgauss(24)

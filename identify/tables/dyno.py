@@ -17,14 +17,21 @@ TITLES = {
                    "(compression positive; the gas force is in it, as the load cell reads it), with its spread over "
                    "the cycles."),
     "force_velocity": ("Force against velocity", "The force averaged in velocity bins over every steady sample of a "
-                       "setting's files in a temperature bin, per direction."),
+                       "setting's files in a temperature bin, per direction: the mean of the two halves of the stroke "
+                       "that reach the speed (approaching its centre and leaving it), so that the loop's stiffness and "
+                       "lag cancel; cycles: the steady cycles that pass the bin on both halves (a bin one half alone "
+                       "reaches is left out); force_stderr_n: the standard error of the force."),
+    "peak_force_temperature": ("Peak force against temperature", "For each file whose oil temperature sweeps during "
+                               "the test: the force at peak velocity of every steady half-cycle against its cycle's "
+                               "temperature, and the slope of the straight line through them with its standard error."),
     "loop_energy": ("Energy per cycle", "The energy each steady cycle dissipates (the loop area of force against "
                     "stroke) and its mean power."),
 }
 FORMATS = {
     "temperature_C": "{:.1f}", "frequency_hz": "{:.4g}", "peak_velocity_m_s": "{:.4f}", "peak_force_n": "{:.1f}",
     "peak_force_std_n": "{:.2f}", "velocity_m_s": "{:.4f}", "force_n": "{:.1f}", "force_std_n": "{:.1f}",
-    "start_s": "{:.3f}", "end_s": "{:.3f}", "energy_j": "{:.3f}", "power_w": "{:.2f}",
+    "start_s": "{:.3f}", "end_s": "{:.3f}", "energy_j": "{:.3f}", "power_w": "{:.2f}", "force_stderr_n": "{:.1f}",
+    "temperature_from_C": "{:.1f}", "temperature_to_C": "{:.1f}", "slope_n_per_k": "{:.2f}", "slope_stderr_n_per_k": "{:.2f}",
 }
 
 
@@ -45,6 +52,13 @@ def dyno_tables(fit: dict, tables: Tables) -> None:
                      .agg(cycles=("cycle", "size"), temperature_C=("temperature_C", "median"),
                           energy_j=("energy_j", "mean"), power_w=("power_w", "mean")).reset_index())
             text += " Per file: the mean over its cycles (loop_energy.csv has every cycle)."
+        if name == "peak_force_temperature":  # the CSV has every half-cycle; the page the line per file and direction
+            shown = (frame.groupby(["file", "setting", "direction"], sort=False)
+                     .agg(cycles=("cycle", "size"), temperature_from_C=("temperature_C", "min"),
+                          temperature_to_C=("temperature_C", "max"), peak_force_n=("peak_force_n", "mean"),
+                          slope_n_per_k=("slope_n_per_k", "first"),
+                          slope_stderr_n_per_k=("slope_stderr_n_per_k", "first")).reset_index())
+            text += " Per file and direction: the line (peak_force_temperature.csv has every half-cycle)."
         tables.markdown[name] = f"# {title}\n\n{text}\n\n{markdown_table(shown, FORMATS)}\n"
 
 

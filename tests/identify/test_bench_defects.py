@@ -162,11 +162,12 @@ def test_stroke_and_force_both_reversed_dissipate_but_the_force_at_rest_is_flagg
     sheet = tmp_path / "sheet"
     assert cli("identify", "characterize", folder, "--out", sheet) == 0
     err = capsys.readouterr().err
-    # the ISU's gas force (some 23 kN) pushes the rod out: read the other way it is the force at rest, negative
-    assert f"isu: warning: {RUN}.csv: the force where the stroke turns is -2" in err
+    # the ISU's gas force (some 23 kN) pushes the rod out: read the other way it is in tension at both turns
+    assert f"isu: warning: {RUN}.csv: the force is in tension at both turns of the stroke (-2" in err
     assert "give --flip stroke --flip force" in err
     runs = json.loads((sheet / "conditioning.json").read_text())["runs"]
     assert all(r["turning_force_N"] < -20e3 and r["warnings"] for r in runs)
+    assert all(max(r["quality"]["turns"]["top_N"], r["quality"]["turns"]["bottom_N"]) < -15e3 for r in runs)
 
 
 # --- a force that does not follow the motion -------------------------------------------------------------------------
@@ -459,7 +460,7 @@ def test_the_force_velocity_table_keeps_a_warm_file_and_a_cold_one_apart(cli, ca
     assert cli("identify", "characterize", folder, *READ, "--out", sheet) == 0, capsys.readouterr().err
     table = pd.read_csv(sheet / "force_velocity.csv")
     assert list(table.columns) == ["setting", "temperature_C", "direction", "velocity_m_s", "force_n", "force_std_n",
-                                   "samples"]
+                                   "force_stderr_n", "loop_n", "samples", "cycles"]
     assert sorted(table.temperature_C.round().unique()) == [25.0, 70.0]
     for _, curve in table.groupby("temperature_C"):
         assert (curve.samples > 0).all() and set(curve.direction) == {"compression", "rebound"}

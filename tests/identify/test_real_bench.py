@@ -277,8 +277,11 @@ def test_the_tables_of_a_generic_fit_are_its_own(auto_fit, bench, cli, capsys):
     assert cli("identify", "tables", root / "fit.json", "--out", root / "tables") == 0
     said = capsys.readouterr().out
     written = sorted(p.name for p in (root / "tables").iterdir())
-    assert written == sorted(f"{n}.{e}" for n in ("model", "peak_force", "force_velocity", "loop_energy")
-                             for e in ("csv", "md"))
+    # the campaign's 1 Hz file is heated from 27 to 70 C: its peak forces per temperature too
+    assert written == sorted(f"{n}.{e}" for n in ("model", "peak_force", "force_velocity", "loop_energy",
+                                                  "peak_force_temperature") for e in ("csv", "md"))
+    swept = pd.read_csv(root / "tables" / "peak_force_temperature.csv")
+    assert set(swept.file) == {"dyno_1Hz.csv"} and swept.temperature_C.max() - swept.temperature_C.min() > 30
     assert "table9: not written (the damper was fitted with the" in said
     model = pd.read_csv(root / "tables" / "model.csv")
     assert len(model) == len(auto_fit["damper"]["groups"]) and "F_0" in model.columns and "F_0_stderr" in model.columns
