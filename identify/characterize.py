@@ -13,9 +13,12 @@ damper engineer expects (``isu identify characterize``, and in fit.json and the 
   velocity the stroke passes its centre, so a linear stiffness adds nothing there; the gas force
   is in it, as a dyno's load cell reads it;
 - **force_velocity**: per setting, temperature bin (:mod:`isu_bench.identify.io.binning`, 5 K, the fit's
-  bins; a heated file's cycles go to their own bins) and direction, the force averaged in
-  velocity bins over every steady sample of the setting's files there (several speeds make one
-  curve; a warm file and a cold one make two, not one blend);
+  bins; a heated file's cycles go to their own bins) and direction, the force at set speeds,
+  interpolated on every pass through them and the two halves of the stroke averaged alike
+  (:func:`force_velocity`; several speeds make one curve; a warm file and a cold one make two,
+  not one blend);
+- **peak_force_temperature**: for a file whose temperature sweeps, every half-cycle's peak force
+  against its cycle's temperature and the slope through them (:func:`peak_force_temperature`);
 - the **temperature** of a file is its cycles' median measured temperature, or the stated one
   (sidecar or ``--temperature-c``) when it has no temperature column;
 - **loop_energy**: per cycle and file, the energy dissipated, the loop area of force against
@@ -241,37 +244,55 @@ def force_velocity(records, *, bins: int = VELOCITY_BINS, temperature_bin: float
             top = float(np.max(sign * v)) if v.size else 0.0
             if top <= 0:
                 continue
-            edges = np.linspace(0.0, top, bins + 1)
-            centres = 0.5 * (edges[1:] + edges[:-1])
-            passes = pd.DataFrame([row for part in parts for row in _passes(*part, sign, centres)],
-                                  columns=["bin", "leaving", "cycle", "force", "x", "a"])
-            if passes.empty:
+            width = top / bins
+            events = pd.concat([_passes(*part, sign=sign, width=width, bins=bins, first=k * len(v))
+                                for k, part in enumerate(parts)], ignore_index=True)
+            if events.empty:
                 continue
-            counts = np.bincount(np.clip(np.digitize(sign * v[sign * v > 0], edges) - 1, 0, bins - 1), minlength=bins)
-            halves = passes.groupby(["bin", "leaving"]).agg(F=("force", "mean"), var=("force", lambda f: f.var(ddof=0)),
-                                                            n=("force", "size"), cycles=("cycle", frozenset))
-            spread = passes.groupby("bin")["force"].std(ddof=0)
-            kept = []
-            for b in sorted(set(passes["bin"])):
-                if (b, True) not in halves.index or (b, False) not in halves.index:
-                    continue
-                lo, hi = halves.loc[(b, False)], halves.loc[(b, True)]
-                both = len(lo["cycles"] & hi["cycles"])
-                if both < 1:
-                    continue
-                kept.append({"setting": setting, "temperature_C": np.nan if nominal is None else float(nominal),
-                             "direction": direction, "velocity_m_s": sign * float(centres[b]),
-                             "force_n": 0.5 * float(lo["F"] + hi["F"]), "force_std_n": float(spread[b]),
-                             "force_stderr_n": 0.5 * float(np.sqrt(lo["var"] / lo["n"] + hi["var"] / hi["n"])),
-                             "loop_n": 0.5 * sign * float(hi["F"] - lo["F"]), "samples": int(counts[b]), "cycles": both,
-                             "bin": b})
-            shift = _lag_shift(passes, kept)
-            rows += [{k: r[k] for k in FORCE_VELOCITY_COLUMNS} for r, s_r in zip(kept, shift)
-                     if s_r <= LAG_SHARE * abs(r["velocity_m_s"])]
-    return pd.DataFrame(rows, columns=FORCE_VELOCITY_COLUMNS)
+            # a pass whose noisy speed crosses a bin's speed more than once: the mean of its crossings
+            passes = events.groupby(["segment", "bin"], sort=False).agg(
+                leaving=("leaving", "first"), cycle=("cycle", "first"), force=("force", "mean"), x=("x", "mean"),
+                a=("a", "mean")).reset_index()
+            table = _rows(passes, sign, width, counts=np.bincount(
+                np.clip((sign * v[sign * v > 0] / width).astype(int), 0, bins - 1), minlength=bins))
+            shift = _lag_shift(passes, table)
+            table = table[shift <= LAG_SHARE * np.abs(table["velocity_m_s"].to_numpy())]
+            rows.append(table.assign(setting=setting, temperature_C=np.nan if nominal is None else float(nominal),
+                                     direction=direction))
+    if not rows:
+        return pd.DataFrame(columns=FORCE_VELOCITY_COLUMNS)
+    return pd.concat(rows, ignore_index=True)[FORCE_VELOCITY_COLUMNS]
 
 
-def _lag_shift(passes: pd.DataFrame, rows: list) -> np.ndarray:
+def _rows(passes: pd.DataFrame, sign: float, width: float, *, counts) -> pd.DataFrame:
+    """One row per bin both halves reach with a whole cycle: the halves' means averaged, their difference, the spread."""
+    bins = counts.size
+    b, half = passes["bin"].to_numpy(), passes["leaving"].to_numpy().astype(np.int64)
+    F = passes["force"].to_numpy()
+    key = 2 * b + half
+    n = np.bincount(key, minlength=2 * bins).reshape(bins, 2)
+    total = np.bincount(key, weights=F, minlength=2 * bins).reshape(bins, 2)
+    squares = np.bincount(key, weights=F * F, minlength=2 * bins).reshape(bins, 2)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        mean = total / n
+        var = np.maximum(squares / n - mean * mean, 0.0)  # of the passes, not of a sample drawn from them
+        spread = np.sqrt(np.maximum(squares.sum(1) / n.sum(1) - (total.sum(1) / n.sum(1)) ** 2, 0.0))
+        stderr = 0.5 * np.sqrt(var[:, 0] / n[:, 0] + var[:, 1] / n[:, 1])
+    # the cycles that pass a bin on both halves
+    cycle = passes["cycle"].to_numpy().astype(np.int64)
+    cells = np.unique((b * (int(cycle.max()) + 1) + cycle) * 2 + half)  # each (bin, cycle, half) once
+    pairs, per_pair = np.unique(cells // 2, return_counts=True)
+    both = np.bincount(pairs[per_pair == 2] // (int(cycle.max()) + 1), minlength=bins)
+    shown = np.flatnonzero((n[:, 0] > 0) & (n[:, 1] > 0) & (both >= 1))
+    return pd.DataFrame({
+        "bin": shown, "velocity_m_s": sign * (shown + 0.5) * width,
+        "force_n": 0.5 * (mean[shown, 1] + mean[shown, 0]), "force_std_n": spread[shown],
+        "force_stderr_n": stderr[shown], "loop_n": 0.5 * sign * (mean[shown, 1] - mean[shown, 0]),
+        "samples": counts[shown], "cycles": both[shown],
+    })
+
+
+def _lag_shift(passes: pd.DataFrame, rows: pd.DataFrame) -> np.ndarray:
     """How far the loop's lag shifts the damper's own speed from the stroke's at each row [m/s].
 
     A compliance in series (oil, gas, the load path) makes the damper see ``v - (dF/dv) a / k_s``
@@ -279,55 +300,60 @@ def _lag_shift(passes: pd.DataFrame, rows: list) -> np.ndarray:
     passes' forces about their row's mean are regressed on the stroke and its cube (the loop's
     spring, progressive as a gas spring is) and on ``-(dF/dv)^2 a`` (the lag's ``1 / k_s``),
     dF/dv the rows' own slope, which is what tells them apart at one frequency (a = -w^2 x
-    there). The shift is ``tau |a|``; where it
-    is near the row's speed, the mean of the two halves is no longer the damper's force at it.
+    there). The shift is ``tau |a|``; where it is near the row's speed, the mean of the two
+    halves is no longer the damper's force at it.
     """
     if len(rows) < 3:
         return np.zeros(len(rows))
-    v = np.array([r["velocity_m_s"] for r in rows])
-    F = np.array([r["force_n"] for r in rows])
+    v, F = rows["velocity_m_s"].to_numpy(), rows["force_n"].to_numpy()
     slope = np.abs(np.gradient(F, v))
-    where = {r["bin"]: k for k, r in enumerate(rows)}
-    used = passes[passes["bin"].isin(where)]
-    row = used["bin"].map(where).to_numpy()
-    scale = float(np.max(np.abs(used["x"]))) or 1.0
-    demeaned = (used.assign(x3=(used["x"] / scale) ** 3)
-                .groupby("bin")[["force", "x", "x3", "a"]].transform(lambda c: c - c.mean()))
-    basis = np.column_stack([demeaned["x"], demeaned["x3"], -(slope[row] ** 2) * demeaned["a"]])
+    where = np.full(int(passes["bin"].max()) + 1, -1)
+    where[rows["bin"].to_numpy()] = np.arange(len(rows))
+    row = where[passes["bin"].to_numpy()]
+    used = row >= 0
+    row = row[used]
+    n = np.maximum(np.bincount(row, minlength=len(rows)), 1)
+
+    def demeaned(q):
+        return q - (np.bincount(row, weights=q, minlength=len(rows)) / n)[row]
+
+    force, x, a = (passes[c].to_numpy()[used] for c in ("force", "x", "a"))
+    scale = float(np.max(np.abs(x))) or 1.0
+    basis = np.column_stack([demeaned(x), demeaned((x / scale) ** 3), -(slope[row] ** 2) * demeaned(a)])
     if np.linalg.matrix_rank(basis) < 3:
         return np.zeros(len(rows))
-    (*_, inverse_ks), *_ = np.linalg.lstsq(basis, demeaned["force"].to_numpy(), rcond=None)
-    mean_a = np.bincount(row, weights=np.abs(used["a"].to_numpy()), minlength=len(rows)) / np.maximum(
-        np.bincount(row, minlength=len(rows)), 1)
+    (*_, inverse_ks), *_ = np.linalg.lstsq(basis, demeaned(force), rcond=None)
+    mean_a = np.bincount(row, weights=np.abs(a), minlength=len(rows)) / n
     return max(float(inverse_ks), 0.0) * slope * mean_a
 
 
-def _passes(v, x, F, a, cycle, index, sign: float, speeds):
-    """Each pass of a direction's quarter-cycles through ``speeds``: (speed's index, leaving the centre, cycle, force,
-    stroke, acceleration) there.
+def _passes(v, x, F, a, cycle, index, *, sign: float, width: float, bins: int, first: int) -> pd.DataFrame:
+    """Where a direction's quarter-cycles cross the bins' speeds ``(k + 1/2) width``: the force, stroke and
+    acceleration there (linear between the two samples around each crossing).
 
-    A quarter-cycle is a run of samples moving in the direction with the stroke on one side of
-    its centre (approaching it or leaving it); where the samples skip (a piece's cycles that are
-    not neighbours) a run ends too. Its force, stroke and acceleration are interpolated at each
-    of ``speeds`` its speed passes, the samples in the order of their speed.
+    A quarter-cycle (``segment``, numbered from ``first``) is a run of samples moving in the
+    direction with the stroke on one side of its centre (``leaving`` it or approaching it); where
+    the samples skip (a piece's cycles that are not neighbours) a run ends too.
     """
     u = sign * v
     leaving = x * v > 0
     key = np.where(u > 0, 1 + leaving, 0)
-    cut = np.flatnonzero((np.diff(key) != 0) | (np.diff(index) != 1)) + 1
-    out = []
-    for lo, hi in zip(np.r_[0, cut], np.r_[cut, u.size]):
-        if key[lo] == 0 or hi - lo < 2:
-            continue
-        order = np.argsort(u[lo:hi], kind="stable")
-        us = u[lo:hi][order]
-        inside = np.flatnonzero((speeds >= us[0]) & (speeds <= us[-1]))
-        if not inside.size:
-            continue
-        at = [np.interp(speeds[inside], us, q[lo:hi][order]).tolist() for q in (F, x, a)]
-        n = inside.size
-        out.extend(zip(inside.tolist(), [bool(leaving[lo])] * n, [int(cycle[lo])] * n, *at))
-    return out
+    segment = first + np.cumsum(np.r_[0, (np.diff(key) != 0) | (np.diff(index) != 1)])
+    level = np.floor(u / width - 0.5)  # the bin speed at or below each sample's, by number
+    i = np.flatnonzero((segment[1:] == segment[:-1]) & (key[:-1] > 0) & (level[1:] != level[:-1]))
+    lo = np.minimum(level[i], level[i + 1]) + 1
+    count = (np.abs(level[i + 1] - level[i])).astype(np.int64)
+    pair = np.repeat(i, count)
+    k = (np.repeat(lo, count) + np.arange(int(count.sum())) - np.repeat(np.cumsum(count) - count, count)).astype(np.int64)
+    keep = (k >= 0) & (k < bins)
+    pair, k = pair[keep], k[keep]
+    w = ((k + 0.5) * width - u[pair]) / (u[pair + 1] - u[pair])
+
+    def at(q):
+        return q[pair] + w * (q[pair + 1] - q[pair])
+
+    return pd.DataFrame({"segment": segment[pair], "bin": k, "leaving": leaving[pair], "cycle": cycle[pair],
+                         "force": at(F), "x": at(x), "a": at(a)})
 
 
 def loop_energy(records) -> pd.DataFrame:

@@ -5,6 +5,8 @@
   their conditions and where each came from;
 - :mod:`isu_bench.identify.io.binning`: temperature bins (a drifting run cut into pieces);
 - :mod:`isu_bench.identify.io.signals`: the wheel speed from stroke or a velocity column, its noise;
+- :mod:`isu_bench.identify.io.quality`: the signal's quality (spikes, samples per cycle and per
+  transition, the stroke against its sinusoid, the loop's stiffness, a clock in days);
 - :mod:`isu_bench.identify.io.conditioning`: the one stage between reading and any model: signs and the
   dissipation check, the stroke's zero, the steady window, frequency and amplitude, the speed,
   one temperature per cycle, uniform time;

@@ -27,8 +27,11 @@ and table reads, and says what it did, with the numbers (:attr:`Conditioned.repo
    negative: a gas force pushes the rod out, so it is compression positive). When it is not
    measurable (below :data:`MEASURABLE` of the loop's bounding box, or within
    :data:`SIGNIFICANCE` standard errors of zero, the error the force's sample-to-sample noise
-   alone gives it) the force does not follow the motion and the run is refused. Both signs reversed still dissipate: a force at rest below
-   :data:`AT_REST_SHARE` of the peak, negative, is flagged instead. A force that sits at exactly
+   alone gives it) the force does not follow the motion and the run is refused. Both signs
+   reversed still dissipate: the force where the stroke turns, at the end of compression and of
+   rebound with the loop's stiffness taken out (:func:`turn_forces`), both more negative than
+   :data:`AT_REST_SHARE` of the peak, is flagged instead (a hysteretic damper's own force at the
+   turns, positive after compression and negative after rebound, is not). A force that sits at exactly
    its largest or smallest value in flat runs (:data:`CLIP_RUN` samples or more, twice) is a
    saturated load cell: flagged, since the force beyond it was not measured.
 3. **Steady stretches.** Cycles run from one upward crossing of the stroke's centre (the middle
@@ -55,6 +58,16 @@ and table reads, and says what it did, with the numbers (:attr:`Conditioned.repo
 7. **Temperature**: one representative temperature per steady cycle, the median of its samples
    (an infrared sensor's spikes do not move a median), so a file held at 27 C is one bin and a
    heated file is cut into bins by cycles, not by noisy samples.
+8. **Quality** (:mod:`isu_bench.identify.io.quality`, each run's ``quality``): spikes in the force,
+   the stroke and a velocity column replaced by their running median and counted (a note; a
+   warning above :data:`~isu_bench.identify.io.quality.SPIKE_WARNING` of the samples, refused above
+   :data:`~isu_bench.identify.io.quality.SPIKE_REFUSED`), before anything else reads them; a
+   stated frequency or a stretch too fast for the sample rate refused as under-sampled; the
+   stroke against its sinusoid (off it, the peaks are read at its top speed, the speed filter
+   kept within a third of a transition, and a transition needs
+   :data:`~isu_bench.identify.io.quality.MIN_TRANSITION_SAMPLES` samples); a frequency above
+   :data:`FREQUENCY_LIMIT` or a speed above the reading's velocity limit refused, naming the
+   time and stroke columns' units.
 """
 
 from __future__ import annotations
