@@ -108,7 +108,7 @@ def cycle_peaks(t, x, v, F, cycles) -> dict:
             if tc - half < t[0] or tc + half > t[-1]:
                 continue
             near = np.flatnonzero(np.abs(t - tc) <= half)
-            if not sinusoid:
+            if not sinusoid and near.size:
                 near = _top_of(near, sign * v[near])
             if near.size < (5 if sinusoid else 3) or not np.all(np.isfinite(F[:, near])):
                 continue

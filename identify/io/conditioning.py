@@ -675,7 +675,7 @@ def _check_sampling(record: Record, t, x, bounds, frequency: float, step: float)
                 f"in the transitions); at least {quality.MIN_TRANSITION_SAMPLES} are needed: record at "
                 f"{rate * quality.MIN_TRANSITION_SAMPLES / transition:.4g} Hz or more"
             )
-        # a third of a transition: short enough to follow the speed's peak there (within 0.5 % for a tanh-square
+        # a third of a transition: short enough to follow the speed's peak there (within 1 % for a tanh-square
         # stroke), long enough that the stroke's noise does not lift it
         longest = int(transition / 3)
     return {"samples_per_cycle": round(per_cycle, 3), "samples_per_transition": round(transition, 3),
