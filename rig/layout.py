@@ -20,7 +20,6 @@ DEFAULT_UNIT_NAME = "yang2016"
 BASE_UNIT_NAME = "yang2016-base"
 DEFAULT_UNIT = UNITS_DATA / f"{DEFAULT_UNIT_NAME}.toml"
 BASE_UNIT = UNITS_DATA / f"{BASE_UNIT_NAME}.toml"
-DATA_FORMATS = ("csv", "parquet")  # run files: the data table of a run (the sidecar is JSON in both)
 LOG_FORMATS = ("blf", "asc", "mf4")  # a CAN session's raw frame log per run (isu_bench.rig.can.rawlog)
 THERMAL_MODELS = ("controlled", "ideal")  # the oil's temperature: held by the bench's control, or exactly
 
@@ -34,3 +33,15 @@ SOCKETCAND_MAX_LINE_BYTES = 256  # longest input element accepted; a valid send 
 def shipped_units() -> tuple[str, ...]:
     """The names of the unit descriptions shipped with the package (``--unit NAME``), sorted."""
     return tuple(sorted(p.name.removesuffix(".toml") for p in UNITS_DATA.iterdir() if p.name.endswith(".toml")))
+
+
+def load_schema(name: str) -> dict:
+    """A shipped JSON Schema (``rig/data/schemas/NAME.schema.json``): ``"run-sidecar"``, ``"campaign"``, ``"fit"``."""
+    import json
+
+    from isu_bench.rig.errors import RunFileError
+
+    names = sorted(p.name.removesuffix(".schema.json") for p in SCHEMAS.iterdir() if p.name.endswith(".schema.json"))
+    if name not in names:
+        raise RunFileError(f"schema {name!r}: no such schema; shipped: {', '.join(names)}")
+    return json.loads((SCHEMAS / f"{name}.schema.json").read_text(encoding="utf-8"))

@@ -8,6 +8,13 @@ Resolutions are powers of ten so that a quantised value is written to CSV as its
 (rounded with :func:`numpy.round` to ``decimals`` places). The noise is white, Gaussian and
 seeded; ``noise`` scales every channel's standard deviation (1 = the bench's sensors,
 0 = ideal sensors: no noise and no quantisation).
+
+The Gaussian draws are numpy's ziggurat on the run's generator, one block for every noisy
+channel of a run (the same numbers, in the same order, as one call per channel, at less cost).
+Cheaper generators were tried and left: a table of the normal's quantiles indexed by random
+bytes (3x cheaper; the spring estimator's 95 % intervals then covered the truth in 89 % of
+cases against 93-94 % with the ziggurat, two independent draw sets each, which no moment of
+the draws explained) and the ziggurat on SFC64 (1.5x cheaper; other numbers for every seed).
 """
 
 from __future__ import annotations
@@ -66,6 +73,11 @@ VALVE_COLUMNS = ("opening_mm", "dp_MPa", "flow_l_min", "temperature_C")
 VALVE_OPTIONAL = ("time_s",)
 
 
+def standard_normal(rng: np.random.Generator, shape) -> np.ndarray:
+    """Independent standard normal draws of ``shape``, in one call (row after row, as one call per row would draw them)."""
+    return rng.standard_normal(shape)
+
+
 def measure(si: dict[str, np.ndarray], *, noise: float, rng: np.random.Generator) -> dict[str, np.ndarray]:
     """What the bench's sensors record of the true SI signals.
 
@@ -76,22 +88,23 @@ def measure(si: dict[str, np.ndarray], *, noise: float, rng: np.random.Generator
     noise : float
         Scale of the sensor noise; 0 for ideal sensors (no noise, no quantisation).
     rng : numpy.random.Generator
-        Source of the noise (seeded by the caller).
+        Source of the noise (seeded by the caller); the noise of every noisy channel is drawn
+        at once, in the order of ``si``.
 
     Returns
     -------
     dict
         Column name -> recorded values in the column's unit.
     """
+    noisy = [name for name in si if noise > 0 and name != "time_s" and CHANNELS[name].noise_sd > 0]
+    draws = dict(zip(noisy, standard_normal(rng, (len(noisy), np.size(si[noisy[0]])))) if noisy else ())
     out = {}
     for name, values in si.items():
         channel = CHANNELS[name]
         x = np.asarray(values, dtype=float) * channel.si_factor
-        if noise > 0 and name != "time_s":
-            if channel.noise_sd > 0:
-                x = x + rng.normal(0.0, noise * channel.noise_sd, size=x.shape)
-            x = np.round(x, channel.decimals)
-        elif name == "time_s":
+        if name in draws:
+            x = x + (noise * channel.noise_sd) * draws[name].reshape(x.shape)
+        if noise > 0 or name == "time_s":
             x = np.round(x, channel.decimals)
         out[name] = x
     return out

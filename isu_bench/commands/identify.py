@@ -136,7 +136,7 @@ def reading_of(args):
 
 def cmd_fit(args) -> int:
     from isu_bench.identify.fit import FitSettings, fit_runs
-    from isu_bench.rig.runfiles import write_json
+    from isu_bench.rig.fileio import write_json
 
     started = time.perf_counter()
     check_out_file(args.out, [*run_inputs(args.paths), *unit_input(args.unit)])
@@ -214,7 +214,7 @@ def _register_characterize(sub) -> None:
 def cmd_characterize(args) -> int:
     from isu_bench.identify.characterize import characterize_runs
     from isu_bench.identify.tables.writer import table_paths, write_tables
-    from isu_bench.rig.runfiles import write_json
+    from isu_bench.rig.fileio import write_json
 
     started = time.perf_counter()
     inputs = [*run_inputs(args.paths), *unit_input(args.unit)]

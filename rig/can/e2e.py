@@ -155,15 +155,15 @@ def place(counter_values, payloads, base: int, bound: int, *, confirm: bool = Fa
     n = len(counter_values)
     if n == 0:
         return []
-    x = [base + (int(c) - base) % COUNTER_MODULUS for c in counter_values]
-    out = [OUT_OF_SEQUENCE] * n
-    inside = [i for i in range(n) if x[i] < bound]
-    seq = [x[i] for i in inside]
-    if all(a < b for a, b in zip(seq, seq[1:])):  # the usual case: in order, maybe with gaps
-        for i in inside:
-            out[i] = x[i]
+    xs = base + (np.asarray(counter_values, dtype=np.int64) - base) % COUNTER_MODULUS
+    within = xs < bound
+    seq = xs[within]
+    if seq.size < 2 or bool((seq[1:] > seq[:-1]).all()):  # the usual case: in order, maybe with gaps
+        out = np.where(within, xs, OUT_OF_SEQUENCE).tolist()
     else:
-        _place_by_longest_runs(x, payloads, inside, out)
+        x = xs.tolist()
+        out = [OUT_OF_SEQUENCE] * n
+        _place_by_longest_runs(x, payloads, np.flatnonzero(within).tolist(), out)
     if confirm:
         _keep_confirmed(out, base)
     return out
@@ -247,24 +247,30 @@ class SequenceReceiver:
     def add(self, counter: int, payload: bytes, token=None) -> None:
         self.pending.append((int(counter), bytes(payload), token))
 
-    def close(self, samples_sent: int) -> list[tuple[object, int, bytes]]:
-        """The frames placed in ``[base, samples_sent)``: (token, index, payload), in index order."""
+    def close(self, samples_sent: int, *, upto: int | None = None) -> list[tuple[object, int, bytes]]:
+        """The frames placed in ``[base, samples_sent)``: (token, index, payload), in index order. ``upto``: only the
+        first so many frames collected belong to this window (the rest to the next)."""
         if samples_sent < self.base:  # a status that contradicts an earlier one: not the rig's
             return []
-        return self._close(samples_sent, confirm=False)
+        return self._close(samples_sent, confirm=False, upto=upto)
 
     def close_cut(self) -> list[tuple[object, int, bytes]]:
         """The run was cut: place what arrived since the last status, as far as consecutive frames confirm it."""
         return self._close(self.base + STATUS_EVERY, confirm=True, count_lost=False)
 
-    def _close(self, bound: int, *, confirm: bool, count_lost: bool = True) -> list:
-        frames, self.pending = self.pending, []
+    def _close(self, bound: int, *, confirm: bool, count_lost: bool = True, upto: int | None = None) -> list:
+        if upto is None:
+            frames, self.pending = self.pending, []
+        else:
+            frames, self.pending = self.pending[:upto], self.pending[upto:]
         if bound - self.base > COUNTER_MODULUS:
             self.unplaceable += len(frames)
             placed = []
         else:
             where = place([f[0] for f in frames], [f[1] for f in frames], self.base, bound, confirm=confirm)
-            placed = sorted(((f[2], w, f[1]) for f, w in zip(frames, where) if w >= 0), key=lambda p: p[1])
+            placed = [(f[2], w, f[1]) for f, w in zip(frames, where) if w >= 0]
+            if any(a[1] > b[1] for a, b in zip(placed, placed[1:])):
+                placed.sort(key=lambda p: p[1])
             self.duplicated += where.count(DUPLICATE)
             self.out_of_sequence += where.count(OUT_OF_SEQUENCE)
             self.conflicting += where.count(CONFLICT)
