@@ -104,22 +104,64 @@ def cycle_peaks(t, x, v, F, cycles) -> dict:
     sinusoid = quality.sinusoid_residual(t, x, 1.0 / period) <= quality.SINE_TOLERANCE
     half = 0.5 * PEAK_SPAN * period if sinusoid else 0.25 * period
     for direction, sign in (("compression", 1.0), ("rebound", -1.0)):
-        for tc in crossings(t, sign * x):
-            if tc - half < t[0] or tc + half > t[-1]:
-                continue
-            near = np.flatnonzero(np.abs(t - tc) <= half)
-            if not sinusoid and near.size:
-                near = _top_of(near, sign * v[near])
-            if near.size < (5 if sinusoid else 3) or not np.all(np.isfinite(F[:, near])):
-                continue
-            tt = t[near] - tc
-            cu = np.polyfit(tt, sign * v[near], 2)
-            tv = float(np.clip(-cu[1] / (2 * cu[0]), tt.min(), tt.max())) if cu[0] < 0 else float(tt[np.argmax(sign * v[near])])
-            at = tuple(float(np.polyval(np.polyfit(tt, f[near], 2), tv)) for f in F)
-            per[direction][0].append(float(np.polyval(cu, tv)))
-            per[direction][1].append(at if several else at[0])
-            per[direction][2].append(tc + tv)
+        tcs = np.asarray(crossings(t, sign * x), dtype=float)
+        tcs = tcs[(tcs - half >= t[0]) & (tcs + half <= t[-1])]
+        if sinusoid:  # every sample within half of the crossing: index ranges
+            lo, hi = np.searchsorted(t, tcs - half, side="left"), np.searchsorted(t, tcs + half, side="right")
+            starts = np.cumsum(hi - lo) - (hi - lo)
+            index = np.repeat(lo - starts, hi - lo) + np.arange(int(np.sum(hi - lo)))
+            which = np.repeat(np.arange(tcs.size), hi - lo)
+        else:
+            chosen = [_top_of(near, sign * v[near]) for near in (np.flatnonzero(np.abs(t - tc) <= half) for tc in tcs)]
+            index = np.concatenate(chosen + [np.zeros(0, dtype=np.int64)]).astype(np.int64)
+            which = np.repeat(np.arange(tcs.size), [c.size for c in chosen])
+        count = np.bincount(which, minlength=tcs.size)
+        known = np.bincount(which, weights=np.all(np.isfinite(F[:, index]), axis=0), minlength=tcs.size)
+        use = (count >= (5 if sinusoid else 3)) & (known == count)
+        keep = use[which]
+        index, which = index[keep], np.flatnonzero(use).searchsorted(which[keep])
+        tcs = tcs[use]
+        if not tcs.size:
+            continue
+        tt = t[index] - tcs[which]
+        speeds, vertex = _parabola_tops(tt, which, sign * v[index], tcs.size, half)
+        forces = np.column_stack([_parabola_at(tt, which, f[index], tcs.size, half, vertex) for f in F])
+        per[direction][0].extend(speeds.tolist())
+        per[direction][1].extend(tuple(map(float, row)) if several else float(row[0]) for row in forces)
+        per[direction][2].extend((tcs + vertex).tolist())
     return per
+
+
+def _parabola_fits(tt, which, y, n: int, scale: float) -> np.ndarray:
+    """Per group ``which`` the least-squares parabola of y in ``tt / scale``: coefficients (n x 3), highest first."""
+    u = tt / scale  # on [-1, 1]: the normal equations well conditioned
+    power = [np.bincount(which, weights=u ** k, minlength=n) for k in range(5)]
+    A = np.stack([np.stack([power[4], power[3], power[2]], -1), np.stack([power[3], power[2], power[1]], -1),
+                  np.stack([power[2], power[1], power[0]], -1)], -2)
+    rhs = np.stack([np.bincount(which, weights=u ** k * y, minlength=n) for k in (2, 1, 0)], -1)
+    return np.linalg.solve(A, rhs[..., None])[..., 0]
+
+
+def _parabola_tops(tt, which, y, n: int, scale: float):
+    """Each group's parabola's vertex (its value and where, in ``tt``), within the group's span; where the parabola
+    opens upwards, its largest sample."""
+    c = _parabola_fits(tt, which, y, n, scale)
+    u = tt / scale
+    first = np.minimum.reduceat(u, np.r_[0, np.flatnonzero(np.diff(which)) + 1])
+    last = np.maximum.reduceat(u, np.r_[0, np.flatnonzero(np.diff(which)) + 1])
+    with np.errstate(divide="ignore", invalid="ignore"):
+        top = np.clip(-c[:, 1] / (2 * c[:, 0]), first, last)
+    for k in np.flatnonzero(~(c[:, 0] < 0)):  # not a peak: the largest sample
+        members = np.flatnonzero(which == k)
+        top[k] = u[members[np.argmax(y[members])]]
+    return c[:, 0] * top ** 2 + c[:, 1] * top + c[:, 2], top * scale
+
+
+def _parabola_at(tt, which, y, n: int, scale: float, at) -> np.ndarray:
+    """Each group's least-squares parabola of y evaluated at ``at`` (in ``tt``'s unit)."""
+    c = _parabola_fits(tt, which, y, n, scale)
+    u = at / scale
+    return c[:, 0] * u ** 2 + c[:, 1] * u + c[:, 2]
 
 
 def _top_of(near, speed):

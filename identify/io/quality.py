@@ -124,12 +124,16 @@ def sinusoid_residual(t, x, frequency: float) -> float:
     t = np.asarray(t, dtype=float) - float(t[0])
     x = np.asarray(x, dtype=float)
     w = 2 * np.pi * frequency
-    basis = np.column_stack([np.ones_like(t), t, np.sin(w * t), np.cos(w * t)])
-    coef, *_ = np.linalg.lstsq(basis, x, rcond=None)
-    amplitude = float(np.hypot(coef[2], coef[3]))
-    if amplitude <= 0:
+    span = max(float(t[-1]), 1e-300)
+    basis = np.vstack([np.ones_like(t), t / span, np.sin(w * t), np.cos(w * t)])  # rows: the normal equations are 4 x 4
+    try:
+        coef = np.linalg.solve(basis @ basis.T, basis @ x)
+    except np.linalg.LinAlgError:
         return np.inf
-    residual = x - basis @ coef
+    amplitude = float(np.hypot(coef[2], coef[3]))
+    if not amplitude > 0:
+        return np.inf
+    residual = x - coef @ basis
     return float(np.sqrt(np.mean(residual * residual)) / amplitude)
 
 
