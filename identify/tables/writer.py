@@ -145,6 +145,9 @@ HEADINGS = {
     "peak_force_std_n": "its spread over the cycles [N]", "cycles": "cycles", "velocity_m_s": "velocity [m/s]",
     "force_n": "force [N]", "force_std_n": "spread [N]", "samples": "samples", "cycle": "cycle", "start_s": "start [s]",
     "end_s": "end [s]", "energy_j": "energy per cycle [J]", "power_w": "mean power [W]",
+    "force_stderr_n": "standard error [N]", "loop_n": "loop's half-width [N]",
+    "temperature_from_C": "oil from [C]", "temperature_to_C": "oil to [C]",
+    "slope_n_per_k": "force change per kelvin [N/K]", "slope_stderr_n_per_k": "its standard error [N/K]",
     # a generic model's parameter table
     "runs": "runs", "r2": "R²",
 }
