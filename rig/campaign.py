@@ -27,6 +27,7 @@ from typing import TYPE_CHECKING
 from isu_bench import __version__
 from isu_bench.rig.errors import RunFileError
 from isu_bench.rig.fileio import json_bytes, make_folder, now_iso, read_bytes, sha256_of, write_bytes, write_json
+from isu_bench.rig.layout import LOG_FORMATS
 from isu_bench.rig.programs import registry as programs
 from isu_bench.rig.runfiles import formats
 from isu_bench.rig.runfiles.schema import FORMAT_VERSION, REQUIRED_COLUMNS, run_schema
@@ -39,8 +40,17 @@ CAMPAIGN_FORMAT = "isu-bench-campaign"
 CAMPAIGN_FILE = "campaign.json"
 # a run's files: data, partial data (CSV lines, or an Arrow IPC stream on its way to Parquet), sidecar, CAN logs
 RUN_SUFFIXES = (*(f.suffix for f in formats.FORMATS.values()), *(f.part_suffix for f in formats.FORMATS.values() if f.writes),
-                ".json", ".blf", ".asc", ".mf4")
+                ".json", *(f".{log}" for log in LOG_FORMATS))
 LOCK_FILE = ".isu.lock"
+
+
+def written_here(relative: Path) -> bool:
+    """Whether a campaign's writer may write at ``relative`` inside its folder: a run's files (any run file
+    format's data and partial data, the sidecar, the CAN logs), campaign.json and the folder's lock."""
+    name = relative.name
+    written = [s for f in formats.FORMATS.values() if f.writes for s in (f.suffix, f.part_suffix)]
+    return len(relative.parts) == 1 and (name == LOCK_FILE or any(name.endswith(s) for s in
+                                                                  (*written, ".json", *(f".{log}" for log in LOG_FORMATS))))
 WRITERS = 4  # threads that encode and write finished runs (their fsyncs overlap)
 RECORD_INTERVAL_S = 0.25  # campaign.json is rewritten at most this often while runs finish, and at the end
 

@@ -26,9 +26,6 @@ from pathlib import Path
 
 from isu_bench.rig.errors import IsuError, OutputError
 
-# what a campaign folder holds (isu rig simulate, isu rig session): the runs' data files, sidecars and raw
-# frame logs, campaign.json and the folder's lock; a file of another kind in it is never written
-CAMPAIGN_SUFFIXES = frozenset({".csv", ".parquet", ".json", ".blf", ".asc", ".mf4", ".lock"})
 
 
 def out_path(text: str) -> Path:
@@ -163,5 +160,9 @@ def check_writes(paths, inputs, *, flag: str = "--out") -> None:
 
 
 def in_campaign(relative: Path) -> bool:
-    """Whether a campaign folder's writer may write at ``relative`` (a run's files, campaign.json, the lock)."""
-    return len(relative.parts) == 1 and relative.suffix in CAMPAIGN_SUFFIXES
+    """Whether a campaign folder's writer may write at ``relative`` (isu rig simulate, isu rig session): the
+    campaign's own list of what it writes (:func:`isu_bench.rig.campaign.written_here`), read from the run
+    file formats and the CAN log formats; a file of another kind in the folder is never written."""
+    from isu_bench.rig.campaign import written_here  # the campaign's writer, loaded by the commands that use it
+
+    return written_here(relative)

@@ -8,10 +8,11 @@ import hashlib
 import os
 import shutil
 import stat
+from pathlib import Path
 
 import pytest
 
-from isu_bench.commands.outputs import check_out_file, check_out_folder
+from isu_bench.commands.outputs import check_out_file, check_out_folder, in_campaign
 from isu_bench.rig.errors import OutputError
 from isu_bench.rig.layout import UNITS_DATA
 
@@ -168,3 +169,15 @@ def test_the_checks_raise_the_projects_error_type(tmp_path):
         check_out_file(data / "x.json", [])
     assert check_out_file(tmp_path / "new.json", [data]) == tmp_path / "new.json"
     assert check_out_folder(tmp_path, [data], writes=lambda rel: rel.name == "b.csv") == tmp_path
+
+
+@pytest.mark.parametrize("name, written", [
+    ("damping_T050C.csv", True), ("damping_T050C.parquet", True), ("damping_T050C.csv.part", True),
+    ("damping_T050C.parquet.part", True), ("damping_T050C.json", True), ("campaign.json", True),
+    ("damping_T050C.blf", True), ("damping_T050C.asc", True), ("damping_T050C.mf4", True), (".isu.lock", True),
+    ("archive.xlsx", False), ("notes.txt", False), ("sub/damping_T050C.csv", False),
+])
+def test_a_campaign_folder_is_written_only_where_a_campaign_writes(name, written):
+    # what a campaign folder holds, typed in: run data in each written format and its partial file, the
+    # sidecar, the three CAN logs, campaign.json and the lock; a workbook (read, never written) is not among them
+    assert in_campaign(Path(name)) is written
