@@ -74,7 +74,8 @@ def engineering(curve, x, covariance, indices, scales, *, peak_speed: float, rea
         The fastest the runs went in compression and in rebound [m/s] (both positive).
     """
     x = np.asarray(x, dtype=float)
-    speeds = np.array(sorted({*REFERENCE_SPEEDS, round(float(peak_speed), 4)}))
+    # the peak speed itself, not rounded: rounded up it would lie beyond the data it was read from
+    speeds = np.array(sorted({*REFERENCE_SPEEDS, float(peak_speed)}))
     q = _values(curve, x, peak_speed, speeds)
     se = None
     if covariance is not None:
@@ -92,7 +93,7 @@ def engineering(curve, x, covariance, indices, scales, *, peak_speed: float, rea
     forces = []
     for k, s in enumerate(speeds):
         for direction, index, limit in (("compression", 1 + k, reach[0]), ("rebound", 1 + n + k, reach[1])):
-            forces.append({"speed_m_s": float(s), "direction": direction, **quantity(q[index], err(index), "N"),
+            forces.append({"speed_m_s": rounded(float(s)), "direction": direction, **quantity(q[index], err(index), "N"),
                            "within_data": bool(s <= limit * (1 + 1e-6))})
     return {"peak_speed_m_s": rounded(peak_speed),
             "equivalent_damping": quantity(q[0], err(0), "N s/m") | {"speed_m_s": rounded(peak_speed)},

@@ -63,7 +63,7 @@ def test_the_vane_dampers_force_at_the_tests_peak_speed_is_the_card_read_off_the
     assert len(groups) == len(cells) == 24
     for g in groups:
         cell = cells[(g["temperature_C"], g["current_A"])]
-        peak = next(f for f in g["forces"] if f["direction"] == "compression" and f["speed_m_s"] == round(cell["peak_speed_m_s"], 4))
+        peak = next(f for f in g["forces"] if f["direction"] == "compression" and abs(f["speed_m_s"] - cell["peak_speed_m_s"]) < 1e-5)
         assert peak["within_data"] and peak["unit"] == "N"
         assert peak["value"] == pytest.approx(cell["force_N_measured"], rel=3e-3), g["label"]
         rebound = next(f for f in g["forces"] if f["direction"] == "rebound" and f["speed_m_s"] == peak["speed_m_s"])
@@ -102,3 +102,11 @@ def test_the_vane_dampers_equivalent_damping_is_the_energy_the_measured_loops_di
         g = groups[(run["temperature_C"], run["current_A"])]
         measured = float(np.mean(energy[run["file"]])) / (math.pi * g["peak_speed_m_s"] * run["amplitude_mm"] * 1e-3)
         assert g["equivalent_damping"]["value"] == pytest.approx(measured, rel=0.02), run["file"]
+
+
+def test_the_force_at_a_groups_own_peak_speed_is_within_its_data():
+    # 0.123456789 m/s rounded to 4 places would be 0.1235, above the runs' reach of 0.123456789
+    V = 0.123456789
+    out = engineering.engineering(_linear, np.array([2500.0]), None, [0], [2500.0], peak_speed=V, reach=(V, V))
+    (at_peak,) = [f for f in out["forces"] if f["speed_m_s"] not in (0.1, 0.3, 0.5) and f["direction"] == "compression"]
+    assert at_peak["within_data"] and at_peak["value"] == pytest.approx(2500.0 * V, rel=1e-6)
