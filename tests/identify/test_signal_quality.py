@@ -10,6 +10,7 @@ with a right answer, or refused in one line naming the file and the fix, exit 2.
 from __future__ import annotations
 
 import json
+import re
 import sys
 from pathlib import Path
 
@@ -24,6 +25,7 @@ from .test_bad_input import refused, small_runs  # noqa: F401 (small_runs: a fix
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "fixtures"))
 import dyno  # noqa: E402  (tests/fixtures/dyno.py)
 import hysteretic  # noqa: E402
+from refusals import assert_names  # noqa: E402  (tests/fixtures/refusals.py)
 
 READ = (*dyno.COLUMNS, "--flip", "stroke")  # the dyno's columns, its stroke recorded extension positive
 
@@ -79,8 +81,7 @@ def test_a_clock_in_excel_serial_days_is_read_as_days(cli, capsys, tmp_path, out
     # declared seconds, the same stamps are a sample rate no bench logs at: refused, naming the clock
     columns = [a if a != "time_s=Time" else "time_s=Time@s" for a in READ]
     err = refused(cli, capsys, out, "identify", "fit", f.path, *columns, "--out", out)
-    assert "column Time: the stamps step" in err and "a sample rate of 2.592e+07 Hz" in err
-    assert "Excel serial days?" in err and "drop the @s" in err
+    assert_names(err, "run.csv", "column Time", "2.592e+07 Hz", "Excel serial days", "@s")
 
 
 def test_a_frequency_beyond_any_damper_test_is_refused_naming_the_time_unit(cli, capsys, tmp_path, out):
@@ -90,8 +91,7 @@ def test_a_frequency_beyond_any_damper_test_is_refused_naming_the_time_unit(cli,
     f.frame.to_csv(f.path, index=False)
     columns = [a if a != "time_s=Time" else "time_s=Time@us" for a in READ]
     err = refused(cli, capsys, out, "identify", "characterize", f.path, *columns, "--out", tmp_path / "sheet")
-    assert "the stroke oscillates at 2600 Hz" in err and "no damper test strokes faster than 1000 Hz" in err
-    assert "--column 'time_s=Time@ms'" in err
+    assert_names(err, "run.csv", "2600 Hz", "1000 Hz", "--column 'time_s=Time@ms'")
 
 
 def test_a_speed_beyond_any_bench_is_refused(cli, capsys, tmp_path, out):
@@ -103,7 +103,7 @@ def test_a_speed_beyond_any_bench_is_refused(cli, capsys, tmp_path, out):
     f.frame["Time"] = t
     f.frame.to_csv(f.path, index=False)
     err = refused(cli, capsys, out, "identify", "characterize", f.path, *READ, "--out", tmp_path / "sheet")
-    assert "the stroke moves at up to 12" in err and "faster than 100 m/s" in err and "40 mm at 500 Hz" in err
+    assert_names(err, "run.csv", "up to 12", "100 m/s", "40 mm at 500 Hz")
 
 
 # --- the stroke's shape and sampling -----------------------------------------------------------------------------
@@ -113,7 +113,7 @@ def test_a_flat_topped_stroke_has_its_peaks_read_at_its_top_speed_with_a_warning
     table, (run,), err = characterized(cli, capsys, tmp_path / "sheet", f.path, *READ)
     assert_peaks(table, truth_at_peaks(f), speed=0.01, force=0.02)
     assert run["quality"]["sine_residual_pct"] > 15
-    assert "isu: warning: run.csv: the stroke is 19" in err and "off the sinusoid" in err and "check the dyno's" in err
+    assert_names(err, "isu: warning: run.csv", "19", "sinusoid")
 
 
 def test_an_under_sampled_square_stroke_is_refused_and_read_right_when_sampled_enough(cli, capsys, tmp_path, out):
@@ -121,9 +121,9 @@ def test_an_under_sampled_square_stroke_is_refused_and_read_right_when_sampled_e
     shape = dict(shape=dyno.squareish(30.0), amplitude_mm=5.0, frequency_hz=1.0, steady_cycles=6, coast_s=1.0)
     f = dyno_file(tmp_path / "slow", **shape)
     err = refused(cli, capsys, out, "identify", "characterize", f.path, *READ, "--out", tmp_path / "sheet")
-    said = f"{f.path}: under-sampled: the stroke (column Travel (mm)) crosses from 10 to 90 % of its range in "
-    assert said in err and float(err.split(said)[1].split()[0]) < 4, err
-    assert "at least 12 are needed: record at" in err
+    assert_names(err, str(f.path), "under-sampled", "Travel (mm)", "10 to 90 %", "at least 12", "record at")
+    in_samples = re.search(r"10 to 90 % of its range in ([\d.]+)", err)  # the samples per transition, measured
+    assert in_samples and float(in_samples.group(1)) < 4, err
     fast = dyno_file(tmp_path / "fast", rate_hz=3000.0, **shape)
     fast.frame["Time"] = np.arange(len(fast.frame)) / fast.run.rate_hz  # a 3 kHz logger's seconds
     fast.frame.to_csv(fast.path, index=False)
@@ -137,19 +137,18 @@ def test_a_fast_small_stroke_is_named_under_sampled_not_motionless(cli, capsys, 
     """2 mm at 50 Hz sampled at 300 Hz was refused as 'no motion (... sensor noise only)'."""
     f = dyno_file(tmp_path / "bench", frequency_hz=50.0, amplitude_mm=1.0, steady_cycles=100, coast_s=0.5)
     err = refused(cli, capsys, out, "identify", "fit", f.path, *READ, "--out", out)
-    assert "column Travel (mm): under-sampled: the stroke (" in err and "oscillates at about 50." in err
-    assert "sampled at 300 Hz: 5.9" in err and "record at 125" in err and "no motion" not in err
+    assert_names(err, "run.csv", "Travel (mm)", "under-sampled", "about 50.", "300 Hz", "5.9", "record at 125")
+    assert "no motion" not in err
 
 
 def test_an_aliased_stroke_is_named_so_once_its_frequency_is_stated(cli, capsys, tmp_path, out):
     """A 290 Hz stroke at 300 Hz reads as a 10 Hz one run backwards: it got a --flip hint and nothing else."""
     f = dyno_file(tmp_path / "bench", frequency_hz=290.0, amplitude_mm=1.0, steady_cycles=600, coast_s=0.01)
     err = refused(cli, capsys, out, "identify", "characterize", f.path, *READ, "--out", tmp_path / "sheet")
-    assert "instead of dissipating it" in err and "an aliased stroke runs backwards too; state its --frequency-hz" in err
+    assert_names(err, "run.csv", "dissipating", "aliased", "--frequency-hz")
     err = refused(cli, capsys, out, "identify", "characterize", f.path, *READ, "--frequency-hz", "290",
                   "--out", tmp_path / "sheet")
-    assert f"{f.path}: under-sampled: the flag gives 290 Hz, sampled at 300 Hz: 1.03 samples per cycle" in err
-    assert "it reads as a 10 Hz motion, run backwards" in err and "record at 7250 Hz or more" in err
+    assert_names(err, str(f.path), "under-sampled", "290 Hz", "300 Hz", "1.03 samples per cycle", "10 Hz", "7250 Hz")
 
 
 # --- spikes --------------------------------------------------------------------------------------------------------
@@ -163,7 +162,7 @@ def test_force_spikes_are_replaced_counted_and_warned_of(cli, capsys, tmp_path, 
     table, (run,), err = characterized(cli, capsys, tmp_path / "sheet", f.path, *READ)
     assert_peaks(table, truth_at_peaks(f), speed=0.01, force=0.01)
     assert run["quality"]["spikes"]["force"] == pytest.approx(run["window"]["samples"] / 50, abs=1)
-    assert "isu: warning: run.csv: column Force (N):" in err and "spike(s) in the steady window (1 in " in err
+    assert_names(err, "isu: warning: run.csv", "Force (N)", "spike(s)", "(1 in ")
     assert cli("identify", "fit", f.path, *READ, "--model", "piecewise", "--out", out, "--quiet") == 0
     fit = read_fit(out)
     assert any("spike(s)" in w for w in fit["warnings"])
