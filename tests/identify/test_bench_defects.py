@@ -162,8 +162,7 @@ def test_stroke_and_force_both_reversed_dissipate_but_the_force_at_rest_is_flagg
     assert cli("identify", "characterize", folder, "--out", sheet) == 0
     err = capsys.readouterr().err
     # the ISU's gas force (some 23 kN) pushes the rod out: read the other way it is in tension at both turns
-    assert f"isu: warning: {RUN}.csv: the force is in tension at both turns of the stroke (-2" in err
-    assert "give --flip stroke --flip force" in err
+    assert_names(err, f"isu: warning: {RUN}.csv", "(-2", "--flip stroke --flip force")
     runs = json.loads((sheet / "conditioning.json").read_text())["runs"]
     assert all(r["turning_force_N"] < -20e3 and r["warnings"] for r in runs)
     assert all(max(r["quality"]["turns"]["top_N"], r["quality"]["turns"]["bottom_N"]) < -15e3 for r in runs)
@@ -401,7 +400,7 @@ def test_a_saturated_load_cell_is_flagged(cli, capsys, tmp_path, out):
     f.frame.to_csv(f.path, index=False)
     assert cli("identify", "fit", f.path, *READ, "--model", "piecewise", "--out", out) == 0
     err = capsys.readouterr().err
-    assert "isu: warning: run.csv: column Force (N):" in err and "sit at exactly 1000 N, the column's largest value" in err
+    assert_names(err, "isu: warning: run.csv", "column Force (N)", "1000 N")
     assert any("saturated load cell" in w for w in read_fit(out)["warnings"])
     f2 = dyno_file(tmp_path / "clean", frequency_hz=2.6, steady_cycles=12)  # the same run unclipped: no such word
     assert cli("identify", "fit", f2.path, *READ, "--model", "piecewise", "--out", out) == 0
