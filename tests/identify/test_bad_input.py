@@ -196,7 +196,7 @@ def _no_motion(df):
     (_no_motion, ("column stroke_mm", "no motion")),
     (_scaled("temperature_C", 1.0, -50.0), ("80 C", "column temperature_C")),
     (_scaled("current_A", 1.0, 0.8), ("sidecar", "0 A", "column current_A", "0.8")),
-    (_scaled("current_A", 1e3), ("0 to 1.5 A", "mA")),
+    (_scaled("current_A", 1e3), ("column current_A", "0 to 1.5 A", "--column 'current_A=current_A@mA'")),
 ], ids=["stroke in metres", "stroke beyond travel", "force in newtons", "no motion", "temperature conflict",
         "current conflict", "current in mA"])
 def test_values_out_of_range_or_contradicting_the_sidecar(cli, capsys, runs, change, messages):
