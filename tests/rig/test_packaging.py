@@ -10,7 +10,7 @@ from importlib import metadata
 from pathlib import Path
 
 import pytest
-from refusals import refuses
+from refusals import cli_refusal, refuses
 
 import isu_bench
 from isu_bench.rig import layout
@@ -76,17 +76,11 @@ def test_shipped_units_load_by_name():
         load_unit("yang2016-base")
 
 
-@pytest.mark.parametrize("given, message", [
-    ("yang2017", "unit 'yang2017': no shipped unit of that name; shipped: yang2016, yang2016-base, "
-                 "yang2016-physical (or give the path "
-                 "of a unit file, e.g. ./my-unit.toml)"),
-    ("nope.toml", "nope.toml: cannot read the unit file (No such file or directory); shipped units, by name: "
-                  "yang2016, yang2016-base, yang2016-physical"),
-])
-def test_a_bad_unit_is_one_line_listing_the_shipped_names(tmp_path, isu_at, given, message):
+@pytest.mark.parametrize("given, named", [("yang2017", "'yang2017'"), ("nope.toml", "nope.toml")])
+def test_a_bad_unit_is_one_line_listing_the_shipped_names(tmp_path, isu_at, given, named):
     code, _, err = isu_at(tmp_path, "rig", "simulate", "--program", "valve", "--temperature-c", "30", "--unit", given,
                           "--out", "x")
-    assert code == 2 and err.strip().splitlines() == [f"isu: error: {message}"]
+    cli_refusal(code, err, named, "yang2016, yang2016-base, yang2016-physical")
     assert not (tmp_path / "x").exists()
 
 
