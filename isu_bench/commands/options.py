@@ -13,6 +13,7 @@ from isu_bench.commands.common import finite_float, nonnegative_float, nonnegati
 from isu_bench.rig.layout import SOCKETCAND_CHANNEL, SOCKETCAND_HOST, SOCKETCAND_PORT, THERMAL_MODELS
 from isu_bench.rig.programs import registry as programs
 from isu_bench.rig.runfiles.formats import DATA_FORMATS
+from isu_bench.rig.runspec import NOISE_MAX
 
 
 def add_format_argument(parser) -> None:
@@ -71,11 +72,20 @@ def seed_number(text: str) -> int:
     return value
 
 
+def noise_scale(text: str) -> float:
+    """argparse type of ``--noise``: 0 to :data:`~isu_bench.rig.runspec.NOISE_MAX`, what the CAN frame carries."""
+    value = nonnegative_float(text)
+    if value > NOISE_MAX:
+        raise argparse.ArgumentTypeError(f"{text!r} is above {NOISE_MAX:g}, the largest sensor noise scale "
+                                         "(1 = the bench's sensors, 0 = ideal sensors)")
+    return value
+
+
 def add_rig_arguments(parser, *, defaults: bool = True) -> None:
     """The twin's settings (``defaults=False``: None unless given, to check an external rig against them)."""
     g = parser.add_argument_group("rig settings")
     g.add_argument("--seed", type=seed_number, default=0 if defaults else None, help="noise seed (default 0)")
-    g.add_argument("--noise", type=nonnegative_float, default=1.0 if defaults else None,
+    g.add_argument("--noise", type=noise_scale, default=1.0 if defaults else None,
                    help="sensor noise scale; 0 = ideal sensors (default 1)")
     g.add_argument("--rate-hz", type=positive_float, default=1000.0 if defaults else None, metavar="HZ",
                    help="sample rate, whole Hz (default 1000)")

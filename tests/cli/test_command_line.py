@@ -110,6 +110,8 @@ def test_an_abbreviated_flag_is_refused(isu, argv, flag):
     (("report", "--out", "r"), "FIT_JSON"),
     (("rig", "serve", "--port", "70000"), "--port"),
     (("demo", "--seed", "x"), "--seed"),
+    (("rig", "simulate", "--program", "damping", "--out", "x", "--noise", "1e308"), "--noise: '1e308' is above 65.535"),
+    (("rig", "session", "--program", "damping", "--out", "x", "--noise", "70"), "--noise: '70' is above 65.535"),
 ])
 def test_every_argparse_refusal_is_one_line_and_exit_2(isu, argv, key):
     code, out, err = isu(*argv)
