@@ -22,6 +22,7 @@ DEFAULT_UNIT = UNITS_DATA / f"{DEFAULT_UNIT_NAME}.toml"
 BASE_UNIT = UNITS_DATA / f"{BASE_UNIT_NAME}.toml"
 LOG_FORMATS = ("blf", "asc", "mf4")  # a CAN session's raw frame log per run (isu_bench.rig.can.rawlog)
 THERMAL_MODELS = ("controlled", "ideal")  # the oil's temperature: held by the bench's control, or exactly
+NOISE_MAX = 65.535  # the sensor noise scale's largest value: what RigUnit.Noise (16 bit, 0.001) carries
 
 # the bench's bus over socketcand (isu_bench.rig.can.socketcand and the CLI's defaults; loopback only by default)
 SOCKETCAND_HOST = "127.0.0.1"

@@ -17,6 +17,7 @@ from functools import lru_cache
 import numpy as np
 
 from isu_bench.rig.errors import ProgramError
+from isu_bench.rig.layout import NOISE_MAX
 from isu_bench.rig.paper import test_conditions
 from isu_bench.rig.programs.registry import get as program_of
 
@@ -24,7 +25,6 @@ DAMPING_PRECHARGE_MAIN_MPA = 7.1  # the paper does not state it for the damping 
 
 # The bench's settings, checked here for the offline campaign and the CAN session alike.
 RATE_RANGE_HZ = (1.0, 100e3)
-NOISE_MAX = 65.535  # the sensor noise scale's largest value: what RigUnit.Noise (16 bit, 0.001) carries
 # Memory a run takes per sample while it is simulated and written (the twin's arrays, the
 # sensor noise, the writer's buffers; about 300 bytes measured, with margin), and the share
 # of the machine's memory one run may take.

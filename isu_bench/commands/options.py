@@ -10,10 +10,9 @@ from __future__ import annotations
 import argparse
 
 from isu_bench.commands.common import finite_float, nonnegative_float, nonnegative_int, positive_float, positive_int
-from isu_bench.rig.layout import SOCKETCAND_CHANNEL, SOCKETCAND_HOST, SOCKETCAND_PORT, THERMAL_MODELS
+from isu_bench.rig.layout import NOISE_MAX, SOCKETCAND_CHANNEL, SOCKETCAND_HOST, SOCKETCAND_PORT, THERMAL_MODELS
 from isu_bench.rig.programs import registry as programs
 from isu_bench.rig.runfiles.formats import DATA_FORMATS
-from isu_bench.rig.runspec import NOISE_MAX
 
 
 def add_format_argument(parser) -> None:
@@ -73,7 +72,7 @@ def seed_number(text: str) -> int:
 
 
 def noise_scale(text: str) -> float:
-    """argparse type of ``--noise``: 0 to :data:`~isu_bench.rig.runspec.NOISE_MAX`, what the CAN frame carries."""
+    """argparse type of ``--noise``: 0 to :data:`~isu_bench.rig.layout.NOISE_MAX`, what the CAN frame carries."""
     value = nonnegative_float(text)
     if value > NOISE_MAX:
         raise argparse.ArgumentTypeError(f"{text!r} is above {NOISE_MAX:g}, the largest sensor noise scale "

@@ -76,7 +76,7 @@ def simulate(isu: Isu, spec: RunSpec, *, rate_hz=1000.0, noise=1.0, seed=0, ther
     rate_hz : float, keyword-only
         Sample rate [Hz].
     noise : float, keyword-only
-        Sensor noise scale, 0 (ideal sensors) to :data:`isu_bench.rig.runspec.NOISE_MAX`.
+        Sensor noise scale, 0 (ideal sensors) to :data:`isu_bench.rig.layout.NOISE_MAX`.
     seed : int, keyword-only
         Campaign seed (see :func:`run_seed`).
     thermal_model : {"controlled", "ideal"}, keyword-only

@@ -32,12 +32,15 @@ def valve_dir(tmp_path_factory, cli):
 
 @pytest.fixture
 def isu_at(monkeypatch, capsys):
-    """Run ``isu`` in-process from a folder (relative paths as a user types them); returns (exit code, stdout, stderr)."""
+    """Run ``isu`` in-process from a folder (relative paths as a user types them); returns (exit code, stdout, stderr). A refusal by the parser is exit 2 too."""
 
     def run(cwd, *argv):
         monkeypatch.chdir(cwd)
         capsys.readouterr()
-        code = main([str(a) for a in argv])
+        try:
+            code = main([str(a) for a in argv])
+        except SystemExit as exc:  # argparse's refusals
+            code = exc.code
         captured = capsys.readouterr()
         return code, captured.out, captured.err
 

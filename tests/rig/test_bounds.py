@@ -58,7 +58,7 @@ def test_the_noise_limit_is_the_one_the_rig_carries_over_can():
 def test_simulate_refuses_noise_beyond_the_limit(tmp_path, isu_at, noise, shown):
     code, _, err = isu_at(tmp_path, "rig", "simulate", "--program", "valve", "--temperature-c", "30", "--noise", noise,
                           "--out", "x")
-    cli_refusal(code, err, f"noise {shown}", "0 to 65.535")
+    cli_refusal(code, err, "--noise", noise, "65.535")
     assert not (tmp_path / "x").exists()
 
 
@@ -75,5 +75,5 @@ def test_the_largest_noise_writes_finite_samples(tmp_path, cli):
 def test_session_refuses_the_same_noise(tmp_path, isu_at):
     code, _, err = isu_at(tmp_path, "rig", "session", "--program", "valve", "--temperature-c", "30", "--fast", "--noise", "1e308",
                           "--out", "x")
-    cli_refusal(code, err, "noise 1e+308", "0 to 65.535")
+    cli_refusal(code, err, "--noise", "1e308", "65.535")
     assert not (tmp_path / "x").exists()
