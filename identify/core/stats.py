@@ -245,15 +245,21 @@ def adequacy(y, residual, compression, segments) -> dict:
 
 
 def autocorrelation(segments, max_lag: int = 50) -> dict:
-    """Residual autocorrelation over lags 0..max_lag, pooled over segments (no lag crosses one)."""
+    """Residual autocorrelation over lags 0..max_lag, pooled over segments (no lag crosses one).
+
+    The segments, each less its mean, are laid end to end with ``max_lag`` zeros between them, so
+    that a product at any lag up to ``max_lag`` pairs samples of one segment only: one dot product
+    per lag over the whole signal, however many segments there are.
+    """
+    centred = [np.asarray(r, dtype=float) for r in segments]
+    centred = [r - r.mean() for r in centred if r.size]
+    n = sum(r.size for r in centred)
+    gap = np.zeros(max_lag)
+    joined = np.concatenate([piece for r in centred for piece in (r, gap)]) if centred else np.zeros(0)
+    den = float(joined @ joined)
+    longest = max((r.size for r in centred), default=0)
     num = np.zeros(max_lag + 1)
-    den, n = 0.0, 0
-    for r in segments:
-        r = np.asarray(r, dtype=float)
-        r = r - r.mean() if r.size else r
-        den += float(r @ r)
-        n += r.size
-        for k in range(min(max_lag, r.size - 1) + 1):
-            num[k] += float(r[: r.size - k] @ r[k:])
+    for k in range(min(max_lag, longest - 1) + 1):
+        num[k] = float(joined[: joined.size - k] @ joined[k:])
     acf = num / den if den > 0 else num
     return {"lags": list(range(max_lag + 1)), "acf": acf.tolist(), "band95": 1.96 / np.sqrt(max(n, 1))}

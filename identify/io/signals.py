@@ -18,7 +18,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.signal import savgol_coeffs, savgol_filter
+from isu_bench.identify.io.savgol import savgol_coeffs, savgol_filter
 
 from isu_bench.identify.io.records import Record
 from isu_bench.rig.physics.friction import seal_friction

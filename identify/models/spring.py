@@ -57,7 +57,6 @@ from dataclasses import dataclass, field
 
 import numpy as np
 from numpy.polynomial import chebyshev
-from scipy.optimize import brentq
 
 from isu_bench.identify.core.least_squares import ParameterSpec, Segment, Solution, least_squares
 from isu_bench.identify.core.problem import CHUNK, MappedProblem, Problem, Structure
@@ -302,6 +301,8 @@ class SpringEstimator:
     # --- start values --------------------------------------------------------------------------
     def _starts(self, runs, conditions, isu: Isu, centre: float, structure: Structure):
         """Gas volumes, m and F_c to start from, from the data (see the module notes)."""
+        from scipy.optimize import brentq  # here: scipy.optimize is a second of a fit's start
+
         n_groups = len(conditions)
         level, slope, friction, load = _linear_reading(runs, n_groups)
         area, ratio0 = self.unit.piston_area, float(isu.motion_ratio(0.0))

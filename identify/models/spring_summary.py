@@ -29,7 +29,6 @@ from __future__ import annotations
 
 import numpy as np
 from scipy import special as _special
-from scipy.optimize import brentq, least_squares
 
 from isu_bench.identify.core.numbers import rounded, rounded_list
 from isu_bench.identify.core.parameters import Estimate
@@ -121,6 +120,8 @@ class SpringSummary:
         gap = lambda f: float(self.isu.piston_travel(f)) - piston_travel  # noqa: E731
         if gap(lo) > 0 or gap(hi) < 0:
             return None
+        from scipy.optimize import brentq  # here: scipy.optimize is a second of a fit's start
+
         return brentq(gap, lo, hi, xtol=1e-12)
 
     def estimate(self, name: str) -> dict:
@@ -387,6 +388,8 @@ def polytropic_law(fit) -> dict:
     taus = np.logspace(-3, 3, 121)
     tau0 = float(taus[int(np.argmin([np.sum(residual(np.array([gamma0, t])) ** 2) for t in taus]))])
     lower, upper = np.array([1.0, 1e-6]), np.array([5.0, 1e6])
+    from scipy.optimize import least_squares  # here: scipy.optimize is a second of a fit's start
+
     result = least_squares(residual, np.array([gamma0, tau0]), jac="3-point", bounds=(lower, upper),
                            x_scale=np.array([1.0, tau0]), xtol=1e-12, ftol=1e-12, gtol=1e-12)
     theta, cost, J = result.x, float(result.cost), result.jac

@@ -23,7 +23,8 @@ from __future__ import annotations
 from functools import lru_cache
 
 import numpy as np
-from scipy.interpolate import PchipInterpolator
+
+from isu_bench.rig.physics.pchip import Pchip
 
 
 def valve_flow(dp, *, c_v):
@@ -58,8 +59,8 @@ def printed_coefficient(flow, dp):
 
 
 @lru_cache(maxsize=64)
-def _pchip(x: tuple, y: tuple) -> PchipInterpolator:
-    return PchipInterpolator(np.asarray(x), np.asarray(y), extrapolate=False)
+def _pchip(x: tuple, y: tuple) -> Pchip:
+    return Pchip(x, y)  # NaN outside the table
 
 
 def _monotone_table(x, y, name):
