@@ -14,8 +14,9 @@ to order one. Each path's wall time includes its build: for casadi the symbolic 
 (their process cache cleared before every repeat), the map and the data's layout; for scipy
 the concatenated arrays. The CSV loading and the shared set-up (separation, start values)
 are timed beside them, and the whole ``isu identify fit`` of the campaign (a new process,
-imports included). Goals: final costs equal within 1e-6 relative; casadi at least
-2x faster than scipy; ``isu identify fit`` under 3 s.
+imports included), against the CSV loading timed in the same round. Goals: final costs equal
+within 1e-6 relative; casadi at least 2x faster than scipy; ``isu identify fit`` under 3 s and
+within 3x the CSV loading of its runs (median of the rounds).
 """
 
 from __future__ import annotations
@@ -89,12 +90,14 @@ def main(argv=None) -> int:
         t_casadi, (x_c, cost_c, iterations, evaluations) = best(lambda: casadi_path(setup), args.repeat)
         scipy = {m: best(lambda m=m: scipy_path(setup, m), args.repeat) for m in ("lm", "trf")}
         t_full, fit = best(lambda: estimator.fit(records, characteristic), args.repeat)
-        cli = []
-        for _ in range(args.repeat):
+        cli, per_round = [], []
+        for _ in range(args.repeat):  # each round: the loading, then the whole command, so that both see one load
+            t_round_load, _ = best(lambda: load_records([runs], unit=unit), 1)
             started = time.perf_counter()
             subprocess.run([*ISU, "identify", "fit", str(runs), "--out", str(Path(tmp) / "fit.json"), "--quiet"],
                            check=True, capture_output=True)
             cli.append(time.perf_counter() - started)
+            per_round.append(cli[-1] / t_round_load)
     n_free = sum(s.vary for s in setup.specs)
     print(f"{samples} samples, {n_free} parameters estimated\n")
     print(f"{'step':<58s} {'wall [s]':>9s}")
@@ -116,6 +119,9 @@ def main(argv=None) -> int:
     print(f"\nratio scipy (fastest) / casadi: {ratio:.1f}x   (goal >= 2x: {'met' if ratio >= 2 else 'NOT met'})")
     print(f"final costs equal within 1e-6 relative: {'yes' if ok else 'NO'}")
     print(f"isu identify fit under 3 s: {'met' if min(cli) < 3 else 'NOT met'} ({min(cli):.2f} s)")
+    over = float(np.median(per_round))
+    print(f"isu identify fit (new process) / CSV loading of the same runs: {over:.2f}x, median of {len(per_round)} "
+          f"rounds (spread {min(per_round):.2f}-{max(per_round):.2f}x)   (goal <= 3x: {'met' if over <= 3 else 'NOT met'})")
     return 0 if ok else 1
 
 

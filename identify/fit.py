@@ -206,7 +206,7 @@ def fit_runs(paths=None, *, unit: Unit | None, mapping: ColumnMapping | None = N
                             "solver": fit.solution.report.to_dict()}
         characterisation = characterize.to_json(characterize.characterisation(damping_records,
                                                                               temperature_bin=settings.temperature_bin))
-    return FitResult.from_dict({
+    return FitResult.wrap({
         "schema": SCHEMA,
         "schema_version": SCHEMA_VERSION,
         "created": now_iso(),

@@ -24,11 +24,11 @@ A Python user needs neither the command line nor fit.json::
 from __future__ import annotations
 
 import copy
-import json
 from dataclasses import dataclass, field
 from types import MappingProxyType
 
 from isu_bench.identify.core.parameters import Estimate
+from isu_bench.rig.fileio import json_bytes
 
 
 @dataclass(frozen=True, eq=False)
@@ -42,7 +42,11 @@ class FitResult:
     @classmethod
     def from_dict(cls, data: dict) -> "FitResult":
         """The result of fit.json's content (a deep copy is kept: later changes to ``data`` do not reach it)."""
-        data = copy.deepcopy(data)
+        return cls.wrap(copy.deepcopy(data))
+
+    @classmethod
+    def wrap(cls, data: dict) -> "FitResult":
+        """The result of a content the caller gives up (the fit's own, freshly built): kept as it is, not copied."""
         params = {name: Estimate.from_dict(name, rec) for name, rec in data.get("parameters", {}).items()}
         return cls(content=MappingProxyType(data), parameters=MappingProxyType(params),
                    warnings=tuple(data.get("warnings", ())))
@@ -61,8 +65,12 @@ class FitResult:
         """fit.json's content (a copy: plain JSON types)."""
         return copy.deepcopy(dict(self.content))
 
+    def json_bytes(self) -> bytes:
+        """fit.json's bytes (no copy of the content is made)."""
+        return json_bytes(dict(self.content))
+
     def to_json(self) -> str:
-        return json.dumps(self.to_dict(), indent=2, allow_nan=False) + "\n"
+        return self.json_bytes().decode()
 
     def fit_report(self, *, out=None) -> str:
         """The terminal report ``isu identify fit`` prints; ``out`` names the fit.json it went to."""

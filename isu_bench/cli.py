@@ -7,7 +7,14 @@ else is a bug and keeps its traceback.
 
 from __future__ import annotations
 
+import os
 import sys
+
+# numpy's OpenBLAS runs each product on a thread per core; the products of a fit are small, and on a busy
+# machine those threads wait for one another (a fit's residual autocorrelation took 0.3-1.9 s on two
+# threads, 0.03 s on one, on this 2-core machine under load). One thread, unless the user's environment
+# says otherwise; set before anything imports numpy (nothing above does).
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
 from isu_bench import __version__
 from isu_bench.rig.errors import IsuError

@@ -119,8 +119,43 @@ def write_bytes(path: Path, data: bytes) -> None:
 
 
 def json_bytes(obj) -> bytes:
-    """The bytes :func:`write_json` writes: indented JSON (no NaN), one newline at the end."""
-    return (json.dumps(obj, indent=2, sort_keys=False, allow_nan=False) + "\n").encode()
+    """The bytes :func:`write_json` writes: indented JSON (no NaN), one newline at the end.
+
+    Objects and lists of objects are indented by two spaces a level; a list of plain values
+    (numbers, strings, booleans, nulls: a curve, a residual sample) is written on one line, by
+    the json module's C encoder, which ``indent`` would turn off for the whole document (a fit's
+    2 MB fit.json took three times as long to write as to compute its statistics).
+    """
+    return ("".join(_indented(obj, "")) + "\n").encode()
+
+
+_PLAIN = (str, int, float, bool, type(None))
+_compact = json.JSONEncoder(allow_nan=False, separators=(", ", ": ")).encode
+
+
+def _indented(obj, pad: str):
+    if isinstance(obj, dict):
+        if not obj:
+            yield "{}"
+            return
+        inner = pad + "  "
+        yield "{"
+        for k, (key, value) in enumerate(obj.items()):
+            if not isinstance(key, str):
+                key = json.loads(json.dumps({key: 0}))  # the json module's key conversion (numbers, booleans, None)
+                key = next(iter(key))
+            yield ("\n" if k == 0 else ",\n") + inner + _compact(key) + ": "
+            yield from _indented(value, inner)
+        yield "\n" + pad + "}"
+    elif isinstance(obj, (list, tuple)) and obj and not all(isinstance(v, _PLAIN) for v in obj):
+        inner = pad + "  "
+        yield "["
+        for k, value in enumerate(obj):
+            yield ("\n" if k == 0 else ",\n") + inner
+            yield from _indented(value, inner)
+        yield "\n" + pad + "]"
+    else:
+        yield _compact(obj)
 
 
 def write_json(path: Path, obj) -> None:

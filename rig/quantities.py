@@ -19,7 +19,10 @@ Cost, measured (CPU time, this 2-core machine): importing pint after the identif
 imports 0.10 s, building its registry 0.27 s (once per process, on the first spelling to
 convert; pint's disk cache would save most of it, but it writes pickles non-atomically under
 the user's cache folder, which parallel processes may read half-written), then about 0.5 ms per
-new spelling; a column's conversion is then one numpy multiply-add.
+new spelling; a column's conversion is then one numpy multiply-add. The spellings the project
+writes itself (the run format's columns, the unit description's values) are in :data:`_SI_TABLE`,
+whose maps are pint's (tests/rig/test_quantities_table.py checks each against pint), so that a
+process reading the twin's or a session's files never builds the registry.
 """
 
 from __future__ import annotations
@@ -65,6 +68,28 @@ _ALIASES = {"1": "dimensionless", "lpm": "l/min", "LPM": "l/min", "-": "dimensio
 _CELSIUS = {"C": "degC", "deg C": "degC", "°C": "degC", "F": "degF", "°F": "degF", "deg F": "degF"}
 _NUMBER = re.compile(r"^\s*(?P<value>[-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?)\s*(?P<unit>.*?)\s*$")
 _LOCK = threading.Lock()
+
+
+# spelling -> (dimension, factor, offset) of the spellings the project writes itself, equal to pint's maps
+_SI_TABLE: dict[tuple[str, str], tuple[float, float]] = {
+    **{(u, "length"): (f, 0.0) for u, f in (("m", 1.0), ("mm", 1e-3), ("cm", 1e-2), ("um", 1e-6))},
+    **{(u, "force"): (f, 0.0) for u, f in (("N", 1.0), ("kN", 1e3))},
+    **{(u, "pressure"): (f, 0.0) for u, f in (("Pa", 1.0), ("kPa", 1e3), ("MPa", 1e6), ("bar", 1e5))},
+    **{(u, "speed"): (f, 0.0) for u, f in (("m/s", 1.0), ("mm/s", 1e-3))},
+    **{(u, "time"): (f, 0.0) for u, f in (("s", 1.0), ("ms", 1e-3))},
+    **{(u, "area"): (f, 0.0) for u, f in (("m^2", 1.0), ("mm^2", 1e-6))},
+    **{(u, "volume"): (f, 0.0) for u, f in (("m^3", 1.0), ("l", 1e-3))},
+    **{(u, "flow"): (f, 0.0) for u, f in (("m^3/s", 1.0), ("l/min", 1e-3 / 60), ("l/s", 1e-3))},
+    **{(u, "kinematic_viscosity"): (f, 0.0) for u, f in (("m^2/s", 1.0), ("mm^2/s", 1e-6))},
+    **{(u, "stiffness"): (f, 0.0) for u, f in (("N/m", 1.0), ("kN/m", 1e3), ("N/mm", 1e3))},
+    ("degC", "temperature"): (1.0, 0.0), ("K", "temperature"): (1.0, -273.15),
+    ("A", "current"): (1.0, 0.0), ("mA", "current"): (1e-3, 0.0), ("Hz", "frequency"): (1.0, 0.0),
+    ("rad", "angle"): (1.0, 0.0), ("deg", "angle"): (math.pi / 180, 0.0), ("V", "voltage"): (1.0, 0.0),
+    ("dimensionless", "dimensionless"): (1.0, 0.0), ("N s/m^2", "linear_damping"): (1.0, 0.0),
+    ("m^3/(s Pa)", "laminar_coefficient"): (1.0, 0.0), ("m^3/(s Pa^0.5)", "orifice_coefficient"): (1.0, 0.0),
+    ("J/K", "heat_capacity"): (1.0, 0.0), ("kJ/K", "heat_capacity"): (1e3, 0.0),
+    ("W/K", "conductance"): (1.0, 0.0), ("kW/K", "conductance"): (1e3, 0.0),
+}
 
 
 @dataclass(frozen=True)
@@ -137,6 +162,9 @@ def conversion(unit: str, dimension: str) -> Conversion:
     if dimension not in DIMENSIONS:
         raise ValueError(f"not a dimension: {dimension}")
     text = _spelling(unit, dimension)
+    if (text, dimension) in _SI_TABLE:
+        factor, zero = _SI_TABLE[text, dimension]
+        return Conversion(str(unit), dimension, _digits(factor), _digits(zero))
     units = _units(text)
     si = _units(DIMENSIONS[dimension])
     if units is None:

@@ -438,7 +438,8 @@ def _source(target: str, header: str, explicit: str | None, path, gain: Calibrat
     if row_unit and units_of(row_unit) is not None:
         raise InputError(f"{path}: column {header!r} (mapped to {target}): its unit in the units row, {row_unit!r}, is not "
                          f"a {dimension} unit{_signal_text(row_unit, target)}; valid: {valid(dimension)}")
-    found = header_unit(header, dimension, gain)
+    # the run format's own name spells its unit (what header_unit finds in it, without asking pint of its words)
+    found = unit if header == target and gain is None else header_unit(header, dimension, gain)
     if found is not None:
         return _calibrated(Source(target, header, found, "header", gain, offset), path)
     if gain is not None:

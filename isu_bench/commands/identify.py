@@ -197,7 +197,7 @@ def reading_inputs(args) -> list:
 
 def cmd_fit(args) -> int:
     from isu_bench.identify.fit import FitSettings, fit_runs
-    from isu_bench.rig.fileio import write_json
+    from isu_bench.rig.fileio import write_bytes
 
     started = time.perf_counter()
     check_out_file(args.out, reading_inputs(args))
@@ -206,7 +206,7 @@ def cmd_fit(args) -> int:
                            temperature_bin=args.temperature_bin, residual_points=args.residual_points,
                            conditioning=conditioning, name=args.name)
     result = fit_runs(plan=plan, unit=unit, settings=settings, command=command_line(), relative_to=args.out.parent)
-    write_json(args.out, result.to_dict())
+    write_bytes(args.out, result.json_bytes())
     if not args.quiet:
         print(result.fit_report(out=args.out))
     for w in result["warnings"]:  # every warning on stderr as well, so that --quiet hides none
