@@ -346,24 +346,46 @@ class GenericDamperEstimator:
         v, x, phi, F = v[::step], x[::step], phi[::step], F[::step]
         up = v > 0
         u_max = float(np.max(np.abs(v))) or 1.0
-        best = None
-        for nonlinear in self.law.candidates(u_max):
-            Bc, names = self.law.basis(np.where(up, v, 0.0), nonlinear)
-            Br, _ = self.law.basis(np.where(up, 0.0, -v), nonlinear)
-            common = [np.ones_like(v), x] + ([phi] if self.friction == "fit" else [])
-            X = np.column_stack([Bc, -Br, *common])
-            norm = np.maximum(np.max(np.abs(X), axis=0), 1e-300)
-            coef = np.linalg.lstsq(X / norm, F, rcond=None)[0] / norm
-            sse = float(np.sum((F - X @ coef) ** 2))
-            if best is None or sse < best[0]:
-                best = (sse, nonlinear, coef, names)
-        _, nonlinear, coef, names = best
+        common = np.column_stack([np.ones_like(v), x] + ([phi] if self.friction == "fit" else []))
+        candidates = self.law.candidates(u_max)
+        # the force is linear in the rest once the nonlinear parameters are held: the blocks of the normal
+        # equations of each candidate and direction, once, so that a pair of candidates costs a small solve
+        blocks, bases = [], []
+        for c in candidates:
+            Bc, names = self.law.basis(np.where(up, v, 0.0), c)
+            Br = -self.law.basis(np.where(up, 0.0, -v), c)[0]
+            bases.append((Bc, Br))
+            blocks.append(((Bc.T @ Bc, Bc.T @ common, Bc.T @ F), (Br.T @ Br, Br.T @ common, Br.T @ F)))
         nb = len(names)
+        symbols = ([f"{n}_{d}" for d, _ in DIRECTIONS for n in names] + ["F_0", "k"]
+                   + (["F_c"] if self.friction == "fit" else []))
+        limits = [bounds[s] for s in symbols]
+        gram_m, proj_m, energy = common.T @ common, common.T @ F, float(F @ F)
+
+        def linear_fit(i: int, j: int):
+            """(sse, coefficients) with compression's nonlinear parameters candidate i's and rebound's j's."""
+            (cc, cm, cf), (rr, rm, rf) = blocks[i][0], blocks[j][1]
+            cr = bases[i][0].T @ bases[j][1]
+            G = np.block([[cc, cr, cm], [cr.T, rr, rm], [cm.T, rm.T, gram_m]])
+            b = np.concatenate([cf, rf, proj_m])
+            coef = _bounded_normal_solve(G, b, limits)
+            return energy - 2.0 * coef @ b + coef @ G @ coef, coef
+
+        # the candidates shared by both directions, then each direction's own with the other's held
+        best = min(((linear_fit(k, k), k, k) for k in range(len(candidates))), key=lambda t: t[0][0])
+        for direction in ((1, 0, 1) if len(candidates) > 1 else ()):
+            for k in range(len(candidates)):
+                pair = (best[1], k) if direction else (k, best[2])
+                trial = linear_fit(*pair)
+                if trial[0] < best[0][0]:
+                    best = (trial, *pair)
+        (_, coef), i_c, i_r = best
+        nonlinear, nonlinear_c, nonlinear_r = candidates[i_c], candidates[i_c], candidates[i_r]
         start = {}
         for k, (d, _) in enumerate(DIRECTIONS):
             for j, name in enumerate(names):
                 start[f"{name}_{d}"] = coef[k * nb + j]
-            for key, value in nonlinear.items():
+            for key, value in (nonlinear_c if d == "c" else nonlinear_r).items():
                 start[f"{key}_{d}"] = value
         start["F_0"], start["k"] = coef[2 * nb], coef[2 * nb + 1]
         start["F_c"] = coef[2 * nb + 2] if self.friction == "fit" else 0.0
@@ -379,6 +401,34 @@ class GenericDamperEstimator:
             inside = 1e-3 * scale[info.symbol]  # a start on a bound would be held there
             start[info.symbol] = float(min(max(value, lo + inside), hi - inside))
         return start, scale
+
+
+def _bounded_normal_solve(G, b, bounds) -> np.ndarray:
+    """The least-squares coefficients of normal equations ``G c = b``, each inside its (lower, upper).
+
+    A coefficient that comes out of its bounds is held at the bound and the rest solved again
+    (at most once per coefficient): a start outside them (a negative linear coefficient beside a
+    too-steep power law) would be clipped to a point far from the optimum that the solver then
+    crawls back from. The equations are scaled to a unit diagonal first.
+    """
+    lower = np.array([lo for lo, _ in bounds], dtype=float)
+    upper = np.array([hi for _, hi in bounds], dtype=float)
+    d = np.sqrt(np.maximum(np.diag(G), 1e-300))
+    Gs, bs = G / d[:, None] / d[None, :], b / d
+    z = np.zeros(len(b))  # the coefficients times d
+    held = np.zeros(len(b), dtype=bool)
+    for _ in range(len(b)):
+        free = ~held
+        rhs = bs[free] - Gs[np.ix_(free, held)] @ z[held]
+        z[free] = np.linalg.lstsq(Gs[np.ix_(free, free)], rhs, rcond=1e-12)[0]
+        coef = z / d
+        out = free & ((coef < lower) | (coef > upper))
+        if not out.any():
+            break
+        worst = np.flatnonzero(out)[np.argmax((np.maximum(lower - coef, coef - upper) * d)[out])]
+        z[worst] = np.clip(coef[worst], lower[worst], upper[worst]) * d[worst]
+        held[worst] = True
+    return z / d
 
 
 def model_curve(law: DamperLaw, x: np.ndarray, speeds, *, smoothing_speed: float, names: dict) -> np.ndarray:
