@@ -25,7 +25,9 @@ def save(fig, path: Path) -> bytes:
     from isu_bench.rig.fileio import write_bytes
 
     buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=DPI, bbox_inches="tight")
+    # every figure has the constrained layout, which already fits it to its canvas: bbox_inches="tight" would lay
+    # it out and draw it a second time (half of the report's time)
+    fig.savefig(buf, format="png", dpi=DPI)
     plt.close(fig)
     data = buf.getvalue()
     write_bytes(Path(path), data)
