@@ -92,12 +92,26 @@ def cycle_peaks(t, x, v, F, cycles) -> dict:
             if near.size < 5 or not np.all(np.isfinite(F[:, near])):
                 continue
             tt = t[near] - tc
-            cu = np.polyfit(tt, sign * v[near], 2)
+            c = _parabolas(tt, np.vstack([sign * v[near], F[:, near]]))  # the speed's and each force's, one solve
+            cu = c[:, 0]
             tv = float(np.clip(-cu[1] / (2 * cu[0]), tt.min(), tt.max())) if cu[0] < 0 else 0.0
-            at = tuple(float(np.polyval(np.polyfit(tt, f[near], 2), tv)) for f in F)
-            per[direction][0].append(float(np.polyval(cu, tv)))
+            values = (c[0] * tv + c[1]) * tv + c[2]
+            at = tuple(float(f) for f in values[1:])
+            per[direction][0].append(float(values[0]))
             per[direction][1].append(at if several else at[0])
     return per
+
+
+def _parabolas(tt, series) -> np.ndarray:
+    """Least-squares parabolas ``a t^2 + b t + c`` of each row of ``series`` over ``tt``: columns (a, b, c) per row.
+
+    What ``numpy.polyfit(tt, y, 2)`` gives for each row (the same scaled least squares), in one solve for all.
+    """
+    s = float(np.max(np.abs(tt))) or 1.0
+    u = tt / s
+    A = np.column_stack([u * u, u, np.ones_like(u)])
+    coef = np.linalg.lstsq(A, np.asarray(series, dtype=float).T, rcond=None)[0]
+    return coef / np.array([s * s, s, 1.0])[:, None]
 
 
 def peak_forces(records) -> pd.DataFrame:
