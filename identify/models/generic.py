@@ -50,6 +50,10 @@ K_SIGNIFICANCE = 2.0  # standard errors from zero for the stiffness to be kept
 HAC_MIN_LAGS = 20  # Newey-West lags at the least; twice the speed filter's window when longer
 SEPARATED_SHARE = 0.05  # of the largest force: F_0 and k x at most this on runs with the spring taken out
 START_SAMPLES = 20_000  # samples of a group the start values' linear least squares uses at most
+# a law coefficient's scale is at least its typical size (the force's spread over the largest speed): one that starts
+# at its bound of 0 would otherwise count a step of a few N s/m as many times its size, and through the solver's trust
+# region hold every other parameter's step back (the digressive fit of bench_dyno: 37 evaluations, 18 with this)
+SCALE_SHARE = 1.0
 DIRECTIONS = (("c", "compression"), ("r", "rebound"))
 COMMON = (
     ParameterInfo("F_0", "N", "constant force: gas force and load-cell zero, compression positive", -1e5, 1e5,
@@ -397,7 +401,7 @@ class GenericDamperEstimator:
             value = float(np.clip(info.start if declared else start[info.symbol], lo, hi))
             if info.symbol not in scale:  # the law's: a coefficient's typical size, or a nonlinear one's own
                 typical = abs(value) if info.symbol.rsplit("_", 1)[0] in nonlinear else f_scale / u_max ** 1
-                scale[info.symbol] = max(abs(value), 1e-3 * typical, 1e-12)
+                scale[info.symbol] = max(abs(value), SCALE_SHARE * typical, 1e-12)
             inside = 1e-3 * scale[info.symbol]  # a start on a bound would be held there
             start[info.symbol] = float(min(max(value, lo + inside), hi - inside))
         return start, scale
