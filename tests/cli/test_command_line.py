@@ -8,6 +8,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from refusals import assert_names
 
 from isu_bench.cli import build_parser
 
@@ -76,7 +77,7 @@ def test_an_old_spelling_is_refused_in_one_line_naming_it(isu, tmp_path, monkeyp
     monkeypatch.chdir(tmp_path)
     code, out, err = isu(*argv)
     assert code == 2 and out == ""
-    assert "unrecognized arguments" in _one_line(err) and argv[-2] in err
+    assert_names(_one_line(err), argv[-2])
     assert list(tmp_path.iterdir()) == []
 
 
@@ -109,6 +110,8 @@ def test_an_abbreviated_flag_is_refused(isu, argv, flag):
     (("report", "--out", "r"), "FIT_JSON"),
     (("rig", "serve", "--port", "70000"), "--port"),
     (("demo", "--seed", "x"), "--seed"),
+    (("rig", "simulate", "--program", "damping", "--out", "x", "--noise", "1e308"), "--noise: '1e308' is above 65.535"),
+    (("rig", "session", "--program", "damping", "--out", "x", "--noise", "70"), "--noise: '70' is above 65.535"),
 ])
 def test_every_argparse_refusal_is_one_line_and_exit_2(isu, argv, key):
     code, out, err = isu(*argv)
