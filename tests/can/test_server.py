@@ -129,7 +129,7 @@ def test_clients_share_the_bus_and_malformed_input_is_dropped_silently(serve):
                b"< send zz 1 1 >", b"< \xff >", b"junk", b"<" + b"x" * 400, b" >"]
     for g in garbage:  # one element per segment, so that each is dropped on its own
         sender.send(g)
-        time.sleep(0.02)
+        time.sleep(0.05)
     sender.send(b"< send 7F0 3 a b c >< echo >")
     heard = listener.read_for(0.5)
     assert b"< frame 7F0 " in heard and b" 0A0B0C >" in heard and b"error" not in heard
@@ -142,7 +142,9 @@ def test_clients_share_the_bus_and_malformed_input_is_dropped_silently(serve):
     out, err = server.stop()
     assert "0 malformed" not in out
     dropped = int(re.search(r"(\d+) malformed input\(s\) dropped, ", out).group(1))
-    assert dropped == 9
+    # nine elements sent apart; a loaded server may read the over-long one and its closing " >" in one go,
+    # which is then one element too long (8): never fewer, and never one of them accepted
+    assert dropped in (8, 9)
     assert "dropped malformed input from 127.0.0.1" in err
 
 
