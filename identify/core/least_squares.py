@@ -13,6 +13,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from scipy import special as _special
 
 from isu_bench.identify.core.parameters import Estimate, ParameterSpec, at_bounds, estimates
 from isu_bench.identify.core.problem import CHUNK, Problem, Segment, Structure
@@ -125,4 +126,67 @@ def least_squares(structure: Structure, segments, specs, *, fixed_covariance=Non
     )
 
 
-__all__ = ["ParameterSpec", "Segment", "Solution", "least_squares"]
+def joined(solutions) -> Solution:
+    """Solutions of independent problems (no parameter shared, no sample shared) as one block-diagonal solution.
+
+    What one least-squares run over all the problems at once would report, but for the
+    solver's path: parameters, estimates and residuals laid end to end, the covariance
+    block-diagonal (zero between problems, NaN where a parameter has no uncertainty), the
+    residual variance pooled over the degrees of freedom, the solver's iterations the largest
+    and its evaluations and cost summed, converged only when every one did. Each block keeps
+    its own identifiability (the smallest of the blocks' singular-value ratios is the
+    whole's): a weak group is not hidden by a strong one. Used to fit a generic damper's groups
+    as separate tasks and report them as one fit.
+    """
+    solutions = list(solutions)
+    if len(solutions) == 1:
+        return solutions[0]
+    sizes = [len(s.specs) for s in solutions]
+    offsets = np.concatenate([[0], np.cumsum(sizes)])
+    n = int(offsets[-1])
+    cov = np.full((n, n), np.nan)
+    finite = np.zeros(n, dtype=bool)
+    for s, a in zip(solutions, offsets):
+        c = s.uncertainty.covariance
+        cov[a : a + c.shape[0], a : a + c.shape[0]] = c
+        finite[a : a + c.shape[0]] = np.isfinite(np.diag(c))
+    for (a, b), (c, d) in ((p, q) for p in zip(offsets[:-1], offsets[1:]) for q in zip(offsets[:-1], offsets[1:])
+                           if p != q):
+        block = np.zeros((b - a, d - c))
+        block[~finite[a:b], :] = np.nan
+        block[:, ~finite[c:d]] = np.nan
+        cov[a:b, c:d] = block
+    units = [s.uncertainty for s in solutions]
+    dof = max(sum(s.n_observations for s in solutions) - sum(s.n_estimated for s in solutions), 1)
+    sigma2 = sum(u.sigma2 * u.dof for u in units) / dof
+    unc = Uncertainty(
+        covariance=cov, sigma2=float(sigma2), dof=dof, t95=float(_special.stdtrit(dof, 0.975)),
+        singular_ratio=float(min(u.singular_ratio for u in units)),
+        singular_values=np.sort(np.concatenate([np.asarray(u.singular_values, float) for u in units]))[::-1],
+        unidentifiable=tuple(int(i + a) for u, a in zip(units, offsets) for i in u.unidentifiable),
+        iid_stderr=np.concatenate([np.asarray(u.iid_stderr, float) for u in units]),
+        method=units[0].method if len({u.method for u in units}) == 1 else "mixed",
+    )
+    reports = [s.report for s in solutions]
+    unconverged = [r.message for r in reports if not r.converged]
+    report = SolverReport(
+        method=reports[0].method, iterations=max(r.iterations for r in reports),
+        evaluations=sum(r.evaluations for r in reports), converged=not unconverged,
+        message="; ".join(dict.fromkeys(unconverged)) if unconverged else reports[0].message,
+        cost=float(sum(r.cost for r in reports)), gradient_cosine=_largest(r.gradient_cosine for r in reports), newton_step=_largest(r.newton_step for r in reports),
+    )
+    return Solution(
+        specs=tuple(p for s in solutions for p in s.specs), x=np.concatenate([s.x for s in solutions]),
+        estimates=tuple(e for s in solutions for e in s.estimates), uncertainty=unc, report=report,
+        residuals=tuple(r for s in solutions for r in s.residuals),
+        n_observations=sum(s.n_observations for s in solutions), n_estimated=sum(s.n_estimated for s in solutions),
+        hac_lags=max(s.hac_lags for s in solutions),
+    )
+
+
+def _largest(values) -> float:
+    finite = [float(v) for v in values if v is not None and np.isfinite(v)]
+    return max(finite) if finite else float("nan")
+
+
+__all__ = ["ParameterSpec", "Segment", "Solution", "joined", "least_squares"]
