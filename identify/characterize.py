@@ -36,8 +36,9 @@ import pandas as pd
 from isu_bench.identify.choices import TEMPERATURE_BIN_K
 from isu_bench.identify.errors import IdentifiabilityError
 from isu_bench.identify.io.binning import pieces_of
-from isu_bench.identify.io.conditioning import ConditioningSettings, condition_records, crossings, cycle_energy
-from isu_bench.identify.io.records import load_records, setting_label
+from isu_bench.identify import batch
+from isu_bench.identify.io.conditioning import ConditioningSettings, crossings, cycle_energy
+from isu_bench.identify.io.records import setting_label
 from isu_bench.identify.models.generic import SMOOTHING_SPEED
 from isu_bench.identify.tables.dyno import dyno_tables
 from isu_bench.identify.tables.writer import Tables
@@ -209,23 +210,24 @@ class Characterised:
 
 
 def characterize_runs(paths=None, *, unit=None, mapping=None, flags=None, conditioning=None,
-                      temperature_bin: float = TEMPERATURE_BIN_K, plan=None) -> Characterised:
+                      temperature_bin: float = TEMPERATURE_BIN_K, plan=None, runner=None) -> Characterised:
     """The dyno sheet of the damper runs in ``paths`` (``isu identify characterize``), read and conditioned as the fit does.
 
     Parameters are :func:`isu_bench.identify.fit.fit_runs`'s: the unit (None for a damper that is not
     an ISU), the column mapping, the conditions the files do not state, the conditioning settings,
     or the reading ``plan`` (a manifest's or the files' names': :mod:`isu_bench.identify.io.manifest`),
-    whose flips join the conditioning's. Nothing is written: the caller writes :attr:`Characterised.tables` and ``conditioning``.
+    whose flips join the conditioning's; ``runner`` where each file's reading and conditioning runs
+    (:mod:`isu_bench.identify.batch`; here when omitted). Nothing is written: the caller writes :attr:`Characterised.tables` and ``conditioning``.
     """
     conditioning = conditioning or ConditioningSettings()
     if plan is not None and plan.flips:
         conditioning = dataclasses.replace(conditioning, flips=(*conditioning.flips, *plan.flips))
-    records = damper_records(load_records(paths, unit=unit, mapping=mapping, flags=flags, plan=plan))
-    if not records:
-        raise IdentifiabilityError("nothing to characterise: no damping runs among the inputs")
     smoothing = unit.friction.smoothing_speed if unit is not None else SMOOTHING_SPEED
-    conditioned, reports = condition_records(records, conditioning, smoothing_speed=smoothing,
-                                             travel=None if unit is None else unit.travel_range)
+    _, dampers, conditioned, reports = batch.read_conditioned(
+        paths, unit=unit, mapping=mapping, flags=flags, plan=plan, settings=conditioning, smoothing_speed=smoothing,
+        travel=None if unit is None else unit.travel_range, runner=runner, dampers_only=True)
+    if not dampers:
+        raise IdentifiabilityError("nothing to characterise: no damping runs among the inputs")
     tables = Tables()
     dyno_tables({"characterisation": to_json(characterisation(conditioned, temperature_bin=temperature_bin))}, tables)
     reading = {} if plan is None else {"reading": plan.to_dict()}

@@ -36,14 +36,14 @@ from pathlib import Path
 import numpy as np
 
 from isu_bench.identify import adequacy as gates
-from isu_bench.identify import characterize
+from isu_bench.identify import batch, characterize
 from isu_bench.identify.choices import CV_SOURCES, FRICTION_MODES, SPRING_SOURCES, TEMPERATURE_BIN_K
 from isu_bench.identify.core.stats import fit_statistics
 from isu_bench.identify.errors import IdentifiabilityError
 from isu_bench.identify.io.columns import ColumnMapping
-from isu_bench.identify.io.conditioning import ConditioningSettings, base_path, condition_records
+from isu_bench.identify.io.conditioning import ConditioningSettings, base_path
 from isu_bench.identify.io.fitfile import SCHEMA, SCHEMA_VERSION
-from isu_bench.identify.io.records import FLAGS, ConditionFlags, check_unit_match, load_records
+from isu_bench.identify.io.records import FLAGS, ConditionFlags, check_unit_match
 from isu_bench.identify.models import registry, separation
 from isu_bench.identify.models.generic import SMOOTHING_SPEED
 from isu_bench.identify.models.separation import NoSpring, UnitSpring, identified_spring
@@ -101,7 +101,7 @@ def damper_spring(source: str, spring_fit, law, unit: Unit):
 
 def fit_runs(paths=None, *, unit: Unit | None, mapping: ColumnMapping | None = None,
              flags: ConditionFlags | list | None = None, settings: FitSettings | None = None,
-             command: str | None = None, relative_to=None, plan=None) -> FitResult:
+             command: str | None = None, relative_to=None, plan=None, runner=None) -> FitResult:
     """Fit the runs in ``paths``; the result's :meth:`~isu_bench.identify.result.FitResult.to_dict` is fit.json's content.
 
     Parameters
@@ -125,14 +125,20 @@ def fit_runs(paths=None, *, unit: Unit | None, mapping: ColumnMapping | None = N
         How each file is read (:func:`isu_bench.identify.io.manifest.reading_plan`: a manifest's or
         the files' names' settings, flips and parts), instead of ``paths``, ``mapping`` and ``flags``;
         fit.json records it.
+    runner : isu_bench.rig.cluster.Runner, optional
+        Where the independent work runs (each file's reading and conditioning, each group of a
+        generic damper model: :mod:`isu_bench.identify.batch`); in this process when omitted.
     """
     settings = settings or FitSettings()
     mapping = mapping or ColumnMapping()
     relative_to = Path.cwd() if relative_to is None else Path(relative_to)
-    records = load_records(paths, unit=unit, mapping=mapping, flags=flags, plan=plan)
     if plan is not None and plan.flips:  # a manifest's flips, each scoped to its file
         settings = dataclasses.replace(settings, conditioning=dataclasses.replace(
             settings.conditioning, flips=(*settings.conditioning.flips, *plan.flips)))
+    smoothing = unit.friction.smoothing_speed if unit is not None else SMOOTHING_SPEED
+    records, _, conditioned, conditioning = batch.read_conditioned(
+        paths, unit=unit, mapping=mapping, flags=flags, plan=plan, settings=settings.conditioning,
+        smoothing_speed=smoothing, travel=None if unit is None else unit.travel_range, runner=runner)
     valve_model, spring_model = registry.sole("valve"), registry.sole("spring")
     valve_records = valve_model.records_for(records)
     damping_raw = _measuring(records, "damper")
@@ -144,9 +150,6 @@ def fit_runs(paths=None, *, unit: Unit | None, mapping: ColumnMapping | None = N
         _refuse_unit_choices(settings)
     if spring_source == "stiffness-runs" and damping_raw and not stiffness_raw:
         damper_spring(spring_source, None, None, unit)  # refuses before any fitting
-    smoothing = unit.friction.smoothing_speed if unit is not None else SMOOTHING_SPEED
-    conditioned, conditioning = condition_records(records, settings.conditioning, smoothing_speed=smoothing,
-                                                  travel=None if unit is None else unit.travel_range)
     damping_records = _measuring(conditioned, "damper")
     stiffness_records = spring_model.records_for(conditioned)
     warnings = check_unit_match(records, unit)
@@ -161,7 +164,7 @@ def fit_runs(paths=None, *, unit: Unit | None, mapping: ColumnMapping | None = N
     warnings += [w for c in conditioning for w in c["warnings"]]
     context = registry.FitContext(unit=unit, spring=None, separated=None, valve_fit=None, cv_source=settings.cv_source,
                                   friction=settings.friction, temperature_bin=settings.temperature_bin,
-                                  smoothing_speed=smoothing)
+                                  smoothing_speed=smoothing, runner=runner)
     parameters, method = {}, {}
     valve_fit = None
     if valve_records:

@@ -12,18 +12,19 @@ Where (:class:`Where`, the command line's ``--serial``, ``--workers N``, ``--sch
 - ``--serial``: in this process, without Dask;
 - ``--scheduler tcp://HOST:PORT`` (or the ``DASK_SCHEDULER_ADDRESS`` environment variable,
   Dask's own convention): an existing cluster, whose workers must have isu-bench installed;
-- by default a local cluster (:data:`LOCAL_MIN_TASKS`): one single-threaded worker process
-  per core (``--workers N`` to choose), started when the first batch of at least
-  :data:`LOCAL_MIN_TASKS` tasks comes, and stopped at the end. A smaller batch runs in this
-  process: a local cluster costs 2 to 4 s to start on a 2-core machine (the workers import
-  numpy, pandas and casadi), more than a few files' conditioning or a few groups' fits take,
-  so a 2-file fit never pays it. On a one-core machine nothing is gained and it is never started.
+- by default (neither flag): in this process while that is quicker, on a local cluster once it
+  pays. The batch starts here; once its first tasks have run and the rest would take more than
+  :data:`LOCAL_WORTH_S` seconds here, a local cluster of one single-threaded worker process per
+  core (``--workers N`` to choose) is started and takes the rest. A local cluster costs 2 to 4 s
+  to start on a 2-core machine (its workers import numpy, pandas and casadi): a small fit, the
+  paper's campaign or the demo never pay it, and a 100-file archive does. On a one-core machine
+  it is never started. ``--workers N`` starts it for any batch of two tasks or more.
 
 The local cluster listens on 127.0.0.1 only (scheduler, workers and nannies), its dashboard
 on 127.0.0.1 at a free port when Bokeh is installed and not at all otherwise; nothing of it
 is reachable from another machine. Its workers run one thread each, and numerical libraries
 inside a task are held to one thread (BLAS by Dask's nanny, casadi's thread maps through
-:data:`THREADS_ENV`, set on every worker of any cluster by :class:`OneThread`), so that two
+:data:`THREADS_ENV`, set on every worker of any cluster by a worker plugin), so that two
 workers on two cores do not fight over them.
 
 Faults: a task whose worker dies is run again on another (Dask's scheduler does this, up to
@@ -37,16 +38,19 @@ serial path shows them. Progress is a tqdm bar on stderr (off under ``--quiet``)
 from __future__ import annotations
 
 import contextlib
+import importlib.util
 import logging
 import os
 import sys
+import time
 import warnings
 from dataclasses import dataclass, field
 from importlib import import_module
 
 from isu_bench.rig.errors import IsuError
 
-LOCAL_MIN_TASKS = 8  # a batch smaller than this runs in this process: a local cluster's start-up costs more
+LOCAL_WORTH_S = 8.0  # the default starts a local cluster when the batch's rest would take longer than this here
+LOCAL_PROBE = 2  # tasks run here before the rest's time is judged
 THREADS_ENV = "ISU_BENCH_CASADI_THREADS"  # the threads casadi's maps use inside a task (1 on a cluster's worker)
 SCHEDULER_ENV = "DASK_SCHEDULER_ADDRESS"
 LOOPBACK = "127.0.0.1"
@@ -164,18 +168,24 @@ def _replay(outcomes) -> list:
     return [o.value for o in outcomes]
 
 
-class OneThread:
-    """A Dask worker plugin: numerical libraries inside a task use one thread (casadi's maps, and BLAS where settable)."""
+def _one_thread_setup() -> None:
+    """In a worker: numerical libraries inside a task use one thread (casadi's maps, and BLAS where settable)."""
+    os.environ[THREADS_ENV] = "1"
+    for var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
+        os.environ.setdefault(var, "1")
 
-    name = "isu-bench-one-thread"
 
-    def setup(self, worker=None):
-        os.environ[THREADS_ENV] = "1"
-        for var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
-            os.environ.setdefault(var, "1")
+def _one_thread_plugin():
+    """A Dask worker plugin running :func:`_one_thread_setup` on every worker (built here: importing Dask is slow)."""
+    from distributed.diagnostics.plugin import WorkerPlugin
 
-    def teardown(self, worker=None):
-        pass
+    class OneThread(WorkerPlugin):
+        name = "isu-bench-one-thread"
+
+        def setup(self, worker=None):
+            _one_thread_setup()
+
+    return OneThread()
 
 
 class Runner:
@@ -209,20 +219,25 @@ class Runner:
     # --- where ---------------------------------------------------------------------------------------
     @property
     def distributed(self) -> bool:
-        """Whether tasks go to Dask (now, or from the next batch large enough)."""
+        """Whether tasks may go to Dask (an existing cluster, or a local one now or once a batch makes it pay)."""
         if self.where.serial:
             return False
-        return self._address is not None or local_workers(self.where.workers) > 1 or self.where.workers is not None
+        return self._address is not None or self.where.workers is not None or local_workers(None) > 1
 
-    def _wants_cluster(self, tasks: int) -> bool:
+    def _now_on_cluster(self, tasks: int) -> bool:
+        """Whether a batch of ``tasks`` goes to Dask from its start (else it starts here, see the module notes)."""
         if self.where.serial or tasks == 0:
             return False
         if self._address is not None or self._client is not None:
             return True
-        workers = local_workers(self.where.workers)
-        if self.where.workers is not None:  # asked for: started for any batch of two tasks or more
-            return tasks >= 2 and workers >= 1
-        return workers > 1 and tasks >= LOCAL_MIN_TASKS
+        return self.where.workers is not None and tasks >= 2
+
+    def _worth_starting(self, done: int, elapsed: float, left: int) -> bool:
+        """Whether the default should start a local cluster for the ``left`` tasks, ``done`` of them taking ``elapsed`` s here."""
+        if self.where.serial or self.where.workers is not None or self._address is not None or done < LOCAL_PROBE:
+            return False
+        workers = local_workers(None)
+        return workers > 1 and left >= 2 * workers and elapsed / done * left > LOCAL_WORTH_S
 
     @property
     def client(self):
@@ -256,7 +271,7 @@ class Runner:
                 )
             client = Client(self._cluster, set_as_default=False)
             self._announce(client, f"local Dask cluster on {LOOPBACK}, {workers} worker(s)")
-        client.register_plugin(OneThread(), name=OneThread.name)
+        client.register_plugin(_one_thread_plugin(), name="isu-bench-one-thread")
         return client
 
     def _announce(self, client, text: str) -> None:
@@ -273,28 +288,34 @@ class Runner:
         """``[fn(item) for item in items]`` as tasks (see the module notes); ``what`` names them on the progress bar."""
         items = list(items)
         self.tasks_run += len(items)
-        if not self._wants_cluster(len(items)):
-            return _replay(self._serial(fn, items, what))
-        return _replay(self._distributed(fn, items, what))
+        with self._bar(len(items), what) as bar:
+            if self._now_on_cluster(len(items)):
+                return _replay(self._distributed(fn, items, what, bar))
+            outcomes = self._serial(fn, items, bar)
+            if len(outcomes) < len(items) and outcomes[-1].failure is None:  # the rest pays a local cluster
+                outcomes += self._distributed(fn, items[len(outcomes):], what, bar, offset=len(outcomes))
+            return _replay(outcomes)
 
     def _bar(self, total: int, what: str):
         from tqdm import tqdm
 
         return tqdm(total=total, desc=what, unit="task", file=sys.stderr, leave=False,
-                    disable=True if (self.where.quiet or total < 2) else None)
+                    disable=True if (self.where.quiet or total < 2) else None)  # None: shown on a terminal only
 
-    def _serial(self, fn, items, what):
-        out = []
-        with self._bar(len(items), what) as bar:
-            for item in items:
-                outcome = _run_task(fn, item)
-                out.append(outcome)
-                bar.update(1)
-                if outcome.failure is not None:  # as a serial loop: nothing after the first failure runs
-                    break
+    def _serial(self, fn, items, bar) -> list:
+        """The tasks here, in order, up to the first failure; or up to where the rest would pay a local cluster."""
+        out, started = [], time.perf_counter()
+        for k, item in enumerate(items):
+            if self._worth_starting(k, time.perf_counter() - started, len(items) - k):
+                break
+            outcome = _run_task(fn, item)
+            out.append(outcome)
+            bar.update(1)
+            if outcome.failure is not None:  # as a serial loop: nothing after the first failure runs
+                break
         return out
 
-    def _distributed(self, fn, items, what):
+    def _distributed(self, fn, items, what, bar, *, offset: int = 0) -> list:
         from distributed import as_completed
         from distributed.scheduler import KilledWorker
 
@@ -302,20 +323,20 @@ class Runner:
         futures = client.map(_run_task, [fn] * len(items), items, pure=False)
         index = {f.key: k for k, f in enumerate(futures)}
         outcomes, first = [None] * len(items), None
+        total = offset + len(items)
         try:
-            with self._bar(len(items), what) as bar:
-                for future in as_completed(futures):
-                    k = index[future.key]
-                    try:
-                        outcomes[k] = future.result()
-                    except KilledWorker as exc:
-                        raise IsuError(f"a Dask worker died each time it ran the {what} task {k + 1} of {len(items)} "
-                                       f"({_reason(exc)}): out of memory on the workers?") from None
-                    bar.update(1)
-                    if outcomes[k].failure is not None and (first is None or k < first):
-                        first = k
-                    if first is not None and all(o is not None for o in outcomes[:first]):
-                        return outcomes[: first + 1]  # as a serial loop: the first failure in the items' order
+            for future in as_completed(futures, loop=client.loop):
+                k = index[future.key]
+                try:
+                    outcomes[k] = future.result()
+                except KilledWorker as exc:
+                    raise IsuError(f"a Dask worker died each time it ran the {what} task {offset + k + 1} of {total} "
+                                   f"({_reason(exc)}): out of memory on the workers?") from None
+                bar.update(1)
+                if outcomes[k].failure is not None and (first is None or k < first):
+                    first = k
+                if first is not None and all(o is not None for o in outcomes[:first]):
+                    return outcomes[: first + 1]  # as a serial loop: the first failure in the items' order
         finally:
             for f in futures:
                 if not f.done():
@@ -324,11 +345,7 @@ class Runner:
 
 
 def _has_bokeh() -> bool:
-    try:
-        import_module("bokeh")
-    except ImportError:
-        return False
-    return True
+    return importlib.util.find_spec("bokeh") is not None
 
 
 def _reason(exc: BaseException) -> str:

@@ -35,6 +35,8 @@ from typing import Callable
 import casadi as ca
 import numpy as np
 
+from isu_bench.rig.cluster import inner_threads
+
 try:  # numpy ufuncs on casadi symbols without casadi's FutureWarning
     ca.GlobalOptions.setNumpyMode(1)
 except AttributeError:  # pragma: no cover - older casadi
@@ -205,7 +207,7 @@ class Problem:
         n = self.n_parameters
         self._g_at = index.ravel()
         self._h_at = (index[:, None, :] * n + index[:, :, None]).reshape(n_chunks, -1).ravel()
-        normal, residual = block_functions(structure, chunk)
+        normal, residual = block_functions(structure, chunk, threads=inner_threads(THREADS))  # 1 on a Dask worker
         self._normal = _Blocks(normal, n_blocks, [self._theta, self._data], [self._cost, self._grad, self._hess])
         self._residual = _Blocks(residual, n_blocks, [self._theta, self._data], [self._resid, self._jac])
         self.evaluations = 0

@@ -712,19 +712,26 @@ def mean_cycle(record: Record, series: dict, *, points: int = 200) -> dict:
     return out
 
 
+def check_flip_scopes(flips, paths) -> None:
+    """A ``--flip QUANTITY=PATH`` that reaches none of ``paths`` refused: its PATH is mistyped."""
+    for f in flips:
+        if f.scope is not None and not any(f.applies(p) for p in paths):
+            raise InputError(f"--flip {f.text}: {f.scope} is none of the input files and holds none of them; give a "
+                             f"file or folder among the inputs")
+
+
 def condition_records(records, settings: ConditioningSettings | None = None, *, smoothing_speed: float,
-                      travel: tuple | None = None):
+                      travel: tuple | None = None, check_scopes: bool = True):
     """Every record of a program that drives the wheel conditioned (others, a valve run, pass as they are): (conditioned, reports).
 
     A part of a file (between gaps, or one of several steady stretches) is a record of its own.
-    A ``--flip QUANTITY=PATH`` that reaches none of the records is refused: its PATH is mistyped.
+    A ``--flip QUANTITY=PATH`` that reaches none of the records is refused: its PATH is mistyped
+    (``check_scopes``; off for one file of a batch, whose flips are checked against all the files).
     """
     settings = settings or ConditioningSettings()
     records = list(records)
-    for f in settings.flips:
-        if f.scope is not None and not any(f.applies(r.path) for r in records):
-            raise InputError(f"--flip {f.text}: {f.scope} is none of the input files and holds none of them; give a "
-                             f"file or folder among the inputs")
+    if check_scopes:
+        check_flip_scopes(settings.flips, [r.path for r in records])
     out, reports, dropped = [], [], {}
     for r in records:
         if not programs.get(r.program).motion:
@@ -749,5 +756,5 @@ def condition_records(records, settings: ConditioningSettings | None = None, *, 
     return out, reports
 
 
-__all__ = ["Conditioned", "ConditioningSettings", "Flip", "base_path", "condition", "condition_records", "crossings",
+__all__ = ["Conditioned", "ConditioningSettings", "Flip", "base_path", "check_flip_scopes", "condition", "condition_records", "crossings",
            "cycle_energy", "cycle_table", "mean_cycle", "parse_window", "steady_stretches", "turning_force"]

@@ -317,23 +317,32 @@ def load_records(paths=None, *, unit: Unit | None, mapping: ColumnMapping | None
     -------
     list of Record
     """
-    if plan is None:
-        mapping = mapping or ColumnMapping()
-        files = run_paths(paths)
-        if flags is None or isinstance(flags, ConditionFlags):
-            per_file = [flags or ConditionFlags()] * len(files)
-        else:
-            per_file = list(flags)
-            if len(per_file) != len(files):
-                raise ConditionError(f"conditions for {len(per_file)} file(s) given, but the inputs hold {len(files)} run "
-                                     f"file(s)")
-        plan = [FileReading(path, mapping=mapping, flags=f) for path, f in zip(files, per_file)]
     records = []
-    for entry in plan:
-        meta = read_sidecar(entry.path)
-        program = _program(entry.path, meta, entry.flags)
-        records.extend(read_records(entry, meta=meta, program=program, unit=unit))
+    for entry in file_readings(paths, mapping=mapping, flags=flags, plan=plan):
+        records.extend(read_file(entry, unit=unit))
     return records
+
+
+def file_readings(paths=None, *, mapping: ColumnMapping | None = None, flags=None, plan=None) -> list[FileReading]:
+    """How each file is read: the ``plan``'s entries, or one per file of ``paths`` with ``mapping`` and ``flags``."""
+    if plan is not None:
+        return list(plan)
+    mapping = mapping or ColumnMapping()
+    files = run_paths(paths)
+    if flags is None or isinstance(flags, ConditionFlags):
+        per_file = [flags or ConditionFlags()] * len(files)
+    else:
+        per_file = list(flags)
+        if len(per_file) != len(files):
+            raise ConditionError(f"conditions for {len(per_file)} file(s) given, but the inputs hold {len(files)} run "
+                                 f"file(s)")
+    return [FileReading(path, mapping=mapping, flags=f) for path, f in zip(files, per_file)]
+
+
+def read_file(entry: FileReading, *, unit: Unit | None) -> list[Record]:
+    """One file of a plan read and checked, with its sidecar: its record, or one per part."""
+    meta = read_sidecar(entry.path)
+    return read_records(entry, meta=meta, program=_program(entry.path, meta, entry.flags), unit=unit)
 
 
 def read_records(entry: FileReading, *, meta: dict, program: str | None, unit: Unit | None) -> list[Record]:

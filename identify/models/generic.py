@@ -36,7 +36,7 @@ from typing import Callable
 import numpy as np
 
 from isu_bench.identify.choices import TEMPERATURE_BIN_K
-from isu_bench.identify.core.least_squares import ParameterSpec, Segment, Solution, least_squares
+from isu_bench.identify.core.least_squares import ParameterSpec, Segment, Solution, joined, least_squares
 from isu_bench.identify.core.problem import CHUNK, Structure
 from isu_bench.identify.errors import IdentifiabilityError
 from isu_bench.identify.io.binning import group, measured_temperature, pieces_of
@@ -44,6 +44,7 @@ from isu_bench.identify.io.records import setting_label
 from isu_bench.identify.io.signals import friction_basis, wheel_speed
 from isu_bench.identify.models.registry import ParameterInfo
 from isu_bench.identify.models.separation import pressure_warnings
+from isu_bench.rig.cluster import Runner, Where
 
 SMOOTHING_SPEED = 0.005  # m/s: the Coulomb friction's tanh reaches 76 % at 5 mm/s
 K_SIGNIFICANCE = 2.0  # standard errors from zero for the stiffness to be kept
@@ -84,10 +85,15 @@ class DamperLaw:
     basis: Callable
 
 
-def residual_for(law: DamperLaw) -> Callable:
-    """The generic residual (measured minus model force [N]) around one law, for :class:`Structure`."""
+@dataclass(frozen=True)
+class LawResidual:
+    """The generic residual (measured minus model force [N]) around one law: a record, not a closure, so that a
+    structure sent to a Dask worker compares equal to the one before it and its casadi functions are built once there."""
 
-    def residual(p, d, c):
+    law: DamperLaw
+
+    def __call__(self, p, d, c):
+        law = self.law
         comp = {s.symbol: p[f"{s.symbol}_c"] for s in law.parameters}
         reb = {s.symbol: p[f"{s.symbol}_r"] for s in law.parameters}
         v = d["speed"]
@@ -95,7 +101,10 @@ def residual_for(law: DamperLaw) -> Callable:
         damping = up * law.force(np.fmax(v, 0.0), comp) - (1.0 - up) * law.force(np.fmax(-v, 0.0), reb)
         return d["force"] - (p["F_0"] + p["k"] * d["stroke"] + p["F_c"] * d["friction"] + damping)
 
-    return residual
+
+def residual_for(law: DamperLaw) -> Callable:
+    """The generic residual around one law, for :class:`Structure` (:class:`LawResidual`)."""
+    return LawResidual(law)
 
 
 def local_symbols(law: DamperLaw) -> tuple:
@@ -214,11 +223,14 @@ class GenericDamperEstimator:
         Record path -> the record with an ISU's gas spring and stops taken out
         (:class:`~isu_bench.identify.models.separation.Separated`): the model is fitted to that force,
         and F_0 and k are bounded (see the module notes).
+    runner : isu_bench.rig.cluster.Runner, optional
+        Where the groups' fits run (one task each); in this process when omitted.
     """
 
     def __init__(self, name: str, law: DamperLaw, residual: Callable, *, friction: str = "fit",
                  smoothing_speed: float = SMOOTHING_SPEED, temperature_bin: float = TEMPERATURE_BIN_K,
-                 min_samples: int = 200, max_iterations: int = 200, chunk: int = CHUNK, separated: dict | None = None):
+                 min_samples: int = 200, max_iterations: int = 200, chunk: int = CHUNK, separated: dict | None = None,
+                 runner=None):
         if friction not in ("fit", "none"):
             raise IdentifiabilityError(f"--friction {friction}: a generic damper model fits its friction or leaves it "
                                        f"out (fit, none); 'unit' needs a unit's friction")
@@ -230,12 +242,13 @@ class GenericDamperEstimator:
         self.max_iterations = int(max_iterations)
         self.chunk = int(chunk)
         self.separated = separated
+        self.runner = runner
 
     @classmethod
     def from_context(cls, context) -> "GenericDamperEstimator":
         """The estimator a fit's :class:`~isu_bench.identify.models.registry.FitContext` asks for (a subclass's)."""
         return cls(friction=context.friction, smoothing_speed=context.smoothing_speed,
-                   temperature_bin=context.temperature_bin, separated=context.separated)
+                   temperature_bin=context.temperature_bin, separated=context.separated, runner=context.runner)
 
     def setup(self, records) -> GenericSetup:
         records = list(records)
@@ -285,31 +298,18 @@ class GenericDamperEstimator:
                             temperature_bin=self.temperature_bin, friction_mode=self.friction, warnings=warnings)
 
     def fit(self, records) -> GenericFit:
+        """Fit every group: one least-squares problem each (they share no parameter), as tasks of the runner."""
         setup = self.setup(records)
         window = max((s[3] for s in setup.speed.values()), default=0)
         lags = max(HAC_MIN_LAGS, 2 * window)
-        solution = least_squares(setup.structure, setup.segments, setup.specs, chunk=self.chunk,
-                                 max_iterations=self.max_iterations, hac_lags=lags)
-        notes = list(setup.notes)
-        weak = [i for i, (s, e) in enumerate(zip(setup.specs, solution.estimates))
-                if s.symbol == "k" and s.vary and (e.stderr is None or abs(e.value) < K_SIGNIFICANCE * e.stderr)]
-        if weak:
-            specs = list(setup.specs)
-            for i in weak:
-                e = solution.estimates[i]
-                specs[i] = ParameterSpec(specs[i].name, "k", specs[i].unit, 0.0, specs[i].lower, specs[i].upper, False,
-                                         specs[i].scale, specs[i].labels,
-                                         "not identified by the data: held at 0")
-                shown = "no standard error" if e.stderr is None else f"{e.value:.4g} +/- {e.stderr:.2g} N/m"
-                notes.append(f"{specs[i].name}: the stiffness is not identified ({shown}, less than "
-                             f"{K_SIGNIFICANCE:g} standard errors from 0): held at 0")
-            x = solution.x.copy()
-            specs = [ParameterSpec(s.name, s.symbol, s.unit, float(0.0 if i in weak else x[i]), s.lower, s.upper, s.vary,
-                                   s.scale, s.labels, s.source) for i, s in enumerate(specs)]
-            setup = dataclasses.replace(setup, specs=tuple(specs))
-            solution = least_squares(setup.structure, setup.segments, setup.specs, chunk=self.chunk,
-                                     max_iterations=self.max_iterations, hac_lags=lags)
-        return GenericFit(solution=solution, setup=setup, notes=tuple(notes), warnings=setup.warnings)
+        tasks = [_GroupTask(setup.structure, specs, segments, lags, self.chunk, self.max_iterations)
+                 for specs, segments in _blocks(setup)]
+        runner = self.runner or Runner(Where(serial=True))
+        done = runner.map(_fit_group, tasks, what=f"{self.name} groups")
+        setup = dataclasses.replace(setup, specs=tuple(s for d in done for s in d.specs))
+        notes = [*setup.notes, *(n for d in done for n in d.notes)]
+        return GenericFit(solution=joined([d.solution for d in done]), setup=setup, notes=tuple(notes),
+                          warnings=setup.warnings)
 
     # --- set-up --------------------------------------------------------------------------------
     def _groups(self, pieces) -> list[Group]:
@@ -379,6 +379,64 @@ class GenericDamperEstimator:
             inside = 1e-3 * scale[info.symbol]  # a start on a bound would be held there
             start[info.symbol] = float(min(max(value, lo + inside), hi - inside))
         return start, scale
+
+
+@dataclass(frozen=True)
+class _GroupTask:
+    """One group's least-squares problem, sent to where it runs."""
+
+    structure: Structure
+    specs: tuple
+    segments: tuple
+    lags: int
+    chunk: int
+    max_iterations: int
+
+
+@dataclass(frozen=True)
+class _GroupDone:
+    solution: Solution
+    specs: tuple  # with a stiffness the data do not identify held at 0
+    notes: tuple
+
+
+def _blocks(setup: GenericSetup) -> list:
+    """Per group, its specs and its segments indexed from 0 (the setup lays the groups' segments out in order)."""
+    out = []
+    for index in dict.fromkeys(seg.index for seg in setup.segments):
+        a = index[0]
+        segments = tuple(dataclasses.replace(seg, index=tuple(i - a for i in seg.index))
+                         for seg in setup.segments if seg.index == index)
+        out.append((setup.specs[a : index[-1] + 1], segments))
+    return out
+
+
+def _fit_group(task: _GroupTask) -> _GroupDone:
+    """One group fitted; a stiffness the data do not identify (see the module notes) held at 0 and the group refitted."""
+    structure = task.structure
+    specs = list(task.specs)
+
+    def solve():
+        return least_squares(structure, task.segments, specs, chunk=task.chunk, max_iterations=task.max_iterations,
+                             hac_lags=task.lags)
+
+    solution = solve()
+    notes = []
+    weak = [i for i, (s, e) in enumerate(zip(specs, solution.estimates))
+            if s.symbol == "k" and s.vary and (e.stderr is None or abs(e.value) < K_SIGNIFICANCE * e.stderr)]
+    if weak:
+        x = solution.x
+        for i in weak:
+            e = solution.estimates[i]
+            shown = "no standard error" if e.stderr is None else f"{e.value:.4g} +/- {e.stderr:.2g} N/m"
+            notes.append(f"{specs[i].name}: the stiffness is not identified ({shown}, less than "
+                         f"{K_SIGNIFICANCE:g} standard errors from 0): held at 0")
+        specs = [ParameterSpec(s.name, s.symbol, s.unit, float(0.0 if i in weak else x[i]), s.lower, s.upper,
+                               s.vary and i not in weak, s.scale, s.labels,
+                               "not identified by the data: held at 0" if i in weak else s.source)
+                 for i, s in enumerate(specs)]
+        solution = solve()
+    return _GroupDone(solution, tuple(specs), tuple(notes))
 
 
 def model_curve(law: DamperLaw, x: np.ndarray, speeds, *, smoothing_speed: float, names: dict) -> np.ndarray:

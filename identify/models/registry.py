@@ -123,6 +123,8 @@ class FitContext:
     fitted : dict
         Name -> the fit record of each model already fitted to the same runs (a model that starts
         from another's fit finds it here).
+    runner : isu_bench.rig.cluster.Runner or None
+        Where an estimator runs fits that share nothing (a generic model's groups); None: here.
     """
 
     unit: Any
@@ -134,6 +136,7 @@ class FitContext:
     temperature_bin: float
     smoothing_speed: float
     fitted: dict = field(default_factory=dict)
+    runner: Any = None  # where independent fits run (isu_bench.rig.cluster.Runner); None: in this process
 
 
 @dataclass(frozen=True)

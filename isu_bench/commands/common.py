@@ -121,10 +121,25 @@ def running(argv):
         _ARGV.pop()
 
 
+WHERE_FLAGS = {"--serial": 0, "--workers": 1, "--scheduler": 1}  # where the tasks ran: not what was computed
+
+
 def command_line() -> str:
-    """The command line of the command being run, as typed (for provenance records)."""
+    """The command line of the command being run, as typed (for provenance records), without the flags that say
+    where its tasks ran (``--serial``, ``--workers N``, ``--scheduler ADDRESS``): the same inputs give the same
+    record on any cluster."""
     argv = _ARGV[-1] if _ARGV else sys.argv[1:]
-    return " ".join(shlex.quote(a) for a in ["isu", *argv])
+    kept, skip = [], 0
+    for a in argv:
+        if skip:
+            skip -= 1
+            continue
+        flag, eq, _ = a.partition("=")
+        if flag in WHERE_FLAGS:
+            skip = 0 if eq else WHERE_FLAGS[flag]
+            continue
+        kept.append(a)
+    return " ".join(shlex.quote(a) for a in ["isu", *kept])
 
 
 @contextlib.contextmanager

@@ -12,7 +12,7 @@ from isu_bench.identify.models import registry as models  # no numpy: --help
 from isu_bench.rig.programs import registry as programs  # no numpy: --help
 from isu_bench.commands.common import (command_line, finite_float, nonnegative_float, nonnegative_int, positive_float,
                                        positive_int)
-from isu_bench.commands.options import add_quiet_argument
+from isu_bench.commands.options import add_cluster_arguments, add_quiet_argument, runner_of
 from isu_bench.commands.outputs import check_out_file, check_out_folder, check_writes, out_path, run_inputs, unit_input
 
 
@@ -72,6 +72,7 @@ def _register_fit(sub) -> None:
                    help="seal friction: fit its Coulomb force (default), take the unit's, or leave it out")
     p.add_argument("--residual-points", type=positive_int, default=400, metavar="N",
                    help="residual samples kept per run in fit.json for the report (default 400)")
+    add_cluster_arguments(p)
     add_quiet_argument(p)
     p.set_defaults(func=cmd_fit)
 
@@ -205,7 +206,9 @@ def cmd_fit(args) -> int:
     settings = FitSettings(model=args.model, cv_source=args.cv_source, spring=args.spring, friction=args.friction,
                            temperature_bin=args.temperature_bin, residual_points=args.residual_points,
                            conditioning=conditioning, name=args.name)
-    result = fit_runs(plan=plan, unit=unit, settings=settings, command=command_line(), relative_to=args.out.parent)
+    with runner_of(args) as runner:
+        result = fit_runs(plan=plan, unit=unit, settings=settings, command=command_line(), relative_to=args.out.parent,
+                          runner=runner)
     write_json(args.out, result.to_dict())
     if not args.quiet:
         print(result.fit_report(out=args.out))
@@ -267,6 +270,7 @@ def _register_characterize(sub) -> None:
     p.add_argument("--out", type=out_path, required=True, metavar="DIR", help="folder for the tables")
     p.add_argument("--temperature-bin-k", dest="temperature_bin", type=positive_float, default=TEMPERATURE_BIN_K, metavar="K",
                    help="width of the force-velocity curve's temperature bins (default 5 K, as the fit's)")
+    add_cluster_arguments(p)
     add_quiet_argument(p)
     p.set_defaults(func=cmd_characterize)
 
@@ -280,7 +284,9 @@ def cmd_characterize(args) -> int:
     inputs = reading_inputs(args)
     check_out_folder(args.out, inputs)
     unit, plan, conditioning = reading_of(args)
-    sheet = characterize_runs(plan=plan, unit=unit, conditioning=conditioning, temperature_bin=args.temperature_bin)
+    with runner_of(args) as runner:
+        sheet = characterize_runs(plan=plan, unit=unit, conditioning=conditioning, temperature_bin=args.temperature_bin,
+                                  runner=runner)
     check_writes([*table_paths(sheet.tables, args.out), args.out / "conditioning.json"], inputs)
     written = write_tables(sheet.tables, args.out)
     write_json(args.out / "conditioning.json", sheet.conditioning)

@@ -127,3 +127,27 @@ def add_quiet_argument(parser) -> None:
     still go to stderr)."""
     parser.add_argument("--quiet", action="store_true",
                         help="print only where the output went (warnings and errors still go to stderr)")
+
+
+# --- where a batch's tasks run (isu identify fit / characterize, isu rig study) ---------------------------
+def add_cluster_arguments(parser) -> None:
+    """``--serial``, ``--workers N``, ``--scheduler ADDRESS``: where the independent tasks run (isu_bench.rig.cluster)."""
+    g = parser.add_argument_group(
+        "where the work runs (Dask)",
+        "Independent work (each file's reading and conditioning, each group's fit, each sample of a study) runs as "
+        "tasks: here while that is quicker, on a local Dask cluster on 127.0.0.1 once the batch's rest would take "
+        "longer than its start-up; the outputs are the same bytes wherever the tasks ran.")
+    g.add_argument("--serial", action="store_true", help="run every task in this process, without Dask")
+    g.add_argument("--workers", type=positive_int, default=None, metavar="N",
+                   help="start a local cluster of N single-threaded workers for any batch of two tasks or more "
+                        "(default: one per core, started only when it pays)")
+    g.add_argument("--scheduler", default=None, metavar="tcp://HOST:PORT",
+                   help="an existing Dask cluster's scheduler (default: the DASK_SCHEDULER_ADDRESS environment "
+                        "variable, else a local cluster); its workers need isu-bench installed")
+
+
+def runner_of(args):
+    """The :class:`~isu_bench.rig.cluster.Runner` the cluster flags ask for (a context manager: it stops what it starts)."""
+    from isu_bench.rig.cluster import Runner, Where
+
+    return Runner(Where(serial=args.serial, scheduler=args.scheduler, workers=args.workers, quiet=args.quiet))
