@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from isu_bench.identify.tables import dyno, paper, stiffness
+from isu_bench.identify.tables import dyno, paper, stiffness, summary
 from isu_bench.identify.tables.writer import Tables
 
 
@@ -39,6 +39,9 @@ def build_tables(fit: dict) -> Tables:
             tables.skipped[name] = why
     if damper.get("layout") == "generic":
         dyno.model_tables(fit, tables)
+    summary.summary_tables(fit, tables)
+    if "summary" in tables.frames:
+        tables.parquet = ("summary",)
     if fit.get("characterisation"):
         dyno.dyno_tables(fit, tables)
     return tables

@@ -1,4 +1,4 @@
-"""The tables' container and their one writer: CSV and Markdown, all files or none.
+"""The tables' container and their one writer: CSV and Markdown (and Parquet where asked), all files or none.
 
 :func:`markdown_table` formats a DataFrame as a Markdown table (per-column formats, empty cells
 for NaN, ``|`` escaped); :func:`write_tables` writes every table of a :class:`Tables` as CSV and
@@ -7,6 +7,7 @@ Markdown atomically, all of them or none.
 
 from __future__ import annotations
 
+import io
 import os
 import re
 from dataclasses import dataclass, field
@@ -26,12 +27,14 @@ class Tables:
     frames: dict = field(default_factory=dict)  # name -> DataFrame
     markdown: dict = field(default_factory=dict)  # name -> str
     skipped: dict = field(default_factory=dict)  # name -> reason
+    parquet: tuple = ()  # names of frames written as Parquet too (for pandas, dask.dataframe, polars, duckdb)
 
 
 def table_paths(tables: Tables, directory) -> list[Path]:
     """The files :func:`write_tables` writes for ``tables`` into ``directory``: NAME.csv per frame, NAME.md per text."""
     directory = Path(directory)
-    return [*(directory / f"{name}.csv" for name in tables.frames), *(directory / f"{name}.md" for name in tables.markdown)]
+    return [*(directory / f"{name}.csv" for name in tables.frames), *(directory / f"{name}.md" for name in tables.markdown),
+            *(directory / f"{name}.parquet" for name in tables.parquet)]
 
 
 def write_tables(tables: Tables, directory) -> list[Path]:
@@ -45,7 +48,8 @@ def write_tables(tables: Tables, directory) -> list[Path]:
     file system does; a folder standing where a file goes is refused before anything.
     """
     contents = [*(frame.to_csv(index=False, float_format="%.6g").encode("utf-8") for frame in tables.frames.values()),
-                *(text.encode("utf-8") for text in tables.markdown.values())]
+                *(text.encode("utf-8") for text in tables.markdown.values()),
+                *(_parquet(tables.frames[name]) for name in tables.parquet)]
     files = dict(zip(table_paths(tables, directory), contents))
     for path in files:
         if path.is_dir():
@@ -65,6 +69,12 @@ def write_tables(tables: Tables, directory) -> list[Path]:
         for stage, _ in staged:
             stage.unlink(missing_ok=True)
     return list(files)
+
+
+def _parquet(frame: pd.DataFrame) -> bytes:
+    buffer = io.BytesIO()
+    frame.to_parquet(buffer, index=False)
+    return buffer.getvalue()
 
 
 def nan_if_none(x):
