@@ -493,6 +493,12 @@ def unit_from_bytes(data: bytes, path: Path) -> Unit:
         raw = tomllib.loads(data.decode("utf-8"))
     except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
         raise UnitFileError(f"{path}: not a valid TOML file ({exc})") from None
+    return unit_from_raw(raw, path, sha256=hashlib.sha256(data).hexdigest())
+
+
+def unit_from_raw(raw: dict, path: Path, *, sha256: str) -> Unit:
+    """Validate a unit description given as its TOML's table (``path`` names it in errors; a study's sample is one)."""
+    path = Path(path)
     if raw.get("schema_version") != SCHEMA_VERSION:
         raise UnitFileError(f"{path}: [schema_version] must be {SCHEMA_VERSION}, found {raw.get('schema_version')!r}")
     try:
@@ -501,9 +507,7 @@ def unit_from_bytes(data: bytes, path: Path) -> Unit:
         raise UnitFileError(_format_errors(path, exc)) from None
     _cross_checks(path, model)
     laws = _fit_laws(path, model)
-    return Unit(
-        model=model, path=path.resolve(), sha256=hashlib.sha256(data).hexdigest(), sources=_collect_sources(raw), laws=laws
-    )
+    return Unit(model=model, path=path.resolve(), sha256=sha256, sources=_collect_sources(raw), laws=laws)
 
 
 def _fit_laws(path: Path, m: UnitModel) -> dict:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import argparse
 import sys
 import time
 from pathlib import Path
@@ -9,6 +10,7 @@ from pathlib import Path
 from isu_bench.commands import rig_can
 from isu_bench.commands.common import command_line, positive_int
 from isu_bench.commands.options import (
+    add_cluster_arguments,
     add_condition_arguments,
     add_format_argument,
     add_program_argument,
@@ -16,8 +18,10 @@ from isu_bench.commands.options import (
     add_rig_arguments,
     add_unit_argument,
     plan_of,
+    runner_of,
 )
-from isu_bench.commands.outputs import check_out_file, check_out_folder, in_campaign, out_path, run_inputs, unit_input
+from isu_bench.commands.outputs import (check_out_file, check_out_folder, check_writes, in_campaign, out_path, run_inputs,
+                                        unit_input)
 from isu_bench.rig.errors import IsuError
 
 # the commands import numpy, pandas and the twin when they run, so that `isu --help` and a bad flag answer at once
@@ -29,6 +33,7 @@ def register(sub) -> None:
     _register_simulate(rig_sub)
     _register_readoff(rig_sub)
     _register_calibrate(rig_sub)
+    _register_study(rig_sub)
     rig_can.register(rig_sub)
 
 
@@ -188,4 +193,58 @@ def cmd_calibrate(args) -> int:
         return 0
     write_text(args.out, text)
     print(f"written {args.out}")
+    return 0
+
+
+def _register_study(sub) -> None:
+    p = sub.add_parser(
+        "study",
+        help="a Monte-Carlo study: a unit's tolerances sampled, the program simulated per sample, Sobol' indices",
+        description=(
+            "Sample the unit's values (and the runs' conditions) from the distributions a study file states, simulate "
+            "its program for every sample (one task each: on a Dask cluster when it pays), read off each run's peak "
+            "forces and, for the damping test, Table 9's mid-stroke force, and write one row per sample to a Parquet "
+            "dataset (--out/samples/, partitioned), the quantiles of every output, the Sobol' indices of each output to "
+            "each parameter (SALib), and a report with their chart (--out/index.html). Each sample has its own seed: "
+            "the same study gives the same files on any cluster."
+        ),
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+        epilog=(
+            "a study file (TOML):\n"
+            "  program = \"damping\"\n  samples = 200\n  seed = 1\n  [conditions]\n  temperature-c = [50.0]\n"
+            "  current-a = [0.0, 0.8]\n  cycles = 4\n  [[parameter]]\n  name = \"c_w\"\n"
+            "  value = \"damper.coefficients.c_w\"\n  distribution = \"normal\"\n  relative = 0.10\n"
+            "  [[parameter]]\n  name = \"precharge\"\n  condition = \"precharge-main-mpa\"\n"
+            "  distribution = \"uniform\"\n  relative = 0.03\n"
+            "(the module isu_bench.rig.study says every key)"
+        ),
+    )
+    p.add_argument("study", type=Path, metavar="STUDY.toml", help="the study file")
+    p.add_argument("--out", type=out_path, required=True, metavar="DIR", help="folder for the study's files")
+    add_unit_argument(p)
+    add_cluster_arguments(p)
+    add_quiet_argument(p)
+    p.set_defaults(func=cmd_study)
+
+
+def cmd_study(args) -> int:
+    from isu_bench.reports.study import write_study_report
+    from isu_bench.rig.study import read_study, run_study, study_paths, write_study
+    from isu_bench.rig.unit import load_unit
+
+    study = read_study(args.study)
+    asked = args.unit if args.unit is not None else study.unit
+    check_out_folder(args.out, [args.study, *unit_input(asked)])
+    check_writes(study_paths(study, args.out), [args.study, *unit_input(asked)])
+    unit = load_unit(asked)
+    started = time.perf_counter()
+    with runner_of(args) as runner:
+        result = run_study(study, unit, runner=runner)
+    args.out.mkdir(parents=True, exist_ok=True)
+    written = write_study(result, study, unit, args.out)
+    html, md = write_study_report(args.out)
+    for path in [*written, html, md]:
+        print(f"written {path}")
+    if not args.quiet:
+        print(f"{len(result.samples)} samples of {len(result.outputs)} output(s) in {time.perf_counter() - started:.2f} s")
     return 0
