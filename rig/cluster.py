@@ -51,17 +51,9 @@ from isu_bench.rig.errors import IsuError
 
 LOCAL_WORTH_S = 8.0  # the default starts a local cluster when the batch's rest would take longer than this here
 LOCAL_PROBE = 2  # tasks run here before the rest's time is judged
-THREADS_ENV = "ISU_BENCH_CASADI_THREADS"  # the threads casadi's maps use inside a task (1 on a cluster's worker)
+THREADS_ENV = "ISU_BENCH_CASADI_THREADS"  # the threads casadi's maps use inside a task (identify/core/problem.py reads it)
 SCHEDULER_ENV = "DASK_SCHEDULER_ADDRESS"
 LOOPBACK = "127.0.0.1"
-
-
-def inner_threads(default: int) -> int:
-    """The threads a numerical library may use inside one task: :data:`THREADS_ENV` when set, else ``default``."""
-    try:
-        return max(1, int(os.environ.get(THREADS_ENV, default)))
-    except ValueError:
-        return default
 
 
 @dataclass(frozen=True)

@@ -28,14 +28,13 @@ sees the data:
 
 from __future__ import annotations
 
+import os
 from dataclasses import dataclass, field
 from functools import lru_cache
 from typing import Callable
 
 import casadi as ca
 import numpy as np
-
-from isu_bench.rig.cluster import inner_threads
 
 try:  # numpy ufuncs on casadi symbols without casadi's FutureWarning
     ca.GlobalOptions.setNumpyMode(1)
@@ -45,6 +44,15 @@ except AttributeError:  # pragma: no cover - older casadi
 CHUNK = 2048
 BLOCK = 8
 THREADS = 2
+THREADS_ENV = "ISU_BENCH_CASADI_THREADS"  # set to 1 on a Dask worker (isu_bench.rig.cluster), one task per core
+
+
+def inner_threads() -> int:
+    """The threads casadi's maps use: :data:`THREADS`, or :data:`THREADS_ENV` where set (1 on a cluster's worker)."""
+    try:
+        return max(1, int(os.environ.get(THREADS_ENV, THREADS)))
+    except ValueError:
+        return THREADS
 
 
 @dataclass(frozen=True)
@@ -207,7 +215,7 @@ class Problem:
         n = self.n_parameters
         self._g_at = index.ravel()
         self._h_at = (index[:, None, :] * n + index[:, :, None]).reshape(n_chunks, -1).ravel()
-        normal, residual = block_functions(structure, chunk, threads=inner_threads(THREADS))  # 1 on a Dask worker
+        normal, residual = block_functions(structure, chunk, threads=inner_threads())
         self._normal = _Blocks(normal, n_blocks, [self._theta, self._data], [self._cost, self._grad, self._hess])
         self._residual = _Blocks(residual, n_blocks, [self._theta, self._data], [self._resid, self._jac])
         self.evaluations = 0
