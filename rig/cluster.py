@@ -253,7 +253,7 @@ class Runner:
             self._announce(client, f"Dask cluster at {self._address}, {len(client.scheduler_info()['workers'])} worker(s)")
         else:
             workers = local_workers(self.where.workers)
-            dashboard = f"{LOOPBACK}:0" if _has_bokeh() else None
+            dashboard = f"{LOOPBACK}:0"  # a free port on loopback (its HTTP routes serve even without Bokeh)
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore")
                 self._cluster = LocalCluster(
