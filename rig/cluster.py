@@ -270,8 +270,8 @@ class Runner:
         if self.where.quiet:
             return
         link = None
-        if _has_bokeh() or self._address is not None:
-            with contextlib.suppress(Exception):
+        with contextlib.suppress(Exception):
+            if "dashboard" in client.scheduler_info().get("services", {}):  # only a dashboard that is there
                 link = client.dashboard_link
         self.log(f"isu: {text}" + (f"; dashboard {link}" if link else ""))
 

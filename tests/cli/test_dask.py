@@ -5,6 +5,8 @@ worker killed during a batch changes nothing. Every process listens on 127.0.0.1
 and is stopped by the test.
 """
 
+import contextlib
+import ipaddress
 import json
 import os
 import signal
@@ -54,8 +56,9 @@ class HandCluster:
         self.file = folder / "scheduler.json"
         self.log = open(folder / "cluster.log", "wb")
         env = {k: v for k, v in os.environ.items() if k != "DASK_SCHEDULER_ADDRESS"}
-        self.scheduler = subprocess.Popen([dask, "scheduler", "--host", LOOPBACK, "--port", "0", "--no-dashboard",
-                                           "--scheduler-file", self.file], stdout=self.log, stderr=self.log, env=env)
+        self.scheduler = subprocess.Popen([dask, "scheduler", "--host", LOOPBACK, "--port", "0", "--dashboard-address",
+                                           f"{LOOPBACK}:0", "--scheduler-file", self.file],
+                                          stdout=self.log, stderr=self.log, env=env)
         self.workers = []
         deadline = time.monotonic() + 120
         while not self.file.exists() or not self.file.read_text().strip():
@@ -78,10 +81,8 @@ class HandCluster:
         return dict(counts.values())
 
     def listening(self) -> set:
-        """The hosts every process of the cluster listens on."""
-        info = self.client.scheduler_info()
-        return {self.address.split("//")[1].rsplit(":", 1)[0],
-                *(a.split("//")[1].rsplit(":", 1)[0] for a in info["workers"])}
+        """The addresses every socket of the cluster's processes listens on (scheduler, workers, HTTP servers)."""
+        return listening_hosts([self.scheduler.pid, *(w.pid for w in self.workers)])
 
     def close(self):
         self.client.close()
@@ -95,6 +96,27 @@ class HandCluster:
                 p.kill()
                 p.wait()
         self.log.close()
+
+
+def listening_hosts(pids) -> set:
+    """The IPv4 and IPv6 addresses the processes' listening TCP sockets are bound to (Linux's /proc)."""
+    inodes = set()
+    for pid in pids:
+        for fd in Path(f"/proc/{pid}/fd").iterdir():
+            with contextlib.suppress(OSError):
+                target = os.readlink(fd)
+                if target.startswith("socket:["):
+                    inodes.add(target[8:-1])
+    hosts = set()
+    for table, width in (("/proc/net/tcp", 8), ("/proc/net/tcp6", 32)):
+        with contextlib.suppress(OSError):
+            for line in Path(table).read_text().splitlines()[1:]:
+                fields = line.split()
+                if fields[3] == "0A" and fields[9] in inodes:  # LISTEN
+                    raw = bytes.fromhex(fields[1].split(":")[0])
+                    words = [raw[i:i + 4][::-1] for i in range(0, len(raw), 4)]  # each 32-bit word little-endian
+                    hosts.add(str(ipaddress.ip_address(b"".join(words))))
+    return hosts
 
 
 @pytest.fixture
@@ -137,15 +159,29 @@ def archive(tmp_path_factory):
 def test_a_batch_and_a_study_on_a_scheduler_started_by_hand_and_on_a_local_cluster_equal_the_serial_run(
         tmp_path, archive, hand_cluster, capsys):
     manifest = ("--manifest", archive / "archive.csv", *READING)
-    assert hand_cluster.listening() == {LOOPBACK}
+    if Path("/proc/net/tcp").exists():  # nothing of the cluster is reachable from another machine
+        assert hand_cluster.listening() == {LOOPBACK}
     for where, flags in (("serial", ["--serial"]), ("hand", ["--scheduler", hand_cluster.address])):
         isu("identify", "characterize", *manifest, "--out", tmp_path / where / "sheet", "--quiet", *flags)
         isu("identify", "fit", *manifest, "--model", "piecewise", "--out", tmp_path / where / "fit.json", "--quiet",
             *flags)
         isu("rig", "study", archive / "study.toml", "--out", tmp_path / where / "study", "--quiet", *flags)
+    # a file the batch cannot read as given (its force recorded the other way, no flip): the serial run's one line
+    errors = []
+    for flags in (["--serial"], ["--scheduler", hand_cluster.address]):
+        capsys.readouterr()
+        assert main([str(a) for a in ("identify", "characterize", *sorted((archive / "dyno").glob("*.csv")), *READING,
+                                      "--out", tmp_path / "refused", *flags)]) == 2
+        errors.append(capsys.readouterr().err)
+    announced, *rest = errors[1].splitlines(keepends=True)  # the cluster used is said first, then the same line
+    assert announced.startswith(f"isu: Dask cluster at {hand_cluster.address}, 2 worker(s); dashboard http://127.0.0.1:")
+    assert rest == [errors[0]] and errors[0].count("\n") == 1 and "Traceback" not in errors[0], errors
+    assert errors[0].startswith("isu: error: ") and "t02_" in errors[0] and "--flip force" in errors[0]
+    assert not (tmp_path / "refused").exists()
     ran = hand_cluster.executed()
     assert sorted(ran) == ["w0", "w1"] and all(n > 0 for n in ran.values()), ran  # both workers ran tasks
-    assert sum(ran.values()) == 4 + 4 + 4 + 8  # the files twice (sheet, fit), the fit's groups, the samples
+    assert sum(ran.values()) >= 4 + 4 + 4 + 8  # the files twice (sheet, fit), the fit's groups, the samples, and the
+    # refused batch's (its tasks after the failing one may have run)
     isu("identify", "characterize", *manifest, "--out", tmp_path / "local" / "sheet", "--workers", "2")
     assert "local Dask cluster on 127.0.0.1, 2 worker(s)" in capsys.readouterr().err
     serial = files_of(tmp_path / "serial" / "sheet")
