@@ -69,7 +69,8 @@ class HandCluster:
         for k in range(workers):
             self.workers.append(subprocess.Popen(
                 [dask, "worker", "--scheduler-file", self.file, "--host", LOOPBACK, "--nthreads", "1", "--no-nanny",
-                 "--no-dashboard", "--name", f"w{k}", "--death-timeout", "120"], stdout=self.log, stderr=self.log, env=env))
+                 "--dashboard-address", f"{LOOPBACK}:0", "--name", f"w{k}", "--death-timeout", "120"],
+                stdout=self.log, stderr=self.log, env=env))
         from distributed import Client
 
         self.client = Client(self.address, set_as_default=False, timeout="60s")
