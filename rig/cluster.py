@@ -20,6 +20,11 @@ Where (:class:`Where`, the command line's ``--serial``, ``--workers N``, ``--sch
   paper's campaign or the demo never pay it, and a 100-file archive does. On a one-core machine
   it is never started. ``--workers N`` starts it for any batch of two tasks or more.
 
+On a cluster the items are cut into :data:`CHUNKS_PER_WORKER` Dask tasks per worker, each running
+its items in order: a Dask task costs a few milliseconds of scheduling and transfer, more than a
+study's sample or a small file takes, and a few tasks per worker still balance the load and
+lose little when a worker dies.
+
 The local cluster listens on 127.0.0.1 only (scheduler, workers and nannies), its dashboard
 on 127.0.0.1 at a free port when Bokeh is installed and not at all otherwise; nothing of it
 is reachable from another machine. Its workers run one thread each, and numerical libraries
@@ -40,6 +45,7 @@ from __future__ import annotations
 import contextlib
 import importlib.util
 import logging
+import math
 import os
 import sys
 import time
@@ -51,6 +57,7 @@ from isu_bench.rig.errors import IsuError
 
 LOCAL_WORTH_S = 8.0  # the default starts a local cluster when the batch's rest would take longer than this here
 LOCAL_PROBE = 2  # tasks run here before the rest's time is judged
+CHUNKS_PER_WORKER = 4  # Dask tasks per worker a batch is cut into: a few, for balance; not one per item, for overhead
 THREADS_ENV = "ISU_BENCH_CASADI_THREADS"  # the threads casadi's maps use inside a task (identify/core/problem.py reads it)
 SCHEDULER_ENV = "DASK_SCHEDULER_ADDRESS"
 LOOPBACK = "127.0.0.1"
@@ -145,6 +152,16 @@ def _run_task(fn, item) -> _Outcome:
             value, failure = None, _Failed.of(exc)
     shown = tuple((str(w.message), w.category, w.filename, w.lineno) for w in caught)
     return _Outcome(value, failure, shown)
+
+
+def _run_chunk(fn, items) -> list:
+    """Several items in one Dask task, in order, up to the first failure (as a serial loop)."""
+    out = []
+    for item in items:
+        out.append(_run_task(fn, item))
+        if out[-1].failure is not None:
+            break
+    return out
 
 
 def _replay(outcomes) -> list:
@@ -308,32 +325,36 @@ class Runner:
         return out
 
     def _distributed(self, fn, items, what, bar, *, offset: int = 0) -> list:
+        """The items as Dask tasks of :func:`_run_chunk`, a few per worker (see the module notes), gathered in order."""
         from distributed import as_completed
         from distributed.scheduler import KilledWorker
 
         client = self.client
-        futures = client.map(_run_task, [fn] * len(items), items, pure=False)
+        workers = max(1, len(client.scheduler_info().get("workers", {})))
+        size = math.ceil(len(items) / min(len(items), CHUNKS_PER_WORKER * workers))
+        starts = list(range(0, len(items), size))
+        futures = client.map(_run_chunk, [fn] * len(starts), [items[a : a + size] for a in starts], pure=False)
         index = {f.key: k for k, f in enumerate(futures)}
-        outcomes, first = [None] * len(items), None
-        total = offset + len(items)
+        chunks, first = [None] * len(starts), None
         try:
             for future in as_completed(futures, loop=client.loop):
                 k = index[future.key]
                 try:
-                    outcomes[k] = future.result()
+                    chunks[k] = future.result()
                 except KilledWorker as exc:
-                    raise IsuError(f"a Dask worker died each time it ran the {what} task {offset + k + 1} of {total} "
+                    where = f"{offset + starts[k] + 1} to {offset + starts[k] + size}"
+                    raise IsuError(f"a Dask worker died each time it ran the {what} {where} of {offset + len(items)} "
                                    f"({_reason(exc)}): out of memory on the workers?") from None
-                bar.update(1)
-                if outcomes[k].failure is not None and (first is None or k < first):
+                bar.update(len(chunks[k]))
+                if chunks[k][-1].failure is not None and (first is None or k < first):
                     first = k
-                if first is not None and all(o is not None for o in outcomes[:first]):
-                    return outcomes[: first + 1]  # as a serial loop: the first failure in the items' order
+                if first is not None and all(c is not None for c in chunks[:first]):
+                    break  # as a serial loop: the first failure in the items' order ends the batch
         finally:
             for f in futures:
                 if not f.done():
                     f.cancel()
-        return outcomes
+        return [o for c in chunks[: (len(chunks) if first is None else first + 1)] for o in c]
 
 
 def _has_bokeh() -> bool:

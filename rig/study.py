@@ -36,8 +36,8 @@ The study file (TOML)::
 A ``relative`` spread multiplies the value by a factor of mean 1; an ``absolute`` one adds an
 offset of mean 0. The samples are Saltelli's design for first-order and total Sobol' indices
 (SALib's ``sobol`` sampler, a scrambled Sobol' sequence from the study's seed, and its
-``analyze``): ``N (D + 2)`` samples for D parameters, N the smallest power of two that gives at
-least ``samples``. Each sample's sensor noise has its own seed, drawn from the study's seed and the
+``analyze``): ``N (D + 2)`` samples for D parameters, N the smallest that gives at least
+``samples`` (a power of two keeps the sequence's balance best: 2^k (D + 2) samples). Each sample's sensor noise has its own seed, drawn from the study's seed and the
 sample's number, so that a sample is the same on any worker of any cluster, in any order.
 
 Per run of the plan (its stem names it), the outputs are the peak forces in compression and
@@ -115,8 +115,8 @@ class Study:
 
     @property
     def base_samples(self) -> int:
-        """Saltelli's N: the smallest power of two with N (D + 2) at least :attr:`samples`."""
-        return 2 ** max(1, math.ceil(math.log2(max(self.samples / (len(self.parameters) + 2), 1))))
+        """Saltelli's N: the smallest with N (D + 2) at least :attr:`samples` (and at least 2)."""
+        return max(2, math.ceil(self.samples / (len(self.parameters) + 2)))
 
     def problem(self) -> dict:
         return {"num_vars": len(self.parameters), "names": [p.name for p in self.parameters],
@@ -330,7 +330,7 @@ def draws(study: Study) -> np.ndarray:
     from SALib.sample import sobol
 
     with warnings.catch_warnings():
-        warnings.simplefilter("ignore")  # N is a power of two; SALib's note on the others does not apply
+        warnings.simplefilter("ignore")  # SALib's note that N is not a power of two (see the module notes)
         return sobol.sample(study.problem(), study.base_samples, calc_second_order=False, seed=study.seed)
 
 
