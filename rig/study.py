@@ -38,7 +38,9 @@ offset of mean 0. The samples are Saltelli's design for first-order and total So
 (SALib's ``sobol`` sampler, a scrambled Sobol' sequence from the study's seed, and its
 ``analyze``): ``N (D + 2)`` samples for D parameters, N the smallest that gives at least
 ``samples`` (a power of two keeps the sequence's balance best: 2^k (D + 2) samples). Each sample's sensor noise has its own seed, drawn from the study's seed and the
-sample's number, so that a sample is the same on any worker of any cluster, in any order.
+sample's number, so that a sample is the same on any worker of any cluster, in any order; the
+D + 2 samples of one base sample (its A, B and AB rows) share it, so that the indices measure the
+parameters and not the noise (a parameter that moves nothing has indices of exactly 0).
 
 Per run of the plan (its stem names it), the outputs are the peak forces in compression and
 rebound [kN] and, for the damping test, Table 9's mid-stroke damping force [kN]
@@ -275,7 +277,7 @@ class SampleTask:
 
 
 def sample_seed(study_seed: int, k: int) -> int:
-    """Sample ``k``'s sensor-noise seed: from the study's seed and the sample's number alone."""
+    """Base sample ``k``'s sensor-noise seed: from the study's seed and its number alone."""
     return int(np.random.SeedSequence(entropy=study_seed, spawn_key=(k,)).generate_state(1)[0])
 
 
@@ -347,7 +349,8 @@ def run_study(study: Study, unit, *, runner) -> StudyResult:
     table = unit_table(unit)
     check_values(study, table)
     X = draws(study)
-    tasks = [SampleTask(k, tuple(float(v) for v in row), sample_seed(study.seed, k), study, table)
+    block = len(study.parameters) + 2  # the rows of one base sample share its noise (see the module notes)
+    tasks = [SampleTask(k, tuple(float(v) for v in row), sample_seed(study.seed, k // block), study, table)
              for k, row in enumerate(X)]
     rows = runner.map(run_sample, tasks, what="samples")
     frame = pd.DataFrame(rows)
