@@ -19,8 +19,9 @@ laws of the current) stays one task; its inner parallelism is casadi's.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from pathlib import Path
 
-from isu_bench.identify.io.conditioning import ConditioningSettings, check_flip_scopes, condition_records
+from isu_bench.identify.io.conditioning import ConditioningSettings, base_path, check_flip_scopes, condition_records
 from isu_bench.identify.io.records import FileReading, file_readings, read_file
 from isu_bench.rig.cluster import Runner, Where
 from isu_bench.rig.programs import registry as programs
@@ -56,6 +57,10 @@ def _read_and_condition(task: _FileTask) -> _FileDone:
     dampers = [r for r in raw if programs.get(r.program).measures == "damper"]
     conditioned, reports = condition_records(dampers if task.dampers_only else raw, task.settings,
                                              smoothing_speed=task.smoothing_speed, travel=task.travel, check_scopes=False)
+    if task.dampers_only:  # the dyno sheet's reports say what reading did too (a clock in days converted), per part
+        read = {str(r.path): r.notes for r in dampers}
+        for report in reports:
+            report["notes"][:0] = read.get(str(base_path(Path(report["path"]))), ())
     return _FileDone(() if task.dampers_only else tuple(raw), len(dampers), tuple(conditioned), tuple(reports))
 
 
