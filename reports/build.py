@@ -16,6 +16,7 @@ from pathlib import Path
 
 from isu_bench.identify.io.fitfile import locate_input, read_fit
 from isu_bench.identify.tables import build_tables
+from isu_bench.identify.tables.summary import summary_headings
 from isu_bench.identify.tables.writer import natural_key
 from isu_bench.reports import consistency, damper, figures, quantities
 from isu_bench.reports.render import render_html, render_markdown
@@ -322,6 +323,7 @@ def _damper_report(fit: dict, fit_path: Path, out_dir: Path, tables, figs: dict,
         "poor": (fit["damper"].get("adequacy") or {}).get("warnings", []),
         "tables": {name: _records(frame) for name, frame in tables.frames.items()},
         "tables_markdown": tables.markdown,
+        "summary_headings": summary_headings(fit),
         "figures": {name: {"caption": c, "file": f, "data": base64.b64encode(png).decode("ascii")}
                     for name, (c, f, png) in figs.items()},
         "conditioning": (fit.get("conditioning") or {}).get("runs", []),

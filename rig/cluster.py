@@ -56,7 +56,7 @@ from importlib import import_module
 from isu_bench.rig.errors import IsuError
 
 LOCAL_WORTH_S = 8.0  # the default starts a local cluster when the batch's rest would take longer than this here
-LOCAL_PROBE = 2  # tasks run here before the rest's time is judged
+LOCAL_PROBE = 3  # tasks run here before the rest's time is judged (the first's time is not: it pays the imports)
 CHUNKS_PER_WORKER = 4  # Dask tasks per worker a batch is cut into: a few, for balance; not one per item, for overhead
 THREADS_ENV = "ISU_BENCH_CASADI_THREADS"  # the threads casadi's maps use inside a task (identify/core/problem.py reads it)
 SCHEDULER_ENV = "DASK_SCHEDULER_ADDRESS"
@@ -241,12 +241,18 @@ class Runner:
             return True
         return self.where.workers is not None and tasks >= 2
 
-    def _worth_starting(self, done: int, elapsed: float, left: int) -> bool:
-        """Whether the default should start a local cluster for the ``left`` tasks, ``done`` of them taking ``elapsed`` s here."""
-        if self.where.serial or self.where.workers is not None or self._address is not None or done < LOCAL_PROBE:
+    def _worth_starting(self, durations: list, left: int) -> bool:
+        """Whether the default should start a local cluster for the ``left`` tasks, those done having taken ``durations``.
+
+        A task's time is judged on those after the first (which pays this process's first imports, as each worker's
+        first would) by their median, so that a slow start does not start a cluster for a batch a second long."""
+        if self.where.serial or self.where.workers is not None or self._address is not None:
+            return False
+        if len(durations) < LOCAL_PROBE:
             return False
         workers = local_workers(None)
-        return workers > 1 and left >= 2 * workers and elapsed / done * left > LOCAL_WORTH_S
+        typical = sorted(durations[1:])[(len(durations) - 1) // 2]
+        return workers > 1 and left >= 2 * workers and typical * left > LOCAL_WORTH_S
 
     @property
     def client(self):
@@ -313,11 +319,13 @@ class Runner:
 
     def _serial(self, fn, items, bar) -> list:
         """The tasks here, in order, up to the first failure; or up to where the rest would pay a local cluster."""
-        out, started = [], time.perf_counter()
+        out, durations = [], []
         for k, item in enumerate(items):
-            if self._worth_starting(k, time.perf_counter() - started, len(items) - k):
+            if self._worth_starting(durations, len(items) - k):
                 break
+            started = time.perf_counter()
             outcome = _run_task(fn, item)
+            durations.append(time.perf_counter() - started)
             out.append(outcome)
             bar.update(1)
             if outcome.failure is not None:  # as a serial loop: nothing after the first failure runs

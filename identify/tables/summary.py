@@ -42,11 +42,21 @@ def summary_frame(fit: dict) -> pd.DataFrame:
             else:
                 row[f"peak_{direction}_n"] = row[f"peak_{direction}_velocity_m_s"] = np.nan
         for name in g.get("parameters") or ():
-            p = params[name]
-            if p["symbol"] not in BENCH_SYMBOLS:
+            p = params.get(name) if isinstance(name, str) else None
+            if isinstance(p, dict) and p.get("symbol") not in BENCH_SYMBOLS:
                 row[p["symbol"]] = p["value"]
         rows.append(row)
     return pd.DataFrame(rows)
+
+
+def summary_headings(fit: dict) -> dict:
+    """Column -> its heading in words and units, for the Markdown table and the report's."""
+    units = {p["symbol"]: p["unit"] for p in fit["parameters"].values()}
+    headings = {"temperature_C": "oil temperature bin [C]", "r2": "R^2", "nrmse_pct": "NRMSE [%]",
+                "peak_compression_n": "peak force, compression [N]", "peak_compression_velocity_m_s": "at [m/s]",
+                "peak_rebound_n": "peak force, rebound [N]", "peak_rebound_velocity_m_s": "at [m/s]"}
+    headings.update({s: f"{s} [{'dimensionless' if u in ('1', '') else u}]" for s, u in units.items()})
+    return headings
 
 
 def summary_tables(fit: dict, tables: Tables) -> None:
@@ -58,11 +68,7 @@ def summary_tables(fit: dict, tables: Tables) -> None:
         return
     frame = summary_frame(fit)
     tables.frames["summary"] = frame
-    units = {p["symbol"]: p["unit"] for p in fit["parameters"].values()}
-    headings = {"temperature_C": "oil temperature bin [C]", "r2": "R^2", "nrmse_pct": "NRMSE [%]",
-                "peak_compression_n": "peak force, compression [N]", "peak_compression_velocity_m_s": "at [m/s]",
-                "peak_rebound_n": "peak force, rebound [N]", "peak_rebound_velocity_m_s": "at [m/s]"}
-    headings.update({s: f"{s} [{'dimensionless' if u in ('1', '') else u}]" for s, u in units.items()})
+    headings = summary_headings(fit)
     fmt = {c: "{:.4g}" for c in frame.columns if c not in ("setting", "runs", "model")}
     fmt.update({"r2": "{:.5f}", "nrmse_pct": "{:.3f}", "peak_compression_n": "{:+.1f}", "peak_rebound_n": "{:+.1f}"})
     tables.markdown["summary"] = (
@@ -72,4 +78,4 @@ def summary_tables(fit: dict, tables: Tables) -> None:
         f"{markdown_table(frame, fmt, headings)}\n")
 
 
-__all__ = ["summary_frame", "summary_tables"]
+__all__ = ["summary_frame", "summary_headings", "summary_tables"]

@@ -33,10 +33,10 @@ def _one_line(err: str) -> str:
     return err
 
 
-def test_the_command_line_has_its_eleven_commands():
+def test_the_command_line_has_its_twelve_commands():
     names = sorted(" ".join(path[1:]) for path, _ in _commands())
     assert names == ["demo", "identify characterize", "identify fit", "identify tables", "report", "rig calibrate",
-                     "rig node", "rig readoff", "rig serve", "rig session", "rig simulate"]
+                     "rig node", "rig readoff", "rig serve", "rig session", "rig simulate", "rig study"]
 
 
 def test_every_command_takes_quiet_and_no_parser_takes_abbreviations():

@@ -278,8 +278,9 @@ def test_the_tables_of_a_generic_fit_are_its_own(auto_fit, bench, cli, capsys):
     said = capsys.readouterr().out
     written = sorted(p.name for p in (root / "tables").iterdir())
     # the campaign's 1 Hz file is heated from 27 to 70 C: its peak forces per temperature too
-    assert written == sorted(f"{n}.{e}" for n in ("model", "peak_force", "force_velocity", "loop_energy",
-                                                  "peak_force_temperature") for e in ("csv", "md"))
+    assert written == sorted([*(f"{n}.{e}" for n in ("model", "peak_force", "force_velocity", "loop_energy",
+                                                     "peak_force_temperature", "summary") for e in ("csv", "md")),
+                              "summary.parquet"])
     swept = pd.read_csv(root / "tables" / "peak_force_temperature.csv")
     assert set(swept.file) == {"dyno_1Hz.csv"} and swept.temperature_C.max() - swept.temperature_C.min() > 30
     assert "table9: not written (the damper was fitted with the" in said

@@ -59,3 +59,19 @@ def test_a_scheduler_address_is_read_from_the_flag_before_the_environment(monkey
     monkeypatch.setenv("DASK_SCHEDULER_ADDRESS", "nowhere")
     with pytest.raises(IsuError, match="DASK_SCHEDULER_ADDRESS"):
         Where().address()
+
+
+def test_by_default_a_local_cluster_is_started_only_when_the_rest_of_the_batch_would_take_longer_here(monkeypatch):
+    import isu_bench.rig.cluster as cluster
+
+    monkeypatch.setattr(cluster, "local_workers", lambda asked: 2 if asked is None else asked)
+    runner = Runner(Where())
+    # the paper's campaign: 44 files at 0.1 s after a first one that pays the imports: 4 s left, stays here
+    assert not runner._worth_starting([0.9, 0.1, 0.1], 41)
+    assert runner._worth_starting([0.9, 0.1, 0.1], 97) == (97 * 0.1 > cluster.LOCAL_WORTH_S)
+    assert runner._worth_starting([0.3, 0.3, 0.3], 100)  # 30 s left: a cluster's start-up pays
+    assert not runner._worth_starting([0.3, 0.3], 100)  # judged after the probe only
+    assert not runner._worth_starting([5.0, 5.0, 5.0], 3)  # too few left to share between two workers
+    assert not Runner(Where(serial=True))._worth_starting([0.3, 0.3, 0.3], 100)
+    monkeypatch.setattr(cluster, "local_workers", lambda asked: 1 if asked is None else asked)
+    assert not Runner(Where())._worth_starting([0.3, 0.3, 0.3], 100)  # one core: nothing to gain
