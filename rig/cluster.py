@@ -14,7 +14,7 @@ Where (:class:`Where`, the command line's ``--serial``, ``--workers N``, ``--sch
   Dask's own convention): an existing cluster, whose workers must have isu-bench installed;
 - by default (neither flag): in this process while that is quicker, on a local cluster once it
   pays. The batch starts here; once its first tasks have run and the rest would take more than
-  :data:`LOCAL_WORTH_S` seconds here, a local cluster of one single-threaded worker process per
+  :data:`LOCAL_WORTH_S` seconds here (in a batch of at least :data:`LOCAL_MIN_TASKS`), a local cluster of one single-threaded worker process per
   core (``--workers N`` to choose) is started and takes the rest. A local cluster costs 2 to 4 s
   to start on a 2-core machine (its workers import numpy, pandas and casadi): a small fit, the
   paper's campaign or the demo never pay it, and a 100-file archive does. On a one-core machine
@@ -57,6 +57,7 @@ from isu_bench.rig.errors import IsuError
 
 LOCAL_WORTH_S = 8.0  # the default starts a local cluster when the batch's rest would take longer than this here
 LOCAL_PROBE = 3  # tasks run here before the rest's time is judged (the first's time is not: it pays the imports)
+LOCAL_MIN_TASKS = 64  # a smaller batch never starts one by default, however slow (the paper's campaign is 44 runs)
 CHUNKS_PER_WORKER = 4  # Dask tasks per worker a batch is cut into: a few, for balance; not one per item, for overhead
 THREADS_ENV = "ISU_BENCH_CASADI_THREADS"  # the threads casadi's maps use inside a task (identify/core/problem.py reads it)
 SCHEDULER_ENV = "DASK_SCHEDULER_ADDRESS"
@@ -248,7 +249,7 @@ class Runner:
         first would) by their median, so that a slow start does not start a cluster for a batch a second long."""
         if self.where.serial or self.where.workers is not None or self._address is not None:
             return False
-        if len(durations) < LOCAL_PROBE:
+        if len(durations) < LOCAL_PROBE or len(durations) + left < LOCAL_MIN_TASKS:
             return False
         workers = local_workers(None)
         typical = sorted(durations[1:])[(len(durations) - 1) // 2]

@@ -66,8 +66,8 @@ def test_by_default_a_local_cluster_is_started_only_when_the_rest_of_the_batch_w
 
     monkeypatch.setattr(cluster, "local_workers", lambda asked: 2 if asked is None else asked)
     runner = Runner(Where())
-    # the paper's campaign: 44 files at 0.1 s after a first one that pays the imports: 4 s left, stays here
-    assert not runner._worth_starting([0.9, 0.1, 0.1], 41)
+    # the paper's campaign: 44 files, however slow each, stays here (a small batch never pays a start-up)
+    assert not runner._worth_starting([0.9, 0.5, 0.5], 41)
     assert runner._worth_starting([0.9, 0.1, 0.1], 97) == (97 * 0.1 > cluster.LOCAL_WORTH_S)
     assert runner._worth_starting([0.3, 0.3, 0.3], 100)  # 30 s left: a cluster's start-up pays
     assert not runner._worth_starting([0.3, 0.3], 100)  # judged after the probe only
