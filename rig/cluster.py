@@ -14,8 +14,8 @@ Where (:class:`Where`, the command line's ``--serial``, ``--workers N``, ``--sch
   Dask's own convention): an existing cluster, whose workers must have isu-bench installed;
 - by default (neither flag): in this process while that is quicker, on a local cluster once it
   pays. The batch starts here; once its first tasks have run and the rest would take more than
-  :data:`LOCAL_WORTH_S` seconds here (in a batch of at least :data:`LOCAL_MIN_TASKS`), a local cluster of one single-threaded worker process per
-  core (``--workers N`` to choose) is started and takes the rest. A local cluster costs 2 to 4 s
+  :data:`LOCAL_WORTH_S` seconds here (in a batch of at least :data:`LOCAL_MIN_TASKS`), a local
+  cluster of one single-threaded worker process per core is started and takes the rest. A local cluster costs 2 to 4 s
   to start on a 2-core machine (its workers import numpy, pandas and casadi): a small fit, the
   paper's campaign or the demo never pay it, and a 100-file archive does. On a one-core machine
   it is never started. ``--workers N`` starts it for any batch of two tasks or more.
@@ -25,9 +25,8 @@ its items in order: a Dask task costs a few milliseconds of scheduling and trans
 study's sample or a small file takes, and a few tasks per worker still balance the load and
 lose little when a worker dies.
 
-The local cluster listens on 127.0.0.1 only (scheduler, workers and nannies), its dashboard
-on 127.0.0.1 at a free port when Bokeh is installed and not at all otherwise; nothing of it
-is reachable from another machine. Its workers run one thread each, and numerical libraries
+The local cluster listens on 127.0.0.1 only (scheduler, workers, nannies and their HTTP servers,
+the dashboard among them, at free ports); nothing of it is reachable from another machine. Its workers run one thread each, and numerical libraries
 inside a task are held to one thread (BLAS by Dask's nanny, casadi's thread maps through
 :data:`THREADS_ENV`, set on every worker of any cluster by a worker plugin), so that two
 workers on two cores do not fight over them.
@@ -43,7 +42,6 @@ serial path shows them. Progress is a tqdm bar on stderr (off under ``--quiet``)
 from __future__ import annotations
 
 import contextlib
-import importlib.util
 import logging
 import math
 import os
@@ -55,7 +53,7 @@ from importlib import import_module
 
 from isu_bench.rig.errors import IsuError
 
-LOCAL_WORTH_S = 8.0  # the default starts a local cluster when the batch's rest would take longer than this here
+LOCAL_WORTH_S = 15.0  # the default starts a local cluster when the batch's rest would take longer than this here
 LOCAL_PROBE = 3  # tasks run here before the rest's time is judged (the first's time is not: it pays the imports)
 LOCAL_MIN_TASKS = 64  # a smaller batch never starts one by default, however slow (the paper's campaign is 44 runs)
 CHUNKS_PER_WORKER = 4  # Dask tasks per worker a batch is cut into: a few, for balance; not one per item, for overhead
@@ -364,10 +362,6 @@ class Runner:
                 if not f.done():
                     f.cancel()
         return [o for c in chunks[: (len(chunks) if first is None else first + 1)] for o in c]
-
-
-def _has_bokeh() -> bool:
-    return importlib.util.find_spec("bokeh") is not None
 
 
 def _reason(exc: BaseException) -> str:
