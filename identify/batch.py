@@ -41,6 +41,7 @@ class _FileTask:
     smoothing_speed: float
     travel: tuple | None
     dampers_only: bool  # the dyno sheet: only the damper's runs are kept, and the others not sent back
+    per_file: object = None  # rows of the file's own tables made from its conditioned runs, in its task
 
 
 @dataclass(frozen=True)
@@ -49,6 +50,7 @@ class _FileDone:
     dampers: int  # of them, the damper's runs
     conditioned: tuple
     reports: tuple
+    rows: dict | None = None  # per_file's
 
 
 def _read_and_condition(task: _FileTask) -> _FileDone:
@@ -61,13 +63,16 @@ def _read_and_condition(task: _FileTask) -> _FileDone:
         read = {str(r.path): r.notes for r in dampers}
         for report in reports:
             report["notes"][:0] = read.get(str(base_path(Path(report["path"]))), ())
-    return _FileDone(() if task.dampers_only else tuple(raw), len(dampers), tuple(conditioned), tuple(reports))
+    rows = None if task.per_file is None else task.per_file(conditioned)
+    return _FileDone(() if task.dampers_only else tuple(raw), len(dampers), tuple(conditioned), tuple(reports), rows)
 
 
 def read_conditioned(paths=None, *, unit: Unit | None, settings: ConditioningSettings, smoothing_speed: float,
                      travel: tuple | None = None, mapping=None, flags=None, plan=None, runner: Runner | None = None,
-                     dampers_only: bool = False):
-    """Every file read and conditioned, one task per file: ``(records, damper_runs, conditioned, reports)`` in the plan's order.
+                     dampers_only: bool = False, per_file=None):
+    """Every file read and conditioned, one task per file: ``(records, damper_runs, conditioned, reports)`` in the plan's
+    order, and with ``per_file`` (a function of a file's conditioned runs returning ``{table: rows}``, run in its task)
+    a fifth item, each table's rows of every file in order.
 
     ``records`` are the runs as read (every program's; empty with ``dampers_only``, the dyno
     sheet's, which keeps only the damper's runs), ``damper_runs`` how many of them are the
@@ -75,12 +80,15 @@ def read_conditioned(paths=None, *, unit: Unit | None, settings: ConditioningSet
     """
     entries = file_readings(paths, mapping=mapping, flags=flags, plan=plan)
     check_flip_scopes(settings.flips, [e.path for e in entries])
-    tasks = [_FileTask(e, unit, settings, smoothing_speed, travel, dampers_only) for e in entries]
+    tasks = [_FileTask(e, unit, settings, smoothing_speed, travel, dampers_only, per_file) for e in entries]
     done = (runner or serial_runner()).map(_read_and_condition, tasks, what="files")
     records = [r for d in done for r in d.raw]
     conditioned = [r for d in done for r in d.conditioned]
     reports = [r for d in done for r in d.reports]
-    return records, sum(d.dampers for d in done), conditioned, reports
+    out = (records, sum(d.dampers for d in done), conditioned, reports)
+    if per_file is None:
+        return out
+    return (*out, {name: [row for d in done for row in d.rows[name]] for name in (done[0].rows if done else {})})
 
 
 __all__ = ["read_conditioned", "serial_runner"]

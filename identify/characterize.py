@@ -173,26 +173,33 @@ def _top_of(near, speed):
     return near[lo:hi]
 
 
+PEAK_COLUMNS = ["file", "setting", "temperature_C", "frequency_hz", "direction", "peak_velocity_m_s", "peak_force_n",
+                "peak_force_std_n", "cycles"]
+ENERGY_COLUMNS = ["file", "setting", "cycle", "start_s", "end_s", "temperature_C", "energy_j", "power_w"]
+
+
 def peak_forces(records) -> pd.DataFrame:
     """One row per file and direction (see the module notes)."""
+    return pd.DataFrame([row for rec in records for row in _peak_rows(rec)], columns=PEAK_COLUMNS)
+
+
+def _peak_rows(rec) -> list[dict]:
     rows = []
-    for rec in records:
-        per = cycle_peaks(rec.data["time"], rec.data["stroke"], rec.speed.values, rec.data["force"], rec.cycles)
-        for direction in DIRECTIONS:
-            speeds, forces, _ = per[direction]
-            if not speeds:
-                continue
-            rows.append({
-                "file": rec.path.name, "setting": _setting(rec),
-                "temperature_C": _temperature(rec),
-                "frequency_hz": float(rec.conditions["frequency_Hz"]), "direction": direction,
-                "peak_velocity_m_s": float(np.mean(speeds)) * (1 if direction == "compression" else -1),
-                "peak_force_n": float(np.mean(forces)),
-                "peak_force_std_n": float(np.std(forces, ddof=1)) if len(forces) > 1 else 0.0,
-                "cycles": len(forces),
-            })
-    return pd.DataFrame(rows, columns=["file", "setting", "temperature_C", "frequency_hz", "direction",
-                                       "peak_velocity_m_s", "peak_force_n", "peak_force_std_n", "cycles"])
+    per = cycle_peaks(rec.data["time"], rec.data["stroke"], rec.speed.values, rec.data["force"], rec.cycles)
+    for direction in DIRECTIONS:
+        speeds, forces, _ = per[direction]
+        if not speeds:
+            continue
+        rows.append({
+            "file": rec.path.name, "setting": _setting(rec),
+            "temperature_C": _temperature(rec),
+            "frequency_hz": float(rec.conditions["frequency_Hz"]), "direction": direction,
+            "peak_velocity_m_s": float(np.mean(speeds)) * (1 if direction == "compression" else -1),
+            "peak_force_n": float(np.mean(forces)),
+            "peak_force_std_n": float(np.std(forces, ddof=1)) if len(forces) > 1 else 0.0,
+            "cycles": len(forces),
+        })
+    return rows
 
 
 def peak_force_temperature(records) -> pd.DataFrame:
@@ -204,31 +211,31 @@ def peak_force_temperature(records) -> pd.DataFrame:
     are ordinary least squares over the half-cycles of one file and direction (the same on every
     row of them).
     """
+    return pd.DataFrame([row for rec in records for row in _sweep_rows(rec)], columns=PEAK_TEMPERATURE_COLUMNS)
+
+
+def _sweep_rows(rec) -> list[dict]:
+    T = rec.data.get("temperature")
+    if T is None or len(rec.cycles) < 4 or float(np.ptp(T[np.asarray(rec.cycles[:-1])])) < SWEEP_K:
+        return []
     rows = []
-    for rec in records:
-        T = rec.data.get("temperature")
-        if T is None or len(rec.cycles) < 4:
+    t = rec.data["time"]
+    per = cycle_peaks(t, rec.data["stroke"], rec.speed.values, rec.data["force"], rec.cycles)
+    for direction in DIRECTIONS:
+        speeds, forces, times = (np.asarray(a, dtype=float) for a in per[direction])
+        if speeds.size < 3:
             continue
-        starts = np.asarray(rec.cycles[:-1])
-        if float(np.ptp(T[starts])) < SWEEP_K:
-            continue
-        t = rec.data["time"]
-        per = cycle_peaks(t, rec.data["stroke"], rec.speed.values, rec.data["force"], rec.cycles)
-        for direction in DIRECTIONS:
-            speeds, forces, times = (np.asarray(a, dtype=float) for a in per[direction])
-            if speeds.size < 3:
-                continue
-            at = np.clip(np.searchsorted(t, times), 0, t.size - 1)
-            temperature = T[at]
-            slope, stderr = _line_slope(temperature, forces)
-            sign = 1.0 if direction == "compression" else -1.0
-            cycle = np.searchsorted(rec.cycles, at, side="right")
-            for k in range(speeds.size):
-                rows.append({"file": rec.path.name, "setting": _setting(rec), "direction": direction,
-                             "cycle": int(cycle[k]), "temperature_C": float(temperature[k]),
-                             "peak_velocity_m_s": sign * float(speeds[k]), "peak_force_n": float(forces[k]),
-                             "slope_n_per_k": slope, "slope_stderr_n_per_k": stderr})
-    return pd.DataFrame(rows, columns=PEAK_TEMPERATURE_COLUMNS)
+        at = np.clip(np.searchsorted(t, times), 0, t.size - 1)
+        temperature = T[at]
+        slope, stderr = _line_slope(temperature, forces)
+        sign = 1.0 if direction == "compression" else -1.0
+        cycle = np.searchsorted(rec.cycles, at, side="right")
+        for k in range(speeds.size):
+            rows.append({"file": rec.path.name, "setting": _setting(rec), "direction": direction,
+                         "cycle": int(cycle[k]), "temperature_C": float(temperature[k]),
+                         "peak_velocity_m_s": sign * float(speeds[k]), "peak_force_n": float(forces[k]),
+                         "slope_n_per_k": slope, "slope_stderr_n_per_k": stderr})
+    return rows
 
 
 def _line_slope(x, y) -> tuple[float, float]:
@@ -400,21 +407,32 @@ def _passes(v, x, F, a, cycle, index, *, sign: float, width: float, bins: int, f
 
 def loop_energy(records) -> pd.DataFrame:
     """The energy dissipated per cycle and file [J], and the cycle's mean power [W]."""
+    return pd.DataFrame([row for rec in records for row in _energy_rows(rec)], columns=ENERGY_COLUMNS)
+
+
+def _energy_rows(rec) -> list[dict]:
     rows = []
-    for rec in records:
-        t = rec.data["time"]
-        energy = cycle_energy(rec.data["stroke"], rec.data["force"], rec.cycles)
-        T = rec.data.get("temperature")
-        for k, (a, b) in enumerate(zip(rec.cycles[:-1], rec.cycles[1:]), start=1):
-            end = t[b] if b < t.size else t[-1] + (t[-1] - t[-2])
-            duration = float(end - t[a])
-            rows.append({"file": rec.path.name, "setting": _setting(rec), "cycle": k,
-                         "start_s": float(t[a]), "end_s": float(end),
-                         "temperature_C": float(T[a]) if T is not None else np.nan,
-                         "energy_j": float(energy[k - 1]), "power_w": float(energy[k - 1] / duration)})
-    frame = pd.DataFrame(rows, columns=["file", "setting", "cycle", "start_s", "end_s", "temperature_C", "energy_j",
-                                        "power_w"])
-    return frame
+    t = rec.data["time"]
+    energy = cycle_energy(rec.data["stroke"], rec.data["force"], rec.cycles)
+    T = rec.data.get("temperature")
+    for k, (a, b) in enumerate(zip(rec.cycles[:-1], rec.cycles[1:]), start=1):
+        end = t[b] if b < t.size else t[-1] + (t[-1] - t[-2])
+        duration = float(end - t[a])
+        rows.append({"file": rec.path.name, "setting": _setting(rec), "cycle": k,
+                     "start_s": float(t[a]), "end_s": float(end),
+                     "temperature_C": float(T[a]) if T is not None else np.nan,
+                     "energy_j": float(energy[k - 1]), "power_w": float(energy[k - 1] / duration)})
+    return rows
+
+
+def file_rows(records) -> dict:
+    """The rows of the per-file tables (peak forces, their temperature sweep, the energy per cycle) of some conditioned
+    runs: what each file's task of a batch computes (:mod:`isu_bench.identify.batch`), so that only the force-velocity
+    curve, which bins every file of a setting together, is left to do once."""
+    damping = [r for r in damper_records(records) if r.cycles is not None]
+    return {"peak_force": [row for r in damping for row in _peak_rows(r)],
+            "peak_force_temperature": [row for r in damping for row in _sweep_rows(r)],
+            "loop_energy": [row for r in damping for row in _energy_rows(r)]}
 
 
 def damper_records(records) -> list:
@@ -422,12 +440,15 @@ def damper_records(records) -> list:
     return [r for r in records if programs.get(r.program).measures == "damper"]
 
 
-def characterisation(records, *, temperature_bin: float = TEMPERATURE_BIN_K) -> dict:
-    """The three tables of the conditioned damper runs among ``records`` as DataFrames."""
+def characterisation(records, *, temperature_bin: float = TEMPERATURE_BIN_K, rows: dict | None = None) -> dict:
+    """The three tables of the conditioned damper runs among ``records`` as DataFrames (the per-file tables from
+    ``rows``, :func:`file_rows`' of every file in order, where a batch's tasks made them)."""
     damping = [r for r in damper_records(records) if r.cycles is not None]
-    out = {"peak_force": peak_forces(damping), "force_velocity": force_velocity(damping, temperature_bin=temperature_bin),
-           "loop_energy": loop_energy(damping)}
-    swept = peak_force_temperature(damping)
+    rows = rows if rows is not None else file_rows(damping)
+    out = {"peak_force": pd.DataFrame(rows["peak_force"], columns=PEAK_COLUMNS),
+           "force_velocity": force_velocity(damping, temperature_bin=temperature_bin),
+           "loop_energy": pd.DataFrame(rows["loop_energy"], columns=ENERGY_COLUMNS)}
+    swept = pd.DataFrame(rows["peak_force_temperature"], columns=PEAK_TEMPERATURE_COLUMNS)
     if len(swept):
         out["peak_force_temperature"] = swept
     return out
@@ -472,13 +493,13 @@ def characterize_runs(paths=None, *, unit=None, mapping=None, flags=None, condit
     if plan is not None and plan.flips:
         conditioning = dataclasses.replace(conditioning, flips=(*conditioning.flips, *plan.flips))
     smoothing = unit.friction.smoothing_speed if unit is not None else SMOOTHING_SPEED
-    _, dampers, conditioned, reports = batch.read_conditioned(
+    _, dampers, conditioned, reports, rows = batch.read_conditioned(
         paths, unit=unit, mapping=mapping, flags=flags, plan=plan, settings=conditioning, smoothing_speed=smoothing,
-        travel=None if unit is None else unit.travel_range, runner=runner, dampers_only=True)
+        travel=None if unit is None else unit.travel_range, runner=runner, dampers_only=True, per_file=file_rows)
     if not dampers:
         raise IdentifiabilityError("nothing to characterise: no damping runs among the inputs")
     tables = Tables()
-    dyno_tables({"characterisation": to_json(characterisation(conditioned, temperature_bin=temperature_bin))}, tables)
+    dyno_tables({"characterisation": to_json(characterisation(conditioned, temperature_bin=temperature_bin, rows=rows))}, tables)
     reading = {} if plan is None else {"reading": plan.to_dict()}
     return Characterised(tables=tables, conditioning={"settings": conditioning.to_dict(), **reading, "runs": reports},
                          runs=len(conditioned))
