@@ -28,7 +28,11 @@ sample to sample (a lagged force, a spring's deflection, a hysteretic variable).
   weight 0), so that the state at the run's first sample is the one a settled cycle gives,
   not zero in the middle of a loop; then the run; then padding at rest to whole chunks. Runs
   are packed into lanes chunk by chunk (a run starts a chunk, where its lane's state is reset),
-  and the lanes advance together, one mapped call per chunk step.
+  and the lanes advance together, one mapped call per chunk step. Runs that need more substeps
+  than others are *refined* (points between their samples, the inputs linear in time, weight
+  0), not given a structure of their own: every run shares one compiled function and the
+  lanes stay full (with one structure per substep count, a part of one long run kept three of
+  four lanes idle).
 - A run's local parameters are laws of the run's condition (:mod:`isu_bench.identify.core.laws`)
   over global ones: ``p_i = law_i(theta[index_i], condition)``; the normal equations follow by
   the chain rule, ``g = sum G^T g_run``, ``H = sum G^T H_run G``, exactly those of the
@@ -45,7 +49,7 @@ from __future__ import annotations
 import os
 import shutil
 import tempfile
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from functools import lru_cache
 from typing import Callable
 
@@ -255,6 +259,12 @@ class Run:
         ``law.evaluate(theta[indices], condition)``.
     weight : numpy.ndarray, optional
         Weight of each sample's residual (1 when omitted).
+    refine : int
+        Points per sample step: each step between two samples is cut into ``refine`` steps, the
+        inputs linear in time between the samples (the structure's own substeps on top), the
+        residual taken at the samples alone. A run that needs more substeps than another is
+        refined, not given a structure of its own, so that every run shares one compiled
+        function and its lanes.
     """
 
     data: dict
@@ -262,6 +272,7 @@ class Run:
     settle: int
     parameters: tuple
     weight: np.ndarray | None = None
+    refine: int = 1
 
     @property
     def samples(self) -> int:
@@ -317,7 +328,7 @@ class DynamicProblem:
         self.chunk, self.lanes = int(chunk), int(lanes)
         self.n_observations = int(sum(r.samples if r.weight is None else np.count_nonzero(r.weight) for r in self.runs))
         substeps = int(structure.constant("substeps", 1))
-        steps = sum(r.samples for r in self.runs) * substeps
+        steps = sum(r.samples * max(int(r.refine), 1) for r in self.runs) * substeps
         if jit == "auto":
             jit = compiler_available() and steps >= JIT_MIN_STEPS
         self.jit = bool(jit)
@@ -339,27 +350,34 @@ class DynamicProblem:
         self.evaluations = 0
 
     # --- layout ----------------------------------------------------------------------------------
-    def _sequence(self, run: Run, settle_cycles: int, nu: int) -> tuple[np.ndarray, slice]:
-        """The run's data matrix (columns x samples): settling cycles, the run, padding at rest."""
+    def _sequence(self, run: Run, settle_cycles: int, nu: int) -> tuple[np.ndarray, np.ndarray]:
+        """The run's data matrix (columns x points): settling cycles, the run, padding at rest; and where the run's
+        own samples sit in it (the refined points between samples carry weight 0)."""
         cols = [np.asarray(run.data[name], dtype=float) for name in self.structure.inputs]
         force = np.asarray(run.data["force"], dtype=float)
         weight = np.ones(run.samples) if run.weight is None else np.asarray(run.weight, dtype=float)
         prefix = int(run.settle) * int(settle_cycles)
         order = np.r_[np.tile(np.arange(run.settle), settle_cycles), np.arange(run.samples)].astype(np.int64)
         n = order.size
-        total = -(-n // self.chunk) * self.chunk
-        U = np.empty((nu, total))
-        for j, col in enumerate(cols):
-            U[j, :n] = col[order]
-            U[j, n:] = col[-1] if self.structure.inputs[j] != "speed" else 0.0  # padding: at rest
+        R = max(int(run.refine), 1)
+        U = np.vstack([col[order] for col in cols]) if cols else np.empty((0, n))
+        if R > 1:  # point k*R is sample k; the R - 1 points before it lie on the straight line from sample k - 1
+            frac = np.arange(1, R + 1) / R
+            inner = (U[:, :-1, None] + (U[:, 1:] - U[:, :-1])[:, :, None] * frac).reshape(nu, -1)
+            U = np.hstack([U[:, :1], inner])
+        points = U.shape[1]
+        total = -(-points // self.chunk) * self.chunk
         seq = np.zeros((self.structure.columns, total))
-        seq[nu:2 * nu] = U
-        seq[:nu, 1:] = U[:, :-1]
-        seq[:nu, 0] = U[:, 0]  # the first step is from the first sample to itself
-        seq[2 * nu] = float(run.step)
-        seq[2 * nu + 1, :n] = force[order]
-        seq[2 * nu + 2, prefix:n] = weight
-        return seq, slice(prefix, n)
+        seq[nu:2 * nu, :points] = U
+        for j in range(nu):  # padding: at rest
+            seq[nu + j, points:] = U[j, -1] if self.structure.inputs[j] != "speed" else 0.0
+        seq[:nu, 1:] = seq[nu:2 * nu, :-1]
+        seq[:nu, 0] = seq[nu:2 * nu, 0]  # the first step is from the first sample to itself
+        seq[2 * nu] = float(run.step) / R
+        at = np.arange(n) * R
+        seq[2 * nu + 1, at] = force[order]
+        seq[2 * nu + 2, at[prefix:]] = weight
+        return seq, at[prefix:]
 
     def _layout(self) -> None:
         """Runs packed into lanes, longest first onto the shortest lane; the chunk steps' data."""
@@ -503,60 +521,18 @@ class DynamicProblem:
         return out
 
 
-class CombinedProblem:
-    """Runs that need different substeps: one :class:`DynamicProblem` per substep count, summed.
+def build_problem(structure_of, runs, substeps, n_parameters: int, **options) -> DynamicProblem:
+    """A problem over ``runs``, run i simulated with ``substeps[i]`` substeps per sample.
 
-    A structure's substeps are a constant of its casadi function, and a slow run needs fewer
-    than a fast one (the stiffness grows with the speed): each run is simulated with its own,
-    and the normal equations of the parts add up. Offers what a :class:`DynamicProblem` does,
-    the runs in the order given.
+    The structure takes the fewest (``structure_of(M)``, a casadi loop over M substeps); a run that
+    needs more is refined (:attr:`Run.refine`) by the ratio, so that all share one compiled
+    function and the lanes stay full however the runs' needs differ.
     """
-
-    def __init__(self, parts, order):
-        self.parts = list(parts)
-        self.order = list(order)  # per run: (part, index in the part)
-        self.n_parameters = self.parts[0].n_parameters
-        self.n_observations = int(sum(p.n_observations for p in self.parts))
-        self.jit = any(p.jit for p in self.parts)
-        self.evaluations = 0
-
-    def normal_equations(self, theta):
-        cost, g, H = 0.0, np.zeros(self.n_parameters), np.zeros((self.n_parameters, self.n_parameters))
-        for p in self.parts:
-            c, gp, Hp = p.normal_equations(theta)
-            cost, g, H = cost + c, g + gp, H + Hp
-        self.evaluations += 1
-        return cost, g, H
-
-    def residuals_and_jacobians(self, theta):
-        pieces = [p.residuals_and_jacobians(theta) for p in self.parts]
-        return [pieces[k][j] for k, j in self.order]
-
-    def local_index(self):
-        index = [p.local_index() for p in self.parts]
-        return [index[k][j] for k, j in self.order]
-
-    def simulate(self, theta):
-        sims = [p.simulate(theta) for p in self.parts]
-        return [sims[k][j] for k, j in self.order]
-
-    def residual_vectors(self, theta):
-        parts = [p.residual_vectors(theta) for p in self.parts]
-        return [parts[k][j] for k, j in self.order]
+    counts = [max(int(m), 1) for m in substeps]
+    base = min(counts)
+    runs = [replace(run, refine=-(-m // base)) for run, m in zip(runs, counts)]
+    return DynamicProblem(structure_of(base), runs, n_parameters, **options)
 
 
-def build_problem(structure_of, runs, substeps, n_parameters: int, **options):
-    """A problem over ``runs``, run i simulated with ``substeps[i]`` substeps (``structure_of(M)``)."""
-    counts = sorted(set(int(m) for m in substeps))
-    if len(counts) == 1:
-        return DynamicProblem(structure_of(counts[0]), runs, n_parameters, **options)
-    parts, order, members = [], [None] * len(runs), {}
-    for m in counts:
-        members[m] = [i for i, s in enumerate(substeps) if int(s) == m]
-        for j, i in enumerate(members[m]):
-            order[i] = (len(parts), j)
-        parts.append(DynamicProblem(structure_of(m), [runs[i] for i in members[m]], n_parameters, **options))
-    return CombinedProblem(parts, order)
-
-__all__ = ["CombinedProblem", "DynamicProblem", "DynamicStructure", "Law", "Run", "build_problem", "chunk_function",
+__all__ = ["DynamicProblem", "DynamicStructure", "Law", "Run", "build_problem", "chunk_function",
            "compiler_available", "step_function"]

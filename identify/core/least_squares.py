@@ -97,8 +97,10 @@ def least_squares(structure: Structure, segments, specs, *, fixed_covariance=Non
         Newey-West lags for the covariance (0: white residuals, ``s^2 H^-1``); one per
         segment when the segments' residuals are correlated over different lengths.
     tolerances : dict, optional
-        The solver's ``ftol``, ``xtol``, ``gtol`` where they differ from its defaults (a problem
-        whose every evaluation is a simulation stops earlier).
+        The solver's options where they differ from its defaults: ``ftol``, ``xtol``, ``gtol``,
+        ``lam0`` (a start near the minimum takes a smaller first damping), ``statistical`` (True:
+        stop when the Gauss-Newton step left is below a thousandth of every standard error, for a
+        problem whose every evaluation is a simulation).
     """
     specs = tuple(specs)
     problem = problem or Problem(structure, segments, len(specs), chunk=chunk)
@@ -107,9 +109,12 @@ def least_squares(structure: Structure, segments, specs, *, fixed_covariance=Non
     upper = np.array([s.upper for s in specs])
     vary = np.array([s.vary for s in specs])
     scale = np.array([s.scale for s in specs])
+    options = dict(tolerances or {})
+    if options.pop("statistical", False):
+        options["observations"] = problem.n_observations
     x, (cost, g, H), report = levenberg_marquardt(
         problem.normal_equations, x0, lower=lower, upper=upper, vary=vary, scale=scale, max_iterations=max_iterations,
-        **(tolerances or {})
+        **options
     )
     bound = at_bounds(specs, x)
     estimated = vary & ~bound

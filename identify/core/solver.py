@@ -29,6 +29,17 @@ step vanishes) or the steps become negligible, the point is reported as a minimu
   larger), relative per parameter as ``xtol`` is: the residual is then at its rounding floor,
   where the cosine means nothing (noise-free data).
 
+Given the number of observations (``observations``: a fit whose every evaluation is a
+simulation asks for it), the solver also stops, converged, when the Gauss-Newton step left is
+below :data:`STATISTICAL_STEP` (1e-2) of every free parameter's standard error
+(``sigma^2 = 2 cost / (n - p)`` times the diagonal of ``H_ff^-1``, the white-noise error, which
+a correlated residual's Newey-West error exceeds several times): further iterations cannot move
+an estimate by a hundredth of its uncertainty. It is Bates and Watts' relative-offset test
+(1981; R's ``nls`` stops on it) per parameter. On a model that leaves a large, structured
+residual (a Bouc-Wen loop fitted to a Spencer damper's) Gauss-Newton converges only linearly,
+and the cosine test alone took 20 evaluations of a 280,000-sample simulation past the point
+where the cost had stopped changing in its eighth digit.
+
 Otherwise the report says the solver stalled (``converged`` false), and the fit warns. On
 the paper's campaigns with the bench's noise the fits end at cosines of 1e-13 to 1e-9 (valve,
 damper, gas spring, law m(f)); on ideal sensors the residual is rounding, the cosine up to
@@ -47,6 +58,7 @@ START_RADIUS = 1.0  # the first step changes no parameter by more than its size 
 MIN_RADIUS, MAX_RADIUS = 1e-12, 1e6  # the trust region's relative radius stays within these
 CONVERGED_COSINE = 1e-6  # gradient cosine below which a stop for a vanishing step or fall is a minimum
 ROUNDING_STEP = 1e-10  # relative Gauss-Newton step below which the residual is at its rounding floor
+STATISTICAL_STEP = 1e-2  # Gauss-Newton step left, in standard errors, below which more iterations change nothing
 
 
 @dataclass(frozen=True)
@@ -61,13 +73,17 @@ class SolverReport:
     cost: float
     gradient_cosine: float
     newton_step: float = 0.0  # the Gauss-Newton step at the end, relative to the parameters' scales
+    step_in_standard_errors: float | None = None  # that step over the parameters' standard errors (when n is known)
 
     def to_dict(self) -> dict:
-        return {
+        out = {
             "method": self.method, "iterations": self.iterations, "evaluations": self.evaluations,
             "converged": self.converged, "message": self.message, "cost": finite_or_none(self.cost),
             "gradient_cosine": finite_or_none(self.gradient_cosine), "newton_step": finite_or_none(self.newton_step),
         }
+        if self.step_in_standard_errors is not None:
+            out["step_in_standard_errors"] = finite_or_none(self.step_in_standard_errors)
+        return out
 
 
 def free_set(x, g, lower, upper, vary):
@@ -78,7 +94,8 @@ def free_set(x, g, lower, upper, vary):
 
 
 def levenberg_marquardt(evaluate, x0, *, lower, upper, vary, scale, max_iterations=200, ftol=1e-12, xtol=1e-12,
-                        gtol=1e-12, lam0=1e-3):
+                        gtol=1e-12, lam0=1e-3, observations: int | None = None,
+                        statistical_tolerance: float = STATISTICAL_STEP):
     """Minimise ``1/2 |r(x)|^2`` given ``evaluate(x) -> (cost, J^T r, J^T J)``.
 
     Parameters
@@ -92,6 +109,9 @@ def levenberg_marquardt(evaluate, x0, *, lower, upper, vary, scale, max_iteratio
         False holds a parameter at its start.
     scale : array_like
         Typical magnitude of each parameter (for the step-size test).
+    observations : int, optional
+        The number of residuals: enables the statistical stop (below ``statistical_tolerance``
+        standard errors, :data:`STATISTICAL_STEP` by default).
 
     Returns
     -------
@@ -117,6 +137,11 @@ def levenberg_marquardt(evaluate, x0, *, lower, upper, vary, scale, max_iteratio
         cosine = gradient_cosine(g, H, cost, free)
         if cosine <= gtol or cost == 0.0:
             message, converged = "the residual is orthogonal to the Jacobian (gtol)", True
+            break
+        if observations is not None and iteration > 1 and \
+                statistical_step(x, g, H, cost, free, lower, upper, observations) <= statistical_tolerance:
+            message, converged = (f"the Gauss-Newton step left is below {statistical_tolerance:g} of every parameter's "
+                                  f"standard error"), True
             break
         # in the units of the Jacobian's column norms, where Marquardt's diagonal is the identity
         norm = 1.0 / np.sqrt(np.maximum(np.diag(H)[free], 1e-300))
@@ -174,21 +199,43 @@ def levenberg_marquardt(evaluate, x0, *, lower, upper, vary, scale, max_iteratio
     free = free_set(x, g, lower, upper, vary)
     cosine = gradient_cosine(g, H, cost, free)
     newton = _newton_step(x, g, H, free, lower, upper, scale)
+    in_se = None if observations is None else statistical_step(x, g, H, cost, free, lower, upper, observations)
     if stop is not None:
-        converged = cosine <= CONVERGED_COSINE or newton <= ROUNDING_STEP
+        converged = cosine <= CONVERGED_COSINE or newton <= ROUNDING_STEP or (in_se is not None and
+                                                                              in_se <= statistical_tolerance)
         message = stop if converged else (
             f"stalled: {stop}, but the gradient is not zero (cosine {cosine:.2g} > {CONVERGED_COSINE:g}) and the "
             f"Gauss-Newton step would move the parameters by {newton:.2g} of their scale (> {ROUNDING_STEP:g})"
         )
-    return x, (cost, g, H), _report(iteration, evaluations, converged, message, cost, cosine, newton)
+    return x, (cost, g, H), _report(iteration, evaluations, converged, message, cost, cosine, newton, in_se)
 
 
-def _report(iterations, evaluations, converged, message, cost, cosine, newton) -> SolverReport:
+def _report(iterations, evaluations, converged, message, cost, cosine, newton, in_se=None) -> SolverReport:
     return SolverReport(
         method="Levenberg-Marquardt on casadi normal equations (bounded, Marquardt-scaled)",
         iterations=iterations, evaluations=evaluations, converged=bool(converged), message=message, cost=float(cost),
         gradient_cosine=float(cosine), newton_step=float(newton),
+        step_in_standard_errors=None if in_se is None else float(in_se),
     )
+
+
+def statistical_step(x, g, H, cost, free, lower, upper, observations: int) -> float:
+    """The Gauss-Newton step from x (clipped to the bounds) in units of each free parameter's (white-noise) standard
+    error, the largest."""
+    p = int(np.count_nonzero(free))
+    dof = int(observations) - p
+    if p == 0:
+        return 0.0
+    if dof <= 0 or not cost > 0:
+        return float("inf")
+    norm = 1.0 / np.sqrt(np.maximum(np.diag(H)[free], 1e-300))
+    Hn = H[np.ix_(free, free)] * norm[:, None] * norm[None, :]
+    inverse = np.linalg.pinv(Hn)
+    step = np.zeros_like(x)
+    step[free] = norm * (inverse @ (-g[free] * norm))
+    delta = (np.clip(x + step, lower, upper) - x)[free]
+    se = norm * np.sqrt(np.maximum(2.0 * cost / dof * np.diag(inverse), 1e-300))
+    return float(np.max(np.abs(delta) / se))
 
 
 def _finite(cost, g, H) -> bool:

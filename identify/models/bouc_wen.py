@@ -63,8 +63,7 @@ TARGET = 0.25
 YIELD_SHARES = (0.01, 0.03, 0.08, 0.2, 0.5)  # x_y of the start's grid, in amplitudes
 EXPONENTS = (1.0, 2.0)
 SHAPES = (0.5, 0.0, -0.5)
-START_POINTS = 400  # per cycle, for the start's integration along the stroke
-START_SAMPLES = 40_000
+START_POINTS = 400  # samples per cycle the start uses (integrated along the stroke, least squares)
 
 HYSTERESIS = (
     ParameterInfo("F_y", "N", "Bouc-Wen hysteretic force amplitude (alpha z_max)", 0.0, 1e6),
@@ -75,9 +74,16 @@ HYSTERESIS = (
 
 
 def hysteresis_rate(w, v, p):
-    """dw/dt of the normalised Bouc-Wen state [1/s] (numpy or casadi)."""
+    """dw/dt of the normalised Bouc-Wen state [1/s] at relative speed ``v`` (numpy or casadi).
+
+    ``|w|^(n-1)`` is ``exp((n-1)/2 log a)`` with ``a = w^2 + EPS^2`` and ``|w|^n`` that times
+    ``sqrt(a)``: one logarithm and one exponential, which every derivative the sensitivities
+    take reuses (written as two powers, the step and its sensitivities made 14 calls of ``pow``,
+    most of a substep's cost).
+    """
     a = w * w + EPS * EPS
-    return (v - (1.0 - p["b"]) * np.fabs(v) * w * a ** ((p["n"] - 1.0) / 2.0) - p["b"] * v * a ** (p["n"] / 2.0)) / p["x_y"]
+    lower = np.exp(0.5 * (p["n"] - 1.0) * np.log(a))  # |w|^(n-1), smoothed
+    return (v - (1.0 - p["b"]) * np.fabs(v) * w * lower - p["b"] * v * lower * np.sqrt(a)) * (1.0 / p["x_y"])
 
 
 def ros2(rate, x, v0, v1, h):
@@ -109,7 +115,11 @@ def ros2(rate, x, v0, v1, h):
     X = ca.vertcat(*x)
     f, fx, fv = parts(X, v0)
     W = ca.SX.eye(nx) - gamma * h * fx
-    solve = (lambda b: b / W) if nx == 1 else (lambda b: ca.solve(W, b))
+    if nx == 1:  # one division, its reciprocal taken by both stages
+        inverse = 1.0 / W
+        solve = lambda b: b * inverse  # noqa: E731
+    else:
+        solve = lambda b: ca.solve(W, b)  # noqa: E731
     k1 = solve(f + gamma * h * fv * a)
     f2, _, _ = parts(X + h * k1, v0 + h * a)
     k2 = solve(f2 - 2.0 * k1 - gamma * h * fv * a)
@@ -129,69 +139,78 @@ def make_output(backbone: str):
     return output
 
 
-def path_state(stroke, settle: int, candidates) -> np.ndarray:
-    """The normalised state w along a stroke for several (x_y, n, b) at once (samples x candidates), numpy.
+def start_picks(runs) -> list[np.ndarray]:
+    """Per run the samples a start uses: about :data:`START_POINTS` per cycle (every sample of a short cycle)."""
+    return [np.arange(0, r.force.size, max(1, (r.settle or r.force.size) // START_POINTS)) for r in runs]
 
-    Integrated in the stroke itself (dw/dx, the model being rate-independent) at about
-    :data:`START_POINTS` points per cycle, from the state the first cycle leaves, and
-    interpolated back onto the samples: good enough for a start.
+
+def path_states(runs, candidates, picks) -> list[np.ndarray]:
+    """The normalised state w along each run's stroke for several (x_y, n, b) at once, at the picked samples
+    (per run: picked samples x candidates), numpy.
+
+    Integrated in the stroke itself (dw/dx, the model being rate-independent) through the picked
+    samples, from the state the first cycle (thinned alike) leaves; every run at once, a shorter
+    run's path held at its end: good enough for a start.
     """
-    x = np.asarray(stroke, dtype=float)
-    front = np.r_[x[:settle], x] if settle else x
-    q = max(1, (settle or x.size) // START_POINTS)
-    idx = np.r_[np.arange(0, front.size, q), front.size - 1]
-    xs = front[idx]
-    xy = np.array([c[0] for c in candidates])
-    n = np.array([c[1] for c in candidates])
-    b = np.array([c[2] for c in candidates])
-    w = np.zeros(len(candidates))
-    out = np.empty((xs.size, len(candidates)))
+    paths, own = [], []
+    for r, pick in zip(runs, picks):
+        q = max(1, int(pick[1] - pick[0])) if pick.size > 1 else 1
+        x = np.asarray(r.stroke, dtype=float)
+        front = x[np.arange(0, r.settle, q)] if r.settle else x[:0]
+        paths.append(np.r_[front, x[pick]])
+        own.append(front.size)
+    points = max(p.size for p in paths)
+    X = np.column_stack([np.r_[p, np.full(points - p.size, p[-1])] for p in paths])  # points x runs
+    xy = np.array([c[0] for c in candidates])[None, :]
+    n = np.array([c[1] for c in candidates])[None, :]
+    b = np.array([c[2] for c in candidates])[None, :]
+    w = np.zeros((X.shape[1], len(candidates)))
+    out = np.empty((points, X.shape[1], len(candidates)))
     out[0] = w
-
-    for i in range(1, xs.size):  # linearly implicit Euler in the stroke: stable for any step, enough for a start
-        d = 0.5 * (xs[i] - xs[i - 1])
+    for i in range(1, points):  # linearly implicit Euler in the stroke: stable for any step, enough for a start
+        d = 0.5 * (X[i] - X[i - 1])[:, None]
         for _ in range(2):
             a = np.abs(w) + 1e-12
-            G = (d - (1 - b) * abs(d) * w * a ** (n - 1) - b * d * a ** n) / xy
-            dG = -((1 - b) * abs(d) + b * d * np.sign(w)) * n * a ** (n - 1) / xy
-            w = np.clip(w + G / (1.0 - dG), -1.2, 1.2)
+            lower = a ** (n - 1)
+            G = (d - (1 - b) * np.abs(d) * w * lower - b * d * lower * a) / xy
+            dG = -((1 - b) * np.abs(d) + b * d * np.sign(w)) * n * lower / xy
+            w = np.minimum(np.maximum(w + G / (1.0 - dG), -1.2), 1.2)
         out[i] = w
-    full = np.empty((front.size, len(candidates)))
-    for j in range(len(candidates)):
-        full[:, j] = np.interp(np.arange(front.size), idx, out[:, j])
-    return full[settle:]
+    return [out[k:k + pick.size, j] for j, (k, pick) in enumerate(zip(own, picks))]
 
 
 def hysteresis_start(backbone: str, data, static: dict) -> dict:
     """Start values of a backbone plus Bouc-Wen state (see the module notes)."""
     amplitude = float(np.median([r.amplitude for r in data.runs]))
     candidates = [(share * amplitude, n, b) for share in YIELD_SHARES for n in EXPONENTS for b in SHAPES]
-    total = sum(r.force.size for r in data.runs)
-    step = max(1, total // START_SAMPLES)
+    picks = start_picks(data.runs)
     u_max = max(float(np.max(np.abs(r.speed))) for r in data.runs)
     variants = [dict(data.nonlinear)]  # the static fit's backbone, and one nearly linear (the loop may take the knee)
     if backbone == "piecewise":
         variants.append({"v_knee_c": 0.9 * u_max, "v_knee_r": 0.9 * u_max})
     elif backbone == "digressive":
         variants.append({"n_c": 1.0, "n_r": 1.0})
-    states, ys, extra = [], [], []
-    for r in data.runs:
-        states.append(path_state(r.stroke, r.settle, candidates)[::step])
-        extra.append(np.column_stack([np.ones(r.force.size), r.stroke])[::step])
-        ys.append(r.force[::step])
-    W, E, y = np.vstack(states), np.vstack(extra), np.concatenate(ys)
+    # each picked sample stands for the samples between picks: weighted so that the start's least squares is the
+    # full data's (a slow run is not weighted like a fast one)
+    weights = [np.full(p.size, np.sqrt(r.force.size / max(p.size, 1))) for r, p in zip(data.runs, picks)]
+    states = path_states(data.runs, candidates, picks)
+    W = np.vstack([s * wt[:, None] for s, wt in zip(states, weights)])
+    E = np.vstack([np.column_stack([np.ones(p.size), r.stroke[p]]) * wt[:, None]
+                   for r, p, wt in zip(data.runs, picks, weights)])
+    y = np.concatenate([r.force[p] * wt for r, p, wt in zip(data.runs, picks, weights)])
     best = None
     yy = float(y @ y)
     for nonlinear in variants:
-        B = np.vstack([backbone_basis(backbone, r.speed, nonlinear)[0][::step] for r in data.runs])
+        B = np.vstack([backbone_basis(backbone, r.speed[p], nonlinear)[0] * wt[:, None]
+                       for r, p, wt in zip(data.runs, picks, weights)])
         names = backbone_basis(backbone, data.runs[0].speed[:1], nonlinear)[1]
         fixed = np.column_stack([B, E])
         norm = np.r_[1.0, np.maximum(np.max(np.abs(fixed), axis=0), 1e-300)]
         G_ff, g_f = fixed.T @ fixed, fixed.T @ y
+        WW, WF, Wy = np.einsum("ij,ij->j", W, W), W.T @ fixed, W.T @ y
         for j, cand in enumerate(candidates):  # the normal equations with the state's column bordered on
-            w = W[:, j]
-            G = np.block([[np.array([[w @ w]]), (w @ fixed)[None, :]], [(fixed.T @ w)[:, None], G_ff]])
-            g = np.r_[w @ y, g_f]
+            G = np.block([[np.array([[WW[j]]]), WF[j][None, :]], [WF[j][:, None], G_ff]])
+            g = np.r_[Wy[j], g_f]
             Gn = G / np.outer(norm, norm)
             coef = np.linalg.lstsq(Gn, g / norm, rcond=1e-12)[0] / norm
             sse = yy - 2 * coef @ g + coef @ G @ coef

@@ -54,6 +54,7 @@ from isu_bench.identify.core.dynamic import CHUNK, SETTLE_CYCLES, DynamicStructu
 from isu_bench.identify.core.laws import DEFAULT_LAW, LAWS, Law
 from isu_bench.identify.core.least_squares import ParameterSpec, least_squares
 from isu_bench.identify.core.numbers import rounded
+from isu_bench.identify.core.solver import CONVERGED_COSINE, levenberg_marquardt
 from isu_bench.identify.core.parameters import Estimate
 from isu_bench.identify.errors import ConditionError, IdentifiabilityError
 from isu_bench.identify.io.binning import Piece, pieces_of
@@ -236,6 +237,7 @@ class RunData:
     setting: str | None
     temperature: float | None  # the bin's nominal temperature
     window: int  # the speed filter's window [samples]
+    weight: float = 1.0  # each sample's residual weight (a thinned run's samples each stand for several)
 
     def columns(self) -> dict:
         return {"speed": self.speed, "stroke": self.stroke, "friction": self.friction, "force": self.force}
@@ -408,6 +410,7 @@ class DynamicFit:
     scores: dict  # {"runs": [...], "pooled": {...}}
     validation: dict | None = None
     notes: tuple = field(default=())
+    first_pass: dict | None = None  # the solver's report of the first pass on thinned runs, where there was one
 
     @property
     def model_force(self) -> list[np.ndarray]:
@@ -438,7 +441,8 @@ class DynamicFit:
     def method(self) -> dict:
         """fit.json's method entries of the fit: the scheme, the substeps, the settling."""
         return {"scheme": self.setup.kind.scheme, "substeps_max": int(max(self.setup.substeps)),
-                "settle_cycles": self.setup.settle_cycles, "solver": self.solution.report.to_dict()}
+                "settle_cycles": self.setup.settle_cycles, "solver": self.solution.report.to_dict(),
+                "first_pass": self.first_pass}
 
     def to_dict(self) -> dict:
         """The fit's record (fit.json's damper section for a dynamic model, SI units)."""
@@ -476,7 +480,8 @@ class DynamicEstimator:
     def __init__(self, kind: DynamicKind | None = None, *, backbone: str = "piecewise", laws: dict | None = None,
                  friction: str = "fit", smoothing_speed: float = SMOOTHING_SPEED,
                  temperature_bin: float = TEMPERATURE_BIN_K, settle_cycles: int = SETTLE_CYCLES, substeps="auto",
-                 jit="auto", max_iterations: int = 100, chunk: int = CHUNK, defaults: dict | None = None):
+                 jit="auto", max_iterations: int = 100, chunk: int = CHUNK, defaults: dict | None = None,
+                 two_pass: bool = True):
         if backbone not in BACKBONES:
             raise IdentifiabilityError(f"--backbone {backbone}: the backbones are {', '.join(BACKBONES)}")
         if friction not in ("fit", "none"):
@@ -502,6 +507,7 @@ class DynamicEstimator:
         self.jit = jit
         self.max_iterations = int(max_iterations)
         self.chunk = int(chunk)
+        self.two_pass = bool(two_pass)
 
     @classmethod
     def from_context(cls, context: FitContext) -> "DynamicEstimator":
@@ -595,26 +601,42 @@ class DynamicEstimator:
             return (int(self.substeps),) * len(runs)
         return needed_substeps(self.kind, self.backbone, _pairs(runs, groups, laws, theta))
 
-    def problem(self, setup: DynamicSetup):
+    def problem(self, setup: DynamicSetup, *, coarse: bool = False):
         built = []
         for g, group_laws in zip(setup.groups, setup.laws):
             for i in g.runs:
                 r = setup.runs[i]
                 params = tuple((idx, law, r.current) for law, idx in (group_laws[s] for s in setup.structure.parameters))
-                built.append((i, Run(data=r.columns(), step=r.step, settle=r.settle, parameters=params)))
+                weight = None if r.weight == 1.0 else np.full(r.force.size, r.weight)
+                built.append((i, Run(data=r.columns(), step=r.step, settle=r.settle, parameters=params, weight=weight)))
         order = [i for i, _ in built]
         if order != sorted(order):
             raise RuntimeError("runs out of order")  # pragma: no cover - groups list their runs in order
         runs = [run for _, run in sorted(built, key=lambda t: t[0])]
+        chunk = self.chunk if not coarse else min(self.chunk, COARSE_CHUNK)
         return build_problem(lambda m: structure_of(self.kind, self.backbone, m, self.smoothing_speed), runs,
-                             setup.substeps, len(setup.specs), chunk=self.chunk, settle_cycles=setup.settle_cycles,
+                             setup.substeps, len(setup.specs), chunk=chunk, settle_cycles=setup.settle_cycles,
                              jit=self.jit)
 
     def fit(self, records, *, validate=None) -> DynamicFit:
-        """Fit the runs; ``validate``: other runs, predicted free-run and scored (the held-out scores)."""
+        """Fit the runs; ``validate``: other runs, predicted free-run and scored (the held-out scores).
+
+        Two passes where the runs are long (see :func:`coarse_runs`): the solver first descends on
+        the runs thinned to :data:`COARSE_POINTS` samples per cycle (the model simulated at that step,
+        its substeps set for it), then polishes on every sample from there, its substeps set at the
+        first pass's solution; the covariance and the scores are the full data's.
+        """
         setup = self.setup(records)
         notes = list(setup.notes)
-        solution = self._solve(setup, [s.initial for s in setup.specs])
+        x0 = np.array([s.initial for s in setup.specs])
+        coarse = coarse_setup(self, setup, x0) if self.two_pass else None
+        first = None
+        if coarse is not None:
+            x0, first = self._descend(coarse, x0)
+            if self.substeps == "auto":
+                setup = self._with_substeps(setup, needed_substeps(
+                    self.kind, self.backbone, _pairs(setup.runs, setup.groups, setup.laws, x0), margin=SUBSTEP_MARGIN))
+        solution = self._solve(setup, x0)
         if self.substeps == "auto":
             need = needed_substeps(self.kind, self.backbone, _pairs(setup.runs, setup.groups, setup.laws, solution.x))
             if any(n > m for n, m in zip(need, setup.substeps)):
@@ -622,19 +644,85 @@ class DynamicEstimator:
                 stiffer = sum(n > m for n, m in zip(need, setup.substeps))
                 notes.append(f"the solution's dynamics are stiffer than the start's in {stiffer} run(s): refitted from "
                              f"it with their substeps raised (up to {max(more)} per sample)")
-                setup = replace(setup, substeps=more,
-                                structure=structure_of(self.kind, self.backbone, max(more), self.smoothing_speed))
+                setup = self._with_substeps(setup, more)
                 solution = self._solve(setup, solution.x)
-        fit = DynamicFit(solution=solution, setup=setup, scores=_scores(setup, solution), notes=tuple(notes))
+        if first is not None:
+            notes.append(f"first pass on {sum(r.force.size for r in coarse.runs)} of {sum(r.force.size for r in setup.runs)} "
+                         f"samples ({COARSE_POINTS} per cycle at the least): {first.iterations} iterations, "
+                         f"{first.evaluations} evaluations; then every sample")
+        fit = DynamicFit(solution=solution, setup=setup, scores=_scores(setup, solution), notes=tuple(notes),
+                         first_pass=None if first is None else first.to_dict())
         if validate:
             fit = replace(fit, validation=scores_only(fit.predict(validate)))
         return fit
+
+    def _with_substeps(self, setup: DynamicSetup, substeps) -> DynamicSetup:
+        substeps = tuple(int(m) for m in substeps)
+        return replace(setup, substeps=substeps,
+                       structure=structure_of(self.kind, self.backbone, max(substeps), self.smoothing_speed))
+
+    def _descend(self, setup: DynamicSetup, x0):
+        """The solver alone (no covariance) on ``setup`` from ``x0``: (solution vector, report)."""
+        specs = [replace(s, initial=float(x)) for s, x in zip(setup.specs, x0)]
+        problem = self.problem(replace(setup, specs=tuple(specs)), coarse=True)
+        x, _, report = levenberg_marquardt(
+            problem.normal_equations, np.asarray(x0, dtype=float), lower=[s.lower for s in specs],
+            upper=[s.upper for s in specs], vary=[s.vary for s in specs], scale=[s.scale for s in specs],
+            max_iterations=self.max_iterations, ftol=COARSE_FTOL, gtol=COARSE_GTOL, observations=problem.n_observations,
+            statistical_tolerance=COARSE_STATISTICAL)
+        return x, report
 
     def _solve(self, setup: DynamicSetup, x0):
         specs = [replace(s, initial=float(x)) for s, x in zip(setup.specs, x0)]
         problem = self.problem(replace(setup, specs=tuple(specs)))
         lags = max(HAC_MIN_LAGS, 2 * max((r.window for r in setup.runs), default=0))
-        return least_squares(None, (), specs, problem=problem, hac_lags=lags, max_iterations=self.max_iterations)
+        options = {"gtol": CONVERGED_COSINE, "statistical": True}
+        return least_squares(None, (), specs, problem=problem, hac_lags=lags, max_iterations=self.max_iterations,
+                             tolerances=options)
+
+
+COARSE_POINTS = 100  # samples per cycle the first pass keeps at the least
+COARSE_SHARE = 0.5  # a first pass only where it keeps at most this share of the samples
+COARSE_FTOL, COARSE_GTOL = 1e-8, 1e-4  # the first pass stops earlier: the second polishes
+COARSE_STATISTICAL = 0.1  # standard errors of the first pass's (its fewer samples' are several times the full's)
+COARSE_CHUNK = 256  # samples per chunk of the first pass (its runs are short: less padding)
+SUBSTEP_MARGIN = 1.25  # substeps chosen at the first pass's solution allow the stiffness to grow this much
+
+
+def coarse_runs(runs) -> tuple:
+    """The runs thinned to every q-th sample, ``q = samples per cycle // COARSE_POINTS`` per run (at least 1).
+
+    Each kept sample's residual is weighted by sqrt(q), so that it stands for the q it replaces
+    and the first pass's cost is the full cost's approximation (not one that weights a slow run
+    like a fast one).
+
+    The model is simulated at the thinned step (the speed linear in time between the kept samples,
+    its substeps set for that step): at 100 points per cycle of a sinusoid the linear speed is
+    within 5e-4 of the true one, enough to find the minimum the full data then polish. The speed
+    itself was estimated on every sample (the filter is the full data's).
+    """
+    out = []
+    for r in runs:
+        cycle = r.settle or r.force.size
+        q = max(1, cycle // COARSE_POINTS)
+        if q == 1:
+            out.append(r)
+            continue
+        out.append(replace(r, speed=r.speed[::q], stroke=r.stroke[::q], friction=r.friction[::q], force=r.force[::q],
+                           time=r.time[::q], step=r.step * q, settle=-(-r.settle // q), window=max(1, r.window // q),
+                           weight=math.sqrt(q)))
+    return tuple(out)
+
+
+def coarse_setup(estimator, setup: DynamicSetup, theta) -> DynamicSetup | None:
+    """The set-up of the first pass (:func:`coarse_runs`), or None where thinning would not save enough."""
+    runs = coarse_runs(setup.runs)
+    if sum(r.force.size for r in runs) > COARSE_SHARE * sum(r.force.size for r in setup.runs):
+        return None
+    coarse = replace(setup, runs=runs)
+    substeps = (needed_substeps(estimator.kind, estimator.backbone, _pairs(runs, setup.groups, setup.laws, theta))
+                if estimator.substeps == "auto" else setup.substeps)
+    return estimator._with_substeps(coarse, substeps)
 
 
 def _typical(symbol: str, by_level: dict, info: dict) -> float:
@@ -660,12 +748,12 @@ def _pairs(runs, groups, laws, theta) -> list:
     return [(run_parameters(of[i], theta, r.current), r) for i, r in enumerate(runs)]
 
 
-def needed_substeps(kind: DynamicKind, backbone: str, pairs) -> tuple:
+def needed_substeps(kind: DynamicKind, backbone: str, pairs, *, margin: float = 1.0) -> tuple:
     """Per (parameters, run): the substeps per sample that keep stiffness x substep within the scheme's target,
     rounded up to a power of two (fewer distinct structures to build), at most :data:`MAX_SUBSTEPS`."""
     out = []
     for p, r in pairs:
-        rate = float(kind.stiffness(backbone, p, r))
+        rate = margin * float(kind.stiffness(backbone, p, r))
         need = int(math.ceil(rate * r.step / kind.target)) if np.isfinite(rate) and rate > 0 else 1
         out.append(int(min(2 ** math.ceil(math.log2(max(need, 1))), MAX_SUBSTEPS)))
     return tuple(out)
@@ -723,6 +811,7 @@ def dynamic_section(fit: DynamicFit) -> dict:
         "static": list(setup.static),
         "validation": fit.validation,
         "solver": sol.report.to_dict(),
+        "first_pass": fit.first_pass,
         "correlation": sol.correlation_dict(),
         "identifiability": sol.identifiability_dict(),
         "notes": list(fit.notes),

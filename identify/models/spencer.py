@@ -33,7 +33,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from isu_bench.identify.models.bouc_wen import EPS, FIXED, HYSTERESIS, classical, hysteresis_start, ros2
+from isu_bench.identify.models.bouc_wen import FIXED, HYSTERESIS, classical, hysteresis_rate, hysteresis_start, ros2
 from isu_bench.identify.models.dynamic import DynamicEstimator, DynamicKind, dynamic_section
 from isu_bench.identify.models.generic import COMMON
 from isu_bench.identify.models.registry import Model, ParameterInfo
@@ -53,9 +53,7 @@ def _relative_rate(w, d, v, p):
 def _rates(s, v, p):
     w, d = s
     u = _relative_rate(w, d, v, p)
-    a = w * w + EPS * EPS
-    dw = (u - (1.0 - p["b"]) * np.fabs(u) * w * a ** ((p["n"] - 1.0) / 2.0) - p["b"] * u * a ** (p["n"] / 2.0)) / p["x_y"]
-    return [dw, u]
+    return [hysteresis_rate(w, u, p), u]
 
 
 def make_step(backbone: str):
