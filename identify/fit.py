@@ -71,6 +71,8 @@ class FitSettings:
     residual_points: int = 400
     conditioning: ConditioningSettings = field(default_factory=ConditioningSettings)
     name: str | None = None
+    laws: tuple = ()  # (symbol, law) per --law: a dynamic model's parameters as laws of the current
+    validate: tuple = ()  # paths of runs held out of the fit and predicted free-run by the model kept
 
     def __post_init__(self):
         for name, value, choices in (("cv_source", self.cv_source, CV_SOURCES), ("spring", self.spring, SPRING_SOURCES),
@@ -148,6 +150,7 @@ def fit_runs(paths=None, *, unit: Unit | None, mapping: ColumnMapping | None = N
     conditioned, conditioning = condition_records(records, settings.conditioning, smoothing_speed=smoothing,
                                                   travel=None if unit is None else unit.travel_range)
     damping_records = _measuring(conditioned, "damper")
+    damping_records, held_out = _held_out(damping_records, settings.validate)
     stiffness_records = spring_model.records_for(conditioned)
     warnings = check_unit_match(records, unit)
     notes = [f"{r.path.name}: {n}" for r in records for n in r.notes]
@@ -161,7 +164,7 @@ def fit_runs(paths=None, *, unit: Unit | None, mapping: ColumnMapping | None = N
     warnings += [w for c in conditioning for w in c["warnings"]]
     context = registry.FitContext(unit=unit, spring=None, separated=None, valve_fit=None, cv_source=settings.cv_source,
                                   friction=settings.friction, temperature_bin=settings.temperature_bin,
-                                  smoothing_speed=smoothing)
+                                  smoothing_speed=smoothing, laws=dict(settings.laws))
     parameters, method = {}, {}
     valve_fit = None
     if valve_records:
@@ -189,7 +192,7 @@ def fit_runs(paths=None, *, unit: Unit | None, mapping: ColumnMapping | None = N
     if damping_records:
         context = dataclasses.replace(context, valve_fit=valve_fit)
         chosen, comparison, spring = _fit_damper(damping_records, unit, settings, spring_source, spring_fit, law,
-                                                 context, warnings)
+                                                 context, warnings, held_out)
         model, fit = chosen["model"], chosen["fit"]
         damper_section = chosen["section"]
         for e in fit.solution.estimates:
@@ -198,7 +201,7 @@ def fit_runs(paths=None, *, unit: Unit | None, mapping: ColumnMapping | None = N
         if used != settings.friction:
             notes.append(f"--friction {settings.friction} is not a mode of the {model.name} model (it takes "
                          f"{', '.join(model.friction_modes)}): it fits its own friction ({used})")
-        notes += list(fit.notes) + gates.correlation_notes(f"damper ({model.name})", fit.solution)
+        notes += chosen["notes"] + list(fit.notes) + gates.correlation_notes(f"damper ({model.name})", fit.solution)
         warnings += chosen["warnings"]
         warnings += [f"{r.path.name}: the sidecar marks the run as incomplete" for r in damping_records if not r.complete]
         method["damper"] = {**model.definition(), "model": model.name, **fit.method,
@@ -262,8 +265,48 @@ def _refuse_unit_choices(settings: FitSettings) -> None:
                                    f"there is no unit; give --unit for an ISU's runs, or leave --cv-source out")
 
 
-def _fit_damper(records, unit, settings: FitSettings, spring_source, spring_fit, law, context, warnings):
-    """Fit the damping runs with the model(s) asked for; the chosen one, the comparison, the spring taken out."""
+def _held_out(records, validate) -> tuple[list, list]:
+    """The damping records split into those fitted and those held out (``--validate``: files, or a part's file)."""
+    if not validate:
+        return list(records), []
+    wanted = {Path(p).resolve() for p in validate}
+    held = [r for r in records if Path(base_path(r.path)).resolve() in wanted or Path(r.path).resolve() in wanted]
+    found = {Path(base_path(r.path)).resolve() for r in held} | {Path(r.path).resolve() for r in held}
+    missing = [str(p) for p in validate if Path(p).resolve() not in found]
+    if missing:
+        raise IdentifiabilityError(f"--validate {missing[0]}: not among the damping runs read (give it among the run "
+                                   f"files too, so that it is read with their flags)")
+    kept = [r for r in records if r not in held]
+    if not kept:
+        raise IdentifiabilityError("--validate holds out every damping run: nothing is left to fit")
+    return kept, held
+
+
+def _check_laws(laws, models) -> None:
+    """``--law`` refused where no model fitted has the parameter, or only static models are fitted."""
+    if not laws:
+        return
+    dynamic = [m for m in models if m.dynamic]
+    if not dynamic:
+        raise IdentifiabilityError(f"--law {laws[0][0]}={laws[0][1]}: the laws of the current are the dynamic models' "
+                                   f"({', '.join(n for n in registry.names('damper') if registry.get(n).dynamic)}); "
+                                   f"--model {', '.join(m.name for m in models)} has none")
+    symbols = {s for m in dynamic for s in m.estimator.kind.symbols("piecewise")}
+    for symbol, _ in laws:
+        if symbol not in symbols:
+            raise IdentifiabilityError(f"--law {symbol}=...: no parameter {symbol!r} in "
+                                       f"{', '.join(m.name for m in dynamic)}; the parameters are "
+                                       f"{', '.join(sorted(symbols))}")
+
+
+def _fit_damper(records, unit, settings: FitSettings, spring_source, spring_fit, law, context, warnings, held_out=()):
+    """Fit the damping runs with the model(s) asked for; the chosen one, the comparison, the spring taken out.
+
+    Under ``auto`` the static models are fitted first and the best by BIC is the static choice;
+    then the dynamic models, and the best of them by BIC is kept only where its NRMSE is at least
+    :data:`~isu_bench.identify.models.registry.DYNAMIC_MARGIN_PCT` points below the static
+    choice's (not tried at all where the static choice leaves less than that). The chosen model,
+    if dynamic, predicts the held-out runs free-run (``validation``)."""
     spring = None
     if unit is not None:
         spring, spring_note = damper_spring(spring_source, spring_fit, law, unit)
@@ -287,17 +330,45 @@ def _fit_damper(records, unit, settings: FitSettings, spring_source, spring_fit,
                 raise
             failed[model.name] = str(exc)
 
-    for model in models:
+    _check_laws(settings.laws, models)
+    statics = [m for m in models if not m.dynamic]
+    dynamics = [m for m in models if m.dynamic]
+    choice = []
+    for model in statics:
+        attempt(model)
+    best_static = min((n for n in fits), key=lambda n: fits[n]["compare"]["bic"], default=None)
+    if dynamics and best_static is not None and fits[best_static]["compare"]["nrmse_pct"] < registry.DYNAMIC_MARGIN_PCT:
+        choice.append(f"model choice: the dynamic models were not tried: the static {best_static} model leaves NRMSE "
+                      f"{fits[best_static]['compare']['nrmse_pct']:.3g} %, less than the "
+                      f"{registry.DYNAMIC_MARGIN_PCT:g}-point margin a dynamic model must gain")
+        dynamics = []
+    for model in dynamics:
         attempt(model)
     if not fits:
         raise IdentifiabilityError("no model could be fitted: " + "; ".join(f"{n}: {why}" for n, why in failed.items()))
     best = min(fits, key=lambda n: fits[n]["compare"]["bic"])
+    fitted_dynamic = [m.name for m in dynamics if m.name in fits]
+    if best_static is not None and fitted_dynamic:
+        best_dynamic = min(fitted_dynamic, key=lambda n: fits[n]["compare"]["bic"])
+        s_nrmse, d_nrmse = fits[best_static]["compare"]["nrmse_pct"], fits[best_dynamic]["compare"]["nrmse_pct"]
+        if registry.dynamic_wins(s_nrmse, d_nrmse):
+            best = best_dynamic
+            choice.append(f"model choice: kept the dynamic {best_dynamic} model (the best dynamic one by BIC): NRMSE "
+                          f"{d_nrmse:.3g} % against the static {best_static} model's {s_nrmse:.3g} %, more than the "
+                          f"{registry.DYNAMIC_MARGIN_PCT:g}-point margin")
+        else:
+            best = best_static
+            choice.append(f"model choice: kept the static {best_static} model: the best dynamic one by BIC, "
+                          f"{best_dynamic}, leaves NRMSE {d_nrmse:.3g} % against {s_nrmse:.3g} %, less than the "
+                          f"{registry.DYNAMIC_MARGIN_PCT:g}-point margin better")
     chosen = fits[best]
+    chosen["notes"] = choice
     gates.check_refusals(best, chosen["section"]["adequacy"], chosen["fit"].solution)
     better = None
     if gates.adequacy_warnings(best, chosen["section"]["adequacy"]) and len(models) == 1:
         # the model asked for describes the data poorly: would another do better?
-        others = [m for m in registry.dampers(registry.AUTO, unit_given=unit is not None) if m.name != best]
+        others = [m for m in registry.dampers(registry.AUTO, unit_given=unit is not None)
+                  if m.name != best and not m.dynamic and not chosen["model"].dynamic]
         for model in others:
             attempt(model)
         rivals = [fits[m.name]["compare"] | {"name": m.name} for m in others if m.name in fits]
@@ -309,12 +380,33 @@ def _fit_damper(records, unit, settings: FitSettings, spring_source, spring_fit,
     chosen["section"]["adequacy"]["peaks"] = peaks
     chosen["section"]["adequacy"]["warnings"] = poor
     chosen["warnings"] = chosen["warnings"] + poor
+    if held_out:
+        _validate(chosen, held_out)
     comparison = [{"name": n, **fits[n]["compare"], "chosen": n == best, "failed": None,
                    "parameters_estimated": fits[n]["fit"].solution.n_estimated,
                    "adequacy": fits[n]["section"]["adequacy"],
                    "parameters": {e.name: e.to_dict() for e in fits[n]["fit"].solution.estimates}} for n in fits]
     comparison += [{"name": n, "chosen": False, "failed": why} for n, why in failed.items()]
     return chosen, comparison, spring
+
+
+def _validate(chosen: dict, held_out) -> None:
+    """The held-out runs predicted free-run by the chosen model: its section's ``validation``."""
+    model = chosen["model"]
+    if not model.dynamic:
+        chosen["notes"].append(f"--validate: the {len(held_out)} held-out run(s) were left out of the fit; the static "
+                               f"{model.name} model kept is not run free on them (only a dynamic model predicts runs)")
+        return
+    from isu_bench.identify.models.dynamic import scores_only
+
+    chosen["section"]["validation"] = scores_only(chosen["fit"].predict(held_out))
+    pooled = chosen["section"]["validation"]["pooled"]
+    if pooled["nrmse_pct"] is None or pooled["r2"] is None:
+        chosen["warnings"] = [*chosen["warnings"], f"--validate: the {model.name} model's free run on the held-out "
+                                                   f"runs is not finite"]
+        return
+    chosen["notes"].append(f"--validate: {len(held_out)} held-out run(s) predicted free-run by the {model.name} model: "
+                           f"pooled NRMSE {pooled['nrmse_pct']:.3g} %, R^2 {pooled['r2']:.4f}")
 
 
 def _fitted_series(fit) -> list:

@@ -208,7 +208,34 @@ def head_report(fit: dict) -> list[str]:
             + [parameter_line(name, params[name]) for name in chosen.get("parameters", {}) if name in params])
 
 
-LAYOUTS = {"vane": vane_report, "generic": generic_report}  # a damper section's layout -> its part of the report
+def dynamic_report(fit: dict) -> list[str]:
+    """A dynamic model's part: its scheme, its groups' parameters per current with their laws, the held-out scores."""
+    damper, params = fit["damper"], fit["parameters"]
+    lines = _damper_head(fit, fit["method"]["damper"]["equation"])
+    lines.append(f"    free run ({damper['scheme']}; {damper['settle_cycles']} settling cycle(s) before each run)")
+    for g in damper["groups"]:
+        laws = {s: law["law"] for s, law in g["laws"].items() if law["law"] != "independent"}
+        currents = [c for c in g["currents_A"] if c is not None]
+        lines.append(f"  [{g['label'] or 'all runs'}] {len(g['runs'])} run(s)"
+                     + (f" at {', '.join(f'{c:g}' for c in currents)} A" if currents else "")
+                     + (f"; laws of the current: {', '.join(f'{s} {n}' for s, n in laws.items())}" if laws else ""))
+        for law in g["laws"].values():
+            for name in law["parameters"]:
+                lines.append(parameter_line(name, params[name]))
+    for text in damper["fixed"]:
+        lines.append(f"    fixed: {text}")
+    held = damper.get("validation")
+    if held:
+        p = held["pooled"]
+        lines.append(f"[[Held out]] {len(held['runs'])} run(s) predicted free-run: pooled NRMSE {_fmt(p['nrmse_pct'], 3)} %, "
+                     f"R^2 {_fmt(p['r2'], 5)}")
+        for r in held["runs"]:
+            lines.append(f"    {r['file']}: NRMSE {_fmt(r['nrmse_pct'], 3)} %, R^2 {_fmt(r['r2'], 5)}, RMSE "
+                         f"{_fmt(r['rmse_n'], 4)} N")
+    return lines
+
+
+LAYOUTS = {"vane": vane_report, "generic": generic_report, "dynamic": dynamic_report}  # a damper section's layout -> its part of the report
 
 
 def _adequacy_line(damper: dict) -> list[str]:

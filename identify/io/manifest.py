@@ -29,7 +29,8 @@ first row the columns' names:
   ``;`` (``stroke;force``, ``force_kN=CHANNEL1@V;stroke_mm=CHANNEL0@V``); a number may carry
   its unit (``100 psi`` in ``precharge-main-mpa``, ``25 degC``), else it is in the flag's;
 - ``setting-NAME`` columns (``setting-gas``): more of the test setting, joined to ``setting``
-  (``3/3/24/24, 100 psi``); a ``note`` column is kept as it is and read by nobody;
+  (``3/3/24/24, 100 psi``); a ``note`` column is kept as it is and read by nobody; a ``validate``
+  column (``yes``/``no``) holds a file out of a fit, to be predicted (:func:`held_out`);
 - an empty cell gives nothing; a line starting with ``#`` is a comment.
 
 **The files' names** (``--from-name REGEX``): a regular expression searched in each file's name
@@ -77,7 +78,7 @@ CONDITIONS = {
 FILE_COLUMNS = ("program", "flip", "column", "gain", "offset", "names", "skip-rows", "sep", "decimal", "split-at-s")
 COLUMNS = ("setting", *CONDITIONS, *FILE_COLUMNS)  # the flags a manifest's column or a name's group may give
 LABEL = "setting-"  # setting-NAME: more of the test setting
-KEPT = ("note",)  # read by nobody
+KEPT = ("note", "validate")  # note: read by nobody; validate: read by the fit's --validate (held_out)
 MAX_ROWS = 100_000
 
 
@@ -488,3 +489,25 @@ def manifest_inputs(manifests) -> list[Path]:
 
 __all__ = ["COLUMNS", "Entry", "Manifest", "ReadingPlan", "manifest_inputs", "names_manifest",
            "plan_from_record", "read_manifest", "reading_plan"]
+
+
+VALIDATE_TRUE, VALIDATE_FALSE = ("yes", "y", "true", "1", "x"), ("no", "n", "false", "0", "")
+
+
+def held_out(manifests) -> list[Path]:
+    """The files a manifest's ``validate`` column marks (``yes``, ``true``, ``1``): held out of a fit, predicted.
+
+    Raises ``InputError`` naming the row for a value that is neither yes nor no.
+    """
+    out = []
+    for m in manifests:
+        for e in m.entries:
+            values = e.values.get("validate")
+            if not values:
+                continue
+            word = " ".join(values).strip().lower()
+            if word in VALIDATE_TRUE:
+                out.append(e.file)
+            elif word not in VALIDATE_FALSE:
+                raise InputError(f"{e.where}: validate {word!r}: expected yes or no")
+    return list(dict.fromkeys(out))

@@ -48,12 +48,12 @@ from __future__ import annotations
 import casadi as ca
 import numpy as np
 
+from isu_bench.identify.models import dynamic_summary
 from isu_bench.identify.models.dynamic import (
     DynamicEstimator,
     DynamicKind,
     backbone_basis,
     backbone_force,
-    dynamic_section,
 )
 from isu_bench.identify.models.generic import COMMON
 from isu_bench.identify.models.registry import Model, ParameterInfo
@@ -285,5 +285,6 @@ MODEL = Model(
              "(z = z_max w of dz/dt = A v - gamma|v|z|z|^(n-1) - beta v|z|^n with A = 1)",
     parameters=(*HYSTERESIS, *(c for c in COMMON if c.symbol != "F_c")),
     estimator=BoucWenEstimator,
-    summary=dynamic_section,
+    summary=dynamic_summary.summary,
+    dynamic=True,
 )

@@ -43,7 +43,6 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field, replace
-from importlib import import_module
 from typing import Callable
 
 import numpy as np
@@ -67,22 +66,23 @@ from isu_bench.identify.models.generic import (
     group_label,
     residual_for,
 )
+from isu_bench.identify.models import registry
 from isu_bench.identify.models.registry import FitContext, ParameterInfo
 from isu_bench.rig.programs import registry as programs
 
 SMOOTHING_SPEED = 0.005  # m/s, as the generic models' friction
-# The dynamic models by name. They are registry entries (each module's MODEL keeps the registry's
-# contract) not yet listed in its table: every damper model listed there is a candidate of
-# ``--model auto``, and the fit does not yet weigh a dynamic model against the static ones.
-ENTRIES = {"lag": "isu_bench.identify.models.lag", "maxwell": "isu_bench.identify.models.maxwell",
-           "bouc-wen": "isu_bench.identify.models.bouc_wen", "spencer": "isu_bench.identify.models.spencer"}
 
 
 def kind_of(name: str) -> "DynamicKind":
-    """The dynamic model ``name``'s kind (its module's ``KIND``); an ``IdentifiabilityError`` names the valid ones."""
-    if name not in ENTRIES:
-        raise IdentifiabilityError(f"no dynamic model {name!r}; the dynamic models are {', '.join(ENTRIES)}")
-    return import_module(ENTRIES[name]).KIND
+    """The dynamic model ``name``'s kind (its registry entry's estimator's); an ``IdentifiabilityError`` names the
+    dynamic models."""
+    model = registry.get(name) if name in registry.MODULES else None
+    if model is None or not model.dynamic:
+        dynamic = [n for n in registry.names("damper") if registry.get(n).dynamic]
+        raise IdentifiabilityError(f"no dynamic model {name!r}; the dynamic models are {', '.join(dynamic)}")
+    return model.estimator.kind
+
+
 HAC_MIN_LAGS = 20
 MAX_SUBSTEPS = 64
 CURRENT_UNIT = "A"
@@ -444,6 +444,16 @@ class DynamicFit:
                 "settle_cycles": self.setup.settle_cycles, "solver": self.solution.report.to_dict(),
                 "first_pass": self.first_pass}
 
+    @property
+    def friction_text(self) -> str:
+        """How the fit treated the friction, for a reader."""
+        if not self.setup.kind.friction:
+            return "no Coulomb term: the hysteretic state takes the friction's part of the loop"
+        if all(not s.vary for s in self.setup.specs if s.symbol == "F_c"):
+            return "not modelled: the friction is counted into the damper's force"
+        return (f"fitted with the model: F_c tanh(v/v_s) outside the dynamics, per setting and temperature, "
+                f"v_s = {self.setup.smoothing_speed * 1e3:g} mm/s")
+
     def to_dict(self) -> dict:
         """The fit's record (fit.json's damper section for a dynamic model, SI units)."""
         return dynamic_section(self)
@@ -513,7 +523,11 @@ class DynamicEstimator:
     def from_context(cls, context: FitContext) -> "DynamicEstimator":
         """The estimator a fit builds (the registry's contract): its friction, smoothing speed and temperature bin."""
         friction = context.friction if context.friction in ("fit", "none") else "fit"
-        return cls(friction=friction, smoothing_speed=context.smoothing_speed, temperature_bin=context.temperature_bin)
+        backbone = "piecewise"
+        own = set((cls.kind.symbols(backbone)))
+        laws = {s: law for s, law in (context.laws or {}).items() if s in own}
+        return cls(friction=friction, smoothing_speed=context.smoothing_speed, temperature_bin=context.temperature_bin,
+                   backbone=backbone, laws=laws)
 
     # --- set-up --------------------------------------------------------------------------------
     def _groups(self, runs) -> list[Group]:

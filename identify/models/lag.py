@@ -30,12 +30,12 @@ from __future__ import annotations
 import numpy as np
 from scipy.signal import lfilter
 
+from isu_bench.identify.models import dynamic_summary
 from isu_bench.identify.models.dynamic import (
     DynamicEstimator,
     DynamicKind,
     backbone_basis,
     backbone_force,
-    dynamic_section,
     linear_fit,
 )
 from isu_bench.identify.models.generic import COMMON
@@ -149,5 +149,6 @@ MODEL = Model(
     equation="tau dF_L/dt + F_L = f(v); F = F_0 + k x + F_c tanh(v/v_s) + F_L; f the backbone per direction",
     parameters=(*KIND.own, *COMMON),
     estimator=LagEstimator,
-    summary=dynamic_section,
+    summary=dynamic_summary.summary,
+    dynamic=True,
 )

@@ -38,13 +38,13 @@ from __future__ import annotations
 import casadi as ca
 import numpy as np
 
+from isu_bench.identify.models import dynamic_summary
 from isu_bench.identify.models.dynamic import (
     DynamicEstimator,
     DynamicKind,
     backbone_basis,
     backbone_force,
     backbone_slope,
-    dynamic_section,
     linear_fit,
 )
 from isu_bench.identify.models.generic import COMMON
@@ -178,5 +178,6 @@ MODEL = Model(
              "direction",
     parameters=(*KIND.own, *COMMON),
     estimator=MaxwellEstimator,
-    summary=dynamic_section,
+    summary=dynamic_summary.summary,
+    dynamic=True,
 )

@@ -20,6 +20,9 @@ The contract of an entry (:class:`Model`)
   measures what the model describes (``programs.measuring(kind)``, asked when the fit runs), so
   that a new program reaches every model of its kind unchanged; the fit gives the estimator
   exactly those runs (:meth:`Model.records_for`);
+- ``dynamic``: it carries a state from sample to sample (its force draws loops, not a curve):
+  ``--model auto`` fits the static models first and weighs the dynamic ones against the best of
+  them (:func:`dynamic_wins`); it takes laws of the current (``--law``) and predicts other runs;
 - ``needs_unit``: it needs the ISU's unit description (geometry, valve, spring), so it is not
   fitted to another damper's runs; ``friction_modes``: the ``--friction`` modes it honours (any
   other fits its own friction);
@@ -53,11 +56,18 @@ MODULES: dict[str, tuple[str, str]] = {
     "isu-vane": ("damper", "isu_bench.identify.models.vane"),
     "piecewise": ("damper", "isu_bench.identify.models.piecewise"),
     "digressive": ("damper", "isu_bench.identify.models.digressive"),
+    "lag": ("damper", "isu_bench.identify.models.lag"),
+    "maxwell": ("damper", "isu_bench.identify.models.maxwell"),
+    "bouc-wen": ("damper", "isu_bench.identify.models.bouc_wen"),
+    "spencer": ("damper", "isu_bench.identify.models.spencer"),
     "valve": ("valve", "isu_bench.identify.models.valve"),
     "gas-spring": ("spring", "isu_bench.identify.models.spring"),
 }
 KINDS = programs.MEASURES  # what a model describes is what a program's runs measure
 AUTO = "auto"  # --model auto: every applicable damper model, the best by BIC
+# --model auto keeps a dynamic model only where it improves the static choice's NRMSE by this many percentage points:
+# a state that buys less than that is not worth its parameters' trade-offs and its simulation
+DYNAMIC_MARGIN_PCT = 1.0
 UNIT_DEFAULT = "isu-vane"  # the damper model of an ISU's runs when none is asked for (else auto)
 
 
@@ -123,6 +133,9 @@ class FitContext:
     fitted : dict
         Name -> the fit record of each model already fitted to the same runs (a model that starts
         from another's fit finds it here).
+    laws : dict
+        Symbol -> law of the current (``--law``) for the dynamic models' parameters; a model
+        takes those of its own parameters.
     """
 
     unit: Any
@@ -134,6 +147,7 @@ class FitContext:
     temperature_bin: float
     smoothing_speed: float
     fitted: dict = field(default_factory=dict)
+    laws: dict = field(default_factory=dict)
 
 
 @dataclass(frozen=True)
@@ -151,6 +165,7 @@ class Model:
     applies_to: tuple | None = None
     needs_unit: bool = False
     friction_modes: tuple = ("fit", "none")
+    dynamic: bool = False
 
     def __post_init__(self):
         if self.kind not in KINDS:
@@ -220,11 +235,16 @@ def dampers(asked: str | None, *, unit_given: bool) -> list[Model]:
     unit and there is none.
     """
     asked = asked or default_damper(unit_given)
-    if asked == AUTO:
-        return [m for m in map(get, names("damper")) if unit_given or not m.needs_unit]
+    if asked == AUTO:  # a dynamic model reads the force as measured, not with an ISU's spring taken out
+        return [m for m in map(get, names("damper")) if (unit_given or not m.needs_unit) and not (unit_given and m.dynamic)]
     model = get(asked)
     if model.needs_unit and not unit_given:
         others = [n for n in names("damper") if not get(n).needs_unit]
         raise LookupError(f"--model {asked} is the {model.title}: it needs the unit (--unit); for another damper use "
                           f"--model {', '.join(others)} or {AUTO}")
     return [model]
+
+
+def dynamic_wins(static_nrmse_pct: float, dynamic_nrmse_pct: float) -> bool:
+    """Whether a dynamic model's NRMSE [%] beats the static choice's by :data:`DYNAMIC_MARGIN_PCT` points or more."""
+    return dynamic_nrmse_pct <= static_nrmse_pct - DYNAMIC_MARGIN_PCT

@@ -34,7 +34,8 @@ from __future__ import annotations
 import numpy as np
 
 from isu_bench.identify.models.bouc_wen import FIXED, HYSTERESIS, classical, hysteresis_rate, hysteresis_start, ros2
-from isu_bench.identify.models.dynamic import DynamicEstimator, DynamicKind, dynamic_section
+from isu_bench.identify.models import dynamic_summary
+from isu_bench.identify.models.dynamic import DynamicEstimator, DynamicKind
 from isu_bench.identify.models.generic import COMMON
 from isu_bench.identify.models.registry import Model, ParameterInfo
 
@@ -133,5 +134,6 @@ MODEL = Model(
              "F = c1 (v - u) + k x + F_0",
     parameters=(*HYSTERESIS, *DASHPOTS, *(c for c in COMMON if c.symbol != "F_c")),
     estimator=SpencerEstimator,
-    summary=dynamic_section,
+    summary=dynamic_summary.summary,
+    dynamic=True,
 )

@@ -22,6 +22,7 @@ def register(sub) -> None:
                                    "squares).")
     isub = p.add_subparsers(dest="identify_command", metavar="IDENTIFY_COMMAND", required=True)
     _register_fit(isub)
+    _register_predict(isub)
     _register_tables(isub)
     _register_characterize(isub)
 
@@ -58,6 +59,14 @@ def _register_fit(sub) -> None:
                    help=f"the damper model: one of {', '.join(models.names('damper'))}, or {models.AUTO} (every model "
                         f"the runs allow, the best by BIC); default {models.UNIT_DEFAULT} for an ISU's runs, "
                         f"{models.AUTO} for other dampers")
+    p.add_argument("--law", dest="laws", type=law_argument, action="append", default=[], metavar="SYMBOL=LAW",
+                   help="a dynamic model's parameter as a law of the runs' control current: independent (per current, "
+                        "the default), shared, interpolate (monotone between fitted currents), linear, quadratic or "
+                        "exponential, e.g. F_y=linear; repeat for several")
+    p.add_argument("--validate", dest="validate", type=Path, action="append", default=[], metavar="RUN",
+                   help="hold this run file out of the fit (give it among the inputs as well, so that it is read with "
+                        "their flags) and record the model's free-run prediction of it in fit.json; repeat for several; a "
+                        "manifest's 'validate' column (yes/no) holds files out too")
     p.add_argument("--name", default=None, help="what was tested, for the report's title (default: the unit's name)")
     p.add_argument("--temperature-bin-k", dest="temperature_bin", type=positive_float, default=TEMPERATURE_BIN_K, metavar="K",
                    help="width of the temperature bins a drifting run is cut into (default 5 K)")
@@ -74,6 +83,18 @@ def _register_fit(sub) -> None:
                    help="residual samples kept per run in fit.json for the report (default 400)")
     add_quiet_argument(p)
     p.set_defaults(func=cmd_fit)
+
+
+LAW_NAMES = ("independent", "shared", "interpolate", "linear", "quadratic", "exponential")  # core.laws.LAWS, no numpy
+
+
+def law_argument(text: str) -> tuple[str, str]:
+    """argparse type of ``--law``: ``SYMBOL=LAW``."""
+    symbol, sep, law = text.partition("=")
+    if not sep or not symbol.strip() or law.strip() not in LAW_NAMES:
+        raise argparse.ArgumentTypeError(f"{text!r} is not SYMBOL=LAW with LAW one of {', '.join(LAW_NAMES)} "
+                                         f"(e.g. F_y=linear)")
+    return symbol.strip(), law.strip()
 
 
 def add_reading_arguments(p) -> None:
@@ -204,7 +225,8 @@ def cmd_fit(args) -> int:
     unit, plan, conditioning = reading_of(args)
     settings = FitSettings(model=args.model, cv_source=args.cv_source, spring=args.spring, friction=args.friction,
                            temperature_bin=args.temperature_bin, residual_points=args.residual_points,
-                           conditioning=conditioning, name=args.name)
+                           conditioning=conditioning, name=args.name, laws=tuple(args.laws),
+                           validate=tuple(held_out_files(args)))
     result = fit_runs(plan=plan, unit=unit, settings=settings, command=command_line(), relative_to=args.out.parent)
     write_json(args.out, result.to_dict())
     if not args.quiet:
@@ -212,6 +234,55 @@ def cmd_fit(args) -> int:
     for w in result["warnings"]:  # every warning on stderr as well, so that --quiet hides none
         print(f"isu: warning: {w}", file=sys.stderr)
     print(f"written {args.out} in {time.perf_counter() - started:.2f} s")
+    return 0
+
+
+def held_out_files(args) -> list[Path]:
+    """The runs held out of a fit: ``--validate`` and a manifest's ``validate`` column."""
+    from isu_bench.identify.io.manifest import held_out
+
+    return [*args.validate, *held_out(manifests_of(args))]
+
+
+def _register_predict(sub) -> None:
+    p = sub.add_parser(
+        "predict",
+        help="run a fitted dynamic model free on other runs: predict.csv and one CSV per run",
+        description=(
+            "Run the dynamic damper model of a fit.json (lag, maxwell, bouc-wen, spencer) on other runs from their "
+            "measured stroke and speed (and control current) alone, never corrected by the measured force (a free "
+            "run, not a one-step-ahead prediction). The runs are read and conditioned as `isu identify fit` reads "
+            "them (the same flags and manifest). Writes DIR/predict.csv (per run and pooled: file, setting, "
+            "current_A, samples, r2, nrmse_pct = RMSE/std F, rmse_n, rmse_over_max_pct) and DIR/<run>.csv per run "
+            "(time_s, force_measured_n, force_model_n)."
+        ),
+    )
+    p.add_argument("fit", type=Path, metavar="FIT", help="fit.json from `isu identify fit` with a dynamic damper model")
+    add_reading_arguments(p)
+    p.add_argument("--out", type=out_path, required=True, metavar="DIR", help="folder for predict.csv and the runs' CSVs")
+    add_quiet_argument(p)
+    p.set_defaults(func=cmd_predict)
+
+
+def cmd_predict(args) -> int:
+    from isu_bench.identify.predict import predict_runs, prediction_paths, write_prediction
+
+    started = time.perf_counter()
+    inputs = [args.fit, *reading_inputs(args)]
+    check_out_folder(args.out, inputs)
+    unit, plan, conditioning = reading_of(args)
+    prediction = predict_runs(args.fit, plan=plan, unit=unit, conditioning=conditioning)
+    check_writes(prediction_paths(prediction, args.out), inputs)
+    written = write_prediction(prediction, args.out)
+    for path in written:
+        if not args.quiet or path.name == "predict.csv":
+            print(f"written {path}")
+    for note in prediction["notes"]:
+        print(f"isu: note: {note}", file=sys.stderr)
+    if not args.quiet:
+        pooled = prediction["pooled"]
+        print(f"{len(prediction['runs'])} run(s) predicted free-run by the {prediction['model']} model: pooled NRMSE "
+              f"{pooled['nrmse_pct']:.3g} %, R^2 {pooled['r2']:.5f} ({time.perf_counter() - started:.2f} s)")
     return 0
 
 
