@@ -342,6 +342,15 @@ def _fit_damper(records, unit, settings: FitSettings, spring_source, spring_fit,
                       f"{fits[best_static]['compare']['nrmse_pct']:.3g} %, less than the "
                       f"{registry.DYNAMIC_MARGIN_PCT:g}-point margin a dynamic model must gain")
         dynamics = []
+    elif dynamics and best_static is not None and settings.model in (None, registry.AUTO):
+        from isu_bench.identify.models.dynamic import loop_gain
+
+        gain = loop_gain(_fitted_series(fits[best_static]["fit"]))
+        if gain < registry.LOOP_SCREEN_PCT:
+            choice.append(f"model choice: the dynamic models were not tried: the static {best_static} model's residual "
+                          f"holds no loop (its two sides of the stroke at one speed differ by {gain:.2g} NRMSE points, "
+                          f"less than {registry.LOOP_SCREEN_PCT:g}); --model NAME fits one")
+            dynamics = []
     for model in dynamics:
         attempt(model)
     if not fits:

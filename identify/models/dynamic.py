@@ -924,3 +924,51 @@ def scores_only(prediction: dict) -> dict:
 def estimate_of(fit: DynamicFit, symbol: str, *, group: str = "", current=None) -> Estimate:
     """The estimate of ``symbol`` in a group at a node current (its record's name)."""
     return fit.solution.estimate(parameter_name(symbol, group, current))
+
+
+# --- whether a state could help ------------------------------------------------------------------
+LOOP_BINS = 40  # speed bins per run of the loop screen
+
+
+def loop_gain(series, *, bins: int = LOOP_BINS) -> float:
+    """The NRMSE [% points] a loop could take out of a static fit's residual: the screen ``--model auto`` runs first.
+
+    ``series``: per run ``(record, measured force, model force)`` (the static fit's, NaN where
+    not fitted). A static curve gives one force per speed; a damper with a state gives two, one
+    on each side of the stroke (a sinusoid passes each speed once at +x and once at -x), so a
+    loop the curve misses shows in its residual as a difference between the sides at the same
+    speed. Per run the residual's mean per speed bin (the curve's own misfit) and per speed bin
+    and side are taken out; the gain is the pooled NRMSE of the first minus that of the second.
+    Noise gains next to nothing (a mean over a bin's samples); a 4 ms lag on a dyno's damper
+    several points.
+    """
+    sse_sym = sse_side = 0.0
+    ys = []
+    for rec, measured, model in series:
+        ok = np.isfinite(model)
+        if ok.sum() < 4 * bins:
+            continue
+        x = np.asarray(rec.data["stroke"], dtype=float)[ok]
+        t = np.asarray(rec.data["time"], dtype=float)[ok]
+        y = np.asarray(measured, dtype=float)[ok]
+        r = y - np.asarray(model, dtype=float)[ok]
+        v = np.gradient(x, t)
+        edges = np.linspace(v.min(), v.max() + 1e-12, bins + 1)
+        k = np.clip(np.digitize(v, edges) - 1, 0, bins - 1)
+        side = (x > np.median(x)).astype(int)
+        for labels, size in ((k, bins), (2 * k + side, 2 * bins)):
+            count = np.bincount(labels, minlength=size)
+            mean = np.bincount(labels, weights=r, minlength=size) / np.maximum(count, 1)
+            sse = float(np.sum((r - mean[labels]) ** 2))
+            if size == bins:
+                sse_sym += sse
+            else:
+                sse_side += sse
+        ys.append(y)
+    if not ys:
+        return math.inf  # nothing to screen: let the models decide
+    y = np.concatenate(ys)
+    sst = float(np.sum((y - y.mean()) ** 2))
+    if not sst > 0:
+        return 0.0
+    return 100.0 * (math.sqrt(sse_sym / sst) - math.sqrt(sse_side / sst))

@@ -68,6 +68,9 @@ AUTO = "auto"  # --model auto: every applicable damper model, the best by BIC
 # --model auto keeps a dynamic model only where it improves the static choice's NRMSE by this many percentage points:
 # a state that buys less than that is not worth its parameters' trade-offs and its simulation
 DYNAMIC_MARGIN_PCT = 1.0
+# ... and tries them only where the static choice's residual holds a loop worth this many NRMSE points
+# (identify.models.dynamic.loop_gain: half the margin, as the screen's estimate is rough)
+LOOP_SCREEN_PCT = 0.5
 UNIT_DEFAULT = "isu-vane"  # the damper model of an ISU's runs when none is asked for (else auto)
 
 

@@ -33,9 +33,10 @@ def _one_line(err: str) -> str:
     return err
 
 
-def test_the_command_line_has_its_eleven_commands():
+def test_the_command_line_has_its_twelve_commands():
     names = sorted(" ".join(path[1:]) for path, _ in _commands())
-    assert names == ["demo", "identify characterize", "identify fit", "identify tables", "report", "rig calibrate",
+    assert names == ["demo", "identify characterize", "identify fit", "identify predict", "identify tables", "report",
+                     "rig calibrate",
                      "rig node", "rig readoff", "rig serve", "rig session", "rig simulate"]
 
 
@@ -50,7 +51,7 @@ def test_the_program_of_a_run_is_one_word():
     for path, parser in _parsers():
         assert "--plan" not in parser._option_string_actions, path
     with_program = sorted(" ".join(path[1:]) for path, p in _commands() if "--program" in p._option_string_actions)
-    assert with_program == ["identify characterize", "identify fit", "rig session", "rig simulate"]
+    assert with_program == ["identify characterize", "identify fit", "identify predict", "rig session", "rig simulate"]
 
 
 # the spellings of the development versions before the vocabulary (never released): each is a flag like any

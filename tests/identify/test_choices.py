@@ -54,7 +54,7 @@ def test_the_model_choices_are_the_registrys_damper_models(capsys):
     from isu_bench.identify.models import registry
 
     dampers = {name for name in registry.MODULES if registry.get(name).kind == "damper"}
-    assert dampers == {"isu-vane", "piecewise", "digressive"}
+    assert dampers == {"isu-vane", "piecewise", "digressive", "lag", "maxwell", "bouc-wen", "spencer"}
     parser = build_parser()
     for name in ("auto", *dampers):
         assert parser.parse_args(["identify", "fit", "r.csv", "--out", "f.json", "--model", name]).model == name

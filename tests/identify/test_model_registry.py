@@ -35,14 +35,17 @@ def test_every_entry_keeps_the_contract():
         assert [p["symbol"] for p in definition["parameters"]] == [p.symbol for p in model.parameters]
         for text in (definition["title"], definition["description"], definition["equation"]):
             assert not any(mark in text for mark in (":meth:", ":class:", ":func:", ":mod:", "``", "**")), name
-    assert registry.model_choices() == ("auto", "isu-vane", "piecewise", "digressive")
+    assert registry.model_choices() == ("auto", "isu-vane", "piecewise", "digressive", "lag", "maxwell", "bouc-wen",
+                                        "spencer")
+    assert [n for n in registry.names("damper") if registry.get(n).dynamic] == ["lag", "maxwell", "bouc-wen", "spencer"]
 
 
 def test_a_model_that_needs_a_unit_is_refused_without_one_naming_those_that_do_not():
     with pytest.raises(LookupError) as exc:
         registry.dampers("isu-vane", unit_given=False)
-    assert "--model piecewise, digressive or auto" in str(exc.value)
-    assert [m.name for m in registry.dampers(None, unit_given=False)] == ["piecewise", "digressive"]
+    assert "--model piecewise, digressive, lag, maxwell, bouc-wen, spencer or auto" in str(exc.value)
+    assert [m.name for m in registry.dampers(None, unit_given=False)] == ["piecewise", "digressive", "lag", "maxwell",
+                                                                          "bouc-wen", "spencer"]
     assert [m.name for m in registry.dampers(None, unit_given=True)] == ["isu-vane"]
 
 
