@@ -17,7 +17,7 @@ from pathlib import Path
 from isu_bench.identify.io.fitfile import locate_input, read_fit
 from isu_bench.identify.tables import build_tables
 from isu_bench.identify.tables.writer import natural_key
-from isu_bench.reports import consistency, damper, figures, quantities
+from isu_bench.reports import consistency, damper, dynamic, figures, quantities
 from isu_bench.reports.render import render_html, render_markdown
 from isu_bench.rig import paper
 from isu_bench.rig.errors import DataError, RunFileError
@@ -304,9 +304,23 @@ def _write(out_dir: Path, context: dict, figs: dict, template: str) -> Report:
 
 
 def _damper_report(fit: dict, fit_path: Path, out_dir: Path, tables, figs: dict, add) -> Report:
-    """The report of a damper fitted with a generic model (:mod:`isu_bench.reports.damper`)."""
+    """The report of a damper fitted with a generic model (:mod:`isu_bench.reports.damper`) or a dynamic one
+    (:mod:`isu_bench.reports.dynamic`)."""
     inputs = fit["provenance"]["inputs"]
     quality = {"incomplete": [Path(i["path"]).name for i in inputs if i.get("complete") is False], "runs": inputs}
+    if fit["damper"]["layout"] == "dynamic":
+        not_drawn = dynamic.figures(fit, add, fit_path)
+        context = {"title": f"Identification report: {fit['context']['name']}", "fit": fit, "fit_file": fit_path.name,
+                   "warnings": list(fit.get("warnings", [])) + not_drawn,
+                   "poor": (fit["damper"].get("adequacy") or {}).get("warnings", []),
+                   "tables_markdown": tables.markdown, "tables": {n: _records(f) for n, f in tables.frames.items()},
+                   "figures": {name: {"caption": c, "file": f, "data": base64.b64encode(png).decode("ascii")}
+                               for name, (c, f, png) in figs.items()},
+                   "conditioning": (fit.get("conditioning") or {}).get("runs", []),
+                   "models": [m for m in (fit.get("models") or []) if not m.get("failed")],
+                   "failed_models": [m for m in (fit.get("models") or []) if m.get("failed")],
+                   **dynamic.context(fit, quality)}
+        return _write(out_dir, context, figs, "dynamic")
     not_drawn = damper.figures(fit, add, fit_path)
     warnings = list(fit.get("warnings", [])) + not_drawn
     context = {
