@@ -289,8 +289,9 @@ def _check_laws(laws, models) -> None:
     dynamic = [m for m in models if m.dynamic]
     if not dynamic:
         raise IdentifiabilityError(f"--law {laws[0][0]}={laws[0][1]}: the laws of the current are the dynamic models' "
-                                   f"({', '.join(n for n in registry.names('damper') if registry.get(n).dynamic)}); "
-                                   f"--model {', '.join(m.name for m in models)} has none")
+                                   f"({', '.join(n for n in registry.names('damper') if registry.get(n).dynamic)}), and "
+                                   f"the models fitted ({', '.join(m.name for m in models)}) are static: give --model "
+                                   f"auto or a dynamic model")
     symbols = {s for m in dynamic for s in m.estimator.kind.symbols("piecewise")}
     for symbol, _ in laws:
         if symbol not in symbols:
@@ -342,7 +343,7 @@ def _fit_damper(records, unit, settings: FitSettings, spring_source, spring_fit,
                       f"{fits[best_static]['compare']['nrmse_pct']:.3g} %, less than the "
                       f"{registry.DYNAMIC_MARGIN_PCT:g}-point margin a dynamic model must gain")
         dynamics = []
-    elif dynamics and best_static is not None and settings.model in (None, registry.AUTO):
+    elif dynamics and best_static is not None and settings.model == registry.AUTO:
         from isu_bench.identify.models.dynamic import loop_gain
 
         gain = loop_gain(_fitted_series(fits[best_static]["fit"]))
@@ -351,6 +352,14 @@ def _fit_damper(records, unit, settings: FitSettings, spring_source, spring_fit,
                           f"holds no loop (its two sides of the stroke at one speed differ by {gain:.2g} NRMSE points, "
                           f"less than {registry.LOOP_SCREEN_PCT:g}); --model NAME fits one")
             dynamics = []
+    if settings.model is None and unit is None and best_static is not None:  # the default: say when a loop is left
+        from isu_bench.identify.models.dynamic import loop_gain
+
+        gain = loop_gain(_fitted_series(fits[best_static]["fit"]))
+        if gain >= registry.DYNAMIC_MARGIN_PCT:
+            choice.append(f"model choice: the static {best_static} model's residual holds a loop (its two sides of the "
+                          f"stroke at one speed differ by {gain:.2g} NRMSE points): --model auto weighs the dynamic "
+                          f"models (lag, maxwell, bouc-wen, spencer) against it")
     for model in dynamics:
         attempt(model)
     if not fits:

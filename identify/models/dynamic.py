@@ -623,9 +623,6 @@ class DynamicEstimator:
                 params = tuple((idx, law, r.current) for law, idx in (group_laws[s] for s in setup.structure.parameters))
                 weight = None if r.weight == 1.0 else np.full(r.force.size, r.weight)
                 built.append((i, Run(data=r.columns(), step=r.step, settle=r.settle, parameters=params, weight=weight)))
-        order = [i for i, _ in built]
-        if order != sorted(order):
-            raise RuntimeError("runs out of order")  # pragma: no cover - groups list their runs in order
         runs = [run for _, run in sorted(built, key=lambda t: t[0])]
         chunk = self.chunk if not coarse else min(self.chunk, COARSE_CHUNK)
         return build_problem(lambda m: structure_of(self.kind, self.backbone, m, self.smoothing_speed), runs,

@@ -234,12 +234,19 @@ def default_damper(unit_given: bool) -> str:
 def dampers(asked: str | None, *, unit_given: bool) -> list[Model]:
     """The damper models to fit: the one asked for, or (:data:`AUTO`) every one the runs allow.
 
+    ``--model auto`` asked for weighs the dynamic models too (each a simulation, ten to a hundred
+    times a static fit's time); the default (nothing asked: auto for another damper than an
+    ISU) compares the static ones, and the fit says when their residual holds a loop a dynamic
+    model could take.
+
     Raises ``LookupError`` naming the models that can be fitted when the one asked for needs a
     unit and there is none.
     """
+    default = asked is None
     asked = asked or default_damper(unit_given)
     if asked == AUTO:  # a dynamic model reads the force as measured, not with an ISU's spring taken out
-        return [m for m in map(get, names("damper")) if (unit_given or not m.needs_unit) and not (unit_given and m.dynamic)]
+        return [m for m in map(get, names("damper")) if (unit_given or not m.needs_unit)
+                and not (m.dynamic and (unit_given or default))]
     model = get(asked)
     if model.needs_unit and not unit_given:
         others = [n for n in names("damper") if not get(n).needs_unit]

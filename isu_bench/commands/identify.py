@@ -57,8 +57,9 @@ def _register_fit(sub) -> None:
     p.add_argument("--out", type=out_path, required=True, metavar="FILE", help="fit.json to write")
     p.add_argument("--model", choices=models.model_choices(), default=None,
                    help=f"the damper model: one of {', '.join(models.names('damper'))}, or {models.AUTO} (every model "
-                        f"the runs allow, the best by BIC); default {models.UNIT_DEFAULT} for an ISU's runs, "
-                        f"{models.AUTO} for other dampers")
+                        f"the runs allow, the best by BIC; a dynamic one (lag, maxwell, bouc-wen, spencer) only where its "
+                        f"NRMSE is {models.DYNAMIC_MARGIN_PCT:g} point or more below the best static one's); default "
+                        f"{models.UNIT_DEFAULT} for an ISU's runs, the static models by BIC for other dampers")
     p.add_argument("--law", dest="laws", type=law_argument, action="append", default=[], metavar="SYMBOL=LAW",
                    help="a dynamic model's parameter as a law of the runs' control current: independent (per current, "
                         "the default), shared, interpolate (monotone between fitted currents), linear, quadratic or "

@@ -44,8 +44,9 @@ def test_a_model_that_needs_a_unit_is_refused_without_one_naming_those_that_do_n
     with pytest.raises(LookupError) as exc:
         registry.dampers("isu-vane", unit_given=False)
     assert "--model piecewise, digressive, lag, maxwell, bouc-wen, spencer or auto" in str(exc.value)
-    assert [m.name for m in registry.dampers(None, unit_given=False)] == ["piecewise", "digressive", "lag", "maxwell",
-                                                                          "bouc-wen", "spencer"]
+    assert [m.name for m in registry.dampers(None, unit_given=False)] == ["piecewise", "digressive"]
+    assert [m.name for m in registry.dampers("auto", unit_given=False)] == ["piecewise", "digressive", "lag", "maxwell",
+                                                                            "bouc-wen", "spencer"]
     assert [m.name for m in registry.dampers(None, unit_given=True)] == ["isu-vane"]
 
 
