@@ -76,8 +76,12 @@ class Estimate:
 
     @property
     def relative_stderr(self) -> float | None:
-        """|stderr / value|, or None without a standard error or at 0 (what the report's % column shows)."""
-        if self.stderr is None or self.value == 0:
+        """|stderr / value|, or None without a standard error or at 0 (what the report's % column shows).
+
+        A value below 1e-12 of its standard error is 0 at the estimate's precision (a coefficient
+        at its bound of 0, left there by a rounding step): None, not a ratio of 1e16.
+        """
+        if self.stderr is None or abs(self.value) <= 1e-12 * abs(self.stderr):
             return None
         return abs(self.stderr / self.value)
 
