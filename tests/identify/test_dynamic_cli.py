@@ -210,10 +210,11 @@ def test_a_manifests_validate_column_holds_runs_out(press, cli, capsys, tmp_path
 
 # --- the Done-when goals, small ------------------------------------------------------------------------
 @pytest.mark.slow
-def test_auto_keeps_a_dynamic_model_on_a_lagged_dyno_with_its_backbone_on_the_table(lag_bench, cli, capsys, tmp_path):
+def test_auto_keeps_a_dynamic_model_on_a_lagged_dyno_with_its_backbone_on_the_table(cli, capsys, tmp_path):
     from isu_bench.identify.models.dynamic import backbone_force
 
-    root, files = lag_bench
+    root = tmp_path / "bench"
+    files = db.lag_dyno_campaign(root, steady_cycles=5)  # 0.5 to 3.5 Hz: the table's low speeds covered
     record = fit(cli, capsys, tmp_path / "auto.json", *(f.path for f in files), *dyno.COLUMNS, *flips(root),
                  "--model", "auto")
     models = {m["name"]: m for m in record["models"]}
