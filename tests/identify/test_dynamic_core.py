@@ -304,3 +304,34 @@ def test_a_law_needs_enough_currents_and_stated_ones():
     with pytest.raises(ValueError, match="state none"):
         Law.over("linear", [None, None])
     assert Law.over("independent", [None]).nodes == (None,)
+
+
+def test_the_statistical_stops_end_within_a_small_share_of_a_standard_error_of_the_optimum():
+    """A nonlinear model that leaves a structured residual (a decay fitted to a decay plus a ripple): the solver told the
+    number of observations stops, converged, within 0.05 standard errors of scipy's optimum at tight tolerance."""
+    from scipy.optimize import least_squares as scipy_least_squares
+
+    t = np.linspace(0.0, 5.0, 4000)
+    rng = np.random.default_rng(7)
+    y = 3.0 * np.exp(-0.8 * t) + 0.05 * np.sin(9.0 * t) + rng.normal(0.0, 0.02, t.size)
+
+    def residual(x):
+        return y - x[0] * np.exp(-x[1] * t) - x[2]
+
+    def jacobian(x):
+        e = np.exp(-x[1] * t)
+        return -np.column_stack([e, -x[0] * t * e, np.ones_like(t)])
+
+    def evaluate(x):
+        r, J = residual(x), jacobian(x)
+        return 0.5 * float(r @ r), J.T @ r, J.T @ J
+
+    reference = scipy_least_squares(residual, [1.0, 0.2, 0.0], jac=jacobian, xtol=1e-15, ftol=1e-15, gtol=1e-15).x
+    J = jacobian(reference)
+    r = residual(reference)
+    se = np.sqrt(np.diag(np.linalg.inv(J.T @ J)) * (r @ r) / (t.size - 3))
+    x, _, report = levenberg_marquardt(evaluate, np.array([1.0, 0.2, 0.0]), lower=np.full(3, -np.inf),
+                                       upper=np.full(3, np.inf), vary=np.ones(3, bool), scale=np.ones(3),
+                                       observations=t.size, gtol=0.0)
+    assert report.converged and report.step_in_standard_errors is not None
+    assert np.all(np.abs(x - reference) <= 0.05 * se)
