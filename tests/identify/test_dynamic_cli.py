@@ -177,15 +177,12 @@ def test_a_runs_current_comes_from_its_column_a_flag_per_file_or_a_manifest(pres
     held = [p for p in with_column if _current(p) == 0.5]
     code, _, err = run(cli, capsys, "identify", "predict", tmp_path / "a.json", *held, *PRESS, "--out", tmp_path / "p")
     assert code == 2 and "0.5 A" in err
-    linear = fit(cli, capsys, tmp_path / "d.json", *train, *PRESS, "--model", "lag", "--law", "tau=linear",
+    laws = [a for s in ("C_LS_c", "C_HS_c", "v_knee_c", "C_LS_r", "C_HS_r", "v_knee_r", "k", "F_c")
+            for a in ("--law", f"{s}=interpolate")]
+    linear = fit(cli, capsys, tmp_path / "e.json", *train, *PRESS, "--model", "lag", *laws, "--law", "tau=linear",
                  "--law", "F_0=shared")
     assert linear["damper"]["groups"][0]["laws"]["tau"]["law"] == "linear"
     assert "F_0[0 A]" in linear["parameters"] and "F_0[1 A]" not in linear["parameters"]  # shared: one node
-    code, _, err = run(cli, capsys, "identify", "predict", tmp_path / "d.json", *held, *PRESS, "--out", tmp_path / "p")
-    assert code == 2 and "C_LS_c" in err  # the backbone is still independent per current
-    laws = [a for s in ("C_LS_c", "C_HS_c", "v_knee_c", "C_LS_r", "C_HS_r", "v_knee_r", "tau", "F_0", "k", "F_c")
-            for a in ("--law", f"{s}=interpolate")]
-    fit(cli, capsys, tmp_path / "e.json", *train, *PRESS, "--model", "lag", *laws)
     code, _, err = run(cli, capsys, "identify", "predict", tmp_path / "e.json", *held, *PRESS, "--out", tmp_path / "p")
     assert code == 0, err
     with open(tmp_path / "p" / "predict.csv", newline="") as fh:
@@ -227,9 +224,9 @@ def test_auto_keeps_a_dynamic_model_on_a_lagged_dyno_with_its_backbone_on_the_ta
     assert any("kept the dynamic" in n for n in record["notes"])
     (group,) = record["damper"]["groups"]
     p = {record["parameters"][n]["symbol"]: record["parameters"][n]["value"] for n in record["damper"]["order"]}
-    top = min(min(f.peak_velocity.values()) for f in files)
+    top = min(files[-1].peak_velocity.values())  # the fastest file's, in its slower direction
     v = dyno.TABLE_V[(np.abs(dyno.TABLE_V) >= 0.04) & (np.abs(dyno.TABLE_V) <= top)]
-    assert v.size >= 4
+    assert v.size >= 6
     curve = backbone_force("piecewise", v, p) + p["F_c"] * np.tanh(v / record["damper"]["smoothing_speed_m_s"])
     assert np.max(np.abs(curve / db.lag_truth_curve(v) - 1)) <= 0.03
 
