@@ -140,6 +140,15 @@ def test_predict_refuses_a_static_fit_and_a_fit_refuses_what_it_cannot_use(lag_b
     assert not (tmp_path / "f.json").exists()
 
 
+def test_without_model_another_damper_gets_the_static_comparison_and_a_note_naming_auto(lag_bench, cli, capsys,
+                                                                                         tmp_path):
+    root, files = lag_bench
+    record = fit(cli, capsys, tmp_path / "default.json", *(f.path for f in files), *dyno.COLUMNS, *flips(root))
+    assert {m["name"] for m in record["models"]} == {"piecewise", "digressive"}
+    assert record["damper"]["layout"] == "generic"
+    assert any("holds a loop" in n and "--model auto" in n for n in record["notes"])
+
+
 # --- the current: a column, --current-a per file, a manifest's current-a; --law and predict -------------
 @pytest.fixture(scope="module")
 def press(tmp_path_factory):
