@@ -818,7 +818,7 @@ def dynamic_section(fit: DynamicFit) -> dict:
         "parameters": {e.name: e.to_dict() for e in sol.estimates},
         "order": [s.name for s in setup.specs],
         "derived": derived,
-        "statistics": fit.scores,
+        "scores": fit.scores,
         "static": list(setup.static),
         "validation": fit.validation,
         "solver": sol.report.to_dict(),

@@ -4,7 +4,7 @@ Built on :func:`~isu_bench.identify.models.dynamic.dynamic_section` (the record 
 rebuilt from), for the ``dynamic`` layout:
 
 - ``statistics``: of the free-run force over every sample (R^2, NRMSE, AIC, BIC, the covariance's
-  kind), as the other layouts give them; the record's per-run free-run scores are ``scores``;
+  kind), as the other layouts give them (the record's per-run free-run scores are ``scores``);
 - ``adequacy``: what the fit's gates read (:func:`isu_bench.identify.core.stats.adequacy`), of
   the free-run force;
 - ``loops``: per run its mean steady cycle (stroke, speed, measured force with its spread over
@@ -45,7 +45,6 @@ def summary(fit: DynamicFit, *, residual_points: int = 400) -> dict:
     stats["residual_sd_N"] = rounded(np.sqrt(u.sigma2))
     stats["covariance"] = (f"Newey-West, Bartlett kernel, {sol.hac_lags} lags" if u.method == "newey-west"
                            else "s^2 (J'J)^-1 (white residuals)")
-    section["scores"] = section.pop("statistics")
     section["statistics"] = stats
     section["adequacy"] = adequacy(y, r, v > 0, res) | {"unit": "N"}
     section["loops"] = loops(fit)
