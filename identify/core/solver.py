@@ -35,7 +35,8 @@ below :data:`STATISTICAL_STEP` (1e-2) of every free parameter's standard error
 (``sigma^2 = 2 cost / (n - p)`` times the diagonal of ``H_ff^-1``, the white-noise error, which
 a correlated residual's Newey-West error exceeds several times): further iterations cannot move
 an estimate by a hundredth of its uncertainty; and when the sum of squares fell by less than :data:`STATISTICAL_FALL` (1e-2) of the residual variance sigma^2
-in :data:`FLAT_EVALUATIONS` (3) accepted steps in a row, rejected trials between them aside (a change of the
+in :data:`FLAT_EVALUATIONS` (3) evaluations in a row from an accepted step on (a rejected trial counts
+only once an accepted step found the plateau: before, it is a step too long, not a minimum) (a change of the
 log-likelihood of 0.005 each: all a damped step along a valley gains on a model that leaves a
 structured residual, where the Gauss-Newton step stays long because its linearisation is poor;
 a fit to the MR campaign's 280,000 samples spent 19 of its 29 evaluations there). The first
@@ -64,7 +65,7 @@ CONVERGED_COSINE = 1e-6  # gradient cosine below which a stop for a vanishing st
 ROUNDING_STEP = 1e-10  # relative Gauss-Newton step below which the residual is at its rounding floor
 STATISTICAL_STEP = 1e-2  # Gauss-Newton step left, in standard errors, below which more iterations change nothing
 STATISTICAL_FALL = 1e-2  # a fall of the sum of squares, in residual variances, below which a step changed nothing
-FLAT_EVALUATIONS = 3  # accepted steps in a row (rejected trials between them aside) that fell less than that
+FLAT_EVALUATIONS = 3  # evaluations in a row on a plateau (from its first accepted step) that fell less than that
 
 
 @dataclass(frozen=True)
@@ -135,7 +136,7 @@ def levenberg_marquardt(evaluate, x0, *, lower, upper, vary, scale, max_iteratio
         return x, (cost, g, H), _report(0, evaluations, False, "the cost or its normal equations are not finite at the "
                                         "start values", cost, np.nan, np.nan)
     stop = None  # a stop for a vanishing step or fall: a minimum only by the tests of the module notes
-    flat = 0  # accepted steps in a row whose fall was below STATISTICAL_FALL residual variances
+    flat = 0  # evaluations in a row on a plateau whose fall was below STATISTICAL_FALL residual variances
     for iteration in range(1, max_iterations + 1):
         free = free_set(x, g, lower, upper, vary)
         if not free.any():
@@ -175,11 +176,15 @@ def levenberg_marquardt(evaluate, x0, *, lower, upper, vary, scale, max_iteratio
             finite = _finite(cost_new, g_new, H_new)
             actual = cost - cost_new if finite else np.nan
             rho = actual / predicted if predicted > 0 and finite else -1.0
-            if observations is not None and finite and rho > 1e-4:  # an accepted step: did 2 cost fall by 1e-2 sigma^2?
+            if observations is not None and finite:  # did the sum of squares 2 cost fall by 1e-2 sigma^2 or more?
                 dof = max(int(observations) - int(np.count_nonzero(free)), 1)
-                flat = flat + 1 if actual <= STATISTICAL_FALL * cost / dof else 0
+                if rho > 1e-4:  # an accepted step
+                    flat = flat + 1 if actual <= STATISTICAL_FALL * cost / dof else 0
+                elif flat > 0:  # a rejected trial on a plateau already reached
+                    flat += 1
                 if flat >= FLAT_EVALUATIONS:
-                    x, cost, g, H = x_new, cost_new, g_new, H_new
+                    if rho > 1e-4:
+                        x, cost, g, H = x_new, cost_new, g_new, H_new
                     small_step, small_fall = False, "statistical"
                     break
             if rho > 1e-4:
@@ -206,7 +211,7 @@ def levenberg_marquardt(evaluate, x0, *, lower, upper, vary, scale, max_iteratio
             break
         if small_fall == "statistical":
             message, converged = (f"the sum of squares fell by less than {STATISTICAL_FALL:g} of the residual variance "
-                                  f"in {FLAT_EVALUATIONS} accepted steps in a row (a change of likelihood that decides "
+                                  f"in {FLAT_EVALUATIONS} evaluations in a row (a change of likelihood that decides "
                                   f"nothing)"), True
             break
         if small_fall:
