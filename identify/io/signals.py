@@ -18,7 +18,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.signal import savgol_coeffs, savgol_filter
+from isu_bench.identify.io.savgol import savgol_coeffs, savgol_filter
 
 from isu_bench.identify.io.quality import noise_level  # noqa: F401 (where the fit's modules look for it)
 from isu_bench.identify.io.records import Record
