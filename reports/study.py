@@ -40,6 +40,24 @@ def sensitivity_figure(sensitivity: pd.DataFrame):
     return fig
 
 
+def dominant_parameters(sensitivity: pd.DataFrame) -> dict:
+    """Per output, the parameter that matters most: the largest total index ST, when its 95 % interval lies
+    above the runner-up's; where the intervals overlap the design has too few samples to rank them, and the
+    cell says so (the two named) rather than crowning one."""
+    out = {}
+    for output, rows in sensitivity.groupby("output", sort=False):
+        rows = rows.sort_values("ST", ascending=False)
+        first = rows.iloc[0]
+        if len(rows) > 1:
+            second = rows.iloc[1]
+            if first["ST"] - first["ST_conf"] <= second["ST"] + second["ST_conf"]:
+                out[output] = (f"not resolved: {first['parameter']} or {second['parameter']} "
+                               "(their 95 % intervals overlap; raise samples)")
+                continue
+        out[output] = first["parameter"]
+    return out
+
+
 def write_study_report(folder: Path) -> tuple[Path, Path]:
     """``index.html`` and ``report.md`` of the study in ``folder`` (from its files); returns their paths."""
     from isu_bench.rig.fileio import write_text
@@ -49,11 +67,9 @@ def write_study_report(folder: Path) -> tuple[Path, Path]:
     quantiles = pd.read_csv(folder / "quantiles.csv")
     sensitivity = pd.read_csv(folder / "sensitivity.csv")
     png = save(sensitivity_figure(sensitivity), folder / "sensitivity.png")
-    top = (sensitivity.sort_values(["output", "ST"], ascending=[True, False]).groupby("output", sort=False).head(1)
-           .set_index("output"))
     context = {"title": f"Monte-Carlo study: {study['name']}", "study": study,
                "quantiles": quantiles.to_dict(orient="records"), "sensitivity": sensitivity.to_dict(orient="records"),
-               "dominant": {o: top.loc[o, "parameter"] for o in quantiles["output"] if o in top.index},
+               "dominant": dominant_parameters(sensitivity),
                "chart": base64.b64encode(png).decode("ascii")}
     html, md = folder / "index.html", folder / "report.md"
     write_text(html, render_html(context, "study"))
@@ -61,4 +77,4 @@ def write_study_report(folder: Path) -> tuple[Path, Path]:
     return html, md
 
 
-__all__ = ["sensitivity_figure", "write_study_report"]
+__all__ = ["dominant_parameters", "sensitivity_figure", "write_study_report"]

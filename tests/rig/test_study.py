@@ -77,3 +77,18 @@ def test_a_study_file_that_cannot_run_is_refused_in_one_line_naming_the_key(tmp_
     err = capsys.readouterr().err
     assert err.startswith("isu: error: ") and err.count("\n") == 1 and fact in err, err
     assert "bad.toml" in err and not (tmp_path / "out").exists()
+
+
+def test_the_parameter_that_matters_most_is_named_only_when_its_interval_clears_the_runner_ups():
+    from isu_bench.reports.study import dominant_parameters
+
+    # typed-in indices: c_w clearly first for one output; for the other c_w's interval reaches gap's
+    sensitivity = pd.DataFrame({
+        "output": ["peak", "peak", "peak", "force", "force"],
+        "parameter": ["c_w", "gap", "precharge", "c_w", "gap"],
+        "S1": [0.7, 0.1, 0.0, 0.5, 0.4], "S1_conf": [0.05, 0.02, 0.01, 0.3, 0.3],
+        "ST": [0.8, 0.15, 0.01, 0.55, 0.45], "ST_conf": [0.05, 0.03, 0.01, 0.06, 0.06],
+    })
+    dominant = dominant_parameters(sensitivity)
+    assert dominant["peak"] == "c_w"
+    assert dominant["force"].startswith("not resolved") and "c_w" in dominant["force"] and "gap" in dominant["force"]
