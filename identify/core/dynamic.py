@@ -57,15 +57,10 @@ import casadi as ca
 import numpy as np
 
 from isu_bench.identify.core.laws import Law
-
-try:  # numpy ufuncs on casadi symbols without casadi's FutureWarning
-    ca.GlobalOptions.setNumpyMode(1)
-except AttributeError:  # pragma: no cover - older casadi
-    pass
+from isu_bench.identify.core.problem import inner_threads  # also sets casadi's numpy mode, once for both
 
 CHUNK = 1024
 LANES = 4
-THREADS = 2
 JIT_MIN_STEPS = 1_000  # samples x substeps below which the compilation (about a second) costs more than it saves
 SETTLE_CYCLES = 1  # the first cycle run once before the run: the run starts from the state a cycle leaves
 
@@ -129,6 +124,17 @@ def substep_function(structure: DynamicStructure) -> ca.Function:
                        [ca.vertcat(nxt, ca.vec(S_next))])
 
 
+def _sample_step(sub: ca.Function, x, d, p, nu: int, M: int):
+    """One sample's ``M`` substeps of ``sub(x, [u_start; u_end], p, h)`` from the state ``x``: the inputs
+    linear in time between the two samples (``d``'s first ``2 nu`` rows, then the step ``h``), as a casadi
+    loop (``fold``) when there is more than one substep."""
+    u0, u1, h = d[:nu], d[nu:2 * nu], d[2 * nu]
+    a = ca.DM(np.arange(M)[None, :] / M)
+    b = ca.DM(np.arange(1, M + 1)[None, :] / M)
+    U = ca.vertcat(ca.mtimes(u0, 1 - a) + ca.mtimes(u1, a), ca.mtimes(u0, 1 - b) + ca.mtimes(u1, b))
+    return sub.fold(M)(x, U, ca.repmat(p, 1, M), ca.repmat(h / M, 1, M)) if M > 1 else sub(x, U, p, h)
+
+
 @lru_cache(maxsize=32)
 def step_function(structure: DynamicStructure) -> ca.Function:
     """``(xs, d, p) -> (xs', out)``: one sample's step with forward sensitivities (see the module notes).
@@ -144,11 +150,7 @@ def step_function(structure: DynamicStructure) -> ca.Function:
     xs = ca.MX.sym("xs", sub.size1_in(0))
     d = ca.MX.sym("d", structure.columns)
     p = ca.MX.sym("p", npar)
-    u0, u1, h = d[:nu], d[nu:2 * nu], d[2 * nu]
-    a = ca.DM(np.arange(M)[None, :] / M)
-    b = ca.DM(np.arange(1, M + 1)[None, :] / M)
-    U = ca.vertcat(ca.mtimes(u0, 1 - a) + ca.mtimes(u1, a), ca.mtimes(u0, 1 - b) + ca.mtimes(u1, b))
-    xs_next = sub.fold(M)(xs, U, ca.repmat(p, 1, M), ca.repmat(h / M, 1, M)) if M > 1 else sub(xs, U, p, h)
+    xs_next = _sample_step(sub, xs, d, p, nu, M)
     # the residual and its gradient at the new state (SX, then called on the MX state)
     xn = ca.SX.sym("xn", nx)
     Sn = ca.SX.sym("Sn", nx, npar)
@@ -177,11 +179,7 @@ def forward_step_function(structure: DynamicStructure) -> ca.Function:
     x = ca.MX.sym("x", nx)
     d = ca.MX.sym("d", structure.columns)
     p = ca.MX.sym("p", npar)
-    u0, u1, h = d[:nu], d[nu:2 * nu], d[2 * nu]
-    a = ca.DM(np.arange(M)[None, :] / M)
-    b = ca.DM(np.arange(1, M + 1)[None, :] / M)
-    U = ca.vertcat(ca.mtimes(u0, 1 - a) + ca.mtimes(u1, a), ca.mtimes(u0, 1 - b) + ca.mtimes(u1, b))
-    x_next = sub.fold(M)(x, U, ca.repmat(p, 1, M), ca.repmat(h / M, 1, M)) if M > 1 else sub(x, U, p, h)
+    x_next = _sample_step(sub, x, d, p, nu, M)
     xn, ds = ca.SX.sym("xn", nx), ca.SX.sym("d", structure.columns)
     y = structure.output([xn[i] for i in range(nx)], {name: ds[nu + i] for i, name in enumerate(structure.inputs)},
                          params, dict(structure.constants))
@@ -190,8 +188,10 @@ def forward_step_function(structure: DynamicStructure) -> ca.Function:
 
 
 @lru_cache(maxsize=32)
-def forward_chunk_function(structure: DynamicStructure, chunk: int = CHUNK, lanes: int = LANES, jit: bool = False):
-    """:func:`forward_step_function` accumulated over ``chunk`` samples, mapped over lanes: ``(X0, D, P) -> (X, r)``."""
+def forward_chunk_function(structure: DynamicStructure, chunk: int = CHUNK, lanes: int = LANES, jit: bool = False,
+                           threads: int = 2):
+    """:func:`forward_step_function` accumulated over ``chunk`` samples, mapped over lanes on ``threads`` threads:
+    ``(X0, D, P) -> (X, r)``."""
     step = forward_step_function(structure)
     acc = step.mapaccum(f"{structure.name}_forward_acc", chunk)
     X0 = ca.MX.sym("x0", structure.states)
@@ -199,7 +199,7 @@ def forward_chunk_function(structure: DynamicStructure, chunk: int = CHUNK, lane
     P = ca.MX.sym("P", len(structure.parameters))
     X, R = acc(X0, D, ca.repmat(P, 1, chunk))
     fn = ca.Function(f"{structure.name}_forward_chunk", [X0, D, P], [X[:, -1], R.T], _jit_options(jit))
-    return fn.map(lanes, "thread", THREADS)
+    return fn.map(lanes, "thread", threads)
 
 
 def _jit_options(jit: bool) -> dict:
@@ -219,8 +219,10 @@ def compiler_available() -> bool:
 
 
 @lru_cache(maxsize=32)
-def chunk_function(structure: DynamicStructure, chunk: int = CHUNK, lanes: int = LANES, jit: bool = False):
-    """The step accumulated over ``chunk`` samples, mapped over ``lanes`` lanes on two threads.
+def chunk_function(structure: DynamicStructure, chunk: int = CHUNK, lanes: int = LANES, jit: bool = False,
+                   threads: int = 2):
+    """The step accumulated over ``chunk`` samples, mapped over ``lanes`` lanes on ``threads`` threads (the
+    callers pass :func:`~isu_bench.identify.core.problem.inner_threads`: one on a cluster's worker).
 
     Inputs: ``XS0`` (states and sensitivities, one column per lane), ``D`` (the data, ``chunk``
     columns per lane), ``P`` (parameters, one column per lane). Outputs: the final ``XS``, per
@@ -238,7 +240,7 @@ def chunk_function(structure: DynamicStructure, chunk: int = CHUNK, lanes: int =
     fn = ca.Function(f"{structure.name}_chunk", [XS0, D, P],
                      [XS[:, -1], 0.5 * ca.sumsqr(R), ca.mtimes(J.T, R), ca.vec(ca.mtimes(J.T, J)), R, ca.vec(J)],
                      _jit_options(jit))
-    return fn.map(lanes, "thread", THREADS)
+    return fn.map(lanes, "thread", threads)
 
 
 @dataclass(frozen=True, eq=False)
@@ -333,12 +335,12 @@ class DynamicProblem:
             jit = compiler_available() and steps >= JIT_MIN_STEPS
         self.jit = bool(jit)
         try:
-            self._fn = chunk_function(structure, self.chunk, self.lanes, self.jit)
+            self._fn = chunk_function(structure, self.chunk, self.lanes, self.jit, inner_threads())
         except RuntimeError:  # the compiler failed: casadi's virtual machine does the same, slower
             if not self.jit:
                 raise
             self.jit = False
-            self._fn = chunk_function(structure, self.chunk, self.lanes, False)
+            self._fn = chunk_function(structure, self.chunk, self.lanes, False, inner_threads())
         nu = len(structure.inputs)
         self._sequences, self._run_part = [], []
         for run in self.runs:
@@ -491,7 +493,7 @@ class DynamicProblem:
     def residual_vectors(self, theta) -> list[np.ndarray]:
         """Per run its weighted residuals at theta, simulated without sensitivities (cheaper: prediction, a peer)."""
         if self._forward is None:
-            self._forward = forward_chunk_function(self.structure, self.chunk, self.lanes, self.jit)
+            self._forward = forward_chunk_function(self.structure, self.chunk, self.lanes, self.jit, inner_threads())
         P0 = np.array([p for p, _ in self._locals(theta)])
         C, L = self.chunk, self.lanes
         x = np.zeros((self.structure.states, L))
