@@ -17,6 +17,15 @@ from isu_bench.rig.programs import simulate
 from isu_bench.rig.unit import load_unit
 
 
+@pytest.fixture
+def out(tmp_path):
+    """An --out fit.json with a previous fit in it: what was there must survive a refusal."""
+    path = tmp_path / "out" / "fit.json"
+    path.parent.mkdir()
+    path.write_text("previous fit\n")
+    return path
+
+
 @pytest.fixture(scope="session")
 def unit():
     return load_unit()

@@ -39,14 +39,6 @@ def seconds(frame: pd.DataFrame) -> np.ndarray:
     return (stamps - stamps.iloc[0]).dt.total_seconds().to_numpy()
 
 
-@pytest.fixture
-def out(tmp_path):
-    path = tmp_path / "out" / "fit.json"
-    path.parent.mkdir()
-    path.write_text("previous fit\n")  # what was there must survive a refusal
-    return path
-
-
 def fitted(cli, capsys, out, *argv) -> dict:
     assert cli("identify", "fit", *argv, "--out", out, "--quiet") == 0, capsys.readouterr().err
     return read_fit(out)

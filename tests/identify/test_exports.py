@@ -219,14 +219,6 @@ def test_the_archives_flips_can_come_from_the_files_names_and_the_fit_takes_one_
 
 
 # --- refusals: one line, exit 2, naming the place and what would be valid ---------------------------------------
-@pytest.fixture
-def out(tmp_path):
-    path = tmp_path / "out" / "fit.json"
-    path.parent.mkdir()
-    path.write_text("previous fit\n")
-    return path
-
-
 def refused(cli, capsys, out, *argv) -> str:
     code = cli("identify", "fit", *argv, "--out", out)
     err = capsys.readouterr().err

@@ -35,14 +35,6 @@ def dyno_file(folder: Path, name="run", **changes) -> dyno.DynoFile:
     return dyno.make_file(dyno.DynoRun(name=name, **settings), folder)
 
 
-@pytest.fixture
-def out(tmp_path):
-    path = tmp_path / "out" / "fit.json"
-    path.parent.mkdir()
-    path.write_text("previous fit\n")  # what was there must survive a refusal
-    return path
-
-
 def characterized(cli, capsys, folder: Path, *argv):
     """``isu identify characterize``: (peak_force table, conditioning's runs, stderr)."""
     code = cli("identify", "characterize", *argv, "--out", folder, "--quiet")
