@@ -160,18 +160,15 @@ def mr_goal(mr, quick: bool) -> bool:
     ok_fit = pooled["r2"] >= 0.99 and pooled["nrmse_pct"] <= 9.0
     print(f"MR campaign, spencer, 30 runs: pooled R^2 {pooled['r2']:.5f}, NRMSE {pooled['nrmse_pct']:.2f} % "
           f"({seconds:.1f} s): {verdict(ok_fit)}")
-    rest = [p for p in mr if p not in held_condition]
-    fit = SpencerEstimator(laws=laws).fit(read(rest, mapping))
-    score = fit.predict(read(held_condition, mapping))["pooled"]["nrmse_pct"]
-    ok_condition = score <= 13.0
-    print(f"  held-out condition 0.5 Hz / 15 mm (5 runs) predicted from the other 25: NRMSE {score:.2f} %: "
-          f"{verdict(ok_condition)}")
-    rest = [p for p in mr if p not in held_current]
-    fit = SpencerEstimator(laws=laws).fit(read(rest, mapping))
-    score = fit.predict(read(held_current, mapping))["pooled"]["nrmse_pct"]
-    ok_current = score <= 13.0
-    print(f"  held-out current 0.5 A (6 runs) predicted from 0, 0.25, 0.75, 1 A through monotone interpolation: "
-          f"NRMSE {score:.2f} %: {verdict(ok_current)}")
+    held_ok = []
+    for held, what in ((held_condition, "held-out condition 0.5 Hz / 15 mm (5 runs) predicted from the other 25"),
+                       (held_current, "held-out current 0.5 A (6 runs) predicted from 0, 0.25, 0.75, 1 A through "
+                                      "monotone interpolation")):
+        fit = SpencerEstimator(laws=laws).fit(read([p for p in mr if p not in held], mapping))
+        score = fit.predict(read(held, mapping))["pooled"]["nrmse_pct"]
+        held_ok.append(score <= 13.0)
+        print(f"  {what}: NRMSE {score:.2f} %: {verdict(held_ok[-1])}")
+    ok_condition, ok_current = held_ok
     bw = BoucWenEstimator().fit(read(mr, mapping))
     print(f"  for comparison, bouc-wen (piecewise backbone + Bouc-Wen state, no internal dashpot): pooled R^2 "
           f"{bw.scores['pooled']['r2']:.5f}, NRMSE {bw.scores['pooled']['nrmse_pct']:.2f} %")

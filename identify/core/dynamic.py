@@ -495,7 +495,7 @@ class DynamicProblem:
         if self._forward is None:
             self._forward = forward_chunk_function(self.structure, self.chunk, self.lanes, self.jit, inner_threads())
         P0 = np.array([p for p, _ in self._locals(theta)])
-        C, L = self.chunk, self.lanes
+        L = self.lanes
         x = np.zeros((self.structure.states, L))
         kept = [[] for _ in self.runs]
         P = np.zeros((P0.shape[1], L))

@@ -655,7 +655,7 @@ def _check_force_size(path: Path, data: dict, source: Source, program: str) -> N
     hint = unit_hint(source, peak, MIN_FORCE, FORCE_LIMIT, what="force", typical=3e3)
     if not source.calibrated and source.unit not in ("V", "mV"):
         hint += (f"; a DAQ's signal in volts is not a force: declare it @V with its calibration, --gain "
-                 f"'force_kN=GAIN N/V'")
+                 "'force_kN=GAIN N/V'")
     raise InputError(
         f"{path}: column {source.header}: the force peaks at {source.from_si(peak):.4g} {source.unit} ({peak:.3g} N); a "
         f"damper on a {program} run pushes back with more than {MIN_FORCE:g} N: {hint}"
