@@ -41,16 +41,17 @@ CAMPAIGN_FILE = "campaign.json"
 # a run's files: data, partial data (CSV lines, or an Arrow IPC stream on its way to Parquet), sidecar, CAN logs
 RUN_SUFFIXES = (*(f.suffix for f in formats.FORMATS.values()), *(f.part_suffix for f in formats.FORMATS.values() if f.writes),
                 ".json", *(f".{log}" for log in LOG_FORMATS))
+# what a campaign writes: the written formats' data and partial data, the sidecar and campaign.json, the CAN logs
+WRITTEN_SUFFIXES = (*(s for f in formats.FORMATS.values() if f.writes for s in (f.suffix, f.part_suffix)),
+                    ".json", *(f".{log}" for log in LOG_FORMATS))
 LOCK_FILE = ".isu.lock"
 
 
 def written_here(relative: Path) -> bool:
-    """Whether a campaign's writer may write at ``relative`` inside its folder: a run's files (any run file
-    format's data and partial data, the sidecar, the CAN logs), campaign.json and the folder's lock."""
+    """Whether a campaign's writer may write at ``relative`` inside its folder: a name ending in one of
+    :data:`WRITTEN_SUFFIXES`, or the folder's lock."""
     name = relative.name
-    written = [s for f in formats.FORMATS.values() if f.writes for s in (f.suffix, f.part_suffix)]
-    return len(relative.parts) == 1 and (name == LOCK_FILE or any(name.endswith(s) for s in
-                                                                  (*written, ".json", *(f".{log}" for log in LOG_FORMATS))))
+    return len(relative.parts) == 1 and (name == LOCK_FILE or name.endswith(WRITTEN_SUFFIXES))
 WRITERS = 4  # threads that encode and write finished runs (their fsyncs overlap)
 RECORD_INTERVAL_S = 0.25  # campaign.json is rewritten at most this often while runs finish, and at the end
 
